@@ -1,0 +1,62 @@
+cmake_minimum_required(VERSION 3.25)
+project(rhpos VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(RHPOS_WERROR "Treat warnings as errors (on in CI)" OFF)
+option(RHPOS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(RHPOS_TSAN "Build with ThreadSanitizer" OFF)
+option(RHPOS_BENCHMARKS "Build the Google Benchmark targets" ON)
+option(RHPOS_TESTS "Build the test suite" ON)
+
+if(RHPOS_SANITIZE AND RHPOS_TSAN)
+  message(FATAL_ERROR "RHPOS_SANITIZE and RHPOS_TSAN cannot be combined; pick one")
+endif()
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+if(RHPOS_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(RHPOS_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(RHPOS_TSAN)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+
+# Every library sees headers by their folder: #include "perception/sphere_fit.hpp".
+include_directories(${PROJECT_SOURCE_DIR})
+
+# Where the shared real captures live (read-only, beside the project) and the project's own test data.
+set(RHPOS_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "shared/data of the project")
+set(RHPOS_TEST_DATA_DIR "${PROJECT_SOURCE_DIR}/tests/data")
+
+# Dependency order: config -> fusion, perception (pure) -> drivers -> daemon, tools.
+add_subdirectory(config)
+add_subdirectory(fusion)
+add_subdirectory(perception)
+add_subdirectory(drivers)
+add_subdirectory(tools)
+add_subdirectory(daemon)
+
+if(RHPOS_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

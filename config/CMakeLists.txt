@@ -1,0 +1,2 @@
+add_library(rhpos_config STATIC loader.cpp schema.cpp logging.cpp)
+target_link_libraries(rhpos_config PUBLIC yaml-cpp spdlog::spdlog Eigen3::Eigen)

@@ -1,0 +1,151 @@
+#pragma once
+/// The daemon's typed configuration: plain structs with defaults. YAML is read at the edge
+/// (config/loader.hpp); everything downstream sees only these structs.
+/// Angles in degrees, lengths in metres, times in seconds, unless a name says otherwise.
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "fusion/filter_params.hpp"
+#include "perception/target_params.hpp"
+
+namespace rhpos::config {
+
+/// Yaw, pitch, roll of eq. 2 (frames.md): gives R_S_B for a sensor S on the body.
+struct RotationDeg {
+  double yaw = 0, pitch = 0, roll = 0;
+};
+
+struct Extrinsics {
+  std::array<double, 3> position_m = {0, 0, 0};  ///< origin of the sensor in B
+  RotationDeg rotation_deg;
+};
+
+struct TunnelSurvey {
+  double azimuth_deg = 0;     ///< heading of the tunnel's +Y, clockwise from north
+  double grade_deg = 0;       ///< pitch of +Y, rising positive
+  double cross_fall_deg = 0;  ///< roll
+};
+
+struct SurveyedTarget {
+  int id = 0;
+  double latitude_deg = 0, longitude_deg = 0, altitude_m = 0;  ///< WGS-84 centre of the sphere
+};
+
+struct Survey {
+  TunnelSurvey tunnel;
+  std::vector<SurveyedTarget> targets;  ///< the first one's centre is the tunnel origin
+};
+
+enum class LidarProfile : uint8_t { kGu16, kVlp16 };
+enum class ReturnMode : uint8_t { kStrongest, kLast, kDual };
+
+struct LidarUnit {
+  std::string name;
+  LidarProfile profile = LidarProfile::kGu16;
+  std::string bind_address = "0.0.0.0";
+  int port = 2368;
+  double cut_angle_deg = 0;         ///< a revolution ends when the azimuth passes this angle
+  ReturnMode return_mode = ReturnMode::kStrongest;  ///< which returns to keep in dual mode
+  Extrinsics extrinsics;
+  std::vector<double> elevation_deg;  ///< empty: the formats.md table; else 16 values by laser id
+  double azimuth_offset_deg = 0;
+  double distance_offset_m = 0;
+  double silence_timeout_s = 0.5;   ///< no packet for this long: the unit is reported quiet
+};
+
+struct Lidar {
+  std::vector<LidarUnit> units;
+  int receive_buffer_bytes = 8 * 1024 * 1024;
+};
+
+enum class InsProtocol : uint8_t { kGpfpd, kNmea };
+
+struct Ins {
+  std::string device = "/dev/ttyUSB0";
+  int baud = 115200;
+  InsProtocol protocol = InsProtocol::kGpfpd;
+  Extrinsics extrinsics;          ///< position_m is the lever arm p_B(I); rotation is R_I_B misalignment
+  bool flip_pitch = false;
+  bool flip_roll = false;
+  double expected_rate_hz = 100;
+  double timeout_s = 0.5;         ///< no sample for this long: INS lost
+  bool use_imu = false;           ///< read $GTIMU for the strapdown mode
+};
+
+struct Body {
+  std::array<double, 3> reference_point_m = {0, 0, 0};  ///< the published point, in B
+};
+
+enum class FloatWordOrder : uint8_t { kAbcd, kCdab };
+
+struct ModbusRtu {
+  std::string device;  ///< empty: no RTU
+  int baud = 19200;
+  char parity = 'N';
+  int data_bits = 8;
+  int stop_bits = 1;
+};
+
+struct Modbus {
+  bool enabled = true;
+  std::string address = "0.0.0.0";
+  int port = 502;
+  int unit_id = 1;
+  FloatWordOrder float_word_order = FloatWordOrder::kAbcd;
+  int max_clients = 32;
+  double idle_timeout_s = 10.0;    ///< a silent client is dropped after this
+  double indication_timeout_s = 0.5;  ///< a half frame is abandoned after this
+  ModbusRtu rtu;
+};
+
+struct Can {
+  bool enabled = true;
+  std::string interface = "can0";
+  uint32_t base_id = 0x300;        ///< first of the frame ids, 11-bit
+  double rate_hz = 50;
+  bool fd = false;
+};
+
+struct Outputs {
+  Modbus modbus;
+  Can can;
+};
+
+struct Logging {
+  std::string level = "info";  ///< trace, debug, info, warn, error, critical, off
+  double repeat_interval_s = 5.0;  ///< repeats of one message are summarised at most this often
+};
+
+struct ThreadRt {
+  int priority = 0;  ///< SCHED_FIFO priority 1-99; 0 keeps the normal scheduler
+  int cpu = -1;      ///< -1: no affinity
+};
+
+struct Realtime {
+  bool mlockall = false;
+  ThreadRt lidar, ins, perception, fusion, modbus, can;
+};
+
+struct Status {
+  std::string socket_path = "/run/rhposd/status.sock";
+  double log_period_s = 10.0;
+};
+
+struct Config {
+  Survey survey;
+  perception::TargetModel target;
+  Lidar lidar;
+  Ins ins;
+  Body body;
+  perception::TargetParams perception;
+  fusion::FilterParams fusion;
+  Outputs outputs;
+  Logging logging;
+  Realtime realtime;
+  Status status;
+};
+
+}  // namespace rhpos::config

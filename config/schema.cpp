@@ -1,0 +1,259 @@
+#include "config/schema.hpp"
+
+#include <map>
+#include <set>
+
+#include "config/loader.hpp"
+
+namespace rhpos::config {
+namespace {
+
+void int_field(Visitor& v, const char* key, int& value, IntegerSpec spec) {
+  long x = value;
+  v.integer(key, x, spec);
+  value = static_cast<int>(x);
+}
+
+void u32_field(Visitor& v, const char* key, uint32_t& value, IntegerSpec spec) {
+  long x = static_cast<long>(value);
+  v.integer(key, x, spec);
+  value = static_cast<uint32_t>(x);
+}
+
+template <class E>
+void enum_field(Visitor& v, const char* key, E& value, const std::vector<std::string>& names, const char* doc) {
+  int i = static_cast<int>(value);
+  v.choice(key, i, names, doc);
+  value = static_cast<E>(i);
+}
+
+void vec3_field(Visitor& v, const char* key, std::array<double, 3>& value, double lo, double hi,
+                const char* doc) {
+  std::vector<double> x(value.begin(), value.end());
+  v.numbers(key, x, {3, 3, lo, hi, "m", doc});
+  if (x.size() == 3) std::copy(x.begin(), x.end(), value.begin());
+}
+
+void rotation_field(Visitor& v, RotationDeg& r, const char* doc) {
+  v.map("rotation_deg", [&](Visitor& m) {
+    m.number("yaw", r.yaw, {-360, 360, "deg", "eq. 2 yaw of the sensor relative to the body"});
+    m.number("pitch", r.pitch, {-90, 90, "deg", "eq. 2 pitch"});
+    m.number("roll", r.roll, {-180, 180, "deg", "eq. 2 roll"});
+  }, false, doc);
+}
+
+void extrinsics_fields(Visitor& v, Extrinsics& e, const char* position_doc, const char* rotation_doc) {
+  vec3_field(v, "position_m", e.position_m, -50, 50, position_doc);
+  rotation_field(v, e.rotation_deg, rotation_doc);
+}
+
+void describe_survey(Visitor& v, Survey& s) {
+  v.map("tunnel", [&](Visitor& t) {
+    t.number("azimuth_deg", s.tunnel.azimuth_deg, {0, 360, "deg", "heading of the tunnel +Y, clockwise from north", true});
+    t.number("grade_deg", s.tunnel.grade_deg, {-45, 45, "deg", "pitch of the tunnel +Y, rising positive", true});
+    t.number("cross_fall_deg", s.tunnel.cross_fall_deg, {-45, 45, "deg", "roll of the tunnel", true});
+  }, true, "surveyed tunnel axis (frames.md)");
+  size_t n = s.targets.size();
+  v.list("targets", n, [&](size_t k) { s.targets.resize(k); }, [&](size_t i, Visitor& t) {
+    auto& tg = s.targets[i];
+    int_field(t, "id", tg.id, {1, 65535, "target id published with the pose", true});
+    t.number("latitude_deg", tg.latitude_deg, {-90, 90, "deg", "WGS-84 latitude of the sphere centre", true});
+    t.number("longitude_deg", tg.longitude_deg, {-180, 180, "deg", "WGS-84 longitude", true});
+    t.number("altitude_m", tg.altitude_m, {-11000, 9000, "m", "ellipsoidal height", true});
+  }, {1, 64}, "surveyed sphere targets; the first centre is the tunnel origin");
+}
+
+void describe_unit(Visitor& v, LidarUnit& u) {
+  v.text("name", u.name, {"unit name used in logs and status", true});
+  enum_field(v, "profile", u.profile, {"gu16", "vlp16"}, "firing-timing profile (formats.md)");
+  v.text("bind_address", u.bind_address, {"local address the UDP socket binds"});
+  int_field(v, "port", u.port, {1, 65535, "UDP destination port of this unit", true});
+  v.number("cut_angle_deg", u.cut_angle_deg, {0, 360, "deg", "azimuth at which a revolution ends"});
+  enum_field(v, "return_mode", u.return_mode, {"strongest", "last", "dual"},
+             "returns kept when the unit sends dual returns");
+  extrinsics_fields(v, u.extrinsics, "optical centre in the body frame",
+                    "R_L_B by eq. 2; a unit looking backward has yaw 180");
+  v.numbers("elevation_deg", u.elevation_deg,
+            {0, 16, -30, 30, "deg", "per-laser elevation by laser id; empty: the formats.md table"});
+  v.number("azimuth_offset_deg", u.azimuth_offset_deg, {-10, 10, "deg", "added to every azimuth"});
+  v.number("distance_offset_m", u.distance_offset_m, {-1, 1, "m", "added to every nonzero range"});
+  v.number("silence_timeout_s", u.silence_timeout_s, {0.05, 60, "s", "no packet this long: unit reported quiet"});
+}
+
+void describe_perception(Visitor& v, perception::TargetParams& p) {
+  enum_field(v, "mode", p.mode, {"paper", "refined"}, "paper: method.md steps 1-5; refined: ours");
+  v.number("wall_gate_m", p.wall_gate_m, {0, 2, "m", "drop points this close to walls, roof, floor"});
+  v.number("min_range_m", p.min_range_m, {0, 10, "m", "closer returns are dropped"});
+  v.number("max_range_m", p.max_range_m, {1, 200, "m", "farther returns are dropped"});
+  v.number("ring_eps_m", p.ring_eps_m, {0.005, 1, "m", "DBSCAN radius along a ring"});
+  int_field(v, "ring_min_points", p.ring_min_points, {2, 100, "DBSCAN core size along a ring"});
+  v.number("ring_max_circle_radius_m", p.ring_max_circle_radius_m, {0.05, 5, "m", "flatter ring arcs are not the target"});
+  v.number("ring_min_circle_radius_m", p.ring_min_circle_radius_m, {0, 1, "m", "tighter ring arcs are not the target"});
+  v.number("cluster_eps_m", p.cluster_eps_m, {0.01, 2, "m", "DBSCAN radius of merged candidates (paper: the diameter)"});
+  int_field(v, "cluster_min_points", p.cluster_min_points, {3, 1000, "fewest points of a sphere candidate"});
+  v.number("sphere_j_m", p.sphere_j_m, {0.001, 1, "m", "eq. 7 threshold J"});
+  v.number("radius_tolerance_m", p.radius_tolerance_m, {0.001, 1, "m", "allowed |fitted radius - radius|"});
+  v.number("range_noise_m", p.range_noise_m, {0.001, 0.5, "m", "range noise sigma for the fix covariance"});
+  v.number("ransac_inlier_m", p.ransac_inlier_m, {0.001, 0.5, "m", "MSAC inlier band"});
+  int_field(v, "ransac_iterations", p.ransac_iterations, {1, 10000, "MSAC hypotheses per candidate"});
+  v.number("tracking_gate_m", p.tracking_gate_m, {0.05, 10, "m", "search radius around the predicted centre"});
+  v.number("max_rms_residual_m", p.max_rms_residual_m, {0.001, 1, "m", "worse fits are look-alikes"});
+  v.boolean("motion_compensation", p.motion_compensation, "bring target points to one time with the INS motion");
+  v.boolean("tracking", p.tracking, "search around the predicted target first");
+  size_t n = static_cast<size_t>(p.body_mask_count);
+  v.list("body_mask", n, [&](size_t k) { p.body_mask_count = static_cast<int>(k); },
+         [&](size_t i, Visitor& b) {
+           vec3_field(b, "min_m", p.body_mask[i].min_m, -50, 50, "box corner in the body frame");
+           vec3_field(b, "max_m", p.body_mask[i].max_m, -50, 50, "opposite corner");
+         },
+         {0, p.body_mask.size()}, "boxes of the machine's own body; points inside are dropped");
+}
+
+void describe_fusion(Visitor& v, fusion::FilterParams& f) {
+  enum_field(v, "mode", f.mode, {"paper", "full", "strapdown"}, "paper: 12-state at the LiDAR rate; full: ours; strapdown: raw IMU");
+  v.number("accel_correlation_time_s", f.accel_correlation_time_s, {0.1, 1e6, "s", "T_c of the Gauss-Markov acceleration error"});
+  v.number("accel_error_sigma_mps2", f.accel_error_sigma_mps2, {0, 10, "m/s^2", "driving noise of the acceleration error"});
+  v.number("accel_bias_sigma_mps2", f.accel_bias_sigma_mps2, {0, 10, "m/s^2", "initial std of the constant bias"});
+  v.number("initial_position_sigma_m", f.initial_position_sigma_m, {0.001, 100, "m", "initial position std"});
+  v.number("initial_velocity_sigma_mps", f.initial_velocity_sigma_mps, {0.0001, 10, "m/s", "initial velocity std"});
+  v.number("fix_sigma_m", f.fix_sigma_m, {0.001, 10, "m", "fix std when perception gives none"});
+  v.number("gate_chi2", f.gate_chi2, {0.1, 1e6, "", "innovation gate, chi-square 3 dof (11.34 = 99 %)"});
+  v.number("history_s", f.history_s, {0.05, 10, "s", "history kept for delayed fixes"});
+  v.number("fix_timeout_s", f.fix_timeout_s, {0.05, 600, "s", "no fix this long: dead reckoning"});
+  v.number("ins_timeout_s", f.ins_timeout_s, {0.01, 60, "s", "no INS sample this long: INS lost"});
+  v.number("gyro_noise_dps_per_sqrt_hz", f.gyro_noise_dps_per_sqrt_hz, {0, 10, "deg/s/sqrt(Hz)", "strapdown gyro white noise"});
+  v.number("accel_noise_mps2_per_sqrt_hz", f.accel_noise_mps2_per_sqrt_hz, {0, 10, "m/s^2/sqrt(Hz)", "strapdown accelerometer white noise"});
+  v.number("gyro_bias_sigma_dps", f.gyro_bias_sigma_dps, {0, 10, "deg/s", "strapdown initial gyro bias std"});
+  v.number("zupt_speed_mps", f.zupt_speed_mps, {0, 1, "m/s", "below this the machine stands still"});
+  v.number("zupt_sigma_mps", f.zupt_sigma_mps, {1e-6, 1, "m/s", "zero-velocity update std"});
+}
+
+void describe_outputs(Visitor& v, Outputs& o) {
+  v.map("modbus", [&](Visitor& m) {
+    auto& b = o.modbus;
+    m.boolean("enabled", b.enabled, "serve the pose over Modbus");
+    m.text("address", b.address, {"TCP listen address"});
+    int_field(m, "port", b.port, {1, 65535, "TCP port (502 is the standard)"});
+    int_field(m, "unit_id", b.unit_id, {0, 247, "Modbus unit (slave) id"});
+    enum_field(m, "float_word_order", b.float_word_order, {"abcd", "cdab"}, "float32 word order");
+    int_field(m, "max_clients", b.max_clients, {1, 1000, "simultaneous TCP clients"});
+    m.number("idle_timeout_s", b.idle_timeout_s, {0.1, 3600, "s", "a silent client is dropped after this"});
+    m.number("indication_timeout_s", b.indication_timeout_s, {0.01, 60, "s", "a half frame is abandoned after this"});
+    m.map("rtu", [&](Visitor& r) {
+      r.text("device", b.rtu.device, {"RS-485 serial device; empty: no RTU"});
+      int_field(r, "baud", b.rtu.baud, {1200, 921600, "serial baud rate"});
+      std::string parity(1, b.rtu.parity);
+      r.text("parity", parity, {"N, E or O"});
+      if (parity == "N" || parity == "E" || parity == "O") b.rtu.parity = parity[0];
+      else b.rtu.parity = '?';
+      int_field(r, "data_bits", b.rtu.data_bits, {7, 8, "serial data bits"});
+      int_field(r, "stop_bits", b.rtu.stop_bits, {1, 2, "serial stop bits"});
+    }, false, "Modbus RTU on a serial line");
+  }, false, "Modbus server for the cutting controller (docs/modbus.md)");
+  v.map("can", [&](Visitor& c) {
+    auto& b = o.can;
+    c.boolean("enabled", b.enabled, "publish the pose over CAN");
+    c.text("interface", b.interface, {"SocketCAN interface"});
+    u32_field(c, "base_id", b.base_id, {0, 0x7F0, "first 11-bit frame id (docs/rhpos.dbc)"});
+    c.number("rate_hz", b.rate_hz, {1, 1000, "Hz", "cyclic frame rate"});
+    c.boolean("fd", b.fd, "send CAN FD frames");
+  }, false, "CAN publisher for the machine PLC (docs/rhpos.dbc)");
+}
+
+void thread_rt(Visitor& v, const char* key, ThreadRt& t) {
+  v.map(key, [&](Visitor& m) {
+    int_field(m, "priority", t.priority, {0, 99, "SCHED_FIFO priority; 0: normal scheduler"});
+    int_field(m, "cpu", t.cpu, {-1, 1023, "CPU to pin the thread to; -1: any"});
+  }, false, "");
+}
+
+}  // namespace
+
+void describe_config(Visitor& v, Config& c) {
+  v.map("survey", [&](Visitor& s) { describe_survey(s, c.survey); }, true, "mine survey of tunnel and targets");
+  v.map("target", [&](Visitor& t) {
+    t.number("radius_m", c.target.radius_m, {0.02, 1, "m", "sphere target radius"});
+  }, false, "the sphere target");
+  v.map("lidar", [&](Visitor& l) {
+    size_t n = c.lidar.units.size();
+    l.list("units", n, [&](size_t k) { c.lidar.units.resize(k); },
+           [&](size_t i, Visitor& u) { describe_unit(u, c.lidar.units[i]); }, {1, 8}, "the LiDAR units");
+    int_field(l, "receive_buffer_bytes", c.lidar.receive_buffer_bytes, {65536, 256 << 20, "SO_RCVBUF per unit"});
+  }, true, "LiDAR units (GUL50 family, Velodyne-compatible packets)");
+  v.map("ins", [&](Visitor& i) {
+    auto& s = c.ins;
+    i.text("device", s.device, {"serial device of the INS"});
+    int_field(i, "baud", s.baud, {9600, 921600, "serial baud rate"});
+    enum_field(i, "protocol", s.protocol, {"gpfpd", "nmea"}, "gpfpd: $GPFPD/$GTIMU; nmea: GGA + PASHR");
+    extrinsics_fields(i, s.extrinsics, "lever arm: INS origin in the body frame",
+                      "R_I_B mounting misalignment by eq. 2");
+    i.boolean("flip_pitch", s.flip_pitch, "negate the INS pitch");
+    i.boolean("flip_roll", s.flip_roll, "negate the INS roll");
+    i.number("expected_rate_hz", s.expected_rate_hz, {1, 1000, "Hz", "navigation sentence rate"});
+    i.number("timeout_s", s.timeout_s, {0.01, 60, "s", "no sample this long: INS lost"});
+    i.boolean("use_imu", s.use_imu, "read $GTIMU raw IMU sentences (strapdown mode)");
+  }, false, "the strapdown INS on its serial line");
+  v.map("body", [&](Visitor& b) {
+    vec3_field(b, "reference_point_m", c.body.reference_point_m, -50, 50, "published point in the body frame");
+  }, false, "the machine body");
+  v.map("perception", [&](Visitor& p) { describe_perception(p, c.perception); }, false, "target extraction");
+  v.map("fusion", [&](Visitor& f) { describe_fusion(f, c.fusion); }, false, "error-state Kalman filter");
+  v.map("outputs", [&](Visitor& o) { describe_outputs(o, c.outputs); }, false, "what the daemon publishes");
+  v.map("logging", [&](Visitor& l) {
+    l.text("level", c.logging.level, {"trace, debug, info, warn, error, critical or off"});
+    l.number("repeat_interval_s", c.logging.repeat_interval_s, {0, 3600, "s", "repeats of a message are summarised this often"});
+  }, false, "logging");
+  v.map("realtime", [&](Visitor& r) {
+    r.boolean("mlockall", c.realtime.mlockall, "lock all memory (needs CAP_IPC_LOCK)");
+    thread_rt(r, "lidar", c.realtime.lidar);
+    thread_rt(r, "ins", c.realtime.ins);
+    thread_rt(r, "perception", c.realtime.perception);
+    thread_rt(r, "fusion", c.realtime.fusion);
+    thread_rt(r, "modbus", c.realtime.modbus);
+    thread_rt(r, "can", c.realtime.can);
+  }, false, "real-time scheduling (needs CAP_SYS_NICE; runs without, and logs it)");
+  v.map("status", [&](Visitor& s) {
+    s.text("socket_path", c.status.socket_path, {"unix socket that `rhpos status` reads"});
+    s.number("log_period_s", c.status.log_period_s, {0.5, 3600, "s", "health line period in the log"});
+  }, false, "health reporting");
+}
+
+void validate_config(const Config& c, std::vector<ConfigError>& errors) {
+  std::map<int, size_t> ports;
+  std::set<std::string> names;
+  for (size_t i = 0; i < c.lidar.units.size(); ++i) {
+    const auto& u = c.lidar.units[i];
+    const std::string p = "lidar.units[" + std::to_string(i) + "]";
+    if (!ports.emplace(u.port, i).second)
+      errors.push_back({p + ".port", 0, "port " + std::to_string(u.port) + " already used by lidar.units[" +
+                                          std::to_string(ports[u.port]) + "]", "a port of its own per unit"});
+    if (!names.insert(u.name).second)
+      errors.push_back({p + ".name", 0, "name '" + u.name + "' used twice", "a name of its own per unit"});
+    if (!u.elevation_deg.empty() && u.elevation_deg.size() != 16)
+      errors.push_back({p + ".elevation_deg", 0, std::to_string(u.elevation_deg.size()) + " values",
+                        "16 values (one per laser id) or none"});
+  }
+  std::set<int> ids;
+  for (size_t i = 0; i < c.survey.targets.size(); ++i)
+    if (!ids.insert(c.survey.targets[i].id).second)
+      errors.push_back({"survey.targets[" + std::to_string(i) + "].id", 0,
+                        "id " + std::to_string(c.survey.targets[i].id) + " used twice", "a unique target id"});
+  static const std::set<std::string> levels = {"trace", "debug", "info", "warn", "error", "critical", "off"};
+  if (!levels.count(c.logging.level))
+    errors.push_back({"logging.level", 0, "'" + c.logging.level + "'",
+                      "one of trace, debug, info, warn, error, critical, off"});
+  if (c.outputs.modbus.rtu.parity == '?')
+    errors.push_back({"outputs.modbus.rtu.parity", 0, "an unknown parity", "N, E or O"});
+  if (c.perception.min_range_m >= c.perception.max_range_m)
+    errors.push_back({"perception.min_range_m", 0, "min_range_m >= max_range_m", "min_range_m < max_range_m"});
+  for (int i = 0; i < c.perception.body_mask_count; ++i)
+    for (int k = 0; k < 3; ++k)
+      if (c.perception.body_mask[static_cast<size_t>(i)].min_m[static_cast<size_t>(k)] >
+          c.perception.body_mask[static_cast<size_t>(i)].max_m[static_cast<size_t>(k)]) {
+        errors.push_back({"perception.body_mask[" + std::to_string(i) + "]", 0, "min_m above max_m",
+                          "min_m <= max_m on every axis"});
+        break;
+      }
+}
+
+}  // namespace rhpos::config

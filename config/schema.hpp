@@ -1,0 +1,72 @@
+#pragma once
+/// The configuration schema, written once: describe_config() walks every field of Config with a
+/// Visitor. The loader's reader validates YAML against it, the writer prints the resolved values,
+/// so the documented keys, the accepted keys and the printed keys can never disagree.
+
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "config/config.hpp"
+
+namespace rhpos::config {
+
+struct ConfigError;
+
+struct NumberSpec {
+  double min = -std::numeric_limits<double>::max();
+  double max = std::numeric_limits<double>::max();
+  const char* unit = "";
+  const char* doc = "";
+  bool required = false;
+};
+
+struct IntegerSpec {
+  long min = std::numeric_limits<long>::min();
+  long max = std::numeric_limits<long>::max();
+  const char* doc = "";
+  bool required = false;
+};
+
+struct TextSpec {
+  const char* doc = "";
+  bool required = false;
+};
+
+struct ListSpec {
+  size_t min_count = 0, max_count = 0;
+  double min = -std::numeric_limits<double>::max();
+  double max = std::numeric_limits<double>::max();
+  const char* unit = "";
+  const char* doc = "";
+  bool required = false;
+};
+
+struct ListCount {
+  size_t min_count = 0;
+  size_t max_count = 1000;
+};
+
+class Visitor {
+ public:
+  virtual ~Visitor() = default;
+  virtual void number(const char* key, double& value, const NumberSpec& spec) = 0;
+  virtual void integer(const char* key, long& value, const IntegerSpec& spec) = 0;
+  virtual void boolean(const char* key, bool& value, const char* doc) = 0;
+  virtual void text(const char* key, std::string& value, const TextSpec& spec) = 0;
+  virtual void choice(const char* key, int& index, const std::vector<std::string>& names, const char* doc) = 0;
+  virtual void numbers(const char* key, std::vector<double>& values, const ListSpec& spec) = 0;
+  virtual void map(const char* key, const std::function<void(Visitor&)>& body, bool required,
+                   const char* doc) = 0;
+  virtual void list(const char* key, size_t& count, const std::function<void(size_t)>& resize,
+                    const std::function<void(size_t, Visitor&)>& element, const ListCount& spec,
+                    const char* doc) = 0;
+};
+
+/// Walks every field of `config` (reading or writing, depending on the visitor).
+void describe_config(Visitor& v, Config& config);
+/// Cross-field checks after every field read cleanly (unique ports, unique ids, ...).
+void validate_config(const Config& config, std::vector<ConfigError>& errors);
+
+}  // namespace rhpos::config

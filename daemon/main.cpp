@@ -1,0 +1,66 @@
+/// rhposd: the positioning daemon. `--check` validates a configuration and exits.
+
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "config/loader.hpp"
+#include "config/logging.hpp"
+
+namespace {
+
+void usage(FILE* to) {
+  std::fprintf(to,
+               "usage: rhposd --config FILE [--check] [--log-level LEVEL]\n"
+               "  --config FILE      the daemon configuration (YAML, see config/ebz200s-paper-rig.yaml)\n"
+               "  --check            validate FILE, print the resolved configuration or every error, exit 0 or 1\n"
+               "  --log-level LEVEL  trace, debug, info, warn, error, critical or off (overrides logging.level)\n");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string config_path, log_level;
+  bool check = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--config" && i + 1 < argc) {
+      config_path = argv[++i];
+    } else if (a == "--log-level" && i + 1 < argc) {
+      log_level = argv[++i];
+    } else if (a == "--check") {
+      check = true;
+    } else if (a == "--help" || a == "-h") {
+      usage(stdout);
+      return 0;
+    } else {
+      std::fprintf(stderr, "rhposd: unknown or incomplete option '%s'\n", a.c_str());
+      usage(stderr);
+      return 2;
+    }
+  }
+  if (config_path.empty()) {
+    std::fprintf(stderr, "rhposd: --config FILE is required\n");
+    usage(stderr);
+    return 2;
+  }
+  if (!log_level.empty() && !rhpos::logging::set_level(log_level)) {
+    std::fprintf(stderr, "rhposd: --log-level: found '%s', expected one of trace, debug, info, warn, error, critical, off\n",
+                 log_level.c_str());
+    return 2;
+  }
+
+  const auto loaded = rhpos::config::load_config_file(config_path);
+  if (!loaded.ok()) {
+    std::fprintf(stderr, "rhposd: %zu error%s in %s:\n%s", loaded.errors.size(), loaded.errors.size() == 1 ? "" : "s",
+                 config_path.c_str(), rhpos::config::format_errors(loaded.errors, config_path).c_str());
+    return 1;
+  }
+  if (check) {
+    std::printf("# %s: valid; resolved configuration:\n%s", config_path.c_str(),
+                rhpos::config::dump_config(loaded.config).c_str());
+    return 0;
+  }
+  std::fprintf(stderr, "rhposd: the run loop is not built in this version; use --check\n");
+  return 1;
+}

@@ -1,0 +1,30 @@
+#pragma once
+/// Tunables of the error-state filter (method.md step 7 and the refinements).
+
+#include <cstdint>
+
+namespace rhpos::fusion {
+
+enum class FilterMode : uint8_t { kPaper, kFull, kStrapdown };
+
+struct FilterParams {
+  FilterMode mode = FilterMode::kFull;
+  double accel_correlation_time_s = 60.0;  ///< T_c of the Gauss-Markov acceleration error; tau = -1/T_c
+  double accel_error_sigma_mps2 = 2e-4;    ///< driving noise of the acceleration error
+  double accel_bias_sigma_mps2 = 5e-4;     ///< initial std of the constant bias da0
+  double initial_position_sigma_m = 0.5;
+  double initial_velocity_sigma_mps = 0.05;
+  double fix_sigma_m = 0.02;               ///< R of a fix when perception gives no covariance (paper mode)
+  double gate_chi2 = 11.34;                ///< 3 dof, 99 %
+  double history_s = 1.0;                  ///< INS samples and filter states kept for delayed fixes
+  double fix_timeout_s = 1.0;              ///< no fix for this long: dead reckoning
+  double ins_timeout_s = 0.5;              ///< no INS sample for this long: INS lost
+  // Strapdown mode (raw IMU).
+  double gyro_noise_dps_per_sqrt_hz = 0.001;
+  double accel_noise_mps2_per_sqrt_hz = 0.0005;
+  double gyro_bias_sigma_dps = 0.01;
+  double zupt_speed_mps = 0.005;           ///< below this (from the INS) the machine stands still
+  double zupt_sigma_mps = 0.002;
+};
+
+}  // namespace rhpos::fusion

@@ -1,0 +1,31 @@
+#pragma once
+/// The fused pose the daemon publishes: the output reference point of the body in the tunnel frame.
+
+#include <cstdint>
+
+namespace rhpos::fusion {
+
+/// Status bits of a published pose (Modbus status word, CAN status signal, replay status column).
+enum PoseStatusBits : uint32_t {
+  kStatusFusedValid = 1u << 0,     ///< position is fused LiDAR+INS and within its timeouts
+  kStatusLidarFixFresh = 1u << 1,  ///< a LiDAR fix was applied within the fix timeout
+  kStatusInsOk = 1u << 2,          ///< INS samples arrive at the expected rate in a usable mode
+  kStatusDegraded = 1u << 3,       ///< something is missing (a unit, the INS, fixes); see the others
+  kStatusDeadReckoning = 1u << 4,  ///< no recent fix: INS with the last correction, growing std
+  kStatusLidarOnly = 1u << 5,      ///< INS lost: position from LiDAR fixes alone
+  kStatusInitialising = 1u << 6,   ///< no fix yet since start or re-initialisation
+};
+
+struct FusedPose {
+  double t_s = 0;                  ///< time the pose describes, daemon clock
+  double x_m = 0, y_m = 0, z_m = 0;            ///< reference point in tunnel frame T
+  double yaw_deg = 0, pitch_deg = 0, roll_deg = 0;  ///< B relative to T, eq. 2 convention
+  double vx_mps = 0, vy_mps = 0, vz_mps = 0;   ///< in T
+  double std_x_m = 0, std_y_m = 0, std_z_m = 0;
+  uint32_t status = 0;             ///< PoseStatusBits
+  int target_id = 0;               ///< surveyed target the tunnel frame currently refers to
+  double fix_age_s = -1;           ///< age of the last applied LiDAR fix, -1 when none
+  uint64_t sequence = 0;           ///< incremented per published pose
+};
+
+}  // namespace rhpos::fusion

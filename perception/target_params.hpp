@@ -1,0 +1,50 @@
+#pragma once
+/// Tunables of target extraction (method.md steps 1-4 and the refinements). Defaults are the
+/// paper's values where it gives them; the rest are chosen for a 30 cm sphere and 16-line units.
+
+#include <array>
+#include <cstdint>
+
+namespace rhpos::perception {
+
+enum class PerceptionMode : uint8_t { kPaper, kRefined };
+
+struct TargetModel {
+  double radius_m = 0.15;  ///< the paper's 30 cm diameter sphere
+};
+
+/// An axis-aligned box in the body frame B; points inside are the machine's own body.
+struct BodyBox {
+  std::array<double, 3> min_m = {0, 0, 0};
+  std::array<double, 3> max_m = {0, 0, 0};
+};
+
+struct TargetParams {
+  PerceptionMode mode = PerceptionMode::kRefined;
+  // Step 1: range gate against walls, roof and floor, in tunnel axes.
+  double wall_gate_m = 0.3;        ///< paper: drop points within 0.3 m of walls, roof, floor
+  double min_range_m = 0.5;        ///< closer returns are dust or the machine itself
+  double max_range_m = 20.0;       ///< beyond this a 16-line unit cannot put two rings on the target
+  // Step 2: per-ring clustering and curvature filter.
+  double ring_eps_m = 0.08;        ///< DBSCAN radius along a ring
+  int ring_min_points = 3;
+  double ring_max_circle_radius_m = 0.30;  ///< flatter arcs are walls, ducts, cables
+  double ring_min_circle_radius_m = 0.03;
+  // Step 4: clusters and the sphere test.
+  double cluster_eps_m = 0.30;     ///< paper: target diameter
+  int cluster_min_points = 4;
+  double sphere_j_m = 0.03;        ///< eq. 7 threshold J on the mean radial residual
+  double radius_tolerance_m = 0.05;///< |fitted radius - radius| allowed for the free-radius fit
+  // Refined mode.
+  double range_noise_m = 0.02;     ///< range noise sigma used for the fix covariance
+  double ransac_inlier_m = 0.04;   ///< MSAC inlier band for the known-radius fit
+  int ransac_iterations = 64;
+  double tracking_gate_m = 0.6;    ///< search radius around the predicted centre
+  double max_rms_residual_m = 0.05;///< a sphere whose fit is worse is a look-alike
+  bool motion_compensation = true;
+  bool tracking = true;
+  std::array<BodyBox, 4> body_mask{};  ///< boxes with min == max are unused
+  int body_mask_count = 0;
+};
+
+}  // namespace rhpos::perception

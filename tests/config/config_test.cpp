@@ -1,0 +1,130 @@
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "config/loader.hpp"
+
+using namespace rhpos::config;
+
+namespace {
+std::string bad(const std::string& name) { return std::string(RHPOS_SOURCE_DIR) + "/tests/config/bad/" + name; }
+std::string rig() { return std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml"; }
+}  // namespace
+
+TEST(Config, PaperRigLoadsWithTheRigsValues) {
+  const auto r = load_config_file(rig());
+  ASSERT_TRUE(r.ok()) << format_errors(r.errors, rig());
+  const Config& c = r.config;
+  EXPECT_DOUBLE_EQ(c.survey.tunnel.azimuth_deg, 270.13);
+  EXPECT_DOUBLE_EQ(c.survey.tunnel.cross_fall_deg, 0.25);
+  ASSERT_EQ(c.survey.targets.size(), 1u);
+  EXPECT_DOUBLE_EQ(c.survey.targets[0].latitude_deg, 34.2641234);
+  ASSERT_EQ(c.lidar.units.size(), 3u);
+  EXPECT_EQ(c.lidar.units[0].name, "left");
+  EXPECT_EQ(c.lidar.units[1].port, 3368);
+  EXPECT_EQ(c.lidar.units[2].port, 4368);
+  EXPECT_DOUBLE_EQ(c.lidar.units[0].extrinsics.rotation_deg.yaw, 180.0);
+  EXPECT_DOUBLE_EQ(c.lidar.units[1].extrinsics.position_m[1], -3.10);
+  EXPECT_EQ(c.ins.protocol, InsProtocol::kGpfpd);
+  EXPECT_DOUBLE_EQ(c.target.radius_m, 0.15);
+  EXPECT_EQ(c.outputs.can.base_id, 0x300u);
+  EXPECT_EQ(c.perception.body_mask_count, 1);
+  EXPECT_DOUBLE_EQ(c.perception.body_mask[0].max_m[2], 0.85);
+}
+
+TEST(Config, DefaultsFillWhatTheFileLeavesOut) {
+  const auto r = load_config_file(bad("minimal-valid.yaml"));
+  ASSERT_TRUE(r.ok()) << format_errors(r.errors, "minimal");
+  EXPECT_EQ(r.config.lidar.units[0].profile, LidarProfile::kGu16);
+  EXPECT_DOUBLE_EQ(r.config.perception.wall_gate_m, 0.3);  // the paper's value
+  EXPECT_DOUBLE_EQ(r.config.fusion.gate_chi2, 11.34);
+  EXPECT_EQ(r.config.outputs.modbus.port, 502);
+}
+
+TEST(Config, DumpLoadsBackToTheSameValues) {
+  const auto r = load_config_file(rig());
+  ASSERT_TRUE(r.ok());
+  const std::string text = dump_config(r.config);
+  const auto again = load_config_text(text, "dump");
+  ASSERT_TRUE(again.ok()) << format_errors(again.errors, "dump") << text;
+  EXPECT_EQ(dump_config(again.config), text);
+  EXPECT_EQ(again.config.lidar.units[2].extrinsics.rotation_deg.pitch, 10.667);
+}
+
+struct BadCase {
+  const char* file;
+  size_t errors;
+  const char* message;  // a line of the formatted output must contain this
+};
+
+class BrokenConfig : public ::testing::TestWithParam<BadCase> {};
+
+TEST_P(BrokenConfig, NamesPathLineFoundAndExpected) {
+  const BadCase& c = GetParam();
+  const auto r = load_config_file(bad(c.file));
+  ASSERT_EQ(r.errors.size(), c.errors) << format_errors(r.errors, c.file);
+  const std::string text = format_errors(r.errors, c.file);
+  EXPECT_NE(text.find(c.message), std::string::npos) << text;
+  for (const auto& e : r.errors) {
+    EXPECT_GT(e.line, 0) << format_error(e, c.file);
+    EXPECT_FALSE(e.found.empty());
+    EXPECT_FALSE(e.expected.empty());
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Files, BrokenConfig,
+    ::testing::Values(
+        BadCase{"missing-key.yaml", 1,
+                "missing-key.yaml:3: survey.tunnel.grade_deg: found the key missing, expected a number in -45..45 deg"},
+        BadCase{"wrong-type.yaml", 1,
+                "wrong-type.yaml:8: lidar.units[0].port: found 'twenty', expected an integer in 1..65535"},
+        BadCase{"out-of-range.yaml", 1, "out-of-range.yaml:10: ins.baud: found '300', expected an integer in 9600..921600"},
+        BadCase{"unknown-key.yaml", 1,
+                "unknown-key.yaml:10: fusion.gate_chi: found unknown key 'gate_chi', expected a known key (did you mean 'gate_chi2'?)"},
+        BadCase{"syntax-error.yaml", 1, "syntax-error.yaml:3: found a YAML syntax error"},
+        BadCase{"two-errors.yaml", 2, "two-errors.yaml:2: survey.tunnel.azimuth_deg: found '400', expected a number in 0..360 deg"}),
+    [](const auto& info) {
+      std::string n = info.param.file;
+      n = n.substr(0, n.find('.'));
+      for (auto& ch : n) if (ch == '-') ch = '_';
+      return n;
+    });
+
+TEST(Config, BothErrorsOfOneFileAreReported) {
+  const auto r = load_config_file(bad("two-errors.yaml"));
+  const std::string text = format_errors(r.errors, "two-errors.yaml");
+  EXPECT_NE(text.find("two-errors.yaml:9: lidar.units[0].profil: found unknown key 'profil', expected a known key (did you mean 'profile'?)"),
+            std::string::npos) << text;
+}
+
+TEST(Config, MissingFileIsAnErrorNotAThrow) {
+  const auto r = load_config_file("/nonexistent/rhpos.yaml");
+  ASSERT_EQ(r.errors.size(), 1u);
+  EXPECT_NE(format_errors(r.errors, "x").find("no readable file at '/nonexistent/rhpos.yaml'"), std::string::npos);
+}
+
+TEST(Config, CrossFieldChecksCatchDuplicatePorts) {
+  const std::string text = R"(
+survey:
+  tunnel: {azimuth_deg: 270, grade_deg: 0, cross_fall_deg: 0}
+  targets: [{id: 1, latitude_deg: 34, longitude_deg: 108, altitude_m: 400}]
+lidar:
+  units:
+    - {name: a, port: 2368}
+    - {name: b, port: 2368}
+)";
+  const auto r = load_config_text(text, "dup");
+  ASSERT_EQ(r.errors.size(), 1u);
+  EXPECT_NE(format_errors(r.errors, "dup").find("lidar.units[1].port: found port 2368 already used by lidar.units[0]"),
+            std::string::npos) << format_errors(r.errors, "dup");
+}
+
+TEST(Config, WrongSectionShapesAreErrors) {
+  const auto r = load_config_text("survey: 5\nlidar: [1, 2]\n", "shape");
+  ASSERT_EQ(r.errors.size(), 2u) << format_errors(r.errors, "shape");
+  EXPECT_EQ(r.errors[0].path, "survey");
+  EXPECT_EQ(r.errors[0].expected, "a map");
+  EXPECT_EQ(r.errors[1].path, "lidar");
+}

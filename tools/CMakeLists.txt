@@ -1,0 +1,19 @@
+# Libraries behind the rhpos tool (simulator, evaluation, ...), one per subfolder, then the tool.
+foreach(sub simulator replay evaluate)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
+    add_subdirectory(${sub})
+  endif()
+endforeach()
+
+# rhpos: one executable; each subcommand is a tools/rhpos/cmd_*.cpp that registers itself and
+# adds the libraries it needs to RHPOS_TOOL_LIBS in its folder's CMakeLists (or here).
+file(GLOB RHPOS_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rhpos/*.cpp)
+add_executable(rhpos ${RHPOS_TOOL_SOURCES})
+target_link_libraries(rhpos PRIVATE rhpos_config Threads::Threads)
+foreach(lib rhpos_fusion rhpos_perception rhpos_lidar rhpos_ins rhpos_modbus rhpos_can rhpos_simulator
+            rhpos_replay rhpos_evaluate rhpos_pipeline)
+  if(TARGET ${lib})
+    target_link_libraries(rhpos PRIVATE ${lib})
+  endif()
+endforeach()
+install(TARGETS rhpos RUNTIME DESTINATION bin)

@@ -1,0 +1,95 @@
+#include <algorithm>
+#include <cstdio>
+#include <exception>
+#include <string>
+#include <vector>
+
+#include "tools/rhpos/command.hpp"
+
+namespace rhpos::tool {
+
+std::vector<Command>& commands() {
+  static std::vector<Command> all;
+  return all;
+}
+
+Args Args::parse(const std::vector<std::string>& args, const std::vector<std::string>& flags) {
+  Args out;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a.size() > 2 && a.rfind("--", 0) == 0) {
+      std::string name = a.substr(2), value;
+      const auto eq = name.find('=');
+      if (eq != std::string::npos) {
+        value = name.substr(eq + 1);
+        name = name.substr(0, eq);
+      } else if (std::find(flags.begin(), flags.end(), name) == flags.end()) {
+        if (i + 1 >= args.size()) {
+          out.error = "option --" + name + " needs a value";
+          return out;
+        }
+        value = args[++i];
+      }
+      out.options.emplace_back(name, value);
+    } else {
+      out.positional.push_back(a);
+    }
+  }
+  return out;
+}
+
+bool Args::has(const std::string& name) const {
+  return std::any_of(options.begin(), options.end(), [&](const auto& o) { return o.first == name; });
+}
+
+std::string Args::get(const std::string& name, const std::string& fallback) const {
+  for (const auto& o : options)
+    if (o.first == name) return o.second;
+  return fallback;
+}
+
+std::vector<std::string> Args::unknown(const std::vector<std::string>& known) const {
+  std::vector<std::string> out;
+  for (const auto& o : options)
+    if (std::find(known.begin(), known.end(), o.first) == known.end()) out.push_back(o.first);
+  return out;
+}
+
+}  // namespace rhpos::tool
+
+namespace {
+void usage(FILE* to) {
+  std::fprintf(to, "usage: rhpos SUBCOMMAND [ARGS]\n\nsubcommands:\n");
+  auto cmds = rhpos::tool::commands();
+  std::sort(cmds.begin(), cmds.end(), [](const auto& a, const auto& b) { return std::string(a.name) < b.name; });
+  for (const auto& c : cmds) std::fprintf(to, "  %-60s %s\n", c.usage, c.summary);
+  std::fprintf(to, "\n'rhpos SUBCOMMAND --help' shows a subcommand's usage.\n");
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace rhpos::tool;
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
+    usage(argc < 2 ? stderr : stdout);
+    return argc < 2 ? kExitUsage : kExitOk;
+  }
+  const std::string name = argv[1];
+  for (const auto& c : commands()) {
+    if (name != c.name) continue;
+    std::vector<std::string> args(argv + 2, argv + argc);
+    if (std::find(args.begin(), args.end(), "--help") != args.end()) {
+      std::printf("usage: rhpos %s\n%s\n", c.usage, c.summary);
+      return kExitOk;
+    }
+    try {
+      return c.run(args);
+    } catch (const std::exception& e) {
+      // A last line of defence: user errors are reported by the subcommands themselves.
+      std::fprintf(stderr, "rhpos %s: %s\n", c.name, e.what());
+      return kExitUserError;
+    }
+  }
+  std::fprintf(stderr, "rhpos: unknown subcommand '%s'\n\n", name.c_str());
+  usage(stderr);
+  return kExitUsage;
+}
