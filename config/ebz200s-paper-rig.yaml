@@ -107,6 +107,7 @@ fusion:
   accel_correlation_time_s: 60.0  # T_c of the Gauss-Markov acceleration error (tau = -1/T_c)
   accel_error_sigma_mps2: 0.0002  # driving noise of the acceleration error
   accel_bias_sigma_mps2: 0.0005   # initial std of the constant acceleration bias
+  velocity_error_sigma_mps_per_sqrt_s: 0.001  # full mode: random walk of the INS velocity error
   initial_position_sigma_m: 0.5   # initial position std
   initial_velocity_sigma_mps: 0.05  # initial velocity std
   fix_sigma_m: 0.02               # fix std when perception gives no covariance (paper mode)

@@ -114,6 +114,7 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("accel_correlation_time_s", f.accel_correlation_time_s, {0.1, 1e6, "s", "T_c of the Gauss-Markov acceleration error"});
   v.number("accel_error_sigma_mps2", f.accel_error_sigma_mps2, {0, 10, "m/s^2", "driving noise of the acceleration error"});
   v.number("accel_bias_sigma_mps2", f.accel_bias_sigma_mps2, {0, 10, "m/s^2", "initial std of the constant bias"});
+  v.number("velocity_error_sigma_mps_per_sqrt_s", f.velocity_error_sigma_mps_per_sqrt_s, {0, 10, "m/s/sqrt(s)", "full mode: random walk of the INS velocity error"});
   v.number("initial_position_sigma_m", f.initial_position_sigma_m, {0.001, 100, "m", "initial position std"});
   v.number("initial_velocity_sigma_mps", f.initial_velocity_sigma_mps, {0.0001, 10, "m/s", "initial velocity std"});
   v.number("fix_sigma_m", f.fix_sigma_m, {0.001, 10, "m", "fix std when perception gives none"});

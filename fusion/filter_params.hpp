@@ -12,6 +12,7 @@ struct FilterParams {
   double accel_correlation_time_s = 60.0;  ///< T_c of the Gauss-Markov acceleration error; tau = -1/T_c
   double accel_error_sigma_mps2 = 2e-4;    ///< driving noise of the acceleration error
   double accel_bias_sigma_mps2 = 5e-4;     ///< initial std of the constant bias da0
+  double velocity_error_sigma_mps_per_sqrt_s = 1e-3;  ///< full mode: random walk of the INS velocity error
   double initial_position_sigma_m = 0.5;
   double initial_velocity_sigma_mps = 0.05;
   double fix_sigma_m = 0.02;               ///< R of a fix when perception gives no covariance (paper mode)

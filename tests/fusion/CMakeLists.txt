@@ -1,0 +1,2 @@
+rhpos_add_test(frames_test SOURCES frames_test.cpp LIBS rhpos_fusion)
+rhpos_add_test(position_eskf_test SOURCES position_eskf_test.cpp LIBS rhpos_fusion)
