@@ -1,0 +1,58 @@
+#pragma once
+/// The daemon's health: a snapshot of every counter, turned into the one-line summary (log,
+/// systemd STATUS=, `rhpos status`) and into JSON (`rhpos status --json`).
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "fusion/pose.hpp"
+
+namespace rhpos::daemon {
+
+struct UnitHealth {
+  std::string name;
+  double packets_per_s = 0;
+  uint64_t packets = 0;
+  uint64_t errors = 0;          ///< bad payloads, flags, azimuth jumps, ... (driver counters)
+  uint64_t revolutions = 0;
+  uint64_t revolutions_dropped = 0;  ///< skipped by perception to take a newer one, or refused when full
+  bool quiet = false;           ///< no packet within the unit's silence timeout
+};
+
+struct Health {
+  double uptime_s = 0;
+  std::vector<UnitHealth> units;
+  double ins_rate_hz = 0;
+  uint64_t ins_samples = 0;
+  uint64_t ins_errors = 0;      ///< bad checksums, malformed sentences, device errors
+  bool ins_lost = false;
+  double fix_rate_hz = 0;
+  uint64_t fixes = 0;
+  uint64_t fixes_rejected = 0;
+  double last_fix_age_s = -1;   ///< -1: no fix yet
+  uint64_t poses = 0;
+  double pose_rate_hz = 0;
+  fusion::FusedPose pose;
+  uint64_t modbus_requests = 0;
+  int modbus_clients = 0;
+  uint64_t modbus_errors = 0;
+  bool modbus_enabled = false;
+  uint64_t can_frames = 0;
+  uint64_t can_errors = 0;
+  bool can_enabled = false;
+  uint64_t ins_dropped = 0;       ///< INS samples refused by a full queue
+  uint64_t data_path_allocations = 0;  ///< counted only when a malloc hook is linked
+  std::string realtime = "off";   ///< "granted", "partial", "not granted" or "off"
+};
+
+/// "fused", "dead-reckoning", "lidar-only", "initialising", "degraded" or "no pose".
+std::string filter_mode_name(uint32_t status_bits, uint64_t poses);
+
+/// One line, for the log and STATUS= (no newline).
+std::string format_health_line(const Health& health);
+
+/// One JSON object (no newline); field names follow Health.
+std::string format_health_json(const Health& health);
+
+}  // namespace rhpos::daemon

@@ -1,0 +1,151 @@
+#include <gtest/gtest.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <thread>
+
+#include "daemon/health.hpp"
+#include "daemon/heartbeat.hpp"
+#include "daemon/notify.hpp"
+#include "daemon/status_socket.hpp"
+
+namespace rhpos::daemon {
+namespace {
+
+Health sample_health() {
+  Health h;
+  h.units = {{"left", 754.2, 7542, 3, 100, 0, false}, {"centre", 0, 0, 0, 0, 0, true}};
+  h.ins_rate_hz = 100.04;
+  h.ins_errors = 2;
+  h.fix_rate_hz = 9.9;
+  h.fixes = 99;
+  h.last_fix_age_s = 0.042;
+  h.poses = 1000;
+  h.pose.status = fusion::kStatusFusedValid | fusion::kStatusLidarFixFresh | fusion::kStatusInsOk;
+  h.pose.x_m = 0.125;
+  h.modbus_enabled = true;
+  h.modbus_requests = 12;
+  h.modbus_clients = 1;
+  h.can_enabled = false;
+  return h;
+}
+
+TEST(Health, TheLineNamesEveryUnitAndTheFilterMode) {
+  const std::string line = format_health_line(sample_health());
+  EXPECT_NE(line.find("left 754 pkt/s 3 err"), std::string::npos) << line;
+  EXPECT_NE(line.find("centre 0 pkt/s 0 err QUIET"), std::string::npos) << line;
+  EXPECT_NE(line.find("INS 100.0 Hz 2 err"), std::string::npos) << line;
+  EXPECT_NE(line.find("fixes 9.9/s, last 0.04 s ago"), std::string::npos) << line;
+  EXPECT_NE(line.find("filter fused"), std::string::npos) << line;
+  EXPECT_NE(line.find("modbus 12 req 1 cli"), std::string::npos) << line;
+  EXPECT_NE(line.find("can off"), std::string::npos) << line;
+  EXPECT_EQ(line.find('\n'), std::string::npos);
+}
+
+TEST(Health, FilterModeFollowsTheStatusBits) {
+  EXPECT_EQ(filter_mode_name(0, 0), "no pose");
+  EXPECT_EQ(filter_mode_name(fusion::kStatusInitialising, 1), "initialising");
+  EXPECT_EQ(filter_mode_name(fusion::kStatusDeadReckoning | fusion::kStatusDegraded, 1), "dead-reckoning");
+  EXPECT_EQ(filter_mode_name(fusion::kStatusLidarOnly, 1), "lidar-only");
+  EXPECT_EQ(filter_mode_name(fusion::kStatusFusedValid | fusion::kStatusDegraded, 1), "fused-degraded");
+}
+
+TEST(Health, JsonCarriesTheCounters) {
+  auto h = sample_health();
+  h.units[0].name = "a\"b";
+  const std::string j = format_health_json(h);
+  EXPECT_EQ(j.front(), '{');
+  EXPECT_EQ(j.back(), '}');
+  EXPECT_NE(j.find("\"name\":\"a\\\"b\""), std::string::npos) << j;
+  EXPECT_NE(j.find("\"packets\":7542"), std::string::npos) << j;
+  EXPECT_NE(j.find("\"filter_mode\":\"fused\""), std::string::npos) << j;
+  EXPECT_NE(j.find("\"last_fix_age_s\":0.042"), std::string::npos) << j;
+}
+
+TEST(StatusSocket, AnswersTextAndJsonAndReplacesAStaleSocket) {
+  const std::string path = testing::TempDir() + "rhpos-status-test.sock";
+  { StatusSocket stale(path); }  // leaves nothing behind
+  // A stale socket file from a crashed run:
+  {
+    const int fd = socket(AF_UNIX, SOCK_STREAM, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::snprintf(a.sun_path, sizeof(a.sun_path), "%s", path.c_str());
+    ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)), 0);
+    close(fd);
+  }
+  StatusSocket server(path);
+  ASSERT_GE(server.fd(), 0) << server.error();
+  std::atomic<bool> stop{false};
+  std::thread loop([&] {
+    while (!stop.load()) {
+      server.serve([] { return std::string("the line"); }, [] { return std::string("{\"a\":1}"); });
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+  });
+  std::string reply, error;
+  ASSERT_TRUE(query_status(path, "text", reply, error)) << error;
+  EXPECT_EQ(reply, "the line");
+  ASSERT_TRUE(query_status(path, "json", reply, error)) << error;
+  EXPECT_EQ(reply, "{\"a\":1}");
+  stop.store(true);
+  loop.join();
+}
+
+TEST(StatusSocket, NoDaemonGivesAClearError) {
+  std::string reply, error;
+  EXPECT_FALSE(query_status(testing::TempDir() + "no-such-rhposd.sock", "text", reply, error));
+  EXPECT_NE(error.find("cannot reach rhposd"), std::string::npos) << error;
+}
+
+TEST(Heartbeat, StaleThreadsAreNamed) {
+  Heartbeat a, b;
+  const int64_t now = 10'000'000'000;
+  a.beat(now - 100'000'000);
+  b.beat(now - 3'000'000'000);
+  EXPECT_EQ(stale_heartbeats({{"a", &a}, {"b", &b}}, 1.0, now), "b");
+  EXPECT_EQ(stale_heartbeats({{"a", &a}}, 1.0, now), "");
+  Heartbeat never;
+  EXPECT_EQ(stale_heartbeats({{"never", &never}}, 1.0, now), "never");
+}
+
+// The real libsystemd sd_notify against a datagram socket standing in for systemd's.
+TEST(Notifier, SendsTheProtocolMessagesToNotifySocket) {
+  const std::string path = testing::TempDir() + "rhpos-notify-test.sock";
+  unlink(path.c_str());
+  const int fd = socket(AF_UNIX, SOCK_DGRAM, 0);
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  std::snprintf(a.sun_path, sizeof(a.sun_path), "%s", path.c_str());
+  ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)), 0);
+  setenv("NOTIFY_SOCKET", path.c_str(), 1);
+  setenv("WATCHDOG_USEC", "2000000", 1);
+  setenv("WATCHDOG_PID", std::to_string(getpid()).c_str(), 1);
+  Notifier n;
+  EXPECT_TRUE(n.under_systemd());
+  EXPECT_EQ(n.watchdog_usec(), 2000000u);
+  n.ready();
+  n.status("all good");
+  n.watchdog();
+  n.stopping();
+  auto next = [&] {
+    char buf[512] = {};
+    const ssize_t k = recv(fd, buf, sizeof(buf) - 1, 0);
+    return std::string(buf, k > 0 ? static_cast<size_t>(k) : 0);
+  };
+  EXPECT_EQ(next(), "READY=1");
+  EXPECT_EQ(next(), "STATUS=all good");
+  EXPECT_EQ(next(), "WATCHDOG=1");
+  EXPECT_EQ(next(), "STOPPING=1");
+  unsetenv("NOTIFY_SOCKET");
+  unsetenv("WATCHDOG_USEC");
+  unsetenv("WATCHDOG_PID");
+  close(fd);
+  unlink(path.c_str());
+}
+
+}  // namespace
+}  // namespace rhpos::daemon

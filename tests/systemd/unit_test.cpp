@@ -1,0 +1,81 @@
+// systemd/rhposd.service: `systemd-analyze verify` accepts it (with ExecStart pointing at the built
+// rhposd, since verify checks that the binary exists), it carries the directives the daemon relies
+// on, and `systemd-analyze security` rates its exposure below 3.0 ("OK").
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <string>
+
+namespace {
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+int run(const std::string& command, std::string& output) {
+  output.clear();
+  FILE* p = popen((command + " 2>&1").c_str(), "r");
+  if (!p) return -1;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof(buf), p)) > 0) output.append(buf, n);
+  const int status = pclose(p);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+class Unit : public testing::Test {
+ protected:
+  void SetUp() override {
+    std::string out;
+    ASSERT_EQ(run("command -v systemd-analyze", out), 0) << "systemd-analyze is missing: run tools/install-deps";
+    unit_ = read_file(std::string(RHPOS_SOURCE_DIR) + "/systemd/rhposd.service");
+    ASSERT_FALSE(unit_.empty());
+    std::string local = unit_;
+    const std::string daemon = std::string(RHPOS_BINARY_DIR) + "/daemon/rhposd";
+    for (size_t at; (at = local.find("/usr/local/bin/rhposd")) != std::string::npos;)
+      local.replace(at, 21, daemon);
+    dir_ = testing::TempDir() + "rhposd-unit-test";
+    ASSERT_EQ(run("mkdir -p " + dir_, out), 0);
+    std::ofstream(dir_ + "/rhposd.service") << local;
+  }
+  bool has(const std::string& line) const {
+    return std::regex_search(unit_, std::regex("(^|\n)" + line + "(\n|$)"));
+  }
+  std::string unit_, dir_;
+};
+
+TEST_F(Unit, SystemdAnalyzeVerifyAcceptsIt) {
+  std::string out;
+  EXPECT_EQ(run("systemd-analyze verify " + dir_ + "/rhposd.service", out), 0) << out;
+  EXPECT_EQ(out, "") << "verify printed warnings";
+}
+
+TEST_F(Unit, CarriesTheDirectivesTheDaemonReliesOn) {
+  for (const char* line : {"Type=notify", "WatchdogSec=[0-9]+s", "Restart=on-failure", "ProtectSystem=strict",
+                           "NoNewPrivileges=yes", "CapabilityBoundingSet=CAP_NET_BIND_SERVICE",
+                           "RestrictAddressFamilies=AF_INET AF_INET6 AF_UNIX AF_CAN AF_NETLINK",
+                           "DeviceAllow=/dev/ttyUSB0 rw", "LimitRTPRIO=[0-9]+", "RuntimeDirectory=rhposd",
+                           "ExecReload=/bin/kill -HUP \\$MAINPID"})
+    EXPECT_TRUE(has(line)) << "missing: " << line;
+  EXPECT_FALSE(has("RestrictRealtime=(yes|true|1)")) << "SCHED_FIFO threads need real-time scheduling";
+}
+
+TEST_F(Unit, SecurityExposureIsBelowThree) {
+  std::string out;
+  run("systemd-analyze security --offline=yes " + dir_ + "/rhposd.service", out);
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(out, m, std::regex("Overall exposure level for rhposd.service: ([0-9.]+)"))) << out;
+  const double exposure = std::stod(m[1]);
+  std::printf("systemd-analyze security exposure: %.1f\n", exposure);
+  EXPECT_LT(exposure, 3.0) << out;
+}
+
+}  // namespace
