@@ -1,0 +1,446 @@
+#include "drivers/lidar/decoder.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+
+namespace rhpos::lidar {
+
+namespace {
+constexpr double kCdegToRad = std::numbers::pi / 18000.0;
+constexpr size_t kPositionPacketBytes = 512;
+constexpr int64_t kHourUs = 3600LL * 1000000LL;
+/// Drift allowed to the device-to-host offset between two packets (crystal tolerance).
+constexpr double kClockDriftAllowance = 1e-4;
+/// A device-time step this far from the host-time step is a device clock reset, not jitter.
+constexpr double kTimeResetS = 0.5;
+/// A step of more than this many running steps (plus a margin) is a jump: lost packets.
+constexpr double kJumpFactor = 3.0;
+constexpr double kJumpMarginCdeg = 20.0;
+/// The revolution buffer holds this many nominal revolutions before points are dropped.
+constexpr double kReserveFactor = 1.5;
+
+std::string fixed(double v, int decimals) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
+  return buf;
+}
+}  // namespace
+
+const char* counter_name(Counter c) {
+  switch (c) {
+    case Counter::kPackets: return "packets";
+    case Counter::kPoints: return "points";
+    case Counter::kRevolutions: return "revolutions";
+    case Counter::kBadSize: return "bad_size";
+    case Counter::kBadFlag: return "bad_flag";
+    case Counter::kBadAzimuth: return "bad_azimuth";
+    case Counter::kAzimuthJumps: return "azimuth_jumps";
+    case Counter::kOutOfOrder: return "out_of_order";
+    case Counter::kRepeated: return "repeated";
+    case Counter::kSkippedNonData: return "skipped_non_data";
+    case Counter::kTruncatedPcap: return "truncated_pcap";
+    case Counter::kQuiet: return "quiet";
+    case Counter::kTimeResets: return "time_resets";
+    case Counter::kDroppedPartial: return "dropped_partial";
+    case Counter::kOverflowPoints: return "overflow_points";
+    case Counter::kCount: break;
+  }
+  return "unknown";
+}
+
+uint64_t UnitCounters::bad_packets() const {
+  return (*this)[Counter::kBadSize] + (*this)[Counter::kBadFlag] + (*this)[Counter::kBadAzimuth];
+}
+
+std::string ProfileCheck::finding() const {
+  if (!evaluated || !mismatch()) return "";
+  std::string s = std::string("timing does not match the configured ") + profile + " profile:";
+  if (interval_mismatch)
+    s += " packet interval " + fixed(packet_interval_us, 0) + " us where " + profile + " sends every " +
+         fixed(expected_packet_interval_us, 0) + " us;";
+  if (step_mismatch)
+    s += " azimuth step " + fixed(block_step_deg, 3) + " deg per block where " + profile + " at 10 Hz steps " +
+         fixed(expected_block_step_deg, 3) + " deg;";
+  // Which known profile would fit the measured interval (the rotation rate does not change it).
+  const char* fits = nullptr;
+  const double single_us = packet_interval_us * (dual ? 2.0 : 1.0);
+  for (const auto p : {config::LidarProfile::kGu16, config::LidarProfile::kVlp16}) {
+    const auto& tp = timing_profile(p);
+    if (std::fabs(single_us / tp.packet_interval_us() - 1.0) <= kIntervalTolerance) fits = tp.name;
+  }
+  if (fits && interval_mismatch)
+    s += std::string(" the timing fits the ") + fits + " profile: set lidar.units[].profile to " + fits;
+  else if (interval_mismatch)
+    s += " no 16-line profile fits: the unit is probably another model (a 32-laser unit sends every ~553 us);"
+         " check the unit and lidar.units[].profile";
+  else
+    s += " the unit turns at another rate than 10 Hz, or is another model; check its rotation setting";
+  return s;
+}
+
+UnitDecoder::UnitDecoder(const config::LidarUnit& unit, int unit_index, double log_repeat_interval_s)
+    : unit_(unit),
+      unit_index_(unit_index),
+      profile_(timing_profile(unit.profile)),
+      log_(logging::get("lidar")),
+      cut_cdeg_(std::fmod(unit.cut_angle_deg * 100.0, 36000.0)),
+      azimuth_offset_cdeg_(unit.azimuth_offset_deg * 100.0),
+      distance_offset_m_(unit.distance_offset_m) {
+  for (auto& l : limits_) l = std::make_unique<logging::RateLimit>(log_repeat_interval_s);
+  if (!unit_.elevation_deg.empty() && unit_.elevation_deg.size() != kLasers)
+    log_->error("lidar {}: elevation_deg has {} values, expected 16 (one per laser id) or none; using the "
+                "standard table",
+                unit_.name, unit_.elevation_deg.size());
+  const bool custom = unit_.elevation_deg.size() == kLasers;
+  for (int l = 0; l < kLasers; ++l) {
+    const double e = (custom ? unit_.elevation_deg[l] : kStandardElevationDeg[l]) * std::numbers::pi / 180.0;
+    cos_elevation_[l] = std::cos(e);
+    sin_elevation_[l] = std::sin(e);
+  }
+  for (int k = 0; k < kRecordsPerBlock; ++k) azimuth_fraction_[k] = record_azimuth_fraction(profile_, k);
+  for (int b = 0; b < kBlocksPerPacket; ++b)
+    for (int k = 0; k < kRecordsPerBlock; ++k) {
+      time_offset_single_s_[b][k] = record_time_offset_us(profile_, b, k, kReturnModeStrongest) * 1e-6;
+      time_offset_dual_s_[b][k] = record_time_offset_us(profile_, b, k, kReturnModeDual) * 1e-6;
+    }
+  if (cut_cdeg_ < 0) cut_cdeg_ += 36000.0;
+  running_step_cdeg_ = profile_.block_step_deg(kNominalRotationHz) * 100.0;
+  // A nominal revolution of points (every record a return), twice in dual with both returns kept.
+  const double packets_per_rev = 1e6 / (kNominalRotationHz * profile_.packet_interval_us());
+  const double keep = unit_.return_mode == config::ReturnMode::kDual ? 2.0 : 1.0;
+  reserved_points_ = static_cast<size_t>(std::ceil(packets_per_rev * kReserveFactor * keep)) *
+                     kBlocksPerPacket * kRecordsPerBlock;
+  current_.points.reserve(reserved_points_);
+  current_.unit = unit_index_;
+}
+
+template <class Describe>
+void UnitDecoder::warn(Counter c, Describe&& describe) {
+  uint64_t suppressed = 0;
+  if (!limits_[static_cast<size_t>(c)]->allow(suppressed)) return;
+  if (suppressed)
+    log_->warn("lidar {}: {} ({} more of this kind since the last message; {} {} in all)", unit_.name, describe(),
+               suppressed, counters_[static_cast<size_t>(c)].load(), counter_name(c));
+  else
+    log_->warn("lidar {}: {}", unit_.name, describe());
+}
+
+UnitCounters UnitDecoder::counters() const {
+  UnitCounters out;
+  for (size_t i = 0; i < out.value.size(); ++i) out.value[i] = counters_[i].load(std::memory_order_relaxed);
+  return out;
+}
+
+ProfileCheck UnitDecoder::profile_check() const {
+  ProfileCheck c;
+  c.profile = profile_.name;
+  const bool dual = dual_.load(std::memory_order_relaxed);
+  c.dual = dual;
+  c.expected_packet_interval_us = profile_.packet_interval_us() * (dual ? 0.5 : 1.0);
+  c.expected_block_step_deg = profile_.block_step_deg(kNominalRotationHz);
+  c.interval_samples = interval_n_.load(std::memory_order_relaxed);
+  c.step_samples = step_n_.load(std::memory_order_relaxed);
+  if (c.interval_samples) c.packet_interval_us = interval_sum_us_.load(std::memory_order_relaxed) / c.interval_samples;
+  if (c.step_samples) c.block_step_deg = step_sum_cdeg_.load(std::memory_order_relaxed) / c.step_samples / 100.0;
+  c.evaluated = c.interval_samples >= kProfileCheckMinPackets;
+  if (c.evaluated) {
+    c.interval_mismatch =
+        std::fabs(c.packet_interval_us / c.expected_packet_interval_us - 1.0) > kIntervalTolerance;
+    c.step_mismatch = c.step_samples > 0 &&
+                      std::fabs(c.block_step_deg / c.expected_block_step_deg - 1.0) > kBlockStepTolerance;
+  }
+  return c;
+}
+
+void UnitDecoder::update_profile_check() {
+  if (reported_mismatch_.load(std::memory_order_relaxed)) return;
+  if (interval_n_.load(std::memory_order_relaxed) < kProfileCheckMinPackets) return;
+  const ProfileCheck c = profile_check();
+  if (!c.mismatch()) return;
+  reported_mismatch_.store(true, std::memory_order_relaxed);
+  log_->error("lidar {}: {}", unit_.name, c.finding());
+}
+
+void UnitDecoder::note_truncated_capture(const std::string& message) {
+  count(Counter::kTruncatedPcap);
+  warn(Counter::kTruncatedPcap, [&] { return message; });
+}
+
+bool UnitDecoder::check_quiet(double now_s) {
+  if (quiet_reference_s_ < 0) quiet_reference_s_ = now_s;
+  if (!quiet_.load(std::memory_order_relaxed) && now_s - quiet_reference_s_ > unit_.silence_timeout_s) {
+    quiet_.store(true, std::memory_order_relaxed);
+    count(Counter::kQuiet);
+    warn(Counter::kQuiet, [&] {
+      return "no packet for " + fixed(now_s - quiet_reference_s_, 2) + " s (silence_timeout_s " +
+             fixed(unit_.silence_timeout_s, 2) + "): unit quiet; check power, cable and port " +
+             std::to_string(unit_.port);
+    });
+  }
+  return quiet_.load(std::memory_order_relaxed);
+}
+
+void UnitDecoder::drop_partial() {
+  if (prev_rel_cdeg_ >= 0 || !current_.points.empty()) count(Counter::kDroppedPartial);
+  current_.points.clear();
+  prev_rel_cdeg_ = -1;
+  last_block_azimuth_ = -1;
+}
+
+void UnitDecoder::close_revolution(const RevolutionSink& sink, bool at_cut) {
+  if (at_cut) count(Counter::kRevolutions);
+  current_.unit = unit_index_;
+  current_.index = next_revolution_index_++;
+  if (!current_.points.empty()) {
+    current_.t_start_s = current_.points.front().t_s;
+    current_.t_end_s = current_.points.back().t_s;
+  } else {
+    current_.t_start_s = current_.t_end_s = 0;
+  }
+  if (sink) sink(current_);
+  current_.points.clear();
+  if (current_.points.capacity() < reserved_points_) current_.points.reserve(reserved_points_);
+}
+
+bool UnitDecoder::flush(const RevolutionSink& sink) {
+  if (prev_rel_cdeg_ < 0 && current_.points.empty()) return false;
+  close_revolution(sink, false);
+  prev_rel_cdeg_ = -1;
+  return true;
+}
+
+PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_s, const RevolutionSink& sink) {
+  if (payload.size() != kPacketBytes) {
+    if (payload.size() == kPositionPacketBytes) {
+      count(Counter::kSkippedNonData);
+      return PacketOutcome::kSkipped;
+    }
+    count(Counter::kBadSize);
+    warn(Counter::kBadSize, [&] {
+      return "payload of " + std::to_string(payload.size()) + " bytes on port " + std::to_string(unit_.port) +
+             ", expected 1206 (data) or 512 (position); dropped";
+    });
+    return PacketOutcome::kBad;
+  }
+  int bad_block = -1;
+  const PacketError err = parse_packet(payload.data(), payload.size(), raw_, &bad_block);
+  if (err != PacketError::kNone) {
+    const Counter c = err == PacketError::kBadFlag ? Counter::kBadFlag : Counter::kBadAzimuth;
+    count(c);
+    warn(c, [&] {
+      const uint8_t* b = payload.data() + bad_block * kBlockBytes;
+      char detail[96];
+      if (err == PacketError::kBadFlag)
+        std::snprintf(detail, sizeof detail, "block %d flag bytes %02X %02X, expected FF EE", bad_block, b[0], b[1]);
+      else
+        std::snprintf(detail, sizeof detail, "block %d azimuth %u, expected 0-35999 (0.01 degree)", bad_block,
+                      static_cast<unsigned>(b[2] | (b[3] << 8)));
+      return std::string(to_string(err)) + ": " + detail + "; packet dropped";
+    });
+    return PacketOutcome::kBad;
+  }
+
+  // Ordering by device time, unwrapped across the hour.
+  const bool dual = raw_.return_mode == kReturnModeDual;
+  const double span_s = profile_.packet_interval_us() * (dual ? 0.5 : 1.0) * 1e-6;
+  uint64_t device_us = raw_.device_time_us;
+  bool reseed = !have_last_;
+  if (have_last_) {
+    int64_t d = static_cast<int64_t>(raw_.device_time_us) - static_cast<int64_t>(last_device_raw_us_);
+    if (d < -kHourUs / 2) d += kHourUs;
+    if (d > kHourUs / 2) d -= kHourUs;
+    const double host_d = t_recv_s - last_recv_s_;
+    if (d == 0) {
+      count(Counter::kRepeated);
+      warn(Counter::kRepeated, [&] {
+        return "packet with the previous packet's time stamp " + std::to_string(raw_.device_time_us) +
+               " us repeated; dropped";
+      });
+      return PacketOutcome::kDropped;
+    }
+    if (d < 0 && d > -1000000) {
+      count(Counter::kOutOfOrder);
+      warn(Counter::kOutOfOrder, [&] {
+        return "packet stamped " + std::to_string(raw_.device_time_us) + " us arrived after one stamped " +
+               std::to_string(last_device_raw_us_) + " us; dropped";
+      });
+      return PacketOutcome::kDropped;
+    }
+    if (std::fabs(d * 1e-6 - host_d) > kTimeResetS) {
+      count(Counter::kTimeResets);
+      warn(Counter::kTimeResets, [&] {
+        return "device time stepped " + fixed(d * 1e-6, 3) + " s while the host clock stepped " + fixed(host_d, 3) +
+               " s; time mapping re-seeded";
+      });
+      reseed = true;
+      device_us = last_device_us_ + static_cast<uint64_t>(std::max(0.0, host_d) * 1e6);
+    } else {
+      device_us = last_device_us_ + static_cast<uint64_t>(d);
+      const double interval_us = static_cast<double>(d);
+      const double expected_us = profile_.packet_interval_us() * (dual ? 0.5 : 1.0);
+      if (interval_us > 0 && interval_us < 5 * expected_us) {
+        interval_n_.fetch_add(1, std::memory_order_relaxed);
+        interval_sum_us_.store(interval_sum_us_.load(std::memory_order_relaxed) + interval_us,
+                               std::memory_order_relaxed);
+      }
+    }
+    if (host_d > unit_.silence_timeout_s) drop_partial();  // stale points of before the silence
+  }
+  if (quiet_.load(std::memory_order_relaxed)) {
+    quiet_.store(false, std::memory_order_relaxed);
+    log_->info("lidar {}: packets again after a quiet period", unit_.name);
+  }
+  quiet_reference_s_ = t_recv_s;
+  dual_.store(dual, std::memory_order_relaxed);
+
+  const double device_s = static_cast<double>(device_us) * 1e-6;
+  const double sample = t_recv_s - device_s - span_s;
+  if (reseed)
+    offset_s_ = sample;
+  else
+    offset_s_ = std::min(offset_s_ + kClockDriftAllowance * (t_recv_s - last_recv_s_), sample);
+  have_last_ = true;
+  last_device_raw_us_ = raw_.device_time_us;
+  last_device_us_ = device_us;
+  last_recv_s_ = t_recv_s;
+
+  if (first_azimuth_deg_ < 0) {
+    first_azimuth_deg_ = raw_.blocks[0].azimuth_cdeg / 100.0;
+    first_device_time_us_ = raw_.device_time_us;
+  }
+  count(Counter::kPackets);
+  decode_points(raw_, device_s + offset_s_, sink);
+  update_profile_check();
+  return PacketOutcome::kDecoded;
+}
+
+void UnitDecoder::decode_points(const RawPacket& p, double t0_s, const RevolutionSink& sink) {
+  const bool dual = p.return_mode == kReturnModeDual;
+  const int firings = dual ? kBlocksPerPacket / 2 : kBlocksPerPacket;
+  const int stride = dual ? 2 : 1;
+  const auto& time_offset = dual ? time_offset_dual_s_ : time_offset_single_s_;
+  const config::ReturnMode keep = unit_.return_mode;
+  uint64_t points = 0;
+  double step_sum = 0;
+  uint64_t step_n = 0;
+
+  for (int f = 0; f < firings; ++f) {
+    const int b = f * stride;
+    const int az = p.blocks[b].azimuth_cdeg;
+    // Continuity with the previous firing block (of this or the previous packet).
+    if (last_block_azimuth_ >= 0) {
+      const int step = azimuth_step_cdeg(last_block_azimuth_, az);
+      if (step > kJumpFactor * running_step_cdeg_ + kJumpMarginCdeg) {
+        count(Counter::kAzimuthJumps);
+        warn(Counter::kAzimuthJumps, [&] {
+          const bool back = step > 18000;
+          return std::string("azimuth ") + (back ? "went back" : "jumped") + " from " +
+                 fixed(last_block_azimuth_ / 100.0, 2) + " to " + fixed(az / 100.0, 2) + " deg (block " +
+                 std::to_string(b) + "; running step " + fixed(running_step_cdeg_ / 100.0, 2) +
+                 " deg): packets lost or out of order";
+        });
+      } else if (step > 0) {
+        running_step_cdeg_ += 0.1 * (step - running_step_cdeg_);
+        step_sum += step;
+        ++step_n;
+      }
+    }
+    last_block_azimuth_ = az;
+
+    // Azimuth step used to interpolate this block's records: to the next firing block, or from the
+    // previous one for the last block; a jump is replaced by the running step.
+    double d_cdeg;
+    if (f + 1 < firings)
+      d_cdeg = azimuth_step_cdeg(az, p.blocks[b + stride].azimuth_cdeg);
+    else if (f > 0)
+      d_cdeg = azimuth_step_cdeg(p.blocks[b - stride].azimuth_cdeg, az);
+    else
+      d_cdeg = running_step_cdeg_;
+    if (d_cdeg > kJumpFactor * running_step_cdeg_ + kJumpMarginCdeg) d_cdeg = running_step_cdeg_;
+
+    double az0 = az + azimuth_offset_cdeg_;
+    if (az0 < 0) az0 += 36000.0;
+    if (az0 >= 36000.0) az0 -= 36000.0;
+    const double w0 = az0 * kCdegToRad;
+    const double s0 = std::sin(w0), c0 = std::cos(w0);
+    const double d_rad = d_cdeg * kCdegToRad;
+
+    const RawBlock& primary = dual ? p.blocks[b + 1] : p.blocks[b];  // dual: odd block = strongest
+    const RawBlock& last = p.blocks[b];                                // dual: even block = last
+    const auto& times = time_offset[b];
+
+    for (int k = 0; k < kRecordsPerBlock; ++k) {
+      const double frac = azimuth_fraction_[k];
+      double az_k = az0 + d_cdeg * frac;
+      if (az_k >= 36000.0) az_k -= 36000.0;
+      double rel = az_k - cut_cdeg_;
+      if (rel < 0) rel += 36000.0;
+      if (prev_rel_cdeg_ >= 0 && rel + 18000.0 < prev_rel_cdeg_) close_revolution(sink, true);
+      prev_rel_cdeg_ = rel;
+
+      // Small-angle rotation from the block azimuth: the step is below a few degrees.
+      const double dw = d_rad * frac;
+      const double dw2 = dw * dw;
+      const double sd = dw * (1.0 - dw2 * (1.0 / 6.0));
+      const double cd = 1.0 - dw2 * 0.5 * (1.0 - dw2 * (1.0 / 12.0));
+      const double sin_w = s0 * cd + c0 * sd;
+      const double cos_w = c0 * cd - s0 * sd;
+      const int laser = k & (kLasers - 1);
+      const double t_s = t0_s + times[k];
+
+      auto emit = [&](const RawRecord& rec, uint8_t return_index) {
+        if (rec.distance_2mm == 0) return;
+        const double r = rec.distance_2mm * kDistanceUnitM + distance_offset_m_;
+        if (r <= 0) return;
+        if (current_.points.size() >= reserved_points_) {
+          count(Counter::kOverflowPoints);
+          return;
+        }
+        const double h = r * cos_elevation_[laser];
+        perception::LidarPoint& pt = current_.points.emplace_back();
+        pt.x_m = static_cast<float>(h * sin_w);
+        pt.y_m = static_cast<float>(h * cos_w);
+        pt.z_m = static_cast<float>(r * sin_elevation_[laser]);
+        pt.range_m = static_cast<float>(r);
+        pt.azimuth_deg = static_cast<float>(az_k * 0.01);
+        pt.ring = static_cast<uint8_t>(laser);
+        pt.reflectivity = rec.reflectivity;
+        pt.return_index = return_index;
+        pt.t_s = t_s;
+        ++points;
+      };
+
+      if (!dual) {
+        emit(primary.records[k], 0);
+      } else if (keep == config::ReturnMode::kStrongest) {
+        emit(primary.records[k], 0);
+      } else if (keep == config::ReturnMode::kLast) {
+        emit(last.records[k], 0);
+      } else {
+        emit(primary.records[k], 0);
+        if (last.records[k].distance_2mm != primary.records[k].distance_2mm) emit(last.records[k], 1);
+      }
+    }
+  }
+  count(Counter::kPoints, points);
+  if (step_n) {
+    step_n_.fetch_add(step_n, std::memory_order_relaxed);
+    step_sum_cdeg_.store(step_sum_cdeg_.load(std::memory_order_relaxed) + step_sum, std::memory_order_relaxed);
+  }
+}
+
+std::string UnitDecoder::status_line() const {
+  const UnitCounters c = counters();
+  std::string s = unit_.name + " (port " + std::to_string(unit_.port) + ", " + profile_.name + "): ";
+  s += quiet() ? "QUIET; " : "";
+  s += std::to_string(c[Counter::kPackets]) + " packets, " + std::to_string(c[Counter::kRevolutions]) +
+       " revolutions, " + std::to_string(c[Counter::kPoints]) + " points";
+  for (size_t i = static_cast<size_t>(Counter::kBadSize); i < c.value.size(); ++i)
+    if (c.value[i]) s += ", " + std::string(counter_name(static_cast<Counter>(i))) + " " + std::to_string(c.value[i]);
+  const ProfileCheck pc = profile_check();
+  if (pc.mismatch()) s += "; PROFILE MISMATCH: " + pc.finding();
+  return s;
+}
+
+}  // namespace rhpos::lidar
