@@ -98,6 +98,7 @@ struct Modbus {
   int max_clients = 32;
   double idle_timeout_s = 10.0;    ///< a silent client is dropped after this
   double indication_timeout_s = 0.5;  ///< a half frame is abandoned after this
+  bool writes_enabled = true;      ///< the controller may select the target and request re-initialisation
   ModbusRtu rtu;
 };
 

@@ -131,6 +131,7 @@ outputs:
     max_clients: 32               # simultaneous TCP clients
     idle_timeout_s: 10.0          # a silent client is dropped after this
     indication_timeout_s: 0.5     # a half frame is abandoned after this
+    writes_enabled: true          # controller may select the target / request re-initialisation
     rtu:
       device: ""                  # RS-485 serial device; empty: no RTU
       baud: 19200

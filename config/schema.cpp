@@ -140,6 +140,7 @@ void describe_outputs(Visitor& v, Outputs& o) {
     int_field(m, "max_clients", b.max_clients, {1, 1000, "simultaneous TCP clients"});
     m.number("idle_timeout_s", b.idle_timeout_s, {0.1, 3600, "s", "a silent client is dropped after this"});
     m.number("indication_timeout_s", b.indication_timeout_s, {0.01, 60, "s", "a half frame is abandoned after this"});
+    m.boolean("writes_enabled", b.writes_enabled, "controller may write the command registers (docs/modbus.md)");
     m.map("rtu", [&](Visitor& r) {
       r.text("device", b.rtu.device, {"RS-485 serial device; empty: no RTU"});
       int_field(r, "baud", b.rtu.baud, {1200, 921600, "serial baud rate"});

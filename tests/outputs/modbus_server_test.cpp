@@ -1,0 +1,320 @@
+// The Modbus server under hostile and awkward clients: silent, half frames, garbage, pipelined and split
+// frames, malformed PDUs; and Modbus RTU over a pseudo-terminal.
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <modbus/modbus.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <pty.h>
+#include <sys/socket.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <functional>
+
+#include "tests/outputs/modbus_test_support.hpp"
+
+namespace rhpos::modbus {
+namespace {
+
+using testing::RunningServer;
+using Bytes = std::vector<uint8_t>;
+
+int connect_raw(int port) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(port));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  EXPECT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  return fd;
+}
+
+void send_all(int fd, const Bytes& b) { ASSERT_EQ(send(fd, b.data(), b.size(), MSG_NOSIGNAL), static_cast<ssize_t>(b.size())); }
+
+/// Reads what arrives within `wait_ms`; stops early once `want` bytes are in. Sets `closed` on EOF.
+Bytes receive(int fd, size_t want, int wait_ms, bool* closed = nullptr) {
+  Bytes out;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(wait_ms);
+  while (out.size() < want) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now());
+    if (left.count() <= 0) break;
+    pollfd p{fd, POLLIN, 0};
+    if (poll(&p, 1, static_cast<int>(left.count())) <= 0) break;
+    uint8_t buf[512];
+    const ssize_t n = read(fd, buf, sizeof buf);
+    if (n == 0) {
+      if (closed) *closed = true;
+      break;
+    }
+    if (n < 0) break;
+    out.insert(out.end(), buf, buf + n);
+  }
+  return out;
+}
+
+/// Waits (up to 10 s, not a timing assertion) until `done` holds.
+bool eventually(const std::function<bool()>& done) {
+  for (int i = 0; i < 1000; ++i) {
+    if (done()) return true;
+    usleep(10'000);
+  }
+  return done();
+}
+
+Bytes mbap(uint16_t tid, uint8_t unit, const Bytes& pdu) {
+  const auto len = static_cast<uint16_t>(pdu.size() + 1);
+  Bytes b(7 + pdu.size());
+  b[0] = static_cast<uint8_t>(tid >> 8);
+  b[1] = static_cast<uint8_t>(tid);
+  b[4] = static_cast<uint8_t>(len >> 8);
+  b[5] = static_cast<uint8_t>(len);
+  b[6] = unit;
+  std::copy(pdu.begin(), pdu.end(), b.begin() + 7);
+  return b;
+}
+
+/// A libmodbus client read of the test float register; true when it reads 123.456.
+bool client_reads_test_register(int port) {
+  modbus_t* ctx = modbus_new_tcp("127.0.0.1", port);
+  modbus_set_slave(ctx, 1);
+  modbus_set_response_timeout(ctx, 2, 0);
+  bool ok = false;
+  if (modbus_connect(ctx) == 0) {
+    uint16_t r[2];
+    ok = modbus_read_registers(ctx, reg::kTestFloat, 2, r) == 2 && get_f32(r, config::FloatWordOrder::kAbcd) == kTestFloatValue;
+  }
+  modbus_close(ctx);
+  modbus_free(ctx);
+  return ok;
+}
+
+TEST(ModbusServer, SilentClientIsDroppedAfterIdleTimeoutAndBlocksNobody) {
+  config::Modbus cfg;
+  cfg.idle_timeout_s = 0.3;
+  RunningServer server(cfg);
+  const int silent = connect_raw(server.port());
+  EXPECT_TRUE(client_reads_test_register(server.port()));
+  ASSERT_TRUE(eventually([&] { return server.server().counters().idle_drops >= 1; }));
+  bool closed = false;
+  receive(silent, 1, 2000, &closed);
+  EXPECT_TRUE(closed);
+  close(silent);
+  EXPECT_TRUE(client_reads_test_register(server.port()));
+}
+
+TEST(ModbusServer, HalfFrameNeverBlocksOthersAndIsAbandoned) {
+  config::Modbus cfg;
+  cfg.indication_timeout_s = 2.0;
+  RunningServer server(cfg);
+  const int half = connect_raw(server.port());
+  const Bytes request = mbap(7, 1, {0x03, 0x00, 0x3C, 0x00, 0x02});
+  send_all(half, Bytes(request.begin(), request.begin() + 5));
+  ASSERT_TRUE(eventually([&] { return server.server().counters().clients_now == 1; }));
+  for (int i = 0; i < 20; ++i) ASSERT_TRUE(client_reads_test_register(server.port()));
+  // All those reads were served while the half frame was pending.
+  EXPECT_EQ(server.server().counters().timeouts, 0u);
+  ASSERT_TRUE(eventually([&] { return server.server().counters().clients_now == 1; }));
+  EXPECT_EQ(server.server().counters().timeouts, 0u);
+  ASSERT_TRUE(eventually([&] { return server.server().counters().timeouts == 1; }));
+  bool closed = false;
+  receive(half, 1, 2000, &closed);
+  EXPECT_TRUE(closed);
+  close(half);
+}
+
+TEST(ModbusServer, GarbageBytesCloseThatClientOnly) {
+  RunningServer server;
+  const int other = connect_raw(server.port());
+  const int bad = connect_raw(server.port());
+  Bytes garbage;
+  uint32_t s = 12345;
+  for (int i = 0; i < 300; ++i) {
+    s = s * 1103515245u + 12345u;
+    garbage.push_back(static_cast<uint8_t>(s >> 16));
+  }
+  garbage[2] = 0x47;  // not protocol id 0
+  send_all(bad, garbage);
+  bool closed = false;
+  receive(bad, 10000, 3000, &closed);
+  EXPECT_TRUE(closed);
+  close(bad);
+  EXPECT_GE(server.server().counters().malformed, 1u);
+  // The other connection still gets answers.
+  send_all(other, mbap(1, 1, {0x04, 0x00, 0x3C, 0x00, 0x02}));
+  const Bytes r = receive(other, 13, 2000);
+  ASSERT_EQ(r.size(), 13u);
+  EXPECT_EQ(r[7], 0x04);
+  EXPECT_EQ(r[9], 0x42);
+  EXPECT_EQ(r[10], 0xF6);
+  close(other);
+}
+
+TEST(ModbusServer, MalformedPdusGetExceptionsAndTheConnectionLives) {
+  RunningServer server;
+  const int fd = connect_raw(server.port());
+  struct Case {
+    Bytes pdu;
+    uint8_t function, code;
+  };
+  const std::vector<Case> cases = {
+      {{0x03, 0x00, 0x00}, 0x83, 0x03},                          // read request too short
+      {{0x03, 0x00, 0x00, 0x00, 0x00}, 0x83, 0x03},              // zero registers
+      {{0x03, 0x00, 0x00, 0x00, 0x7E}, 0x83, 0x03},              // 126 registers
+      {{0x04, 0xFF, 0xFF, 0x00, 0x02}, 0x84, 0x02},              // address beyond the map
+      {{0x10, 0x00, 0x64, 0x00, 0x02, 0x02, 0x00, 0x01}, 0x90, 0x03},  // byte count disagrees
+      {{0x10, 0x00, 0x64, 0x00, 0x01, 0x02, 0x00}, 0x90, 0x03},  // data cut short
+      {{0x01, 0x00, 0x00, 0x00, 0x01}, 0x81, 0x01},              // coils: not served
+      {{0x2B, 0x0E, 0x01, 0x00}, 0xAB, 0x01},                    // device identification: not served
+      {{0x16, 0x00, 0x64, 0xFF, 0xFF, 0x00, 0x00}, 0x96, 0x01},  // mask write: not served
+  };
+  uint16_t tid = 100;
+  for (const auto& c : cases) {
+    send_all(fd, mbap(++tid, 1, c.pdu));
+    const Bytes r = receive(fd, 9, 2000);
+    ASSERT_EQ(r.size(), 9u) << "function " << int(c.pdu[0]);
+    EXPECT_EQ((r[0] << 8) | r[1], tid);
+    EXPECT_EQ(r[7], c.function);
+    EXPECT_EQ(r[8], c.code) << "function " << int(c.pdu[0]);
+  }
+  EXPECT_EQ(server.server().counters().exceptions, cases.size());
+  close(fd);
+}
+
+TEST(ModbusServer, PipelinedAndSplitFramesAreAnswered) {
+  RunningServer server;
+  const int fd = connect_raw(server.port());
+  Bytes two = mbap(1, 1, {0x03, 0x00, 0x3C, 0x00, 0x02});
+  const Bytes second = mbap(2, 0xFF, {0x03, 0x00, 0x40, 0x00, 0x02});
+  two.insert(two.end(), second.begin(), second.end());
+  send_all(fd, two);
+  const Bytes r = receive(fd, 26, 2000);
+  ASSERT_EQ(r.size(), 26u);
+  EXPECT_EQ(r[1], 1);
+  EXPECT_EQ(r[13 + 1], 2);
+  EXPECT_EQ((r[13 + 9] << 8) | r[13 + 10], kMapVersionValue);
+  EXPECT_EQ((r[13 + 11] << 8) | r[13 + 12], 0);  // word order ABCD
+  // One frame in three pieces.
+  const Bytes f = mbap(3, 1, {0x04, 0x00, 0x10, 0x00, 0x02});
+  send_all(fd, Bytes(f.begin(), f.begin() + 2));
+  usleep(30'000);
+  send_all(fd, Bytes(f.begin() + 2, f.begin() + 8));
+  usleep(30'000);
+  send_all(fd, Bytes(f.begin() + 8, f.end()));
+  const Bytes r3 = receive(fd, 13, 2000);
+  ASSERT_EQ(r3.size(), 13u);
+  EXPECT_EQ((r3[9] << 24) | (r3[10] << 16) | (r3[11] << 8) | r3[12], 125);  // fix age 125 ms
+  close(fd);
+}
+
+TEST(ModbusServer, MaxClientsRefusesTheExtraOne) {
+  config::Modbus cfg;
+  cfg.max_clients = 2;
+  RunningServer server(cfg);
+  const int a = connect_raw(server.port()), b = connect_raw(server.port());
+  ASSERT_TRUE(eventually([&] { return server.server().counters().clients_now == 2; }));
+  const int c = connect_raw(server.port());
+  bool closed = false;
+  receive(c, 1, 2000, &closed);
+  EXPECT_TRUE(closed);
+  EXPECT_EQ(server.server().counters().clients_rejected, 1u);
+  close(a);
+  close(b);
+  close(c);
+}
+
+TEST(ModbusServer, BeforeTheFirstPoseStatusReadsNotValid) {
+  RunningServer server({}, [](fusion::FusedPose&) { return false; });
+  const int fd = connect_raw(server.port());
+  send_all(fd, mbap(1, 1, {0x03, 0x00, 0x0F, 0x00, 0x03}));
+  const Bytes r = receive(fd, 15, 2000);
+  ASSERT_EQ(r.size(), 15u);
+  EXPECT_EQ((r[9] << 8) | r[10], 0);            // status
+  EXPECT_EQ((r[11] << 8) | r[12], 0xFFFF);      // fix age high word: none
+  close(fd);
+}
+
+TEST(ModbusServer, StopReturnsWithClientsConnected) {
+  auto server = std::make_unique<RunningServer>();
+  const int a = connect_raw(server->port());
+  const int b = connect_raw(server->port());
+  send_all(b, {0x00, 0x01, 0x00});
+  ASSERT_TRUE(eventually([&] { return server->server().counters().clients_now == 2; }));
+  server->stop();  // joins the serving thread
+  bool closed = false;
+  server.reset();
+  receive(a, 1, 2000, &closed);
+  EXPECT_TRUE(closed);
+  close(a);
+  close(b);
+}
+
+Bytes rtu(const Bytes& body) {
+  Bytes f = body;
+  const uint16_t crc = crc16_modbus(f.data(), f.size());
+  f.push_back(static_cast<uint8_t>(crc & 0xFF));
+  f.push_back(static_cast<uint8_t>(crc >> 8));
+  return f;
+}
+
+TEST(ModbusServer, CrcOfTheSpecificationExample) {
+  // Modbus over serial line V1.02, 6.2.2: read 2 registers from 0x006B of slave 0x11 ends "76 87".
+  const Bytes f = rtu({0x11, 0x03, 0x00, 0x6B, 0x00, 0x03});
+  EXPECT_EQ(f[6], 0x76);
+  EXPECT_EQ(f[7], 0x87);
+}
+
+TEST(ModbusServer, RtuOverAPseudoTerminal) {
+  int master = -1, slave = -1;
+  char name[256] = {};
+  ASSERT_EQ(openpty(&master, &slave, name, nullptr, nullptr), 0);
+  termios t{};
+  tcgetattr(master, &t);
+  cfmakeraw(&t);
+  tcsetattr(master, TCSANOW, &t);
+  config::Modbus cfg;
+  cfg.rtu.device = name;
+  cfg.rtu.baud = 115200;
+  cfg.unit_id = 7;
+  cfg.indication_timeout_s = 0.3;
+  RunningServer server(cfg);
+
+  const Bytes read_test = rtu({0x07, 0x03, 0x00, 0x3C, 0x00, 0x02});
+  ASSERT_EQ(write(master, read_test.data(), read_test.size()), static_cast<ssize_t>(read_test.size()));
+  Bytes r = receive(master, 9, 2000);
+  ASSERT_EQ(r.size(), 9u);
+  EXPECT_EQ(r, rtu({0x07, 0x03, 0x04, 0x42, 0xF6, 0xE9, 0x79}));
+
+  // A bad CRC and a frame for another unit get no answer; the next good frame does.
+  Bytes bad = read_test;
+  bad[7] ^= 0xFF;
+  ASSERT_EQ(write(master, bad.data(), bad.size()), 8);
+  usleep(50'000);
+  const Bytes other = rtu({0x08, 0x03, 0x00, 0x3C, 0x00, 0x02});
+  ASSERT_EQ(write(master, other.data(), other.size()), 8);
+  EXPECT_TRUE(receive(master, 1, 300).empty());
+  EXPECT_EQ(server.server().counters().malformed, 1u);
+
+  // A half frame is abandoned after the indication timeout; the line then serves again.
+  ASSERT_EQ(write(master, read_test.data(), 3), 3);
+  ASSERT_TRUE(eventually([&] { return server.server().counters().timeouts == 1; }));
+  const Bytes write_target = rtu({0x07, 0x06, 0x00, 0x64, 0x00, 0x02});
+  ASSERT_EQ(write(master, write_target.data(), write_target.size()), 8);
+  r = receive(master, 8, 2000);
+  EXPECT_EQ(r, write_target);  // a write-single reply echoes the request
+  ASSERT_EQ(server.commands().size(), 1u);
+  EXPECT_EQ(server.commands()[0].target_id, 2);
+  // A target that is not surveyed: exception 3.
+  const Bytes write_bad = rtu({0x07, 0x06, 0x00, 0x64, 0x00, 0x09});
+  ASSERT_EQ(write(master, write_bad.data(), write_bad.size()), 8);
+  r = receive(master, 5, 2000);
+  EXPECT_EQ(r, rtu({0x07, 0x86, 0x03}));
+  server.stop();
+  close(slave);
+  close(master);
+}
+
+}  // namespace
+}  // namespace rhpos::modbus

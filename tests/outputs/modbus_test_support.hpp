@@ -1,0 +1,97 @@
+#pragma once
+/// A Modbus server on a loopback ephemeral port, served by its own thread, for the tests.
+
+#include <stdio.h>
+
+#include <array>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "drivers/modbus/server.hpp"
+
+namespace rhpos::modbus::testing {
+
+/// The pose the read tests publish and the register values it must give.
+inline fusion::FusedPose known_pose() {
+  fusion::FusedPose p;
+  p.t_s = 1000.0;
+  p.x_m = 123.456;
+  p.y_m = -2345.678;
+  p.z_m = -0.9;
+  p.yaw_deg = -135.25;
+  p.pitch_deg = 1.5;
+  p.roll_deg = -0.75;
+  p.vx_mps = 0.012;
+  p.vy_mps = -0.034;
+  p.vz_mps = 0.001;
+  p.std_x_m = 0.011;
+  p.std_y_m = 0.022;
+  p.std_z_m = 0.033;
+  p.status = fusion::kStatusFusedValid | fusion::kStatusLidarFixFresh | fusion::kStatusInsOk;
+  p.target_id = 3;
+  p.fix_age_s = 0.125;
+  p.sequence = 42;
+  return p;
+}
+
+class RunningServer {
+ public:
+  /// `pose` null: the known pose. Settings not given keep the config defaults except the address.
+  explicit RunningServer(config::Modbus cfg = {}, PoseSource pose = nullptr) {
+    cfg.address = "127.0.0.1";
+    if (cfg.port == 502) cfg.port = 0;
+    if (!pose) pose = [](fusion::FusedPose& p) {
+      p = known_pose();
+      return true;
+    };
+    server_ = std::make_unique<Server>(cfg, std::vector<int>{1, 2, 3}, std::move(pose), [this](const Command& c) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      commands_.push_back(c);
+    });
+    std::string error;
+    opened_ = server_->open(error);
+    EXPECT_TRUE(opened_) << error;
+    if (opened_) thread_ = std::thread([this] { server_->run(); });
+  }
+  ~RunningServer() { stop(); }
+  void stop() {
+    server_->stop();
+    if (thread_.joinable()) thread_.join();
+  }
+  int port() const { return server_->tcp_port(); }
+  Server& server() { return *server_; }
+  std::vector<Command> commands() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return commands_;
+  }
+
+ private:
+  std::unique_ptr<Server> server_;
+  std::thread thread_;
+  bool opened_ = false;
+  std::mutex mutex_;
+  std::vector<Command> commands_;
+};
+
+/// Runs a shell command; returns its stdout and sets `status` to its exit status.
+inline std::string run_command(const std::string& cmd, int& status) {
+  std::string out;
+  FILE* f = popen(cmd.c_str(), "r");
+  if (!f) {
+    status = -1;
+    return out;
+  }
+  std::array<char, 4096> buf{};
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), f)) > 0) out.append(buf.data(), n);
+  const int rc = pclose(f);
+  status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  return out;
+}
+
+}  // namespace rhpos::modbus::testing
