@@ -1,1 +1,2 @@
 rhpos_add_test(ins_sentence_test SOURCES sentence_test.cpp LIBS rhpos_ins)
+rhpos_add_test(ins_capture_test SOURCES capture_test.cpp LIBS rhpos_ins)
