@@ -11,3 +11,15 @@ if(TARGET rhpos_modbus)
   rhpos_add_test(modbus_peers_test SOURCES modbus_peers_test.cpp LIBS rhpos_modbus)
   target_compile_definitions(modbus_peers_test PRIVATE RHPOS_DEBIAN_PYTHON="${RHPOS_DEBIAN_PYTHON}")
 endif()
+
+if(TARGET rhpos_can)
+  rhpos_add_test(can_codec_test SOURCES can_codec_test.cpp LIBS rhpos_can)
+  rhpos_add_test(can_dbc_test SOURCES can_dbc_test.cpp LIBS rhpos_can)
+  # The DBC decoder is the npm package candied, installed once into the build folder (needs npm and
+  # the registry; the folder is ignored by git like the rest of build-*/).
+  add_test(NAME outputs_candied_install
+           COMMAND sh -c "test -f npm/node_modules/candied/package.json || npm install --prefix npm --no-audit --no-fund --loglevel=error candied@2.2.0"
+           WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+  set_tests_properties(outputs_candied_install PROPERTIES FIXTURES_SETUP candied TIMEOUT 300)
+  set_tests_properties(can_dbc_test PROPERTIES FIXTURES_REQUIRED candied)
+endif()

@@ -1,0 +1,61 @@
+#pragma once
+/// Cyclic CAN publisher of the fused pose: every 1/rate_hz it pulls the latest pose and sends the six
+/// frames of frame_codec.hpp to its sink(s). One thread calls run(); stop() returns at once and run()
+/// ends within one cycle or 50 ms, whichever is shorter.
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "config/config.hpp"
+#include "drivers/can/frame_sink.hpp"
+#include "fusion/pose.hpp"
+
+namespace rhpos::can {
+
+/// Fills the pose and returns true, or false while there is none yet (nothing is sent then).
+using PoseSource = std::function<bool(fusion::FusedPose&)>;
+
+struct PublisherStatus {
+  uint64_t cycles = 0;            ///< cycles sent (one pose each)
+  uint64_t cycles_without_pose = 0;
+  uint64_t frames_sent = 0;
+  uint64_t frames_failed = 0;     ///< a sink refused the frame (see the sink line)
+  uint64_t overruns = 0;          ///< cycles started late by more than a period (skipped ahead)
+  std::vector<std::string> sinks; ///< FrameSink::describe() of each sink
+};
+
+class Publisher {
+ public:
+  /// Sinks are not owned; they are used only from the thread that calls run() or publish().
+  Publisher(const config::Can& cfg, PoseSource pose, std::vector<FrameSink*> sinks);
+  ~Publisher();
+  Publisher(const Publisher&) = delete;
+  Publisher& operator=(const Publisher&) = delete;
+
+  /// Sends one cycle for `pose` now; returns the frames every sink accepted.
+  int publish(const fusion::FusedPose& pose, int64_t t_unix_ns);
+  /// Publishes at cfg.rate_hz until stop().
+  void run();
+  void stop();
+  /// A copy, safe from any thread.
+  PublisherStatus status() const;
+
+ private:
+  void snapshot();
+
+  config::Can cfg_;
+  PoseSource pose_source_;
+  std::vector<FrameSink*> sinks_;
+  uint8_t alive_ = 0;
+  int wake_fd_ = -1;
+  std::atomic<bool> stopping_{false};
+  PublisherStatus working_;
+  mutable std::mutex mutex_;
+  PublisherStatus shared_;
+};
+
+}  // namespace rhpos::can
