@@ -125,8 +125,11 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("gyro_noise_dps_per_sqrt_hz", f.gyro_noise_dps_per_sqrt_hz, {0, 10, "deg/s/sqrt(Hz)", "strapdown gyro white noise"});
   v.number("accel_noise_mps2_per_sqrt_hz", f.accel_noise_mps2_per_sqrt_hz, {0, 10, "m/s^2/sqrt(Hz)", "strapdown accelerometer white noise"});
   v.number("gyro_bias_sigma_dps", f.gyro_bias_sigma_dps, {0, 10, "deg/s", "strapdown initial gyro bias std"});
+  v.number("accel_bias_walk_mps2_per_sqrt_s", f.accel_bias_walk_mps2_per_sqrt_s, {0, 1, "m/s^2/sqrt(s)", "strapdown accelerometer bias instability"});
+  v.number("gyro_bias_walk_dps_per_sqrt_s", f.gyro_bias_walk_dps_per_sqrt_s, {0, 1, "deg/s/sqrt(s)", "strapdown gyro bias instability"});
   v.number("zupt_speed_mps", f.zupt_speed_mps, {0, 1, "m/s", "below this the machine stands still"});
   v.number("zupt_sigma_mps", f.zupt_sigma_mps, {1e-6, 1, "m/s", "zero-velocity update std"});
+  v.number("handover_relax_mps", f.handover_relax_mps, {0, 1, "m/s", "a target re-anchored at a handover moves back to its survey this fast"});
 }
 
 void describe_outputs(Visitor& v, Outputs& o) {

@@ -49,7 +49,8 @@ PositionEskf DelayedFixFilter::at(double t_s) const {
   return f;
 }
 
-DelayedFixResult DelayedFixFilter::apply_fix(double t_fix, const Eigen::Vector3d& z, const Eigen::Matrix3d& R) {
+DelayedFixResult DelayedFixFilter::apply_fix(double t_fix, const Eigen::Vector3d& z, const Eigen::Matrix3d& R,
+                                             double gate_chi2) {
   DelayedFixResult out;
   if (!started_ || nodes_.empty() || t_fix < nodes_.front().t_s) {
     out.outcome = FixOutcome::kTooOld;
@@ -80,7 +81,7 @@ DelayedFixResult DelayedFixFilter::apply_fix(double t_fix, const Eigen::Vector3d
   }
   f.predict(t_fix - t);
   t = t_fix;
-  const FixUpdate u = f.update(z, R, params_.gate_chi2);
+  const FixUpdate u = f.update(z, R, gate_chi2);
   out.nis = u.nis;
   if (!u.accepted) {
     out.outcome = FixOutcome::kRejectedGate;

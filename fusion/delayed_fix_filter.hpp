@@ -29,7 +29,9 @@ class DelayedFixFilter {
   void advance_to(double t_s);
   /// Applies z = p_lidar(t_fix) - p_ins(t_fix) at t_fix. t_fix older than the history is refused;
   /// t_fix later than the last advance is refused too (the INS must cover the fix time).
-  DelayedFixResult apply_fix(double t_fix_s, const Eigen::Vector3d& z_m, const Eigen::Matrix3d& R_m2);
+  /// `gate_chi2` <= 0 opens the gate (the first fix, when the INS alone may be far off).
+  DelayedFixResult apply_fix(double t_fix_s, const Eigen::Vector3d& z_m, const Eigen::Matrix3d& R_m2,
+                             double gate_chi2);
 
   /// Estimate at the last advance time.
   const PositionEskf& now() const { return filter_; }

@@ -240,7 +240,7 @@ TEST(DelayedFixFilter, FixDelayedBy100msGivesTheSameEstimateAsOnTime) {
     d.advance_to(ti);
     // Each fix arrives 100 ms after the time it describes.
     while (next < s.fixes.size() && s.fixes[next].first + 0.1 <= ti + 1e-12) {
-      const DelayedFixResult r = d.apply_fix(s.fixes[next].first, s.fixes[next].second, R);
+      const DelayedFixResult r = d.apply_fix(s.fixes[next].first, s.fixes[next].second, R, p.gate_chi2);
       accepted += r.outcome == FixOutcome::kAccepted;
       ++next;
     }
@@ -262,8 +262,8 @@ TEST(DelayedFixFilter, UsingTheFixAsIfOnArrivalIsWorseThanAligning) {
     aligned.advance_to(ti);
     naive.advance_to(ti);
     while (next < s.fixes.size() && s.fixes[next].first + 0.1 <= ti + 1e-12) {
-      aligned.apply_fix(s.fixes[next].first, s.fixes[next].second, R);
-      naive.apply_fix(ti, s.fixes[next].second, R);
+      aligned.apply_fix(s.fixes[next].first, s.fixes[next].second, R, p.gate_chi2);
+      naive.apply_fix(ti, s.fixes[next].second, R, p.gate_chi2);
       ++next;
     }
   }
@@ -277,10 +277,10 @@ TEST(DelayedFixFilter, RefusesFixesOutsideTheHistory) {
   DelayedFixFilter d(p);
   const Eigen::Matrix3d R = 0.02 * 0.02 * Eigen::Matrix3d::Identity();
   for (int k = 0; k <= 200; ++k) d.advance_to(k * 0.01);
-  EXPECT_EQ(d.apply_fix(1.0, Eigen::Vector3d::Zero(), R).outcome, FixOutcome::kTooOld);
-  EXPECT_EQ(d.apply_fix(2.5, Eigen::Vector3d::Zero(), R).outcome, FixOutcome::kInFuture);
-  EXPECT_EQ(d.apply_fix(1.8, Eigen::Vector3d::Zero(), -R).outcome, FixOutcome::kBadCovariance);
-  EXPECT_EQ(d.apply_fix(1.8, Eigen::Vector3d::Zero(), R).outcome, FixOutcome::kAccepted);
+  EXPECT_EQ(d.apply_fix(1.0, Eigen::Vector3d::Zero(), R, p.gate_chi2).outcome, FixOutcome::kTooOld);
+  EXPECT_EQ(d.apply_fix(2.5, Eigen::Vector3d::Zero(), R, p.gate_chi2).outcome, FixOutcome::kInFuture);
+  EXPECT_EQ(d.apply_fix(1.8, Eigen::Vector3d::Zero(), -R, p.gate_chi2).outcome, FixOutcome::kBadCovariance);
+  EXPECT_EQ(d.apply_fix(1.8, Eigen::Vector3d::Zero(), R, p.gate_chi2).outcome, FixOutcome::kAccepted);
 }
 
 }  // namespace
