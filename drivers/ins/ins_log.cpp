@@ -66,4 +66,23 @@ std::string format_ins_log_line(double t_s, std::string_view sentence) {
   return format_ins_log_line(static_cast<int64_t>(std::llround(t_s * 1e6)), sentence);
 }
 
+InsLogReader::InsLogReader(const std::string& path) : in_(path, std::ios::binary) {
+  if (!in_) error_ = "cannot open " + path + " for reading";
+}
+
+std::optional<InsLogLine> InsLogReader::next() {
+  if (!ok()) return std::nullopt;
+  while (std::getline(in_, line_)) {
+    ++line_no_;
+    std::string_view l(line_);
+    while (!l.empty() && (l.back() == '\r' || l.back() == '\n')) l.remove_suffix(1);
+    if (l.empty() || l.front() == '#') continue;
+    std::string why;
+    if (auto parsed = parse_ins_log_line(l, &why)) return parsed;
+    ++bad_lines_;
+    last_error_ = "line " + std::to_string(line_no_) + ": " + why;
+  }
+  return std::nullopt;
+}
+
 }  // namespace rhpos::ins

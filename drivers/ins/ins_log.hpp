@@ -4,6 +4,7 @@
 /// Seconds are those of the host clock (CLOCK_MONOTONIC when live), microseconds exactly six digits.
 
 #include <cstdint>
+#include <fstream>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -28,5 +29,28 @@ std::string format_ins_log_line(int64_t t_us, std::string_view sentence);
 
 /// Same with the time in seconds, rounded to the microsecond.
 std::string format_ins_log_line(double t_s, std::string_view sentence);
+
+/// Streams an ins.log file for replay: sentence lines in file order with their times. Empty and `#`
+/// lines are passed over; a line that is not `<seconds>.<microseconds> <sentence>` is counted in
+/// bad_lines(), described in last_error() (with its line number), and skipped.
+class InsLogReader {
+ public:
+  explicit InsLogReader(const std::string& path);
+  /// False when the file could not be opened; error() says why.
+  bool ok() const { return error_.empty(); }
+  const std::string& error() const { return error_; }
+
+  /// The next sentence line; nullopt at the end of the file. The view is valid until the next call.
+  std::optional<InsLogLine> next();
+
+  uint64_t line_number() const { return line_no_; }
+  uint64_t bad_lines() const { return bad_lines_; }
+  const std::string& last_error() const { return last_error_; }
+
+ private:
+  std::ifstream in_;
+  std::string line_, error_, last_error_;
+  uint64_t line_no_ = 0, bad_lines_ = 0;
+};
 
 }  // namespace rhpos::ins

@@ -2,7 +2,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <deque>
+#include <fstream>
 
 #include "drivers/ins/gpfpd.hpp"
 #include "drivers/ins/ins_log.hpp"
@@ -312,6 +314,35 @@ TEST(InsLog, ParsesAndFormatsLines) {
   EXPECT_FALSE(parse_ins_log_line("1234.000250 ", &error));
   EXPECT_TRUE(has_ins_log_prefix("0.000001 $X"));
   EXPECT_FALSE(has_ins_log_prefix("$GPGGA,1.000000 x"));
+}
+
+TEST(InsLog, ReaderStreamsAFile) {
+  const std::string path = ::testing::TempDir() + "/rhpos_ins_log_reader_test.log";
+  {
+    std::ofstream out(path, std::ios::binary);
+    out << "# recorded by a test\n"
+        << format_ins_log_line(int64_t{5000001}, "$GPHDT,,T*1B") << "\n"
+        << "\n"
+        << "garbage line\n"
+        << format_ins_log_line(int64_t{5000002}, "$GPHDT,,T*1B") << "\r\n";
+  }
+  InsLogReader r(path);
+  ASSERT_TRUE(r.ok()) << r.error();
+  auto a = r.next();
+  ASSERT_TRUE(a);
+  EXPECT_EQ(a->t_us, 5000001);
+  EXPECT_EQ(a->sentence, "$GPHDT,,T*1B");
+  auto b = r.next();
+  ASSERT_TRUE(b);
+  EXPECT_EQ(b->t_us, 5000002);
+  EXPECT_EQ(b->sentence, "$GPHDT,,T*1B");
+  EXPECT_EQ(r.bad_lines(), 1u);
+  EXPECT_EQ(r.last_error().rfind("line 4: ", 0), 0u) << r.last_error();
+  EXPECT_FALSE(r.next());
+  std::remove(path.c_str());
+  InsLogReader missing(path);
+  EXPECT_FALSE(missing.ok());
+  EXPECT_NE(missing.error().find(path), std::string::npos);
 }
 
 }  // namespace
