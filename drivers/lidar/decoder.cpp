@@ -1,5 +1,6 @@
 #include "drivers/lidar/decoder.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
@@ -12,6 +13,9 @@ constexpr size_t kPositionPacketBytes = 512;
 constexpr int64_t kHourUs = 3600LL * 1000000LL;
 /// Drift allowed to the device-to-host offset between two packets (crystal tolerance).
 constexpr double kClockDriftAllowance = 1e-4;
+/// The offset falls towards a smaller latency at most this fast (1 ms per second): slow enough that
+/// point times never go back between packets (gu16 leaves 6 us after its last record).
+constexpr double kOffsetSlew = 1e-3;
 /// A device-time step this far from the host-time step is a device clock reset, not jitter.
 constexpr double kTimeResetS = 0.5;
 /// A step of more than this many running steps (plus a margin) is a jump: lost packets.
@@ -296,10 +300,12 @@ PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_
 
   const double device_s = static_cast<double>(device_us) * 1e-6;
   const double sample = t_recv_s - device_s - span_s;
-  if (reseed)
+  if (reseed) {
     offset_s_ = sample;
-  else
-    offset_s_ = std::min(offset_s_ + kClockDriftAllowance * (t_recv_s - last_recv_s_), sample);
+  } else {
+    const double dt = std::max(0.0, t_recv_s - last_recv_s_);
+    offset_s_ = std::clamp(sample, offset_s_ - kOffsetSlew * dt, offset_s_ + kClockDriftAllowance * dt);
+  }
   have_last_ = true;
   last_device_raw_us_ = raw_.device_time_us;
   last_device_us_ = device_us;

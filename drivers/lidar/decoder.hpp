@@ -5,8 +5,9 @@
 /// Notes for a maintainer:
 /// - Time: the device time stamp is the first firing of the packet (VLP-16 manual). Device time is
 ///   mapped to the host clock of the receive stamps by the smallest observed latency
-///   (receive - end of packet), allowed to drift 100 ppm, so point times do not inherit the
-///   network jitter. A device-time jump that the host clock does not see re-seeds the mapping.
+///   (receive - end of packet): a late packet raises the offset by at most 100 ppm (clock drift),
+///   an early one lowers it by at most 1 ms/s, so point times neither inherit the network jitter
+///   nor ever go back. A device-time jump that the host clock does not see re-seeds the mapping.
 /// - Dual return (0x39): blocks come in pairs with one azimuth; the even block holds the last
 ///   return, the odd block the strongest (VLP-16 manual). `return_mode` of the unit selects what is
 ///   kept; in dual, a last return equal to the strongest is dropped as a duplicate.

@@ -1,2 +1,6 @@
 rhpos_add_test(lidar_packet_test SOURCES packet_test.cpp LIBS rhpos_lidar)
 rhpos_add_test(lidar_pcap_test SOURCES pcap_test.cpp LIBS rhpos_lidar)
+rhpos_add_test(lidar_decoder_test SOURCES decoder_test.cpp LIBS rhpos_lidar)
+rhpos_add_test(lidar_real_capture_test SOURCES real_capture_test.cpp LIBS rhpos_lidar)
+rhpos_add_test(lidar_decode_cli_test SOURCES decode_cli_test.cpp LIBS)
+add_dependencies(lidar_decode_cli_test rhpos)
