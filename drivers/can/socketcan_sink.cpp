@@ -97,6 +97,10 @@ void SocketCanSink::read_error_frames() {
   for (;;) {
     canfd_frame f{};
     const ssize_t n = ::recv(sock_, &f, sizeof f, MSG_DONTWAIT);
+    if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) {
+      fail(errno, "interface event");  // e.g. ENETDOWN: the interface was taken down
+      return;
+    }
     if (n <= 0) return;
     if ((f.can_id & CAN_ERR_FLAG) && (f.can_id & CAN_ERR_BUSOFF)) {
       ++status_.bus_off;

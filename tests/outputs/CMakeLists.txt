@@ -23,3 +23,16 @@ if(TARGET rhpos_can)
   set_tests_properties(outputs_candied_install PROPERTIES FIXTURES_SETUP candied TIMEOUT 300)
   set_tests_properties(can_dbc_test PROPERTIES FIXTURES_REQUIRED candied)
 endif()
+
+# SocketCAN in a real kernel: Debian's kernel under QEMU (TCG) with vcan, the publisher and candump.
+if(TARGET rhpos_can)
+  add_executable(can_vcan_publisher can_vcan_publisher.cpp)
+  target_link_libraries(can_vcan_publisher PRIVATE rhpos_can Threads::Threads)
+  find_program(RHPOS_QEMU qemu-system-x86_64)
+  if(RHPOS_QEMU)
+    add_test(NAME outputs_vcan_qemu
+             COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vcan_qemu.sh $<TARGET_FILE:can_vcan_publisher>
+                     ${PROJECT_BINARY_DIR}/vcan-qemu)
+    set_tests_properties(outputs_vcan_qemu PROPERTIES TIMEOUT 300 LABELS qemu)
+  endif()
+endif()

@@ -1,0 +1,116 @@
+#!/usr/bin/env bash
+# SocketCAN for real: boots Debian 12's kernel under QEMU (TCG, no KVM needed) with a small initramfs,
+# creates vcan0, runs the rhpos CAN publisher while candump (can-utils) logs, and compares what candump
+# saw with what the publisher sent. A second phase takes vcan0 down and up under the publisher and
+# checks it counts the failure, reopens, and that candump sees every frame sent after the reopen.
+#
+# usage: vcan_qemu.sh PUBLISHER WORK_DIR
+#   PUBLISHER  the can_vcan_publisher executable (links rhpos_can)
+#   WORK_DIR   scratch folder in the build tree; the kernel is cached in WORK_DIR/cache
+# Needs: apt-get (first run only: downloads the kernel package, nothing is installed), dpkg,
+# qemu-system-x86_64, busybox-static, cpio, iproute2, can-utils. Prints "VCAN-TEST: PASS" or FAIL.
+set -euo pipefail
+
+publisher=$(realpath "$1")
+work=$(realpath -m "$2")
+cache="$work/cache"
+mkdir -p "$cache"
+
+for tool in qemu-system-x86_64 cpio dpkg apt-get ip candump; do
+  command -v "$tool" >/dev/null || { echo "VCAN-TEST: FAIL: $tool not found (tools/install-deps installs it)"; exit 1; }
+done
+[[ -x /bin/busybox ]] || { echo "VCAN-TEST: FAIL: /bin/busybox (busybox-static) not found"; exit 1; }
+
+# The kernel package the linux-image-amd64 metapackage names, e.g. linux-image-6.1.0-58-amd64.
+pkg=$(apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/ {print $2; exit}')
+[[ -n "$pkg" ]] || { echo "VCAN-TEST: FAIL: apt-cache names no kernel for linux-image-amd64 (apt-get update?)"; exit 1; }
+kdir="$cache/$pkg"
+modules=(can can-raw can-dev vcan)  # insmod order: can-dev and vcan need can
+if [[ ! -f "$kdir/vmlinuz" ]]; then
+  echo "vcan_qemu: fetching $pkg into $cache"
+  rm -rf "$cache/unpack" "$kdir" && mkdir -p "$cache/unpack" "$kdir"
+  (cd "$cache" && apt-get download "$pkg" >/dev/null 2>&1) || { echo "VCAN-TEST: FAIL: apt-get download $pkg failed"; exit 1; }
+  dpkg -x "$cache/${pkg}"_*.deb "$cache/unpack"
+  cp "$cache/unpack"/boot/vmlinuz-* "$kdir/vmlinuz"
+  for m in "${modules[@]}"; do
+    f=$(find "$cache/unpack/lib/modules" -name "$m.ko" -o -name "$m.ko.xz" -o -name "$m.ko.zst" | head -n 1)
+    [[ -n "$f" ]] || { echo "VCAN-TEST: FAIL: module $m not in $pkg"; exit 1; }
+    case "$f" in
+      *.xz) xz -dc "$f" > "$kdir/$m.ko" ;;
+      *.zst) zstd -qdc "$f" > "$kdir/$m.ko" ;;
+      *) cp "$f" "$kdir/$m.ko" ;;
+    esac
+  done
+  rm -rf "$cache/unpack" "$cache/${pkg}"_*.deb  # keep only what the test boots
+fi
+
+# The initramfs: busybox, the modules, ip, candump, the publisher and their shared libraries.
+root="$work/root"
+rm -rf "$root" && mkdir -p "$root"/{bin,sbin,usr/bin,modules,proc,sys,dev,tmp}
+cp /bin/busybox "$root/bin/busybox"
+cp "$kdir"/*.ko "$root/modules/"
+ip_bin=$(command -v ip)
+candump_bin=$(command -v candump)
+cp "$ip_bin" "$root/sbin/ip"
+cp "$candump_bin" "$root/usr/bin/candump"
+cp "$publisher" "$root/can_vcan_publisher"
+for b in "$ip_bin" "$candump_bin" "$publisher"; do
+  for lib in $(ldd "$b" | grep -o '/[^ ]*'); do
+    mkdir -p "$root$(dirname "$lib")"
+    cp -L "$lib" "$root$lib"
+  done
+done
+
+cat > "$root/init" <<'EOF'
+#!/bin/busybox sh
+/bin/busybox --install -s /bin
+export PATH=/bin:/sbin:/usr/bin
+mount -t proc proc /proc
+mount -t sysfs sys /sys
+mount -t devtmpfs dev /dev
+result() { echo "VCAN-TEST: $* (guest uptime $(cut -d" " -f1 /proc/uptime) s)"; poweroff -f; }
+for m in can can-raw can-dev vcan; do insmod /modules/$m.ko || result "FAIL: insmod $m.ko"; done
+ip link add dev vcan0 type vcan || result "FAIL: ip link add dev vcan0 type vcan"
+ip link set dev vcan0 up || result "FAIL: ip link set dev vcan0 up"
+untime() { sed 's/^([0-9.]*) //' "$1"; }
+
+# Phase 1: 50 cycles (300 frames); candump must see exactly what was sent.
+candump -L vcan0 > /tmp/seen1.log &
+dump=$!
+sleep 0.3
+/can_vcan_publisher vcan0 50 /tmp/sent1.log || result "FAIL: publisher phase 1 exited $?"
+sleep 0.3
+kill -INT $dump; wait $dump
+untime /tmp/seen1.log > /tmp/seen1.txt
+sent1=$(wc -l < /tmp/sent1.log); seen1=$(wc -l < /tmp/seen1.txt)
+echo "vcan: phase 1 sent $sent1 frames, candump saw $seen1"
+cmp -s /tmp/sent1.log /tmp/seen1.txt || { diff /tmp/sent1.log /tmp/seen1.txt | head -n 20; result "FAIL: phase 1 candump differs"; }
+[ "$sent1" -eq 300 ] || result "FAIL: phase 1 sent $sent1 frames, expected 300"
+
+# Phase 2: vcan0 goes down and up under the publisher. candump stops on ENETDOWN; restart it.
+( while :; do candump -L vcan0 >> /tmp/seen2.log 2>/dev/null; sleep 0.01; done ) &
+loop=$!
+sleep 0.3
+/can_vcan_publisher vcan0 40 /tmp/sent2.log --bounce || result "FAIL: publisher phase 2 exited $?"
+sleep 0.3
+kill $loop; killall -INT candump; sleep 0.1
+untime /tmp/seen2.log > /tmp/seen2.txt
+sent2=$(wc -l < /tmp/sent2.log); seen2=$(wc -l < /tmp/seen2.txt)
+echo "vcan: phase 2 sent $sent2 frames around a down/up, candump saw $seen2"
+cmp -s /tmp/sent2.log /tmp/seen2.txt || { diff /tmp/sent2.log /tmp/seen2.txt | head -n 20; result "FAIL: phase 2 candump differs"; }
+result "PASS: candump saw all $sent1 + $sent2 frames exactly as sent; down/up detected and reopened"
+EOF
+chmod +x "$root/init"
+(cd "$root" && find . | cpio -o -H newc --quiet) | gzip -1 > "$work/initramfs.gz"
+
+# TCG on purpose: CI runners have no /dev/kvm. -no-reboot turns a panic into an exit.
+log="$work/console.log"
+timeout 240 qemu-system-x86_64 -accel tcg -m 512M -nographic -no-reboot -nic none \
+  -kernel "$kdir/vmlinuz" -initrd "$work/initramfs.gz" \
+  -append "console=ttyS0 panic=-1 quiet loglevel=3" < /dev/null > "$log" 2>&1 || true
+tr -d '\r' < "$log" | grep -E '^(vcan|VCAN-TEST|can_vcan_publisher)' || true
+if grep -q 'VCAN-TEST: PASS' "$log"; then
+  exit 0
+fi
+grep -q 'VCAN-TEST: FAIL' "$log" || { echo "VCAN-TEST: FAIL: no result from the guest; console:"; tail -n 30 "$log"; }
+exit 1
