@@ -1,0 +1,163 @@
+# rhposd configuration: the paper's rig.
+# An EBZ200S boom-type roadheader with three 16-line GUL50 units bolted on the left, centre and right
+# of the roof plate, looking back at a 30 cm sphere hung from the roof centre line behind the
+# machine, and a SIRIUS-F002 fibre-optic strapdown INS in the INS box, parallel to the body.
+# Frames and angle conventions: body B is X right, Y forward, Z up, origin at the centre of the
+# machine's main frame; eq. 2 angles (yaw, pitch, roll) in degrees; lengths in metres.
+# Every key is listed with its default where the rig does not need another value.
+# `rhposd --config FILE --check` validates a file and prints every key it resolved.
+
+survey:
+  tunnel:                         # the mine survey of the tunnel axis (+Y toward the cutting face)
+    azimuth_deg: 270.13           # heading of +Y, clockwise from north (the paper's test tunnel)
+    grade_deg: 0.02               # pitch of +Y, rising positive
+    cross_fall_deg: 0.25          # roll of the tunnel cross-section
+  targets:                        # surveyed spheres; the first centre is the tunnel origin
+    - id: 1
+      latitude_deg: 34.2641234    # WGS-84 latitude of the sphere centre
+      longitude_deg: 108.9412345  # WGS-84 longitude
+      altitude_m: 412.35          # ellipsoidal height
+
+target:
+  radius_m: 0.15                  # 30 cm diameter sphere: at least two laser lines hit it
+
+lidar:
+  receive_buffer_bytes: 8388608   # SO_RCVBUF per unit socket
+  units:
+    # The units spin about their Z axis; yaw 180 looks back along -Y of the body. The pitches differ by
+    # 2/3 degree so the three units' rings interleave on the target (2 degree ring spacing / 3).
+    - name: left
+      profile: gu16               # firing timing: gu16 (GUL50 family) or vlp16
+      bind_address: 0.0.0.0       # local address of the UDP socket
+      port: 2368                  # UDP destination port of this unit
+      cut_angle_deg: 0            # a revolution ends when the azimuth passes this angle
+      return_mode: strongest      # strongest, last or dual (returns kept in dual mode)
+      position_m: [-0.80, -3.00, 1.00]   # optical centre in the body frame
+      rotation_deg: {yaw: 180.0, pitch: 9.333, roll: 0.0}   # R_L_B by eq. 2
+      elevation_deg: []           # 16 per-laser elevations by laser id; empty: the standard table
+      azimuth_offset_deg: 0.0     # added to every azimuth (calibration)
+      distance_offset_m: 0.0      # added to every nonzero range (calibration)
+      silence_timeout_s: 0.5      # no packet this long: the unit is reported quiet
+    - name: centre
+      profile: gu16
+      bind_address: 0.0.0.0
+      port: 3368
+      cut_angle_deg: 0
+      return_mode: strongest
+      position_m: [0.00, -3.10, 1.05]
+      rotation_deg: {yaw: 180.0, pitch: 10.0, roll: 0.0}
+      elevation_deg: []
+      azimuth_offset_deg: 0.0
+      distance_offset_m: 0.0
+      silence_timeout_s: 0.5
+    - name: right
+      profile: gu16
+      bind_address: 0.0.0.0
+      port: 4368
+      cut_angle_deg: 0
+      return_mode: strongest
+      position_m: [0.80, -3.00, 1.00]
+      rotation_deg: {yaw: 180.0, pitch: 10.667, roll: 0.0}
+      elevation_deg: []
+      azimuth_offset_deg: 0.0
+      distance_offset_m: 0.0
+      silence_timeout_s: 0.5
+
+ins:
+  device: /dev/ttyUSB0            # serial device of the INS
+  baud: 115200                    # 9600-921600, 8N1
+  protocol: gpfpd                 # gpfpd ($GPFPD and $GTIMU) or nmea (GGA + PASHR)
+  position_m: [0.50, 1.00, 0.20]  # lever arm: INS origin in the body frame
+  rotation_deg: {yaw: 0.0, pitch: 0.0, roll: 0.0}   # mounting misalignment R_I_B (the INS is parallel to the body)
+  flip_pitch: false               # negate the INS pitch (units differ in sign)
+  flip_roll: false                # negate the INS roll
+  expected_rate_hz: 100           # navigation sentence rate
+  timeout_s: 0.5                  # no sample this long: INS lost
+  use_imu: true                   # read $GTIMU raw IMU (needed by fusion mode strapdown)
+
+body:
+  reference_point_m: [0.0, -4.8, -0.9]   # published point: the tail "second origin" of the paper's tests
+
+perception:
+  mode: refined                   # paper (method.md steps 1-5) or refined (ours)
+  wall_gate_m: 0.3                # paper: drop points within 0.3 m of walls, roof, floor
+  min_range_m: 0.5                # closer returns are dust or the machine
+  max_range_m: 20.0               # farther returns are dropped
+  ring_eps_m: 0.08                # DBSCAN radius along a ring
+  ring_min_points: 3              # DBSCAN core size along a ring
+  ring_max_circle_radius_m: 0.3   # flatter ring arcs (walls, duct, cables) are dropped
+  ring_min_circle_radius_m: 0.03  # tighter ring arcs are dropped
+  cluster_eps_m: 0.3              # paper: DBSCAN radius = target diameter
+  cluster_min_points: 4           # fewest points of a sphere candidate
+  sphere_j_m: 0.03                # eq. 7 threshold J on the mean radial residual
+  radius_tolerance_m: 0.05        # allowed |fitted radius - radius|
+  range_noise_m: 0.02             # range noise sigma, for the fix covariance
+  ransac_inlier_m: 0.04           # MSAC inlier band of the known-radius fit
+  ransac_iterations: 64           # MSAC hypotheses per candidate
+  tracking_gate_m: 0.6            # search radius around the predicted target centre
+  max_rms_residual_m: 0.05        # a worse sphere fit is a look-alike
+  motion_compensation: true       # bring target points to one time with the INS motion
+  tracking: true                  # search around the predicted target first
+  body_mask:                      # the machine's own body in the units' view (body frame boxes)
+    - min_m: [-1.4, -5.2, -1.0]
+      max_m: [1.4, 5.2, 0.85]
+
+fusion:
+  mode: full                      # paper (12 states at the LiDAR rate), full (ours) or strapdown (raw IMU)
+  accel_correlation_time_s: 60.0  # T_c of the Gauss-Markov acceleration error (tau = -1/T_c)
+  accel_error_sigma_mps2: 0.0002  # driving noise of the acceleration error
+  accel_bias_sigma_mps2: 0.0005   # initial std of the constant acceleration bias
+  velocity_error_sigma_mps_per_sqrt_s: 0.001  # full mode: random walk of the INS velocity error
+  initial_position_sigma_m: 0.5   # initial position std
+  initial_velocity_sigma_mps: 0.05  # initial velocity std
+  fix_sigma_m: 0.02               # fix std when perception gives no covariance (paper mode)
+  gate_chi2: 11.34                # innovation gate, chi-square 3 dof at 99 %
+  history_s: 1.0                  # INS samples and states kept for delayed fixes
+  fix_timeout_s: 1.0              # no fix this long: dead reckoning, flagged
+  ins_timeout_s: 0.5              # no INS sample this long: INS lost, flagged
+  gyro_noise_dps_per_sqrt_hz: 0.001       # strapdown: gyro white noise
+  accel_noise_mps2_per_sqrt_hz: 0.0005    # strapdown: accelerometer white noise
+  gyro_bias_sigma_dps: 0.01       # strapdown: initial gyro bias std
+  zupt_speed_mps: 0.005           # strapdown: below this the machine stands still
+  zupt_sigma_mps: 0.002           # strapdown: zero-velocity update std
+
+outputs:
+  modbus:
+    enabled: true
+    address: 0.0.0.0              # TCP listen address
+    port: 502                     # Modbus TCP port
+    unit_id: 1                    # unit (slave) id
+    float_word_order: abcd        # abcd (high word first) or cdab
+    max_clients: 32               # simultaneous TCP clients
+    idle_timeout_s: 10.0          # a silent client is dropped after this
+    indication_timeout_s: 0.5     # a half frame is abandoned after this
+    writes_enabled: true          # controller may select the target / request re-initialisation
+    rtu:
+      device: ""                  # RS-485 serial device; empty: no RTU
+      baud: 19200
+      parity: N                   # N, E or O
+      data_bits: 8
+      stop_bits: 1
+  can:
+    enabled: true
+    interface: can0               # SocketCAN interface
+    base_id: 0x300                # first 11-bit frame id (docs/rhpos.dbc)
+    rate_hz: 50                   # cyclic frame rate
+    fd: false                     # CAN FD frames
+
+logging:
+  level: info                     # trace, debug, info, warn, error, critical, off
+  repeat_interval_s: 5.0          # repeats of one message are summarised this often
+
+realtime:                         # needs CAP_SYS_NICE / CAP_IPC_LOCK; runs without and logs it
+  mlockall: false
+  lidar: {priority: 0, cpu: -1}   # SCHED_FIFO priority (0: normal scheduler), CPU (-1: any)
+  ins: {priority: 0, cpu: -1}
+  perception: {priority: 0, cpu: -1}
+  fusion: {priority: 0, cpu: -1}
+  modbus: {priority: 0, cpu: -1}
+  can: {priority: 0, cpu: -1}
+
+status:
+  socket_path: /run/rhposd/status.sock   # unix socket read by `rhpos status`
+  log_period_s: 10.0              # health line period in the log
