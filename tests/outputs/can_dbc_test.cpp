@@ -171,8 +171,11 @@ TEST_F(CanDbc, CandiedDecodesThePoseWithTheDbc) {
     EXPECT_EQ(v["Initialising"], (p.status & fusion::kStatusInitialising) ? 1 : 0);
     EXPECT_EQ(v["TargetId"], p.target_id);
     EXPECT_EQ(v["Heartbeat"], static_cast<double>(p.sequence));
-    if (p.fix_age_s < 0) EXPECT_EQ(v["FixAge"], 655.35);  // raw 65535, the DBC's NoFix
-    else EXPECT_NEAR(v["FixAge"], p.fix_age_s, 0.005 + 1e-9);
+    if (p.fix_age_s < 0) {
+      EXPECT_EQ(v["FixAge"], 655.35);  // raw 65535, the DBC's NoFix
+    } else {
+      EXPECT_NEAR(v["FixAge"], p.fix_age_s, 0.005 + 1e-9);
+    }
   }
 }
 

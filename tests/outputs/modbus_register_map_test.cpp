@@ -5,7 +5,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
 #include <limits>
+#include <map>
+#include <sstream>
 
 namespace rhpos::modbus {
 namespace {
@@ -96,6 +99,98 @@ TEST(ModbusRegisterMap, WriteValidation) {
   EXPECT_EQ(check_write(reg::kSelectTarget, {1, 0, 0}, ids, true).result, WriteCheck::Result::kIllegalAddress);
   EXPECT_EQ(check_write(0, {1}, ids, true).result, WriteCheck::Result::kIllegalAddress);
   EXPECT_EQ(check_write(reg::kSelectTarget, {1}, ids, false).result, WriteCheck::Result::kIllegalAddress);
+}
+
+
+/// One CSV line split on commas outside double quotes.
+std::vector<std::string> csv_fields(const std::string& line) {
+  std::vector<std::string> out(1);
+  bool quoted = false;
+  for (char ch : line) {
+    if (ch == '"') quoted = !quoted;
+    else if (ch == ',' && !quoted) out.emplace_back();
+    else out.back() += ch;
+  }
+  return out;
+}
+
+TEST(ModbusRegisterMap, DocumentedCsvAgreesWithTheEncoder) {
+  fusion::FusedPose p;
+  p.x_m = 12.345;
+  p.y_m = -678.901;
+  p.z_m = 0.25;
+  p.yaw_deg = 45.67;
+  p.pitch_deg = -2.5;
+  p.roll_deg = 3.21;
+  p.vx_mps = -0.5;
+  p.vy_mps = 0.123;
+  p.vz_mps = 0.002;
+  p.std_x_m = 0.004;
+  p.std_y_m = 0.012;
+  p.std_z_m = 1.5;
+  p.status = fusion::kStatusFusedValid | fusion::kStatusDegraded;
+  p.target_id = 2;
+  p.fix_age_s = 0.321;
+  p.sequence = 777;
+  const std::map<std::string, double> fields = {
+      {"x_m", p.x_m}, {"y_m", p.y_m}, {"z_m", p.z_m}, {"yaw_deg", p.yaw_deg}, {"pitch_deg", p.pitch_deg},
+      {"roll_deg", p.roll_deg}, {"vx_mps", p.vx_mps}, {"vy_mps", p.vy_mps}, {"vz_mps", p.vz_mps},
+      {"std_x_m", p.std_x_m}, {"std_y_m", p.std_y_m}, {"std_z_m", p.std_z_m},
+      {"status", static_cast<double>(p.status | (2u << 8))}, {"fix_age_s", p.fix_age_s},
+      {"sequence", 777.0}, {"target_id", 2.0}};
+  for (auto order : {FloatWordOrder::kAbcd, FloatWordOrder::kCdab}) {
+    const auto r = encode_pose(p, true, order);
+    std::ifstream in(std::string(RHPOS_SOURCE_DIR) + "/docs/modbus-registers.csv");
+    ASSERT_TRUE(in.good());
+    std::string line;
+    std::getline(in, line);
+    EXPECT_EQ(line, "address,registers,name,type,scale,unit,access,field,description");
+    int rows = 0, checked = 0;
+    std::vector<bool> covered(reg::kHoldingCount, false);
+    while (std::getline(in, line)) {
+      const auto f = csv_fields(line);
+      ASSERT_EQ(f.size(), 9u) << line;
+      const int address = std::stoi(f[0]), count = std::stoi(f[1]);
+      const std::string type = f[3];
+      const double scale = std::stod(f[4]);
+      ASSERT_EQ(count, (type == "int16" || type == "uint16") ? 1 : 2) << line;
+      for (int a = address; a < address + count; ++a) {
+        ASSERT_LT(a, reg::kHoldingCount) << line;
+        EXPECT_FALSE(covered[static_cast<size_t>(a)]) << "register " << a << " listed twice";
+        covered[static_cast<size_t>(a)] = true;
+      }
+      ++rows;
+      if (address >= reg::kReadCount) {
+        EXPECT_NE(f[6].find("read"), std::string::npos);
+        continue;
+      }
+      const uint16_t* at = &r[static_cast<size_t>(address)];
+      double value = 0;
+      if (type == "int16") value = static_cast<int16_t>(at[0]);
+      else if (type == "uint16") value = at[0];
+      else if (type == "int32") value = static_cast<int32_t>(get_u32(at, order));
+      else if (type == "uint32") value = get_u32(at, order);
+      else if (type == "float32") value = get_f32(at, order);
+      else FAIL() << "unknown type " << type;
+      value *= scale;
+      if (f[2] == "test_float") {
+        EXPECT_NEAR(value, 123.456, 1e-5);
+      } else if (f[2] == "test_int32") {
+        EXPECT_EQ(value, 16909060);
+      } else if (f[2] == "word_order") {
+        EXPECT_EQ(value, order == FloatWordOrder::kAbcd ? 0 : 1);
+      }
+      if (f[7].empty()) continue;
+      ASSERT_TRUE(fields.count(f[7])) << "unknown pose field " << f[7];
+      EXPECT_NEAR(value, fields.at(f[7]), type == "float32" ? 1e-4 : scale / 2 + 1e-9) << line;
+      ++checked;
+    }
+    EXPECT_EQ(rows, 36);
+    EXPECT_EQ(checked, 29);
+    for (int a : {reg::kXmm, reg::kStatus, reg::kHeartbeat, reg::kTestFloat, reg::kWordOrder, reg::kSelectTarget,
+                  reg::kReinitialise, reg::kCommandCount})
+      EXPECT_TRUE(covered[static_cast<size_t>(a)]) << "register " << a << " not documented";
+  }
 }
 
 }  // namespace
