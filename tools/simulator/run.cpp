@@ -1,0 +1,329 @@
+#include "tools/simulator/run.hpp"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <time.h>
+
+#include "config/loader.hpp"
+#include "drivers/ins/ins_log.hpp"
+#include "drivers/lidar/pcap.hpp"
+
+#ifndef RHPOS_VERSION
+#define RHPOS_VERSION "unknown"
+#endif
+
+namespace rhpos::sim {
+
+LidarNoise lidar_noise_from(const ScenarioParams& p) {
+  LidarNoise n;
+  n.range_noise_m = p.get("range_noise_m");
+  n.max_range_m = p.get("max_range_m");
+  n.min_range_m = p.get("min_range_m");
+  n.dust_dropout = p.get("dust_dropout");
+  n.dust_spurious = p.get("dust_spurious");
+  n.dust_spurious_max_m = p.get("dust_spurious_max_m");
+  n.target_reflectivity = p.get("target_reflectivity");
+  n.latency_s = p.get("lidar_latency_s");
+  return n;
+}
+
+InsErrorParams ins_errors_from(const ScenarioParams& p) {
+  InsErrorParams e;
+  e.rate_hz = p.get("ins_rate_hz");
+  e.accel_bias_mps2 = p.get("ins_accel_bias_mps2");
+  e.gm_sigma_mps2 = p.get("ins_gm_sigma_mps2");
+  e.gm_time_s = p.get("ins_gm_time_s");
+  e.accel_noise_mps2 = p.get("ins_accel_noise_mps2");
+  e.attitude_noise_deg = p.get("ins_attitude_noise_deg");
+  e.attitude_bias_deg = p.get("ins_attitude_bias_deg");
+  e.heading_bias_deg = p.get("ins_heading_bias_deg");
+  e.gyro_noise_dps = p.get("ins_gyro_noise_dps");
+  e.gyro_bias_dps = p.get("ins_gyro_bias_dps");
+  e.align_s = p.get("ins_align_s");
+  e.latency_s = p.get("ins_latency_s");
+  return e;
+}
+
+TruthRow truth_at(const SimulationSetup& setup, double t) {
+  const BodyPose pose = setup.trajectory->at(t);
+  const auto& r = setup.config.body.reference_point_m;
+  const Eigen::Vector3d p = pose.T_T_B * Eigen::Vector3d(r[0], r[1], r[2]);
+  return {setup.start_time_s + t, p.x(), p.y(), p.z(), pose.ypr_deg.yaw, pose.ypr_deg.pitch, pose.ypr_deg.roll};
+}
+
+namespace {
+
+/// The live outputs: one UDP socket to 127.0.0.1, a pseudo-terminal master, the real-time pacing.
+class LiveSink {
+ public:
+  ~LiveSink() {
+    if (sock_ >= 0) ::close(sock_);
+    if (master_ >= 0) ::close(master_);
+    if (!link_.empty()) std::filesystem::remove(link_);
+  }
+
+  bool open(const std::string& pty_link, std::string& error) {
+    sock_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    if (sock_ < 0) {
+      error = std::string("cannot open a UDP socket: ") + std::strerror(errno);
+      return false;
+    }
+    master_ = ::posix_openpt(O_RDWR | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
+    if (master_ < 0 || ::grantpt(master_) != 0 || ::unlockpt(master_) != 0) {
+      error = std::string("cannot create a pseudo-terminal: ") + std::strerror(errno);
+      return false;
+    }
+    const char* name = ::ptsname(master_);
+    if (!name) {
+      error = "cannot name the pseudo-terminal";
+      return false;
+    }
+    path_ = name;
+    // Raw line discipline: the sentences arrive byte for byte, CR LF untouched, no echo.
+    termios tio{};
+    if (::tcgetattr(master_, &tio) == 0) {
+      ::cfmakeraw(&tio);
+      ::tcsetattr(master_, TCSANOW, &tio);
+    }
+    if (!pty_link.empty()) {
+      std::error_code ec;
+      std::filesystem::remove(pty_link, ec);
+      std::filesystem::create_symlink(path_, pty_link, ec);
+      if (ec) {
+        error = "cannot create the symlink " + pty_link + " -> " + path_ + ": " + ec.message();
+        return false;
+      }
+      link_ = pty_link;
+    }
+    ::clock_gettime(CLOCK_MONOTONIC, &start_);
+    return true;
+  }
+
+  const std::string& path() const { return path_; }
+
+  void wait_until(double t_s) {
+    timespec ts = start_;
+    const double whole = std::floor(t_s);
+    ts.tv_sec += static_cast<time_t>(whole);
+    ts.tv_nsec += static_cast<long>((t_s - whole) * 1e9);
+    if (ts.tv_nsec >= 1000000000L) {
+      ts.tv_sec += 1;
+      ts.tv_nsec -= 1000000000L;
+    }
+    while (::clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+    }
+  }
+
+  bool send_udp(uint16_t port, const uint8_t* data, size_t size) {
+    sockaddr_in to{};
+    to.sin_family = AF_INET;
+    to.sin_port = htons(port);
+    to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    return ::sendto(sock_, data, size, 0, reinterpret_cast<const sockaddr*>(&to), sizeof to) ==
+           static_cast<ssize_t>(size);
+  }
+
+  /// False when the pty could not take the line now (no reader yet, or its buffer is full).
+  bool write_line(const std::string& sentence) {
+    std::string line = sentence + "\r\n";
+    const ssize_t n = ::write(master_, line.data(), line.size());
+    return n == static_cast<ssize_t>(line.size());
+  }
+
+ private:
+  int sock_ = -1;
+  int master_ = -1;
+  std::string path_, link_;
+  timespec start_{};
+};
+
+std::string yaml_number(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.10g", v);
+  return buf;
+}
+
+std::string yaml_quote(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    out += c;
+  }
+  return out + "\"";
+}
+
+bool write_text(const std::filesystem::path& path, const std::string& text, std::string& error) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+  out.close();
+  if (!out) {
+    error = "cannot write " + path.string();
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const RunOptions& options,
+                  RunSummary& summary, std::string& error) {
+  summary = {};
+  summary.duration_s = setup.duration_s;
+  const auto& cfg = setup.config;
+  const ScenarioParams& p = scenario.params;
+  Random rng(options.seed);
+  Random lidar_rng = rng.fork(11);
+  Random ins_rng = rng.fork(12);
+
+  // Units: each with its own phase and a rate a little off nominal (they are not synchronised).
+  const LidarNoise noise = lidar_noise_from(p);
+  std::vector<std::unique_ptr<UnitSimulator>> units;
+  for (size_t i = 0; i < cfg.lidar.units.size(); ++i) {
+    const double phase = lidar_rng.uniform(0, 360);
+    const double rate = p.get("rotation_hz") * (1.0 + lidar_rng.normal(2e-4));
+    units.push_back(std::make_unique<UnitSimulator>(cfg.lidar.units[i], static_cast<int>(i), setup.true_T_B_L[i],
+                                                    setup.world, setup.body, *setup.trajectory, noise,
+                                                    lidar_rng.fork(i), phase, rate));
+    units.back()->capture = options.capture;
+  }
+  InsSimulator ins(cfg, setup.tunnel, *setup.trajectory, ins_errors_from(p), ins_rng, setup.start_time_s);
+
+  const bool files = !options.out_dir.empty();
+  const std::filesystem::path dir(options.out_dir);
+  lidar::PcapWriter pcap;
+  std::FILE* ins_log = nullptr;
+  if (files) {
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (ec) {
+      error = "cannot create the run folder " + dir.string() + ": " + ec.message();
+      return false;
+    }
+    if (!pcap.open((dir / "lidar.pcap").string(), error)) return false;
+    ins_log = std::fopen((dir / "ins.log").string().c_str(), "wb");
+    if (!ins_log) {
+      error = "cannot write " + (dir / "ins.log").string() + ": " + std::strerror(errno);
+      return false;
+    }
+  }
+  std::unique_ptr<LiveSink> live;
+  if (options.live) {
+    live = std::make_unique<LiveSink>();
+    if (!live->open(options.pty_link, error)) {
+      if (ins_log) std::fclose(ins_log);
+      return false;
+    }
+    summary.pty_path = live->path();
+    if (options.on_pty_ready) options.on_pty_ready(live->path());
+  }
+
+  uint32_t host_ip = 0;
+  lidar::parse_ipv4("192.168.1.100", host_ip);
+  std::deque<TimedSentence> pending;
+  std::vector<TimedSentence> batch;
+  uint8_t payload[lidar::kPacketBytes];
+  const double end = setup.duration_s;
+  bool ok = true;
+  while (ok) {
+    size_t next_unit = units.size();
+    double t_unit = kNever;
+    for (size_t i = 0; i < units.size(); ++i) {
+      const double t = units[i]->next_receive_time_s();
+      if (t < t_unit) {
+        t_unit = t;
+        next_unit = i;
+      }
+    }
+    if (t_unit > end) t_unit = kNever;
+    const double t_sample = ins.next_sample_time_s() < end ? ins.next_sample_time_s() : kNever;
+    if (pending.empty() && t_sample <= t_unit && t_sample < kNever) {
+      batch.clear();
+      ins.next(batch);
+      for (auto& s : batch) pending.push_back(std::move(s));
+      continue;
+    }
+    const double t_line = pending.empty() ? kNever : pending.front().t_s;
+    if (t_line == kNever && t_unit == kNever) break;
+    if (t_line <= t_unit) {
+      const TimedSentence& s = pending.front();
+      if (ins_log) {
+        const std::string line = ins::format_ins_log_line(setup.start_time_s + s.t_s, s.sentence);
+        ok = std::fputs(line.c_str(), ins_log) >= 0 && std::fputc('\n', ins_log) != EOF;
+      }
+      if (live) {
+        live->wait_until(s.t_s);
+        if (!live->write_line(s.sentence)) ++summary.pty_dropped;
+      }
+      ++summary.ins_sentences;
+      pending.pop_front();
+    } else {
+      UnitSimulator& u = *units[next_unit];
+      u.next_packet(payload, setup.start_time_s);
+      const uint16_t port = static_cast<uint16_t>(u.unit().port);
+      if (files) {
+        const uint32_t unit_ip = host_ip + 101 + static_cast<uint32_t>(next_unit);  // 192.168.1.201, ...
+        ok = pcap.write_udp(setup.start_time_s + t_unit, unit_ip, host_ip, port, port, payload, lidar::kPacketBytes);
+      }
+      if (live) {
+        live->wait_until(t_unit);
+        if (!live->send_udp(port, payload, lidar::kPacketBytes)) ++summary.udp_send_errors;
+      }
+    }
+  }
+  if (ins_log && std::fclose(ins_log) != 0) ok = false;
+  if (files && !pcap.close()) ok = false;
+  if (!ok) {
+    error = "writing the run folder " + dir.string() + " failed (disk full?)";
+    return false;
+  }
+  for (const auto& u : units)
+    summary.units.push_back({u->unit().name, u->unit().port, u->packets(), u->returns()});
+
+  if (!files) return true;
+  // Truth at 100 Hz (or the INS rate when faster), on the sample instants.
+  const double truth_rate = std::max(100.0, p.get("ins_rate_hz"));
+  std::string truth = std::string(kTruthHeader) + "\n";
+  const auto rows = static_cast<uint64_t>(std::floor(end * truth_rate)) + 1;
+  for (uint64_t k = 0; k < rows; ++k) truth += format_truth_row(truth_at(setup, k / truth_rate)) + "\n";
+  summary.truth_rows = rows;
+  if (!write_text(dir / "truth.csv", truth, error)) return false;
+  if (!write_text(dir / "config.yaml", config::dump_config(cfg), error)) return false;
+
+  std::string m;
+  m += "# What made this run (formats.md). Re-run it with the same tool, scenario, parameters and seed.\n";
+  m += "tool: rhpos simulate\n";
+  m += "version: " + std::string(RHPOS_VERSION) + "\n";
+  m += "scenario: " + scenario.name + "\n";
+  m += "seed: " + std::to_string(options.seed) + "\n";
+  m += "rig: " + yaml_quote(options.rig_source) + "\n";
+  m += "duration_s: " + yaml_number(setup.duration_s) + "\n";
+  m += "start_time_s: " + yaml_number(setup.start_time_s) + "\n";
+  m += "parameters:\n";
+  for (const auto& q : p.all()) m += "  " + q.key + ": " + yaml_number(q.value) + "   # " + q.doc + "\n";
+  m += "run_changes:\n";
+  if (setup.notes.empty()) m.back() = ' ', m += "[]\n";
+  for (const auto& n : setup.notes) m += "  - " + yaml_quote(n) + "\n";
+  m += "units:\n";
+  for (const auto& u : summary.units)
+    m += "  - {name: " + u.name + ", port: " + std::to_string(u.port) + ", packets: " + std::to_string(u.packets) +
+         ", returns: " + std::to_string(u.returns) + "}\n";
+  m += "ins_sentences: " + std::to_string(summary.ins_sentences) + "\n";
+  m += "truth_rows: " + std::to_string(summary.truth_rows) + "\n";
+  m += "files: [lidar.pcap, ins.log, config.yaml, truth.csv, manifest.yaml]\n";
+  return write_text(dir / "manifest.yaml", m, error);
+}
+
+}  // namespace rhpos::sim

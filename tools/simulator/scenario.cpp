@@ -1,0 +1,459 @@
+#include "tools/simulator/scenario.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "tools/simulator/random.hpp"
+
+namespace rhpos::sim {
+
+void ScenarioParams::define(const std::string& key, double value, const std::string& doc) {
+  if (Param* p = find(key)) {
+    p->value = value;
+    p->doc = doc;
+    return;
+  }
+  params_.push_back({key, value, doc});
+}
+
+Param* ScenarioParams::find(const std::string& key) {
+  for (auto& p : params_)
+    if (p.key == key) return &p;
+  return nullptr;
+}
+
+double ScenarioParams::get(const std::string& key) const {
+  for (const auto& p : params_)
+    if (p.key == key) return p.value;
+  throw std::out_of_range("scenario parameter '" + key + "' is not defined");
+}
+
+bool ScenarioParams::set(const std::string& key, const std::string& text, std::string& error) {
+  Param* p = find(key);
+  if (!p) {
+    error = "unknown scenario parameter '" + key + "'; expected one of:";
+    for (const auto& q : params_) error += " " + q.key;
+    return false;
+  }
+  const bool yes = text == "true" || text == "on" || text == "yes";
+  const bool no = text == "false" || text == "off" || text == "no";
+  const std::string t = yes ? std::string(1, '1') : no ? std::string(1, '0') : text;
+  char* end = nullptr;
+  const double v = std::strtod(t.c_str(), &end);
+  if (t.empty() || end != t.c_str() + t.size() || !std::isfinite(v)) {
+    error = "scenario parameter '" + key + "': found '" + text + "', expected a number (" + p->doc + ")";
+    return false;
+  }
+  p->value = v;
+  return true;
+}
+
+bool ScenarioParams::set_assignment(const std::string& a, std::string& error) {
+  const auto eq = a.find('=');
+  if (eq == std::string::npos || eq == 0) {
+    error = "--set: found '" + a + "', expected key=value";
+    return false;
+  }
+  return set(a.substr(0, eq), a.substr(eq + 1), error);
+}
+
+bool ScenarioParams::load_file(const std::string& path, std::string& error) {
+  std::ifstream in(path);
+  if (!in) {
+    error = "cannot read scenario file '" + path + "'";
+    return false;
+  }
+  std::string line, errors;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    const auto hash = line.find('#');
+    if (hash != std::string::npos) line.resize(hash);
+    auto trim = [](std::string s) {
+      const auto a = s.find_first_not_of(" \t\r");
+      if (a == std::string::npos) return std::string();
+      const auto b = s.find_last_not_of(" \t\r");
+      return s.substr(a, b - a + 1);
+    };
+    line = trim(line);
+    if (line.empty()) continue;
+    const auto colon = line.find(':');
+    std::string e;
+    if (colon == std::string::npos) {
+      e = "found '" + line + "', expected 'key: value'";
+    } else if (!set(trim(line.substr(0, colon)), trim(line.substr(colon + 1)), e)) {
+    } else {
+      continue;
+    }
+    errors += (errors.empty() ? "" : "\n") + path + ":" + std::to_string(n) + ": " + e;
+  }
+  if (!errors.empty()) {
+    error = errors;
+    return false;
+  }
+  return true;
+}
+
+std::string default_rig_path() {
+  const char* local = "config/ebz200s-paper-rig.yaml";
+  if (std::ifstream(local).good()) return local;
+#ifdef RHPOS_DEFAULT_RIG
+  return RHPOS_DEFAULT_RIG;
+#else
+  return local;
+#endif
+}
+
+const std::vector<std::string>& scenario_names() {
+  static const std::vector<std::string> names = {"static-grid", "ins-static", "s-curve", "cutting", "target-handover"};
+  return names;
+}
+
+namespace {
+
+void define_common(ScenarioParams& p) {
+  p.define("duration_s", 60, "length of the run, s (shortens or extends the scenario)");
+  p.define("start_time_s", 1767225600, "host clock at t = 0, s since the Unix epoch (2026-01-01 UTC)");
+  p.define("rotation_hz", 10, "LiDAR rotation rate, Hz");
+  p.define("range_noise_m", 0.02, "LiDAR range noise sigma, m");
+  p.define("max_range_m", 50, "farthest return a unit reports, m");
+  p.define("min_range_m", 0.3, "blind zone of a unit, m");
+  p.define("dust_dropout", 0.02, "probability that dust swallows a return");
+  p.define("dust_spurious", 0.002, "probability of a spurious short-range return off dust");
+  p.define("dust_spurious_max_m", 2.5, "farthest spurious dust return, m");
+  p.define("target_reflectivity", 20, "reflectivity byte of the dust-covered target (rock is 20-60)");
+  p.define("mount_error_deg", 0, "sigma of each unit's true mounting rotation about the configured one, degree");
+  p.define("lidar_latency_s", 0.0003, "receive time after the last firing of a packet, s");
+  p.define("tunnel_width_m", 5.0, "tunnel width, m");
+  p.define("tunnel_height_m", 3.6, "tunnel height, m");
+  p.define("roof_above_target_m", 0.45, "roof above the first target's centre, m");
+  p.define("relief_m", 0.04, "depth range of the rock relief behind the mesh, m");
+  p.define("mesh", 1, "welded mesh on roof and upper walls (0/1)");
+  p.define("bolts", 1, "bolt plates on roof and walls (0/1)");
+  p.define("duct", 1, "ventilation duct along the upper wall (0/1)");
+  p.define("duct_radius_m", 0.4, "ventilation duct radius, m");
+  p.define("duct_side", 1, "wall of the duct: 1 right (+X), -1 left");
+  p.define("cables", 3, "cable bundles on the left wall (0-6)");
+  p.define("lookalike", 1, "a sphere-like object off the centre line (0/1)");
+  p.define("lookalike_x_m", -1.7, "its centre x in T, m");
+  p.define("lookalike_y_m", 2.0, "its centre y in T, m");
+  p.define("lookalike_z_m", -0.35, "its centre z in T, m");
+  p.define("lookalike_radius_m", 0.14, "its radius, m");
+  p.define("person", 0, "a person standing between machine and target (0/1)");
+  p.define("person_x_m", 1.0, "where the person stands, x in T, m");
+  p.define("person_y_m", 1.0, "where the person stands, y in T, m");
+  p.define("person_start_s", 0, "the person appears, s");
+  p.define("person_end_s", 1e9, "the person leaves, s");
+  p.define("ins_rate_hz", 100, "INS sentence rate, Hz");
+  p.define("ins_accel_bias_mps2", 2e-4, "sigma of the constant accelerometer bias per axis, m/s^2");
+  p.define("ins_gm_sigma_mps2", 1e-4, "steady-state sigma of the Gauss-Markov acceleration error, m/s^2");
+  p.define("ins_gm_time_s", 60, "correlation time of the Gauss-Markov acceleration error, s");
+  p.define("ins_accel_noise_mps2", 2e-3, "white acceleration noise per sample, m/s^2");
+  p.define("ins_attitude_noise_deg", 0.01, "white noise on heading, pitch, roll, degree");
+  p.define("ins_attitude_bias_deg", 0.02, "sigma of the constant pitch and roll bias, degree");
+  p.define("ins_heading_bias_deg", 0.03, "sigma of the constant heading bias, degree");
+  p.define("ins_gyro_noise_dps", 0.005, "white gyro noise per $GTIMU sample, degree/s");
+  p.define("ins_gyro_bias_dps", 0.002, "sigma of the constant gyro bias, degree/s");
+  p.define("ins_align_s", 0.5, "fine alignment at the start (status 2), then pure inertial (8), s");
+  p.define("ins_latency_s", 0.001, "receive delay of a sentence before its bytes on the line, s");
+  p.define("vibration_m", 0, "vibration amplitude of the body position while cutting, m");
+  p.define("vibration_deg", 0, "vibration amplitude of the body angles while cutting, degree");
+  p.define("vibration_hz", 12, "main vibration frequency, Hz");
+}
+
+}  // namespace
+
+bool make_scenario(const std::string& name, Scenario& out, std::string& error) {
+  out = {};
+  out.name = name;
+  ScenarioParams& p = out.params;
+  define_common(p);
+  if (name == "static-grid" || name == "ins-static") {
+    const bool lidar = name == "static-grid";
+    p.define("distance_min_m", lidar ? 3.37 : 2.69, "nearest reference-point-to-target distance (horizontal), m");
+    p.define("distance_max_m", lidar ? 7.96 : 8.62, "farthest distance, m");
+    p.define("distance_count", 5, "distances of the grid");
+    p.define("yaw_min_deg", lidar ? -14.6 : -10.31, "most negative yaw of the body, degree");
+    p.define("yaw_max_deg", lidar ? 15.42 : 12.26, "most positive yaw, degree");
+    p.define("pitch_min_deg", lidar ? -5.89 : -4.03, "most negative pitch, degree");
+    p.define("pitch_max_deg", lidar ? 6.82 : 5.83, "most positive pitch, degree");
+    p.define("x_m", 0, "body origin x in T, m");
+    p.define("hold_s", lidar ? 4 : 6, "each pose held, s");
+    p.define("move_s", lidar ? 3 : 4, "time to move between poses at one distance, s");
+    p.define("drive_speed_mps", 0.1, "crawler speed between distances, m/s");
+    const double n = 5 * p.get("distance_count");
+    p.define("duration_s", n * (p.get("hold_s") + p.get("move_s")) + (lidar ? 0 : 40),
+             "length of the run, s (shortens or extends the scenario)");
+  } else if (name == "s-curve") {
+    p.define("start_distance_m", 1.5, "reference point to target at the start (horizontal), m");
+    p.define("length_m", 8.5, "distance driven along Y, m");
+    p.define("amplitude_m", 0.25, "sideways amplitude of the S, m");
+    p.define("start_s", 5, "standing still before the drive, s");
+    p.define("drive_s", 85, "duration of the drive, s");
+    p.define("ramp_s", 5, "speed ramp at either end, s");
+    p.define("pitch_amplitude_deg", 1.5, "pitch undulation while driving, degree");
+    p.define("roll_amplitude_deg", 0.8, "roll undulation while driving, degree");
+    p.define("person", 1, "a person standing between machine and target (0/1)");
+    p.define("person_x_m", 1.0, "where the person stands, x in T, m");
+    p.define("person_y_m", 0.6, "where the person stands, y in T, m");
+    p.define("person_start_s", 30, "the person appears, s");
+    p.define("person_end_s", 45, "the person leaves, s");
+    p.define("duration_s", 100, "length of the run, s (shortens or extends the scenario)");
+  } else if (name == "cutting") {
+    p.define("start_distance_m", 3.0, "reference point to target at the start (horizontal), m");
+    p.define("cycles", 3, "cut-and-advance cycles");
+    p.define("cut_s", 30, "cutting (standing, vibrating) per cycle, s");
+    p.define("advance_m", 0.6, "advance per cycle, m");
+    p.define("advance_s", 8, "time of one advance, s");
+    p.define("vibration_m", 0.0005, "vibration amplitude of the body position while cutting, m");
+    p.define("vibration_deg", 0.03, "vibration amplitude of the body angles while cutting, degree");
+    p.define("person", 1, "a person standing between machine and target (0/1)");
+    p.define("person_x_m", -1.2, "where the person stands, x in T, m");
+    p.define("person_y_m", 1.6, "where the person stands, y in T, m");
+    p.define("person_start_s", 10, "the person appears, s");
+    p.define("person_end_s", 40, "the person leaves, s");
+    p.define("duration_s", 5 + 3 * (30 + 8), "length of the run, s (shortens or extends the scenario)");
+  } else if (name == "target-handover") {
+    p.define("start_distance_m", 7.0, "reference point to the first target at the start (horizontal), m");
+    p.define("length_m", 6.0, "distance driven along Y, m");
+    p.define("amplitude_m", 0.15, "sideways amplitude of the path, m");
+    p.define("start_s", 5, "standing still before the drive, s");
+    p.define("drive_s", 70, "duration of the drive, s");
+    p.define("ramp_s", 5, "speed ramp at either end, s");
+    p.define("pitch_amplitude_deg", 1.0, "pitch undulation while driving, degree");
+    p.define("roll_amplitude_deg", 0.5, "roll undulation while driving, degree");
+    p.define("target2_x_m", 0.0, "second surveyed target, x in T (used when the rig surveys one target), m");
+    p.define("target2_y_m", 5.0, "second surveyed target, y in T, m");
+    p.define("takedown_s", 40, "the first target is taken down, s");
+    p.define("duration_s", 80, "length of the run, s (shortens or extends the scenario)");
+  } else {
+    error = "unknown scenario '" + name + "'; expected one of:";
+    for (const auto& n : scenario_names()) error += " " + n;
+    return false;
+  }
+  return true;
+}
+
+FloorPose floor_pose_at_distance(double distance_m, double x_m, double yaw_deg, double pitch_deg, double roll_deg,
+                                 const Eigen::Vector3d& ref_B, const ContactGeometry& contact, double floor_z_m) {
+  FloorPose p{x_m, 0, yaw_deg, pitch_deg, roll_deg};
+  const BodyPose at0 = body_pose_on_floor(p, contact, floor_z_m);
+  const Eigen::Vector3d ref = at0.T_T_B * ref_B;  // with body y = 0; x and the attitude fix ref.x
+  const double along = std::sqrt(std::max(0.0, distance_m * distance_m - ref.x() * ref.x()));
+  p.y_m = along - ref.y();
+  return p;
+}
+
+namespace {
+
+int required_baud(double bytes_per_s, int configured) {
+  static const int standard[] = {9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600};
+  const double needed = bytes_per_s * 10.0 / 0.85;  // 8N1, 15 % headroom
+  if (configured >= needed) return configured;
+  for (int b : standard)
+    if (b >= needed) return b;
+  return standard[7];
+}
+
+std::shared_ptr<PosePath> make_stop_and_go(const ScenarioParams& p, bool drive_between, const Eigen::Vector3d& ref_B,
+                                           const ContactGeometry& contact, double floor_z) {
+  std::vector<KeyframePath::Key> keys;
+  const int n = std::max(1, static_cast<int>(p.get("distance_count")));
+  const double d0 = p.get("distance_min_m"), d1 = p.get("distance_max_m");
+  const double hold = p.get("hold_s"), move = p.get("move_s"), speed = std::max(0.01, p.get("drive_speed_mps"));
+  const double attitudes[5][2] = {{0, 0},
+                                  {p.get("yaw_min_deg"), 0},
+                                  {p.get("yaw_max_deg"), 0},
+                                  {0, p.get("pitch_min_deg")},
+                                  {0, p.get("pitch_max_deg")}};
+  double t = 0;
+  for (int i = 0; i < n; ++i) {
+    const double d = n == 1 ? d0 : d0 + (d1 - d0) * i / (n - 1);
+    for (const auto& a : attitudes) {
+      const FloorPose pose = floor_pose_at_distance(d, p.get("x_m"), a[0], a[1], 0, ref_B, contact, floor_z);
+      if (!keys.empty()) {
+        const double dy = std::abs(pose.y_m - keys.back().pose.y_m);
+        // A smootherstep move peaks at 1.875 times the mean speed.
+        t += drive_between ? std::max(move, 1.875 * dy / speed) : move;
+      }
+      keys.push_back({t, pose});
+      t += hold;
+      keys.push_back({t, pose});
+    }
+  }
+  return std::make_shared<KeyframePath>(std::move(keys));
+}
+
+}  // namespace
+
+bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, SimulationSetup& out, std::string& error) {
+  const ScenarioParams& p = sc.params;
+  out = {};
+  out.config = rig;
+  out.duration_s = p.get("duration_s");
+  out.start_time_s = p.get("start_time_s");
+  if (!(out.duration_s > 0)) {
+    error = "duration_s: found " + std::to_string(out.duration_s) + ", expected a positive number of seconds";
+    return false;
+  }
+  if (rig.survey.targets.empty()) {
+    error = "the configuration surveys no target; expected at least one under survey.targets";
+    return false;
+  }
+  if (rig.lidar.units.empty()) {
+    error = "the configuration has no LiDAR unit; expected at least one under lidar.units";
+    return false;
+  }
+  if (p.get("tunnel_width_m") < 3.0 || p.get("tunnel_height_m") < 2.5) {
+    error = "tunnel_width_m / tunnel_height_m: expected at least 3.0 m x 2.5 m for the machine to fit";
+    return false;
+  }
+  Random rng(seed);
+  Random world_rng = rng.fork(1);
+
+  const auto& first = rig.survey.targets.front();
+  const auto& tn = rig.survey.tunnel;
+  out.tunnel = fusion::TunnelFrame::from_survey(first.latitude_deg, first.longitude_deg, first.altitude_m,
+                                                tn.azimuth_deg, tn.grade_deg, tn.cross_fall_deg);
+
+  // The run's configuration: a second surveyed target for the hand-over, a baud rate that carries the INS.
+  if (sc.name == "target-handover" && out.config.survey.targets.size() < 2) {
+    config::SurveyedTarget t2;
+    t2.id = first.id + 1;
+    const Eigen::Vector3d lla =
+        out.tunnel.lla_from_p_T(Eigen::Vector3d(p.get("target2_x_m"), p.get("target2_y_m"), 0.0));
+    t2.latitude_deg = lla.x();
+    t2.longitude_deg = lla.y();
+    t2.altitude_m = lla.z();
+    out.config.survey.targets.push_back(t2);
+    out.notes.push_back("survey.targets: added target " + std::to_string(t2.id) + " at T (" +
+                        std::to_string(p.get("target2_x_m")) + ", " + std::to_string(p.get("target2_y_m")) + ", 0)");
+  }
+  const bool nmea = out.config.ins.protocol == config::InsProtocol::kNmea;
+  const double bytes_per_sample = nmea ? 165 : 215;
+  const int baud = required_baud(bytes_per_sample * p.get("ins_rate_hz"), out.config.ins.baud);
+  if (baud != out.config.ins.baud) {
+    out.notes.push_back("ins.baud: " + std::to_string(out.config.ins.baud) + " cannot carry " +
+                        std::to_string(static_cast<int>(p.get("ins_rate_hz"))) + " Hz of sentences; the run uses " +
+                        std::to_string(baud));
+    out.config.ins.baud = baud;
+  }
+  out.config.ins.expected_rate_hz = p.get("ins_rate_hz");
+
+  // The world.
+  TunnelShape shape;
+  shape.width_m = p.get("tunnel_width_m");
+  shape.height_m = p.get("tunnel_height_m");
+  shape.roof_above_target_m = p.get("roof_above_target_m");
+  shape.relief_m = p.get("relief_m");
+  shape.mesh = p.flag("mesh");
+  shape.bolts = p.flag("bolts");
+  out.world = World(shape, world_rng.next_u64());
+  World& w = out.world;
+  const double roof = shape.roof_z(), wall = shape.wall_x();
+  for (size_t i = 0; i < out.config.survey.targets.size(); ++i) {
+    const auto& t = out.config.survey.targets[i];
+    const Eigen::Vector3d c = i == 0 ? Eigen::Vector3d::Zero()
+                                     : out.tunnel.p_T_from_lla(t.latitude_deg, t.longitude_deg, t.altitude_m);
+    double t_off = kNever;
+    if (sc.name == "target-handover" && i == 0) t_off = p.get("takedown_s");
+    w.add_target(c, out.config.target.radius_m, t.id, -kNever, t_off);
+  }
+  if (p.flag("lookalike")) {
+    Sphere s;
+    s.centre_m = {p.get("lookalike_x_m"), p.get("lookalike_y_m"), p.get("lookalike_z_m")};
+    s.radius_m = p.get("lookalike_radius_m");
+    s.material = Material::kLookAlike;
+    w.spheres.push_back(s);
+  }
+  if (p.flag("person"))
+    w.add_person(p.get("person_x_m"), p.get("person_y_m"), p.get("person_start_s"), p.get("person_end_s"));
+  if (p.flag("duct")) {
+    const double r = p.get("duct_radius_m");
+    const double side = p.get("duct_side") < 0 ? -1.0 : 1.0;
+    w.axial_cylinders.push_back({side * (wall - r - 0.1), roof - r - 0.15, r, Material::kDuct});
+  }
+  const int cables = std::clamp(static_cast<int>(p.get("cables")), 0, 6);
+  for (int i = 0; i < cables; ++i)
+    w.axial_cylinders.push_back({-wall + 0.08, roof - 1.1 - 0.12 * i, 0.025 + 0.005 * (i % 3), Material::kCable});
+  out.body = MachineBody::ebz200s();
+
+  // Each unit's true mounting: the configured one, turned by a small random error when asked.
+  Random mount_rng = rng.fork(3);
+  for (const auto& u : out.config.lidar.units) {
+    const auto& e = u.extrinsics;
+    fusion::YprDeg r{e.rotation_deg.yaw, e.rotation_deg.pitch, e.rotation_deg.roll};
+    const double s = p.get("mount_error_deg");
+    r.yaw += mount_rng.normal(s);
+    r.pitch += mount_rng.normal(s);
+    r.roll += mount_rng.normal(s);
+    out.true_T_B_L.push_back(fusion::T_B_S_from_extrinsics(
+        Eigen::Vector3d(e.position_m[0], e.position_m[1], e.position_m[2]), r));
+  }
+
+  // The trajectory.
+  const ContactGeometry contact;
+  const double floor_z = shape.floor_z();
+  const Eigen::Vector3d ref_B(rig.body.reference_point_m[0], rig.body.reference_point_m[1],
+                              rig.body.reference_point_m[2]);
+  std::shared_ptr<PosePath> path;
+  Vibration vib;
+  if (sc.name == "static-grid" || sc.name == "ins-static") {
+    path = make_stop_and_go(p, sc.name == "ins-static", ref_B, contact, floor_z);
+  } else if (sc.name == "s-curve" || sc.name == "target-handover") {
+    SCurvePath::Params sp;
+    sp.length_m = p.get("length_m");
+    sp.amplitude_m = p.get("amplitude_m");
+    sp.start_s = p.get("start_s");
+    sp.drive_s = p.get("drive_s");
+    sp.ramp_s = p.get("ramp_s");
+    sp.pitch_amplitude_deg = p.get("pitch_amplitude_deg");
+    sp.roll_amplitude_deg = p.get("roll_amplitude_deg");
+    const double yaw0 = std::atan2(-sp.amplitude_m * 2 * M_PI / sp.length_m, 1.0) * fusion::kRadToDeg;
+    const FloorPose start = floor_pose_at_distance(p.get("start_distance_m"), 0, yaw0, 0, 0, ref_B, contact, floor_z);
+    sp.x0_m = 0;
+    sp.y0_m = start.y_m;
+    path = std::make_shared<SCurvePath>(sp);
+  } else if (sc.name == "cutting") {
+    std::vector<KeyframePath::Key> keys;
+    FloorPose pose = floor_pose_at_distance(p.get("start_distance_m"), 0, 0, 0, 0, ref_B, contact, floor_z);
+    double t = 0;
+    keys.push_back({t, pose});
+    t += 5;
+    const int cycles = std::max(1, static_cast<int>(p.get("cycles")));
+    for (int c = 0; c < cycles; ++c) {
+      keys.push_back({t, pose});
+      vib.on_intervals_s.emplace_back(t, t + p.get("cut_s"));
+      t += p.get("cut_s");
+      keys.push_back({t, pose});
+      pose.y_m += p.get("advance_m");
+      t += p.get("advance_s");
+      keys.push_back({t, pose});
+    }
+    path = std::make_shared<KeyframePath>(std::move(keys));
+  }
+  vib.position_m = p.get("vibration_m");
+  vib.angle_deg = p.get("vibration_deg");
+  vib.frequency_hz = p.get("vibration_hz");
+  Random vib_rng = rng.fork(2);
+  for (double& ph : vib.phases_rad) ph = vib_rng.uniform(0, 2 * M_PI);
+  out.trajectory = std::make_shared<Trajectory>(path, contact, vib, floor_z);
+
+  // The face stands just ahead of the machine's farthest reach; the tunnel behind is open.
+  double max_y = -kNever;
+  for (double t = 0; t <= out.duration_s + 1; t += 0.5) max_y = std::max(max_y, out.trajectory->at(t).T_T_B.translation().y());
+  w.shape().face_y_m = max_y + 5.2 + 0.8;
+  const double start_y = out.trajectory->at(0).T_T_B.translation().y();
+  if (start_y - 5.2 < 0.3) {
+    error = "the machine's tail starts at y = " + std::to_string(start_y - 5.2) +
+            " m, on top of the target; expected a start distance that leaves the target behind the machine";
+    return false;
+  }
+  return true;
+}
+
+}  // namespace rhpos::sim

@@ -1,0 +1,88 @@
+#pragma once
+/// Scenarios named after the paper's tests, their parameters, and the simulation set-up they make:
+/// the world, the machine's trajectory and the run's configuration.
+///
+/// Distances of the stop-and-go scenarios are horizontal (in the tunnel's XY plane) from the output
+/// reference point to the target centre, as the paper measures them with plumb lines on a floor grid.
+///
+/// Scenarios: static-grid, ins-static, s-curve, cutting, target-handover. Every parameter has a
+/// default per scenario and can be overridden (`--set key=value`, or a scenario file of `key: value`
+/// lines); `describe()` lists them with their meaning.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "config/config.hpp"
+#include "fusion/frames.hpp"
+#include "tools/simulator/trajectory.hpp"
+#include "tools/simulator/world.hpp"
+
+namespace rhpos::sim {
+
+struct Param {
+  std::string key;
+  double value = 0;
+  std::string doc;
+};
+
+/// An ordered set of numeric parameters (booleans are 0/1).
+class ScenarioParams {
+ public:
+  void define(const std::string& key, double value, const std::string& doc);
+  /// The value of a defined key; throws std::out_of_range for an undefined one (a programming error).
+  double get(const std::string& key) const;
+  bool flag(const std::string& key) const { return get(key) != 0; }
+  /// Sets a defined key from text; false with `error` naming the key or the value when either is wrong.
+  bool set(const std::string& key, const std::string& value_text, std::string& error);
+  /// Applies "key=value".
+  bool set_assignment(const std::string& assignment, std::string& error);
+  /// Applies a scenario file: one `key: value` per line, '#' comments; every error is reported.
+  bool load_file(const std::string& path, std::string& error);
+  const std::vector<Param>& all() const { return params_; }
+
+ private:
+  Param* find(const std::string& key);
+  std::vector<Param> params_;
+};
+
+struct Scenario {
+  std::string name;
+  ScenarioParams params;
+};
+
+/// The rig used without --config: config/ebz200s-paper-rig.yaml of the working directory when it
+/// exists, else the one of the source tree the tool was built from.
+std::string default_rig_path();
+
+/// The known scenario names, in the order of the paper.
+const std::vector<std::string>& scenario_names();
+/// The scenario's default parameters; false (with `error` listing the names) for an unknown name.
+bool make_scenario(const std::string& name, Scenario& out, std::string& error);
+
+/// Everything the generators need, made from a scenario, a rig and a seed.
+struct SimulationSetup {
+  config::Config config;  ///< the run's complete daemon configuration
+  fusion::TunnelFrame tunnel;
+  World world;
+  MachineBody body;
+  std::shared_ptr<Trajectory> trajectory;
+  std::vector<Eigen::Isometry3d> true_T_B_L;  ///< per unit: the true mounting (configured + mount_error_deg)
+  double duration_s = 0;
+  double start_time_s = 0;  ///< host clock of t = 0 (seconds since the Unix epoch)
+  std::vector<std::string> notes;  ///< run-specific changes made to the rig, for the manifest and the user
+};
+
+/// Builds the set-up. `rig` is the configuration of the machine (units, INS, survey); the run's
+/// configuration is the rig with what the scenario needs (an extra surveyed target, an INS baud rate
+/// that carries the sentences). False with `error` when the parameters cannot make a run.
+bool build_setup(const Scenario& scenario, const config::Config& rig, uint64_t seed, SimulationSetup& out,
+                 std::string& error);
+
+/// The floor pose whose reference point `ref_B_m` lies at horizontal distance `distance_m` from the
+/// target at the tunnel origin, on its +Y side: the body origin's y is solved for, x and attitude given.
+FloorPose floor_pose_at_distance(double distance_m, double x_m, double yaw_deg, double pitch_deg, double roll_deg,
+                                 const Eigen::Vector3d& ref_B_m, const ContactGeometry& contact, double floor_z_m);
+
+}  // namespace rhpos::sim
