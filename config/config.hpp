@@ -62,6 +62,15 @@ struct Lidar {
 };
 
 enum class InsProtocol : uint8_t { kGpfpd, kNmea };
+enum class InsTransport : uint8_t { kSerial, kModbusTcp };
+
+/// SIRIUS-F002SP read over Modbus TCP (unconfirmed register layout, drivers/ins/sirius_modbus.hpp).
+struct InsModbusTcp {
+  std::string address = "192.168.1.20";
+  int port = 502;
+  int unit_id = 1;
+  double response_timeout_s = 0.2;
+};
 
 struct Ins {
   std::string device = "/dev/ttyUSB0";
@@ -73,6 +82,8 @@ struct Ins {
   double expected_rate_hz = 100;
   double timeout_s = 0.5;         ///< no sample for this long: INS lost
   bool use_imu = false;           ///< read $GTIMU for the strapdown mode
+  InsTransport transport = InsTransport::kSerial;  ///< modbus_tcp: poll registers at expected_rate_hz
+  InsModbusTcp modbus_tcp;
 };
 
 struct Body {

@@ -74,6 +74,12 @@ ins:
   expected_rate_hz: 100           # navigation sentence rate
   timeout_s: 0.5                  # no sample this long: INS lost
   use_imu: true                   # read $GTIMU raw IMU (needed by fusion mode strapdown)
+  transport: serial               # serial, or modbus_tcp (SIRIUS-F002SP registers, layout unconfirmed)
+  modbus_tcp:                     # used with transport modbus_tcp, polled at expected_rate_hz
+    address: 192.168.1.20         # IP address of the INS
+    port: 502                     # Modbus TCP port
+    unit_id: 1                    # Modbus unit id of the INS
+    response_timeout_s: 0.2       # a poll without reply fails after this
 
 body:
   reference_point_m: [0.0, -4.8, -0.9]   # published point: the tail "second origin" of the paper's tests

@@ -197,6 +197,14 @@ void describe_config(Visitor& v, Config& c) {
     i.number("expected_rate_hz", s.expected_rate_hz, {1, 1000, "Hz", "navigation sentence rate"});
     i.number("timeout_s", s.timeout_s, {0.01, 60, "s", "no sample this long: INS lost"});
     i.boolean("use_imu", s.use_imu, "read $GTIMU raw IMU sentences (strapdown mode)");
+    enum_field(i, "transport", s.transport, {"serial", "modbus_tcp"},
+               "serial: sentences on device; modbus_tcp: SIRIUS-F002SP registers (unconfirmed layout)");
+    i.map("modbus_tcp", [&](Visitor& m) {
+      m.text("address", s.modbus_tcp.address, {"IP address of the INS"});
+      int_field(m, "port", s.modbus_tcp.port, {1, 65535, "Modbus TCP port"});
+      int_field(m, "unit_id", s.modbus_tcp.unit_id, {0, 247, "Modbus unit id of the INS"});
+      m.number("response_timeout_s", s.modbus_tcp.response_timeout_s, {0.01, 10, "s", "a poll without reply fails after this"});
+    }, false, "the INS over Modbus TCP, polled at expected_rate_hz (transport modbus_tcp)");
   }, false, "the strapdown INS on its serial line");
   v.map("body", [&](Visitor& b) {
     vec3_field(b, "reference_point_m", c.body.reference_point_m, -50, 50, "published point in the body frame");

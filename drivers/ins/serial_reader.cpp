@@ -160,6 +160,7 @@ void SerialReader::handle_bytes(std::string_view bytes, double t_s) {
 void SerialReader::wait(double seconds, const std::atomic<bool>& stop) {
   const double until = monotonic_now_s() + seconds;
   while (!stop.load(std::memory_order_relaxed)) {
+    if (handlers_.on_turn) handlers_.on_turn();
     const double left = until - monotonic_now_s();
     if (left <= 0) return;
     std::this_thread::sleep_for(std::chrono::duration<double>(std::min(left, options_.poll_timeout_s)));
@@ -176,6 +177,7 @@ void SerialReader::run(const std::atomic<bool>& stop) {
   std::vector<char> buf(4096);
   const int timeout_ms = std::max(1, static_cast<int>(std::lround(options_.poll_timeout_s * 1000)));
   while (!stop.load(std::memory_order_relaxed)) {
+    if (handlers_.on_turn) handlers_.on_turn();
     if (fd_ < 0) {
       std::string error;
       if (!open_device(error)) {

@@ -59,6 +59,8 @@ class SerialReader {
     std::function<void(const fusion::ImuSample&)> on_imu;   ///< usable raw IMU samples
     /// Every framed line with its outcome (recording, HDT headings, diagnostics); `line` as received.
     std::function<void(const Decoded&, std::string_view line)> on_sentence;
+    /// Called once per poll turn (at least every poll_timeout_s, data or not): a liveness heartbeat.
+    std::function<void()> on_turn;
   };
 
   SerialReader(SerialReaderOptions options, DecoderOptions decoder, Handlers handlers);

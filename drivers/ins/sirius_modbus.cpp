@@ -2,7 +2,10 @@
 
 #include <modbus.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <chrono>
+#include <thread>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -89,6 +92,15 @@ SiriusRegisters encode_sirius_registers(const fusion::InsSample& nav, const fusi
   return r;
 }
 
+SiriusModbusOptions SiriusModbusOptions::from_config(const config::InsModbusTcp& m) {
+  SiriusModbusOptions o;
+  o.address = m.address;
+  o.port = m.port;
+  o.unit_id = m.unit_id;
+  o.response_timeout_s = m.response_timeout_s;
+  return o;
+}
+
 SiriusModbusClient::SiriusModbusClient(SiriusModbusOptions options, AttitudeSigns signs)
     : options_(std::move(options)), signs_(signs) {}
 
@@ -153,6 +165,63 @@ bool SiriusModbusClient::poll(fusion::InsSample& nav, fusion::ImuSample& imu, st
   }
   ++counters_.ok;
   return true;
+}
+
+SiriusModbusReader::SiriusModbusReader(SiriusModbusOptions options, AttitudeSigns signs, double rate_hz,
+                                       Handlers handlers, double log_interval_s)
+    : client_(options, signs),
+      period_s_(1.0 / std::clamp(rate_hz, 0.1, 1000.0)),
+      handlers_(std::move(handlers)),
+      log_(logging::get("ins")),
+      fail_limit_(log_interval_s),
+      where_(options.address + ":" + std::to_string(options.port)) {}
+
+SiriusModbusCounters SiriusModbusReader::counters() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return snapshot_;
+}
+
+void SiriusModbusReader::run(const std::atomic<bool>& stop) {
+  constexpr double kBackoffMin_s = 0.1, kBackoffMax_s = 5.0;
+  double backoff_s = kBackoffMin_s;
+  double next_s = monotonic_now_s();
+  bool was_ok = false;
+  while (!stop.load(std::memory_order_relaxed)) {
+    fusion::InsSample nav;
+    fusion::ImuSample imu;
+    std::string error;
+    const bool ok = client_.poll(nav, imu, error);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      snapshot_ = client_.counters();
+    }
+    double wait_s = period_s_;
+    if (ok) {
+      if (!was_ok) log_->info("INS over Modbus TCP at {}: reading", where_);
+      if (handlers_.on_nav) handlers_.on_nav(nav);
+      if (handlers_.on_imu) handlers_.on_imu(imu);
+      backoff_s = kBackoffMin_s;
+      next_s += period_s_;
+      const double now = monotonic_now_s();
+      if (next_s < now) next_s = now;  // fell behind: do not try to catch up with a burst
+      wait_s = next_s - now;
+    } else {
+      uint64_t held = 0;
+      if (fail_limit_.allow(held))
+        log_->warn("{}; retrying in {:.2f} s{}", error, backoff_s,
+                   held ? " (" + std::to_string(held) + " more failures since the last message)" : "");
+      wait_s = backoff_s;
+      backoff_s = std::min(backoff_s * 2, kBackoffMax_s);
+      next_s = monotonic_now_s() + wait_s;
+    }
+    was_ok = ok;
+    const double until = monotonic_now_s() + wait_s;
+    while (!stop.load(std::memory_order_relaxed)) {
+      const double left = until - monotonic_now_s();
+      if (left <= 0) break;
+      std::this_thread::sleep_for(std::chrono::duration<double>(std::min(left, 0.05)));
+    }
+  }
 }
 
 }  // namespace rhpos::ins

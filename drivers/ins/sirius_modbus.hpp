@@ -17,8 +17,14 @@
 ///   pure-inertial solution (fusion::InsMode::kPureInertial).
 
 #include <array>
+#include <atomic>
 #include <cstdint>
+#include <functional>
+#include <mutex>
 #include <string>
+
+#include "config/config.hpp"
+#include "config/logging.hpp"
 
 #include "drivers/ins/sentence.hpp"
 #include "fusion/ins_sample.hpp"
@@ -45,6 +51,7 @@ struct SiriusModbusOptions {
   int port = 502;
   int unit_id = 1;
   double response_timeout_s = 0.2;
+  static SiriusModbusOptions from_config(const config::InsModbusTcp& m);
 };
 
 struct SiriusModbusCounters {
@@ -75,6 +82,35 @@ class SiriusModbusClient {
   _modbus* ctx_ = nullptr;
   bool connected_ = false;
   SiriusModbusCounters counters_;
+};
+
+/// The INS thread's loop for transport modbus_tcp: polls at `rate_hz`, hands usable samples out,
+/// and after a failure waits with backoff (0.1 s doubling to 5 s) before the next attempt. Failures
+/// are counted and logged at most once per log interval.
+class SiriusModbusReader {
+ public:
+  struct Handlers {
+    std::function<void(const fusion::InsSample&)> on_nav;
+    std::function<void(const fusion::ImuSample&)> on_imu;
+  };
+  SiriusModbusReader(SiriusModbusOptions options, AttitudeSigns signs, double rate_hz, Handlers handlers,
+                     double log_interval_s = 5.0);
+
+  /// Polls until `stop` is set (seen within one poll period or backoff step).
+  void run(const std::atomic<bool>& stop);
+
+  /// A consistent snapshot, safe from any thread.
+  SiriusModbusCounters counters() const;
+
+ private:
+  SiriusModbusClient client_;
+  double period_s_;
+  Handlers handlers_;
+  mutable std::mutex mutex_;
+  SiriusModbusCounters snapshot_;
+  std::shared_ptr<spdlog::logger> log_;
+  logging::RateLimit fail_limit_;
+  std::string where_;
 };
 
 }  // namespace rhpos::ins

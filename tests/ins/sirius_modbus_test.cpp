@@ -8,8 +8,10 @@
 
 #include <atomic>
 #include <cmath>
+#include <chrono>
 #include <mutex>
 #include <thread>
+#include <vector>
 
 #include "drivers/ins/sirius_modbus.hpp"
 
@@ -175,6 +177,52 @@ TEST(SiriusModbusClient, ReadsARealServerAndReconnects) {
   EXPECT_FLOAT_EQ(static_cast<float>(nav.heading_deg), 200.0f);
   EXPECT_EQ(client.counters().connects, 2u);
   EXPECT_EQ(client.counters().ok, 3u);
+}
+
+TEST(SiriusModbusReader, PollsAtTheConfiguredRateFromConfiguration) {
+  SiriusServer server;
+  server.set(encode_sirius_registers(attitude(45.5, 1.0, -2.0), fusion::ImuSample{}));
+  config::Ins cfg;
+  cfg.transport = config::InsTransport::kModbusTcp;
+  cfg.modbus_tcp.address = "127.0.0.1";
+  cfg.modbus_tcp.port = server.port();
+  cfg.flip_pitch = true;
+  std::mutex m;
+  std::vector<fusion::InsSample> navs;
+  int imus = 0;
+  SiriusModbusReader::Handlers h;
+  h.on_nav = [&](const fusion::InsSample& s) {
+    std::lock_guard<std::mutex> lock(m);
+    navs.push_back(s);
+  };
+  h.on_imu = [&](const fusion::ImuSample&) {
+    std::lock_guard<std::mutex> lock(m);
+    ++imus;
+  };
+  SiriusModbusReader reader(SiriusModbusOptions::from_config(cfg.modbus_tcp), {cfg.flip_pitch, cfg.flip_roll}, 200.0, h);
+  std::atomic<bool> stop{false};
+  std::thread t([&] { reader.run(stop); });
+  for (int i = 0; i < 2000; ++i) {
+    {
+      std::lock_guard<std::mutex> lock(m);
+      if (navs.size() >= 5) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  stop = true;
+  t.join();
+  std::lock_guard<std::mutex> lock(m);
+  ASSERT_GE(navs.size(), 5u);
+  EXPECT_EQ(imus, static_cast<int>(navs.size()));
+  for (size_t i = 0; i < navs.size(); ++i) {
+    EXPECT_FLOAT_EQ(static_cast<float>(navs[i].heading_deg), 45.5f);
+    EXPECT_FLOAT_EQ(static_cast<float>(navs[i].pitch_deg), -1.0f);  // flipped as configured
+    if (i > 0) {
+      EXPECT_GT(navs[i].t_s, navs[i - 1].t_s);
+    }
+  }
+  EXPECT_EQ(reader.counters().ok, navs.size());
+  EXPECT_EQ(reader.counters().connects, 1u);
 }
 
 TEST(SiriusModbusClient, NothingListeningIsAClearError) {
