@@ -76,9 +76,9 @@ bool SocketCanSink::open(std::string& error) {
   return true;
 }
 
-void SocketCanSink::fail(int err, const char* what) {
+void SocketCanSink::fail(int err, const char* what, bool count_errno) {
   static logging::RateLimit limit(5.0);
-  switch (err) {
+  if (count_errno) switch (err) {
     case ENETDOWN: case ENODEV: case ENXIO: ++status_.interface_down; break;
     case ENOBUFS: ++status_.no_buffers; break;
     default: ++status_.other_errors; break;
@@ -104,8 +104,7 @@ void SocketCanSink::read_error_frames() {
     if (n <= 0) return;
     if ((f.can_id & CAN_ERR_FLAG) && (f.can_id & CAN_ERR_BUSOFF)) {
       ++status_.bus_off;
-      errno = ENETDOWN;
-      fail(ENETDOWN, "controller went bus-off");
+      fail(ENETDOWN, "controller went bus-off", false);
       return;
     }
   }
@@ -130,7 +129,7 @@ bool SocketCanSink::send(const Frame& frame, int64_t /*t_unix_ns*/) {
     canfd_frame f{};
     f.can_id = frame.id & CAN_SFF_MASK;
     f.len = frame.len;
-    f.flags = CANFD_BRS;
+    f.flags = CANFD_BRS | CANFD_FDF;  // FDF: marks the frame as CAN FD (the kernel sets it too)
     std::memcpy(f.data, frame.data.data(), frame.len);
     want = CANFD_MTU;
     n = ::send(sock_, &f, want, 0);

@@ -42,7 +42,8 @@ class SocketCanSink : public FrameSink {
   SocketCanStatus status() const;
 
  private:
-  void fail(int err, const char* what);
+  /// Counts (by errno unless told not to), logs, closes, and schedules the reopen.
+  void fail(int err, const char* what, bool count_errno = true);
   void close_socket();
   void read_error_frames();
 

@@ -406,6 +406,39 @@ bool Server::handle(_modbus* ctx, const uint8_t* req, int length, int header, in
   };
   auto range = [](int a, int n) { return std::to_string(a) + ".." + std::to_string(a + n - 1); };
 
+  if (function & 0x80) {
+    // 128-255 are exception codes, never requests. libmodbus would answer function + 0x80, which wraps
+    // to a normal-looking reply; answer "illegal function" with the byte as it came.
+    static logging::RateLimit limit(5.0);
+    n_.exceptions.fetch_add(1, std::memory_order_relaxed);
+    uint64_t held = 0;
+    if (limit.allow(held))
+      logging::get("modbus")->warn("Modbus request with function {} (an exception code, not a request) answered with "
+                                   "exception 1 ({} more held back)", function, held);
+    uint8_t rsp[9];
+    size_t n = 0;
+    if (header == 7) {
+      const uint8_t tcp[9] = {req[0], req[1], 0, 0, 0, 3, req[6], static_cast<uint8_t>(function), 0x01};
+      std::copy(tcp, tcp + 9, rsp);
+      n = 9;
+    } else {
+      rsp[0] = req[0];
+      rsp[1] = static_cast<uint8_t>(function);
+      rsp[2] = 0x01;
+      const uint16_t crc = crc16_modbus(rsp, 3);
+      rsp[3] = static_cast<uint8_t>(crc & 0xFF);
+      rsp[4] = static_cast<uint8_t>(crc >> 8);
+      n = 5;
+    }
+    const ssize_t sent = header == 7 ? ::send(modbus_get_socket(ctx), rsp, n, MSG_NOSIGNAL)
+                                     : ::write(modbus_get_socket(ctx), rsp, n);
+    if (sent != static_cast<ssize_t>(n)) {
+      n_.send_failures.fetch_add(1, std::memory_order_relaxed);
+      return false;
+    }
+    return true;
+  }
+
   std::vector<uint16_t> write_values;
   int write_address = -1;
   switch (function) {

@@ -1,10 +1,13 @@
 // The rhpos CAN publisher on a real SocketCAN interface, run inside the QEMU guest of vcan_qemu.sh.
 //
-// usage: can_vcan_publisher IFACE CYCLES EXPECTED_LOG [--bounce]
+// usage: can_vcan_publisher IFACE CYCLES EXPECTED_LOG [--bounce | --fd | --bus-off]
 // Publishes CYCLES cycles of known poses through SocketCanSink and writes every frame the socket
 // accepted to EXPECTED_LOG in candump -L form ("IFACE 300#40E2...") for the script to compare with
 // what candump saw. With --bounce it takes the interface down half way (`ip link set IFACE down`),
-// checks that the sink counts it and closes, brings it up and checks that the sink reopens.
+// checks that the sink counts it and closes, brings it up and checks that the sink reopens. With --fd
+// it sends CAN FD frames (bit-rate switch), logged as candump writes them ("300##5...": flags BRS and FDF).
+// With --bus-off it keeps sending (up to 5 s) until a bus-off error frame arrives (the script injects
+// one with cansend), then checks that the sink counted it, closed, and reopened for the rest.
 // Exit status 0 when the sink's own counters agree with what was expected.
 
 #include <unistd.h>
@@ -31,7 +34,7 @@ struct Recorder : can::FrameSink {
   Recorder(can::FrameSink& s, std::FILE* f, std::string i) : inner(s), log(f), iface(std::move(i)) {}
   bool send(const can::Frame& f, int64_t t) override {
     if (!inner.send(f, t)) return false;
-    std::fprintf(log, "%s %03X#", iface.c_str(), f.id);
+    std::fprintf(log, f.fd ? "%s %03X##5" : "%s %03X#", iface.c_str(), f.id);
     for (int i = 0; i < f.len; ++i) std::fprintf(log, "%02X", f.data[static_cast<size_t>(i)]);
     std::fprintf(log, "\n");
     ++accepted;
@@ -66,24 +69,42 @@ int fail(const std::string& what) {
 
 int main(int argc, char** argv) {
   if (argc < 4) {
-    std::fprintf(stderr, "usage: can_vcan_publisher IFACE CYCLES EXPECTED_LOG [--bounce]\n");
+    std::fprintf(stderr, "usage: can_vcan_publisher IFACE CYCLES EXPECTED_LOG [--bounce | --fd | --bus-off]\n");
     return 2;
   }
   const std::string iface = argv[1];
   const int cycles = std::atoi(argv[2]);
   const bool bounce = argc > 4 && std::string(argv[4]) == "--bounce";
+  const bool fd = argc > 4 && std::string(argv[4]) == "--fd";
+  const bool bus_off = argc > 4 && std::string(argv[4]) == "--bus-off";
   std::FILE* log = std::fopen(argv[3], "w");
   if (!log) return fail(std::string("cannot write ") + argv[3]);
 
-  can::SocketCanSink sink(iface, false);
+  can::SocketCanSink sink(iface, fd);
   std::string error;
   if (!sink.open(error)) return fail(error);
   Recorder recorder(sink, log, iface);
   config::Can cfg;
   cfg.interface = iface;
+  cfg.fd = fd;
   can::Publisher pub(cfg, nullptr, {&recorder});
 
   int refused_cycles = 0;
+  if (bus_off) {
+    // Frames refused around the bus-off are dropped by the sink; the recorder logs only what went out.
+    for (int k = 0; k < 500 && sink.status().bus_off == 0; ++k) {
+      pub.publish(pose_for(k), 0);
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    if (sink.status().bus_off != 1 || sink.status().open) return fail("no bus-off seen: " + sink.describe());
+    std::this_thread::sleep_for(std::chrono::milliseconds(250));  // past the first backoff
+    for (int k = 0; k < cycles; ++k) pub.publish(pose_for(k), 0);
+    std::fclose(log);
+    std::printf("can_vcan_publisher: %s\n", sink.describe().c_str());
+    if (sink.status().opens != 2 || sink.status().frames_sent != recorder.accepted)
+      return fail("expected one reopen after the bus-off: " + sink.describe());
+    return 0;
+  }
   for (int k = 0; k < cycles; ++k) {
     if (bounce && k == cycles / 2) {
       if (std::system(("ip link set dev " + iface + " down").c_str()) != 0) return fail("ip link set down failed");

@@ -251,6 +251,46 @@ TEST(ModbusServer, StopReturnsWithClientsConnected) {
   close(b);
 }
 
+TEST(ModbusServer, RandomRequestsAlwaysGetOneReplyEach) {
+  RunningServer server;
+  const int fd = connect_raw(server.port());
+  uint32_t seed = 2024;
+  auto next = [&] {
+    seed = seed * 1664525u + 1013904223u;
+    return static_cast<uint8_t>(seed >> 24);
+  };
+  const uint8_t functions[] = {0x01, 0x03, 0x04, 0x06, 0x08, 0x10, 0x11, 0x16, 0x17, 0x2B, 0x00, 0x7F, 0x83, 0xFF};
+  constexpr int kRequests = 2000;
+  for (int i = 0; i < kRequests; ++i) {
+    Bytes pdu = {functions[next() % sizeof functions]};
+    const int n = next() % 24;
+    for (int k = 0; k < n; ++k) pdu.push_back(next() % 4 == 0 ? next() : static_cast<uint8_t>(next() % 3));
+    const auto tid = static_cast<uint16_t>(i);
+    send_all(fd, mbap(tid, 1, pdu));
+    Bytes reply = receive(fd, 7, 2000);
+    ASSERT_GE(reply.size(), 7u) << "no reply to request " << i;
+    EXPECT_EQ((reply[0] << 8) | reply[1], tid);
+    const size_t total = 6u + static_cast<size_t>((reply[4] << 8) | reply[5]);
+    if (reply.size() < total) {
+      const Bytes more = receive(fd, total - reply.size(), 2000);
+      reply.insert(reply.end(), more.begin(), more.end());
+    }
+    ASSERT_EQ(reply.size(), total);
+    const Bytes body(reply.begin() + 7, reply.end());
+    // Either the function echoed, or the function with bit 7 and an exception code 1-3.
+    if (body[0] & 0x80 || pdu[0] & 0x80) {
+      EXPECT_EQ(body[0], pdu[0] | 0x80);
+      EXPECT_GE(body[1], 1);
+      EXPECT_LE(body[1], 3);
+    } else {
+      EXPECT_EQ(body[0], pdu[0]);
+    }
+  }
+  EXPECT_EQ(server.server().counters().requests, static_cast<uint64_t>(kRequests));
+  EXPECT_EQ(server.server().counters().clients_now, 1u);
+  close(fd);
+}
+
 Bytes rtu(const Bytes& body) {
   Bytes f = body;
   const uint16_t crc = crc16_modbus(f.data(), f.size());

@@ -2,7 +2,8 @@
 # SocketCAN for real: boots Debian 12's kernel under QEMU (TCG, no KVM needed) with a small initramfs,
 # creates vcan0, runs the rhpos CAN publisher while candump (can-utils) logs, and compares what candump
 # saw with what the publisher sent. A second phase takes vcan0 down and up under the publisher and
-# checks it counts the failure, reopens, and that candump sees every frame sent after the reopen.
+# checks it counts the failure, reopens, and that candump sees every frame sent after the reopen; a
+# third sends CAN FD frames; a fourth injects a bus-off error frame and checks the reopen.
 #
 # usage: vcan_qemu.sh PUBLISHER WORK_DIR
 #   PUBLISHER  the can_vcan_publisher executable (links rhpos_can)
@@ -16,7 +17,7 @@ work=$(realpath -m "$2")
 cache="$work/cache"
 mkdir -p "$cache"
 
-for tool in qemu-system-x86_64 cpio dpkg apt-get ip candump; do
+for tool in qemu-system-x86_64 cpio dpkg apt-get ip candump cansend; do
   command -v "$tool" >/dev/null || { echo "VCAN-TEST: FAIL: $tool not found (tools/install-deps installs it)"; exit 1; }
 done
 [[ -x /bin/busybox ]] || { echo "VCAN-TEST: FAIL: /bin/busybox (busybox-static) not found"; exit 1; }
@@ -51,10 +52,12 @@ cp /bin/busybox "$root/bin/busybox"
 cp "$kdir"/*.ko "$root/modules/"
 ip_bin=$(command -v ip)
 candump_bin=$(command -v candump)
+cansend_bin=$(command -v cansend)
 cp "$ip_bin" "$root/sbin/ip"
 cp "$candump_bin" "$root/usr/bin/candump"
+cp "$cansend_bin" "$root/usr/bin/cansend"
 cp "$publisher" "$root/can_vcan_publisher"
-for b in "$ip_bin" "$candump_bin" "$publisher"; do
+for b in "$ip_bin" "$candump_bin" "$cansend_bin" "$publisher"; do
   for lib in $(ldd "$b" | grep -o '/[^ ]*'); do
     mkdir -p "$root$(dirname "$lib")"
     cp -L "$lib" "$root$lib"
@@ -98,7 +101,29 @@ untime /tmp/seen2.log > /tmp/seen2.txt
 sent2=$(wc -l < /tmp/sent2.log); seen2=$(wc -l < /tmp/seen2.txt)
 echo "vcan: phase 2 sent $sent2 frames around a down/up, candump saw $seen2"
 cmp -s /tmp/sent2.log /tmp/seen2.txt || { diff /tmp/sent2.log /tmp/seen2.txt | head -n 20; result "FAIL: phase 2 candump differs"; }
-result "PASS: candump saw all $sent1 + $sent2 frames exactly as sent; down/up detected and reopened"
+# Phase 3: CAN FD frames on an FD-capable vcan (MTU 72).
+ip link set dev vcan0 down && ip link set dev vcan0 mtu 72 && ip link set dev vcan0 up || result "FAIL: vcan0 mtu 72"
+candump -L vcan0 > /tmp/seen3.log &
+dump=$!
+sleep 0.3
+/can_vcan_publisher vcan0 10 /tmp/sent3.log --fd || result "FAIL: publisher phase 3 exited $?"
+sleep 0.3
+kill -INT $dump; wait $dump
+untime /tmp/seen3.log > /tmp/seen3.txt
+sent3=$(wc -l < /tmp/sent3.log); seen3=$(wc -l < /tmp/seen3.txt)
+echo "vcan: phase 3 sent $sent3 CAN FD frames, candump saw $seen3"
+cmp -s /tmp/sent3.log /tmp/seen3.txt || { diff /tmp/sent3.log /tmp/seen3.txt | head -n 20; result "FAIL: phase 3 candump differs"; }
+# Phase 4: a bus-off error frame (CAN_ERR_FLAG | CAN_ERR_BUSOFF) injected by cansend from another
+# socket; the publisher must count it, close, and reopen.
+ip link set dev vcan0 down && ip link set dev vcan0 mtu 16 && ip link set dev vcan0 up || result "FAIL: vcan0 mtu 16"
+/can_vcan_publisher vcan0 20 /tmp/sent4.log --bus-off > /tmp/pub4.log 2>&1 &
+pub=$!
+sleep 0.5
+cansend vcan0 20000040#0000000000000000 || result "FAIL: cansend of the bus-off error frame"
+wait $pub || { cat /tmp/pub4.log; result "FAIL: publisher phase 4 (bus-off)"; }
+cat /tmp/pub4.log
+echo "vcan: phase 4 bus-off counted and reopened"
+result "PASS: candump saw all $sent1 + $sent2 + $sent3 frames exactly as sent; down/up and bus-off detected and reopened; CAN FD sent"
 EOF
 chmod +x "$root/init"
 (cd "$root" && find . | cpio -o -H newc --quiet) | gzip -1 > "$work/initramfs.gz"
