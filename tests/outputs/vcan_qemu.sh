@@ -23,7 +23,12 @@ done
 [[ -x /bin/busybox ]] || { echo "VCAN-TEST: FAIL: /bin/busybox (busybox-static) not found"; exit 1; }
 
 # The kernel package the linux-image-amd64 metapackage names, e.g. linux-image-6.1.0-58-amd64.
-pkg=$(apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/ {print $2; exit}')
+kernel_pkg() { apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/ {print $2; exit}'; }
+pkg=$(kernel_pkg)
+if [[ -z "$pkg" && $(id -u) -eq 0 ]]; then  # no package lists yet (a fresh container)
+  apt-get update -qq >/dev/null 2>&1 || true
+  pkg=$(kernel_pkg)
+fi
 [[ -n "$pkg" ]] || { echo "VCAN-TEST: FAIL: apt-cache names no kernel for linux-image-amd64 (apt-get update?)"; exit 1; }
 kdir="$cache/$pkg"
 modules=(can can-raw can-dev vcan)  # insmod order: can-dev and vcan need can
