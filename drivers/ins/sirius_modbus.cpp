@@ -187,6 +187,7 @@ void SiriusModbusReader::run(const std::atomic<bool>& stop) {
   double next_s = monotonic_now_s();
   bool was_ok = false;
   while (!stop.load(std::memory_order_relaxed)) {
+    if (handlers_.on_turn) handlers_.on_turn();
     fusion::InsSample nav;
     fusion::ImuSample imu;
     std::string error;
@@ -217,6 +218,7 @@ void SiriusModbusReader::run(const std::atomic<bool>& stop) {
     was_ok = ok;
     const double until = monotonic_now_s() + wait_s;
     while (!stop.load(std::memory_order_relaxed)) {
+      if (handlers_.on_turn) handlers_.on_turn();
       const double left = until - monotonic_now_s();
       if (left <= 0) break;
       std::this_thread::sleep_for(std::chrono::duration<double>(std::min(left, 0.05)));

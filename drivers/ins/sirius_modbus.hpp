@@ -92,6 +92,8 @@ class SiriusModbusReader {
   struct Handlers {
     std::function<void(const fusion::InsSample&)> on_nav;
     std::function<void(const fusion::ImuSample&)> on_imu;
+    /// Called once per loop turn (at least every 50 ms, data or not): a liveness heartbeat.
+    std::function<void()> on_turn;
   };
   SiriusModbusReader(SiriusModbusOptions options, AttitudeSigns signs, double rate_hz, Handlers handlers,
                      double log_interval_s = 5.0);

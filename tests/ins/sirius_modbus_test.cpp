@@ -199,6 +199,8 @@ TEST(SiriusModbusReader, PollsAtTheConfiguredRateFromConfiguration) {
     std::lock_guard<std::mutex> lock(m);
     ++imus;
   };
+  std::atomic<int> turns{0};
+  h.on_turn = [&] { ++turns; };
   SiriusModbusReader reader(SiriusModbusOptions::from_config(cfg.modbus_tcp), {cfg.flip_pitch, cfg.flip_roll}, 200.0, h);
   std::atomic<bool> stop{false};
   std::thread t([&] { reader.run(stop); });
@@ -223,6 +225,7 @@ TEST(SiriusModbusReader, PollsAtTheConfiguredRateFromConfiguration) {
   }
   EXPECT_EQ(reader.counters().ok, navs.size());
   EXPECT_EQ(reader.counters().connects, 1u);
+  EXPECT_GE(turns.load(), static_cast<int>(navs.size()));
 }
 
 TEST(SiriusModbusClient, NothingListeningIsAClearError) {
