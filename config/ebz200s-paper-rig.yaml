@@ -104,6 +104,11 @@ perception:
   max_rms_residual_m: 0.05        # a worse sphere fit is a look-alike
   motion_compensation: true       # bring target points to one time with the INS motion
   tracking: true                  # search around the predicted target first
+  min_rings: 2                    # fewest distinct scan lines on a refined fix
+  isolation_shell_m: 0.35         # a hung target has nothing this far beyond its surface but its wire
+  max_shell_fraction: 0.1         # more points in that shell per target point mark a look-alike
+  track_lost_s: 1.0               # no fix this long: the track is dropped and re-acquired
+  track_acquire_frames: 2         # consistent fixes before a new track publishes
   body_mask:                      # the machine's own body in the units' view (body frame boxes)
     - min_m: [-1.4, -5.2, -1.0]
       max_m: [1.4, 5.2, 0.85]

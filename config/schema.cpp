@@ -100,6 +100,11 @@ void describe_perception(Visitor& v, perception::TargetParams& p) {
   v.number("max_rms_residual_m", p.max_rms_residual_m, {0.001, 1, "m", "worse fits are look-alikes"});
   v.boolean("motion_compensation", p.motion_compensation, "bring target points to one time with the INS motion");
   v.boolean("tracking", p.tracking, "search around the predicted target first");
+  int_field(v, "min_rings", p.min_rings, {1, 64, "fewest distinct scan lines on a refined fix"});
+  v.number("isolation_shell_m", p.isolation_shell_m, {0.05, 2, "m", "a hung target has nothing this far beyond its surface but its wire"});
+  v.number("max_shell_fraction", p.max_shell_fraction, {0, 10, "", "more points in that shell per target point mark a look-alike"});
+  v.number("track_lost_s", p.track_lost_s, {0.1, 600, "s", "no fix this long: the track is dropped and re-acquired"});
+  int_field(v, "track_acquire_frames", p.track_acquire_frames, {1, 100, "consistent fixes before a new track publishes"});
   size_t n = static_cast<size_t>(p.body_mask_count);
   v.list("body_mask", n, [&](size_t k) { p.body_mask_count = static_cast<int>(k); },
          [&](size_t i, Visitor& b) {

@@ -41,6 +41,11 @@ struct TargetParams {
   int ransac_iterations = 64;
   double tracking_gate_m = 0.6;    ///< search radius around the predicted centre
   double max_rms_residual_m = 0.05;///< a sphere whose fit is worse is a look-alike
+  int min_rings = 2;               ///< fewer distinct (unit, ring) lines leave the centre ill-determined
+  double isolation_shell_m = 0.35; ///< a hung target has nothing this far beyond its surface but the wire
+  double max_shell_fraction = 0.1; ///< more points in that shell (per target point) mark a look-alike
+  double track_lost_s = 1.0;       ///< no fix this long: the track is dropped and re-acquired
+  int track_acquire_frames = 2;    ///< consistent fixes needed before a new track publishes
   bool motion_compensation = true;
   bool tracking = true;
   std::array<BodyBox, 4> body_mask{};  ///< boxes with min == max are unused

@@ -1,0 +1,663 @@
+#include "perception/target_extraction.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <limits>
+
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+
+#include "perception/sphere_fit.hpp"
+
+namespace rhpos::perception {
+
+const char* to_string(FixMethod m) {
+  switch (m) {
+    case FixMethod::kNone: return "none";
+    case FixMethod::kPaperAlgebraic: return "paper-algebraic";
+    case FixMethod::kFixedRadius: return "fixed-radius";
+    case FixMethod::kFixedRadiusMsac: return "fixed-radius-msac";
+  }
+  return "?";
+}
+
+const char* to_string(NoFixReason r) {
+  switch (r) {
+    case NoFixReason::kNone: return "none";
+    case NoFixReason::kNoPoints: return "no usable points in the frame";
+    case NoFixReason::kNoRingArcs: return "no ring arc survived the range gate and the curvature filter";
+    case NoFixReason::kNoCluster: return "no merged cluster large enough";
+    case NoFixReason::kNoSphere: return "no cluster passed the sphere tests";
+    case NoFixReason::kLookAlike: return "sphere-like clusters rejected as look-alikes";
+    case NoFixReason::kFitFailed: return "the sphere fit did not converge";
+    case NoFixReason::kInconsistent: return "fix inconsistent with the track";
+  }
+  return "?";
+}
+
+ExtractionWorkspace::ExtractionWorkspace() : hist_x_(16.0, 0.02), hist_z_(16.0, 0.02) {}
+
+namespace {
+
+// Wall location from the histograms (range_gate.hpp).
+constexpr double kWallPeakOverBackground = 4.0;
+constexpr uint32_t kWallMinPoints = 30;
+constexpr double kWallMinOffset_m = 0.4;  // bins next to the unit hold its own mount, not a wall
+// A ring arc of the target cannot be longer than the diameter; range noise adds this much.
+constexpr double kArcExtentMargin_m = 0.15;
+// Residual variance of a point is sigma^2 (n.d)^2 (range noise along the ray d); the weight
+// 1/(n.d)^2 is capped where the ray grazes the sphere (n.d = cos 60 degree).
+constexpr double kMinIncidenceCos2 = 0.25;
+// The wire rises from the top of the sphere; its returns are not clutter.
+constexpr double kWireColumn_m = 0.08;
+constexpr double kOutlierSigmas = 3.0;
+// chi^2/dof of a true sphere is 1 +- sqrt(2/dof); beyond this many of those it is something else.
+constexpr double kChi2Sigmas = 4.0;
+// A ring whose ray passes this far inside the sphere's outline must hit it: a cap that lacks such
+// rings is a helmet, a partly hidden target or the edge of something larger.
+constexpr double kExpectedRingInset_m = 0.05;
+
+struct Candidate {
+  bool ok = false;
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  double radius_m = 0;
+  double free_radius_m = 0;
+  double free_radius_sigma_m = 0;
+  double chi2_per_dof = 0;
+  double rms_m = 0;
+  FixMethod method = FixMethod::kNone;
+  int inliers = 0;
+};
+
+}  // namespace
+
+struct Extractor {
+  const TargetFrame& f;
+  const TargetModel& tm;
+  const TargetParams& p;
+  ExtractionWorkspace& w;
+  TargetFix& out;
+  bool refined = p.mode == PerceptionMode::kRefined;
+  NoFixReason furthest = NoFixReason::kNoPoints;
+  const char* rejection = nullptr;
+
+  void reject(NoFixReason r, const char* why) {
+    if (static_cast<int>(r) > static_cast<int>(furthest)) furthest = r;
+    if (r == furthest) rejection = why;
+  }
+
+  bool in_body(const Eigen::Vector3f& q) const {
+    for (int b = 0; b < p.body_mask_count; ++b) {
+      const auto& box = p.body_mask[static_cast<size_t>(b)];
+      if (q.x() >= box.min_m[0] && q.x() <= box.max_m[0] && q.y() >= box.min_m[1] && q.y() <= box.max_m[1] &&
+          q.z() >= box.min_m[2] && q.z() <= box.max_m[2])
+        return true;
+    }
+    return false;
+  }
+
+  /// Step 1 and step 2 for one unit: gate, bucket by ring, DBSCAN, plane + circle curvature filter,
+  /// survivors to the body frame (step 3).
+  void process_unit(int unit_index, const UnitScan& scan) {
+    const auto& pts = scan.revolution->points;
+    const size_t n = pts.size();
+    w.stats.input_points += static_cast<int>(n);
+    const Eigen::Matrix3f R_T_L = (f.R_T_B * scan.T_B_L.linear()).cast<float>();
+    const Eigen::Matrix3f R_B_L = scan.T_B_L.linear().cast<float>();
+    const Eigen::Vector3f t_B_L = scan.T_B_L.translation().cast<float>();
+    w.tunnel_x_.resize(n);
+    w.tunnel_z_.resize(n);
+    w.hist_x_.clear();
+    w.hist_z_.clear();
+    const auto min_r = static_cast<float>(p.min_range_m), max_r = static_cast<float>(p.max_range_m);
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (size_t i = 0; i < n; ++i) {
+      const LidarPoint& q = pts[i];
+      if (!(q.range_m >= min_r && q.range_m <= max_r)) {
+        w.tunnel_x_[i] = nan;
+        continue;
+      }
+      const float x = R_T_L(0, 0) * q.x_m + R_T_L(0, 1) * q.y_m + R_T_L(0, 2) * q.z_m;
+      const float z = R_T_L(2, 0) * q.x_m + R_T_L(2, 1) * q.y_m + R_T_L(2, 2) * q.z_m;
+      w.tunnel_x_[i] = x;
+      w.tunnel_z_[i] = z;
+      w.hist_x_.add(x);
+      w.hist_z_.add(z);
+    }
+    TunnelSurfaces s;
+    outermost_surfaces(w.hist_x_, kWallMinOffset_m, kWallPeakOverBackground, kWallMinPoints, s.left_x_m, s.right_x_m);
+    outermost_surfaces(w.hist_z_, kWallMinOffset_m, kWallPeakOverBackground, kWallMinPoints, s.floor_z_m, s.roof_z_m);
+    if (unit_index < kMaxUnits) w.stats.surfaces[static_cast<size_t>(unit_index)] = s;
+    const auto lo_x = static_cast<float>(s.left_x_m + p.wall_gate_m), hi_x = static_cast<float>(s.right_x_m - p.wall_gate_m);
+    const auto lo_z = static_cast<float>(s.floor_z_m + p.wall_gate_m), hi_z = static_cast<float>(s.roof_z_m - p.wall_gate_m);
+
+    for (auto& r : w.rings_) r.clear();
+    auto& elevation = w.ring_elevation_[static_cast<size_t>(unit_index) % kMaxUnits];
+    elevation.fill(nan);
+    for (size_t i = 0; i < n; ++i) {
+      const LidarPoint& q = pts[i];
+      if (q.ring < elevation.size() && std::isnan(elevation[q.ring]) && q.range_m > 0)
+        elevation[q.ring] = std::atan2(q.z_m, std::hypot(q.x_m, q.y_m));
+      if (i > 64 && i % 64 == 0) {
+        bool all = true;
+        for (size_t r = 0; r < 16; ++r) all = all && !std::isnan(elevation[r]);
+        if (all) break;
+      }
+    }
+    float az_first = nan;
+    for (size_t i = 0; i < n; ++i) {
+      const float x = w.tunnel_x_[i];
+      if (!(x > lo_x && x < hi_x)) continue;  // NaN fails too
+      const float z = w.tunnel_z_[i];
+      if (!(z > lo_z && z < hi_z)) continue;
+      const LidarPoint& q = pts[i];
+      const Eigen::Vector3f pl(q.x_m, q.y_m, q.z_m);
+      if (refined) {
+        const Eigen::Vector3f pb = R_B_L * pl + t_B_L;
+        if (p.body_mask_count > 0 && in_body(pb)) continue;
+        w.gated_B_.push_back(pb.cast<double>());
+      }
+      ++w.stats.gated_points;
+      if (q.ring >= w.rings_.size()) w.rings_.resize(q.ring + 1u);
+      float az = std::atan2(q.x_m, q.y_m);
+      if (std::isnan(az_first)) az_first = az - 0.05f;  // margin: later rings may fire a hair earlier
+      az -= az_first;
+      if (az < 0) az += 6.2831853f;
+      w.rings_[q.ring].push_back({q.x_m, q.y_m, q.z_m, std::hypot(q.x_m, q.y_m), az, static_cast<uint32_t>(i)});
+    }
+
+    const Eigen::Vector3d origin_B = scan.T_B_L.translation();
+    for (size_t ring = 0; ring < w.rings_.size(); ++ring) {
+      const auto& rp = w.rings_[ring];
+      if (static_cast<int>(rp.size()) < p.ring_min_points) continue;
+      const int k = dbscan_ring(rp, p.ring_eps_m, p.ring_min_points, w.labels_, w.stack_);
+      for (int c = 0; c < k; ++c) {
+        w.arc_points_.clear();
+        w.cluster_.clear();
+        for (size_t j = 0; j < rp.size(); ++j)
+          if (w.labels_[j] == c) {
+            w.arc_points_.emplace_back(rp[j].x_m, rp[j].y_m, rp[j].z_m);
+            w.cluster_.push_back(rp[j].index);
+          }
+        if (static_cast<int>(w.arc_points_.size()) < p.ring_min_points) continue;
+        const PlaneFit plane = fit_plane(w.arc_points_);
+        if (!plane.ok) continue;
+        w.arc_plane_.clear();
+        double u_min = std::numeric_limits<double>::infinity(), u_max = -u_min;
+        for (const auto& a : w.arc_points_) {
+          const Eigen::Vector3d d = a - plane.centroid;
+          const double u = d.dot(plane.u);
+          u_min = std::min(u_min, u);
+          u_max = std::max(u_max, u);
+          w.arc_plane_.emplace_back(u, d.dot(plane.v));
+        }
+        const CircleFit2 circle = fit_circle_algebraic(w.arc_plane_);
+        if (!circle.ok || circle.radius_m > p.ring_max_circle_radius_m || circle.radius_m < p.ring_min_circle_radius_m)
+          continue;
+        if (refined && u_max - u_min > 2.0 * tm.radius_m + kArcExtentMargin_m) continue;
+        ExtractionWorkspace::Arc arc;
+        arc.begin = static_cast<uint32_t>(w.cand_p_.size());
+        arc.count = static_cast<uint32_t>(w.cluster_.size());
+        for (uint32_t idx : w.cluster_) {
+          const LidarPoint& q = pts[idx];
+          const Eigen::Vector3d pb = scan.T_B_L * Eigen::Vector3d(q.x_m, q.y_m, q.z_m);
+          arc.centroid_B += pb;
+          w.cand_p_.push_back(pb);
+          w.cand_origin_.push_back(origin_B);
+          w.cand_t_.push_back(q.t_s);
+          w.cand_unit_.push_back(static_cast<uint8_t>(unit_index));
+          w.cand_ring_.push_back(q.ring);
+        }
+        arc.centroid_B /= static_cast<double>(arc.count);
+        w.arcs_.push_back(arc);
+        ++w.stats.ring_arcs;
+      }
+    }
+  }
+
+  /// Number of gated points in the shell between the target surface and isolation_shell_m beyond
+  /// it, leaving out the wire's column above the centre.
+  int shell_points(const Eigen::Vector3d& c) const {
+    const double r_in = tm.radius_m + kOutlierSigmas * p.range_noise_m + 0.02;
+    const double r_out = tm.radius_m + p.isolation_shell_m;
+    const double in2 = r_in * r_in, out2 = r_out * r_out;
+    const Eigen::Vector3d up_B = f.R_T_B.row(2).transpose();
+    int count = 0;
+    for (const auto& g : w.gated_B_) {
+      const Eigen::Vector3d d = g - c;
+      const double d2 = d.squaredNorm();
+      if (d2 <= in2 || d2 >= out2) continue;
+      const double h = d.dot(up_B);
+      if (h > 0 && d2 - h * h < kWireColumn_m * kWireColumn_m) continue;
+      ++count;
+    }
+    return count;
+  }
+
+  /// Rings of the frame whose ray toward the centre passes well inside the sphere but that put no
+  /// inlier on it; a tolerance of one such ring per four expected (dust, a point lost at a ring end).
+  int missing_rings(const Eigen::Vector3d& c_B) const {
+    std::array<uint64_t, kMaxUnits> hit{};
+    for (uint32_t i : w.inliers_) hit[w.cand_unit_[i] % kMaxUnits] |= uint64_t{1} << (w.cand_ring_[i] % 64);
+    int expected = 0, missing = 0;
+    const double inner = tm.radius_m - kExpectedRingInset_m;
+    for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u) {
+      if (f.units[u].revolution == nullptr) continue;
+      const Eigen::Vector3d c_L = f.units[u].T_B_L.inverse() * c_B;
+      const double rho = std::hypot(c_L.x(), c_L.y());
+      if (rho < 1e-6) continue;
+      const auto& elevation = w.ring_elevation_[u];
+      for (size_t r = 0; r < elevation.size(); ++r) {
+        if (std::isnan(elevation[r])) continue;
+        const double e = elevation[r];
+        const Eigen::Vector3d d(std::cos(e) * c_L.x() / rho, std::cos(e) * c_L.y() / rho, std::sin(e));
+        const double along = c_L.dot(d);
+        if (along <= 0 || (c_L - along * d).norm() >= inner) continue;
+        ++expected;
+        if (!(hit[u] >> r & 1u)) ++missing;
+      }
+    }
+    return missing > expected / 4 ? missing : 0;
+  }
+
+  /// Distinct (unit, ring) pairs among the points listed.
+  int ring_count(const std::vector<uint32_t>& idx) const {
+    std::array<uint64_t, kMaxUnits> mask{};
+    for (uint32_t i : idx) mask[w.cand_unit_[i] % kMaxUnits] |= uint64_t{1} << (w.cand_ring_[i] % 64);
+    int n = 0;
+    for (uint64_t m : mask) n += std::popcount(m);
+    return n;
+  }
+
+  void gather(const std::vector<uint32_t>& idx) {
+    w.fit_p_.clear();
+    w.fit_origin_.clear();
+    for (uint32_t i : idx) {
+      w.fit_p_.push_back(w.cand_p_[i]);
+      w.fit_origin_.push_back(w.cand_origin_[i]);
+    }
+  }
+
+  /// Residuals at c; keeps the points within `band_m` of the surface.
+  void select_inliers(const std::vector<uint32_t>& from, const Eigen::Vector3d& c, double band_m,
+                      std::vector<uint32_t>& to) const {
+    to.clear();
+    for (uint32_t i : from)
+      if (std::abs((w.cand_p_[i] - c).norm() - tm.radius_m) < band_m) to.push_back(i);
+  }
+
+  Candidate evaluate_paper(const std::vector<uint32_t>& cluster) {
+    Candidate cand;
+    gather(cluster);
+    const SphereFit alg = fit_sphere_algebraic(w.fit_p_);
+    if (!alg.ok) {
+      reject(NoFixReason::kFitFailed, "algebraic sphere fit degenerate");
+      return cand;
+    }
+    if (paper_sphere_statistic_m(w.fit_p_, alg) > p.sphere_j_m) {
+      reject(NoFixReason::kNoSphere, "eq. 7 statistic above J");
+      return cand;
+    }
+    if (std::abs(alg.radius_m - tm.radius_m) > p.radius_tolerance_m) {
+      reject(NoFixReason::kNoSphere, "fitted radius outside the tolerance");
+      return cand;
+    }
+    double sum_e2 = 0;
+    for (const auto& q : w.fit_p_) {
+      const double e = (q - alg.centre_m).norm() - alg.radius_m;
+      sum_e2 += e * e;
+    }
+    cand.ok = true;
+    cand.c = alg.centre_m;
+    cand.radius_m = alg.radius_m;
+    cand.free_radius_m = alg.radius_m;
+    cand.rms_m = std::sqrt(sum_e2 / static_cast<double>(w.fit_p_.size()));
+    cand.method = FixMethod::kPaperAlgebraic;
+    cand.inliers = static_cast<int>(cluster.size());
+    w.inliers_ = cluster;
+    return cand;
+  }
+
+  /// The fixed-radius fit of the points in `idx` from the better of two initialisers: the algebraic
+  /// centre (when it is a plausible sphere) and the cap's centroid pushed back along the view.
+  GeometricFit fixed_fit(const std::vector<uint32_t>& idx) {
+    gather(idx);
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), origin = Eigen::Vector3d::Zero();
+    for (size_t i = 0; i < w.fit_p_.size(); ++i) {
+      centroid += w.fit_p_[i];
+      origin += w.fit_origin_[i];
+    }
+    centroid /= static_cast<double>(w.fit_p_.size());
+    origin /= static_cast<double>(w.fit_p_.size());
+    const Eigen::Vector3d view = (centroid - origin).normalized();
+    GeometricFit best = fit_sphere_fixed_radius(w.fit_p_, {}, centroid + 0.7 * tm.radius_m * view, tm.radius_m);
+    const SphereFit alg = fit_sphere_algebraic(w.fit_p_);
+    if (alg.ok && std::abs(alg.radius_m - tm.radius_m) < tm.radius_m && (alg.centre_m - centroid).dot(view) > 0) {
+      const GeometricFit g = fit_sphere_fixed_radius(w.fit_p_, {}, alg.centre_m, tm.radius_m);
+      if (g.ok && (!best.ok || g.rms_residual_m < best.rms_residual_m)) best = g;
+    }
+    return best;
+  }
+
+  /// sum e^2 / (sigma^2 (n.d)^2) per degree of freedom over the gathered points: about 1 for a
+  /// sphere of the target's radius, more for a shape that only resembles one.
+  double weighted_chi2_per_dof(const Eigen::Vector3d& c) const {
+    const double s2 = p.range_noise_m * p.range_noise_m;
+    double chi2 = 0;
+    for (size_t k = 0; k < w.fit_p_.size(); ++k) {
+      const Eigen::Vector3d dv = w.fit_p_[k] - c;
+      const double dist = dv.norm();
+      const double e = dist - tm.radius_m;
+      const double cosi = dv.dot((w.fit_p_[k] - w.fit_origin_[k]).normalized()) / dist;
+      chi2 += e * e / (s2 * std::max(kMinIncidenceCos2, cosi * cosi));
+    }
+    return chi2 / std::max(1.0, static_cast<double>(w.fit_p_.size()) - 3.0);
+  }
+
+  /// The centre must lie behind the points as seen from the units (a convex cap faces them).
+  bool faces_units(const Eigen::Vector3d& c, const std::vector<uint32_t>& idx) const {
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), origin = Eigen::Vector3d::Zero();
+    for (uint32_t i : idx) {
+      centroid += w.cand_p_[i];
+      origin += w.cand_origin_[i];
+    }
+    centroid /= static_cast<double>(idx.size());
+    origin /= static_cast<double>(idx.size());
+    const Eigen::Vector3d view = (centroid - origin).normalized();
+    return (c - centroid).dot(view) > 0.3 * tm.radius_m;
+  }
+
+  Candidate evaluate_refined(const std::vector<uint32_t>& cluster) {
+    Candidate cand;
+    const double sigma = p.range_noise_m;
+    GeometricFit fit = fixed_fit(cluster);
+    if (!fit.ok) {
+      reject(NoFixReason::kFitFailed, "fixed-radius fit did not converge");
+      return cand;
+    }
+    cand.method = FixMethod::kFixedRadius;
+    const double band = std::max(p.ransac_inlier_m, kOutlierSigmas * sigma);
+    select_inliers(cluster, fit.centre_m, kOutlierSigmas * sigma, w.inliers_);
+    const size_t outliers = cluster.size() - w.inliers_.size();
+    if (outliers > std::max<size_t>(1, cluster.size() / 50)) {
+      // Wire, dust or a neighbouring surface in the cluster: known-radius MSAC, then refit.
+      gather(cluster);
+      SampleGenerator rng;
+      rng.state ^= cluster.size() * 0x9E3779B97F4A7C15ull;
+      const MsacResult ms = msac_sphere_known_radius(w.fit_p_, w.fit_origin_, tm.radius_m, p.ransac_inlier_m,
+                                                     p.ransac_iterations, rng);
+      if (ms.ok) {
+        Eigen::Vector3d c = ms.centre_m;
+        for (int pass = 0; pass < 2; ++pass) {
+          select_inliers(cluster, c, band, w.inliers_);
+          if (static_cast<int>(w.inliers_.size()) < p.cluster_min_points) break;
+          gather(w.inliers_);
+          const GeometricFit g = fit_sphere_fixed_radius(w.fit_p_, {}, c, tm.radius_m);
+          if (!g.ok) break;
+          c = g.centre_m;
+          fit = g;
+        }
+        cand.method = FixMethod::kFixedRadiusMsac;
+      }
+      select_inliers(cluster, fit.centre_m, kOutlierSigmas * sigma, w.inliers_);
+    }
+    if (static_cast<int>(w.inliers_.size()) < p.cluster_min_points ||
+        w.inliers_.size() * 2 < cluster.size()) {
+      reject(NoFixReason::kLookAlike, "most of the cluster is off any sphere of the target's radius");
+      return cand;
+    }
+    gather(w.inliers_);
+    fit = fit_sphere_fixed_radius(w.fit_p_, {}, fit.centre_m, tm.radius_m);
+    if (!fit.ok) {
+      reject(NoFixReason::kFitFailed, "fixed-radius refit did not converge");
+      return cand;
+    }
+    if (fit.rms_residual_m > p.max_rms_residual_m) {
+      reject(NoFixReason::kLookAlike, "rms residual above max_rms_residual_m");
+      return cand;
+    }
+    const double chi2_per_dof = weighted_chi2_per_dof(fit.centre_m);
+    cand.chi2_per_dof = chi2_per_dof;
+    if (chi2_per_dof > 1.0 + kChi2Sigmas * std::sqrt(2.0 / std::max(1.0, w.fit_p_.size() - 3.0))) {
+      reject(NoFixReason::kLookAlike, "residuals larger than the range noise explains");
+      return cand;
+    }
+    if (!faces_units(fit.centre_m, w.inliers_)) {
+      reject(NoFixReason::kLookAlike, "concave cap: the centre is in front of the points");
+      return cand;
+    }
+    if (ring_count(w.inliers_) < p.min_rings) {
+      reject(NoFixReason::kNoSphere, "fewer rings on the candidate than min_rings");
+      return cand;
+    }
+    // Free radius where the points determine it: a clearly different radius is another object.
+    const GeometricFit free = fit_sphere_free_radius(w.fit_p_, fit.centre_m, tm.radius_m);
+    if (free.ok) {
+      const double sigma_r = sigma * std::sqrt(std::max(0.0, free.normal_inverse(3, 3)));
+      if (sigma_r < tm.radius_m) {
+        cand.free_radius_m = free.radius_m;
+        cand.free_radius_sigma_m = sigma_r;
+      }
+      if (std::abs(free.radius_m - tm.radius_m) > std::max(p.radius_tolerance_m, 3.0 * sigma_r)) {
+        reject(NoFixReason::kLookAlike, "free-radius estimate far from the target's radius");
+        return cand;
+      }
+    }
+    const int missing = missing_rings(fit.centre_m);
+    if (missing > 0) {
+      reject(NoFixReason::kLookAlike, "rings that must cross the sphere do not: a cap, a hidden target or an edge");
+      return cand;
+    }
+    const int shell = shell_points(fit.centre_m);
+    if (shell > 2 + static_cast<int>(p.max_shell_fraction * static_cast<double>(w.inliers_.size()))) {
+      reject(NoFixReason::kLookAlike, "surfaces around the candidate: part of a larger object");
+      return cand;
+    }
+    cand.ok = true;
+    cand.c = fit.centre_m;
+    cand.radius_m = tm.radius_m;
+    cand.rms_m = fit.rms_residual_m;
+    cand.inliers = static_cast<int>(w.inliers_.size());
+    return cand;
+  }
+
+  /// Step 4 over the candidates of the arcs listed (all, or those near the prediction).
+  bool search(bool near_prediction) {
+    w.subset_.clear();
+    w.subset_p_.clear();
+    for (const auto& arc : w.arcs_) {
+      if (near_prediction && (arc.centroid_B - *f.predicted_c_B_m).norm() > p.tracking_gate_m + tm.radius_m)
+        continue;
+      for (uint32_t i = arc.begin; i < arc.begin + arc.count; ++i) {
+        w.subset_.push_back(i);
+        w.subset_p_.push_back(w.cand_p_[i]);
+      }
+    }
+    if (w.subset_.empty()) return false;
+    w.stats.candidate_points = static_cast<int>(w.subset_.size());
+    const int k = dbscan_3d(w.subset_p_, p.cluster_eps_m, p.cluster_min_points, w.labels3_, w.grid_);
+    w.stats.clusters = k;
+    Candidate best;
+    double best_score = std::numeric_limits<double>::infinity();
+    for (int c = 0; c < k; ++c) {
+      w.cluster_.clear();
+      for (size_t j = 0; j < w.subset_.size(); ++j)
+        if (w.labels3_[j] == c) w.cluster_.push_back(w.subset_[j]);
+      if (static_cast<int>(w.cluster_.size()) < p.cluster_min_points) {
+        reject(NoFixReason::kNoCluster, "clusters smaller than cluster_min_points");
+        continue;
+      }
+      ++out.candidates;
+      const Candidate cand = refined ? evaluate_refined(w.cluster_) : evaluate_paper(w.cluster_);
+      if (!cand.ok) continue;
+      if (refined && f.predicted_c_B_m && (cand.c - *f.predicted_c_B_m).norm() > f.prediction_gate_m) {
+        reject(NoFixReason::kInconsistent, "sphere found outside the prediction gate");
+        continue;
+      }
+      double score;
+      if (!refined) score = std::abs(cand.radius_m - tm.radius_m);  // the paper's radius-closest choice
+      else if (f.predicted_c_B_m) score = (cand.c - *f.predicted_c_B_m).norm();
+      else score = -cand.inliers;
+      if (score < best_score) {
+        best_score = score;
+        best = cand;
+        w.best_inliers_ = w.inliers_;
+      }
+    }
+    if (!best.ok) return false;
+    finish(best);
+    return true;
+  }
+
+  /// Motion compensation, the final weighted fit, the covariance and the output record.
+  void finish(const Candidate& cand) {
+    const auto& idx = w.best_inliers_;
+    double t0 = 0;
+    for (uint32_t i : idx) t0 += w.cand_t_[i];
+    t0 /= static_cast<double>(idx.size());
+    out.points_B.clear();
+    out.point_unit.clear();
+    w.fit_origin_.clear();
+    const bool compensate = refined && p.motion_compensation && f.motion.has_value();
+    for (uint32_t i : idx) {
+      Eigen::Vector3d q = w.cand_p_[i], o = w.cand_origin_[i];
+      if (compensate) {
+        const double dt = w.cand_t_[i] - t0;
+        const Eigen::Vector3d rot = f.motion->angular_rate_B_radps * dt;
+        const double angle = rot.norm();
+        const Eigen::Matrix3d R = angle > 1e-12 ? Eigen::AngleAxisd(angle, rot / angle).toRotationMatrix()
+                                                : Eigen::Matrix3d::Identity();
+        q = R * q + f.motion->velocity_B_mps * dt;
+        o = R * o + f.motion->velocity_B_mps * dt;
+      }
+      out.points_B.push_back(q);
+      out.point_unit.push_back(w.cand_unit_[i]);
+      w.fit_origin_.push_back(o);
+    }
+    const double sigma = p.range_noise_m;
+    Eigen::Vector3d c = cand.c;
+    double rms = cand.rms_m;
+    Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
+    double chi2 = 0;
+    if (refined) {
+      // Two passes: the weights depend on the normals at the centre.
+      for (int pass = 0; pass < 2; ++pass) {
+        w.fit_w_.resize(idx.size());
+        for (size_t k = 0; k < idx.size(); ++k) {
+          const Eigen::Vector3d n = (out.points_B[k] - c).normalized();
+          const Eigen::Vector3d d = (out.points_B[k] - w.fit_origin_[k]).normalized();
+          w.fit_w_[k] = 1.0 / std::max(kMinIncidenceCos2, n.dot(d) * n.dot(d));
+        }
+        const GeometricFit g = fit_sphere_fixed_radius(out.points_B, w.fit_w_, c, tm.radius_m);
+        if (!g.ok) break;
+        c = g.centre_m;
+        rms = g.rms_residual_m;
+      }
+      for (size_t k = 0; k < idx.size(); ++k) {
+        const Eigen::Vector3d dv = out.points_B[k] - c;
+        const Eigen::Vector3d n = dv.normalized();
+        const double e = dv.norm() - tm.radius_m;
+        info.noalias() += w.fit_w_[k] * n * n.transpose();
+        chi2 += w.fit_w_[k] * e * e / (sigma * sigma);
+      }
+    } else {
+      for (const auto& q : out.points_B) {
+        const Eigen::Vector3d n = (q - c).normalized();
+        info.noalias() += n * n.transpose();
+      }
+    }
+    const double dof = std::max(1.0, static_cast<double>(idx.size()) - 3.0);
+    const double inflation = std::max(1.0, chi2 / dof);
+    Eigen::FullPivLU<Eigen::Matrix3d> lu(info);
+    out.cov_B_m2 = lu.isInvertible() ? Eigen::Matrix3d(sigma * sigma * inflation * lu.inverse())
+                                     : Eigen::Matrix3d(Eigen::Matrix3d::Identity());
+    out.valid = true;
+    out.t_s = t0;
+    out.c_B_m = c;
+    out.radius_m = cand.radius_m;
+    out.free_radius_m = cand.free_radius_m;
+    out.free_radius_sigma_m = cand.free_radius_sigma_m;
+    out.chi2_per_dof = cand.chi2_per_dof;
+    out.rms_residual_m = rms;
+    out.method = cand.method;
+    out.reason = NoFixReason::kNone;
+    out.detail.clear();
+    std::array<uint64_t, kMaxUnits> mask{};
+    for (uint32_t i : idx) {
+      const size_t u = w.cand_unit_[i] % kMaxUnits;
+      ++out.units[u].points;
+      mask[u] |= uint64_t{1} << (w.cand_ring_[i] % 64);
+    }
+    out.rings_total = 0;
+    for (size_t u = 0; u < kMaxUnits; ++u) {
+      out.units[u].rings = std::popcount(mask[u]);
+      out.rings_total += out.units[u].rings;
+    }
+  }
+
+  void run() {
+    out.valid = false;
+    out.t_s = 0;
+    out.method = FixMethod::kNone;
+    out.reason = NoFixReason::kNone;
+    out.detail.clear();
+    out.from_tracking_gate = false;
+    out.radius_m = out.free_radius_m = out.free_radius_sigma_m = out.rms_residual_m = out.chi2_per_dof = 0;
+    out.cov_B_m2.setIdentity();
+    out.candidates = 0;
+    out.rings_total = 0;
+    out.units.fill({});
+    out.unit_count = static_cast<int>(std::min<size_t>(f.units.size(), kMaxUnits));
+    out.points_B.clear();
+    out.point_unit.clear();
+    w.stats = {};
+    w.cand_p_.clear();
+    w.cand_origin_.clear();
+    w.cand_t_.clear();
+    w.cand_unit_.clear();
+    w.cand_ring_.clear();
+    w.arcs_.clear();
+    w.gated_B_.clear();
+    double t_latest = 0;
+    for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u) {
+      if (f.units[u].revolution == nullptr) continue;
+      t_latest = std::max(t_latest, f.units[u].revolution->t_end_s);
+      process_unit(static_cast<int>(u), f.units[u]);
+    }
+    out.t_s = t_latest;
+    if (w.stats.gated_points == 0) {
+      fail(w.stats.input_points == 0 ? NoFixReason::kNoPoints : NoFixReason::kNoRingArcs,
+           w.stats.input_points == 0 ? "no points" : "every point was gated out");
+      return;
+    }
+    if (w.arcs_.empty()) {
+      fail(NoFixReason::kNoRingArcs, "no ring arc with the target's curvature");
+      return;
+    }
+    furthest = NoFixReason::kNoRingArcs;
+    if (refined && p.tracking && f.predicted_c_B_m && search(true)) {
+      out.from_tracking_gate = true;
+      return;
+    }
+    if (search(false)) return;
+    fail(furthest == NoFixReason::kNoRingArcs ? NoFixReason::kNoCluster : furthest,
+         rejection ? rejection : "no candidate");
+  }
+
+  void fail(NoFixReason r, const char* why) {
+    out.valid = false;
+    out.reason = r;
+    out.detail = why;
+    out.points_B.clear();
+    out.point_unit.clear();
+  }
+};
+
+void extract_target(const TargetFrame& frame, const TargetModel& target, const TargetParams& params,
+                    ExtractionWorkspace& workspace, TargetFix& out) {
+  Extractor e{frame, target, params, workspace, out};
+  e.run();
+}
+
+}  // namespace rhpos::perception

@@ -1,0 +1,16 @@
+# The analytic scene shared by the perception tests and the extraction benchmark.
+add_library(rhpos_perception_testing STATIC synthetic_rig.cpp)
+target_link_libraries(rhpos_perception_testing PUBLIC rhpos_perception rhpos_fusion Eigen3::Eigen)
+
+rhpos_add_test(perception_fit_test SOURCES sphere_fit_test.cpp clustering_test.cpp
+               LIBS rhpos_perception rhpos_perception_testing)
+rhpos_add_test(perception_extraction_test SOURCES extraction_test.cpp tracker_test.cpp
+               LIBS rhpos_perception rhpos_perception_testing)
+
+if(RHPOS_BENCHMARKS)
+  find_package(benchmark QUIET)
+  if(benchmark_FOUND)
+    add_executable(perception_benchmark extraction_benchmark.cpp)
+    target_link_libraries(perception_benchmark PRIVATE rhpos_perception rhpos_perception_testing benchmark::benchmark)
+  endif()
+endif()
