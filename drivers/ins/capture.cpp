@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -123,6 +124,11 @@ CaptureSummary decode_capture(std::string_view bytes, const DecoderOptions& opti
 
 std::optional<CaptureSummary> decode_capture_file(const std::string& path, const DecoderOptions& options,
                                                   const CaptureRecordHandler& on_record, std::string& error) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    error = path + " is a directory, expected a capture file (raw serial bytes or ins.log)";
+    return std::nullopt;
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     error = "cannot open " + path + " for reading";
