@@ -1,6 +1,10 @@
 // The Modbus server read and written by real third-party clients: pymodbus (Debian python3-pymodbus)
 // and mbpoll (Debian), on a loopback ephemeral port.
 
+#include <poll.h>
+#include <pty.h>
+#include <termios.h>
+#include <unistd.h>
 #include <yaml-cpp/yaml.h>
 
 #include <atomic>
@@ -219,6 +223,72 @@ TEST(ModbusPeers, MbpollWritesATargetSelection) {
               status);
   EXPECT_NE(status, 0);
   EXPECT_EQ(server.commands().size(), 1u);
+}
+
+/// Two pseudo-terminals joined by a relay thread: a null-modem cable between two programs.
+class PtyCable {
+ public:
+  PtyCable() {
+    for (int i = 0; i < 2; ++i) {
+      char name[256] = {};
+      EXPECT_EQ(openpty(&master_[i], &slave_[i], name, nullptr, nullptr), 0);
+      termios t{};
+      tcgetattr(master_[i], &t);
+      cfmakeraw(&t);
+      tcsetattr(master_[i], TCSANOW, &t);
+      names_[i] = name;
+    }
+    relay_ = std::thread([this] {
+      while (!stop_) {
+        pollfd p[2] = {{master_[0], POLLIN, 0}, {master_[1], POLLIN, 0}};
+        if (poll(p, 2, 20) <= 0) continue;
+        for (int i = 0; i < 2; ++i)
+          if (p[i].revents & POLLIN) {
+            uint8_t buf[512];
+            const ssize_t n = read(master_[i], buf, sizeof buf);
+            if (n > 0) [[maybe_unused]] ssize_t w = write(master_[1 - i], buf, static_cast<size_t>(n));
+          }
+      }
+    });
+  }
+  ~PtyCable() {
+    stop_ = true;
+    relay_.join();
+    for (int i = 0; i < 2; ++i) {
+      close(master_[i]);
+      close(slave_[i]);
+    }
+  }
+  const std::string& end(int i) const { return names_[i]; }
+
+ private:
+  int master_[2] = {-1, -1}, slave_[2] = {-1, -1};
+  std::string names_[2];
+  std::atomic<bool> stop_{false};
+  std::thread relay_;
+};
+
+TEST(ModbusPeers, MbpollReadsOverRtu) {
+  PtyCable cable;
+  config::Modbus cfg;
+  cfg.unit_id = 7;
+  cfg.rtu.device = cable.end(0);
+  cfg.rtu.baud = 19200;
+  RunningServer server(cfg);
+  const std::string line = "mbpoll -m rtu -b 19200 -P none -a 7 -0 -1 -o 2 ";
+  int status = 0;
+  std::string out = run_command(line + "-t 4:float -B -r 60 -c 1 " + cable.end(1) + " 2>&1", status);
+  ASSERT_EQ(status, 0) << out;
+  EXPECT_NE(out.find("[60]: \t123.456"), std::string::npos) << out;
+  out = run_command(line + "-t 3:int -B -r 0 -c 3 " + cable.end(1) + " 2>&1", status);
+  ASSERT_EQ(status, 0) << out;
+  EXPECT_NE(out.find("[0]: \t123456"), std::string::npos) << out;
+  EXPECT_NE(out.find("[2]: \t-2345678"), std::string::npos) << out;
+  out = run_command(line + "-t 4 -r 100 " + cable.end(1) + " 1 2>&1", status);
+  EXPECT_EQ(status, 0) << out;
+  ASSERT_EQ(server.commands().size(), 1u);
+  EXPECT_EQ(server.commands()[0].target_id, 1);
+  EXPECT_EQ(server.server().counters().malformed, 0u);
 }
 
 }  // namespace
