@@ -2,7 +2,7 @@
 # and the recorded-run writer; also truth.csv reading and the rings-on-target closed form.
 file(GLOB RHPOS_SIMULATOR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(rhpos_simulator STATIC ${RHPOS_SIMULATOR_SOURCES})
-target_link_libraries(rhpos_simulator PUBLIC rhpos_config rhpos_fusion rhpos_lidar rhpos_ins Eigen3::Eigen)
+target_link_libraries(rhpos_simulator PUBLIC rhpos_config rhpos_fusion rhpos_lidar rhpos_ins rhpos_plot Eigen3::Eigen)
 target_compile_definitions(rhpos_simulator PRIVATE RHPOS_VERSION="${PROJECT_VERSION}")
 target_compile_definitions(rhpos_simulator PRIVATE
   RHPOS_DEFAULT_RIG="${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml")
