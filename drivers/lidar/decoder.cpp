@@ -117,7 +117,10 @@ UnitDecoder::UnitDecoder(const config::LidarUnit& unit, int unit_index, double l
                      kBlocksPerPacket * kRecordsPerBlock;
   current_.points.reserve(reserved_points_);
   current_.unit = unit_index_;
+  geometry_ = std::make_unique<PacketGeometry>();
 }
+
+UnitDecoder::~UnitDecoder() = default;
 
 template <class Describe>
 void UnitDecoder::warn(Counter c, Describe&& describe) {
@@ -159,7 +162,9 @@ ProfileCheck UnitDecoder::profile_check() const {
 
 void UnitDecoder::update_profile_check() {
   if (reported_mismatch_.load(std::memory_order_relaxed)) return;
-  if (interval_n_.load(std::memory_order_relaxed) < kProfileCheckMinPackets) return;
+  // A verdict once enough packets are in, then every 64 packets.
+  const uint64_t n = interval_n_.load(std::memory_order_relaxed);
+  if (n < kProfileCheckMinPackets || (n != kProfileCheckMinPackets && n % 64 != 0)) return;
   const ProfileCheck c = profile_check();
   if (!c.mismatch()) return;
   reported_mismatch_.store(true, std::memory_order_relaxed);
@@ -321,15 +326,48 @@ PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_
   return PacketOutcome::kDecoded;
 }
 
-void UnitDecoder::decode_points(const RawPacket& p, double t0_s, const RevolutionSink& sink) {
+namespace {
+/// Which returns a packet's records give (a template argument so the inner loop has no branch).
+enum class Emit : uint8_t { kSingle, kDualStrongest, kDualLast, kDualBoth };
+
+/// Azimuth (degree), sine and cosine of the 32 records of a block, `from_base_cdeg` past the
+/// packet's base azimuth whose sine and cosine are known: a rotation by a small angle (< 10
+/// degree) with sin and cos from their Taylor series to x^5 and x^6 (error below 5e-9 there).
+/// Plain arrays and no branches so the compiler vectorises it.
+void record_geometry(double base_cdeg, double base_sin, double base_cos, double from_base_cdeg, double d_cdeg,
+                     const double* __restrict fraction, double* __restrict azimuth_deg, double* __restrict sin_w,
+                     double* __restrict cos_w) {
+  for (int k = 0; k < kRecordsPerBlock; ++k) {
+    const double off_cdeg = from_base_cdeg + d_cdeg * fraction[k];
+    const double x = off_cdeg * kCdegToRad;
+    const double x2 = x * x;
+    const double sd = x * (1.0 - x2 * (1.0 / 6.0) * (1.0 - x2 * (1.0 / 20.0)));
+    const double cd = 1.0 - x2 * 0.5 * (1.0 - x2 * (1.0 / 12.0) * (1.0 - x2 * (1.0 / 30.0)));
+    sin_w[k] = base_sin * cd + base_cos * sd;
+    cos_w[k] = base_cos * cd - base_sin * sd;
+    const double a = base_cdeg + off_cdeg;
+    azimuth_deg[k] = a * 0.01;  // may pass 360 here: wrapped when the point is written
+  }
+}
+}  // namespace
+
+/// Per-record geometry of one packet, computed before the points are written.
+struct UnitDecoder::PacketGeometry {
+  int firings = 0;
+  std::array<int, kBlocksPerPacket> cut_at{};  ///< record where a new revolution starts, -1: none
+  alignas(32) std::array<std::array<double, kRecordsPerBlock>, kBlocksPerPacket> azimuth_deg{};
+  alignas(32) std::array<std::array<double, kRecordsPerBlock>, kBlocksPerPacket> sin_w{};
+  alignas(32) std::array<std::array<double, kRecordsPerBlock>, kBlocksPerPacket> cos_w{};
+};
+
+void UnitDecoder::packet_geometry(const RawPacket& p, PacketGeometry& g) {
   const bool dual = p.return_mode == kReturnModeDual;
   const int firings = dual ? kBlocksPerPacket / 2 : kBlocksPerPacket;
   const int stride = dual ? 2 : 1;
-  const auto& time_offset = dual ? time_offset_dual_s_ : time_offset_single_s_;
-  const config::ReturnMode keep = unit_.return_mode;
-  uint64_t points = 0;
+  g.firings = firings;
   double step_sum = 0;
   uint64_t step_n = 0;
+  double base_cdeg = -1, base_sin = 0, base_cos = 1;
 
   for (int f = 0; f < firings; ++f) {
     const int b = f * stride;
@@ -368,72 +406,115 @@ void UnitDecoder::decode_points(const RawPacket& p, double t0_s, const Revolutio
     double az0 = az + azimuth_offset_cdeg_;
     if (az0 < 0) az0 += 36000.0;
     if (az0 >= 36000.0) az0 -= 36000.0;
-    const double w0 = az0 * kCdegToRad;
-    const double s0 = std::sin(w0), c0 = std::cos(w0);
-    const double d_rad = d_cdeg * kCdegToRad;
 
-    const RawBlock& primary = dual ? p.blocks[b + 1] : p.blocks[b];  // dual: odd block = strongest
-    const RawBlock& last = p.blocks[b];                                // dual: even block = last
-    const auto& times = time_offset[b];
-
-    for (int k = 0; k < kRecordsPerBlock; ++k) {
-      const double frac = azimuth_fraction_[k];
-      double az_k = az0 + d_cdeg * frac;
-      if (az_k >= 36000.0) az_k -= 36000.0;
-      double rel = az_k - cut_cdeg_;
-      if (rel < 0) rel += 36000.0;
-      if (prev_rel_cdeg_ >= 0 && rel + 18000.0 < prev_rel_cdeg_) close_revolution(sink, true);
-      prev_rel_cdeg_ = rel;
-
-      // Small-angle rotation from the block azimuth: the step is below a few degrees.
-      const double dw = d_rad * frac;
-      const double dw2 = dw * dw;
-      const double sd = dw * (1.0 - dw2 * (1.0 / 6.0));
-      const double cd = 1.0 - dw2 * 0.5 * (1.0 - dw2 * (1.0 / 12.0));
-      const double sin_w = s0 * cd + c0 * sd;
-      const double cos_w = c0 * cd - s0 * sd;
-      const int laser = k & (kLasers - 1);
-      const double t_s = t0_s + times[k];
-
-      auto emit = [&](const RawRecord& rec, uint8_t return_index) {
-        if (rec.distance_2mm == 0) return;
-        const double r = rec.distance_2mm * kDistanceUnitM + distance_offset_m_;
-        if (r <= 0) return;
-        if (current_.points.size() >= reserved_points_) {
-          count(Counter::kOverflowPoints);
-          return;
-        }
-        const double h = r * cos_elevation_[laser];
-        perception::LidarPoint& pt = current_.points.emplace_back();
-        pt.x_m = static_cast<float>(h * sin_w);
-        pt.y_m = static_cast<float>(h * cos_w);
-        pt.z_m = static_cast<float>(r * sin_elevation_[laser]);
-        pt.range_m = static_cast<float>(r);
-        pt.azimuth_deg = static_cast<float>(az_k * 0.01);
-        pt.ring = static_cast<uint8_t>(laser);
-        pt.reflectivity = rec.reflectivity;
-        pt.return_index = return_index;
-        pt.t_s = t_s;
-        ++points;
-      };
-
-      if (!dual) {
-        emit(primary.records[k], 0);
-      } else if (keep == config::ReturnMode::kStrongest) {
-        emit(primary.records[k], 0);
-      } else if (keep == config::ReturnMode::kLast) {
-        emit(last.records[k], 0);
-      } else {
-        emit(primary.records[k], 0);
-        if (last.records[k].distance_2mm != primary.records[k].distance_2mm) emit(last.records[k], 1);
-      }
+    // One sincos per packet: later blocks rotate from the first by a small angle (a few degrees).
+    double from_base = base_cdeg < 0 ? 0 : az0 - base_cdeg;
+    if (from_base < 0) from_base += 36000.0;
+    if (base_cdeg < 0 || from_base + d_cdeg > 1000.0) {
+      base_cdeg = az0;
+      from_base = 0;
+      const double w = az0 * kCdegToRad;
+      base_sin = std::sin(w);
+      base_cos = std::cos(w);
     }
+    record_geometry(base_cdeg, base_sin, base_cos, from_base, d_cdeg, azimuth_fraction_.data(),
+                    g.azimuth_deg[f].data(), g.sin_w[f].data(), g.cos_w[f].data());
+
+    // The cut: between the previous record and this block, or inside this block.
+    double rel0 = az0 - cut_cdeg_;
+    if (rel0 < 0) rel0 += 36000.0;
+    int cut_at = -1;
+    if (prev_rel_cdeg_ >= 0 && rel0 + 18000.0 < prev_rel_cdeg_) {
+      cut_at = 0;
+    } else if (rel0 + d_cdeg * azimuth_fraction_[kRecordsPerBlock - 1] >= 36000.0) {
+      for (int k = 1; k < kRecordsPerBlock && cut_at < 0; ++k)
+        if (rel0 + d_cdeg * azimuth_fraction_[k] >= 36000.0) cut_at = k;
+    }
+    g.cut_at[f] = cut_at;
+    prev_rel_cdeg_ = std::fmod(rel0 + d_cdeg * azimuth_fraction_[kRecordsPerBlock - 1], 36000.0);
   }
-  count(Counter::kPoints, points);
   if (step_n) {
     step_n_.fetch_add(step_n, std::memory_order_relaxed);
     step_sum_cdeg_.store(step_sum_cdeg_.load(std::memory_order_relaxed) + step_sum, std::memory_order_relaxed);
   }
+}
+
+void UnitDecoder::append_points(size_t n) {
+  auto& pts = current_.points;
+  const size_t room = reserved_points_ > pts.size() ? reserved_points_ - pts.size() : 0;
+  const size_t take = std::min(room, n);
+  pts.insert(pts.end(), scratch_.data(), scratch_.data() + take);
+  if (take < n) count(Counter::kOverflowPoints, n - take);
+  count(Counter::kPoints, take);
+}
+
+template <int kMode>
+void UnitDecoder::emit_points(const RawPacket& p, const PacketGeometry& g, double t0_s, const RevolutionSink& sink) {
+  constexpr Emit mode = static_cast<Emit>(kMode);
+  constexpr bool dual = mode != Emit::kSingle;
+  constexpr int stride = dual ? 2 : 1;
+  const auto& time_offset = dual ? time_offset_dual_s_ : time_offset_single_s_;
+  // Points go to a scratch array (no capacity check or reload of the vector's end per point) and
+  // are appended to the revolution in one copy per packet, or at the cut.
+  perception::LidarPoint* const out = scratch_.data();
+  const double distance_offset_m = distance_offset_m_;
+  const std::array<double, kLasers> cos_e = cos_elevation_, sin_e = sin_elevation_;
+  size_t n = 0;
+  for (int f = 0; f < g.firings; ++f) {
+    const int b = f * stride;
+    const RawBlock& primary = dual ? p.blocks[b + 1] : p.blocks[b];  // dual: odd block = strongest
+    const RawBlock& second = p.blocks[b];                              // dual: even block = last
+    const auto& times = time_offset[b];
+    const auto& azd = g.azimuth_deg[f];
+    const auto& sw = g.sin_w[f];
+    const auto& cw = g.cos_w[f];
+    const int cut_at = g.cut_at[f];
+    for (int k = 0; k < kRecordsPerBlock; ++k) {
+      if (k == cut_at) {
+        append_points(n);
+        n = 0;
+        close_revolution(sink, true);
+      }
+      const int laser = k & (kLasers - 1);
+      auto emit = [&](const RawRecord& rec, uint8_t return_index) {
+        if (rec.distance_2mm == 0) return;
+        const double r = rec.distance_2mm * kDistanceUnitM + distance_offset_m;
+        if (r <= 0) return;
+        const double h = r * cos_e[laser];
+        perception::LidarPoint& pt = out[n++];
+        pt.x_m = static_cast<float>(h * sw[k]);
+        pt.y_m = static_cast<float>(h * cw[k]);
+        pt.z_m = static_cast<float>(r * sin_e[laser]);
+        pt.range_m = static_cast<float>(r);
+        pt.azimuth_deg = static_cast<float>(azd[k] >= 360.0 ? azd[k] - 360.0 : azd[k]);
+        pt.ring = static_cast<uint8_t>(laser);
+        pt.reflectivity = rec.reflectivity;
+        pt.return_index = return_index;
+        pt.t_s = t0_s + times[k];
+      };
+      if constexpr (mode == Emit::kSingle || mode == Emit::kDualStrongest) {
+        emit(primary.records[k], 0);
+      } else if constexpr (mode == Emit::kDualLast) {
+        emit(second.records[k], 0);
+      } else {
+        emit(primary.records[k], 0);
+        if (second.records[k].distance_2mm != primary.records[k].distance_2mm) emit(second.records[k], 1);
+      }
+    }
+  }
+  append_points(n);
+}
+
+void UnitDecoder::decode_points(const RawPacket& p, double t0_s, const RevolutionSink& sink) {
+  packet_geometry(p, *geometry_);
+  if (p.return_mode != kReturnModeDual)
+    emit_points<static_cast<int>(Emit::kSingle)>(p, *geometry_, t0_s, sink);
+  else if (unit_.return_mode == config::ReturnMode::kStrongest)
+    emit_points<static_cast<int>(Emit::kDualStrongest)>(p, *geometry_, t0_s, sink);
+  else if (unit_.return_mode == config::ReturnMode::kLast)
+    emit_points<static_cast<int>(Emit::kDualLast)>(p, *geometry_, t0_s, sink);
+  else
+    emit_points<static_cast<int>(Emit::kDualBoth)>(p, *geometry_, t0_s, sink);
 }
 
 std::string UnitDecoder::status_line() const {

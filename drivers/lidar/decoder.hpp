@@ -99,6 +99,7 @@ class UnitDecoder {
  public:
   /// `unit_index` is the unit's place in the configuration (Revolution::unit).
   UnitDecoder(const config::LidarUnit& unit, int unit_index, double log_repeat_interval_s = 5.0);
+  ~UnitDecoder();
   UnitDecoder(const UnitDecoder&) = delete;
   UnitDecoder& operator=(const UnitDecoder&) = delete;
 
@@ -134,7 +135,12 @@ class UnitDecoder {
   void warn(Counter c, Describe&& describe);
   void close_revolution(const RevolutionSink& sink, bool at_cut);
   void drop_partial();
+  struct PacketGeometry;
   void decode_points(const RawPacket& p, double t0_s, const RevolutionSink& sink);
+  void packet_geometry(const RawPacket& p, PacketGeometry& g);
+  template <int kMode>
+  void emit_points(const RawPacket& p, const PacketGeometry& g, double t0_s, const RevolutionSink& sink);
+  void append_points(size_t n);
 
   config::LidarUnit unit_;
   int unit_index_;
@@ -153,6 +159,9 @@ class UnitDecoder {
   size_t reserved_points_;
 
   RawPacket raw_;
+  /// One packet's points at most: 6 firings x 32 records x 2 returns, or 12 x 32.
+  std::array<perception::LidarPoint, kBlocksPerPacket * kRecordsPerBlock> scratch_{};
+  std::unique_ptr<PacketGeometry> geometry_;
   perception::Revolution current_;
   uint64_t next_revolution_index_ = 0;
   double prev_rel_cdeg_ = -1;  ///< azimuth past the cut angle of the last record, -1 before any
