@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "drivers/can/frame_codec.hpp"
+#include "drivers/can/pcap_reader.hpp"
 #include "drivers/can/pcap_sink.hpp"
 #include "drivers/can/publisher.hpp"
 #include "drivers/can/socketcan_sink.hpp"
@@ -206,6 +207,65 @@ TEST(CanPcap, FileBytesFollowLinktypeCanSocketcan) {
   EXPECT_EQ(b[p + 4], 8);
   EXPECT_EQ(b[p + 8], 1);
   EXPECT_EQ(b[p + 15], 8);
+  std::remove(path.c_str());
+}
+
+TEST(CanPcap, ReadBackRegroupsCyclesAndCountsTheRest) {
+  const std::string path = std::string(RHPOS_BINARY_DIR) + "/can_codec_read_test.pcap";
+  {
+    PcapSink sink;
+    std::string error;
+    ASSERT_TRUE(sink.open(path, error)) << error;
+    Frame other;
+    other.id = 0x123;
+    for (int k = 0; k < 10; ++k) {
+      auto p = known_pose();
+      p.sequence = static_cast<uint64_t>(k);
+      Cycle c = encode_cycle(p, 0x300, static_cast<uint8_t>(k));
+      if (k == 4) c[3].data[0] ^= 1;  // one corrupted frame: that cycle is lost
+      for (size_t i = 0; i < c.size(); ++i) {
+        if (k == 6 && i == 2) {
+          ASSERT_TRUE(sink.send(other, 0));  // foreign frame inside a cycle
+        }
+        if (k == 8 && i == 5) continue;                           // a missing frame
+        ASSERT_TRUE(sink.send(c[i], 1'000'000'000LL * k + 500));
+      }
+    }
+  }
+  std::vector<StampedFrame> frames;
+  uint64_t skipped = 0;
+  std::string error;
+  ASSERT_TRUE(read_can_pcap(path, frames, skipped, error)) << error;
+  EXPECT_EQ(frames.size(), 60u);
+  EXPECT_EQ(skipped, 0u);
+  const auto scan = scan_cycles(frames, 0x300);
+  ASSERT_EQ(scan.cycles.size(), 8u);
+  EXPECT_EQ(scan.other_ids, 1u);
+  EXPECT_GT(scan.broken, 0u);
+  const std::vector<uint32_t> beats = {0, 1, 2, 3, 5, 6, 7, 9};
+  for (size_t i = 0; i < beats.size(); ++i) {
+    EXPECT_EQ(scan.cycles[i].heartbeat, beats[i]);
+    EXPECT_EQ(scan.t_unix_ns[i], 1'000'000'000LL * beats[i]);  // microsecond stamps: 500 ns rounds away
+    EXPECT_NEAR(scan.cycles[i].y_m, -2345.678, 0.0005);
+  }
+  // A truncated file and a foreign link type are refused with a message.
+  {
+    std::ifstream in(path, std::ios::binary);
+    std::vector<char> b((std::istreambuf_iterator<char>(in)), {});
+    std::ofstream cut(path, std::ios::binary | std::ios::trunc);
+    cut.write(b.data(), static_cast<std::streamsize>(b.size() - 3));
+  }
+  frames.clear();
+  EXPECT_FALSE(read_can_pcap(path, frames, skipped, error));
+  EXPECT_NE(error.find("truncated"), std::string::npos) << error;
+  {
+    std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
+    f.seekp(20);
+    f.put(1);  // LINKTYPE_ETHERNET
+  }
+  EXPECT_FALSE(read_can_pcap(path, frames, skipped, error));
+  EXPECT_NE(error.find("expected 227"), std::string::npos) << error;
+  EXPECT_FALSE(read_can_pcap(path + ".missing", frames, skipped, error));
   std::remove(path.c_str());
 }
 
