@@ -39,8 +39,8 @@ class LineFramer {
   /// Frames `bytes`; calls `on_line(std::string_view line, LineFlaw flaw)` for every line, in order.
   template <class OnLine>
   void feed(std::string_view bytes, OnLine&& on_line) {
-    for (const char ch : bytes) {
-      const auto c = static_cast<unsigned char>(ch);
+    for (offset_ = 0; offset_ < bytes.size(); ++offset_) {
+      const auto c = static_cast<unsigned char>(bytes[offset_]);
       const bool eol = c == '\r' || c == '\n';
       switch (state_) {
         case State::kIdle:
@@ -83,7 +83,12 @@ class LineFramer {
       }
       at_line_start_ = eol;
     }
+    offset_ = 0;
   }
+
+  /// Inside an on_line callback of feed(): the index, in the bytes given to feed(), of the byte that
+  /// ended the line (its CR/LF, the next '$', the bad byte, or the byte past the limit).
+  size_t feed_offset() const { return offset_; }
 
   /// End of input (or the device closed): a pending line is reported as truncated and dropped.
   template <class OnLine>
@@ -105,6 +110,7 @@ class LineFramer {
   }
 
   size_t max_;
+  size_t offset_ = 0;
   std::string line_;
   State state_ = State::kIdle;
   bool at_line_start_ = true;

@@ -5,6 +5,7 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -58,6 +59,7 @@ SerialReader::SerialReader(SerialReaderOptions options, DecoderOptions decoder, 
       bad_limit_(options_.log_interval_s) {
   if (const auto s = speed_constant(options_.baud)) {
     speed_ = static_cast<unsigned>(*s);
+    byte_time_s_ = 10.0 / options_.baud;
   } else {
     config_error_ = "ins baud " + std::to_string(options_.baud) +
                     " is not a standard serial rate; expected 9600, 19200, 38400, 57600, 115200, 230400, 460800, "
@@ -113,7 +115,8 @@ void SerialReader::lose_device(const std::string& why) {
     ++counters_.device_lost;
     counters_.connected = false;
     framer_.finish([&](std::string_view line, LineFlaw flaw) {
-      lost_lines.emplace_back(std::string(line), decoder_.decode(line, monotonic_now_s(), flaw));
+      last_stamp_s_ = std::max(monotonic_now_s(), last_stamp_s_ + 1e-6);
+      lost_lines.emplace_back(std::string(line), decoder_.decode(line, last_stamp_s_, flaw));
     });
   }
   if (handlers_.on_sentence)
@@ -136,7 +139,10 @@ void SerialReader::handle_bytes(std::string_view bytes, double t_s) {
     std::lock_guard<std::mutex> lock(mutex_);
     counters_.bytes += bytes.size();
     framer_.feed(bytes, [&](std::string_view line, LineFlaw flaw) {
-      const Decoded& d = decoder_.decode(line, t_s, flaw);
+      const size_t after = bytes.size() - 1 - framer_.feed_offset();  // bytes that arrived after this line
+      const double stamp = std::max(t_s - static_cast<double>(after) * byte_time_s_, last_stamp_s_ + 1e-6);
+      last_stamp_s_ = stamp;
+      const Decoded& d = decoder_.decode(line, stamp, flaw);
       out.push_back({d, handlers_.on_sentence ? std::string(line) : std::string()});
     });
     counters_.garbage_bytes = framer_.garbage_bytes();

@@ -6,9 +6,11 @@
 ///   1 stop bit, no flow control, raw mode (no line discipline, no echo, no CR/LF mapping),
 ///   opened O_NOCTTY so it never becomes the daemon's controlling terminal.
 /// - Reading: non-blocking, driven by poll() with a short timeout so a stop request is seen within
-///   it. Every byte read in one read() gets that read's host receive time, CLOCK_MONOTONIC (the
-///   daemon clock, frames.md "Time"); at 115200 baud a 115-byte sentence takes 10 ms on the wire, so
-///   the stamp is the arrival of its last bytes.
+///   it. Each sentence is stamped with the host receive time of its last byte on CLOCK_MONOTONIC
+///   (the daemon clock, frames.md "Time"): the time read() returned, minus the wire time (10 bits
+///   per byte at the configured baud) of the bytes that came after it in the same read, so several
+///   sentences in one read get distinct, increasing stamps. Stamps are strictly increasing (by at
+///   least 1 us), which the fusion's ordering relies on.
 /// - Device lost (POLLHUP/POLLERR, read() giving 0, EIO, ENXIO or ENODEV): the port is closed, the
 ///   pending partial line counted as malformed, and the device reopened with exponential backoff
 ///   (reopen_min_s doubling up to reopen_max_s; back to the minimum once data flows again). Losses,
@@ -89,6 +91,8 @@ class SerialReader {
   Handlers handlers_;
   std::string config_error_;
   unsigned speed_ = 0;  ///< termios speed constant
+  double byte_time_s_ = 0;  ///< wire time of one byte, 8N1: 10 bits
+  double last_stamp_s_ = -1e300;
   int fd_ = -1;
 
   mutable std::mutex mutex_;  ///< guards decoder_, framer_ counters and counters_ against counters()

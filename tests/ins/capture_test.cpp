@@ -65,6 +65,17 @@ TEST(LineFramer, PartialReadsJoinIntoOneLine) {
   EXPECT_EQ(all.lines[0], s.substr(0, s.size() - 2));
 }
 
+TEST(LineFramer, ReportsWhereInTheFeedEachLineEnded) {
+  LineFramer f;
+  const std::string a = "$A*00", b = "$BB*00";
+  const std::string bytes = "xx" + a + "\r\n" + b + "\n" + "$C";
+  std::vector<size_t> ends;
+  f.feed(bytes, [&](std::string_view, LineFlaw) { ends.push_back(f.feed_offset()); });
+  ASSERT_EQ(ends.size(), 2u);
+  EXPECT_EQ(ends[0], 2 + a.size());                 // the CR after "$A*00"
+  EXPECT_EQ(ends[1], 2 + a.size() + 2 + b.size());  // the LF after "$BB*00"
+}
+
 TEST(LineFramer, GarbageTruncationOverlongAndNul) {
   LineFramer f;
   const std::string good = format_gphdt(nav_sample(274.07));

@@ -7,6 +7,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <mutex>
@@ -172,12 +173,39 @@ TEST_F(SerialReaderTest, DecodesThroughAPtyDespiteGarbageAndBadSentences) {
     EXPECT_NEAR(got[i].heading_deg, sample(k).heading_deg, 1e-9) << i;
     EXPECT_DOUBLE_EQ(got[i].pitch_deg, -0.5);   // flipped as configured
     EXPECT_DOUBLE_EQ(got[i].roll_deg, -0.25);
-    EXPECT_GE(got[i].t_s, t_before);            // host receive time on CLOCK_MONOTONIC
+    // Host receive time on CLOCK_MONOTONIC; a stamp may precede its read by the wire time of the
+    // bytes after it in that read (at most one 4 KiB read: 0.36 s at 115200 baud).
+    EXPECT_GE(got[i].t_s, t_before - 4096 * 10.0 / 115200);
     EXPECT_LE(got[i].t_s, t_after);
     if (i > 0) {
-      EXPECT_GE(got[i].t_s, got[i - 1].t_s);
+      EXPECT_GT(got[i].t_s, got[i - 1].t_s);  // distinct stamps even within one read
     }
   }
+}
+
+TEST_F(SerialReaderTest, SentencesOfOneReadGetDistinctStampsSpacedByTheirWireTime) {
+  ASSERT_TRUE(pty_.open(link_));
+  start();
+  ASSERT_TRUE(eventually([&] { return reader_->counters().opens == 1; }));
+  std::string burst;
+  std::vector<size_t> ends;  // offset of each sentence's last byte in the burst
+  for (int i = 0; i < 30; ++i) {
+    burst += format_gpfpd(sample(i), 2345) + "\r";
+    ends.push_back(burst.size() - 1);
+    burst += "\n";
+  }
+  pty_.write_all(burst);  // one write: most of it arrives in one read
+  ASSERT_TRUE(eventually([&] { return navs().size() == 30; }));
+  const auto got = navs();
+  const double byte_s = 10.0 / 115200;
+  int same_read_pairs = 0;
+  for (size_t i = 1; i < got.size(); ++i) {
+    const double dt = got[i].t_s - got[i - 1].t_s;
+    EXPECT_GT(dt, 0) << i;
+    // Within one read, consecutive stamps differ by exactly the wire time of the bytes between them.
+    if (std::fabs(dt - static_cast<double>(ends[i] - ends[i - 1]) * byte_s) < 1e-9) ++same_read_pairs;
+  }
+  EXPECT_GT(same_read_pairs, 0);
 }
 
 TEST_F(SerialReaderTest, DeviceThatDisappearsAndComesBack) {
