@@ -233,7 +233,7 @@ PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_
     return PacketOutcome::kBad;
   }
   int bad_block = -1;
-  const PacketError err = parse_packet(payload.data(), payload.size(), raw_, &bad_block);
+  const PacketError err = check_packet(payload.data(), payload.size(), &bad_block);
   if (err != PacketError::kNone) {
     const Counter c = err == PacketError::kBadFlag ? Counter::kBadFlag : Counter::kBadAzimuth;
     count(c);
@@ -250,20 +250,22 @@ PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_
     return PacketOutcome::kBad;
   }
 
+  const PacketView packet{payload.data()};
+  const uint32_t device_time_us = packet.device_time_us();
   // Ordering by device time, unwrapped across the hour.
-  const bool dual = raw_.return_mode == kReturnModeDual;
+  const bool dual = packet.return_mode() == kReturnModeDual;
   const double span_s = profile_.packet_interval_us() * (dual ? 0.5 : 1.0) * 1e-6;
-  uint64_t device_us = raw_.device_time_us;
+  uint64_t device_us = device_time_us;
   bool reseed = !have_last_;
   if (have_last_) {
-    int64_t d = static_cast<int64_t>(raw_.device_time_us) - static_cast<int64_t>(last_device_raw_us_);
+    int64_t d = static_cast<int64_t>(device_time_us) - static_cast<int64_t>(last_device_raw_us_);
     if (d < -kHourUs / 2) d += kHourUs;
     if (d > kHourUs / 2) d -= kHourUs;
     const double host_d = t_recv_s - last_recv_s_;
     if (d == 0) {
       count(Counter::kRepeated);
       warn(Counter::kRepeated, [&] {
-        return "packet with the previous packet's time stamp " + std::to_string(raw_.device_time_us) +
+        return "packet with the previous packet's time stamp " + std::to_string(device_time_us) +
                " us repeated; dropped";
       });
       return PacketOutcome::kDropped;
@@ -271,7 +273,7 @@ PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_
     if (d < 0 && d > -1000000) {
       count(Counter::kOutOfOrder);
       warn(Counter::kOutOfOrder, [&] {
-        return "packet stamped " + std::to_string(raw_.device_time_us) + " us arrived after one stamped " +
+        return "packet stamped " + std::to_string(device_time_us) + " us arrived after one stamped " +
                std::to_string(last_device_raw_us_) + " us; dropped";
       });
       return PacketOutcome::kDropped;
@@ -312,16 +314,16 @@ PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_
     offset_s_ = std::clamp(sample, offset_s_ - kOffsetSlew * dt, offset_s_ + kClockDriftAllowance * dt);
   }
   have_last_ = true;
-  last_device_raw_us_ = raw_.device_time_us;
+  last_device_raw_us_ = device_time_us;
   last_device_us_ = device_us;
   last_recv_s_ = t_recv_s;
 
   if (first_azimuth_deg_ < 0) {
-    first_azimuth_deg_ = raw_.blocks[0].azimuth_cdeg / 100.0;
-    first_device_time_us_ = raw_.device_time_us;
+    first_azimuth_deg_ = packet.azimuth_cdeg(0) / 100.0;
+    first_device_time_us_ = device_time_us;
   }
   count(Counter::kPackets);
-  decode_points(raw_, device_s + offset_s_, sink);
+  decode_points(packet, device_s + offset_s_, sink);
   update_profile_check();
   return PacketOutcome::kDecoded;
 }
@@ -360,8 +362,8 @@ struct UnitDecoder::PacketGeometry {
   alignas(32) std::array<std::array<double, kRecordsPerBlock>, kBlocksPerPacket> cos_w{};
 };
 
-void UnitDecoder::packet_geometry(const RawPacket& p, PacketGeometry& g) {
-  const bool dual = p.return_mode == kReturnModeDual;
+void UnitDecoder::packet_geometry(const PacketView& p, PacketGeometry& g) {
+  const bool dual = p.return_mode() == kReturnModeDual;
   const int firings = dual ? kBlocksPerPacket / 2 : kBlocksPerPacket;
   const int stride = dual ? 2 : 1;
   g.firings = firings;
@@ -371,7 +373,7 @@ void UnitDecoder::packet_geometry(const RawPacket& p, PacketGeometry& g) {
 
   for (int f = 0; f < firings; ++f) {
     const int b = f * stride;
-    const int az = p.blocks[b].azimuth_cdeg;
+    const int az = p.azimuth_cdeg(b);
     // Continuity with the previous firing block (of this or the previous packet).
     if (last_block_azimuth_ >= 0) {
       const int step = azimuth_step_cdeg(last_block_azimuth_, az);
@@ -396,9 +398,9 @@ void UnitDecoder::packet_geometry(const RawPacket& p, PacketGeometry& g) {
     // previous one for the last block; a jump is replaced by the running step.
     double d_cdeg;
     if (f + 1 < firings)
-      d_cdeg = azimuth_step_cdeg(az, p.blocks[b + stride].azimuth_cdeg);
+      d_cdeg = azimuth_step_cdeg(az, p.azimuth_cdeg(b + stride));
     else if (f > 0)
-      d_cdeg = azimuth_step_cdeg(p.blocks[b - stride].azimuth_cdeg, az);
+      d_cdeg = azimuth_step_cdeg(p.azimuth_cdeg(b - stride), az);
     else
       d_cdeg = running_step_cdeg_;
     if (d_cdeg > kJumpFactor * running_step_cdeg_ + kJumpMarginCdeg) d_cdeg = running_step_cdeg_;
@@ -449,7 +451,7 @@ void UnitDecoder::append_points(size_t n) {
 }
 
 template <int kMode>
-void UnitDecoder::emit_points(const RawPacket& p, const PacketGeometry& g, double t0_s, const RevolutionSink& sink) {
+void UnitDecoder::emit_points(const PacketView& p, const PacketGeometry& g, double t0_s, const RevolutionSink& sink) {
   constexpr Emit mode = static_cast<Emit>(kMode);
   constexpr bool dual = mode != Emit::kSingle;
   constexpr int stride = dual ? 2 : 1;
@@ -462,8 +464,8 @@ void UnitDecoder::emit_points(const RawPacket& p, const PacketGeometry& g, doubl
   size_t n = 0;
   for (int f = 0; f < g.firings; ++f) {
     const int b = f * stride;
-    const RawBlock& primary = dual ? p.blocks[b + 1] : p.blocks[b];  // dual: odd block = strongest
-    const RawBlock& second = p.blocks[b];                              // dual: even block = last
+    const uint8_t* primary = p.record(dual ? b + 1 : b, 0);  // dual: odd block = strongest
+    const uint8_t* second = p.record(b, 0);                  // dual: even block = last
     const auto& times = time_offset[b];
     const auto& azd = g.azimuth_deg[f];
     const auto& sw = g.sin_w[f];
@@ -476,9 +478,10 @@ void UnitDecoder::emit_points(const RawPacket& p, const PacketGeometry& g, doubl
         close_revolution(sink, true);
       }
       const int laser = k & (kLasers - 1);
-      auto emit = [&](const RawRecord& rec, uint8_t return_index) {
-        if (rec.distance_2mm == 0) return;
-        const double r = rec.distance_2mm * kDistanceUnitM + distance_offset_m;
+      auto emit = [&](const uint8_t* rec, uint8_t return_index) {
+        const uint16_t distance_2mm = PacketView::distance_2mm(rec);
+        if (distance_2mm == 0) return;
+        const double r = distance_2mm * kDistanceUnitM + distance_offset_m;
         if (r <= 0) return;
         const double h = r * cos_e[laser];
         perception::LidarPoint& pt = out[n++];
@@ -488,26 +491,28 @@ void UnitDecoder::emit_points(const RawPacket& p, const PacketGeometry& g, doubl
         pt.range_m = static_cast<float>(r);
         pt.azimuth_deg = static_cast<float>(azd[k] >= 360.0 ? azd[k] - 360.0 : azd[k]);
         pt.ring = static_cast<uint8_t>(laser);
-        pt.reflectivity = rec.reflectivity;
+        pt.reflectivity = PacketView::reflectivity(rec);
         pt.return_index = return_index;
         pt.t_s = t0_s + times[k];
       };
+      const uint8_t* first_rec = primary + 3 * k;
+      const uint8_t* second_rec = second + 3 * k;
       if constexpr (mode == Emit::kSingle || mode == Emit::kDualStrongest) {
-        emit(primary.records[k], 0);
+        emit(first_rec, 0);
       } else if constexpr (mode == Emit::kDualLast) {
-        emit(second.records[k], 0);
+        emit(second_rec, 0);
       } else {
-        emit(primary.records[k], 0);
-        if (second.records[k].distance_2mm != primary.records[k].distance_2mm) emit(second.records[k], 1);
+        emit(first_rec, 0);
+        if (PacketView::distance_2mm(second_rec) != PacketView::distance_2mm(first_rec)) emit(second_rec, 1);
       }
     }
   }
   append_points(n);
 }
 
-void UnitDecoder::decode_points(const RawPacket& p, double t0_s, const RevolutionSink& sink) {
+void UnitDecoder::decode_points(const PacketView& p, double t0_s, const RevolutionSink& sink) {
   packet_geometry(p, *geometry_);
-  if (p.return_mode != kReturnModeDual)
+  if (p.return_mode() != kReturnModeDual)
     emit_points<static_cast<int>(Emit::kSingle)>(p, *geometry_, t0_s, sink);
   else if (unit_.return_mode == config::ReturnMode::kStrongest)
     emit_points<static_cast<int>(Emit::kDualStrongest)>(p, *geometry_, t0_s, sink);

@@ -136,10 +136,10 @@ class UnitDecoder {
   void close_revolution(const RevolutionSink& sink, bool at_cut);
   void drop_partial();
   struct PacketGeometry;
-  void decode_points(const RawPacket& p, double t0_s, const RevolutionSink& sink);
-  void packet_geometry(const RawPacket& p, PacketGeometry& g);
+  void decode_points(const PacketView& p, double t0_s, const RevolutionSink& sink);
+  void packet_geometry(const PacketView& p, PacketGeometry& g);
   template <int kMode>
-  void emit_points(const RawPacket& p, const PacketGeometry& g, double t0_s, const RevolutionSink& sink);
+  void emit_points(const PacketView& p, const PacketGeometry& g, double t0_s, const RevolutionSink& sink);
   void append_points(size_t n);
 
   config::LidarUnit unit_;
@@ -158,7 +158,6 @@ class UnitDecoder {
   double distance_offset_m_;
   size_t reserved_points_;
 
-  RawPacket raw_;
   /// One packet's points at most: 6 firings x 32 records x 2 returns, or 12 x 32.
   std::array<perception::LidarPoint, kBlocksPerPacket * kRecordsPerBlock> scratch_{};
   std::unique_ptr<PacketGeometry> geometry_;

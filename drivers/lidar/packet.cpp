@@ -43,7 +43,7 @@ const char* to_string(PacketError e) {
   return "unknown packet error";
 }
 
-PacketError parse_packet(const uint8_t* data, size_t size, RawPacket& out, int* bad_block) {
+PacketError check_packet(const uint8_t* data, size_t size, int* bad_block) {
   if (size != kPacketBytes || data == nullptr) return PacketError::kWrongSize;
   for (int b = 0; b < kBlocksPerPacket; ++b) {
     const uint8_t* p = data + b * kBlockBytes;
@@ -51,23 +51,29 @@ PacketError parse_packet(const uint8_t* data, size_t size, RawPacket& out, int* 
       if (bad_block) *bad_block = b;
       return PacketError::kBadFlag;
     }
-    const uint16_t az = read_u16(p + 2);
-    if (az >= kAzimuthCdegPerTurn) {
+    if (read_u16(p + 2) >= kAzimuthCdegPerTurn) {
       if (bad_block) *bad_block = b;
       return PacketError::kAzimuthOutOfRange;
     }
+  }
+  return PacketError::kNone;
+}
+
+PacketError parse_packet(const uint8_t* data, size_t size, RawPacket& out, int* bad_block) {
+  const PacketError e = check_packet(data, size, bad_block);
+  if (e != PacketError::kNone) return e;
+  const PacketView v{data};
+  for (int b = 0; b < kBlocksPerPacket; ++b) {
     RawBlock& blk = out.blocks[b];
-    blk.azimuth_cdeg = az;
-    const uint8_t* r = p + 4;
-    for (int k = 0; k < kRecordsPerBlock; ++k, r += 3) {
-      blk.records[k].distance_2mm = read_u16(r);
-      blk.records[k].reflectivity = r[2];
+    blk.azimuth_cdeg = v.azimuth_cdeg(b);
+    for (int k = 0; k < kRecordsPerBlock; ++k) {
+      const uint8_t* r = v.record(b, k);
+      blk.records[k].distance_2mm = PacketView::distance_2mm(r);
+      blk.records[k].reflectivity = PacketView::reflectivity(r);
     }
   }
-  const uint8_t* t = data + kDeviceTimeOffset;
-  out.device_time_us = static_cast<uint32_t>(t[0]) | (static_cast<uint32_t>(t[1]) << 8) |
-                       (static_cast<uint32_t>(t[2]) << 16) | (static_cast<uint32_t>(t[3]) << 24);
-  out.return_mode = data[kReturnModeOffset];
+  out.device_time_us = v.device_time_us();
+  out.return_mode = v.return_mode();
   out.product_id = data[kProductIdOffset];
   return PacketError::kNone;
 }

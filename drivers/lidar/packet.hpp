@@ -89,6 +89,27 @@ enum class PacketError : uint8_t {
 /// A short name of the error: "wrong payload size", ...
 const char* to_string(PacketError e);
 
+/// Checks a payload's size, flag bytes and block azimuths without copying it.
+PacketError check_packet(const uint8_t* data, size_t size, int* bad_block = nullptr);
+
+/// Read access to a checked payload in place (what the decoder's hot path uses).
+struct PacketView {
+  const uint8_t* data;
+  uint16_t azimuth_cdeg(int block) const {
+    const uint8_t* p = data + block * kBlockBytes + 2;
+    return static_cast<uint16_t>(p[0] | (p[1] << 8));
+  }
+  const uint8_t* record(int block, int k) const { return data + block * kBlockBytes + 4 + 3 * k; }
+  static uint16_t distance_2mm(const uint8_t* record) { return static_cast<uint16_t>(record[0] | (record[1] << 8)); }
+  static uint8_t reflectivity(const uint8_t* record) { return record[2]; }
+  uint32_t device_time_us() const {
+    const uint8_t* t = data + kDeviceTimeOffset;
+    return static_cast<uint32_t>(t[0]) | (static_cast<uint32_t>(t[1]) << 8) | (static_cast<uint32_t>(t[2]) << 16) |
+           (static_cast<uint32_t>(t[3]) << 24);
+  }
+  uint8_t return_mode() const { return data[kReturnModeOffset]; }
+};
+
 /// Parses one UDP payload. On an error `out` is left partly filled and must not be used;
 /// `bad_block` (if given) receives the index of the offending block for kBadFlag / kAzimuthOutOfRange.
 PacketError parse_packet(const uint8_t* data, size_t size, RawPacket& out, int* bad_block = nullptr);

@@ -1,5 +1,7 @@
 // Decode plus revolution assembly on one core: packets/s, points/s, and the multiple of three
-// units' real-time rate (3 x 754 packets/s, the VLP-16 rate; a gu16 unit sends 817/s).
+// units' real-time rate: x_realtime_3units against 3 x 754 packets/s (the VLP-16 rate at 10 Hz),
+// x_realtime_profile against what three units of the benchmarked profile send (gu16: 3 x 817/s;
+// dual returns: twice as many packets).
 //
 //   build/tests/lidar/lidar_decode_benchmark --benchmark_min_time=2
 //
@@ -35,7 +37,10 @@ void patch_device_time(std::vector<uint8_t>& p, uint32_t base_us, uint32_t add_u
   for (int i = 0; i < 4; ++i) p[kDeviceTimeOffset + i] = static_cast<uint8_t>(t >> (8 * i));
 }
 
-void run_feed(benchmark::State& state, const Feed& feed, std::vector<config::LidarUnit> units) {
+/// `profile_rate_packets_per_s`: what the three units of this feed really send (gu16 817/s per unit,
+/// dual returns twice as many).
+void run_feed(benchmark::State& state, const Feed& feed, std::vector<config::LidarUnit> units,
+              double profile_rate_packets_per_s) {
   std::vector<std::unique_ptr<UnitDecoder>> dec;
   for (size_t i = 0; i < units.size(); ++i) dec.push_back(std::make_unique<UnitDecoder>(units[i], static_cast<int>(i)));
   std::vector<perception::LidarPoint> consumer;
@@ -81,6 +86,8 @@ void run_feed(benchmark::State& state, const Feed& feed, std::vector<config::Lid
   state.counters["points_per_s"] = benchmark::Counter(static_cast<double>(points), benchmark::Counter::kIsRate);
   state.counters["x_realtime_3units"] =
       benchmark::Counter(static_cast<double>(packets) / kRealTimePacketsPerS, benchmark::Counter::kIsRate);
+  state.counters["x_realtime_profile"] =
+      benchmark::Counter(static_cast<double>(packets) / profile_rate_packets_per_s, benchmark::Counter::kIsRate);
   state.counters["revolutions"] = static_cast<double>(revolutions);
 }
 
@@ -111,7 +118,7 @@ void BM_DecodeAssembleThreeUnits(benchmark::State& state) {
       feed.unit.push_back(u);
     }
   feed.period_s = per_unit * streams[0].packet_interval_us() * 1e-6;
-  run_feed(state, feed, units);
+  run_feed(state, feed, units, 3 * 1e6 / streams[0].packet_interval_us());
 }
 BENCHMARK(BM_DecodeAssembleThreeUnits)
     ->ArgNames({"vlp16", "dual"})
@@ -142,7 +149,7 @@ void BM_DecodeRealVlp16Capture(benchmark::State& state) {
   feed.period_s = (last - first) + 1327.104e-6;
   config::LidarUnit u;
   u.profile = config::LidarProfile::kVlp16;
-  run_feed(state, feed, {u});
+  run_feed(state, feed, {u}, kRealTimePacketsPerS);
 }
 BENCHMARK(BM_DecodeRealVlp16Capture)->Unit(benchmark::kMicrosecond);
 
