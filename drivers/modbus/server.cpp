@@ -237,8 +237,8 @@ void Server::accept_clients(int64_t now) {
     inet_ntop(AF_INET, &addr.sin_addr, ip, sizeof ip);
     std::string peer = std::string(ip) + ":" + std::to_string(ntohs(addr.sin_port));
     if (static_cast<int>(clients_.size()) >= cfg_.max_clients) {
+      n_.clients_rejected.fetch_add(1, std::memory_order_relaxed);  // counted before the peer sees the close
       ::close(fd);
-      n_.clients_rejected.fetch_add(1, std::memory_order_relaxed);
       uint64_t held = 0;
       if (limit.allow(held))
         log->warn("refused Modbus client {}: {} clients connected (outputs.modbus.max_clients) ({} more held back)",

@@ -9,7 +9,6 @@
 
 #include <atomic>
 #include <cmath>
-#include <regex>
 #include <sstream>
 
 #include "tests/outputs/modbus_test_support.hpp"
@@ -163,11 +162,16 @@ std::map<int, std::string> mbpoll(int port, const std::string& args) {
       run_command("mbpoll -m tcp -p " + std::to_string(port) + " -0 -1 -o 2 " + args + " 127.0.0.1 2>&1", status);
   EXPECT_EQ(status, 0) << out;
   std::map<int, std::string> values;
-  static const std::regex line(R"(\[(\d+)\]:\s+(\S+))");
   std::istringstream in(out);
   for (std::string l; std::getline(in, l);) {
-    std::smatch m;
-    if (std::regex_search(l, m, line)) values[std::stoi(m[1])] = m[2];
+    // "[60]: \t123.456"
+    const size_t open = l.find('['), close = l.find("]:");
+    if (open != 0 || close == std::string::npos) continue;
+    const std::string ref = l.substr(1, close - 1);
+    if (ref.empty() || ref.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::istringstream value(l.substr(close + 2));
+    std::string v;
+    if (value >> v) values[std::stoi(ref)] = v;
   }
   EXPECT_FALSE(values.empty()) << out;
   return values;

@@ -335,7 +335,7 @@ TEST(ModbusServer, RtuOverAPseudoTerminal) {
   const Bytes other = rtu({0x08, 0x03, 0x00, 0x3C, 0x00, 0x02});
   ASSERT_EQ(write(master, other.data(), other.size()), 8);
   EXPECT_TRUE(receive(master, 1, 300).empty());
-  EXPECT_EQ(server.server().counters().malformed, 1u);
+  EXPECT_TRUE(eventually([&] { return server.server().counters().malformed == 1; }));
 
   // A half frame is abandoned after the indication timeout; the line then serves again.
   ASSERT_EQ(write(master, read_test.data(), 3), 3);
