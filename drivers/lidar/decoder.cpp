@@ -199,6 +199,7 @@ void UnitDecoder::drop_partial() {
 
 void UnitDecoder::close_revolution(const RevolutionSink& sink, bool at_cut) {
   if (at_cut) count(Counter::kRevolutions);
+  count(Counter::kPoints, current_.points.size());
   current_.unit = unit_index_;
   current_.index = next_revolution_index_++;
   if (!current_.points.empty()) {
@@ -447,7 +448,6 @@ void UnitDecoder::append_points(size_t n) {
   const size_t take = std::min(room, n);
   pts.insert(pts.end(), scratch_.data(), scratch_.data() + take);
   if (take < n) count(Counter::kOverflowPoints, n - take);
-  count(Counter::kPoints, take);
 }
 
 template <int kMode>

@@ -45,7 +45,7 @@ constexpr uint64_t kProfileCheckMinPackets = 20;
 /// What the decoder counts per unit (the daemon's status shows them).
 enum class Counter : uint8_t {
   kPackets,          ///< data packets decoded
-  kPoints,           ///< points with a return put into revolutions
+  kPoints,           ///< points handed out in revolutions (flushed partial ones included)
   kRevolutions,      ///< revolutions closed at the cut angle
   kBadSize,          ///< payloads neither 1206 (data) nor 512 (position) bytes
   kBadFlag,          ///< data packets with a block not starting FF EE

@@ -299,7 +299,10 @@ TEST(Decoder, BadPayloadsAreCountedAndNothingElseIsLost) {
   EXPECT_EQ(c[Counter::kBadAzimuth], 1u);
   EXPECT_EQ(c.bad_packets(), 4u);
   EXPECT_EQ(c[Counter::kPackets], 2u);
-  EXPECT_EQ(c[Counter::kPoints], 768u);
+  EXPECT_EQ(c[Counter::kPoints], 0u);  // counted when handed out
+  dec.flush(got.sink());
+  EXPECT_EQ(dec.counters()[Counter::kPoints], 768u);
+  EXPECT_EQ(all_points(got).size(), 768u);
   // Two bad packets in between are lost packets to the azimuth continuity.
   EXPECT_EQ(c[Counter::kAzimuthJumps], 1u);
 }
@@ -441,4 +444,66 @@ TEST(Decoder, TruncatedCaptureAndRoutingByPort) {
   EXPECT_EQ(src.unit(1).counters()[Counter::kTruncatedPcap], 1u);
   EXPECT_NE(src.reader_error().find("truncated pcap"), std::string::npos);
   std::remove(path.c_str());
+}
+
+TEST(Decoder, MutatedAndRandomPayloadsNeverCrashAndAreAllAccountedFor) {
+  auto unit = vlp16_unit();
+  unit.return_mode = config::ReturnMode::kDual;
+  unit.distance_offset_m = -0.5;  // some ranges become negative: dropped, not emitted
+  UnitDecoder dec(unit, 0);
+  auto stream = vlp16_stream(0);
+  uint64_t state = 0x9E3779B97F4A7C15ull;
+  auto rnd = [&] {
+    state ^= state << 13;
+    state ^= state >> 7;
+    state ^= state << 17;
+    return state;
+  };
+  uint64_t pushed = 0, points_out = 0;
+  const RevolutionSink sink = [&](perception::Revolution& r) {
+    for (const auto& p : r.points) {
+      ASSERT_GT(p.range_m, 0.0f);
+      ASSERT_GE(p.azimuth_deg, 0.0f);
+      ASSERT_LT(p.azimuth_deg, 360.0f);
+      ASSERT_LT(p.ring, kLasers);
+    }
+    points_out += r.points.size();
+  };
+  for (int i = 0; i < 3000; ++i) {
+    double t = 0;
+    auto wire = stream.next(t);
+    switch (rnd() % 6) {
+      case 0:  // a few random bytes anywhere, return mode and time stamp included
+        for (int k = 0; k < 4; ++k) wire[rnd() % wire.size()] = static_cast<uint8_t>(rnd());
+        break;
+      case 1:  // random size
+        wire.resize(rnd() % 2000);
+        break;
+      case 2:  // random valid azimuths
+        for (int b = 0; b < kBlocksPerPacket; ++b) {
+          const uint16_t az = static_cast<uint16_t>(rnd() % 36000);
+          wire[b * kBlockBytes + 2] = static_cast<uint8_t>(az);
+          wire[b * kBlockBytes + 3] = static_cast<uint8_t>(az >> 8);
+        }
+        break;
+      case 3:  // dual mode byte on a single-return layout
+        wire[kReturnModeOffset] = kReturnModeDual;
+        break;
+      default:
+        break;
+    }
+    const double t_recv = (rnd() % 10 == 0) ? t + static_cast<double>(rnd() % 1000) * 1e-3 : t;
+    dec.push(wire, t_recv, sink);
+    ++pushed;
+    if (i % 500 == 0) dec.check_quiet(t_recv);
+  }
+  dec.flush(sink);
+  const auto c = dec.counters();
+  EXPECT_EQ(c[Counter::kPackets] + c.bad_packets() + c[Counter::kSkippedNonData] + c[Counter::kOutOfOrder] +
+                c[Counter::kRepeated],
+            pushed);
+  EXPECT_EQ(c[Counter::kPoints], points_out);
+  EXPECT_GT(c[Counter::kPackets], 1000u);
+  EXPECT_GT(c.bad_packets(), 100u);
+  EXPECT_GT(c[Counter::kAzimuthJumps], 100u);
 }
