@@ -1,6 +1,10 @@
 #include "drivers/lidar/decoder.hpp"
 
 #include <gtest/gtest.h>
+#include <spdlog/sinks/ringbuffer_sink.h>
+
+#include <chrono>
+#include <thread>
 
 #include <cmath>
 #include <cstdio>
@@ -506,4 +510,26 @@ TEST(Decoder, MutatedAndRandomPayloadsNeverCrashAndAreAllAccountedFor) {
   EXPECT_GT(c[Counter::kPackets], 1000u);
   EXPECT_GT(c.bad_packets(), 100u);
   EXPECT_GT(c[Counter::kAzimuthJumps], 100u);
+}
+
+TEST(Decoder, RepeatedBadInputIsLoggedWithRateLimiting) {
+  auto ring = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(1000);
+  auto log = logging::get("lidar");
+  log->sinks().push_back(ring);
+  UnitDecoder dec(vlp16_unit(), 0, /*log_repeat_interval_s=*/1.0);
+  const std::vector<uint8_t> odd(700, 0);
+  for (int i = 0; i < 500; ++i) dec.push(odd, 1.0 + i * 1e-3, {});
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+  dec.push(odd, 2.0, {});
+  log->sinks().pop_back();
+  int lines = 0;
+  bool summary = false;
+  for (const auto& line : ring->last_formatted()) {
+    if (line.find("payload of 700 bytes") == std::string::npos) continue;
+    ++lines;
+    summary = summary || line.find("499 more of this kind") != std::string::npos;
+  }
+  EXPECT_EQ(dec.counters()[Counter::kBadSize], 501u);
+  EXPECT_EQ(lines, 2);  // the first, then one line summarising the 499 held back
+  EXPECT_TRUE(summary);
 }
