@@ -306,12 +306,14 @@ bool Server::process_client(Client& c) {
     const size_t total = 6u + length;
     if (c.buffer.size() - at < total) break;
     const uint8_t unit = adu[6];
-    if (unit != cfg_.unit_id && unit != 0xFF) {
+    // Over TCP the IP address selects the server: 255 ("not used", per the TCP spec) and 0 (what many
+    // clients send by default) reach us too; any other id is meant for a device behind a gateway.
+    if (unit != cfg_.unit_id && unit != 0xFF && unit != 0) {
       modbus_set_socket(tcp_, c.fd);
       n_.requests.fetch_add(1, std::memory_order_relaxed);
       ok = reply_exception(tcp_, adu, kExceptionGatewayTarget,
                            "unit id " + std::to_string(unit) + " (this server is unit " +
-                               std::to_string(cfg_.unit_id) + " or 255)");
+                               std::to_string(cfg_.unit_id) + ", 0 or 255)");
     } else {
       modbus_set_socket(tcp_, c.fd);
       ok = handle(tcp_, adu, static_cast<int>(total), 7, static_cast<int>(length) - 1);

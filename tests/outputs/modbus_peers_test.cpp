@@ -118,6 +118,7 @@ TEST(ModbusPeers, PymodbusGetsExceptionsForBadRequests) {
   EXPECT_EQ(peer("raw " + port + " 1 4 66 1")["exception"].as<int>(), 2);    // input block ends at 65
   EXPECT_EQ(peer("raw " + port + " 1 3 100 3")["registers"].size(), 3u);     // command block reads
   EXPECT_EQ(peer("raw " + port + " 9 3 0 2")["exception"].as<int>(), 0x0B);  // another unit id
+  EXPECT_EQ(peer("raw " + port + " 0 3 64 1")["registers"][0].as<int>(), 1);  // unit 0, pymodbus's default
   EXPECT_EQ(peer("write " + port + " 1 0 5")["exception"].as<int>(), 2);     // pose registers are read only
   EXPECT_EQ(peer("write " + port + " 1 102 5")["exception"].as<int>(), 2);   // command counter is read only
   EXPECT_EQ(peer("write " + port + " 1 100 7")["exception"].as<int>(), 3);   // target 7 is not surveyed
