@@ -122,6 +122,8 @@ fusion:
   initial_position_sigma_m: 0.5   # initial position std
   initial_velocity_sigma_mps: 0.05  # initial velocity std
   fix_sigma_m: 0.02               # fix std when perception gives no covariance (paper mode)
+  fix_attitude_sigma_deg: 0.03    # INS attitude error; a fix moves by range x angle (added to R)
+  fix_sigma_floor_m: 0.002        # added to every fix's std in R (extrinsics, timing)
   gate_chi2: 11.34                # innovation gate, chi-square 3 dof at 99 %
   history_s: 1.0                  # INS samples and states kept for delayed fixes
   fix_timeout_s: 1.0              # no fix this long: dead reckoning, flagged

@@ -123,6 +123,8 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("initial_position_sigma_m", f.initial_position_sigma_m, {0.001, 100, "m", "initial position std"});
   v.number("initial_velocity_sigma_mps", f.initial_velocity_sigma_mps, {0.0001, 10, "m/s", "initial velocity std"});
   v.number("fix_sigma_m", f.fix_sigma_m, {0.001, 10, "m", "fix std when perception gives none"});
+  v.number("fix_attitude_sigma_deg", f.fix_attitude_sigma_deg, {0, 10, "deg", "INS attitude error; moves a fix by range x angle, added to R"});
+  v.number("fix_sigma_floor_m", f.fix_sigma_floor_m, {0, 1, "m", "added to every fix's std in R (extrinsics, timing)"});
   v.number("gate_chi2", f.gate_chi2, {0.1, 1e6, "", "innovation gate, chi-square 3 dof (11.34 = 99 %)"});
   v.number("history_s", f.history_s, {0.05, 10, "s", "history kept for delayed fixes"});
   v.number("fix_timeout_s", f.fix_timeout_s, {0.05, 600, "s", "no fix this long: dead reckoning"});

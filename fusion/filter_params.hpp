@@ -16,6 +16,8 @@ struct FilterParams {
   double initial_position_sigma_m = 0.5;
   double initial_velocity_sigma_mps = 0.05;
   double fix_sigma_m = 0.02;               ///< R of a fix when perception gives no covariance (paper mode)
+  double fix_attitude_sigma_deg = 0.03;    ///< INS attitude error that moves a fix by range x angle
+  double fix_sigma_floor_m = 0.002;        ///< added to perception's covariance (extrinsics, timing)
   double gate_chi2 = 11.34;                ///< 3 dof, 99 %
   double history_s = 1.0;                  ///< INS samples and filter states kept for delayed fixes
   double fix_timeout_s = 1.0;              ///< no fix for this long: dead reckoning

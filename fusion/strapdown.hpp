@@ -31,6 +31,9 @@ class StrapdownFilter {
   void initialise(double t_s, const Eigen::Vector3d& p_T_I_m, const Eigen::Vector3d& v_T_mps,
                   const Eigen::Matrix3d& R_T_I);
   bool initialised() const { return initialised_; }
+  /// Replaces the magnitude of gravity (e.g. measured at rest: it then also takes up the vertical
+  /// accelerometer bias, and the simplified gravity of a test rig).
+  void set_gravity_magnitude(double g_mps2) { g_T_ = g_T_.normalized() * g_mps2; }
 
   /// Integrates one IMU sample: angular rate (rad/s) and specific force (m/s^2) in I, held since the
   /// previous sample.

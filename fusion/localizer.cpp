@@ -1,0 +1,413 @@
+#include "fusion/localizer.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace rhpos::fusion {
+
+namespace {
+
+constexpr double kStandardGravityMps2 = 9.80665;  // the "g" of $GTIMU accelerations
+/// A revolution of another unit joins the frame when it ended this close to the trigger.
+constexpr double kFrameJoinS = 0.12;
+/// Without revolutions from the first unit for this long, any unit triggers frames.
+constexpr double kTriggerSilenceS = 0.3;
+/// A fix may describe a time this far past the newest INS sample (the INS is extrapolated).
+constexpr double kMaxInsExtrapolationS = 0.05;
+/// Zero-velocity updates while still, at this interval.
+constexpr double kZuptIntervalS = 0.1;
+/// A target is re-anchored at a handover only when the estimate is at least this good (3-D std).
+constexpr double kAnchorMaxStdM = 0.1;
+/// An attitude-only sentence is paired with positions this long after it.
+constexpr double kMaxAttitudeAgeS = 0.2;
+/// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
+constexpr double kGravityCalibrationS = 1.0;
+
+Eigen::Vector3d vec(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
+
+YprDeg ypr(const config::RotationDeg& r) { return {r.yaw, r.pitch, r.roll}; }
+
+/// B relative to T in the eq. 2 convention: angles of R_B_T.
+YprDeg attitude_of(const Eigen::Quaterniond& q_T_B) { return ypr_from_rotation(q_T_B.toRotationMatrix().transpose()); }
+
+}  // namespace
+
+Localizer::Localizer(const config::Config& config)
+    : config_(config), params_(config.fusion), tracker_(config.perception), full_(config.fusion),
+      paper_(config.fusion), strapdown_(config.fusion, Eigen::Matrix3d::Identity(), 0, 0) {
+  const auto& s = config.survey;
+  const config::SurveyedTarget origin = s.targets.empty() ? config::SurveyedTarget{} : s.targets.front();
+  tunnel_ = TunnelFrame::from_survey(origin.latitude_deg, origin.longitude_deg, origin.altitude_m,
+                                     s.tunnel.azimuth_deg, s.tunnel.grade_deg, s.tunnel.cross_fall_deg);
+  std::vector<SurveyedTargetT> targets;
+  for (const auto& t : s.targets)
+    targets.push_back({t.id, tunnel_.p_T_from_lla(t.latitude_deg, t.longitude_deg, t.altitude_m)});
+  if (targets.empty()) targets.push_back({0, Eigen::Vector3d::Zero()});
+  targets_ = TargetSet(std::move(targets), params_.handover_relax_mps);
+  R_I_B_ = rotation_from_ypr(ypr(config.ins.extrinsics.rotation_deg));
+  lever_B_m_ = vec(config.ins.extrinsics.position_m);
+  ref_B_m_ = vec(config.body.reference_point_m);
+  strapdown_ = StrapdownFilter(params_, tunnel_.R_T_N, origin.latitude_deg, origin.altitude_m);
+  units_.resize(config.lidar.units.size());
+  for (const auto& u : config.lidar.units)
+    T_B_L_.push_back(T_B_S_from_extrinsics(vec(u.extrinsics.position_m), ypr(u.extrinsics.rotation_deg)));
+  ins_track_ = InsTrack(std::max(2.0, params_.history_s + 1.0));
+  nav_track_ = InsTrack(std::max(2.0, params_.history_s + 1.0));
+}
+
+std::optional<InsState> Localizer::ins_state_from(const InsSample& s) const {
+  if (!s.has_position || !s.has_attitude || !ins_mode_usable(s.mode)) return std::nullopt;
+  InsState st;
+  st.t_s = s.t_s;
+  const Eigen::Matrix3d R_T_B = R_T_B_from_ins(tunnel_, s.heading_deg, s.pitch_deg, s.roll_deg, R_I_B_);
+  st.p_T_B_m = ins_p_T_B(tunnel_, s.latitude_deg, s.longitude_deg, s.altitude_m, R_T_B, lever_B_m_);
+  st.q_T_B = Eigen::Quaterniond(R_T_B).normalized();
+  if (s.has_velocity) st.v_T_mps = tunnel_.R_T_N * Eigen::Vector3d(s.ve_mps, s.vn_mps, s.vu_mps);
+  return st;
+}
+
+Eigen::Vector3d Localizer::ref_point(const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B) const {
+  return p_T_B + q_T_B * ref_B_m_;
+}
+
+uint32_t Localizer::status_bits(double t_s) const {
+  uint32_t st = 0;
+  const bool ins_ok = t_s - last_usable_ins_s_ <= params_.ins_timeout_s;
+  const bool imu_ok = t_s - last_imu_s_ <= params_.ins_timeout_s;
+  const bool nav_ok = params_.mode == FilterMode::kStrapdown ? imu_ok && strapdown_.initialised() : ins_ok;
+  if (nav_ok) st |= kStatusInsOk;
+  const bool fresh = any_fix_ && t_s - last_fix_applied_s_ <= params_.fix_timeout_s;
+  if (fresh) st |= kStatusLidarFixFresh;
+  if (!any_fix_) st |= kStatusInitialising;
+  if (any_fix_ && !fresh) st |= kStatusDeadReckoning;
+  if (fresh && nav_ok) st |= kStatusFusedValid;
+  if (!(fresh && nav_ok)) st |= kStatusDegraded;
+  return st;
+}
+
+void Localizer::publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
+                        const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m) {
+  FusedPose p;
+  p.t_s = t_s;
+  const Eigen::Vector3d r = ref_point(p_T_B, q_T_B);
+  p.x_m = r.x();
+  p.y_m = r.y();
+  p.z_m = r.z();
+  const YprDeg a = attitude_of(q_T_B);
+  p.yaw_deg = a.yaw;
+  p.pitch_deg = a.pitch;
+  p.roll_deg = a.roll;
+  p.vx_mps = v_T.x();
+  p.vy_mps = v_T.y();
+  p.vz_mps = v_T.z();
+  p.std_x_m = std_m.x();
+  p.std_y_m = std_m.y();
+  p.std_z_m = std_m.z();
+  p.status = status_bits(t_s);
+  p.target_id = targets_.active_id();
+  p.fix_age_s = any_fix_ ? t_s - last_fix_applied_s_ : -1;
+  p.sequence = ++sequence_;
+  latest_ = p;
+  poses_.push_back(p);
+  ++counters_.poses;
+}
+
+void Localizer::on_ins(const InsSample& sample) {
+  ++counters_.ins_samples;
+  if (!(sample.t_s > last_ins_s_)) {
+    ++counters_.ins_out_of_order;
+    return;
+  }
+  // NMEA sources split position (GGA) and attitude (PASHR): pair a position with a recent attitude.
+  InsSample merged = sample;
+  if (sample.has_attitude && !sample.has_position) {
+    last_attitude_ = sample;
+    return;
+  }
+  if (merged.has_position && !merged.has_attitude && last_attitude_ &&
+      merged.t_s - last_attitude_->t_s <= kMaxAttitudeAgeS) {
+    merged.has_attitude = true;
+    merged.heading_deg = last_attitude_->heading_deg;
+    merged.pitch_deg = last_attitude_->pitch_deg;
+    merged.roll_deg = last_attitude_->roll_deg;
+  }
+  const double dt = last_ins_s_ > -1e299 ? sample.t_s - last_ins_s_ : 0;
+  last_ins_s_ = sample.t_s;
+  const std::optional<InsState> st = ins_state_from(merged);
+  if (!st) {
+    ++counters_.ins_unusable;
+    return;
+  }
+  last_usable_ins_s_ = sample.t_s;
+  ins_track_.push(*st);
+  targets_.relax(dt);
+  if (sample.has_velocity) last_ins_speed_mps_ = st->v_T_mps.norm();
+  InsRecord rec;
+  rec.t_s = st->t_s;
+  rec.p_T_ref_m = ref_point(st->p_T_B_m, st->q_T_B);
+  rec.attitude_deg = attitude_of(st->q_T_B);
+  rec.mode = sample.mode;
+  ins_.push_back(rec);
+
+  switch (params_.mode) {
+    case FilterMode::kFull: {
+      full_.advance_to(st->t_s);
+      const PositionEskf& f = full_.now();
+      const Eigen::Vector3d sd = f.position_cov_m2().diagonal().cwiseSqrt();
+      publish(st->t_s, st->p_T_B_m + f.position_error_m(), st->q_T_B, st->v_T_mps + f.velocity_error_mps(), sd);
+      break;
+    }
+    case FilterMode::kPaper: {
+      const Eigen::Vector3d sd = paper_.position_cov_m2().diagonal().cwiseSqrt();
+      publish(st->t_s, st->p_T_B_m + paper_.position_error_m(), st->q_T_B, st->v_T_mps + paper_.velocity_error_mps(),
+              sd);
+      break;
+    }
+    case FilterMode::kStrapdown: {
+      if (!strapdown_.initialised()) {
+        const Eigen::Matrix3d R_T_B = st->q_T_B.toRotationMatrix();
+        const Eigen::Matrix3d R_T_I = R_T_B * R_I_B_.transpose();
+        strapdown_.initialise(st->t_s, st->p_T_B_m + R_T_B * lever_B_m_, st->v_T_mps, R_T_I);
+      }
+      break;
+    }
+  }
+}
+
+void Localizer::on_imu(const ImuSample& sample) {
+  ++counters_.imu_samples;
+  if (!(sample.t_s > last_imu_s_)) {
+    ++counters_.imu_out_of_order;
+    return;
+  }
+  last_imu_s_ = sample.t_s;
+  if (params_.mode != FilterMode::kStrapdown || !strapdown_.initialised()) return;
+  const Eigen::Vector3d w = Eigen::Vector3d(sample.gyro_dps[0], sample.gyro_dps[1], sample.gyro_dps[2]) * kDegToRad;
+  const Eigen::Vector3d a =
+      Eigen::Vector3d(sample.accel_g[0], sample.accel_g[1], sample.accel_g[2]) * kStandardGravityMps2;
+  // Still: the INS says so (its velocity), recently.
+  const bool still = sample.t_s - last_usable_ins_s_ <= params_.ins_timeout_s &&
+                     last_ins_speed_mps_ < params_.zupt_speed_mps;
+  if (!gravity_calibrated_) {
+    if (gravity_count_ == 0) gravity_start_s_ = sample.t_s;
+    if (!still) {
+      gravity_calibrated_ = true;  // moving from the start: keep normal gravity
+    } else {
+      gravity_sum_mps2_ += a.norm();
+      ++gravity_count_;
+      if (sample.t_s - gravity_start_s_ >= kGravityCalibrationS && gravity_count_ >= 20) {
+        strapdown_.set_gravity_magnitude(gravity_sum_mps2_ / gravity_count_);
+        gravity_calibrated_ = true;
+      }
+    }
+  }
+  strapdown_.propagate(sample.t_s, w, a);
+  if (still && sample.t_s - last_zupt_s_ >= kZuptIntervalS) {
+    if (strapdown_.update_zero_velocity().accepted) ++counters_.zero_velocity_updates;
+    last_zupt_s_ = sample.t_s;
+  }
+  const Eigen::Matrix3d R_T_B = strapdown_.R_T_I() * R_I_B_;
+  const Eigen::Quaterniond q_T_B(R_T_B);
+  InsState nav;
+  nav.t_s = sample.t_s;
+  nav.p_T_B_m = strapdown_.p_T_I_m() - R_T_B * lever_B_m_;
+  nav.q_T_B = q_T_B.normalized();
+  nav.v_T_mps = strapdown_.v_T_mps();
+  nav_track_.push(nav);
+  const Eigen::Vector3d sd = strapdown_.P().topLeftCorner<3, 3>().diagonal().cwiseSqrt();
+  publish(sample.t_s, nav.p_T_B_m, nav.q_T_B, nav.v_T_mps, sd);
+}
+
+std::optional<InsState> Localizer::estimate_at(double t_s) const {
+  if (params_.mode == FilterMode::kStrapdown) return nav_track_.at(t_s, kMaxInsExtrapolationS);
+  std::optional<InsState> s = ins_track_.at(t_s, kMaxInsExtrapolationS);
+  if (!s) return s;
+  s->p_T_B_m += params_.mode == FilterMode::kFull ? full_.now().position_error_m() : paper_.position_error_m();
+  return s;
+}
+
+void Localizer::on_revolution(perception::Revolution&& revolution) {
+  ++counters_.revolutions;
+  if (revolution.unit < 0 || static_cast<size_t>(revolution.unit) >= units_.size()) {
+    ++counters_.revolutions_bad_unit;
+    return;
+  }
+  UnitSlot& slot = units_[static_cast<size_t>(revolution.unit)];
+  std::swap(slot.revolution, revolution);
+  slot.fresh = true;
+  if (slot.revolution.unit == 0) last_unit0_s_ = slot.revolution.t_end_s;
+  maybe_run_frame(slot.revolution.unit);
+}
+
+void Localizer::maybe_run_frame(int trigger_unit) {
+  const double t_trigger = units_[static_cast<size_t>(trigger_unit)].revolution.t_end_s;
+  // The first unit is the frame clock; any unit takes over when it falls silent.
+  if (trigger_unit != 0 && t_trigger - last_unit0_s_ < kTriggerSilenceS) return;
+  if (t_trigger - last_trigger_s_ < 0.05) return;
+  last_trigger_s_ = t_trigger;
+  ++counters_.frames;
+
+  scans_.clear();
+  double t_mid_sum = 0;
+  for (size_t i = 0; i < units_.size(); ++i) {
+    UnitSlot& u = units_[i];
+    if (!u.fresh || u.revolution.points.empty() || t_trigger - u.revolution.t_end_s > kFrameJoinS) continue;
+    scans_.push_back({&u.revolution, T_B_L_[i]});
+    t_mid_sum += 0.5 * (u.revolution.t_start_s + u.revolution.t_end_s);
+    u.fresh = false;
+  }
+  if (scans_.empty()) return;
+  const double t_frame = t_mid_sum / static_cast<double>(scans_.size());
+
+  perception::TargetFrame frame;
+  frame.units = scans_;
+  const std::optional<InsState> est = estimate_at(t_frame);
+  if (est) {
+    frame.R_T_B = est->q_T_B.toRotationMatrix();
+    perception::BodyMotion motion;
+    motion.velocity_B_mps = frame.R_T_B.transpose() * est->v_T_mps;
+    const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
+    const std::optional<InsState> before = track.at(t_frame - 0.05, 0.0);
+    const std::optional<InsState> after = track.at(t_frame + 0.05, kMaxInsExtrapolationS);
+    if (before && after && after->t_s > before->t_s) {
+      const Eigen::AngleAxisd d(before->q_T_B.conjugate() * after->q_T_B);
+      motion.angular_rate_B_radps = d.axis() * d.angle() / (after->t_s - before->t_s);
+    }
+    frame.motion = motion;
+    if (use_tracker()) frame.predicted_c_B_m = tracker_.predict(t_frame, frame.R_T_B, est->v_T_mps);
+    if (!frame.predicted_c_B_m && any_fix_)
+      frame.predicted_c_B_m = frame.R_T_B.transpose() * (targets_.position_T_m(targets_.active()) - est->p_T_B_m);
+  } else if (const InsState* last = ins_track_.latest()) {
+    frame.R_T_B = last->q_T_B.toRotationMatrix();
+  }
+  perception::extract_target(frame, config_.target, config_.perception, workspace_, fix_);
+  if (!fix_.valid) {
+    const size_t r = static_cast<size_t>(fix_.reason);
+    if (r < counters_.no_fix_reason.size()) ++counters_.no_fix_reason[r];
+    return;
+  }
+  ++counters_.fixes_found;
+  if (use_tracker() && !tracker_.update(fix_, frame.R_T_B, est ? est->v_T_mps : Eigen::Vector3d::Zero())) {
+    ++counters_.fixes_inconsistent;
+    return;
+  }
+  process_fix(fix_, t_trigger);
+}
+
+void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
+  FixRecord rec;
+  rec.t_s = fix.t_s;
+  rec.t_applied_s = t_now_s;
+  rec.range_m = fix.c_B_m.norm();
+  rec.method = fix.method;
+  rec.rings = fix.rings_total;
+  rec.points = static_cast<int>(fix.points_B.size());
+
+  // Attitude and INS at the fix time (paper mode: the latest sample, as the paper does).
+  std::optional<InsState> ins;
+  if (params_.mode == FilterMode::kPaper) {
+    if (const InsState* last = ins_track_.latest()) ins = *last;
+  } else if (params_.mode == FilterMode::kStrapdown) {
+    ins = nav_track_.at(fix.t_s, kMaxInsExtrapolationS);
+  } else {
+    ins = ins_track_.at(fix.t_s, kMaxInsExtrapolationS);
+  }
+  if (!ins) {
+    ++counters_.fixes_without_ins;
+    return;
+  }
+  const Eigen::Matrix3d R_T_B = ins->q_T_B.toRotationMatrix();
+  rec.attitude_deg = attitude_of(ins->q_T_B);
+
+  // Which target: the one nearest to where the estimate puts the sphere.
+  Eigen::Vector3d est_B = ins->p_T_B_m;
+  double est_std_m = 1e9;
+  if (params_.mode == FilterMode::kFull) {
+    const PositionEskf at = full_.at(fix.t_s);
+    est_B += at.position_error_m();
+    est_std_m = std::sqrt(at.position_cov_m2().trace());
+  } else if (params_.mode == FilterMode::kPaper) {
+    est_B += paper_.position_error_m();
+    est_std_m = std::sqrt(paper_.position_cov_m2().trace());
+  } else {
+    est_std_m = std::sqrt(strapdown_.P().topLeftCorner<3, 3>().trace());
+  }
+  const Eigen::Vector3d centre_T = est_B + R_T_B * fix.c_B_m;
+  const int k = targets_.nearest(centre_T);
+  const bool anchor = any_fix_ && est_std_m < kAnchorMaxStdM;
+  if (targets_.select(k, anchor ? &centre_T : nullptr)) ++counters_.handovers;
+  rec.target_id = targets_.active_id();
+
+  const Eigen::Vector3d p_lidar_B = lidar_fix_p_T_B(R_T_B, fix.c_B_m, targets_.position_T_m(k));
+  rec.p_T_ref_m = ref_point(p_lidar_B, ins->q_T_B);
+  // R: perception's covariance of the centre, plus what the fix chain adds: the attitude error
+  // turns the line of sight (range x angle, across it) and a floor for extrinsics and timing.
+  Eigen::Matrix3d R_T = R_T_B * fix.cov_B_m2 * R_T_B.transpose();
+  if (params_.mode == FilterMode::kPaper || !R_T.allFinite() || !(R_T.trace() > 0)) {
+    R_T = params_.fix_sigma_m * params_.fix_sigma_m * Eigen::Matrix3d::Identity();
+  } else {
+    const double range = fix.c_B_m.norm();
+    const Eigen::Vector3d u = range > 0 ? Eigen::Vector3d(R_T_B * fix.c_B_m / range) : Eigen::Vector3d::UnitY();
+    const double across = range * params_.fix_attitude_sigma_deg * kDegToRad;
+    R_T += across * across * (Eigen::Matrix3d::Identity() - u * u.transpose()) +
+           params_.fix_sigma_floor_m * params_.fix_sigma_floor_m * Eigen::Matrix3d::Identity();
+  }
+  rec.std_m = R_T.diagonal().cwiseSqrt();
+
+  // The first fix is not gated: the INS alone may be tens of centimetres off.
+  const double gate = any_fix_ ? params_.gate_chi2 : 0.0;
+  bool accepted = false;
+  switch (params_.mode) {
+    case FilterMode::kPaper: {
+      const double M = last_paper_fix_arrival_s_ > -1e299 ? t_now_s - last_paper_fix_arrival_s_ : 0.0;
+      last_paper_fix_arrival_s_ = t_now_s;
+      paper_.predict_paper(M);
+      const FixUpdate u = paper_.update(p_lidar_B - ins->p_T_B_m, R_T, 0.0, false);
+      rec.nis = u.nis;
+      rec.outcome = u.accepted ? FixOutcome::kAccepted : FixOutcome::kBadCovariance;
+      accepted = u.accepted;
+      break;
+    }
+    case FilterMode::kFull: {
+      const DelayedFixResult r = full_.apply_fix(fix.t_s, p_lidar_B - ins->p_T_B_m, R_T, gate);
+      rec.nis = r.nis;
+      rec.outcome = r.outcome;
+      accepted = r.outcome == FixOutcome::kAccepted;
+      if (r.outcome == FixOutcome::kTooOld || r.outcome == FixOutcome::kInFuture) ++counters_.fixes_too_old;
+      break;
+    }
+    case FilterMode::kStrapdown: {
+      const Eigen::Vector3d p_I = p_lidar_B + R_T_B * lever_B_m_;
+      const FixUpdate u = strapdown_.update_position(p_I, R_T, fix.t_s, gate);
+      rec.nis = u.nis;
+      rec.outcome = u.accepted ? FixOutcome::kAccepted : FixOutcome::kRejectedGate;
+      accepted = u.accepted;
+      break;
+    }
+  }
+  if (accepted) {
+    ++counters_.fixes_accepted;
+    any_fix_ = true;
+    last_fix_applied_s_ = std::max(last_fix_applied_s_, fix.t_s);
+  } else if (rec.outcome == FixOutcome::kRejectedGate) {
+    ++counters_.fixes_rejected;
+  }
+  fixes_.push_back(rec);
+}
+
+void Localizer::take_poses(std::vector<FusedPose>& out) {
+  out.insert(out.end(), poses_.begin(), poses_.end());
+  poses_.clear();
+}
+
+void Localizer::take_fixes(std::vector<FixRecord>& out) {
+  out.insert(out.end(), fixes_.begin(), fixes_.end());
+  fixes_.clear();
+}
+
+void Localizer::take_ins(std::vector<InsRecord>& out) {
+  out.insert(out.end(), ins_.begin(), ins_.end());
+  ins_.clear();
+}
+
+}  // namespace rhpos::fusion

@@ -1,0 +1,162 @@
+#pragma once
+/// The whole positioning pipeline as one pure, single-threaded object: LiDAR revolutions, INS
+/// samples and raw IMU samples go in, in time order; LiDAR fixes and fused poses (at the INS rate)
+/// come out. The daemon and `rhpos replay` run this same code, so a recorded run replays exactly.
+///
+/// Modes (config fusion.mode):
+/// - paper: method.md step 7 as written (errata applied): the 12-state filter discretised at the
+///   LiDAR interval, the fix paired with the latest INS sample, fixed R, no gate; between fixes the
+///   last correction is held on the INS output (eq. 29).
+/// - full: the same error model predicted at every INS sample; each fix applied at its own time
+///   with the INS interpolated to it and the correction carried forward; chi-square gate; R from
+///   perception; dead reckoning flagged when fixes stop.
+/// - strapdown: own mechanisation of $GTIMU (attitude seeded from the INS), 15-state filter,
+///   zero-velocity updates while the machine stands still.
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "config/config.hpp"
+#include "fusion/delayed_fix_filter.hpp"
+#include "fusion/frames.hpp"
+#include "fusion/ins_sample.hpp"
+#include "fusion/ins_track.hpp"
+#include "fusion/pose.hpp"
+#include "fusion/position_eskf.hpp"
+#include "fusion/strapdown.hpp"
+#include "fusion/target_set.hpp"
+#include "perception/scan.hpp"
+#include "perception/target_extraction.hpp"
+#include "perception/target_fix.hpp"
+#include "perception/target_tracker.hpp"
+
+namespace rhpos::fusion {
+
+/// One LiDAR fix as fusion used it (fixes.csv).
+struct FixRecord {
+  double t_s = 0;          ///< the time the fix describes
+  double t_applied_s = 0;  ///< the time it reached the filter (event time)
+  Eigen::Vector3d p_T_ref_m = Eigen::Vector3d::Zero();  ///< LiDAR-only reference point in T
+  YprDeg attitude_deg;                                  ///< B relative to T used for the fix
+  Eigen::Vector3d std_m = Eigen::Vector3d::Zero();      ///< from the fix covariance, in T
+  int target_id = 0;
+  FixOutcome outcome = FixOutcome::kAccepted;
+  double nis = 0;
+  double range_m = 0;  ///< |c_B|
+  perception::FixMethod method = perception::FixMethod::kNone;
+  int rings = 0;
+  int points = 0;
+};
+
+/// One INS sample as a position of the reference point (ins.csv).
+struct InsRecord {
+  double t_s = 0;
+  Eigen::Vector3d p_T_ref_m = Eigen::Vector3d::Zero();
+  YprDeg attitude_deg;
+  InsMode mode = InsMode::kUnknown;
+};
+
+struct LocalizerCounters {
+  uint64_t ins_samples = 0, ins_unusable = 0, ins_out_of_order = 0;
+  uint64_t imu_samples = 0, imu_out_of_order = 0;
+  uint64_t revolutions = 0, revolutions_bad_unit = 0, frames = 0;
+  uint64_t fixes_found = 0, fixes_accepted = 0, fixes_rejected = 0, fixes_too_old = 0, fixes_without_ins = 0;
+  uint64_t fixes_inconsistent = 0;  ///< valid extractions the target tracker refused
+  uint64_t zero_velocity_updates = 0, handovers = 0, poses = 0;
+  std::array<uint64_t, 8> no_fix_reason{};  ///< by perception::NoFixReason
+};
+
+class Localizer {
+ public:
+  /// `config` must have passed validation (at least one surveyed target).
+  explicit Localizer(const config::Config& config);
+
+  /// A navigation sample. In paper and full mode it publishes a pose.
+  void on_ins(const InsSample& sample);
+  /// A raw IMU sample. In strapdown mode it publishes a pose.
+  void on_imu(const ImuSample& sample);
+  /// A complete revolution of one unit; the localizer keeps it until it has been used in a frame.
+  void on_revolution(perception::Revolution&& revolution);
+  /// A fix found elsewhere (perception run by another thread): `t_now_s` is when it reaches fusion.
+  void on_fix(const perception::TargetFix& fix, double t_now_s) { process_fix(fix, t_now_s); }
+
+  /// Moves out what was produced since the last call (appends to the given vectors).
+  void take_poses(std::vector<FusedPose>& out);
+  void take_fixes(std::vector<FixRecord>& out);
+  void take_ins(std::vector<InsRecord>& out);
+  /// The newest published pose (nullopt before the first).
+  const std::optional<FusedPose>& latest_pose() const { return latest_; }
+
+  const LocalizerCounters& counters() const { return counters_; }
+  FilterMode mode() const { return params_.mode; }
+  const TunnelFrame& tunnel() const { return tunnel_; }
+  const TargetSet& targets() const { return targets_; }
+
+ private:
+  struct UnitSlot {
+    perception::Revolution revolution;
+    bool fresh = false;
+  };
+  std::optional<InsState> ins_state_from(const InsSample& s) const;
+  void maybe_run_frame(int trigger_unit);
+  void process_fix(const perception::TargetFix& fix, double t_now_s);
+  void publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
+               const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m);
+  uint32_t status_bits(double t_s) const;
+  Eigen::Vector3d ref_point(const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B) const;
+  /// Body estimate at t (INS corrected by the filter, or the strapdown state), for tracking.
+  std::optional<InsState> estimate_at(double t_s) const;
+  bool use_tracker() const {
+    return config_.perception.mode == perception::PerceptionMode::kRefined && config_.perception.tracking;
+  }
+
+  config::Config config_;
+  FilterParams params_;
+  TunnelFrame tunnel_;
+  Eigen::Matrix3d R_I_B_ = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d lever_B_m_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d ref_B_m_ = Eigen::Vector3d::Zero();
+  TargetSet targets_;
+
+  // Perception.
+  std::vector<UnitSlot> units_;
+  std::vector<Eigen::Isometry3d> T_B_L_;
+  std::vector<perception::UnitScan> scans_;
+  perception::ExtractionWorkspace workspace_;
+  perception::TargetFix fix_;
+  perception::TargetTracker tracker_;
+  double last_trigger_s_ = -1e300;
+  double last_unit0_s_ = -1e300;
+
+  // INS and the filters.
+  InsTrack ins_track_;   ///< raw INS in T
+  InsTrack nav_track_;   ///< strapdown solution in T (strapdown mode)
+  DelayedFixFilter full_;
+  PositionEskf paper_;
+  StrapdownFilter strapdown_;
+  double last_ins_s_ = -1e300, last_usable_ins_s_ = -1e300, last_imu_s_ = -1e300;
+  double last_fix_applied_s_ = -1e300;  ///< time the last accepted fix described
+  double last_paper_fix_arrival_s_ = -1e300;
+  double last_zupt_s_ = -1e300;
+  double last_ins_speed_mps_ = 1e9;
+  bool any_fix_ = false;
+  std::optional<InsSample> last_attitude_;
+  // Strapdown: gravity measured at rest over the first second after seeding.
+  bool gravity_calibrated_ = false;
+  double gravity_sum_mps2_ = 0, gravity_start_s_ = 0;
+  int gravity_count_ = 0;
+
+  std::optional<FusedPose> latest_;
+  uint64_t sequence_ = 0;
+  std::vector<FusedPose> poses_;
+  std::vector<FixRecord> fixes_;
+  std::vector<InsRecord> ins_;
+  LocalizerCounters counters_;
+};
+
+}  // namespace rhpos::fusion

@@ -1,0 +1,323 @@
+// The localizer with synthetic INS samples, IMU samples and target fixes made here from a known
+// truth: time alignment through the whole chain, gating, dead reckoning, target handover without
+// a jump, and the strapdown mode holding still with zero-velocity updates.
+#include "fusion/localizer.hpp"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace rhpos::fusion {
+namespace {
+
+config::Config base_config() {
+  config::Config c;
+  c.survey.tunnel = {270.13, 0.02, 0.25};
+  c.survey.targets.push_back({1, 34.2641234, 108.9412345, 412.35});
+  c.ins.extrinsics.position_m = {0.2, 0.8, 0.6};
+  c.body.reference_point_m = {0.0, -4.0, -0.5};
+  c.fusion.mode = FilterMode::kFull;
+  c.perception.mode = perception::PerceptionMode::kPaper;  // fixes are fed directly
+  return c;
+}
+
+/// The truth: body origin in T moving along +Y with a sway in X, yawing with the sway.
+struct Truth {
+  double speed_mps = 0.1;
+  double y0_m = 6.0;
+  Eigen::Vector3d p(double t) const { return {0.3 * std::sin(0.2 * t), y0_m + speed_mps * t, -1.0}; }
+  Eigen::Vector3d v(double t) const { return {0.06 * std::cos(0.2 * t), speed_mps, 0}; }
+  YprDeg attitude(double t) const { return {3.0 * std::sin(0.2 * t), 0.5, -0.3}; }  // B relative to T
+  Eigen::Matrix3d R_T_B(double t) const { return rotation_from_ypr(attitude(t)).transpose(); }
+};
+
+/// An INS sample of the truth, with a slowly growing position error (the INS drift).
+InsSample ins_sample(const Localizer& loc, const config::Config& c, const Truth& truth, double t,
+                     const Eigen::Vector3d& error_T_m) {
+  const TunnelFrame& tf = loc.tunnel();
+  const Eigen::Matrix3d R_T_B = truth.R_T_B(t);
+  const Eigen::Vector3d lever(c.ins.extrinsics.position_m[0], c.ins.extrinsics.position_m[1],
+                              c.ins.extrinsics.position_m[2]);
+  const Eigen::Vector3d p_T_I = truth.p(t) + R_T_B * lever + error_T_m;
+  const Eigen::Vector3d lla = tf.lla_from_p_T(p_T_I);
+  const Eigen::Matrix3d R_N_B = tf.R_T_N.transpose() * R_T_B;
+  const YprDeg a = ypr_from_rotation(R_N_B.transpose());  // R_I_N with R_I_B = I
+  InsSample s;
+  s.t_s = t;
+  s.has_position = s.has_attitude = s.has_velocity = true;
+  s.latitude_deg = lla.x();
+  s.longitude_deg = lla.y();
+  s.altitude_m = lla.z();
+  s.heading_deg = std::fmod(-a.yaw + 360.0, 360.0);
+  s.pitch_deg = a.pitch;
+  s.roll_deg = a.roll;
+  const Eigen::Vector3d v_N = tf.R_T_N.transpose() * truth.v(t);
+  s.ve_mps = v_N.x();
+  s.vn_mps = v_N.y();
+  s.vu_mps = v_N.z();
+  s.mode = InsMode::kPureInertial;
+  return s;
+}
+
+/// What perception reports for the target at `target_T` seen from the truth at t.
+perception::TargetFix target_fix(const Truth& truth, double t, const Eigen::Vector3d& target_T,
+                                 const Eigen::Vector3d& noise_B_m, double sigma_m) {
+  perception::TargetFix f;
+  f.valid = true;
+  f.t_s = t;
+  f.c_B_m = truth.R_T_B(t).transpose() * (target_T - truth.p(t)) + noise_B_m;
+  f.cov_B_m2 = sigma_m * sigma_m * Eigen::Matrix3d::Identity();
+  f.method = perception::FixMethod::kFixedRadius;
+  return f;
+}
+
+Eigen::Vector3d ref_truth(const config::Config& c, const Truth& truth, double t) {
+  const Eigen::Vector3d ref(c.body.reference_point_m[0], c.body.reference_point_m[1], c.body.reference_point_m[2]);
+  return truth.p(t) + truth.R_T_B(t) * ref;
+}
+
+Eigen::Vector3d xyz(const FusedPose& p) { return {p.x_m, p.y_m, p.z_m}; }
+
+/// Drives a localizer over `duration` s: INS at 100 Hz with a drift, fixes at 10 Hz delivered
+/// `delay_s` after the time they describe. Returns every pose.
+std::vector<FusedPose> run(Localizer& loc, const config::Config& c, const Truth& truth, double duration_s,
+                           double delay_s, unsigned seed, double fixes_until_s = 1e9,
+                           std::vector<FixRecord>* fixes_out = nullptr) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const double sigma = 0.02;
+  std::vector<std::pair<double, perception::TargetFix>> pending;
+  double next_fix_t = 0.0537;
+  std::vector<FusedPose> poses;
+  for (int k = 0; k * 0.01 <= duration_s + 1e-9; ++k) {
+    const double t = k * 0.01;
+    // The INS drifts: 5 cm offset growing by 2 mm/s, a little wander.
+    const Eigen::Vector3d err(0.05 + 0.002 * t, -0.03 + 0.001 * t, 0.02 * std::sin(0.05 * t));
+    loc.on_ins(ins_sample(loc, c, truth, t, err));
+    while (next_fix_t <= t && next_fix_t <= fixes_until_s) {
+      const Eigen::Vector3d noise(sigma * n(rng), sigma * n(rng), sigma * n(rng));
+      pending.push_back({next_fix_t + delay_s, target_fix(truth, next_fix_t, Eigen::Vector3d::Zero(), noise, sigma)});
+      next_fix_t += 0.1;
+    }
+    while (!pending.empty() && pending.front().first <= t + 1e-12) {
+      loc.on_fix(pending.front().second, t);
+      pending.erase(pending.begin());
+    }
+    loc.take_poses(poses);
+  }
+  if (fixes_out) loc.take_fixes(*fixes_out);
+  return poses;
+}
+
+TEST(Localizer, FusedPoseFollowsTheTruthAtTheInsRate) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(c);
+  const std::vector<FusedPose> poses = run(loc, c, truth, 30.0, 0.06, 1);
+  ASSERT_EQ(poses.size(), 3001u);  // one pose per INS sample
+  double sq = 0;
+  int n = 0;
+  for (const FusedPose& p : poses) {
+    if (p.t_s < 5) continue;
+    sq += (xyz(p) - ref_truth(c, truth, p.t_s)).squaredNorm();
+    ++n;
+    EXPECT_TRUE(p.status & kStatusFusedValid);
+  }
+  const double rms = std::sqrt(sq / n);
+  EXPECT_LT(rms, 0.015);
+  // The attitude is that of B in T.
+  const FusedPose& last = poses.back();
+  EXPECT_NEAR(last.yaw_deg, truth.attitude(last.t_s).yaw, 1e-6);
+  EXPECT_NEAR(last.pitch_deg, 0.5, 1e-6);
+  // The gate is at 99 %: about one fix in a hundred of a consistent stream is refused.
+  EXPECT_LE(loc.counters().fixes_rejected, loc.counters().fixes_accepted / 50);
+  EXPECT_GT(loc.counters().fixes_accepted, 280u);
+}
+
+TEST(Localizer, FixDelayedBy100msGivesTheSameEstimateAsOnTime) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer on_time(c), late(c);
+  // The same fixes (same seed): on time they reach fusion at the first INS sample after their time.
+  // Fixes stop before the end so that both have applied all of them.
+  const std::vector<FusedPose> a = run(on_time, c, truth, 20.0, 0.0, 3, 19.5);
+  const std::vector<FusedPose> b = run(late, c, truth, 20.0, 0.1, 3, 19.5);
+  EXPECT_EQ(on_time.counters().fixes_accepted, late.counters().fixes_accepted);
+  ASSERT_EQ(a.size(), b.size());
+  const double d = (xyz(a.back()) - xyz(b.back())).norm();
+  EXPECT_LT(d, 1e-6);
+  EXPECT_LT((xyz(b.back()) - ref_truth(c, truth, b.back().t_s)).norm(), 0.02);
+}
+
+TEST(Localizer, OutlierFixIsRejectedAndCounted) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(c);
+  run(loc, c, truth, 10.0, 0.05, 4);
+  const uint64_t rejected_before = loc.counters().fixes_rejected;
+  const FusedPose before = *loc.latest_pose();
+  // A look-alike 40 cm off the target.
+  perception::TargetFix bad = target_fix(truth, 9.95, Eigen::Vector3d::Zero(), Eigen::Vector3d(0.0, 0.4, 0.1), 0.02);
+  loc.on_fix(bad, 10.0);
+  std::vector<FixRecord> fixes;
+  loc.take_fixes(fixes);
+  ASSERT_FALSE(fixes.empty());
+  EXPECT_EQ(fixes.back().outcome, FixOutcome::kRejectedGate);
+  EXPECT_GT(fixes.back().nis, c.fusion.gate_chi2);
+  EXPECT_EQ(loc.counters().fixes_rejected, rejected_before + 1);
+  InsSample next = ins_sample(loc, c, truth, 10.01, Eigen::Vector3d(0.07, -0.02, 0.0));
+  loc.on_ins(next);
+  EXPECT_LT((xyz(*loc.latest_pose()) - xyz(before)).norm(), 0.01);
+}
+
+TEST(Localizer, DeadReckoningWhenFixesStop) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(c);
+  const std::vector<FusedPose> poses = run(loc, c, truth, 20.0, 0.05, 5, 10.0);
+  const FusedPose* fused = nullptr;
+  for (const FusedPose& p : poses)
+    if (p.t_s > 9.0 && p.t_s < 10.0) fused = &p;
+  ASSERT_NE(fused, nullptr);
+  EXPECT_TRUE(fused->status & kStatusFusedValid);
+  const FusedPose& last = poses.back();
+  EXPECT_TRUE(last.status & kStatusDeadReckoning);
+  EXPECT_TRUE(last.status & kStatusDegraded);
+  EXPECT_FALSE(last.status & kStatusFusedValid);
+  EXPECT_GT(last.std_x_m, fused->std_x_m);  // the covariance grows
+  EXPECT_GT(last.fix_age_s, 9.0);
+  EXPECT_TRUE(poses.front().status & kStatusInitialising);
+}
+
+TEST(Localizer, HandoverToASecondTargetMakesNoJump) {
+  config::Config c = base_config();
+  // A second target surveyed 20 m further along the tunnel, its survey 3 cm off in X and 2 cm in Z.
+  const Localizer probe(c);
+  const Eigen::Vector3d true_second(0.0, 20.0, 0.0);
+  const Eigen::Vector3d surveyed_second = true_second + Eigen::Vector3d(0.03, 0.0, -0.02);
+  const Eigen::Vector3d lla = probe.tunnel().lla_from_p_T(surveyed_second);
+  c.survey.targets.push_back({2, lla.x(), lla.y(), lla.z()});
+  Localizer loc(c);
+  Truth truth;
+  truth.speed_mps = 0.5;
+  truth.y0_m = 4.0;
+  std::mt19937_64 rng(8);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::vector<FusedPose> poses;
+  const double sigma = 0.005;
+  for (int k = 0; k <= 4000; ++k) {
+    const double t = k * 0.01;
+    loc.on_ins(ins_sample(loc, c, truth, t, Eigen::Vector3d(0.04 + 0.001 * t, 0.02, -0.01)));
+    if (k % 10 == 5) {
+      const double tf = t - 0.04;
+      // The nearer target is the one seen (switches at y = 10, the body between the two).
+      const Eigen::Vector3d target = truth.p(tf).y() < 10.0 ? Eigen::Vector3d::Zero() : true_second;
+      loc.on_fix(target_fix(truth, tf, target, Eigen::Vector3d(sigma * n(rng), sigma * n(rng), sigma * n(rng)), sigma),
+                 t);
+    }
+    loc.take_poses(poses);
+  }
+  EXPECT_EQ(loc.counters().handovers, 1u);
+  EXPECT_EQ(poses.back().target_id, 2);
+  double max_step = 0;
+  for (size_t i = 1; i < poses.size(); ++i) {
+    if (poses[i].t_s < 3) continue;
+    // Output motion minus true motion, from one INS sample to the next.
+    const Eigen::Vector3d step = (xyz(poses[i]) - xyz(poses[i - 1])) -
+                                 (ref_truth(c, truth, poses[i].t_s) - ref_truth(c, truth, poses[i - 1].t_s));
+    max_step = std::max(max_step, step.norm());
+  }
+  EXPECT_LT(max_step, 0.01);
+  // The anchor relaxes toward the survey: in the end the output carries the survey's offset.
+  const Eigen::Vector3d final_err = xyz(poses.back()) - ref_truth(c, truth, poses.back().t_s);
+  EXPECT_NEAR(final_err.x(), 0.03, 0.01);
+}
+
+TEST(Localizer, HandoverWithoutReanchoringWouldJump) {
+  // The same survey error seen by the fix chain alone: the two targets' fixes differ by 3.6 cm.
+  config::Config c = base_config();
+  const Localizer probe(c);
+  const Eigen::Vector3d surveyed_second(0.03, 20.0, -0.02);
+  const Truth truth;
+  const Eigen::Matrix3d R_T_B = truth.R_T_B(1.0);
+  const perception::TargetFix f = target_fix(truth, 1.0, Eigen::Vector3d(0, 20, 0), Eigen::Vector3d::Zero(), 0.01);
+  const Eigen::Vector3d p_from_survey = lidar_fix_p_T_B(R_T_B, f.c_B_m, surveyed_second);
+  EXPECT_GT((p_from_survey - truth.p(1.0)).norm(), 0.03);
+}
+
+TEST(Localizer, PaperModeHoldsTheCorrectionBetweenFixes) {
+  config::Config c = base_config();
+  c.fusion.mode = FilterMode::kPaper;
+  const Truth truth;
+  Localizer loc(c);
+  const std::vector<FusedPose> poses = run(loc, c, truth, 20.0, 0.05, 6);
+  ASSERT_EQ(poses.size(), 2001u);
+  double sq = 0;
+  int n = 0;
+  for (const FusedPose& p : poses)
+    if (p.t_s > 5) {
+      sq += (xyz(p) - ref_truth(c, truth, p.t_s)).squaredNorm();
+      ++n;
+    }
+  EXPECT_LT(std::sqrt(sq / n), 0.05);
+}
+
+/// IMU samples of a machine standing still: Earth rate and gravity (reaction) in I, with biases.
+TEST(Localizer, StrapdownHoldsPositionWithZeroVelocityUpdates) {
+  config::Config c = base_config();
+  c.fusion.mode = FilterMode::kStrapdown;
+  c.ins.use_imu = true;
+  auto run_still = [&](double zupt_speed_mps) {
+    config::Config cc = c;
+    cc.fusion.zupt_speed_mps = zupt_speed_mps;
+    Localizer loc(cc);
+    Truth truth;
+    truth.speed_mps = 0;
+    const TunnelFrame& tf = loc.tunnel();
+    const double lat = cc.survey.targets[0].latitude_deg * kDegToRad;
+    const Eigen::Vector3d w_ie_N(0, 7.292115e-5 * std::cos(lat), 7.292115e-5 * std::sin(lat));
+    const Eigen::Vector3d g_N(0, 0, -normal_gravity_mps2(cc.survey.targets[0].latitude_deg, cc.survey.targets[0].altitude_m));
+    std::mt19937_64 rng(12);
+    std::normal_distribution<double> n(0.0, 1.0);
+    const Eigen::Vector3d accel_bias(2e-4, -1.5e-4, 1e-4), gyro_bias_dps(2e-4, -1e-4, 1.5e-4);
+    std::vector<FusedPose> poses;
+    Truth still = truth;
+    still.y0_m = 6.0;
+    for (int k = 0; k <= 6000; ++k) {
+      const double t = k * 0.01;
+      // Attitude fixed: the sway terms vanish at t = 0 only, so freeze time at 0 for the truth.
+      InsSample s = ins_sample(loc, cc, still, 0.0, Eigen::Vector3d::Zero());
+      s.t_s = t;
+      s.ve_mps = s.vn_mps = s.vu_mps = 0;
+      loc.on_ins(s);
+      const Eigen::Matrix3d R_T_B = still.R_T_B(0.0);
+      const Eigen::Matrix3d R_N_I = tf.R_T_N.transpose() * R_T_B;  // R_I_B = I
+      ImuSample imu;
+      imu.t_s = t + 0.001;
+      const Eigen::Vector3d w_I = R_N_I.transpose() * w_ie_N;
+      const Eigen::Vector3d f_I = -(R_N_I.transpose() * g_N);
+      for (int i = 0; i < 3; ++i) {
+        imu.gyro_dps[i] = w_I(i) * kRadToDeg + gyro_bias_dps(i) + 0.001 * std::sqrt(100.0) * n(rng);
+        imu.accel_g[i] = (f_I(i) + accel_bias(i) + 0.0005 * std::sqrt(100.0) * n(rng)) / 9.80665;
+      }
+      loc.on_imu(imu);
+      loc.take_poses(poses);
+    }
+    return std::make_pair(poses, loc.counters().zero_velocity_updates);
+  };
+  const auto [with_zupt, zupts] = run_still(0.005);
+  const auto [without, none] = run_still(0.0);
+  ASSERT_FALSE(with_zupt.empty());
+  EXPECT_GT(zupts, 500u);
+  EXPECT_EQ(none, 0u);
+  const Eigen::Vector3d start = xyz(with_zupt.front());
+  double max_drift = 0;
+  for (const FusedPose& p : with_zupt) max_drift = std::max(max_drift, (xyz(p) - start).norm());
+  EXPECT_LT(max_drift, 0.02);
+  const double free_drift = (xyz(without.back()) - xyz(without.front())).norm();
+  EXPECT_GT(free_drift, 5 * max_drift);
+}
+
+}  // namespace
+}  // namespace rhpos::fusion

@@ -1,0 +1,178 @@
+#include "tools/replay/evaluation.hpp"
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+
+namespace rhpos::replay {
+
+namespace {
+
+TrackFigures figures(const TimedPath& est, const TimedPath& truth) {
+  TrackFigures f;
+  f.points = est.size();
+  if (est.empty() || truth.empty()) return f;
+  // The true path over the estimate's own time span (the paper measures the path the machine drove
+  // while the method ran).
+  std::vector<Eigen::Vector3d> truth_span;
+  for (size_t i = 0; i < truth.size(); ++i)
+    if (truth.t_s[i] >= est.t_s.front() && truth.t_s[i] <= est.t_s.back()) truth_span.push_back(truth.p_m[i]);
+  if (truth_span.empty()) truth_span = truth.p_m;
+  f.hausdorff_yx_m = mean_hausdorff_m(est.p_m, truth_span, Plane::kYX);
+  f.hausdorff_yz_m = mean_hausdorff_m(est.p_m, truth_span, Plane::kYZ);
+  f.hausdorff_xyz_m = mean_hausdorff_m(est.p_m, truth_span, Plane::kXYZ);
+  f.ate = absolute_trajectory_error(est, truth);
+  return f;
+}
+
+/// A number member of a flat JSON object, found by name (the replay's own summary.json).
+bool json_number(const std::string& text, const std::string& key, double& out) {
+  const std::regex re("\"" + key + "\"\\s*:\\s*(-?[0-9.eE+-]+)");
+  std::smatch m;
+  if (!std::regex_search(text, m, re)) return false;
+  out = std::strtod(m[1].str().c_str(), nullptr);
+  return true;
+}
+
+bool json_text(const std::string& text, const std::string& key, std::string& out) {
+  const std::regex re("\"" + key + "\"\\s*:\\s*\"([^\"]*)\"");
+  std::smatch m;
+  if (!std::regex_search(text, m, re)) return false;
+  out = m[1].str();
+  return true;
+}
+
+std::string cm(double m) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", m * 100.0);
+  return b;
+}
+
+}  // namespace
+
+bool evaluate_trajectories(const std::string& run_dir, const std::string& replay_dir, TrajectoryEvaluation& out,
+                           std::string& error) {
+  namespace fs = std::filesystem;
+  const fs::path run(run_dir), rep(replay_dir);
+  TimedPath truth, poses, fixes, ins;
+  if (!read_path_csv((run / "truth.csv").string(), truth, error)) {
+    error += " (a simulated run's truth.csv is needed to evaluate)";
+    return false;
+  }
+  if (truth.empty()) {
+    error = (run / "truth.csv").string() + ": no rows";
+    return false;
+  }
+  if (!read_path_csv((rep / "poses.csv").string(), poses, error)) return false;
+  if (!read_path_csv((rep / "fixes.csv").string(), fixes, error)) return false;
+  if (!read_path_csv((rep / "ins.csv").string(), ins, error)) return false;
+
+  // Status column of poses.csv: drop the initialising poses (INS alone, before the first fix).
+  {
+    std::ifstream in((rep / "poses.csv").string());
+    std::string line;
+    std::getline(in, line);
+    TimedPath fused;
+    size_t i = 0;
+    while (std::getline(in, line) && i < poses.size()) {
+      if (line.empty()) continue;
+      const auto comma = line.rfind(',');
+      const unsigned long status = std::strtoul(line.c_str() + comma + 1, nullptr, 10);
+      if (!(status & (1u << 6))) {  // fusion::kStatusInitialising
+        fused.t_s.push_back(poses.t_s[i]);
+        fused.p_m.push_back(poses.p_m[i]);
+      }
+      ++i;
+    }
+    if (poses.size() > 1) {
+      out.output_rate_hz = static_cast<double>(poses.size() - 1) / (poses.t_s.back() - poses.t_s.front());
+      for (size_t k = 1; k < poses.size(); ++k)
+        out.max_pose_interval_s = std::max(out.max_pose_interval_s, poses.t_s[k] - poses.t_s[k - 1]);
+    }
+    poses = std::move(fused);
+  }
+  out.lidar = figures(fixes, truth);
+  out.ins = figures(ins, truth);
+  out.fused = figures(poses, truth);
+
+  std::ifstream sj((rep / "summary.json").string());
+  if (sj) {
+    std::stringstream ss;
+    ss << sj.rdbuf();
+    const std::string text = ss.str();
+    double v = 0;
+    if (json_number(text, "fixes_rejected", v)) out.fixes_rejected = static_cast<long>(v);
+    if (json_number(text, "fixes_accepted", v)) out.fixes_accepted = static_cast<long>(v);
+    if (json_number(text, "max_pose_age_s", v)) out.max_pose_age_s = v;
+    json_text(text, "mode", out.mode);
+    json_text(text, "perception", out.perception);
+  }
+  return true;
+}
+
+std::string trajectory_json_members(const TrajectoryEvaluation& e) {
+  std::ostringstream o;
+  o.precision(6);
+  auto track = [&](const char* name, const TrackFigures& f, bool last) {
+    o << "    \"" << name << "\": {\"yx\": " << f.hausdorff_yx_m * 100 << ", \"yz\": " << f.hausdorff_yz_m * 100
+      << ", \"xyz\": " << f.hausdorff_xyz_m * 100 << "}" << (last ? "\n" : ",\n");
+  };
+  o << "  \"mean_hausdorff_cm\": {\n";
+  track("lidar", e.lidar, false);
+  track("ins", e.ins, false);
+  track("fused", e.fused, true);
+  o << "  },\n";
+  o << "  \"ate_rmse_cm\": {\"lidar\": " << e.lidar.ate.rmse_m * 100 << ", \"ins\": " << e.ins.ate.rmse_m * 100
+    << ", \"fused\": " << e.fused.ate.rmse_m * 100 << "},\n";
+  o << "  \"max_error_cm\": {\"lidar\": " << e.lidar.ate.max_m * 100 << ", \"ins\": " << e.ins.ate.max_m * 100
+    << ", \"fused\": " << e.fused.ate.max_m * 100 << "},\n";
+  o << "  \"samples\": {\"lidar\": " << e.lidar.points << ", \"ins\": " << e.ins.points << ", \"fused\": "
+    << e.fused.points << "},\n";
+  const double ratio = e.lidar.hausdorff_xyz_m > 0 ? e.fused.hausdorff_xyz_m / e.lidar.hausdorff_xyz_m : 0;
+  o << "  \"fused_over_lidar_xyz\": " << ratio << ",\n";
+  o << "  \"output_rate_hz\": " << e.output_rate_hz << ",\n";
+  o << "  \"max_pose_interval_s\": " << e.max_pose_interval_s << ",\n";
+  o << "  \"max_pose_age_s\": " << e.max_pose_age_s << ",\n";
+  o << "  \"fixes_accepted\": " << e.fixes_accepted << ",\n";
+  o << "  \"fixes_rejected\": " << e.fixes_rejected << ",\n";
+  o << "  \"fusion_mode\": \"" << e.mode << "\",\n";
+  o << "  \"perception_mode\": \"" << e.perception << "\"";
+  return o.str();
+}
+
+std::string trajectory_report_md(const TrajectoryEvaluation& e) {
+  std::ostringstream o;
+  o << "## Mean Hausdorff distance (paper eq. 30), cm — laid out like the paper's Table 1\n\n"
+    << "Fusion mode `" << e.mode << "`, perception `" << e.perception << "`.\n\n"
+    << "| trajectory space | LiDAR | INS | fused | paper LiDAR | paper fused |\n"
+    << "| --- | --- | --- | --- | --- | --- |\n"
+    << "| Y-X plane | " << cm(e.lidar.hausdorff_yx_m) << " | " << cm(e.ins.hausdorff_yx_m) << " | "
+    << cm(e.fused.hausdorff_yx_m) << " | 4.6 | 3.8 |\n"
+    << "| Y-Z plane | " << cm(e.lidar.hausdorff_yz_m) << " | " << cm(e.ins.hausdorff_yz_m) << " | "
+    << cm(e.fused.hausdorff_yz_m) << " | 4.0 | 3.7 |\n"
+    << "| 3-D | " << cm(e.lidar.hausdorff_xyz_m) << " | " << cm(e.ins.hausdorff_xyz_m) << " | "
+    << cm(e.fused.hausdorff_xyz_m) << " | 6.6 | 5.8 |\n\n";
+  const double ratio = e.lidar.hausdorff_xyz_m > 0 ? e.fused.hausdorff_xyz_m / e.lidar.hausdorff_xyz_m : 0;
+  char b[64];
+  std::snprintf(b, sizeof b, "%.3f", ratio);
+  o << "Fused / LiDAR in 3-D: " << b << " (paper: 0.879).\n\n"
+    << "## Time-aligned error (each estimate against the truth at its own time), cm\n\n"
+    << "| | LiDAR | INS | fused |\n| --- | --- | --- | --- |\n"
+    << "| ATE RMSE | " << cm(e.lidar.ate.rmse_m) << " | " << cm(e.ins.ate.rmse_m) << " | " << cm(e.fused.ate.rmse_m)
+    << " |\n"
+    << "| max error | " << cm(e.lidar.ate.max_m) << " | " << cm(e.ins.ate.max_m) << " | " << cm(e.fused.ate.max_m)
+    << " |\n"
+    << "| samples | " << e.lidar.points << " | " << e.ins.points << " | " << e.fused.points << " |\n\n";
+  std::snprintf(b, sizeof b, "%.1f", e.output_rate_hz);
+  o << "Output rate " << b << " Hz; largest interval between poses ";
+  std::snprintf(b, sizeof b, "%.4f", e.max_pose_interval_s);
+  o << b << " s; largest age of a pose at publication ";
+  std::snprintf(b, sizeof b, "%.4f", e.max_pose_age_s);
+  o << b << " s. Fixes accepted " << e.fixes_accepted << ", rejected by the innovation gate " << e.fixes_rejected
+    << ".\n";
+  return o.str();
+}
+
+}  // namespace rhpos::replay

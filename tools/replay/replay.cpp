@@ -1,0 +1,229 @@
+#include "tools/replay/replay.hpp"
+
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <sstream>
+#include <vector>
+
+#include "config/loader.hpp"
+#include "drivers/ins/capture.hpp"
+#include "drivers/lidar/pcap_source.hpp"
+
+namespace rhpos::replay {
+
+namespace {
+
+struct FileCloser {
+  void operator()(std::FILE* f) const {
+    if (f) std::fclose(f);
+  }
+};
+using File = std::unique_ptr<std::FILE, FileCloser>;
+
+File open_out(const std::filesystem::path& p, std::string& error) {
+  File f(std::fopen(p.c_str(), "w"));
+  if (!f) error = "cannot write " + p.string();
+  return f;
+}
+
+/// One INS record of ins.log, decoded.
+struct InsEvent {
+  double t_s;
+  bool imu;
+  fusion::InsSample nav;
+  fusion::ImuSample raw;
+};
+
+}  // namespace
+
+const char* mode_name(fusion::FilterMode m) {
+  switch (m) {
+    case fusion::FilterMode::kPaper: return "paper";
+    case fusion::FilterMode::kFull: return "full";
+    case fusion::FilterMode::kStrapdown: return "strapdown";
+  }
+  return "?";
+}
+
+const char* perception_name(perception::PerceptionMode m) {
+  return m == perception::PerceptionMode::kPaper ? "paper" : "refined";
+}
+
+const char* outcome_name(fusion::FixOutcome o) {
+  switch (o) {
+    case fusion::FixOutcome::kAccepted: return "accepted";
+    case fusion::FixOutcome::kRejectedGate: return "rejected_gate";
+    case fusion::FixOutcome::kTooOld: return "too_old";
+    case fusion::FixOutcome::kInFuture: return "in_future";
+    case fusion::FixOutcome::kBadCovariance: return "bad_covariance";
+  }
+  return "?";
+}
+
+bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
+  namespace fs = std::filesystem;
+  const fs::path run(o.run_dir), out(o.out_dir);
+  std::error_code ec;
+  if (!fs::is_directory(run, ec)) {
+    error = o.run_dir + ": not a directory (expected a recorded run folder: lidar.pcap, ins.log, config.yaml)";
+    return false;
+  }
+  const config::LoadResult loaded = config::load_config_file((run / "config.yaml").string());
+  if (!loaded.ok()) {
+    error = config::format_errors(loaded.errors, (run / "config.yaml").string());
+    return false;
+  }
+  config::Config cfg = loaded.config;
+  if (o.mode) cfg.fusion.mode = *o.mode;
+  if (o.perception) cfg.perception.mode = *o.perception;
+  if (cfg.fusion.mode == fusion::FilterMode::kStrapdown) cfg.ins.use_imu = true;
+  if (cfg.survey.targets.empty()) {
+    error = (run / "config.yaml").string() + ": survey.targets is empty (expected at least the tunnel origin target)";
+    return false;
+  }
+  s.mode = mode_name(cfg.fusion.mode);
+  s.perception = perception_name(cfg.perception.mode);
+
+  // INS: the whole log decoded up front (a few MB at most), in receive-time order.
+  std::vector<InsEvent> ins;
+  ins::DecoderOptions dopt = ins::DecoderOptions::from_config(cfg.ins);
+  if (cfg.fusion.mode == fusion::FilterMode::kStrapdown) dopt.gtimu = true;
+  const auto summary = ins::decode_capture_file(
+      (run / "ins.log").string(), dopt,
+      [&](const ins::Decoded& d, bool timed) {
+        if (!timed || d.outcome != ins::Outcome::kUsed) return;
+        if (d.has_nav) ins.push_back({d.t_s, false, d.nav, {}});
+        if (d.has_imu) ins.push_back({d.t_s, true, {}, d.imu});
+      },
+      error);
+  if (!summary) return false;
+  if (summary->format != ins::CaptureFormat::kInsLog) {
+    error = (run / "ins.log").string() + ": lines have no receive-time prefix (expected '<seconds>.<microseconds> <sentence>')";
+    return false;
+  }
+  s.ins_lines = summary->counters.total.sentences;
+  s.ins_used = summary->counters.total.used;
+  s.ins_bad = summary->counters.total.bad_checksum + summary->counters.total.malformed;
+  for (auto& e : ins) {
+    e.nav.t_s = e.t_s;
+    e.raw.t_s = e.t_s;
+  }
+
+  lidar::PcapSource pcap(cfg.lidar, cfg.logging.repeat_interval_s);
+  if (!pcap.open((run / "lidar.pcap").string(), error)) return false;
+
+  fs::create_directories(out, ec);
+  if (ec) {
+    error = "cannot create " + out.string() + ": " + ec.message();
+    return false;
+  }
+  File poses_f = open_out(out / "poses.csv", error);
+  if (!poses_f) return false;
+  File fixes_f = open_out(out / "fixes.csv", error);
+  if (!fixes_f) return false;
+  File ins_f = open_out(out / "ins.csv", error);
+  if (!ins_f) return false;
+  std::fprintf(poses_f.get(), "t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status\n");
+  std::fprintf(fixes_f.get(),
+               "t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status,nis,target_id,range_m,method,rings,points,t_applied\n");
+  std::fprintf(ins_f.get(), "t,x,y,z,yaw,pitch,roll,mode\n");
+
+  fusion::Localizer loc(cfg);
+  std::vector<fusion::FusedPose> poses;
+  std::vector<fusion::FixRecord> fixes;
+  std::vector<fusion::InsRecord> ins_records;
+  double last_pose_t = -1;
+  bool any = false;
+  auto drain = [&](double t_event_s) {
+    loc.take_poses(poses);
+    loc.take_fixes(fixes);
+    loc.take_ins(ins_records);
+    for (const auto& p : poses) {
+      std::fprintf(poses_f.get(), "%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.6f,%.6f,%.6f,%u\n", p.t_s, p.x_m, p.y_m, p.z_m,
+                   p.yaw_deg, p.pitch_deg, p.roll_deg, p.std_x_m, p.std_y_m, p.std_z_m, p.status);
+      s.max_pose_age_s = std::max(s.max_pose_age_s, t_event_s - p.t_s);
+      if (last_pose_t >= 0) s.max_pose_interval_s = std::max(s.max_pose_interval_s, p.t_s - last_pose_t);
+      last_pose_t = p.t_s;
+      if (!any) s.first_t_s = p.t_s;
+      any = true;
+      s.last_t_s = p.t_s;
+      ++s.poses;
+    }
+    for (const auto& f : fixes) {
+      std::fprintf(fixes_f.get(), "%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.6f,%.6f,%.6f,%s,%.4f,%d,%.4f,%s,%d,%d,%.6f\n",
+                   f.t_s, f.p_T_ref_m.x(), f.p_T_ref_m.y(), f.p_T_ref_m.z(), f.attitude_deg.yaw, f.attitude_deg.pitch,
+                   f.attitude_deg.roll, f.std_m.x(), f.std_m.y(), f.std_m.z(), outcome_name(f.outcome), f.nis,
+                   f.target_id, f.range_m, perception::to_string(f.method), f.rings, f.points, f.t_applied_s);
+      ++s.fixes;
+    }
+    for (const auto& r : ins_records)
+      std::fprintf(ins_f.get(), "%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%X\n", r.t_s, r.p_T_ref_m.x(), r.p_T_ref_m.y(),
+                   r.p_T_ref_m.z(), r.attitude_deg.yaw, r.attitude_deg.pitch, r.attitude_deg.roll,
+                   static_cast<unsigned>(r.mode));
+    poses.clear();
+    fixes.clear();
+    ins_records.clear();
+  };
+
+  size_t next_ins = 0;
+  auto feed_ins_until = [&](double t_s) {
+    for (; next_ins < ins.size() && ins[next_ins].t_s <= t_s; ++next_ins) {
+      const InsEvent& e = ins[next_ins];
+      if (e.imu)
+        loc.on_imu(e.raw);
+      else
+        loc.on_ins(e.nav);
+      drain(e.t_s);
+    }
+  };
+  std::vector<perception::Revolution> done;
+  const lidar::RevolutionSink sink = [&](perception::Revolution& r) { done.push_back(r); };
+  while (pcap.step(sink)) {
+    ++s.lidar_datagrams;
+    const double t = pcap.last_time_s();
+    feed_ins_until(t);
+    for (auto& r : done) {
+      loc.on_revolution(std::move(r));
+      drain(t);
+    }
+    done.clear();
+  }
+  feed_ins_until(1e300);
+  for (size_t i = 0; i < pcap.unit_count(); ++i) s.lidar_bad_packets += pcap.unit(i).counters().bad_packets();
+  s.counters = loc.counters();
+  if (!pcap.reader_error().empty() && s.lidar_datagrams == 0) {
+    error = (run / "lidar.pcap").string() + ": " + pcap.reader_error();
+    return false;
+  }
+  File sum = open_out(out / "summary.json", error);
+  if (!sum) return false;
+  const std::string js = summary_json(s);
+  std::fputs(js.c_str(), sum.get());
+  return true;
+}
+
+std::string summary_json(const ReplaySummary& s) {
+  const auto& c = s.counters;
+  std::ostringstream o;
+  o.precision(9);
+  o << "{\n  \"mode\": \"" << s.mode << "\",\n  \"perception\": \"" << s.perception << "\",\n"
+    << "  \"poses\": " << s.poses << ",\n  \"fixes\": " << s.fixes << ",\n"
+    << "  \"first_t_s\": " << s.first_t_s << ",\n  \"last_t_s\": " << s.last_t_s << ",\n"
+    << "  \"output_rate_hz\": " << (s.last_t_s > s.first_t_s ? (s.poses - 1) / (s.last_t_s - s.first_t_s) : 0.0) << ",\n"
+    << "  \"max_pose_age_s\": " << s.max_pose_age_s << ",\n  \"max_pose_interval_s\": " << s.max_pose_interval_s << ",\n"
+    << "  \"ins_lines\": " << s.ins_lines << ",\n  \"ins_used\": " << s.ins_used << ",\n  \"ins_bad\": " << s.ins_bad
+    << ",\n  \"lidar_datagrams\": " << s.lidar_datagrams << ",\n  \"lidar_bad_packets\": " << s.lidar_bad_packets << ",\n"
+    << "  \"revolutions\": " << c.revolutions << ",\n  \"frames\": " << c.frames << ",\n"
+    << "  \"fixes_found\": " << c.fixes_found << ",\n  \"fixes_accepted\": " << c.fixes_accepted << ",\n"
+    << "  \"fixes_rejected\": " << c.fixes_rejected << ",\n  \"fixes_inconsistent\": " << c.fixes_inconsistent << ",\n"
+    << "  \"fixes_too_old\": " << c.fixes_too_old << ",\n  \"fixes_without_ins\": " << c.fixes_without_ins << ",\n"
+    << "  \"ins_samples\": " << c.ins_samples << ",\n  \"ins_unusable\": " << c.ins_unusable << ",\n"
+    << "  \"imu_samples\": " << c.imu_samples << ",\n  \"zero_velocity_updates\": " << c.zero_velocity_updates << ",\n"
+    << "  \"handovers\": " << c.handovers << ",\n  \"no_fix_reason\": [";
+  for (size_t i = 0; i < c.no_fix_reason.size(); ++i) o << (i ? ", " : "") << c.no_fix_reason[i];
+  o << "]\n}\n";
+  return o.str();
+}
+
+}  // namespace rhpos::replay
