@@ -47,6 +47,9 @@ UnitSimulator::UnitSimulator(const config::LidarUnit& unit, int unit_index, cons
     cos_e_[i] = std::cos(elevation_deg_[i] * fusion::kDegToRad);
   }
   packet_interval_s_ = profile_.packet_interval_us() * 1e-6;
+  const double step_rad = 2.0 * M_PI * rotation_hz_ * profile_.channel_step_us * 1e-6;
+  sin_step_ = std::sin(step_rad);
+  cos_step_ = std::cos(step_rad);
 }
 
 double UnitSimulator::azimuth_deg_at(double t_s) const {
@@ -79,12 +82,21 @@ void UnitSimulator::next_packet(uint8_t payload[lidar::kPacketBytes], double dev
       const Eigen::Isometry3d T_T_L = pose.T_T_B * T_B_L_;
       const Eigen::Matrix3d R_T_L = T_T_L.linear();
       const Eigen::Vector3d o_T = T_T_L.translation();
+      // The lasers of one firing are a channel step apart in time: their azimuths advance by a constant
+      // angle, so sin and cos follow by rotation from the first one.
+      const double t_first_rec = t0 + lidar::record_time_offset_us(profile_, b, first_record, packet.return_mode) * 1e-6;
+      const double w0 = azimuth_deg_at(t_first_rec) * fusion::kDegToRad;
+      double sin_w = std::sin(w0), cos_w = std::cos(w0);
       for (int ch = 0; ch < lidar::kLasers; ++ch) {
         const int rec = first_record + ch;
-        const double t_rec = t0 + lidar::record_time_offset_us(profile_, b, rec, packet.return_mode) * 1e-6;
+        const double t_rec = t_first_rec + ch * profile_.channel_step_us * 1e-6;
         const double az = azimuth_deg_at(t_rec);
-        const double w = az * fusion::kDegToRad;
-        const Eigen::Vector3d d_L(cos_e_[ch] * std::sin(w), cos_e_[ch] * std::cos(w), sin_e_[ch]);
+        if (ch > 0) {
+          const double s = sin_w * cos_step_ + cos_w * sin_step_;
+          cos_w = cos_w * cos_step_ - sin_w * sin_step_;
+          sin_w = s;
+        }
+        const Eigen::Vector3d d_L(cos_e_[ch] * sin_w, cos_e_[ch] * cos_w, sin_e_[ch]);
         Hit hit = world_.cast(o_T, R_T_L * d_L, t_fire);
         const double self = body_.cast(o_B, R_B_L * d_L);
         if (self < hit.range_m) hit = {self, Material::kMachine, -1};

@@ -73,6 +73,7 @@ class UnitSimulator {
   std::array<double, lidar::kLasers> elevation_deg_{};
   std::array<double, lidar::kLasers> sin_e_{}, cos_e_{};
   double packet_interval_s_;
+  double sin_step_ = 0, cos_step_ = 1;  ///< azimuth advance between two lasers of one firing
   uint64_t packet_index_ = 0;
   uint64_t returns_ = 0;
 };

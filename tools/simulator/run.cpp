@@ -227,8 +227,20 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
       return false;
     }
     summary.pty_path = live->path();
-    if (options.on_pty_ready) options.on_pty_ready(live->path());
   }
+
+  // The run's configuration first, so a daemon can be started on it while a live run plays; live, the
+  // INS device is the pseudo-terminal (through its link when one was asked for).
+  if (files) {
+    config::Config run_cfg = cfg;
+    if (live) run_cfg.ins.device = options.pty_link.empty() ? live->path() : options.pty_link;
+    if (!write_text(dir / "config.yaml", config::dump_config(run_cfg), error)) {
+      if (ins_log) std::fclose(ins_log);
+      return false;
+    }
+  }
+
+  if (live && options.on_pty_ready) options.on_pty_ready(live->path());
 
   uint32_t host_ip = 0;
   lidar::parse_ipv4("192.168.1.100", host_ip);
@@ -300,7 +312,6 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
   for (uint64_t k = 0; k < rows; ++k) truth += format_truth_row(truth_at(setup, k / truth_rate)) + "\n";
   summary.truth_rows = rows;
   if (!write_text(dir / "truth.csv", truth, error)) return false;
-  if (!write_text(dir / "config.yaml", config::dump_config(cfg), error)) return false;
 
   std::string m;
   m += "# What made this run (formats.md). Re-run it with the same tool, scenario, parameters and seed.\n";

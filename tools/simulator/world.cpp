@@ -163,8 +163,8 @@ double World::value_noise(double u, double v, uint64_t salt) const {
   const int64_t iu = static_cast<int64_t>(fu), iv = static_cast<int64_t>(fv);
   const double tu = smooth(u - fu), tv = smooth(v - fv);
   auto lattice = [&](int64_t a, int64_t b) {
-    const uint64_t h = mix(relief_seed_ ^ mix(static_cast<uint64_t>(a) * 0x9E3779B97F4A7C15ull ^
-                                              static_cast<uint64_t>(b) * 0xC2B2AE3D27D4EB4Full ^ salt));
+    const uint64_t h = mix(relief_seed_ ^ static_cast<uint64_t>(a) * 0x9E3779B97F4A7C15ull ^
+                           static_cast<uint64_t>(b) * 0xC2B2AE3D27D4EB4Full ^ salt);
     return static_cast<double>(h >> 11) * 0x1.0p-53;
   };
   const double a = lattice(iu, iv), b = lattice(iu + 1, iv), c = lattice(iu, iv + 1), d = lattice(iu + 1, iv + 1);
@@ -273,10 +273,24 @@ MachineBody MachineBody::ebz200s() {
   b.boxes.push_back({{-0.6, 3.8, -0.6}, {0.6, 5.2, 0.8}, Material::kMachine});
   // Rear conveyor tail, raised at the back.
   b.boxes.push_back({{-0.45, -5.2, 0.3}, {0.45, -4.2, 0.6}, Material::kMachine});
+  b.update_bounds();
   return b;
 }
 
+void MachineBody::update_bounds() {
+  bounds = {};
+  if (boxes.empty()) return;
+  bounds.min_m = boxes.front().min_m;
+  bounds.max_m = boxes.front().max_m;
+  for (const auto& b : boxes) {
+    bounds.min_m = bounds.min_m.cwiseMin(b.min_m);
+    bounds.max_m = bounds.max_m.cwiseMax(b.max_m);
+  }
+}
+
 double MachineBody::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d) const {
+  // Most rays of a roof-mounted unit point away from the body: one test of the enclosing box.
+  if (boxes.empty() || intersect_box(o, d, bounds) == kNever) return kNever;
   double best = kNever;
   for (const auto& box : boxes) best = std::min(best, intersect_box(o, d, box));
   return best;

@@ -115,6 +115,8 @@ class World {
 /// The machine's own body in B (boxes), for the self-returns of the units on its roof plate.
 struct MachineBody {
   std::vector<Box> boxes;
+  Box bounds;  ///< encloses every box; update_bounds() after changing them
+  void update_bounds();
   /// The EBZ200S-like default: main frame and crawlers, the roof plate under the units, the cutting
   /// boom; all inside the rig's body mask ([-1.4, -5.2, -1.0] .. [1.4, 5.2, 0.85]).
   static MachineBody ebz200s();
