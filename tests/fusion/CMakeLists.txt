@@ -1,3 +1,11 @@
 rhpos_add_test(frames_test SOURCES frames_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(position_eskf_test SOURCES position_eskf_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(localizer_test SOURCES localizer_test.cpp LIBS rhpos_fusion rhpos_perception)
+
+if(RHPOS_BENCHMARKS)
+  find_package(benchmark QUIET)
+  if(benchmark_FOUND)
+    add_executable(fusion_benchmark eskf_benchmark.cpp)
+    target_link_libraries(fusion_benchmark PRIVATE rhpos_fusion benchmark::benchmark)
+  endif()
+endif()
