@@ -151,6 +151,7 @@ Counters Server::counters() const {
   c.writes_accepted = n_.writes_accepted.load(std::memory_order_relaxed);
   c.writes_rejected = n_.writes_rejected.load(std::memory_order_relaxed);
   c.send_failures = n_.send_failures.load(std::memory_order_relaxed);
+  c.rtu_failures = n_.rtu_failures.load(std::memory_order_relaxed);
   return c;
 }
 
@@ -159,8 +160,12 @@ void Server::run() {
   std::vector<pollfd> fds;
   while (!stopping_.load(std::memory_order_relaxed)) {
     fds.clear();
+    const int64_t before = now_ns();
+    if (rtu_ && rtu_fd_ < 0 && before >= rtu_reopen_ns_) reopen_rtu(before);
     fds.push_back({wake_fd_, POLLIN, 0});
-    fds.push_back({listen_fd_, POLLIN, 0});
+    // Out of descriptors, the listener would stay readable and spin the loop: leave it out a while.
+    fds.push_back({before >= accept_paused_until_ns_ ? listen_fd_ : -1, POLLIN, 0});
+    const size_t rtu_index = fds.size();
     if (rtu_fd_ >= 0) fds.push_back({rtu_fd_, POLLIN, 0});
     const size_t first_client = fds.size();
     for (const auto& c : clients_) fds.push_back({c.fd, POLLIN, 0});
@@ -209,9 +214,14 @@ void Server::run() {
     for (size_t k = to_close.size(); k-- > 0;) close_client(to_close[k], reasons[k]);
 
     if (fds[1].revents & POLLIN) accept_clients(now);
-    if (rtu_fd_ >= 0) {
-      if (fds[2].revents & POLLIN) read_rtu(now);
-      process_rtu(now_ns());
+    if (rtu_fd_ >= 0 && rtu_index < first_client) {
+      const short ev = fds[rtu_index].revents;
+      if (ev & POLLIN) read_rtu(now);
+      if (ev & (POLLERR | POLLHUP | POLLNVAL)) {
+        rtu_lost("the line hung up or failed (adapter unplugged?)");
+      } else {
+        process_rtu(now_ns());
+      }
     }
   }
   // Drain the wake-up so a later run() after another open would not return at once.
@@ -228,8 +238,10 @@ void Server::accept_clients(int64_t now) {
     const int fd = ::accept4(listen_fd_, reinterpret_cast<sockaddr*>(&addr), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
     if (fd < 0) {
       if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) {
+        accept_paused_until_ns_ = now + 100'000'000;
         uint64_t held = 0;
-        if (limit.allow(held)) log->warn("accept failed: {} ({} more held back)", std::strerror(errno), held);
+        if (limit.allow(held))
+          log->warn("accept failed: {}; new Modbus clients wait ({} more held back)", std::strerror(errno), held);
       }
       return;
     }
@@ -324,6 +336,29 @@ bool Server::process_client(Client& c) {
   c.buffer.erase(c.buffer.begin(), c.buffer.begin() + static_cast<std::ptrdiff_t>(at));
   c.partial_since_ns = c.buffer.empty() ? 0 : (at > 0 ? c.last_activity_ns : c.partial_since_ns);
   return ok;
+}
+
+void Server::rtu_lost(const char* why) {
+  n_.rtu_failures.fetch_add(1, std::memory_order_relaxed);
+  logging::get("modbus")->error("Modbus RTU on {}: {}; closed, reopening every second", cfg_.rtu.device, why);
+  modbus_close(rtu_);
+  rtu_fd_ = -1;
+  rtu_buffer_.clear();
+  rtu_reopen_ns_ = now_ns() + 1'000'000'000;
+}
+
+void Server::reopen_rtu(int64_t now) {
+  static logging::RateLimit limit(60.0);
+  if (modbus_connect(rtu_) == 0) {
+    rtu_fd_ = modbus_get_socket(rtu_);
+    logging::get("modbus")->info("Modbus RTU on {} reopened", cfg_.rtu.device);
+    return;
+  }
+  rtu_reopen_ns_ = now + 1'000'000'000;
+  uint64_t held = 0;
+  if (limit.allow(held))
+    logging::get("modbus")->warn("Modbus RTU: cannot reopen {}: {} ({} more held back)", cfg_.rtu.device,
+                                 modbus_strerror(errno), held);
 }
 
 void Server::read_rtu(int64_t now) {

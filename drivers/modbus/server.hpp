@@ -42,6 +42,7 @@ struct Counters {
   uint64_t writes_accepted = 0;   ///< write requests that passed validation
   uint64_t writes_rejected = 0;   ///< write requests refused (address or value)
   uint64_t send_failures = 0;     ///< replies that could not be sent (client gone or not reading)
+  uint64_t rtu_failures = 0;      ///< the serial line hung up or failed (then reopened every second)
 };
 
 class Server {
@@ -78,6 +79,8 @@ class Server {
   bool read_client(Client& c, int64_t now_ns);       ///< false: close it
   bool process_client(Client& c);                    ///< false: close it
   void read_rtu(int64_t now_ns);
+  void rtu_lost(const char* why);
+  void reopen_rtu(int64_t now_ns);
   void process_rtu(int64_t now_ns);
   /// Handles one complete request; `header` is 7 (TCP MBAP) or 1 (RTU address). False: send failed.
   bool handle(_modbus* ctx, const uint8_t* req, int length, int header, int pdu_length);
@@ -102,13 +105,16 @@ class Server {
   int64_t rtu_last_byte_ns_ = 0;
   int64_t rtu_partial_since_ns_ = 0;
   int64_t rtu_gap_ns_ = 0;
+  int64_t rtu_reopen_ns_ = 0;
+  int64_t accept_paused_until_ns_ = 0;
   uint16_t command_count_ = 0;
   std::atomic<bool> stopping_{false};
   fusion::FusedPose pose_;
 
   struct AtomicCounters {
     std::atomic<uint64_t> requests{0}, exceptions{0}, clients_accepted{0}, clients_rejected{0}, clients_now{0},
-        timeouts{0}, idle_drops{0}, malformed{0}, writes_accepted{0}, writes_rejected{0}, send_failures{0};
+        timeouts{0}, idle_drops{0}, malformed{0}, writes_accepted{0}, writes_rejected{0}, send_failures{0},
+        rtu_failures{0};
   } n_;
 };
 

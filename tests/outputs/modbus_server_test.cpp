@@ -77,9 +77,9 @@ Bytes mbap(uint16_t tid, uint8_t unit, const Bytes& pdu) {
 }
 
 /// A libmodbus client read of the test float register; true when it reads 123.456.
-bool client_reads_test_register(int port) {
+bool client_reads_test_register(int port, int unit = 1) {
   modbus_t* ctx = modbus_new_tcp("127.0.0.1", port);
-  modbus_set_slave(ctx, 1);
+  modbus_set_slave(ctx, unit);
   modbus_set_response_timeout(ctx, 2, 0);
   bool ok = false;
   if (modbus_connect(ctx) == 0) {
@@ -351,9 +351,12 @@ TEST(ModbusServer, RtuOverAPseudoTerminal) {
   ASSERT_EQ(write(master, write_bad.data(), write_bad.size()), 8);
   r = receive(master, 5, 2000);
   EXPECT_EQ(r, rtu({0x07, 0x86, 0x03}));
+  // The line goes away (adapter unplugged): counted, the RTU side closed, TCP served on.
+  close(master);
+  EXPECT_TRUE(eventually([&] { return server.server().counters().rtu_failures == 1; }));
+  EXPECT_TRUE(client_reads_test_register(server.port(), 7));
   server.stop();
   close(slave);
-  close(master);
 }
 
 }  // namespace
