@@ -18,6 +18,8 @@ constexpr double kClockDriftAllowance = 1e-4;
 constexpr double kOffsetSlew = 1e-3;
 /// A device-time step this far from the host-time step is a device clock reset, not jitter.
 constexpr double kTimeResetS = 0.5;
+/// This many packets in a row older than the last accepted one mean the device clock stepped back.
+constexpr int kOutOfOrderRunIsReset = 8;
 /// A step of more than this many running steps (plus a margin) is a jump: lost packets.
 constexpr double kJumpFactor = 3.0;
 constexpr double kJumpMarginCdeg = 20.0;
@@ -271,7 +273,9 @@ PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_
       });
       return PacketOutcome::kDropped;
     }
-    if (d < 0 && d > -1000000) {
+    // A few late packets are out of order; a run of them is a device clock that stepped back.
+    if (d < 0 && d > -1000000 && consecutive_out_of_order_ < kOutOfOrderRunIsReset) {
+      ++consecutive_out_of_order_;
       count(Counter::kOutOfOrder);
       warn(Counter::kOutOfOrder, [&] {
         return "packet stamped " + std::to_string(device_time_us) + " us arrived after one stamped " +
@@ -279,7 +283,8 @@ PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_
       });
       return PacketOutcome::kDropped;
     }
-    if (std::fabs(d * 1e-6 - host_d) > kTimeResetS) {
+    consecutive_out_of_order_ = 0;
+    if (d < 0 || std::fabs(d * 1e-6 - host_d) > kTimeResetS) {
       count(Counter::kTimeResets);
       warn(Counter::kTimeResets, [&] {
         return "device time stepped " + fixed(d * 1e-6, 3) + " s while the host clock stepped " + fixed(host_d, 3) +

@@ -169,6 +169,7 @@ class UnitDecoder {
   bool have_last_ = false;
   uint64_t last_device_us_ = 0;  ///< unwrapped across the hour
   uint32_t last_device_raw_us_ = 0;
+  int consecutive_out_of_order_ = 0;
   double last_recv_s_ = 0;
   double offset_s_ = 0;  ///< host = device + offset
   int last_block_azimuth_ = -1;

@@ -533,3 +533,23 @@ TEST(Decoder, RepeatedBadInputIsLoggedWithRateLimiting) {
   EXPECT_EQ(lines, 2);  // the first, then one line summarising the 499 held back
   EXPECT_TRUE(summary);
 }
+
+TEST(Decoder, DeviceClockSteppingBackIsAResetNotEndlessDrops) {
+  UnitDecoder dec(vlp16_unit(), 0);
+  auto stream = vlp16_stream(0);
+  Collected got;
+  double t = 0;
+  for (int i = 0; i < 20; ++i) push_next(dec, stream, got.sink(), &t);
+  stream.device_us -= 300000;  // 0.3 s back, e.g. a PTP correction
+  int dropped = 0;
+  for (int i = 0; i < 40; ++i)
+    if (push_next(dec, stream, got.sink(), &t) == PacketOutcome::kDropped) ++dropped;
+  const auto c = dec.counters();
+  EXPECT_EQ(dropped, 8);  // a short run is taken for late packets, then the clock is re-seeded
+  EXPECT_EQ(c[Counter::kOutOfOrder], 8u);
+  EXPECT_EQ(c[Counter::kTimeResets], 1u);
+  EXPECT_EQ(c[Counter::kPackets], 52u);
+  dec.flush(got.sink());
+  const auto pts = all_points(got);
+  for (size_t k = 1; k < pts.size(); ++k) ASSERT_GE(pts[k].t_s, pts[k - 1].t_s - 1e-9);
+}
