@@ -242,6 +242,8 @@ TEST(SimulatedRun, InsPositionErrorReachesTensOfCentimetres) {
     err_60s.push_back(ins.position_error_N_m().norm());
   }
   std::sort(err_60s.begin(), err_60s.end());
+  std::printf("INS position error after 60 s over 9 seeds: min %.3f m, median %.3f m, max %.3f m\n", err_60s.front(),
+              err_60s[4], err_60s.back());
   // The paper's INS-only error is below 70 cm over its static tests.
   EXPECT_GT(err_60s[4], 0.05);
   EXPECT_LT(err_60s[4], 1.0);

@@ -20,8 +20,8 @@ namespace rhpos::sim {
 
 struct InsErrorParams {
   double rate_hz = 100;
-  double accel_bias_mps2 = 2e-4;   ///< sigma of the constant bias per axis
-  double gm_sigma_mps2 = 1e-4;     ///< steady-state sigma of the Gauss-Markov error
+  double accel_bias_mps2 = 1e-4;   ///< sigma of the constant bias per axis
+  double gm_sigma_mps2 = 5e-5;     ///< steady-state sigma of the Gauss-Markov error
   double gm_time_s = 60;           ///< its correlation time (tau = -1 / T_c)
   double accel_noise_mps2 = 2e-3;  ///< white, per sample
   double attitude_noise_deg = 0.01;

@@ -149,8 +149,8 @@ void define_common(ScenarioParams& p) {
   p.define("person_start_s", 0, "the person appears, s");
   p.define("person_end_s", 1e9, "the person leaves, s");
   p.define("ins_rate_hz", 100, "INS sentence rate, Hz");
-  p.define("ins_accel_bias_mps2", 2e-4, "sigma of the constant accelerometer bias per axis, m/s^2");
-  p.define("ins_gm_sigma_mps2", 1e-4, "steady-state sigma of the Gauss-Markov acceleration error, m/s^2");
+  p.define("ins_accel_bias_mps2", 1e-4, "sigma of the constant accelerometer bias per axis, m/s^2");
+  p.define("ins_gm_sigma_mps2", 5e-5, "steady-state sigma of the Gauss-Markov acceleration error, m/s^2");
   p.define("ins_gm_time_s", 60, "correlation time of the Gauss-Markov acceleration error, s");
   p.define("ins_accel_noise_mps2", 2e-3, "white acceleration noise per sample, m/s^2");
   p.define("ins_attitude_noise_deg", 0.01, "white noise on heading, pitch, roll, degree");
@@ -185,8 +185,11 @@ bool make_scenario(const std::string& name, Scenario& out, std::string& error) {
     p.define("hold_s", lidar ? 4 : 6, "each pose held, s");
     p.define("move_s", lidar ? 3 : 4, "time to move between poses at one distance, s");
     p.define("drive_speed_mps", 0.1, "crawler speed between distances, m/s");
-    const double n = 5 * p.get("distance_count");
-    p.define("duration_s", n * (p.get("hold_s") + p.get("move_s")) + (lidar ? 0 : 40),
+    // Every pose held, moves within a distance, and (ins-static) drives between distances.
+    const double n = p.get("distance_count");
+    const double step = n > 1 ? (p.get("distance_max_m") - p.get("distance_min_m")) / (n - 1) : 0;
+    const double drive = lidar ? p.get("move_s") : std::max(p.get("move_s"), 1.875 * step / p.get("drive_speed_mps"));
+    p.define("duration_s", std::ceil(5 * n * p.get("hold_s") + 4 * n * p.get("move_s") + (n - 1) * drive),
              "length of the run, s (shortens or extends the scenario)");
   } else if (name == "s-curve") {
     p.define("start_distance_m", 1.5, "reference point to target at the start (horizontal), m");
