@@ -23,9 +23,13 @@ struct RingPoint {
 
 /// DBSCAN along a ring whose points are in azimuth order. A point j can only be within eps of i
 /// when horizontal_i * sin|az_j - az_i| <= eps (its distance to the vertical half-plane of j), so
-/// the search stops there. Returns the number of clusters.
+/// the search stops there. Returns the number of clusters. `stack` and `reach` are scratch.
 int dbscan_ring(std::span<const RingPoint> points, double eps_m, int min_points, std::vector<int32_t>& labels,
-                std::vector<uint32_t>& stack);
+                std::vector<uint32_t>& stack, std::vector<float>& reach);
+
+/// Members of each cluster, in index order: cluster c is members[offsets[c] .. offsets[c + 1]).
+void group_by_label(std::span<const int32_t> labels, int clusters, std::vector<uint32_t>& offsets,
+                    std::vector<uint32_t>& members);
 
 struct GridScratch {
   std::vector<std::pair<uint64_t, uint32_t>> cells;  ///< (cell key, point index), sorted

@@ -7,7 +7,9 @@ namespace rhpos::perception {
 
 AxisHistogram::AxisHistogram(double half_span_m, double bin_m)
     : half_span_m_(half_span_m), bin_m_(bin_m), inv_bin_(1.0 / bin_m),
-      counts_(static_cast<size_t>(std::ceil(2.0 * half_span_m / bin_m)), 0u) {}
+      counts_(static_cast<size_t>(std::ceil(2.0 * half_span_m / bin_m)), 0u),
+      half_span_f_(static_cast<float>(half_span_m)), inv_bin_f_(static_cast<float>(1.0 / bin_m)),
+      size_f_(static_cast<float>(counts_.size())) {}
 
 void AxisHistogram::clear() { std::fill(counts_.begin(), counts_.end(), 0u); }
 

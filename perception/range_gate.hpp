@@ -16,8 +16,8 @@ class AxisHistogram {
   AxisHistogram(double half_span_m = 16.0, double bin_m = 0.02);
   void clear();
   void add(float value_m) {
-    const auto i = static_cast<long>((value_m + half_span_m_) * inv_bin_);
-    if (i >= 0 && i < static_cast<long>(counts_.size())) ++counts_[static_cast<size_t>(i)];
+    const float f = (value_m + half_span_f_) * inv_bin_f_;
+    if (f >= 0.f && f < size_f_) ++counts_[static_cast<size_t>(f)];
   }
   double bin_m() const { return bin_m_; }
   double half_span_m() const { return half_span_m_; }
@@ -27,6 +27,7 @@ class AxisHistogram {
  private:
   double half_span_m_, bin_m_, inv_bin_;
   std::vector<uint32_t> counts_;
+  float half_span_f_, inv_bin_f_, size_f_;
 };
 
 /// The surfaces in unit-origin tunnel axes; a side without a clear surface is at +-infinity.

@@ -42,7 +42,7 @@ namespace {
 
 // Wall location from the histograms (range_gate.hpp).
 constexpr double kWallPeakOverBackground = 4.0;
-constexpr uint32_t kWallMinPoints = 30;
+constexpr uint32_t kWallMinPoints = 15;  // of the every-second-point histogram
 constexpr double kWallMinOffset_m = 0.4;  // bins next to the unit hold its own mount, not a wall
 // A ring arc of the target cannot be longer than the diameter; range noise adds this much.
 constexpr double kArcExtentMargin_m = 0.15;
@@ -81,10 +81,39 @@ struct Extractor {
   bool refined = p.mode == PerceptionMode::kRefined;
   NoFixReason furthest = NoFixReason::kNoPoints;
   const char* rejection = nullptr;
+  bool compensate = false;  ///< bring candidate points to t_ref with the body motion
+  double t_ref = 0;         ///< the frame time: end of the latest revolution
+
+  /// p_B(t_ref) = exp([w] dt) p_B(t) + v dt with dt = t - t_ref (target_fix.hpp).
+  Eigen::Vector3d to_reference(const Eigen::Vector3d& p_B, double t_s) const {
+    const double dt = t_s - t_ref;
+    const Eigen::Vector3d rot = f.motion->angular_rate_B_radps * dt;
+    const double angle = rot.norm();
+    const Eigen::Vector3d q = angle > 1e-12 ? Eigen::AngleAxisd(angle, rot / angle) * p_B : p_B;
+    return q + f.motion->velocity_B_mps * dt;
+  }
+
+  /// The inverse: where a point given at t_ref was in the body frame at t.
+  Eigen::Vector3d from_reference(const Eigen::Vector3d& p_ref_B, double t_s) const {
+    const double dt = t_s - t_ref;
+    const Eigen::Vector3d rot = f.motion->angular_rate_B_radps * dt;
+    const double angle = rot.norm();
+    const Eigen::Vector3d q = p_ref_B - f.motion->velocity_B_mps * dt;
+    return angle > 1e-12 ? Eigen::AngleAxisd(-angle, rot / angle) * q : q;
+  }
+
+  NoFixReason last_reason = NoFixReason::kNone;
+  const char* last_why = nullptr;
+  // With a prediction, the rejection of the cluster nearest to it is the one worth reporting.
+  double near_distance = std::numeric_limits<double>::infinity();
+  NoFixReason near_reason = NoFixReason::kNone;
+  const char* near_why = nullptr;
 
   void reject(NoFixReason r, const char* why) {
     if (static_cast<int>(r) > static_cast<int>(furthest)) furthest = r;
     if (r == furthest) rejection = why;
+    last_reason = r;
+    last_why = why;
   }
 
   bool in_body(const Eigen::Vector3f& q) const {
@@ -106,24 +135,16 @@ struct Extractor {
     const Eigen::Matrix3f R_T_L = (f.R_T_B * scan.T_B_L.linear()).cast<float>();
     const Eigen::Matrix3f R_B_L = scan.T_B_L.linear().cast<float>();
     const Eigen::Vector3f t_B_L = scan.T_B_L.translation().cast<float>();
-    w.tunnel_x_.resize(n);
-    w.tunnel_z_.resize(n);
     w.hist_x_.clear();
     w.hist_z_.clear();
     const auto min_r = static_cast<float>(p.min_range_m), max_r = static_cast<float>(p.max_range_m);
     const float nan = std::numeric_limits<float>::quiet_NaN();
-    for (size_t i = 0; i < n; ++i) {
+    // The surfaces are found on every second point: they hold thousands, and the gate pass is the cost.
+    for (size_t i = 0; i < n; i += 2) {
       const LidarPoint& q = pts[i];
-      if (!(q.range_m >= min_r && q.range_m <= max_r)) {
-        w.tunnel_x_[i] = nan;
-        continue;
-      }
-      const float x = R_T_L(0, 0) * q.x_m + R_T_L(0, 1) * q.y_m + R_T_L(0, 2) * q.z_m;
-      const float z = R_T_L(2, 0) * q.x_m + R_T_L(2, 1) * q.y_m + R_T_L(2, 2) * q.z_m;
-      w.tunnel_x_[i] = x;
-      w.tunnel_z_[i] = z;
-      w.hist_x_.add(x);
-      w.hist_z_.add(z);
+      if (!(q.range_m >= min_r && q.range_m <= max_r)) continue;
+      w.hist_x_.add(R_T_L(0, 0) * q.x_m + R_T_L(0, 1) * q.y_m + R_T_L(0, 2) * q.z_m);
+      w.hist_z_.add(R_T_L(2, 0) * q.x_m + R_T_L(2, 1) * q.y_m + R_T_L(2, 2) * q.z_m);
     }
     TunnelSurfaces s;
     outermost_surfaces(w.hist_x_, kWallMinOffset_m, kWallPeakOverBackground, kWallMinPoints, s.left_x_m, s.right_x_m);
@@ -147,16 +168,18 @@ struct Extractor {
     }
     float az_first = nan;
     for (size_t i = 0; i < n; ++i) {
-      const float x = w.tunnel_x_[i];
-      if (!(x > lo_x && x < hi_x)) continue;  // NaN fails too
-      const float z = w.tunnel_z_[i];
-      if (!(z > lo_z && z < hi_z)) continue;
       const LidarPoint& q = pts[i];
+      if (!(q.range_m >= min_r && q.range_m <= max_r)) continue;
+      const float x = R_T_L(0, 0) * q.x_m + R_T_L(0, 1) * q.y_m + R_T_L(0, 2) * q.z_m;
+      if (!(x > lo_x && x < hi_x)) continue;
+      const float z = R_T_L(2, 0) * q.x_m + R_T_L(2, 1) * q.y_m + R_T_L(2, 2) * q.z_m;
+      if (!(z > lo_z && z < hi_z)) continue;
       const Eigen::Vector3f pl(q.x_m, q.y_m, q.z_m);
       if (refined) {
         const Eigen::Vector3f pb = R_B_L * pl + t_B_L;
         if (p.body_mask_count > 0 && in_body(pb)) continue;
         w.gated_B_.push_back(pb.cast<double>());
+        w.gated_t_.push_back(q.t_s);
       }
       ++w.stats.gated_points;
       if (q.ring >= w.rings_.size()) w.rings_.resize(q.ring + 1u);
@@ -171,15 +194,16 @@ struct Extractor {
     for (size_t ring = 0; ring < w.rings_.size(); ++ring) {
       const auto& rp = w.rings_[ring];
       if (static_cast<int>(rp.size()) < p.ring_min_points) continue;
-      const int k = dbscan_ring(rp, p.ring_eps_m, p.ring_min_points, w.labels_, w.stack_);
+      const int k = dbscan_ring(rp, p.ring_eps_m, p.ring_min_points, w.labels_, w.stack_, w.reach_);
+      group_by_label(w.labels_, k, w.offsets_, w.members_);
       for (int c = 0; c < k; ++c) {
         w.arc_points_.clear();
         w.cluster_.clear();
-        for (size_t j = 0; j < rp.size(); ++j)
-          if (w.labels_[j] == c) {
-            w.arc_points_.emplace_back(rp[j].x_m, rp[j].y_m, rp[j].z_m);
-            w.cluster_.push_back(rp[j].index);
-          }
+        for (uint32_t m = w.offsets_[static_cast<size_t>(c)]; m < w.offsets_[static_cast<size_t>(c) + 1]; ++m) {
+          const RingPoint& q = rp[w.members_[m]];
+          w.arc_points_.emplace_back(q.x_m, q.y_m, q.z_m);
+          w.cluster_.push_back(q.index);
+        }
         if (static_cast<int>(w.arc_points_.size()) < p.ring_min_points) continue;
         const PlaneFit plane = fit_plane(w.arc_points_);
         if (!plane.ok) continue;
@@ -201,10 +225,15 @@ struct Extractor {
         arc.count = static_cast<uint32_t>(w.cluster_.size());
         for (uint32_t idx : w.cluster_) {
           const LidarPoint& q = pts[idx];
-          const Eigen::Vector3d pb = scan.T_B_L * Eigen::Vector3d(q.x_m, q.y_m, q.z_m);
+          Eigen::Vector3d pb = scan.T_B_L * Eigen::Vector3d(q.x_m, q.y_m, q.z_m);
+          Eigen::Vector3d ob = origin_B;
+          if (compensate) {
+            pb = to_reference(pb, q.t_s);
+            ob = to_reference(ob, q.t_s);
+          }
           arc.centroid_B += pb;
           w.cand_p_.push_back(pb);
-          w.cand_origin_.push_back(origin_B);
+          w.cand_origin_.push_back(ob);
           w.cand_t_.push_back(q.t_s);
           w.cand_unit_.push_back(static_cast<uint8_t>(unit_index));
           w.cand_ring_.push_back(q.ring);
@@ -224,8 +253,11 @@ struct Extractor {
     const double in2 = r_in * r_in, out2 = r_out * r_out;
     const Eigen::Vector3d up_B = f.R_T_B.row(2).transpose();
     int count = 0;
-    for (const auto& g : w.gated_B_) {
-      const Eigen::Vector3d d = g - c;
+    const double near2 = (r_out + 0.3) * (r_out + 0.3);  // motion over a frame moves points less than this
+    for (size_t k = 0; k < w.gated_B_.size(); ++k) {
+      Eigen::Vector3d d = w.gated_B_[k] - c;
+      if (d.squaredNorm() >= near2) continue;
+      if (compensate) d = to_reference(w.gated_B_[k], w.gated_t_[k]) - c;
       const double d2 = d.squaredNorm();
       if (d2 <= in2 || d2 >= out2) continue;
       const double h = d.dot(up_B);
@@ -244,7 +276,16 @@ struct Extractor {
     const double inner = tm.radius_m - kExpectedRingInset_m;
     for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u) {
       if (f.units[u].revolution == nullptr) continue;
-      const Eigen::Vector3d c_L = f.units[u].T_B_L.inverse() * c_B;
+      // The centre where this unit saw it: at the time its sweep passed the target's azimuth.
+      const Revolution& rev = *f.units[u].revolution;
+      Eigen::Vector3d c_L = f.units[u].T_B_L.inverse() * c_B;
+      if (compensate && !rev.points.empty()) {
+        const LidarPoint& first = rev.points.front();
+        double turn = (std::atan2(c_L.x(), c_L.y()) - std::atan2(first.x_m, first.y_m)) / (2 * M_PI);
+        turn -= std::floor(turn);
+        const double t_seen = rev.t_start_s + turn * (rev.t_end_s - rev.t_start_s);
+        c_L = f.units[u].T_B_L.inverse() * from_reference(c_B, t_seen);
+      }
       const double rho = std::hypot(c_L.x(), c_L.y());
       if (rho < 1e-6) continue;
       const auto& elevation = w.ring_elevation_[u];
@@ -480,16 +521,28 @@ struct Extractor {
     w.stats.clusters = k;
     Candidate best;
     double best_score = std::numeric_limits<double>::infinity();
+    group_by_label(w.labels3_, k, w.offsets_, w.members_);
     for (int c = 0; c < k; ++c) {
       w.cluster_.clear();
-      for (size_t j = 0; j < w.subset_.size(); ++j)
-        if (w.labels3_[j] == c) w.cluster_.push_back(w.subset_[j]);
+      for (uint32_t m = w.offsets_[static_cast<size_t>(c)]; m < w.offsets_[static_cast<size_t>(c) + 1]; ++m)
+        w.cluster_.push_back(w.subset_[w.members_[m]]);
       if (static_cast<int>(w.cluster_.size()) < p.cluster_min_points) {
         reject(NoFixReason::kNoCluster, "clusters smaller than cluster_min_points");
         continue;
       }
       ++out.candidates;
+      last_why = nullptr;
       const Candidate cand = refined ? evaluate_refined(w.cluster_) : evaluate_paper(w.cluster_);
+      if (f.predicted_c_B_m && last_why) {
+        Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+        for (uint32_t i : w.cluster_) centroid += w.cand_p_[i];
+        const double d = (centroid / static_cast<double>(w.cluster_.size()) - *f.predicted_c_B_m).norm();
+        if (d < near_distance) {
+          near_distance = d;
+          near_reason = last_reason;
+          near_why = last_why;
+        }
+      }
       if (!cand.ok) continue;
       if (refined && f.predicted_c_B_m && (cand.c - *f.predicted_c_B_m).norm() > f.prediction_gate_m) {
         reject(NoFixReason::kInconsistent, "sphere found outside the prediction gate");
@@ -516,24 +569,14 @@ struct Extractor {
     double t0 = 0;
     for (uint32_t i : idx) t0 += w.cand_t_[i];
     t0 /= static_cast<double>(idx.size());
+    if (compensate) t0 = t_ref;  // the points were brought there
     out.points_B.clear();
     out.point_unit.clear();
     w.fit_origin_.clear();
-    const bool compensate = refined && p.motion_compensation && f.motion.has_value();
     for (uint32_t i : idx) {
-      Eigen::Vector3d q = w.cand_p_[i], o = w.cand_origin_[i];
-      if (compensate) {
-        const double dt = w.cand_t_[i] - t0;
-        const Eigen::Vector3d rot = f.motion->angular_rate_B_radps * dt;
-        const double angle = rot.norm();
-        const Eigen::Matrix3d R = angle > 1e-12 ? Eigen::AngleAxisd(angle, rot / angle).toRotationMatrix()
-                                                : Eigen::Matrix3d::Identity();
-        q = R * q + f.motion->velocity_B_mps * dt;
-        o = R * o + f.motion->velocity_B_mps * dt;
-      }
-      out.points_B.push_back(q);
+      out.points_B.push_back(w.cand_p_[i]);
       out.point_unit.push_back(w.cand_unit_[i]);
-      w.fit_origin_.push_back(o);
+      w.fit_origin_.push_back(w.cand_origin_[i]);
     }
     const double sigma = p.range_noise_m;
     Eigen::Vector3d c = cand.c;
@@ -619,13 +662,13 @@ struct Extractor {
     w.cand_ring_.clear();
     w.arcs_.clear();
     w.gated_B_.clear();
-    double t_latest = 0;
-    for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u) {
-      if (f.units[u].revolution == nullptr) continue;
-      t_latest = std::max(t_latest, f.units[u].revolution->t_end_s);
-      process_unit(static_cast<int>(u), f.units[u]);
-    }
-    out.t_s = t_latest;
+    w.gated_t_.clear();
+    for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u)
+      if (f.units[u].revolution != nullptr) t_ref = std::max(t_ref, f.units[u].revolution->t_end_s);
+    compensate = refined && p.motion_compensation && f.motion.has_value();
+    for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u)
+      if (f.units[u].revolution != nullptr) process_unit(static_cast<int>(u), f.units[u]);
+    out.t_s = t_ref;
     if (w.stats.gated_points == 0) {
       fail(w.stats.input_points == 0 ? NoFixReason::kNoPoints : NoFixReason::kNoRingArcs,
            w.stats.input_points == 0 ? "no points" : "every point was gated out");
@@ -641,6 +684,10 @@ struct Extractor {
       return;
     }
     if (search(false)) return;
+    if (near_why && near_distance < p.tracking_gate_m + tm.radius_m) {
+      fail(near_reason, near_why);
+      return;
+    }
     fail(furthest == NoFixReason::kNoRingArcs ? NoFixReason::kNoCluster : furthest,
          rejection ? rejection : "no candidate");
   }

@@ -36,11 +36,12 @@ class ExtractionWorkspace {
     uint32_t begin = 0, count = 0;
     Eigen::Vector3d centroid_B = Eigen::Vector3d::Zero();
   };
-  std::vector<float> tunnel_x_, tunnel_z_;
   AxisHistogram hist_x_, hist_z_;
   std::vector<std::vector<RingPoint>> rings_;
   std::vector<int32_t> labels_;
   std::vector<uint32_t> stack_;
+  std::vector<float> reach_;
+  std::vector<uint32_t> offsets_, members_;
   std::vector<Eigen::Vector3d> arc_points_;
   std::vector<Eigen::Vector2d> arc_plane_;
   // Candidate points: survivors of the per-ring filter, body frame.
@@ -53,6 +54,7 @@ class ExtractionWorkspace {
   std::vector<int32_t> labels3_;
   GridScratch grid_;
   std::vector<Eigen::Vector3d> gated_B_;  ///< every gated point, for the surroundings test
+  std::vector<double> gated_t_;           ///< its time
   /// Elevation of each (unit, ring) seen in the frame, radians; NaN when the ring has no point.
   std::array<std::array<float, 64>, kMaxUnits> ring_elevation_{};
   // Per-cluster fit scratch.

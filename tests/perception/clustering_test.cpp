@@ -27,7 +27,8 @@ TEST(RingDbscan, SeparatesTwoArcsAndDropsIsolatedPoints) {
   pts.push_back(ring_point(9.0, 50.0, i++));                                         // isolated
   std::vector<int32_t> labels;
   std::vector<uint32_t> stack;
-  const int k = dbscan_ring(pts, 0.08, 3, labels, stack);
+  std::vector<float> reach;
+  const int k = dbscan_ring(pts, 0.08, 3, labels, stack, reach);
   ASSERT_EQ(k, 2);
   std::set<int> first(labels.begin(), labels.begin() + 20), second(labels.begin() + 21, labels.begin() + 36);
   EXPECT_EQ(first.size(), 1u);
@@ -46,7 +47,8 @@ TEST(RingDbscan, TwoObjectsAtTheSameAzimuthButDifferentRangeStayApart) {
   }
   std::vector<int32_t> labels;
   std::vector<uint32_t> stack;
-  EXPECT_EQ(dbscan_ring(pts, 0.08, 3, labels, stack), 2);
+  std::vector<float> reach;
+  EXPECT_EQ(dbscan_ring(pts, 0.08, 3, labels, stack, reach), 2);
 }
 
 /// Connected components of core points by brute force, compared with the grid version.

@@ -1,9 +1,11 @@
 /// Extraction time per three-unit frame (~86,000 points) on one core, both modes, with clutter.
-/// Reports median and p99 per frame as counters (ms), measured per iteration with a steady clock.
+/// Reports median and p99 per frame as counters (ms): `cpu_*` from the thread's CPU clock (the time
+/// on one core, whatever else the machine runs), `wall_*` from the steady clock.
 /// Run: build-*/tests/perception/perception_benchmark
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <random>
 #include <vector>
 
@@ -57,15 +59,23 @@ void run(benchmark::State& state, PerceptionMode mode, bool predicted) {
   params.body_mask[0] = {{-1.4, -5.2, -1.0}, {1.4, 5.2, 0.85}};
   ExtractionWorkspace ws;
   TargetFix fix;
-  std::vector<double> ms;
+  std::vector<double> ms, cpu_ms;
   ms.reserve(1 << 16);
+  cpu_ms.reserve(1 << 16);
+  auto cpu_now = [] {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  };
   size_t i = 0, points = 0, fixes = 0;
   for (auto _ : state) {
     TargetFrame frame = f.frames[i % f.frames.size()].frame;
     if (predicted) frame.predicted_c_B_m = f.truth[i % f.frames.size()];
+    const double c0 = cpu_now();
     const auto t0 = std::chrono::steady_clock::now();
     extract_target(frame, TargetModel{}, params, ws, fix);
     const auto t1 = std::chrono::steady_clock::now();
+    cpu_ms.push_back(1e3 * (cpu_now() - c0));
     const double s = std::chrono::duration<double>(t1 - t0).count();
     state.SetIterationTime(s);
     ms.push_back(1e3 * s);
@@ -75,9 +85,12 @@ void run(benchmark::State& state, PerceptionMode mode, bool predicted) {
     ++i;
   }
   std::sort(ms.begin(), ms.end());
+  std::sort(cpu_ms.begin(), cpu_ms.end());
   if (!ms.empty()) {
-    state.counters["median_ms"] = ms[ms.size() / 2];
-    state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+    state.counters["cpu_median_ms"] = cpu_ms[cpu_ms.size() / 2];
+    state.counters["cpu_p99_ms"] = cpu_ms[std::min(cpu_ms.size() - 1, cpu_ms.size() * 99 / 100)];
+    state.counters["wall_median_ms"] = ms[ms.size() / 2];
+    state.counters["wall_p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
     state.counters["points_per_frame"] = static_cast<double>(points) / static_cast<double>(ms.size());
     state.counters["fix_rate"] = static_cast<double>(fixes) / static_cast<double>(ms.size());
   }

@@ -104,9 +104,9 @@ TEST(Extraction, ReportsPointsRingsAndCovariance) {
   const double bound = known_radius_crlb_m(fix.points_B, fix.c_B_m, 0.02);
   EXPECT_GT(std::sqrt(fix.cov_B_m2.trace()), 0.3 * bound);
   EXPECT_LT(std::sqrt(fix.cov_B_m2.trace()), 3.0 * bound);
-  // The frame time is inside the span of the points.
+  // The fix describes a time inside the frame.
   EXPECT_GT(fix.t_s, sf.revolutions[0].t_start_s);
-  EXPECT_LT(fix.t_s, sf.t_s);
+  EXPECT_LE(fix.t_s, sf.t_s);  // with motion compensation: the frame time
 }
 
 TEST(Extraction, DeterministicAcrossCallsAndWorkspaces) {
