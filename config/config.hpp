@@ -119,6 +119,7 @@ struct Can {
   uint32_t base_id = 0x300;        ///< first of the frame ids, 11-bit
   double rate_hz = 50;
   bool fd = false;
+  std::string pcap_path;           ///< also write every frame to this pcap (SocketCAN link type); empty: no
 };
 
 struct Outputs {

@@ -160,6 +160,7 @@ outputs:
     base_id: 0x300                # first 11-bit frame id (docs/rhpos.dbc)
     rate_hz: 50                   # cyclic frame rate
     fd: false                     # CAN FD frames
+    pcap_path: ""                 # also write every frame to this pcap; empty: none (tests, demos)
 
 logging:
   level: info                     # trace, debug, info, warn, error, critical, off

@@ -169,6 +169,7 @@ void describe_outputs(Visitor& v, Outputs& o) {
     u32_field(c, "base_id", b.base_id, {0, 0x7F0, "first 11-bit frame id (docs/rhpos.dbc)"});
     c.number("rate_hz", b.rate_hz, {1, 1000, "Hz", "cyclic frame rate"});
     c.boolean("fd", b.fd, "send CAN FD frames");
+    c.text("pcap_path", b.pcap_path, {"also write every frame to this pcap (tshark reads it); empty: none"});
   }, false, "CAN publisher for the machine PLC (docs/rhpos.dbc)");
 }
 

@@ -30,6 +30,7 @@ install(TARGETS rhposd RUNTIME DESTINATION bin)
 # configured before daemon/, so the link is added from here.
 if(TARGET rhpos)
   target_link_libraries(rhpos PRIVATE rhpos_daemon_runtime)
+  target_compile_definitions(rhpos PRIVATE RHPOS_VERSION="${PROJECT_VERSION}")
   if(TARGET rhpos_daemon)
     target_link_libraries(rhpos PRIVATE rhpos_daemon)
   endif()

@@ -11,14 +11,18 @@
 
 namespace rhpos::daemon::alloc_probe {
 
-/// Marks the calling thread as a data-path thread whose allocations are counted (or not).
-void count_this_thread(bool on);
+/// Which data-path thread an allocation was counted for.
+enum Role : int { kNone = 0, kLidar = 1, kIns = 2, kLocalizer = 3, kOther = 4, kRoles = 5 };
+
+/// Marks the calling thread as a data-path thread whose allocations are counted (kNone: not).
+void count_this_thread(Role role);
 /// True when the calling thread is counted. Cheap (one thread-local read): the hook calls it.
 bool this_thread_counted();
 /// Called by the hook for every allocation of a counted thread.
 void record_allocation();
-/// Allocations recorded since start (or the last reset) across all counted threads.
+/// Allocations recorded since start (or the last reset) across all counted threads, or of one role.
 uint64_t allocations();
+uint64_t allocations(Role role);
 void reset();
 /// True when a malloc hook is linked into this process (it sets this at its first call).
 bool hook_installed();

@@ -1,20 +1,25 @@
 /// rhposd: the positioning daemon. `--check` validates a configuration and exits.
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <exception>
 #include <string>
 
 #include "config/loader.hpp"
 #include "config/logging.hpp"
+#include "daemon/daemon.hpp"
 
 namespace {
 
 void usage(FILE* to) {
   std::fprintf(to,
-               "usage: rhposd --config FILE [--check] [--log-level LEVEL]\n"
+               "usage: rhposd --config FILE [--check] [--log-level LEVEL] [--run-for SECONDS]\n"
                "  --config FILE      the daemon configuration (YAML, see config/ebz200s-paper-rig.yaml)\n"
                "  --check            validate FILE, print the resolved configuration or every error, exit 0 or 1\n"
-               "  --log-level LEVEL  trace, debug, info, warn, error, critical or off (overrides logging.level)\n");
+               "  --log-level LEVEL  trace, debug, info, warn, error, critical or off (overrides logging.level)\n"
+               "  --run-for SECONDS  stop by itself after this long (demos, tests)\n"
+               "signals: SIGTERM/SIGINT stop, SIGHUP reloads FILE (validated; a bad file keeps the running one)\n");
 }
 
 }  // namespace
@@ -22,12 +27,20 @@ void usage(FILE* to) {
 int main(int argc, char** argv) {
   std::string config_path, log_level;
   bool check = false;
+  double run_for_s = 0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--config" && i + 1 < argc) {
       config_path = argv[++i];
     } else if (a == "--log-level" && i + 1 < argc) {
       log_level = argv[++i];
+    } else if (a == "--run-for" && i + 1 < argc) {
+      char* end = nullptr;
+      run_for_s = std::strtod(argv[++i], &end);
+      if (!end || *end != '\0' || !(run_for_s > 0)) {
+        std::fprintf(stderr, "rhposd: --run-for: found '%s', expected a number of seconds > 0\n", argv[i]);
+        return 2;
+      }
     } else if (a == "--check") {
       check = true;
     } else if (a == "--help" || a == "-h") {
@@ -61,6 +74,12 @@ int main(int argc, char** argv) {
                 rhpos::config::dump_config(loaded.config).c_str());
     return 0;
   }
-  std::fprintf(stderr, "rhposd: the run loop is not built in this version; use --check\n");
-  return 1;
+  if (log_level.empty()) rhpos::logging::set_level(loaded.config.logging.level);
+  try {
+    rhpos::daemon::Daemon daemon({config_path, log_level, run_for_s}, loaded.config);
+    return daemon.run();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rhposd: %s\n", e.what());
+    return 1;
+  }
 }

@@ -4,8 +4,10 @@
 ///
 /// The value is held in relaxed atomic 64-bit words, so a reader that races with the writer reads
 /// a torn copy that the sequence check then rejects, and no access is a data race in the C++ memory
-/// model (ThreadSanitizer agrees). Fences follow H.-J. Boehm, "Can seqlocks get along with
-/// programming language memory models?" (MSPC 2012), figure 6.
+/// model (ThreadSanitizer agrees). No standalone fences (after H.-J. Boehm, "Can seqlocks get along
+/// with programming language memory models?", MSPC 2012): the writer's word stores are releases, so
+/// a reader whose acquire load sees a word of a newer write also sees that write's odd sequence
+/// number on its re-check. On x86-64 these are plain moves.
 /// The writer never waits; a reader retries only while a write is in progress (a few ns).
 
 #include <atomic>
@@ -27,8 +29,7 @@ class Seqlock {
     std::memcpy(words, &value, sizeof(T));
     const uint64_t seq = seq_.load(std::memory_order_relaxed);
     seq_.store(seq + 1, std::memory_order_relaxed);  // odd: a write is in progress
-    std::atomic_thread_fence(std::memory_order_release);
-    for (size_t i = 0; i < kWords; ++i) words_[i].store(words[i], std::memory_order_relaxed);
+    for (size_t i = 0; i < kWords; ++i) words_[i].store(words[i], std::memory_order_release);
     seq_.store(seq + 2, std::memory_order_release);
   }
 
@@ -37,8 +38,7 @@ class Seqlock {
     uint64_t words[kWords];
     const uint64_t before = seq_.load(std::memory_order_acquire);
     if (before & 1) return false;
-    for (size_t i = 0; i < kWords; ++i) words[i] = words_[i].load(std::memory_order_relaxed);
-    std::atomic_thread_fence(std::memory_order_acquire);
+    for (size_t i = 0; i < kWords; ++i) words[i] = words_[i].load(std::memory_order_acquire);
     if (seq_.load(std::memory_order_relaxed) != before) return false;
     std::memcpy(&out, words, sizeof(T));
     return true;

@@ -100,6 +100,14 @@ class SpscQueue {
     return true;
   }
 
+  /// The oldest waiting element, left in the queue (nullptr when empty); `pop()` removes it.
+  const T* peek() {
+    const size_t head = consumer_.head.load(std::memory_order_relaxed);
+    return available(head) ? &slots_[head & kMask] : nullptr;
+  }
+  /// Removes the element `peek()` returned.
+  void pop() { consumer_.head.store(consumer_.head.load(std::memory_order_relaxed) + 1, std::memory_order_release); }
+
   /// Swaps the newest waiting element into `out`, skipping (and counting) the older ones.
   /// Returns how many were skipped in `skipped`; false when empty.
   bool pop_newest_swap(T& out, uint64_t& skipped) {

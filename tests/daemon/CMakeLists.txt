@@ -5,4 +5,13 @@ rhpos_add_test(daemon_status_test SOURCES status_test.cpp LIBS rhpos_daemon_runt
 # The malloc hook interposes glibc's allocator; the sanitizers interpose it too, so it is left out there.
 if(NOT RHPOS_SANITIZE AND NOT RHPOS_TSAN)
   rhpos_add_test(daemon_alloc_queue_test SOURCES alloc_queue_test.cpp malloc_hook.cpp LIBS rhpos_daemon_runtime LABELS daemon)
+  # The whole pipeline against the live simulator (runs the rhpos tool as a child).
+  rhpos_add_test(daemon_pipeline_alloc_test SOURCES pipeline_alloc_test.cpp malloc_hook.cpp LIBS rhpos_daemon LABELS daemon)
+  add_dependencies(daemon_pipeline_alloc_test rhpos)
 endif()
+
+# End to end: simulator live -> rhposd -> pymodbus (Debian python3-pymodbus, so the system python).
+add_test(NAME daemon_e2e_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e_test.py --rhposd $<TARGET_FILE:rhposd>
+                 --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml)
+set_tests_properties(daemon_e2e_test PROPERTIES TIMEOUT 180 LABELS "daemon;e2e")

@@ -21,10 +21,10 @@ TEST(AllocProbe, TheHookCountsAllocationsOfCountedThreadsOnly) {
   alloc_probe::reset();
   EXPECT_TRUE(alloc_probe::hook_installed());
   std::thread([] {
-    alloc_probe::count_this_thread(true);
+    alloc_probe::count_this_thread(alloc_probe::kOther);
     std::vector<int> v(100);
     v[5] = 1;
-    alloc_probe::count_this_thread(false);
+    alloc_probe::count_this_thread(alloc_probe::kNone);
   }).join();
   EXPECT_GE(alloc_probe::allocations(), 1u) << "a vector in a counted thread must be seen";
   const uint64_t before = alloc_probe::allocations();
@@ -50,7 +50,7 @@ TEST(AllocProbe, QueuesAndSeqlockDoNotAllocateInSteadyState) {
     for (uint64_t i = 1; i <= kWarmup + kFrames; ++i) {
       if (i == kWarmup) {
         counting.store(true);
-        alloc_probe::count_this_thread(true);
+        alloc_probe::count_this_thread(alloc_probe::kOther);
       }
       r.index = i;
       r.points.clear();
@@ -60,14 +60,14 @@ TEST(AllocProbe, QueuesAndSeqlockDoNotAllocateInSteadyState) {
       while (!revolutions.try_push_swap(r)) std::this_thread::yield();
       produced.fetch_add(1);
     }
-    alloc_probe::count_this_thread(false);
+    alloc_probe::count_this_thread(alloc_probe::kNone);
   });
   std::thread consumer([&] {
     perception::Revolution r;
     fusion::FusedPose fix, pose;
     uint64_t skipped = 0;
     while (!stop.load()) {
-      alloc_probe::count_this_thread(counting.load());
+      alloc_probe::count_this_thread(counting.load() ? alloc_probe::kOther : alloc_probe::kNone);
       if (revolutions.pop_newest_swap(r, skipped)) {
         fix.sequence = r.index;
         fix.x_m = static_cast<double>(r.points.size());
@@ -77,18 +77,18 @@ TEST(AllocProbe, QueuesAndSeqlockDoNotAllocateInSteadyState) {
       while (fixes.try_pop(pose)) latest.store(pose);
       if (!r.points.empty() || skipped == 0) std::this_thread::yield();
     }
-    alloc_probe::count_this_thread(false);
+    alloc_probe::count_this_thread(alloc_probe::kNone);
   });
   std::thread reader([&] {
     uint64_t last = 0;
     while (!stop.load()) {
-      alloc_probe::count_this_thread(counting.load());
+      alloc_probe::count_this_thread(counting.load() ? alloc_probe::kOther : alloc_probe::kNone);
       const auto p = latest.load();
       EXPECT_GE(p.sequence, last);
       last = p.sequence;
       std::this_thread::yield();
     }
-    alloc_probe::count_this_thread(false);
+    alloc_probe::count_this_thread(alloc_probe::kNone);
   });
   producer.join();
   while (consumed.load() < produced.load()) std::this_thread::yield();

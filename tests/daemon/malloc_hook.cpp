@@ -5,6 +5,7 @@
 
 #include <cerrno>
 #include <cstddef>
+#include <cstdlib>
 
 #include "daemon/alloc_probe.hpp"
 
@@ -17,9 +18,13 @@ void __libc_free(void* p);
 }
 
 namespace {
+// RHPOS_ALLOC_ABORT=1 aborts at the first counted allocation, so a debugger shows who made it.
 inline void note() {
   rhpos::daemon::alloc_probe::set_hook_installed();
-  if (rhpos::daemon::alloc_probe::this_thread_counted()) rhpos::daemon::alloc_probe::record_allocation();
+  if (rhpos::daemon::alloc_probe::this_thread_counted()) {
+    rhpos::daemon::alloc_probe::record_allocation();
+    if (std::getenv("RHPOS_ALLOC_ABORT")) std::abort();
+  }
 }
 }  // namespace
 

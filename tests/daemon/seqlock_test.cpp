@@ -42,6 +42,7 @@ TEST(SeqlockStress, ReadersNeverSeeATornOrOlderValue) {
       uint64_t last = 0, n = 0;
       while (!done.load(std::memory_order_acquire)) {
         const auto p = s.load();
+        if (p.sequence == 0) continue;  // nothing stored yet: the all-zero value
         const double k = static_cast<double>(p.sequence);
         if (p.x_m != k || p.y_m != 2 * k || p.z_m != -k || p.std_z_m != k + 0.5 ||
             p.status != static_cast<uint32_t>(p.sequence & 0xff) || p.sequence < last)

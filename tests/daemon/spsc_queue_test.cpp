@@ -103,6 +103,7 @@ TEST(SpscQueueStress, NewestPolicyAccountsForEveryElement) {
   SpscQueue<perception::Revolution, 8> q;
   q.for_each_slot([](perception::Revolution& r) { r.points.reserve(16); });
   std::atomic<bool> done{false};
+  std::atomic<uint64_t> last_accepted{0};
   std::thread producer([&] {
     perception::Revolution r;
     r.points.reserve(16);
@@ -110,7 +111,7 @@ TEST(SpscQueueStress, NewestPolicyAccountsForEveryElement) {
       r.index = i;
       r.points.assign(1 + i % 16, perception::LidarPoint{});
       r.points[0].range_m = static_cast<float>(i % 1000);
-      q.try_push_swap(r);
+      if (q.try_push_swap(r)) last_accepted.store(i, std::memory_order_relaxed);
     }
     done.store(true, std::memory_order_release);
   });
@@ -131,7 +132,7 @@ TEST(SpscQueueStress, NewestPolicyAccountsForEveryElement) {
     }
   }
   producer.join();
-  EXPECT_EQ(last, kCount) << "the newest element is always delivered";
+  EXPECT_EQ(last, last_accepted.load()) << "the newest accepted element is always delivered";
   EXPECT_EQ(skipped_total, q.dropped_oldest());
   EXPECT_EQ(delivered + q.dropped_oldest() + q.refused(), kCount);
 }

@@ -1,0 +1,222 @@
+#include "daemon/daemon.hpp"
+
+#include <poll.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "config/loader.hpp"
+#include "config/logging.hpp"
+#include "daemon/alloc_probe.hpp"
+#include "daemon/heartbeat.hpp"
+#include "daemon/notify.hpp"
+#include "daemon/pipeline.hpp"
+#include "daemon/signals.hpp"
+#include "daemon/status_socket.hpp"
+
+namespace rhpos::daemon {
+namespace {
+
+/// A thread whose heartbeat is older than this holds back the watchdog: pipeline loops beat every
+/// <= 100 ms, the Modbus probe once a second; WatchdogSec (5 s) leaves room for two misses.
+constexpr double kHeartbeatMaxAgeS = 2.0;
+constexpr int kMainLoopPollMs = 100;
+
+/// Turns counter totals into per-second rates between two samples.
+class RateSampler {
+ public:
+  void fill(Health& h, int64_t now_ns) {
+    if (last_ns_ != 0 && now_ns > last_ns_) {
+      const double dt = static_cast<double>(now_ns - last_ns_) * 1e-9;
+      for (size_t i = 0; i < h.units.size() && i < last_.units.size(); ++i)
+        h.units[i].packets_per_s = static_cast<double>(h.units[i].packets - last_.units[i].packets) / dt;
+      h.ins_rate_hz = static_cast<double>(h.ins_samples - last_.ins_samples) / dt;
+      h.fix_rate_hz = static_cast<double>(h.fixes - last_.fixes) / dt;
+      h.pose_rate_hz = static_cast<double>(h.poses - last_.poses) / dt;
+    } else if (last_ns_ != 0) {
+      carry(h);
+    }
+  }
+  /// Keeps the rates of the last full interval for replies between samples.
+  void carry(Health& h) const {
+    for (size_t i = 0; i < h.units.size() && i < rates_.units.size(); ++i)
+      h.units[i].packets_per_s = rates_.units[i].packets_per_s;
+    h.ins_rate_hz = rates_.ins_rate_hz;
+    h.fix_rate_hz = rates_.fix_rate_hz;
+    h.pose_rate_hz = rates_.pose_rate_hz;
+  }
+  void advance(const Health& h, int64_t now_ns) {
+    last_ = h;
+    rates_ = h;
+    last_ns_ = now_ns;
+  }
+  void reset() { last_ns_ = 0; }
+
+ private:
+  Health last_, rates_;
+  int64_t last_ns_ = 0;
+};
+
+std::string reloadable_view(config::Config c, const config::Config& running) {
+  // What needs a pipeline restart: everything but logging and the status section.
+  c.logging = running.logging;
+  c.status = running.status;
+  return config::dump_config(c);
+}
+
+}  // namespace
+
+Daemon::Daemon(DaemonOptions options, config::Config config)
+    : options_(std::move(options)), config_(std::move(config)) {}
+
+Daemon::~Daemon() = default;
+
+int Daemon::run() {
+  auto log = logging::get("daemon");
+  // Before any thread exists, so every thread inherits the blocked signals.
+  SignalWatcher signals;
+  Notifier notifier;
+  log_realtime_outcome(apply_memory_lock(config_.realtime.mlockall), "memory");
+
+  pipeline_ = std::make_unique<Pipeline>(config_);
+  std::string error;
+  if (!pipeline_->start(error)) {
+    log->critical("cannot start: {}", error);
+    notifier.status("cannot start: " + error);
+    return 1;
+  }
+  auto status_socket = std::make_unique<StatusSocket>(config_.status.socket_path);
+  if (status_socket->fd() < 0) log->warn("{}; `rhpos status` will not reach this daemon", status_socket->error());
+  notifier.ready();
+  log->info("running: {} LiDAR unit(s), INS on {}, Modbus {}, CAN {}; real-time: {}; status socket {}",
+            config_.lidar.units.size(), config_.ins.device,
+            config_.outputs.modbus.enabled ? config_.outputs.modbus.address + ":" +
+                                                 std::to_string(config_.outputs.modbus.port)
+                                           : std::string("off"),
+            config_.outputs.can.enabled ? config_.outputs.can.interface : std::string("off"),
+            pipeline_->realtime_summary(), config_.status.socket_path);
+
+  RateSampler rates;
+  const int64_t start_ns = monotonic_ns();
+  int64_t next_sample_ns = start_ns + 1'000'000'000;
+  int64_t next_log_ns = start_ns + static_cast<int64_t>(config_.status.log_period_s * 1e9);
+  const int64_t watchdog_period_ns =
+      notifier.watchdog_usec() ? static_cast<int64_t>(notifier.watchdog_usec()) * 1000 / 4 : 0;
+  int64_t next_watchdog_ns = start_ns;
+  logging::RateLimit stale_limit(config_.logging.repeat_interval_s);
+  Health last_health;
+
+  auto snapshot = [&](int64_t now_ns) {
+    Health h = pipeline_->health();
+    h.uptime_s = static_cast<double>(now_ns - start_ns) * 1e-9;
+    h.realtime = pipeline_->realtime_summary();
+    h.data_path_allocations = alloc_probe::allocations();
+    return h;
+  };
+
+  bool stop = false;
+  while (!stop) {
+    pollfd fds[2] = {{signals.fd(), POLLIN, 0}, {status_socket->fd(), POLLIN, 0}};
+    const int64_t now0 = monotonic_ns();
+    int64_t wait_ns = std::min<int64_t>(next_sample_ns - now0, kMainLoopPollMs * 1'000'000);
+    if (watchdog_period_ns) wait_ns = std::min(wait_ns, next_watchdog_ns - now0);
+    poll(fds, status_socket->fd() >= 0 ? 2 : 1, static_cast<int>(std::max<int64_t>(0, wait_ns / 1'000'000)));
+    const int64_t now = monotonic_ns();
+
+    if (fds[0].revents & POLLIN) {
+      for (int sig; (sig = signals.next()) != 0;) {
+        if (sig == SIGHUP) {
+          notifier.reloading();
+          reload();
+          if (status_socket->path() != config_.status.socket_path) {
+            status_socket = std::make_unique<StatusSocket>(config_.status.socket_path);
+            if (status_socket->fd() < 0) log->warn("{}", status_socket->error());
+          }
+          rates.reset();
+          notifier.ready();
+        } else {
+          log->info("{} received: stopping", sig == SIGTERM ? "SIGTERM" : "SIGINT");
+          stop = true;
+        }
+      }
+    }
+    if (options_.run_for_s > 0 && static_cast<double>(now - start_ns) * 1e-9 >= options_.run_for_s) {
+      log->info("run time of {} s reached: stopping", options_.run_for_s);
+      stop = true;
+    }
+    if (status_socket->fd() >= 0 && (fds[1].revents & POLLIN)) {
+      Health h = snapshot(now);
+      rates.carry(h);
+      status_socket->serve([&] { return format_health_line(h); }, [&] { return format_health_json(h); });
+    }
+    if (watchdog_period_ns && now >= next_watchdog_ns) {
+      next_watchdog_ns = now + watchdog_period_ns;
+      const std::string stale = stale_heartbeats(pipeline_->heartbeats(), kHeartbeatMaxAgeS, now);
+      uint64_t suppressed = 0;
+      if (stale.empty())
+        notifier.watchdog();
+      else if (stale_limit.allow(now, suppressed))
+        log->error("watchdog withheld: no heartbeat within {} s from thread(s) {}", kHeartbeatMaxAgeS, stale);
+    }
+    if (now >= next_sample_ns) {
+      next_sample_ns = now + 1'000'000'000;
+      pipeline_->probe_outputs();
+      Health h = snapshot(now);
+      rates.fill(h, now);
+      rates.advance(h, now);
+      notifier.status(format_health_line(h));
+      if (now >= next_log_ns) {
+        next_log_ns = now + static_cast<int64_t>(config_.status.log_period_s * 1e9);
+        log->info("{}", format_health_line(h));
+      }
+    }
+  }
+  notifier.stopping();
+  const int64_t stop_begin = monotonic_ns();
+  Health final_health = snapshot(stop_begin);
+  rates.carry(final_health);
+  pipeline_->stop();
+  log->info("stopped cleanly in {:.0f} ms; {}", static_cast<double>(monotonic_ns() - stop_begin) * 1e-6,
+            format_health_line(final_health));
+  pipeline_.reset();
+  return 0;
+}
+
+void Daemon::reload() {
+  auto log = logging::get("daemon");
+  log->info("SIGHUP: reloading {}", options_.config_path);
+  const auto loaded = config::load_config_file(options_.config_path);
+  if (!loaded.ok()) {
+    std::string text = config::format_errors(loaded.errors, options_.config_path);
+    while (!text.empty() && text.back() == '\n') text.pop_back();
+    log->error("reload refused, keeping the running configuration: {} error(s) in {}:\n{}", loaded.errors.size(),
+               options_.config_path, text);
+    return;
+  }
+  const config::Config& next = loaded.config;
+  const bool restart = reloadable_view(next, config_) != config::dump_config(config_);
+  if (options_.log_level.empty() && next.logging.level != config_.logging.level) {
+    logging::set_level(next.logging.level);
+    log->info("log level now {}", next.logging.level);
+  }
+  if (!restart) {
+    const bool same = config::dump_config(next) == config::dump_config(config_);
+    config_ = next;
+    log->info(same ? "configuration unchanged" : "configuration reloaded (logging/status only, no restart)");
+    return;
+  }
+  log->info("configuration changed: restarting the pipeline");
+  pipeline_->stop();
+  pipeline_ = std::make_unique<Pipeline>(next);
+  std::string error;
+  if (pipeline_->start(error)) {
+    config_ = next;
+    log->info("pipeline restarted with the new configuration; real-time: {}", pipeline_->realtime_summary());
+    return;
+  }
+  log->error("the new configuration cannot start ({}); going back to the running one", error);
+  pipeline_ = std::make_unique<Pipeline>(config_);
+  if (!pipeline_->start(error)) log->critical("the previous configuration does not start again either: {}", error);
+}
+
+}  // namespace rhpos::daemon

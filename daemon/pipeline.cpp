@@ -1,0 +1,484 @@
+#include "daemon/pipeline.hpp"
+
+#include <poll.h>
+#include <sys/eventfd.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <thread>
+
+#include <modbus/modbus.h>
+
+#include "config/logging.hpp"
+#include "daemon/alloc_probe.hpp"
+#include "daemon/spsc_queue.hpp"
+#include "drivers/can/pcap_sink.hpp"
+#include "drivers/can/publisher.hpp"
+#include "drivers/can/socketcan_sink.hpp"
+#include "drivers/ins/serial_reader.hpp"
+#include "drivers/lidar/decoder.hpp"
+#include "drivers/lidar/udp_receiver.hpp"
+#include "drivers/modbus/server.hpp"
+#include "fusion/localizer.hpp"
+
+namespace rhpos::daemon {
+namespace {
+
+constexpr int kPollMs = 100;
+/// Revolutions waiting per unit: the localizer takes the newest, so more would only be skipped.
+constexpr size_t kRevolutionSlots = 4;
+/// INS samples waiting: 1.3 s at 200 Hz, far beyond any stall the localizer thread has.
+constexpr size_t kInsSlots = 256;
+constexpr size_t kCommandSlots = 16;
+/// Points a revolution buffer is reserved for: 16 lasers x 2 firings x 12 blocks x ~90 packets, dual.
+constexpr size_t kRevolutionPointsReserve = 16 * 2 * 12 * 90 * 2;
+
+/// One revolution and when its last packet arrived (for the latency figure).
+struct RevolutionFrame {
+  perception::Revolution revolution;
+  int64_t last_packet_rx_ns = 0;
+};
+
+struct InsMessage {
+  bool imu = false;
+  fusion::InsSample nav;
+  fusion::ImuSample imu_sample;
+};
+
+int64_t to_ns(double t_s) { return static_cast<int64_t>(std::llround(t_s * 1e9)); }
+
+/// Wakes a thread blocked in poll() at stop.
+class Wakeup {
+ public:
+  Wakeup() : fd_(eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC)) {}
+  ~Wakeup() {
+    if (fd_ >= 0) close(fd_);
+  }
+  int fd() const { return fd_; }
+  void signal() const {
+    const uint64_t one = 1;
+    [[maybe_unused]] const ssize_t n = write(fd_, &one, sizeof(one));
+  }
+
+ private:
+  int fd_;
+};
+
+}  // namespace
+
+struct Pipeline::Impl {
+  explicit Impl(const config::Config& c) : config(c), localizer(c) {
+    for (size_t i = 0; i < c.lidar.units.size(); ++i) {
+      decoders.push_back(std::make_unique<lidar::UnitDecoder>(c.lidar.units[i], static_cast<int>(i),
+                                                              c.logging.repeat_interval_s));
+      receivers.push_back(std::make_unique<lidar::UdpReceiver>());
+      revolutions.push_back(std::make_unique<SpscQueue<RevolutionFrame, kRevolutionSlots>>());
+      revolutions.back()->for_each_slot(
+          [](RevolutionFrame& f) { f.revolution.points.reserve(kRevolutionPointsReserve); });
+    }
+  }
+
+  config::Config config;
+  std::shared_ptr<spdlog::logger> log = logging::get("pipeline");
+  std::atomic<bool> stop{false};
+  Wakeup wake;
+
+  // LiDAR thread.
+  std::vector<std::unique_ptr<lidar::UnitDecoder>> decoders;
+  std::vector<std::unique_ptr<lidar::UdpReceiver>> receivers;
+  std::vector<std::unique_ptr<SpscQueue<RevolutionFrame, kRevolutionSlots>>> revolutions;
+  std::atomic<uint64_t> revolutions_refused_total{0};
+  Heartbeat lidar_beat;
+
+  // INS thread.
+  SpscQueue<InsMessage, kInsSlots> ins_queue;
+  std::unique_ptr<ins::SerialReader> ins_reader;
+  uint64_t ins_nav_seen = 0;  ///< INS thread only
+  std::atomic<uint64_t> ins_samples{0};
+  std::atomic<int64_t> last_ins_rx_ns{0};
+  Heartbeat ins_beat;
+
+  // Localizer thread (perception and the filter: the code `rhpos replay` runs).
+  fusion::Localizer localizer;
+  SpscQueue<modbus::Command, kCommandSlots> commands;
+  Seqlock<fusion::FusedPose> latest;
+  LatencyHistogram latency;
+  std::atomic<uint64_t> fixes{0}, fixes_rejected{0}, poses{0}, frames{0};
+  std::atomic<double> last_fix_t_s{-1};
+  Heartbeat localizer_beat;
+
+  // Outputs.
+  std::unique_ptr<modbus::Server> modbus_server;
+  Heartbeat modbus_beat;
+  std::unique_ptr<can::SocketCanSink> can_bus;
+  std::unique_ptr<can::PcapSink> can_pcap;
+  std::unique_ptr<can::Publisher> can_publisher;
+  Heartbeat can_beat;
+  uint64_t can_last_cycles = 0;
+
+  std::vector<std::thread> threads;
+  std::vector<NamedHeartbeat> beats;
+  std::atomic<int> rt_requested{0}, rt_granted{0};
+
+  void note_realtime(const RealtimeOutcome& o, const std::string& what) {
+    log_realtime_outcome(o, what + " thread");
+    if (o.requested) {
+      rt_requested.fetch_add(1);
+      if (o.granted) rt_granted.fetch_add(1);
+    }
+  }
+
+  void lidar_thread();
+  void ins_thread();
+  void localizer_thread();
+  void modbus_thread();
+  void can_thread();
+  bool pose_for_output(fusion::FusedPose& out) const {
+    if (latest.version() == 0) return false;
+    out = latest.load();
+    return true;
+  }
+};
+
+void Pipeline::Impl::lidar_thread() {
+  note_realtime(apply_thread_realtime(config.realtime.lidar, "rhpos-lidar"), "lidar");
+  std::vector<pollfd> fds;
+  for (const auto& r : receivers) fds.push_back({r->fd(), POLLIN, 0});
+  fds.push_back({wake.fd(), POLLIN, 0});
+  int64_t rx_ns = 0;
+  size_t unit = 0;
+  uint64_t closed = 0;
+  // The decoder hands over a complete revolution; its points buffer is swapped with the slot's,
+  // which is as large, so the decoder keeps a reserved buffer and nothing is allocated.
+  const lidar::RevolutionSink sink = [&](perception::Revolution& r) {
+    const bool ok = revolutions[unit]->try_emplace([&](RevolutionFrame& f) {
+      f.revolution.unit = r.unit;
+      f.revolution.index = r.index;
+      f.revolution.t_start_s = r.t_start_s;
+      f.revolution.t_end_s = r.t_end_s;
+      std::swap(f.revolution.points, r.points);
+      f.last_packet_rx_ns = rx_ns;
+    });
+    if (!ok) revolutions_refused_total.fetch_add(1, std::memory_order_relaxed);
+    if (++closed == kWarmupFrames * receivers.size()) alloc_probe::count_this_thread(alloc_probe::kLidar);
+  };
+  while (!stop.load(std::memory_order_relaxed)) {
+    lidar_beat.beat();
+    const int n = poll(fds.data(), fds.size(), kPollMs);
+    if (n < 0) continue;
+    for (unit = 0; unit < receivers.size(); ++unit) {
+      if (!(fds[unit].revents & POLLIN)) continue;
+      for (int batches = 0; batches < 64; ++batches) {
+        const int got = receivers[unit]->receive_batch();
+        if (got <= 0) break;
+        for (int i = 0; i < got; ++i) {
+          rx_ns = to_ns(receivers[unit]->receive_time_s(i));
+          decoders[unit]->push(receivers[unit]->payload(i), receivers[unit]->receive_time_s(i), sink);
+        }
+        if (got < lidar::UdpReceiver::kBatch) break;
+      }
+    }
+    const double now_s = lidar::monotonic_now_s();
+    for (auto& d : decoders) d->check_quiet(now_s);
+  }
+  alloc_probe::count_this_thread(alloc_probe::kNone);
+}
+
+void Pipeline::Impl::localizer_thread() {
+  note_realtime(apply_thread_realtime(config.realtime.perception, "rhpos-localize"), "localizer");
+  // Inputs go to the localizer in receive-time order, as `rhpos replay` feeds a recording: a
+  // revolution waits until the INS samples received before its last packet are in, or at most two
+  // INS periods (poses come out at INS samples, so the wait adds nothing to the pose latency).
+  const int64_t hold_ns = static_cast<int64_t>(std::max(0.02, 2.0 / config.ins.expected_rate_hz) * 1e9);
+  std::vector<RevolutionFrame> current(revolutions.size());
+  std::vector<bool> held(revolutions.size(), false);
+  for (auto& f : current) f.revolution.points.reserve(kRevolutionPointsReserve);
+  std::vector<fusion::FusedPose> poses_out;
+  std::vector<fusion::FixRecord> fixes_out;
+  std::vector<fusion::InsRecord> ins_out;
+  poses_out.reserve(256);
+  fixes_out.reserve(64);
+  ins_out.reserve(256);
+  std::vector<int64_t> awaiting_pose;  ///< last-packet receive times of revolutions not yet in a pose
+  awaiting_pose.reserve(64);
+  modbus::Command command;
+  uint64_t processed = 0;
+  int64_t last_ins_fed_ns = 0;
+  auto feed_ins = [&](const InsMessage& msg) {
+    if (msg.imu) {
+      localizer.on_imu(msg.imu_sample);
+    } else {
+      localizer.on_ins(msg.nav);
+      last_ins_fed_ns = to_ns(msg.nav.t_s);
+    }
+  };
+  while (!stop.load(std::memory_order_relaxed)) {
+    localizer_beat.beat();
+    bool worked = false;
+    for (size_t u = 0; u < revolutions.size(); ++u) {
+      uint64_t skipped = 0;
+      if (!held[u] && revolutions[u]->pop_newest_swap(current[u], skipped)) held[u] = true;
+    }
+    for (;;) {
+      size_t next = revolutions.size();
+      for (size_t u = 0; u < revolutions.size(); ++u)
+        if (held[u] && (next == revolutions.size() || current[u].last_packet_rx_ns < current[next].last_packet_rx_ns))
+          next = u;
+      const int64_t rx_ns = next < revolutions.size() ? current[next].last_packet_rx_ns : INT64_MAX;
+      while (const InsMessage* msg = ins_queue.peek()) {
+        if (to_ns(msg->imu ? msg->imu_sample.t_s : msg->nav.t_s) > rx_ns) break;
+        feed_ins(*msg);
+        ins_queue.pop();
+        worked = true;
+      }
+      if (next == revolutions.size()) break;
+      if (last_ins_fed_ns < rx_ns && monotonic_ns() - rx_ns < hold_ns) break;  // INS not in yet
+      if (awaiting_pose.size() < awaiting_pose.capacity()) awaiting_pose.push_back(rx_ns);
+      localizer.on_revolution(std::move(current[next].revolution));
+      held[next] = false;
+      worked = true;
+      frames.fetch_add(1, std::memory_order_relaxed);
+      if (++processed == kWarmupFrames) alloc_probe::count_this_thread(alloc_probe::kLocalizer);
+    }
+    while (commands.try_pop(command)) {
+      if (command.kind == modbus::Command::Kind::kSelectTarget)
+        log->info("Modbus: target {} selected by the controller", command.target_id);
+      else
+        log->info("Modbus: re-initialisation requested by the controller");
+    }
+    poses_out.clear();
+    fixes_out.clear();
+    ins_out.clear();
+    localizer.take_poses(poses_out);
+    localizer.take_fixes(fixes_out);
+    localizer.take_ins(ins_out);
+    for (const auto& f : fixes_out) {
+      if (f.outcome == fusion::FixOutcome::kAccepted) {
+        fixes.fetch_add(1, std::memory_order_relaxed);
+        last_fix_t_s.store(f.t_s, std::memory_order_relaxed);
+      } else {
+        fixes_rejected.fetch_add(1, std::memory_order_relaxed);
+      }
+    }
+    if (!poses_out.empty()) {
+      latest.store(poses_out.back());
+      poses.fetch_add(poses_out.size(), std::memory_order_relaxed);
+      // The first pose published after a revolution went in is the one that includes it.
+      const int64_t now_ns = monotonic_ns();
+      for (const int64_t rx_ns : awaiting_pose) latency.record(now_ns - rx_ns);
+      awaiting_pose.clear();
+    }
+    if (!worked) {
+      // Nothing to do: wait briefly. Producers do not signal (that would cost them a syscall per
+      // item); 200 us bounds the added latency.
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+  }
+  alloc_probe::count_this_thread(alloc_probe::kNone);
+}
+
+void Pipeline::Impl::ins_thread() {
+  note_realtime(apply_thread_realtime(config.realtime.ins, "rhpos-ins"), "ins");
+  ins_reader->run(stop);
+  alloc_probe::count_this_thread(alloc_probe::kNone);
+}
+
+void Pipeline::Impl::can_thread() {
+  note_realtime(apply_thread_realtime(config.realtime.can, "rhpos-can"), "can");
+  can_publisher->run();
+}
+
+void Pipeline::Impl::modbus_thread() {
+  note_realtime(apply_thread_realtime(config.realtime.modbus, "rhpos-modbus"), "modbus");
+  // Its heartbeat comes from probe_outputs(): a real request answered by this loop.
+  modbus_server->run();
+}
+
+Pipeline::Pipeline(const config::Config& config) : impl_(std::make_unique<Impl>(config)) {}
+
+Pipeline::~Pipeline() { stop(); }
+
+bool Pipeline::start(std::string& error) {
+  auto& m = *impl_;
+  error.clear();
+  for (size_t i = 0; i < m.receivers.size(); ++i) {
+    const auto& u = m.config.lidar.units[i];
+    std::string e;
+    if (!m.receivers[i]->open(u.bind_address, u.port, m.config.lidar.receive_buffer_bytes, e))
+      error += (error.empty() ? "" : "; ") + std::string("LiDAR unit ") + u.name + ": " + e;
+  }
+  {
+    ins::SerialReader::Handlers handlers;
+    uint64_t* nav_count = &m.ins_nav_seen;
+    handlers.on_nav = [&m, nav_count](const fusion::InsSample& s) {
+      InsMessage msg;
+      msg.nav = s;
+      m.ins_queue.try_push(msg);
+      m.ins_samples.fetch_add(1, std::memory_order_relaxed);
+      m.last_ins_rx_ns.store(to_ns(s.t_s), std::memory_order_relaxed);
+      // Counted from 3 s on: the reader's per-read line buffer has grown to the usual burst by then.
+      if (++*nav_count == 300) alloc_probe::count_this_thread(alloc_probe::kIns);
+    };
+    handlers.on_imu = [&m](const fusion::ImuSample& s) {
+      InsMessage msg;
+      msg.imu = true;
+      msg.imu_sample = s;
+      m.ins_queue.try_push(msg);
+    };
+    handlers.on_turn = [&m] { m.ins_beat.beat(); };
+    m.ins_reader = std::make_unique<ins::SerialReader>(
+        ins::SerialReaderOptions::from_config(m.config.ins, m.config.logging.repeat_interval_s),
+        ins::DecoderOptions::from_config(m.config.ins), std::move(handlers));
+    if (!m.ins_reader->configuration_error().empty())
+      error += (error.empty() ? "" : "; ") + std::string("INS: ") + m.ins_reader->configuration_error();
+  }
+  if (m.config.outputs.can.enabled) {
+    std::vector<can::FrameSink*> sinks;
+    std::string e;
+    if (!m.config.outputs.can.interface.empty()) {
+      m.can_bus = std::make_unique<can::SocketCanSink>(m.config.outputs.can.interface, m.config.outputs.can.fd);
+      // A bus that is not there yet is no reason not to start: the sink reopens with backoff.
+      if (!m.can_bus->open(e)) m.log->warn("CAN: {} (retrying in the background)", e);
+      sinks.push_back(m.can_bus.get());
+    }
+    if (!m.config.outputs.can.pcap_path.empty()) {
+      m.can_pcap = std::make_unique<can::PcapSink>();
+      if (!m.can_pcap->open(m.config.outputs.can.pcap_path, e))
+        error += (error.empty() ? "" : "; ") + std::string("CAN pcap: ") + e;
+      sinks.push_back(m.can_pcap.get());
+    }
+    m.can_publisher = std::make_unique<can::Publisher>(
+        m.config.outputs.can, [&m](fusion::FusedPose& out) { return m.pose_for_output(out); }, sinks);
+  }
+  if (m.config.outputs.modbus.enabled) {
+    std::vector<int> ids;
+    for (const auto& t : m.config.survey.targets) ids.push_back(t.id);
+    m.modbus_server = std::make_unique<modbus::Server>(
+        m.config.outputs.modbus, ids,
+        [&m](fusion::FusedPose& out) { return m.pose_for_output(out); },
+        [&m](const modbus::Command& c) {
+          if (!m.commands.try_push(c)) m.log->warn("Modbus command dropped: the localizer is not taking them");
+        });
+    std::string e;
+    if (!m.modbus_server->open(e)) error += (error.empty() ? "" : "; ") + std::string("Modbus: ") + e;
+  }
+  if (!error.empty()) {
+    for (auto& r : m.receivers) r->close();
+    m.modbus_server.reset();
+    m.can_publisher.reset();
+    m.can_bus.reset();
+    m.can_pcap.reset();
+    m.ins_reader.reset();
+    return false;
+  }
+  m.beats = {{"lidar", &m.lidar_beat}, {"ins", &m.ins_beat}, {"localizer", &m.localizer_beat}};
+  if (m.modbus_server) m.beats.push_back({"modbus", &m.modbus_beat});
+  if (m.can_publisher) m.beats.push_back({"can", &m.can_beat});
+  m.threads.emplace_back([&m] { m.lidar_thread(); });
+  m.threads.emplace_back([&m] { m.ins_thread(); });
+  m.threads.emplace_back([&m] { m.localizer_thread(); });
+  if (m.modbus_server) m.threads.emplace_back([&m] { m.modbus_thread(); });
+  if (m.can_publisher) m.threads.emplace_back([&m] { m.can_thread(); });
+  running_ = true;
+  return true;
+}
+
+void Pipeline::stop() {
+  if (!running_) return;
+  auto& m = *impl_;
+  m.stop.store(true);
+  m.wake.signal();
+  if (m.modbus_server) m.modbus_server->stop();
+  if (m.can_publisher) m.can_publisher->stop();
+  for (auto& t : m.threads) t.join();
+  m.threads.clear();
+  for (auto& r : m.receivers) r->close();
+  m.modbus_server.reset();
+  m.can_publisher.reset();
+  if (m.can_pcap) m.can_pcap->close();
+  running_ = false;
+}
+
+Health Pipeline::health() const {
+  const auto& m = *impl_;
+  Health h;
+  for (size_t i = 0; i < m.decoders.size(); ++i) {
+    const auto c = m.decoders[i]->counters();
+    UnitHealth u;
+    u.name = m.decoders[i]->name();
+    u.packets = c[lidar::Counter::kPackets];
+    u.errors = c.bad_packets() + c[lidar::Counter::kAzimuthJumps] + c[lidar::Counter::kOutOfOrder] +
+               c[lidar::Counter::kRepeated] + m.receivers[i]->counters().kernel_drops;
+    u.revolutions = c[lidar::Counter::kRevolutions];
+    u.revolutions_dropped = m.revolutions[i]->dropped_oldest() + m.revolutions[i]->refused();
+    u.quiet = m.decoders[i]->quiet();
+    h.units.push_back(u);
+  }
+  h.ins_samples = m.ins_samples.load();
+  if (m.ins_reader) {
+    const auto c = m.ins_reader->counters();
+    h.ins_errors = c.sentences.total.bad_checksum + c.sentences.total.malformed + c.device_lost + c.open_failures;
+  }
+  const int64_t last_ins = m.last_ins_rx_ns.load();
+  h.ins_lost = last_ins == 0 || static_cast<double>(monotonic_ns() - last_ins) * 1e-9 > m.config.ins.timeout_s;
+  h.ins_dropped = m.ins_queue.refused();
+  h.fixes = m.fixes.load();
+  h.fixes_rejected = m.fixes_rejected.load();
+  h.poses = m.poses.load();
+  h.pose = m.latest.load();
+  const double last_fix = m.last_fix_t_s.load();
+  h.last_fix_age_s = last_fix < 0 ? -1 : std::max(0.0, static_cast<double>(monotonic_ns()) * 1e-9 - last_fix);
+  if (m.modbus_server) {
+    const auto c = m.modbus_server->counters();
+    h.modbus_enabled = true;
+    h.modbus_requests = c.requests;
+    h.modbus_clients = static_cast<int>(c.clients_now);
+    h.modbus_errors = c.exceptions + c.malformed + c.timeouts + c.send_failures;
+  }
+  if (m.can_publisher) {
+    const auto st = m.can_publisher->status();
+    h.can_enabled = true;
+    h.can_frames = st.frames_sent;
+    h.can_errors = st.frames_failed;
+  }
+  return h;
+}
+
+std::vector<NamedHeartbeat> Pipeline::heartbeats() const { return impl_->beats; }
+
+void Pipeline::probe_outputs() {
+  auto& m = *impl_;
+  if (m.can_publisher) {
+    // The publisher counts a cycle every period, with or without a pose: progress means it turns.
+    const auto st = m.can_publisher->status();
+    const uint64_t cycles = st.cycles + st.cycles_without_pose;
+    if (cycles != m.can_last_cycles) m.can_beat.beat();
+    m.can_last_cycles = cycles;
+  }
+  if (!m.modbus_server) return;
+  // A Modbus read of the map version, as a controller would make it: proves the server's loop turns.
+  const std::string host = m.config.outputs.modbus.address == "0.0.0.0" ? "127.0.0.1" : m.config.outputs.modbus.address;
+  modbus_t* ctx = modbus_new_tcp(host.c_str(), m.modbus_server->tcp_port());
+  if (!ctx) return;
+  modbus_set_slave(ctx, m.config.outputs.modbus.unit_id);
+  modbus_set_response_timeout(ctx, 0, 300000);
+  uint16_t version = 0;
+  if (modbus_connect(ctx) == 0 && modbus_read_registers(ctx, modbus::reg::kMapVersion, 1, &version) == 1 &&
+      version == modbus::kMapVersionValue)
+    m.modbus_beat.beat();
+  modbus_close(ctx);
+  modbus_free(ctx);
+}
+
+std::string Pipeline::realtime_summary() const {
+  const int req = impl_->rt_requested.load(), got = impl_->rt_granted.load();
+  if (req == 0) return "off";
+  if (got == req) return "granted";
+  return got == 0 ? "not granted" : "partial";
+}
+
+const Seqlock<fusion::FusedPose>& Pipeline::latest_pose() const { return impl_->latest; }
+const LatencyHistogram& Pipeline::latency() const { return impl_->latency; }
+uint64_t Pipeline::data_path_frames() const { return impl_->frames.load(); }
+
+}  // namespace rhpos::daemon

@@ -1,0 +1,238 @@
+#!/usr/bin/python3
+"""End to end: `rhpos simulate s-curve --live` -> rhposd -> a pymodbus client.
+
+The simulator sends the three units' UDP packets to 127.0.0.1 and writes the INS sentences into a
+pseudo-terminal in real time; rhposd runs against them exactly as against hardware. During the run a
+pymodbus client reads the pose registers every 0.2 s and `rhpos status --json` is asked once. Checks:
+every fused-valid pose read matches truth.csv within 5 cm (3-D), the pose is valid throughout once
+the filter has its first fix, the Modbus heartbeat advances, the CAN frames reach the test sink (a
+pcap), and SIGTERM stops the daemon cleanly (exit 0).
+"""
+
+import argparse
+import bisect
+import json
+import os
+import random
+import re
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+import logging
+
+from pymodbus.client import ModbusTcpClient
+from pymodbus.exceptions import ModbusException
+
+DURATION_S = 25
+READ_PERIOD_S = 0.2
+TOLERANCE_M = 0.05
+STATUS_FUSED_VALID = 1
+
+
+def free_port_base():
+    """Four consecutive free ports (three units, Modbus) in a random range, so parallel runs do not meet."""
+    for _ in range(50):
+        base = random.randrange(20000, 60000, 10)
+        try:
+            for k in range(4):
+                for kind in (socket.SOCK_DGRAM, socket.SOCK_STREAM):
+                    s = socket.socket(socket.AF_INET, kind)
+                    s.bind(("127.0.0.1", base + k))
+                    s.close()
+            return base
+        except OSError:
+            continue
+    raise RuntimeError("no free port range found")
+
+
+def substitute(text, pattern, replacement):
+    new, n = re.subn(pattern, replacement, text, count=1, flags=re.M)
+    if n != 1:
+        raise RuntimeError(f"the rig configuration has no line matching {pattern!r}")
+    return new
+
+
+def write_config(rig_path, work, base):
+    text = open(rig_path).read()
+    for k, port in enumerate((2368, 3368, 4368)):
+        text = substitute(text, rf"^(\s+port:) {port}\b", rf"\g<1> {base + k}")
+    text = substitute(text, r"^(\s+device:) /dev/ttyUSB0", rf"\g<1> {work}/ins.pty")
+    text = substitute(text, r"(# TCP listen address\n\s+port:) 502\b", rf"\g<1> {base + 3}")
+    text = substitute(text, r"^(\s+interface:) can0", r'\g<1> ""')
+    text = substitute(text, r'^(\s+pcap_path:) ""', rf"\g<1> {work}/can.pcap")
+    text = substitute(text, r"^(\s+socket_path:) \S+", rf"\g<1> {work}/status.sock")
+    text = substitute(text, r"^(\s+log_period_s:) \S+", r"\g<1> 5.0")
+    # SCHED_FIFO for the input threads (granted to root, or under systemd with LimitRTPRIO; else logged
+    # and ignored): the INS is stamped at read time, so a reader starved by a busy machine would
+    # shift the INS against the LiDAR, whose stamps come from the kernel.
+    for thread, priority in (("lidar", 30), ("ins", 30), ("perception", 20)):
+        text = substitute(text, rf"^(\s+{thread}:) {{priority: 0,", rf"\g<1> {{priority: {priority},")
+    path = os.path.join(work, "rig.yaml")
+    with open(path, "w") as f:
+        f.write(text)
+    return path
+
+
+def f32(regs, i):
+    return struct.unpack(">f", struct.pack(">HH", regs[i], regs[i + 1]))[0]
+
+
+def u32(regs, i):
+    return (regs[i] << 16) | regs[i + 1]
+
+
+def load_truth(path):
+    rows = []
+    with open(path) as f:
+        next(f)
+        for line in f:
+            t, x, y, z = (float(v) for v in line.split(",")[:4])
+            rows.append((t, x, y, z))
+    return rows
+
+
+def truth_at(rows, times, t):
+    i = bisect.bisect_left(times, t)
+    if i <= 0 or i >= len(rows):
+        return None
+    (t0, *a), (t1, *b) = rows[i - 1], rows[i]
+    w = (t - t0) / (t1 - t0)
+    return [a[k] + w * (b[k] - a[k]) for k in range(3)]
+
+
+def count_can_frames(path):
+    """Frames and their ids in a LINKTYPE_CAN_SOCKETCAN pcap."""
+    data = open(path, "rb").read()
+    magic, = struct.unpack("<I", data[:4])
+    assert magic == 0xA1B2C3D4, f"{path}: not a little-endian microsecond pcap"
+    link, = struct.unpack("<I", data[20:24])
+    assert link == 227, f"{path}: link type {link}, expected 227 (CAN_SOCKETCAN)"
+    off, ids = 24, []
+    while off + 16 <= len(data):
+        incl, = struct.unpack("<I", data[off + 8:off + 12])
+        frame = data[off + 16:off + 16 + incl]
+        if len(frame) < incl:
+            break
+        ids.append(struct.unpack(">I", frame[:4])[0] & 0x1FFFFFFF)
+        off += 16 + incl
+    return ids
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--rhposd", required=True)
+    ap.add_argument("--rhpos", required=True)
+    ap.add_argument("--config", required=True)
+    args = ap.parse_args()
+    logging.getLogger("pymodbus").setLevel(logging.CRITICAL)  # refused connects before rhposd listens
+    failures = []
+
+    def check(ok, message):
+        print(("ok:   " if ok else "FAIL: ") + message)
+        if not ok:
+            failures.append(message)
+
+    work = tempfile.mkdtemp(prefix="rhpos-e2e-")
+    base = free_port_base()
+    config = write_config(args.config, work, base)
+    run_dir = os.path.join(work, "run")
+    pty = os.path.join(work, "ins.pty")
+
+    sim = subprocess.Popen([args.rhpos, "simulate", "s-curve", "--live", "--config", config, "--pty-link", pty,
+                            "--duration", str(DURATION_S), "--out", run_dir],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    # The simulator's clock starts when the pty exists: truth time t0 <-> this monotonic time.
+    deadline = time.monotonic() + 20
+    while not os.path.lexists(pty) and time.monotonic() < deadline and sim.poll() is None:
+        time.sleep(0.002)
+    start_mono = time.monotonic()
+    if not os.path.lexists(pty):
+        print(sim.communicate()[0])
+        sys.exit("FAIL: the simulator made no pseudo-terminal")
+
+    daemon_log = open(os.path.join(work, "rhposd.log"), "w")
+    daemon = subprocess.Popen([args.rhposd, "--config", config], stdout=daemon_log, stderr=subprocess.STDOUT)
+
+    client = ModbusTcpClient("127.0.0.1", port=base + 3, timeout=1)
+    reads, status_json = [], None
+    while sim.poll() is None:
+        time.sleep(READ_PERIOD_S)
+        if daemon.poll() is not None:
+            break
+        try:
+            rr = client.read_holding_registers(0, 66, slave=1)
+        except ModbusException:
+            continue  # not listening yet, or a reconnect
+        t_read = time.monotonic()
+        if rr is None or rr.isError():
+            continue
+        r = rr.registers
+        reads.append((t_read, f32(r, 32), f32(r, 34), f32(r, 36), r[15], u32(r, 18), f32(r, 60)))
+        if status_json is None and t_read - start_mono > DURATION_S / 2:
+            out = subprocess.run([args.rhpos, "status", "--json", "--socket", os.path.join(work, "status.sock")],
+                                 capture_output=True, text=True)
+            status_json = json.loads(out.stdout) if out.returncode == 0 else {"error": out.stderr}
+    client.close()
+    sim_out = sim.communicate()[0]
+
+    t_term = time.monotonic()
+    daemon.send_signal(signal.SIGTERM)
+    try:
+        rc = daemon.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        daemon.kill()
+        rc = None
+    stop_s = time.monotonic() - t_term
+    daemon_log.close()
+    log_text = open(os.path.join(work, "rhposd.log")).read()
+
+    check(rc == 0, f"rhposd exited with {rc} after SIGTERM ({stop_s * 1000:.0f} ms)")
+    print(f"stop after SIGTERM: {stop_s * 1000:.0f} ms")
+    check("stopped cleanly" in log_text, "rhposd logged a clean stop")
+    check(len(reads) >= DURATION_S / READ_PERIOD_S / 2, f"{len(reads)} Modbus reads during the run")
+    check(all(abs(r[6] - 123.456) < 1e-3 for r in reads), "the test float register reads 123.456 (word order)")
+    beats = [r[5] for r in reads]
+    check(beats == sorted(beats) and beats and beats[-1] > beats[0], "the Modbus heartbeat advances")
+
+    truth = load_truth(os.path.join(run_dir, "truth.csv"))
+    rows = [(t - truth[0][0], x, y, z) for t, x, y, z in truth]  # time since the simulator's start
+    times = [row[0] for row in rows]
+    valid = [r for r in reads if r[4] & STATUS_FUSED_VALID]
+    first_valid = valid[0][0] - start_mono if valid else None
+    check(first_valid is not None and first_valid < 10, f"first fused-valid pose {first_valid} s after the start")
+    after = [r for r in reads if valid and r[0] >= valid[0][0]]
+    share = len(valid) / len(after) if after else 0
+    check(share >= 0.9, f"fused-valid throughout: {share * 100:.0f} % of {len(after)} reads after the first")
+    errors = []
+    for t_read, x, y, z, *_ in valid:
+        p = truth_at(rows, times, t_read - start_mono)
+        if p is not None:
+            errors.append(((x - p[0]) ** 2 + (y - p[1]) ** 2 + (z - p[2]) ** 2) ** 0.5)
+    worst = max(errors) if errors else float("inf")
+    mean = sum(errors) / len(errors) if errors else float("inf")
+    check(len(errors) > 0 and worst <= TOLERANCE_M,
+          f"Modbus pose vs truth.csv: {len(errors)} reads, mean {mean * 100:.1f} cm, max {worst * 100:.1f} cm "
+          f"(limit {TOLERANCE_M * 100:.0f} cm)")
+
+    ids = count_can_frames(os.path.join(work, "can.pcap"))
+    check(len(ids) > 50 * 6 * DURATION_S * 0.3, f"{len(ids)} CAN frames in the test sink")
+    check(ids and min(ids) >= 0x300 and max(ids) <= 0x30F, "CAN ids from the configured base 0x300")
+
+    check(status_json is not None and len(status_json.get("units", [])) == 3 and
+          all(u["packets"] > 0 for u in status_json["units"]), f"rhpos status --json: {status_json}")
+
+    if failures:
+        print("--- simulator ---\n" + sim_out[-3000:])
+        print("--- rhposd log (tail) ---\n" + log_text[-6000:])
+        print(f"work folder kept: {work}")
+        sys.exit(1)
+    print("--- rhposd log (tail) ---\n" + log_text[-1500:])
+    subprocess.run(["rm", "-rf", work])
+
+
+if __name__ == "__main__":
+    main()
