@@ -2,8 +2,16 @@
 // frames chain agrees with truth, the same seed gives the same bytes, tshark reads the capture.
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <thread>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -306,6 +314,87 @@ TEST(SimulatedRun, InspectSeesTheTargetAsTheClosedFormSays) {
   ASSERT_TRUE(write_inspect_png(r, (run.dir / "inspect.png").string(), error)) << error;
   EXPECT_GT(fs::file_size(run.dir / "inspect.png"), 1000u);
   fs::remove_all(run.dir);
+}
+
+TEST(SimulatedRun, LivePlaysToUdpAndThePseudoTerminal) {
+  config::Config r = rig();
+  // Ports of their own, so other tests listening on the rig's ports are not disturbed.
+  std::vector<int> socks;
+  for (size_t i = 0; i < r.lidar.units.size(); ++i) {
+    const int s = ::socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK, 0);
+    ASSERT_GE(s, 0);
+    // Room for the whole half second, so a descheduled reader loses nothing.
+    const int bytes = 4 << 20;
+    if (::setsockopt(s, SOL_SOCKET, SO_RCVBUFFORCE, &bytes, sizeof bytes) != 0)
+      ::setsockopt(s, SOL_SOCKET, SO_RCVBUF, &bytes, sizeof bytes);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    a.sin_port = 0;
+    ASSERT_EQ(::bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    socklen_t len = sizeof a;
+    ASSERT_EQ(::getsockname(s, reinterpret_cast<sockaddr*>(&a), &len), 0);
+    r.lidar.units[i].port = ntohs(a.sin_port);
+    socks.push_back(s);
+  }
+  Scenario sc;
+  std::string error;
+  ASSERT_TRUE(make_scenario("s-curve", sc, error));
+  ASSERT_TRUE(sc.params.set("duration_s", "0.5", error));
+  SimulationSetup setup;
+  ASSERT_TRUE(build_setup(sc, r, 1, setup, error)) << error;
+  const fs::path link = temp("live_pty");
+  RunOptions opt;
+  opt.live = true;
+  opt.pty_link = link.string();
+  std::atomic<bool> done{false};
+  std::string received;
+  std::vector<uint64_t> datagrams(socks.size(), 0);
+  std::thread reader;
+  opt.on_pty_ready = [&](const std::string& path) {
+    EXPECT_EQ(fs::read_symlink(link).string(), path);
+    const int fd = ::open(path.c_str(), O_RDONLY | O_NOCTTY | O_NONBLOCK);
+    ASSERT_GE(fd, 0);
+    reader = std::thread([&, fd] {
+      char buf[4096];
+      while (true) {
+        std::vector<pollfd> p{{fd, POLLIN, 0}};
+        for (int s : socks) p.push_back({s, POLLIN, 0});
+        const bool finishing = done.load();
+        ::poll(p.data(), p.size(), 50);
+        ssize_t n;
+        while ((n = ::read(fd, buf, sizeof buf)) > 0) received.append(buf, n);
+        for (size_t i = 0; i < socks.size(); ++i)
+          while (::recv(socks[i], buf, sizeof buf, 0) > 0) ++datagrams[i];
+        if (finishing) break;
+      }
+      ::close(fd);
+    });
+  };
+  SimRun run;
+  ASSERT_TRUE(simulate_run(sc, setup, opt, run.summary, error)) << error;
+  done = true;
+  if (reader.joinable()) reader.join();
+  for (int s : socks) ::close(s);
+  EXPECT_FALSE(fs::exists(link));  // removed when the run ends
+  for (size_t i = 0; i < socks.size(); ++i) {
+    EXPECT_GE(datagrams[i], run.summary.units[i].packets * 98 / 100) << "unit " << i;
+    EXPECT_LE(datagrams[i], run.summary.units[i].packets) << "unit " << i;
+    EXPECT_GT(datagrams[i], 350u);
+  }
+  // The sentences arrive whole, CR LF terminated, and verify.
+  size_t lines = 0, pos = 0;
+  while (true) {
+    const size_t end = received.find("\r\n", pos);
+    if (end == std::string::npos) break;
+    ins::Fields f;
+    EXPECT_EQ(ins::open_sentence(std::string_view(received).substr(pos, end - pos), f, error), ins::EnvelopeStatus::kOk)
+        << error;
+    ++lines;
+    pos = end + 2;
+  }
+  EXPECT_EQ(lines, run.summary.ins_sentences);
+  EXPECT_EQ(lines, 100u);
 }
 
 }  // namespace
