@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
@@ -309,6 +310,28 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
   }
   if (rig.lidar.units.empty()) {
     error = "the configuration has no LiDAR unit; expected at least one under lidar.units";
+    return false;
+  }
+  struct Range {
+    const char* key;
+    double lo, hi;
+  };
+  // Values outside these would make no sense or no run (a unit that does not turn, no INS samples).
+  const Range ranges[] = {{"rotation_hz", 5, 20},        {"ins_rate_hz", 1, 1000},   {"range_noise_m", 0, 1},
+                          {"max_range_m", 1, 130},        {"min_range_m", 0, 5},      {"dust_dropout", 0, 1},
+                          {"dust_spurious", 0, 1},        {"target_reflectivity", 1, 255},
+                          {"ins_gm_time_s", 0.1, 1e6},    {"vibration_hz", 0.1, 100}, {"mount_error_deg", 0, 5}};
+  for (const auto& r : ranges) {
+    const double v = p.get(r.key);
+    if (v < r.lo || v > r.hi) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "%s: found %g, expected a value in %g..%g", r.key, v, r.lo, r.hi);
+      error = buf;
+      return false;
+    }
+  }
+  if (p.get("dust_dropout") + p.get("dust_spurious") > 1) {
+    error = "dust_dropout + dust_spurious: expected at most 1 (they are probabilities of one return)";
     return false;
   }
   if (p.get("tunnel_width_m") < 3.0 || p.get("tunnel_height_m") < 2.5) {
