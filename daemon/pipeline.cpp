@@ -40,6 +40,7 @@ struct RevolutionFrame {
 };
 
 struct InsMessage {
+  int64_t read_ns = 0;  ///< when the INS thread had it (the stamp can be earlier: wire time)
   bool imu = false;
   fusion::InsSample nav;
   fusion::ImuSample imu_sample;
@@ -187,8 +188,9 @@ void Pipeline::Impl::lidar_thread() {
 void Pipeline::Impl::localizer_thread() {
   note_realtime(apply_thread_realtime(config.realtime.perception, "rhpos-localize"), "localizer");
   // Inputs go to the localizer in receive-time order, as `rhpos replay` feeds a recording: a
-  // revolution waits until the INS samples received before its last packet are in, or at most two
-  // INS periods (poses come out at INS samples, so the wait adds nothing to the pose latency).
+  // revolution waits until the INS thread has read a sample after its last packet (so every sample
+  // received before it is in), or at most two INS periods. Poses come out at INS samples, so the
+  // wait adds nothing to the pose latency.
   const int64_t hold_ns = static_cast<int64_t>(std::max(0.02, 2.0 / config.ins.expected_rate_hz) * 1e9);
   std::vector<RevolutionFrame> current(revolutions.size());
   std::vector<bool> held(revolutions.size(), false);
@@ -203,14 +205,13 @@ void Pipeline::Impl::localizer_thread() {
   awaiting_pose.reserve(64);
   modbus::Command command;
   uint64_t processed = 0;
-  int64_t last_ins_fed_ns = 0;
+  int64_t last_ins_read_ns = 0;  ///< read time of the newest INS message fed
   auto feed_ins = [&](const InsMessage& msg) {
-    if (msg.imu) {
+    if (msg.imu)
       localizer.on_imu(msg.imu_sample);
-    } else {
+    else
       localizer.on_ins(msg.nav);
-      last_ins_fed_ns = to_ns(msg.nav.t_s);
-    }
+    last_ins_read_ns = msg.read_ns;
   };
   while (!stop.load(std::memory_order_relaxed)) {
     localizer_beat.beat();
@@ -225,14 +226,18 @@ void Pipeline::Impl::localizer_thread() {
         if (held[u] && (next == revolutions.size() || current[u].last_packet_rx_ns < current[next].last_packet_rx_ns))
           next = u;
       const int64_t rx_ns = next < revolutions.size() ? current[next].last_packet_rx_ns : INT64_MAX;
+      bool ins_after = false;  // a sample read after the revolution's last packet is here
       while (const InsMessage* msg = ins_queue.peek()) {
-        if (to_ns(msg->imu ? msg->imu_sample.t_s : msg->nav.t_s) > rx_ns) break;
+        if (to_ns(msg->imu ? msg->imu_sample.t_s : msg->nav.t_s) > rx_ns) {
+          ins_after = true;
+          break;
+        }
         feed_ins(*msg);
         ins_queue.pop();
         worked = true;
       }
       if (next == revolutions.size()) break;
-      if (last_ins_fed_ns < rx_ns && monotonic_ns() - rx_ns < hold_ns) break;  // INS not in yet
+      if (!ins_after && last_ins_read_ns <= rx_ns && monotonic_ns() - rx_ns < hold_ns) break;  // INS not in yet
       if (awaiting_pose.size() < awaiting_pose.capacity()) awaiting_pose.push_back(rx_ns);
       localizer.on_revolution(std::move(current[next].revolution));
       held[next] = false;
@@ -312,6 +317,7 @@ bool Pipeline::start(std::string& error) {
     uint64_t* nav_count = &m.ins_nav_seen;
     handlers.on_nav = [&m, nav_count](const fusion::InsSample& s) {
       InsMessage msg;
+      msg.read_ns = monotonic_ns();
       msg.nav = s;
       m.ins_queue.try_push(msg);
       m.ins_samples.fetch_add(1, std::memory_order_relaxed);
@@ -321,6 +327,7 @@ bool Pipeline::start(std::string& error) {
     };
     handlers.on_imu = [&m](const fusion::ImuSample& s) {
       InsMessage msg;
+      msg.read_ns = monotonic_ns();
       msg.imu = true;
       msg.imu_sample = s;
       m.ins_queue.try_push(msg);
