@@ -20,6 +20,8 @@ constexpr double kZuptIntervalS = 0.1;
 constexpr double kAnchorMaxStdM = 0.1;
 /// An attitude-only sentence is paired with positions this long after it.
 constexpr double kMaxAttitudeAgeS = 0.2;
+/// A fix may wait this long for the navigation solution to reach its time.
+constexpr double kMaxDeferS = 0.25;
 /// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
 constexpr double kGravityCalibrationS = 1.0;
 
@@ -152,6 +154,7 @@ void Localizer::on_ins(const InsSample& sample) {
   switch (params_.mode) {
     case FilterMode::kFull: {
       full_.advance_to(st->t_s);
+      apply_deferred(st->t_s);
       const PositionEskf& f = full_.now();
       const Eigen::Vector3d sd = f.position_cov_m2().diagonal().cwiseSqrt();
       publish(st->t_s, st->p_T_B_m + f.position_error_m(), st->q_T_B, st->v_T_mps + f.velocity_error_mps(), sd);
@@ -214,6 +217,7 @@ void Localizer::on_imu(const ImuSample& sample) {
   nav.q_T_B = q_T_B.normalized();
   nav.v_T_mps = strapdown_.v_T_mps();
   nav_track_.push(nav);
+  apply_deferred(sample.t_s);
   const Eigen::Vector3d sd = strapdown_.P().topLeftCorner<3, 3>().diagonal().cwiseSqrt();
   publish(sample.t_s, nav.p_T_B_m, nav.q_T_B, nav.v_T_mps, sd);
 }
@@ -294,7 +298,33 @@ void Localizer::maybe_run_frame(int trigger_unit) {
   process_fix(fix_, t_trigger);
 }
 
+void Localizer::apply_deferred(double t_nav_s) {
+  if (deferred_.empty()) return;
+  std::vector<std::pair<perception::TargetFix, double>> ready;
+  for (auto it = deferred_.begin(); it != deferred_.end();) {
+    if (it->first.t_s <= t_nav_s) {
+      ready.push_back(std::move(*it));
+      it = deferred_.erase(it);
+    } else if (t_nav_s - it->second > kMaxDeferS) {
+      ++counters_.fixes_without_ins;  // the INS stopped: the fix cannot be placed in time
+      it = deferred_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  for (const auto& [fix, t_arrival] : ready) process_fix(fix, std::max(t_arrival, t_nav_s));
+}
+
 void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
+  // A fix of a time the navigation solution has not reached waits for the next samples.
+  if (params_.mode != FilterMode::kPaper) {
+    const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
+    const InsState* last = track.latest();
+    if (last && fix.t_s > last->t_s && fix.t_s - last->t_s <= kMaxDeferS) {
+      deferred_.emplace_back(fix, t_now_s);
+      return;
+    }
+  }
   FixRecord rec;
   rec.t_s = fix.t_s;
   rec.t_applied_s = t_now_s;

@@ -146,6 +146,9 @@ class Localizer {
   double last_ins_speed_mps_ = 1e9;
   bool any_fix_ = false;
   std::optional<InsSample> last_attitude_;
+  /// Fixes describing a time the INS (or the strapdown solution) has not reached yet.
+  std::vector<std::pair<perception::TargetFix, double>> deferred_;
+  void apply_deferred(double t_nav_s);
   // Strapdown: gravity measured at rest over the first second after seeding.
   bool gravity_calibrated_ = false;
   double gravity_sum_mps2_ = 0, gravity_start_s_ = 0;

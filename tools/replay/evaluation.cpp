@@ -6,6 +6,10 @@
 #include <regex>
 #include <sstream>
 
+#ifdef RHPOS_HAVE_PLOT
+#include "tools/plot/plot.hpp"
+#endif
+
 namespace rhpos::replay {
 
 namespace {
@@ -96,6 +100,10 @@ bool evaluate_trajectories(const std::string& run_dir, const std::string& replay
   out.lidar = figures(fixes, truth);
   out.ins = figures(ins, truth);
   out.fused = figures(poses, truth);
+  out.truth_path = std::move(truth);
+  out.lidar_path = std::move(fixes);
+  out.ins_path = std::move(ins);
+  out.fused_path = std::move(poses);
 
   std::ifstream sj((rep / "summary.json").string());
   if (sj) {
@@ -140,6 +148,44 @@ std::string trajectory_json_members(const TrajectoryEvaluation& e) {
   o << "  \"fusion_mode\": \"" << e.mode << "\",\n";
   o << "  \"perception_mode\": \"" << e.perception << "\"";
   return o.str();
+}
+
+bool write_fig5_png(const TrajectoryEvaluation& e, const std::string& path, std::string& error) {
+#ifdef RHPOS_HAVE_PLOT
+  auto column = [](const TimedPath& p, int axis) {
+    std::vector<double> v;
+    v.reserve(p.size());
+    for (const auto& q : p.p_m) v.push_back(q(axis));
+    return v;
+  };
+  // The true path over the span the fused output covers.
+  TimedPath truth;
+  const double t0 = e.fused_path.empty() ? -1e300 : e.fused_path.t_s.front();
+  const double t1 = e.fused_path.empty() ? 1e300 : e.fused_path.t_s.back();
+  for (size_t i = 0; i < e.truth_path.size(); ++i)
+    if (e.truth_path.t_s[i] >= t0 && e.truth_path.t_s[i] <= t1) {
+      truth.t_s.push_back(e.truth_path.t_s[i]);
+      truth.p_m.push_back(e.truth_path.p_m[i]);
+    }
+  std::vector<plot::Figure> panels;
+  for (int axis : {0, 2}) {
+    plot::Figure f;
+    f.width_px = 900;
+    f.height_px = 420;
+    f.title = axis == 0 ? "Y-X plane" : "Y-Z plane";
+    f.x_label = "Y (m)";
+    f.y_label = axis == 0 ? "X (m)" : "Z (m)";
+    f.add_line("true path", column(truth, 1), column(truth, axis));
+    f.add_scatter("LiDAR", column(e.lidar_path, 1), column(e.lidar_path, axis)).marker_radius_px = 1.5;
+    f.add_line("fused", column(e.fused_path, 1), column(e.fused_path, axis)).line_width_px = 1.5;
+    panels.push_back(std::move(f));
+  }
+  return plot::save_png_grid(panels, 1, path, error);
+#else
+  (void)e;
+  error = "cannot write " + path + ": this build has no plotting library";
+  return false;
+#endif
 }
 
 std::string trajectory_report_md(const TrajectoryEvaluation& e) {

@@ -23,6 +23,7 @@ struct TrajectoryEvaluation {
   long fixes_rejected = 0;     ///< idem
   long fixes_accepted = 0;
   std::string mode, perception;
+  TimedPath truth_path, lidar_path, ins_path, fused_path;  ///< what the figures were computed on
 };
 
 /// Reads RUN_DIR/truth.csv and REPLAY_DIR/{poses,fixes,ins}.csv (and summary.json when present).
@@ -34,6 +35,10 @@ bool evaluate_trajectories(const std::string& run_dir, const std::string& replay
 /// The trajectory part of the evaluation JSON: mean_hausdorff_cm, ate_rmse_cm, max_error_cm,
 /// output_rate_hz, fixes_rejected and a few more, as members (no surrounding braces).
 std::string trajectory_json_members(const TrajectoryEvaluation& e);
+
+/// A plot like the paper's Fig. 5: true path, LiDAR fixes and fused output in the Y-X and Y-Z views.
+/// False with `error` when the PNG cannot be written (or plotting is not built in).
+bool write_fig5_png(const TrajectoryEvaluation& e, const std::string& path, std::string& error);
 
 /// Table 1 and the ATE as Markdown, with the paper's figures beside ours.
 std::string trajectory_report_md(const TrajectoryEvaluation& e);

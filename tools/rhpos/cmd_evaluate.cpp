@@ -8,6 +8,10 @@
 #include <vector>
 
 #include "tools/replay/evaluation.hpp"
+#if __has_include("tools/evaluate/perception_evaluation.hpp")
+#include "tools/evaluate/perception_evaluation.hpp"
+#define RHPOS_HAVE_PERCEPTION_EVAL 1
+#endif
 #include "tools/rhpos/command.hpp"
 
 namespace {
@@ -36,10 +40,29 @@ int run(const std::vector<std::string>& argv) {
     std::fprintf(stderr, "rhpos evaluate: %s\n", error.c_str());
     return tool::kExitUserError;
   }
-  std::string json = "{\n" + replay::trajectory_json_members(e) + "\n}\n";
-  std::string report = "# Evaluation of " + replay_dir + " against " + run_dir + "\n\n" + replay::trajectory_report_md(e);
-
+  std::string json = "{\n";
+  json.append(replay::trajectory_json_members(e));
+  std::string report = "# Evaluation of ";
+  report.append(replay_dir).append(" against ").append(run_dir).append("\n\n").append(replay::trajectory_report_md(e));
   const std::filesystem::path out(replay_dir);
+  const std::string png = (out / "fig5.png").string();
+  if (replay::write_fig5_png(e, png, error)) {
+    report.append("\n![true path, LiDAR and fused, Y-X and Y-Z views (like the paper's Fig. 5)](fig5.png)\n");
+  } else {
+    std::fprintf(stderr, "rhpos evaluate: no plot: %s\n", error.c_str());
+    error.clear();
+  }
+#ifdef RHPOS_HAVE_PERCEPTION_EVAL
+  // The perception figures of the same run (both modes), next to the trajectory figures.
+  evaluate::PerceptionReport perception;
+  if (evaluate::evaluate_perception(evaluate::RunFolder{run_dir}, perception, error)) {
+    json.append(",\n  ").append(evaluate::perception_json_member(perception));
+    report.append("\n").append(evaluate::perception_report_md(perception));
+  } else {
+    std::fprintf(stderr, "rhpos evaluate: no perception figures: %s\n", error.c_str());
+  }
+#endif
+  json.append("\n}\n");
   {
     std::ofstream md(out / "report.md");
     if (!md) {
