@@ -14,3 +14,8 @@ if(RHPOS_BENCHMARKS)
     target_link_libraries(perception_benchmark PRIVATE rhpos_perception rhpos_perception_testing benchmark::benchmark)
   endif()
 endif()
+
+# Every simulator scenario through the perception evaluation (both modes).
+if(TARGET rhpos_evaluate)
+  rhpos_add_test(perception_scenario_test SOURCES scenario_test.cpp LIBS rhpos_evaluate rhpos_simulator)
+endif()

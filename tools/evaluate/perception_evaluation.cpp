@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <optional>
 
 #include <Eigen/Geometry>
@@ -65,6 +66,12 @@ class InsTrack {
  private:
   std::vector<fusion::InsSample> samples_;
 };
+
+double thread_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 double percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0;
@@ -167,6 +174,7 @@ struct ModeState {
   perception::TargetParams params;
   perception::ExtractionWorkspace ws;
   perception::TargetTracker tracker;
+  std::vector<perception::TargetTracker> trackers;  ///< one per surveyed target
   perception::TargetFix fix;
   ModeReport report;
   std::vector<double> errors_cm, ratios;
@@ -280,30 +288,47 @@ bool evaluate_perception(const RunFolder& run, std::span<const PerceptionMode> m
       frame.prediction_gate_m = std::numeric_limits<double>::infinity();
       const bool refined = st->mode == PerceptionMode::kRefined;
       int prediction = 0;
-      if (refined) {
-        frame.motion = motion;
-        if (st->params.tracking) {
-          if (auto p = st->tracker.predict(t_frame, frame.R_T_B, v_T)) {
-            frame.predicted_c_B_m = *p;
+      double cpu_ms = 0;
+      auto extract = [&] {
+        const double a = thread_cpu_s();
+        perception::extract_target(frame, model, st->params, st->ws, st->fix);
+        cpu_ms += 1e3 * (thread_cpu_s() - a);
+      };
+      if (refined) frame.motion = motion;
+      if (refined && st->params.tracking) {
+        // One tracker per surveyed target, as the fused pose predicts each: the tracker's own
+        // prediction when it holds a track, else the INS position's; the first target that gives a fix.
+        if (st->trackers.size() != c.targets_T.size()) st->trackers.assign(c.targets_T.size(), st->tracker);
+        for (size_t k = 0; k < c.targets_T.size(); ++k) {
+          if (auto tp = st->trackers[k].predict(t_frame, frame.R_T_B, v_T)) {
+            frame.predicted_c_B_m = *tp;
             frame.prediction_gate_m = st->params.tracking_gate_m;
             prediction = 1;
-          } else if (auto q = ins_prior_c_B(c, t_frame, 0)) {
+          } else if (auto q = ins_prior_c_B(c, t_frame, k)) {
             frame.predicted_c_B_m = *q;
             frame.prediction_gate_m = options.ins_prior_gate_m;
             prediction = 2;
+          } else {
+            continue;
           }
+          extract();
+          st->trackers[k].update(st->fix, R_T_B_at(c, st->fix.t_s), v_T);
+          if (st->fix.valid) break;
         }
+        if (prediction == 0) extract();
+      } else {
+        extract();
       }
-      const auto a = std::chrono::steady_clock::now();
-      perception::extract_target(frame, model, st->params, st->ws, st->fix);
-      const auto b = std::chrono::steady_clock::now();
-      st->total_ms += std::chrono::duration<double, std::milli>(b - a).count();
-      if (refined) st->tracker.update(st->fix, R_T_B_at(c, st->fix.t_s), v_T);
+      st->total_ms += cpu_ms;
       ++rep.frames;
       rep.eligible_frames += eligible;
       const perception::TargetFix& fix = st->fix;
-      const double prediction_error_cm =
-          frame.predicted_c_B_m ? 100 * (*frame.predicted_c_B_m - T_true.inverse() * c.targets_T[0]).norm() : 0.0;
+      double prediction_error_cm = 0;
+      if (frame.predicted_c_B_m) {
+        prediction_error_cm = std::numeric_limits<double>::infinity();
+        for (const auto& target : c.targets_T)
+          prediction_error_cm = std::min(prediction_error_cm, 100 * (*frame.predicted_c_B_m - T_true.inverse() * target).norm());
+      }
       if (!fix.valid) {
         ++rep.no_fix_reasons[perception::to_string(fix.reason)];
         FixRecord r;
@@ -476,7 +501,7 @@ std::string perception_frames_csv(const PerceptionReport& report) {
 
 std::string perception_report_md(const PerceptionReport& report) {
   std::string o = "## Perception (" + report.run_dir + ", range noise " + num(100 * report.range_noise_m, 1) + " cm)\n\n";
-  o += "| mode | frames | fixes | detection | false fixes | fixes while hidden | median cm | p95 cm | error / bound | ms/frame |\n";
+  o += "| mode | frames | fixes | detection | false fixes | fixes while hidden | median cm | p95 cm | error / bound | CPU ms/frame |\n";
   o += "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
   for (const auto& r : report.modes)
     o += "| " + std::string(mode_name(r.mode)) + " | " + std::to_string(r.frames) + " | " + std::to_string(r.fixes) +

@@ -75,7 +75,7 @@ struct ModeReport {
   int fixes_while_hidden = 0; ///< valid fixes in frames with fewer rings on the target than needed
   double detection_rate = 0;
   double median_cm = 0, p95_cm = 0, crlb_ratio_median = 0;
-  double mean_frame_ms = 0;
+  double mean_frame_ms = 0;   ///< extraction time per frame on the thread's CPU clock
   std::vector<DistanceBin> bins;
   std::map<std::string, int> no_fix_reasons;
   std::vector<FixRecord> records;  ///< one per frame, valid or not

@@ -1,0 +1,93 @@
+// Every simulator scenario through the perception evaluation, both modes: the refined mode never
+// gives a false fix (clutter, the look-alike sphere, the person, dust are in every scenario) and no
+// fix while the target is hidden, finds the target in nearly every frame where two rings hit it,
+// and sits below the known-radius bound; the paper mode is run and reported beside it.
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "config/loader.hpp"
+#include "tools/evaluate/perception_evaluation.hpp"
+#include "tools/simulator/run.hpp"
+#include "tools/simulator/scenario.hpp"
+
+namespace rhpos {
+namespace {
+
+namespace fs = std::filesystem;
+using perception::PerceptionMode;
+
+struct Case {
+  std::string scenario;
+  double duration_s;
+  std::vector<std::string> sets;
+};
+
+evaluate::PerceptionReport simulate_and_evaluate(const Case& c) {
+  const auto rig = config::load_config_file(std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml");
+  EXPECT_TRUE(rig.ok()) << config::format_errors(rig.errors, "rig");
+  sim::Scenario sc;
+  std::string error;
+  EXPECT_TRUE(sim::make_scenario(c.scenario, sc, error)) << error;
+  EXPECT_TRUE(sc.params.set("duration_s", std::to_string(c.duration_s), error)) << error;
+  for (const auto& s : c.sets) EXPECT_TRUE(sc.params.set_assignment(s, error)) << error;
+  sim::SimulationSetup setup;
+  EXPECT_TRUE(sim::build_setup(sc, rig.config, 7, setup, error)) << error;
+  const fs::path dir = fs::temp_directory_path() / ("rhpos_perception_" + c.scenario);
+  fs::remove_all(dir);
+  sim::RunOptions opt;
+  opt.out_dir = dir.string();
+  opt.seed = 7;
+  opt.rig_source = "ebz200s-paper-rig.yaml";
+  sim::RunSummary summary;
+  EXPECT_TRUE(sim::simulate_run(sc, setup, opt, summary, error)) << error;
+  evaluate::PerceptionReport report;
+  EXPECT_TRUE(evaluate::evaluate_perception({dir.string()}, report, error)) << error;
+  fs::remove_all(dir);
+  return report;
+}
+
+class EveryScenario : public ::testing::TestWithParam<Case> {};
+
+TEST_P(EveryScenario, RefinedIsRightOrSilentAndPaperIsReported) {
+  const evaluate::PerceptionReport report = simulate_and_evaluate(GetParam());
+  ASSERT_EQ(report.modes.size(), 2u);
+  const evaluate::ModeReport& paper = report.modes[0];
+  const evaluate::ModeReport& refined = report.modes[1];
+  ASSERT_EQ(paper.mode, PerceptionMode::kPaper);
+  ASSERT_EQ(refined.mode, PerceptionMode::kRefined);
+  ASSERT_GT(refined.frames, 20);
+  EXPECT_EQ(refined.false_fixes, 0);
+  EXPECT_EQ(refined.fixes_while_hidden, 0);
+  if (refined.eligible_frames > 10) {
+    // Two frames go to acquiring the track; a short run cannot show 99 %.
+    EXPECT_GE(refined.detection_rate, 0.9) << refined.detected << "/" << refined.eligible_frames;
+    EXPECT_LT(refined.median_cm, 1.5);
+    EXPECT_LT(refined.crlb_ratio_median, 1.0);
+    EXPECT_GT(paper.fixes, 0);
+    EXPECT_GT(paper.median_cm, refined.median_cm);
+  }
+  // The JSON carries the fields rhpos evaluate promises.
+  const std::string json = evaluate::to_json(report);
+  for (const char* key : {"\"perception\"", "\"paper\"", "\"refined\"", "\"fix_error_cm\"", "\"median\"", "\"p95\"",
+                          "\"by_distance\"", "\"range_m\"", "\"crlb_median\"", "\"crlb_ratio_median\"",
+                          "\"detection_rate\"", "\"false_fixes\""})
+    EXPECT_NE(json.find(key), std::string::npos) << key;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Scenarios, EveryScenario,
+    ::testing::Values(Case{"static-grid", 5.0, {}}, Case{"ins-static", 4.0, {}}, Case{"s-curve", 5.0, {}},
+                      Case{"cutting", 4.0, {}}, Case{"target-handover", 5.0, {"takedown_s=2.5"}}),
+    [](const ::testing::TestParamInfo<Case>& info) {
+      std::string n = info.param.scenario;
+      for (char& ch : n)
+        if (ch == '-') ch = '_';
+      return n;
+    });
+
+}  // namespace
+}  // namespace rhpos
