@@ -89,7 +89,10 @@ int Daemon::run() {
   if (status_socket->fd() < 0) log->warn("{}; `rhpos status` will not reach this daemon", status_socket->error());
   notifier.ready();
   log->info("running: {} LiDAR unit(s), INS on {}, Modbus {}, CAN {}; real-time: {}; status socket {}",
-            config_.lidar.units.size(), config_.ins.device,
+            config_.lidar.units.size(),
+            config_.ins.transport == config::InsTransport::kModbusTcp
+                ? "Modbus TCP " + config_.ins.modbus_tcp.address + ":" + std::to_string(config_.ins.modbus_tcp.port)
+                : config_.ins.device,
             config_.outputs.modbus.enabled ? config_.outputs.modbus.address + ":" +
                                                  std::to_string(config_.outputs.modbus.port)
                                            : std::string("off"),

@@ -16,6 +16,7 @@
 #include "drivers/can/publisher.hpp"
 #include "drivers/can/socketcan_sink.hpp"
 #include "drivers/ins/serial_reader.hpp"
+#include "drivers/ins/sirius_modbus.hpp"
 #include "drivers/lidar/decoder.hpp"
 #include "drivers/lidar/udp_receiver.hpp"
 #include "drivers/modbus/server.hpp"
@@ -93,7 +94,8 @@ struct Pipeline::Impl {
 
   // INS thread.
   SpscQueue<InsMessage, kInsSlots> ins_queue;
-  std::unique_ptr<ins::SerialReader> ins_reader;
+  std::unique_ptr<ins::SerialReader> ins_reader;            ///< ins.transport serial
+  std::unique_ptr<ins::SiriusModbusReader> ins_modbus_reader;  ///< ins.transport modbus_tcp
   uint64_t ins_nav_seen = 0;  ///< INS thread only
   std::atomic<uint64_t> ins_samples{0};
   std::atomic<int64_t> last_ins_rx_ns{0};
@@ -284,7 +286,10 @@ void Pipeline::Impl::localizer_thread() {
 
 void Pipeline::Impl::ins_thread() {
   note_realtime(apply_thread_realtime(config.realtime.ins, "rhpos-ins"), "ins");
-  ins_reader->run(stop);
+  if (ins_modbus_reader)
+    ins_modbus_reader->run(stop);
+  else
+    ins_reader->run(stop);
   alloc_probe::count_this_thread(alloc_probe::kNone);
 }
 
@@ -333,11 +338,22 @@ bool Pipeline::start(std::string& error) {
       m.ins_queue.try_push(msg);
     };
     handlers.on_turn = [&m] { m.ins_beat.beat(); };
-    m.ins_reader = std::make_unique<ins::SerialReader>(
-        ins::SerialReaderOptions::from_config(m.config.ins, m.config.logging.repeat_interval_s),
-        ins::DecoderOptions::from_config(m.config.ins), std::move(handlers));
-    if (!m.ins_reader->configuration_error().empty())
-      error += (error.empty() ? "" : "; ") + std::string("INS: ") + m.ins_reader->configuration_error();
+    if (m.config.ins.transport == config::InsTransport::kModbusTcp) {
+      ins::SiriusModbusReader::Handlers mh;
+      mh.on_nav = handlers.on_nav;
+      mh.on_imu = handlers.on_imu;
+      mh.on_turn = handlers.on_turn;
+      m.ins_modbus_reader = std::make_unique<ins::SiriusModbusReader>(
+          ins::SiriusModbusOptions::from_config(m.config.ins.modbus_tcp),
+          ins::AttitudeSigns{m.config.ins.flip_pitch, m.config.ins.flip_roll}, m.config.ins.expected_rate_hz,
+          std::move(mh), m.config.logging.repeat_interval_s);
+    } else {
+      m.ins_reader = std::make_unique<ins::SerialReader>(
+          ins::SerialReaderOptions::from_config(m.config.ins, m.config.logging.repeat_interval_s),
+          ins::DecoderOptions::from_config(m.config.ins), std::move(handlers));
+      if (!m.ins_reader->configuration_error().empty())
+        error += (error.empty() ? "" : "; ") + std::string("INS: ") + m.ins_reader->configuration_error();
+    }
   }
   if (m.config.outputs.can.enabled) {
     std::vector<can::FrameSink*> sinks;
@@ -376,6 +392,7 @@ bool Pipeline::start(std::string& error) {
     m.can_bus.reset();
     m.can_pcap.reset();
     m.ins_reader.reset();
+    m.ins_modbus_reader.reset();
     return false;
   }
   m.beats = {{"lidar", &m.lidar_beat}, {"ins", &m.ins_beat}, {"localizer", &m.localizer_beat}};
@@ -425,6 +442,10 @@ Health Pipeline::health() const {
   if (m.ins_reader) {
     const auto c = m.ins_reader->counters();
     h.ins_errors = c.sentences.total.bad_checksum + c.sentences.total.malformed + c.device_lost + c.open_failures;
+  }
+  if (m.ins_modbus_reader) {
+    const auto c = m.ins_modbus_reader->counters();
+    h.ins_errors = c.failures + c.bad_values;
   }
   const int64_t last_ins = m.last_ins_rx_ns.load();
   h.ins_lost = last_ins == 0 || static_cast<double>(monotonic_ns() - last_ins) * 1e-9 > m.config.ins.timeout_s;

@@ -14,7 +14,9 @@ endif()
 add_test(NAME daemon_e2e_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e_test.py --rhposd $<TARGET_FILE:rhposd>
                  --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml)
-set_tests_properties(daemon_e2e_test PROPERTIES TIMEOUT 180 LABELS "daemon;e2e")
+# Serial: the simulator must keep real time; starved of CPU it sends late bursts, and the INS
+# (stamped on arrival) then disagrees with the LiDAR (stamped by device time) by the delay.
+set_tests_properties(daemon_e2e_test PROPERTIES TIMEOUT 180 LABELS "daemon;e2e" RUN_SERIAL TRUE)
 
 # SIGHUP reloads (a broken file refused, a log level applied, a port change restarting), SIGINT stops.
 add_test(NAME daemon_signals_test

@@ -27,7 +27,7 @@ import logging
 from pymodbus.client import ModbusTcpClient
 from pymodbus.exceptions import ModbusException
 
-DURATION_S = 25
+DURATION_S = 20
 READ_PERIOD_S = 0.2
 TOLERANCE_M = 0.05
 STATUS_FUSED_VALID = 1

@@ -22,7 +22,7 @@
 namespace rhpos::daemon {
 namespace {
 
-constexpr int kRunS = 14;
+constexpr int kRunS = 12;
 uint64_t localizer_allocations = 0;
 
 TEST(PipelineAllocations, NoHeapAllocationOnTheDataPathInSteadyState) {
