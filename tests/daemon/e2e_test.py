@@ -145,6 +145,7 @@ def main():
     sim = subprocess.Popen([args.rhpos, "simulate", "s-curve", "--live", "--config", config, "--pty-link", pty,
                             "--duration", str(DURATION_S), "--out", run_dir],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    _children.append(sim)
     # The simulator's clock starts when the pty exists: truth time t0 <-> this monotonic time.
     deadline = time.monotonic() + 20
     while not os.path.lexists(pty) and time.monotonic() < deadline and sim.poll() is None:
@@ -156,6 +157,7 @@ def main():
 
     daemon_log = open(os.path.join(work, "rhposd.log"), "w")
     daemon = subprocess.Popen([args.rhposd, "--config", config], stdout=daemon_log, stderr=subprocess.STDOUT)
+    _children.append(daemon)
 
     client = ModbusTcpClient("127.0.0.1", port=base + 3, timeout=1)
     reads, status_json = [], None
@@ -234,5 +236,17 @@ def main():
     subprocess.run(["rm", "-rf", work])
 
 
+_children = []
+
+
+def _stop_children():
+    for p in _children:
+        if p.poll() is None:
+            p.kill()
+
+
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    finally:
+        _stop_children()  # nothing is left running when a check raises

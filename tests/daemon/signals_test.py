@@ -50,6 +50,7 @@ def main():
     log_path = os.path.join(work, "rhposd.log")
     log = open(log_path, "w")
     daemon = subprocess.Popen([args.rhposd, "--config", config], stdout=log, stderr=subprocess.STDOUT)
+    _children.append(daemon)
     failures = []
 
     def check(ok, message):
@@ -101,5 +102,12 @@ def main():
     subprocess.run(["rm", "-rf", work])
 
 
+_children = []
+
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    finally:
+        for p in _children:  # nothing is left running when a check raises
+            if p.poll() is None:
+                p.kill()
