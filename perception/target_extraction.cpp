@@ -182,6 +182,8 @@ struct Extractor {
         if (p.body_mask_count > 0 && in_body(pb)) continue;
         w.gated_B_.push_back(pb.cast<double>());
         w.gated_t_.push_back(q.t_s);
+        w.gated_unit_.push_back(static_cast<uint8_t>(unit_index));
+        w.gated_ring_.push_back(q.ring);
       }
       ++w.stats.gated_points;
       if (q.ring >= w.rings_.size()) w.rings_.resize(q.ring + 1u);
@@ -565,6 +567,41 @@ struct Extractor {
     return true;
   }
 
+  /// Every gated point on the chosen sphere (within 3 sigma of its surface, on the side the unit
+  /// sees), not only those of ring arcs that passed the curvature filter: short arcs near the
+  /// outline carry the most information about the centre. Replaces the fit set when it is larger.
+  void harvest(const Eigen::Vector3d& c) {
+    const double band = kOutlierSigmas * p.range_noise_m;
+    const double r_lo = tm.radius_m - band, r_hi = tm.radius_m + band;
+    const double near2 = (r_hi + 0.3) * (r_hi + 0.3);
+    size_t found = 0;
+    for (size_t k = 0; k < w.gated_B_.size(); ++k) {
+      if ((w.gated_B_[k] - c).squaredNorm() >= near2) continue;
+      const Eigen::Vector3d q = compensate ? to_reference(w.gated_B_[k], w.gated_t_[k]) : w.gated_B_[k];
+      const double d = (q - c).norm();
+      if (d > r_lo && d < r_hi) ++found;
+    }
+    if (found <= out.points_B.size()) return;
+    out.points_B.clear();
+    out.point_unit.clear();
+    w.fit_origin_.clear();
+    w.fit_ring_.clear();
+    for (size_t k = 0; k < w.gated_B_.size(); ++k) {
+      if ((w.gated_B_[k] - c).squaredNorm() >= near2) continue;
+      const Eigen::Vector3d q = compensate ? to_reference(w.gated_B_[k], w.gated_t_[k]) : w.gated_B_[k];
+      const double d = (q - c).norm();
+      if (!(d > r_lo && d < r_hi)) continue;
+      const size_t u = w.gated_unit_[k];
+      const Eigen::Vector3d o0 = f.units[u].T_B_L.translation();
+      const Eigen::Vector3d o = compensate ? to_reference(o0, w.gated_t_[k]) : o0;
+      if ((q - c).dot(o - c) <= 0) continue;  // the far side cannot be seen: not a return of the sphere
+      out.points_B.push_back(q);
+      out.point_unit.push_back(static_cast<uint8_t>(u));
+      w.fit_origin_.push_back(o);
+      w.fit_ring_.push_back(w.gated_ring_[k]);
+    }
+  }
+
   /// Motion compensation, the final weighted fit, the covariance and the output record.
   void finish(const Candidate& cand) {
     const auto& idx = w.best_inliers_;
@@ -575,11 +612,14 @@ struct Extractor {
     out.points_B.clear();
     out.point_unit.clear();
     w.fit_origin_.clear();
+    w.fit_ring_.clear();
     for (uint32_t i : idx) {
       out.points_B.push_back(w.cand_p_[i]);
       out.point_unit.push_back(w.cand_unit_[i]);
       w.fit_origin_.push_back(w.cand_origin_[i]);
+      w.fit_ring_.push_back(w.cand_ring_[i]);
     }
+    if (refined) harvest(cand.c);
     const double sigma = p.range_noise_m;
     Eigen::Vector3d c = cand.c;
     double rms = cand.rms_m;
@@ -588,8 +628,8 @@ struct Extractor {
     if (refined) {
       // Two passes: the weights depend on the normals at the centre.
       for (int pass = 0; pass < 2; ++pass) {
-        w.fit_w_.resize(idx.size());
-        for (size_t k = 0; k < idx.size(); ++k) {
+        w.fit_w_.resize(out.points_B.size());
+        for (size_t k = 0; k < out.points_B.size(); ++k) {
           const Eigen::Vector3d n = (out.points_B[k] - c).normalized();
           const Eigen::Vector3d d = (out.points_B[k] - w.fit_origin_[k]).normalized();
           w.fit_w_[k] = 1.0 / std::max(kMinIncidenceCos2Fit, n.dot(d) * n.dot(d));
@@ -599,7 +639,7 @@ struct Extractor {
         c = g.centre_m;
         rms = g.rms_residual_m;
       }
-      for (size_t k = 0; k < idx.size(); ++k) {
+      for (size_t k = 0; k < out.points_B.size(); ++k) {
         const Eigen::Vector3d dv = out.points_B[k] - c;
         const Eigen::Vector3d n = dv.normalized();
         const double e = dv.norm() - tm.radius_m;
@@ -612,7 +652,7 @@ struct Extractor {
         info.noalias() += n * n.transpose();
       }
     }
-    const double dof = std::max(1.0, static_cast<double>(idx.size()) - 3.0);
+    const double dof = std::max(1.0, static_cast<double>(out.points_B.size()) - 3.0);
     const double inflation = std::max(1.0, chi2 / dof);
     Eigen::FullPivLU<Eigen::Matrix3d> lu(info);
     out.cov_B_m2 = lu.isInvertible() ? Eigen::Matrix3d(sigma * sigma * inflation * lu.inverse())
@@ -629,10 +669,10 @@ struct Extractor {
     out.reason = NoFixReason::kNone;
     out.detail.clear();
     std::array<uint64_t, kMaxUnits> mask{};
-    for (uint32_t i : idx) {
-      const size_t u = w.cand_unit_[i] % kMaxUnits;
+    for (size_t k = 0; k < out.points_B.size(); ++k) {
+      const size_t u = out.point_unit[k] % kMaxUnits;
       ++out.units[u].points;
-      mask[u] |= uint64_t{1} << (w.cand_ring_[i] % 64);
+      mask[u] |= uint64_t{1} << (w.fit_ring_[k] % 64);
     }
     out.rings_total = 0;
     for (size_t u = 0; u < kMaxUnits; ++u) {
@@ -665,6 +705,8 @@ struct Extractor {
     w.arcs_.clear();
     w.gated_B_.clear();
     w.gated_t_.clear();
+    w.gated_unit_.clear();
+    w.gated_ring_.clear();
     for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u)
       if (f.units[u].revolution != nullptr) t_ref = std::max(t_ref, f.units[u].revolution->t_end_s);
     compensate = refined && p.motion_compensation && f.motion.has_value();

@@ -55,6 +55,8 @@ class ExtractionWorkspace {
   GridScratch grid_;
   std::vector<Eigen::Vector3d> gated_B_;  ///< every gated point, for the surroundings test
   std::vector<double> gated_t_;           ///< its time
+  std::vector<uint8_t> gated_unit_, gated_ring_;
+  std::vector<uint8_t> fit_ring_;
   /// Elevation of each (unit, ring) seen in the frame, radians; NaN when the ring has no point.
   std::array<std::array<float, 64>, kMaxUnits> ring_elevation_{};
   // Per-cluster fit scratch.
