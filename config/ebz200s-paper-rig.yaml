@@ -130,7 +130,7 @@ fusion:
   ins_timeout_s: 0.5              # no INS sample this long: INS lost, flagged
   gyro_noise_dps_per_sqrt_hz: 0.001       # strapdown: gyro white noise
   accel_noise_mps2_per_sqrt_hz: 0.0005    # strapdown: accelerometer white noise
-  gyro_bias_sigma_dps: 0.01       # strapdown: initial gyro bias std
+  gyro_bias_sigma_dps: 0.002      # strapdown: initial gyro bias std
   accel_bias_walk_mps2_per_sqrt_s: 0.00001  # strapdown: accelerometer bias instability
   gyro_bias_walk_dps_per_sqrt_s: 0.00001    # strapdown: gyro bias instability
   zupt_speed_mps: 0.005           # strapdown: below this the machine stands still

@@ -25,7 +25,7 @@ struct FilterParams {
   // Strapdown mode (raw IMU).
   double gyro_noise_dps_per_sqrt_hz = 0.001;
   double accel_noise_mps2_per_sqrt_hz = 0.0005;
-  double gyro_bias_sigma_dps = 0.01;
+  double gyro_bias_sigma_dps = 0.002;
   double accel_bias_walk_mps2_per_sqrt_s = 1e-5;  ///< strapdown: accelerometer bias instability
   double gyro_bias_walk_dps_per_sqrt_s = 1e-5;    ///< strapdown: gyro bias instability
   double zupt_speed_mps = 0.005;           ///< below this (from the INS) the machine stands still

@@ -22,6 +22,8 @@ constexpr double kAnchorMaxStdM = 0.1;
 constexpr double kMaxAttitudeAgeS = 0.2;
 /// A fix may wait this long for the navigation solution to reach its time.
 constexpr double kMaxDeferS = 0.25;
+/// Consecutive gate rejections (1 s of fixes at 10 Hz) after which the gate opens for one fix.
+constexpr int kReopenGateAfterRejections = 10;
 /// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
 constexpr double kGravityCalibrationS = 1.0;
 
@@ -384,8 +386,10 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   }
   rec.std_m = R_T.diagonal().cwiseSqrt();
 
-  // The first fix is not gated: the INS alone may be tens of centimetres off.
-  const double gate = any_fix_ ? params_.gate_chi2 : 0.0;
+  // The first fix is not gated: the INS alone may be tens of centimetres off. After a run of
+  // rejections the estimate, not the fixes, is the likely culprit: the gate opens for one fix.
+  const bool reopen = consecutive_rejections_ >= kReopenGateAfterRejections;
+  const double gate = any_fix_ && !reopen ? params_.gate_chi2 : 0.0;
   bool accepted = false;
   switch (params_.mode) {
     case FilterMode::kPaper: {
@@ -415,6 +419,8 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
       break;
     }
   }
+  if (accepted && reopen) ++counters_.gate_reopened;
+  consecutive_rejections_ = rec.outcome == FixOutcome::kRejectedGate ? consecutive_rejections_ + 1 : 0;
   if (accepted) {
     ++counters_.fixes_accepted;
     any_fix_ = true;
