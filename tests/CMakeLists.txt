@@ -18,7 +18,7 @@ function(rhpos_add_test name)
   endif()
 endfunction()
 
-foreach(sub config fusion perception lidar ins outputs simulator tools daemon systemd)
+foreach(sub config fusion perception lidar ins outputs simulator tools daemon systemd faults)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()

@@ -144,6 +144,10 @@ void define_common(ScenarioParams& p) {
   p.define("lookalike_y_m", 2.0, "its centre y in T, m");
   p.define("lookalike_z_m", -0.35, "its centre z in T, m");
   p.define("lookalike_radius_m", 0.14, "its radius, m");
+  p.define("lookalike_start_s", 0, "the look-alike appears, s");
+  p.define("lookalike_end_s", 1e9, "the look-alike is taken away, s");
+  p.define("occlusion_start_s", 0, "a cover hides the first target from this time, s");
+  p.define("occlusion_end_s", 0, "until this time, s (end <= start: never hidden)");
   p.define("person", 0, "a person standing between machine and target (0/1)");
   p.define("person_x_m", 1.0, "where the person stands, x in T, m");
   p.define("person_y_m", 1.0, "where the person stands, y in T, m");
@@ -394,7 +398,18 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
     s.centre_m = {p.get("lookalike_x_m"), p.get("lookalike_y_m"), p.get("lookalike_z_m")};
     s.radius_m = p.get("lookalike_radius_m");
     s.material = Material::kLookAlike;
+    s.t_on_s = p.get("lookalike_start_s");
+    s.t_off_s = p.get("lookalike_end_s");
     w.spheres.push_back(s);
+  }
+  if (p.get("occlusion_end_s") > p.get("occlusion_start_s")) {
+    // A tarpaulin hung over the first target: a 0.8 m ball of rock, no sphere the size of a target.
+    Sphere cover;
+    cover.radius_m = 0.4;
+    cover.material = Material::kRock;
+    cover.t_on_s = p.get("occlusion_start_s");
+    cover.t_off_s = p.get("occlusion_end_s");
+    w.spheres.push_back(cover);
   }
   if (p.flag("person"))
     w.add_person(p.get("person_x_m"), p.get("person_y_m"), p.get("person_start_s"), p.get("person_end_s"));
