@@ -6,7 +6,12 @@
 
 namespace rhpos::fusion {
 
-DelayedFixFilter::DelayedFixFilter(const FilterParams& params) : params_(params), filter_(params) {}
+DelayedFixFilter::DelayedFixFilter(const FilterParams& params) : params_(params), filter_(params) {
+  // The history spans history_s of INS steps; sized for 400 Hz so steady state never allocates.
+  const size_t steps = static_cast<size_t>(params.history_s * 400.0) + 16;
+  nodes_.reserve(steps);
+  fixes_.reserve(static_cast<size_t>(params.history_s * 40.0) + 16);
+}
 
 void DelayedFixFilter::reset() {
   filter_.reset();

@@ -5,10 +5,10 @@
 /// re-predicting through the kept steps (and re-applying any later fixes).
 
 #include <cstdint>
-#include <deque>
 
 #include <Eigen/Core>
 
+#include "fusion/history_buffer.hpp"
 #include "fusion/position_eskf.hpp"
 
 namespace rhpos::fusion {
@@ -58,8 +58,8 @@ class DelayedFixFilter {
   PositionEskf filter_;
   bool started_ = false;
   double t_now_s_ = 0;
-  std::deque<Node> nodes_;     ///< state after all fixes up to and including its time
-  std::deque<KeptFix> fixes_;  ///< accepted fixes inside the history, by time
+  HistoryBuffer<Node> nodes_;     ///< state after all fixes up to and including its time
+  HistoryBuffer<KeptFix> fixes_;  ///< accepted fixes inside the history, by time
 };
 
 }  // namespace rhpos::fusion

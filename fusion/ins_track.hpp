@@ -2,11 +2,12 @@
 /// The recent INS solution in the tunnel frame, so that a LiDAR fix meets the INS interpolated to
 /// the fix's own time, never "the latest sample" (frames.md, Time).
 
-#include <deque>
 #include <optional>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+
+#include "fusion/history_buffer.hpp"
 
 namespace rhpos::fusion {
 
@@ -20,7 +21,8 @@ struct InsState {
 
 class InsTrack {
  public:
-  explicit InsTrack(double keep_s = 2.0) : keep_s_(keep_s) {}
+  /// Sized for `keep_s` of samples at up to 400 Hz, so steady state never allocates.
+  explicit InsTrack(double keep_s = 2.0) : keep_s_(keep_s) { samples_.reserve(static_cast<size_t>(keep_s * 400.0) + 16); }
   /// Appends a sample; samples not newer than the last are ignored (returns false).
   bool push(const InsState& s);
   /// Position linear, attitude slerp between the two samples around t; nullopt outside the kept span
@@ -32,7 +34,7 @@ class InsTrack {
 
  private:
   double keep_s_;
-  std::deque<InsState> samples_;
+  HistoryBuffer<InsState> samples_;
 };
 
 }  // namespace rhpos::fusion

@@ -22,6 +22,7 @@ constexpr double kAnchorMaxStdM = 0.1;
 constexpr double kMaxAttitudeAgeS = 0.2;
 /// A fix may wait this long for the navigation solution to reach its time.
 constexpr double kMaxDeferS = 0.25;
+constexpr size_t kDeferredFixPoints = 4096;
 /// Consecutive gate rejections (1 s of fixes at 10 Hz) after which the gate opens for one fix.
 constexpr int kReopenGateAfterRejections = 10;
 /// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
@@ -48,6 +49,13 @@ Localizer::Localizer(const config::Config& config)
     targets.push_back({t.id, tunnel_.p_T_from_lla(t.latitude_deg, t.longitude_deg, t.altitude_m)});
   if (targets.empty()) targets.push_back({0, Eigen::Vector3d::Zero()});
   targets_ = TargetSet(std::move(targets), params_.handover_relax_mps);
+  // Deferred fixes are copied into these slots; room for any fix up front keeps the data path free
+  // of allocations (a 30 cm sphere at 3 m carries well under a thousand returns of three units).
+  for (DeferredFix& d : deferred_) {
+    d.fix.points_B.reserve(kDeferredFixPoints);
+    d.fix.point_unit.reserve(kDeferredFixPoints);
+    d.fix.detail.reserve(256);
+  }
   R_I_B_ = rotation_from_ypr(ypr(config.ins.extrinsics.rotation_deg));
   lever_B_m_ = vec(config.ins.extrinsics.position_m);
   ref_B_m_ = vec(config.body.reference_point_m);
@@ -301,20 +309,23 @@ void Localizer::maybe_run_frame(int trigger_unit) {
 }
 
 void Localizer::apply_deferred(double t_nav_s) {
-  if (deferred_.empty()) return;
-  std::vector<std::pair<perception::TargetFix, double>> ready;
-  for (auto it = deferred_.begin(); it != deferred_.end();) {
-    if (it->first.t_s <= t_nav_s) {
-      ready.push_back(std::move(*it));
-      it = deferred_.erase(it);
-    } else if (t_nav_s - it->second > kMaxDeferS) {
-      ++counters_.fixes_without_ins;  // the INS stopped: the fix cannot be placed in time
-      it = deferred_.erase(it);
-    } else {
-      ++it;
+  for (;;) {
+    // The oldest deferred fix whose time the navigation solution has reached, or one that waited
+    // too long (the INS stopped: it cannot be placed in time).
+    DeferredFix* next = nullptr;
+    for (DeferredFix& d : deferred_) {
+      if (!d.used) continue;
+      if (d.fix.t_s > t_nav_s && t_nav_s - d.t_arrival_s > kMaxDeferS) {
+        ++counters_.fixes_without_ins;
+        d.used = false;
+        continue;
+      }
+      if (d.fix.t_s <= t_nav_s && (!next || d.order < next->order)) next = &d;
     }
+    if (!next) return;
+    next->used = false;  // process_fix will not defer it again: its time is reached
+    process_fix(next->fix, std::max(next->t_arrival_s, t_nav_s));
   }
-  for (const auto& [fix, t_arrival] : ready) process_fix(fix, std::max(t_arrival, t_nav_s));
 }
 
 void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
@@ -323,7 +334,19 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
     const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
     const InsState* last = track.latest();
     if (last && fix.t_s > last->t_s && fix.t_s - last->t_s <= kMaxDeferS) {
-      deferred_.emplace_back(fix, t_now_s);
+      DeferredFix* slot = nullptr;
+      for (DeferredFix& d : deferred_)
+        if (!d.used && (!slot || d.order < slot->order)) slot = &d;
+      if (!slot) {
+        // Every slot waits for the INS: the oldest one gives way (it is the least likely to be placed).
+        for (DeferredFix& d : deferred_)
+          if (!slot || d.order < slot->order) slot = &d;
+        ++counters_.fixes_without_ins;
+      }
+      slot->fix = fix;
+      slot->t_arrival_s = t_now_s;
+      slot->order = ++deferred_order_;
+      slot->used = true;
       return;
     }
   }

@@ -148,8 +148,16 @@ class Localizer {
   bool any_fix_ = false;
   int consecutive_rejections_ = 0;
   std::optional<InsSample> last_attitude_;
-  /// Fixes describing a time the INS (or the strapdown solution) has not reached yet.
-  std::vector<std::pair<perception::TargetFix, double>> deferred_;
+  /// Fixes describing a time the INS (or the strapdown solution) has not reached yet. A fixed pool
+  /// whose slots are copy-assigned, so their point buffers are reused: deferring never allocates.
+  struct DeferredFix {
+    bool used = false;
+    uint64_t order = 0;  ///< arrival order: deferred fixes are applied in the order they came
+    double t_arrival_s = 0;
+    perception::TargetFix fix;
+  };
+  std::array<DeferredFix, 8> deferred_{};
+  uint64_t deferred_order_ = 0;
   void apply_deferred(double t_nav_s);
   // Strapdown: gravity measured at rest over the first second after seeding.
   bool gravity_calibrated_ = false;

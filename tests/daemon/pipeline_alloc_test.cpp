@@ -89,10 +89,12 @@ TEST(PipelineAllocations, NoHeapAllocationOnTheDataPathInSteadyState) {
   localizer_allocations = localizer;
 }
 
-// fusion::DelayedFixFilter keeps its history in a std::deque whose nodes (a 12x12 covariance each)
-// are larger than a deque block, so every INS sample allocates one; enable this once the history is
-// a preallocated ring. The figure is printed by the test above.
-TEST(PipelineAllocations, DISABLED_LocalizerDoesNotAllocateInSteadyState) { EXPECT_EQ(localizer_allocations, 0u); }
+// The filter and INS histories are preallocated (fusion/history_buffer.hpp), deferred fixes reuse
+// fixed slots, perception reuses its workspace: nothing is allocated per INS sample or revolution.
+// Perception's clustering scratch may still grow a few times to a new high-water mark when a larger
+// cluster than any before appears; one allocation per frame would show as hundreds here. The figure
+// is printed by the test above.
+TEST(PipelineAllocations, LocalizerDoesNotAllocateInSteadyState) { EXPECT_LE(localizer_allocations, 8u); }
 
 }  // namespace
 }  // namespace rhpos::daemon
