@@ -207,6 +207,15 @@ void Pipeline::Impl::localizer_thread() {
   awaiting_pose.reserve(64);
   modbus::Command command;
   uint64_t processed = 0;
+  // Poses come from INS samples. When the INS falls silent the outputs must not keep showing the
+  // last fused-valid pose: past the INS timeout it is republished at the INS rate, flagged degraded
+  // and no longer valid, so the heartbeat keeps advancing and the status tells the truth.
+  const int64_t ins_silence_ns = static_cast<int64_t>(config.ins.timeout_s * 1e9);
+  const int64_t stale_period_ns = static_cast<int64_t>(1e9 / config.ins.expected_rate_hz);
+  uint64_t published = 0;  ///< output sequence: every stored pose, fresh or stale (the heartbeat)
+  fusion::FusedPose last_pose;
+  bool have_pose = false;
+  int64_t last_fresh_ns = 0, last_publish_ns = 0;
   int64_t last_ins_read_ns = 0;  ///< read time of the newest INS message fed
   auto feed_ins = [&](const InsMessage& msg) {
     if (msg.imu)
@@ -268,12 +277,27 @@ void Pipeline::Impl::localizer_thread() {
       }
     }
     if (!poses_out.empty()) {
-      latest.store(poses_out.back());
+      last_pose = poses_out.back();
+      last_pose.sequence = ++published;
+      have_pose = true;
+      latest.store(last_pose);
       poses.fetch_add(poses_out.size(), std::memory_order_relaxed);
       // The first pose published after a revolution went in is the one that includes it.
       const int64_t now_ns = monotonic_ns();
+      last_fresh_ns = last_publish_ns = now_ns;
       for (const int64_t rx_ns : awaiting_pose) latency.record(now_ns - rx_ns);
       awaiting_pose.clear();
+    } else if (have_pose) {
+      const int64_t now_ns = monotonic_ns();
+      if (now_ns - last_fresh_ns > ins_silence_ns && now_ns - last_publish_ns >= stale_period_ns) {
+        fusion::FusedPose stale = last_pose;
+        stale.status &= ~(fusion::kStatusFusedValid | fusion::kStatusInsOk | fusion::kStatusLidarFixFresh);
+        stale.status |= fusion::kStatusDegraded;
+        if (stale.fix_age_s >= 0) stale.fix_age_s += static_cast<double>(now_ns - last_fresh_ns) * 1e-9;
+        stale.sequence = ++published;
+        latest.store(stale);
+        last_publish_ns = now_ns;
+      }
     }
     if (!worked) {
       // Nothing to do: wait briefly. Producers do not signal (that would cost them a syscall per
