@@ -12,6 +12,20 @@ if(RHPOS_BENCHMARKS)
   if(benchmark_FOUND)
     add_executable(perception_benchmark extraction_benchmark.cpp)
     target_link_libraries(perception_benchmark PRIVATE rhpos_perception rhpos_perception_testing benchmark::benchmark)
+
+    # Optional: PCL's RANSAC sphere on the same gated clouds (Debian libpcl-dev; not in CI).
+    # PCL's config prints a status line per library it finds, QUIET or not: keep configure quiet.
+    block(PROPAGATE PCL_FOUND PCL_INCLUDE_DIRS)
+      set(CMAKE_MESSAGE_LOG_LEVEL NOTICE)
+      find_package(PCL QUIET COMPONENTS common sample_consensus segmentation)
+    endblock()
+    if(PCL_FOUND AND TARGET pcl_segmentation)
+      add_executable(perception_pcl_benchmark pcl_comparison_benchmark.cpp)
+      # SYSTEM: PCL's headers do not build warning-free under -Wall -Wextra -Wpedantic -Werror.
+      target_include_directories(perception_pcl_benchmark SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+      target_link_libraries(perception_pcl_benchmark PRIVATE rhpos_perception rhpos_perception_testing
+                            pcl_common pcl_sample_consensus pcl_segmentation benchmark::benchmark)
+    endif()
   endif()
 endif()
 
