@@ -12,7 +12,7 @@
 namespace rhpos::daemon::alloc_probe {
 
 /// Which data-path thread an allocation was counted for.
-enum Role : int { kNone = 0, kLidar = 1, kIns = 2, kLocalizer = 3, kOther = 4, kRoles = 5 };
+enum Role : int { kNone = 0, kLidar = 1, kIns = 2, kPerception = 3, kFusion = 4, kOther = 5, kRoles = 6 };
 
 /// Marks the calling thread as a data-path thread whose allocations are counted (kNone: not).
 void count_this_thread(Role role);

@@ -105,7 +105,7 @@ std::string format_health_json(const Health& h) {
        ",\"errors\":" + std::to_string(h.ins_errors) + ",\"dropped\":" + std::to_string(h.ins_dropped) +
        ",\"lost\":" + (h.ins_lost ? "true" : "false") + "}";
   j += ",\"fixes\":{\"rate_hz\":" + json_number(h.fix_rate_hz) + ",\"count\":" + std::to_string(h.fixes) +
-       ",\"rejected\":" + std::to_string(h.fixes_rejected) +
+       ",\"rejected\":" + std::to_string(h.fixes_rejected) + ",\"dropped\":" + std::to_string(h.fixes_dropped) +
        ",\"last_fix_age_s\":" + (h.last_fix_age_s < 0 ? std::string("null") : json_number(h.last_fix_age_s)) + "}";
   const auto& p = h.pose;
   j += ",\"filter_mode\":" + json_string(filter_mode_name(p.status, h.poses));

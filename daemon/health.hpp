@@ -42,6 +42,7 @@ struct Health {
   uint64_t can_errors = 0;
   bool can_enabled = false;
   uint64_t ins_dropped = 0;       ///< INS samples refused by a full queue
+  uint64_t fixes_dropped = 0;     ///< fixes refused by a full queue to the fusion thread
   uint64_t data_path_allocations = 0;  ///< counted only when a malloc hook is linked
   std::string realtime = "off";   ///< "granted", "partial", "not granted" or "off"
 };

@@ -31,6 +31,10 @@ constexpr size_t kRevolutionSlots = 4;
 /// INS samples waiting: 1.3 s at 200 Hz, far beyond any stall the localizer thread has.
 constexpr size_t kInsSlots = 256;
 constexpr size_t kCommandSlots = 16;
+/// Fixes waiting for the fusion thread: it takes one in microseconds, so a few cover any stall.
+constexpr size_t kFixSlots = 8;
+/// Room for any fix's points: a 30 cm sphere at 3 m carries well under a thousand returns.
+constexpr size_t kFixPointsReserve = 4096;
 /// Points a revolution buffer is reserved for: 16 lasers x 2 firings x 12 blocks x ~90 packets, dual.
 constexpr size_t kRevolutionPointsReserve = 16 * 2 * 12 * 90 * 2;
 
@@ -39,6 +43,51 @@ struct RevolutionFrame {
   perception::Revolution revolution;
   int64_t last_packet_rx_ns = 0;
 };
+
+/// A fix on its way from perception to fusion.
+struct FixMessage {
+  perception::TargetFix fix;
+  double t_trigger_s = 0;        ///< end of the revolution that completed the frame (sensor time)
+  int64_t last_packet_rx_ns = 0; ///< when its last packet arrived (the latency's start)
+};
+
+/// The motion prior as plain words for the seqlock (Eigen types are not trivially copyable).
+struct PriorWords {
+  bool valid = false, located = false;
+  double t_s = 0;
+  double p_T_B_m[3] = {}, q_T_B_wxyz[4] = {1, 0, 0, 0}, v_T_mps[3] = {}, rate_B_radps[3] = {}, target_T_m[3] = {};
+};
+
+PriorWords to_words(const fusion::MotionPrior& m) {
+  PriorWords w;
+  w.valid = m.valid;
+  w.located = m.located;
+  w.t_s = m.state.t_s;
+  for (int i = 0; i < 3; ++i) {
+    w.p_T_B_m[i] = m.state.p_T_B_m[i];
+    w.v_T_mps[i] = m.state.v_T_mps[i];
+    w.rate_B_radps[i] = m.angular_rate_B_radps[i];
+    w.target_T_m[i] = m.target_T_m[i];
+  }
+  w.q_T_B_wxyz[0] = m.state.q_T_B.w();
+  w.q_T_B_wxyz[1] = m.state.q_T_B.x();
+  w.q_T_B_wxyz[2] = m.state.q_T_B.y();
+  w.q_T_B_wxyz[3] = m.state.q_T_B.z();
+  return w;
+}
+
+fusion::MotionPrior from_words(const PriorWords& w) {
+  fusion::MotionPrior m;
+  m.valid = w.valid;
+  m.located = w.located;
+  m.state.t_s = w.t_s;
+  m.state.p_T_B_m = Eigen::Vector3d(w.p_T_B_m[0], w.p_T_B_m[1], w.p_T_B_m[2]);
+  m.state.v_T_mps = Eigen::Vector3d(w.v_T_mps[0], w.v_T_mps[1], w.v_T_mps[2]);
+  m.state.q_T_B = Eigen::Quaterniond(w.q_T_B_wxyz[0], w.q_T_B_wxyz[1], w.q_T_B_wxyz[2], w.q_T_B_wxyz[3]);
+  m.angular_rate_B_radps = Eigen::Vector3d(w.rate_B_radps[0], w.rate_B_radps[1], w.rate_B_radps[2]);
+  m.target_T_m = Eigen::Vector3d(w.target_T_m[0], w.target_T_m[1], w.target_T_m[2]);
+  return m;
+}
 
 struct InsMessage {
   int64_t read_ns = 0;  ///< when the INS thread had it (the stamp can be earlier: wire time)
@@ -49,17 +98,28 @@ struct InsMessage {
 
 int64_t to_ns(double t_s) { return static_cast<int64_t>(std::llround(t_s * 1e9)); }
 
-/// Wakes a thread blocked in poll() at stop.
+/// An eventfd: wakes a thread blocked in poll() (at stop, or when its input has arrived). Signalling
+/// is one write(2), no lock; the consumer waits in wait() instead of polling its queues.
 class Wakeup {
  public:
   Wakeup() : fd_(eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC)) {}
   ~Wakeup() {
     if (fd_ >= 0) close(fd_);
   }
+  Wakeup(const Wakeup&) = delete;
+  Wakeup& operator=(const Wakeup&) = delete;
   int fd() const { return fd_; }
   void signal() const {
     const uint64_t one = 1;
     [[maybe_unused]] const ssize_t n = write(fd_, &one, sizeof(one));
+  }
+  /// Waits until signalled or `timeout_ms` passed, and clears the signal.
+  void wait(int timeout_ms) const {
+    pollfd p{fd_, POLLIN, 0};
+    if (poll(&p, 1, timeout_ms) > 0) {
+      uint64_t n = 0;
+      [[maybe_unused]] const ssize_t r = read(fd_, &n, sizeof(n));
+    }
   }
 
  private:
@@ -69,7 +129,12 @@ class Wakeup {
 }  // namespace
 
 struct Pipeline::Impl {
-  explicit Impl(const config::Config& c) : config(c), localizer(c) {
+  explicit Impl(const config::Config& c) : config(c), perception(c), localizer(c) {
+    fix_queue.for_each_slot([](FixMessage& m) {
+      m.fix.points_B.reserve(kFixPointsReserve);
+      m.fix.point_unit.reserve(kFixPointsReserve);
+      m.fix.detail.reserve(256);
+    });
     for (size_t i = 0; i < c.lidar.units.size(); ++i) {
       decoders.push_back(std::make_unique<lidar::UnitDecoder>(c.lidar.units[i], static_cast<int>(i),
                                                               c.logging.repeat_interval_s));
@@ -101,14 +166,23 @@ struct Pipeline::Impl {
   std::atomic<int64_t> last_ins_rx_ns{0};
   Heartbeat ins_beat;
 
-  // Localizer thread (perception and the filter: the code `rhpos replay` runs).
+  // Perception thread: revolutions -> fixes, with the prior the fusion thread last published.
+  fusion::PerceptionStage perception;
+  Seqlock<PriorWords> prior;
+  SpscQueue<FixMessage, kFixSlots> fix_queue;
+  Wakeup perception_wake;  ///< a revolution is queued
+  std::atomic<uint64_t> frames{0}, fixes_found{0}, fixes_lost{0};
+  Heartbeat perception_beat;
+
+  // Fusion thread: INS samples and fixes -> the filter -> the latest pose (the code `rhpos replay` runs).
   fusion::Localizer localizer;
   SpscQueue<modbus::Command, kCommandSlots> commands;
+  Wakeup fusion_wake;  ///< an INS sample or a fix is queued
   Seqlock<fusion::FusedPose> latest;
   LatencyHistogram latency;
-  std::atomic<uint64_t> fixes{0}, fixes_rejected{0}, poses{0}, frames{0};
+  std::atomic<uint64_t> fixes{0}, fixes_rejected{0}, poses{0};
   std::atomic<double> last_fix_t_s{-1};
-  Heartbeat localizer_beat;
+  Heartbeat fusion_beat;
 
   // Outputs.
   std::unique_ptr<modbus::Server> modbus_server;
@@ -133,7 +207,8 @@ struct Pipeline::Impl {
 
   void lidar_thread();
   void ins_thread();
-  void localizer_thread();
+  void perception_thread();
+  void fusion_thread();
   void modbus_thread();
   void can_thread();
   bool pose_for_output(fusion::FusedPose& out) const {
@@ -163,6 +238,7 @@ void Pipeline::Impl::lidar_thread() {
       f.last_packet_rx_ns = rx_ns;
     });
     if (!ok) revolutions_refused_total.fetch_add(1, std::memory_order_relaxed);
+    perception_wake.signal();
     if (++closed == kWarmupFrames * receivers.size()) alloc_probe::count_this_thread(alloc_probe::kLidar);
   };
   while (!stop.load(std::memory_order_relaxed)) {
@@ -187,74 +263,105 @@ void Pipeline::Impl::lidar_thread() {
   alloc_probe::count_this_thread(alloc_probe::kNone);
 }
 
-void Pipeline::Impl::localizer_thread() {
-  note_realtime(apply_thread_realtime(config.realtime.perception, "rhpos-localize"), "localizer");
-  // Inputs go to the localizer in receive-time order, as `rhpos replay` feeds a recording: a
-  // revolution waits until the INS thread has read a sample after its last packet (so every sample
-  // received before it is in), or at most two INS periods. Poses come out at INS samples, so the
-  // wait adds nothing to the pose latency.
-  const int64_t hold_ns = static_cast<int64_t>(std::max(0.02, 2.0 / config.ins.expected_rate_hz) * 1e9);
+void Pipeline::Impl::perception_thread() {
+  note_realtime(apply_thread_realtime(config.realtime.perception, "rhpos-percept"), "perception");
+  // The newest revolution of each unit, oldest first, so a frame meets its units in arrival order.
+  // On overload the queue drops the oldest revolution (counted): perception never falls behind.
   std::vector<RevolutionFrame> current(revolutions.size());
   std::vector<bool> held(revolutions.size(), false);
   for (auto& f : current) f.revolution.points.reserve(kRevolutionPointsReserve);
+  uint64_t processed = 0;
+  while (!stop.load(std::memory_order_relaxed)) {
+    perception_beat.beat();
+    for (size_t u = 0; u < revolutions.size(); ++u) {
+      uint64_t skipped = 0;
+      if (!held[u] && revolutions[u]->pop_newest_swap(current[u], skipped)) held[u] = true;
+    }
+    size_t next = revolutions.size();
+    for (size_t u = 0; u < revolutions.size(); ++u)
+      if (held[u] && (next == revolutions.size() || current[u].last_packet_rx_ns < current[next].last_packet_rx_ns))
+        next = u;
+    if (next == revolutions.size()) {
+      perception_wake.wait(kPollMs);
+      continue;
+    }
+    held[next] = false;
+    const fusion::MotionPrior motion = from_words(prior.load());
+    const perception::TargetFix* fix = perception.on_revolution(current[next].revolution, motion);
+    frames.fetch_add(1, std::memory_order_relaxed);
+    if (fix) {
+      fixes_found.fetch_add(1, std::memory_order_relaxed);
+      const double t_trigger = perception.last_trigger_s();
+      const int64_t rx_ns = current[next].last_packet_rx_ns;
+      // Copy-assigned into the slot's reserved buffers: no allocation.
+      if (fix_queue.try_emplace([&](FixMessage& m) {
+            m.fix = *fix;
+            m.t_trigger_s = t_trigger;
+            m.last_packet_rx_ns = rx_ns;
+          }))
+        fusion_wake.signal();
+      else
+        fixes_lost.fetch_add(1, std::memory_order_relaxed);
+    }
+    if (++processed == kWarmupFrames) alloc_probe::count_this_thread(alloc_probe::kPerception);
+  }
+  alloc_probe::count_this_thread(alloc_probe::kNone);
+}
+
+void Pipeline::Impl::fusion_thread() {
+  note_realtime(apply_thread_realtime(config.realtime.fusion, "rhpos-fusion"), "fusion");
   std::vector<fusion::FusedPose> poses_out;
   std::vector<fusion::FixRecord> fixes_out;
   std::vector<fusion::InsRecord> ins_out;
   poses_out.reserve(256);
   fixes_out.reserve(64);
   ins_out.reserve(256);
-  std::vector<int64_t> awaiting_pose;  ///< last-packet receive times of revolutions not yet in a pose
-  awaiting_pose.reserve(64);
   modbus::Command command;
-  uint64_t processed = 0;
-  // Poses come from INS samples. When the INS falls silent the outputs must not keep showing the
-  // last fused-valid pose: past the INS timeout it is republished at the INS rate, flagged degraded
-  // and no longer valid, so the heartbeat keeps advancing and the status tells the truth.
+  uint64_t warm = 0;
+  // Poses come from INS samples, and right after each fix. When the INS falls silent the outputs
+  // must not keep showing the last fused-valid pose: past the INS timeout it is republished at the
+  // INS rate, flagged degraded and no longer valid, so the heartbeat keeps advancing and the status
+  // tells the truth.
   const int64_t ins_silence_ns = static_cast<int64_t>(config.ins.timeout_s * 1e9);
   const int64_t stale_period_ns = static_cast<int64_t>(1e9 / config.ins.expected_rate_hz);
   uint64_t published = 0;  ///< output sequence: every stored pose, fresh or stale (the heartbeat)
   fusion::FusedPose last_pose;
   bool have_pose = false;
   int64_t last_fresh_ns = 0, last_publish_ns = 0;
-  int64_t last_ins_read_ns = 0;  ///< read time of the newest INS message fed
-  auto feed_ins = [&](const InsMessage& msg) {
-    if (msg.imu)
-      localizer.on_imu(msg.imu_sample);
-    else
-      localizer.on_ins(msg.nav);
-    last_ins_read_ns = msg.read_ns;
+  auto store = [&](const fusion::FusedPose& p, int64_t now_ns) {
+    last_pose = p;
+    last_pose.sequence = ++published;
+    have_pose = true;
+    latest.store(last_pose);
+    last_publish_ns = now_ns;
   };
   while (!stop.load(std::memory_order_relaxed)) {
-    localizer_beat.beat();
+    fusion_beat.beat();
     bool worked = false;
-    for (size_t u = 0; u < revolutions.size(); ++u) {
-      uint64_t skipped = 0;
-      if (!held[u] && revolutions[u]->pop_newest_swap(current[u], skipped)) held[u] = true;
-    }
-    for (;;) {
-      size_t next = revolutions.size();
-      for (size_t u = 0; u < revolutions.size(); ++u)
-        if (held[u] && (next == revolutions.size() || current[u].last_packet_rx_ns < current[next].last_packet_rx_ns))
-          next = u;
-      const int64_t rx_ns = next < revolutions.size() ? current[next].last_packet_rx_ns : INT64_MAX;
-      bool ins_after = false;  // a sample read after the revolution's last packet is here
-      while (const InsMessage* msg = ins_queue.peek()) {
-        if (to_ns(msg->imu ? msg->imu_sample.t_s : msg->nav.t_s) > rx_ns) {
-          ins_after = true;
-          break;
-        }
-        feed_ins(*msg);
-        ins_queue.pop();
-        worked = true;
-      }
-      if (next == revolutions.size()) break;
-      if (!ins_after && last_ins_read_ns <= rx_ns && monotonic_ns() - rx_ns < hold_ns) break;  // INS not in yet
-      if (awaiting_pose.size() < awaiting_pose.capacity()) awaiting_pose.push_back(rx_ns);
-      localizer.on_revolution(std::move(current[next].revolution));
-      held[next] = false;
+    // Samples first: a fix describes a time half a revolution before its last packet, which the
+    // samples already here cover; the filter applies it at its own time either way.
+    while (const InsMessage* msg = ins_queue.peek()) {
+      if (msg->imu)
+        localizer.on_imu(msg->imu_sample);
+      else
+        localizer.on_ins(msg->nav);
+      ins_queue.pop();
       worked = true;
-      frames.fetch_add(1, std::memory_order_relaxed);
-      if (++processed == kWarmupFrames) alloc_probe::count_this_thread(alloc_probe::kLocalizer);
+    }
+    if (worked) prior.store(to_words(localizer.prior()));
+    while (const FixMessage* m = fix_queue.peek()) {
+      localizer.on_fix(m->fix, m->t_trigger_s);
+      const int64_t rx_ns = m->last_packet_rx_ns;
+      fix_queue.pop();
+      worked = true;
+      // The fix goes out now, on the newest sample, not at the next one (while the INS talks).
+      const int64_t now_ns = monotonic_ns();
+      if (now_ns - last_fresh_ns <= ins_silence_ns)
+        if (const std::optional<fusion::FusedPose> p = localizer.pose_now()) {
+          store(*p, now_ns);
+          latency.record(monotonic_ns() - rx_ns);
+        }
+      prior.store(to_words(localizer.prior()));
     }
     while (commands.try_pop(command)) {
       if (command.kind == modbus::Command::Kind::kSelectTarget)
@@ -276,34 +383,23 @@ void Pipeline::Impl::localizer_thread() {
         fixes_rejected.fetch_add(1, std::memory_order_relaxed);
       }
     }
+    const int64_t now_ns = monotonic_ns();
     if (!poses_out.empty()) {
-      last_pose = poses_out.back();
-      last_pose.sequence = ++published;
-      have_pose = true;
-      latest.store(last_pose);
+      store(poses_out.back(), now_ns);
+      last_fresh_ns = now_ns;
       poses.fetch_add(poses_out.size(), std::memory_order_relaxed);
-      // The first pose published after a revolution went in is the one that includes it.
-      const int64_t now_ns = monotonic_ns();
-      last_fresh_ns = last_publish_ns = now_ns;
-      for (const int64_t rx_ns : awaiting_pose) latency.record(now_ns - rx_ns);
-      awaiting_pose.clear();
-    } else if (have_pose) {
-      const int64_t now_ns = monotonic_ns();
-      if (now_ns - last_fresh_ns > ins_silence_ns && now_ns - last_publish_ns >= stale_period_ns) {
-        fusion::FusedPose stale = last_pose;
-        stale.status &= ~(fusion::kStatusFusedValid | fusion::kStatusInsOk | fusion::kStatusLidarFixFresh);
-        stale.status |= fusion::kStatusDegraded;
-        if (stale.fix_age_s >= 0) stale.fix_age_s += static_cast<double>(now_ns - last_fresh_ns) * 1e-9;
-        stale.sequence = ++published;
-        latest.store(stale);
-        last_publish_ns = now_ns;
-      }
+      if (++warm == kWarmupFrames * 20) alloc_probe::count_this_thread(alloc_probe::kFusion);
+    } else if (have_pose && now_ns - last_fresh_ns > ins_silence_ns && now_ns - last_publish_ns >= stale_period_ns) {
+      fusion::FusedPose stale = last_pose;
+      stale.status &= ~(fusion::kStatusFusedValid | fusion::kStatusInsOk | fusion::kStatusLidarFixFresh);
+      stale.status |= fusion::kStatusDegraded;
+      if (stale.fix_age_s >= 0) stale.fix_age_s += static_cast<double>(now_ns - last_fresh_ns) * 1e-9;
+      stale.sequence = ++published;
+      latest.store(stale);
+      last_publish_ns = now_ns;
     }
-    if (!worked) {
-      // Nothing to do: wait briefly. Producers do not signal (that would cost them a syscall per
-      // item); 200 us bounds the added latency.
-      std::this_thread::sleep_for(std::chrono::microseconds(200));
-    }
+    // Nothing queued: sleep until a producer rings, or one INS period (the stale-pose clock).
+    if (!worked) fusion_wake.wait(have_pose ? std::max(1, static_cast<int>(stale_period_ns / 1000000)) : kPollMs);
   }
   alloc_probe::count_this_thread(alloc_probe::kNone);
 }
@@ -349,6 +445,7 @@ bool Pipeline::start(std::string& error) {
       msg.read_ns = monotonic_ns();
       msg.nav = s;
       m.ins_queue.try_push(msg);
+      m.fusion_wake.signal();
       m.ins_samples.fetch_add(1, std::memory_order_relaxed);
       m.last_ins_rx_ns.store(to_ns(s.t_s), std::memory_order_relaxed);
       // Counted from 3 s on: the reader's per-read line buffer has grown to the usual burst by then.
@@ -360,6 +457,7 @@ bool Pipeline::start(std::string& error) {
       msg.imu = true;
       msg.imu_sample = s;
       m.ins_queue.try_push(msg);
+      m.fusion_wake.signal();
     };
     handlers.on_turn = [&m] { m.ins_beat.beat(); };
     if (m.config.ins.transport == config::InsTransport::kModbusTcp) {
@@ -419,12 +517,16 @@ bool Pipeline::start(std::string& error) {
     m.ins_modbus_reader.reset();
     return false;
   }
-  m.beats = {{"lidar", &m.lidar_beat}, {"ins", &m.ins_beat}, {"localizer", &m.localizer_beat}};
+  m.beats = {{"lidar", &m.lidar_beat},
+             {"ins", &m.ins_beat},
+             {"perception", &m.perception_beat},
+             {"fusion", &m.fusion_beat}};
   if (m.modbus_server) m.beats.push_back({"modbus", &m.modbus_beat});
   if (m.can_publisher) m.beats.push_back({"can", &m.can_beat});
   m.threads.emplace_back([&m] { m.lidar_thread(); });
   m.threads.emplace_back([&m] { m.ins_thread(); });
-  m.threads.emplace_back([&m] { m.localizer_thread(); });
+  m.threads.emplace_back([&m] { m.perception_thread(); });
+  m.threads.emplace_back([&m] { m.fusion_thread(); });
   if (m.modbus_server) m.threads.emplace_back([&m] { m.modbus_thread(); });
   if (m.can_publisher) m.threads.emplace_back([&m] { m.can_thread(); });
   running_ = true;
@@ -436,6 +538,8 @@ void Pipeline::stop() {
   auto& m = *impl_;
   m.stop.store(true);
   m.wake.signal();
+  m.perception_wake.signal();
+  m.fusion_wake.signal();
   if (m.modbus_server) m.modbus_server->stop();
   if (m.can_publisher) m.can_publisher->stop();
   for (auto& t : m.threads) t.join();
@@ -475,6 +579,7 @@ Health Pipeline::health() const {
   h.ins_lost = last_ins == 0 || static_cast<double>(monotonic_ns() - last_ins) * 1e-9 > m.config.ins.timeout_s;
   h.ins_dropped = m.ins_queue.refused();
   h.fixes = m.fixes.load();
+  h.fixes_dropped = m.fixes_lost.load();
   h.fixes_rejected = m.fixes_rejected.load();
   h.poses = m.poses.load();
   h.pose = m.latest.load();
@@ -531,6 +636,7 @@ std::string Pipeline::realtime_summary() const {
 
 const Seqlock<fusion::FusedPose>& Pipeline::latest_pose() const { return impl_->latest; }
 const LatencyHistogram& Pipeline::latency() const { return impl_->latency; }
+void Pipeline::reset_latency() { impl_->latency.reset(); }
 uint64_t Pipeline::data_path_frames() const { return impl_->frames.load(); }
 
 }  // namespace rhpos::daemon

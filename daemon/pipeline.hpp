@@ -52,6 +52,8 @@ class Pipeline {
 
   const Seqlock<fusion::FusedPose>& latest_pose() const;
   const LatencyHistogram& latency() const;
+  /// Empties the latency histogram (a measurement window starts).
+  void reset_latency();
   /// Counts data-path allocations from now on (with a malloc hook linked; see alloc_probe).
   uint64_t data_path_frames() const;
 

@@ -8,10 +8,6 @@ namespace rhpos::fusion {
 namespace {
 
 constexpr double kStandardGravityMps2 = 9.80665;  // the "g" of $GTIMU accelerations
-/// A revolution of another unit joins the frame when it ended this close to the trigger.
-constexpr double kFrameJoinS = 0.12;
-/// Without revolutions from the first unit for this long, any unit triggers frames.
-constexpr double kTriggerSilenceS = 0.3;
 /// A fix may describe a time this far past the newest INS sample (the INS is extrapolated).
 constexpr double kMaxInsExtrapolationS = 0.05;
 /// Zero-velocity updates while still, at this interval.
@@ -38,7 +34,7 @@ YprDeg attitude_of(const Eigen::Quaterniond& q_T_B) { return ypr_from_rotation(q
 }  // namespace
 
 Localizer::Localizer(const config::Config& config)
-    : config_(config), params_(config.fusion), tracker_(config.perception), full_(config.fusion),
+    : config_(config), params_(config.fusion), stage_(config), full_(config.fusion),
       paper_(config.fusion), strapdown_(config.fusion, Eigen::Matrix3d::Identity(), 0, 0) {
   const auto& s = config.survey;
   const config::SurveyedTarget origin = s.targets.empty() ? config::SurveyedTarget{} : s.targets.front();
@@ -60,9 +56,6 @@ Localizer::Localizer(const config::Config& config)
   lever_B_m_ = vec(config.ins.extrinsics.position_m);
   ref_B_m_ = vec(config.body.reference_point_m);
   strapdown_ = StrapdownFilter(params_, tunnel_.R_T_N, origin.latitude_deg, origin.altitude_m);
-  units_.resize(config.lidar.units.size());
-  for (const auto& u : config.lidar.units)
-    T_B_L_.push_back(T_B_S_from_extrinsics(vec(u.extrinsics.position_m), ypr(u.extrinsics.rotation_deg)));
   ins_track_ = InsTrack(std::max(2.0, params_.history_s + 1.0));
   nav_track_ = InsTrack(std::max(2.0, params_.history_s + 1.0));
 }
@@ -97,8 +90,8 @@ uint32_t Localizer::status_bits(double t_s) const {
   return st;
 }
 
-void Localizer::publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
-                        const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m) {
+FusedPose Localizer::make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
+                               const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m) const {
   FusedPose p;
   p.t_s = t_s;
   const Eigen::Vector3d r = ref_point(p_T_B, q_T_B);
@@ -118,10 +111,69 @@ void Localizer::publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Q
   p.status = status_bits(t_s);
   p.target_id = targets_.active_id();
   p.fix_age_s = any_fix_ ? t_s - last_fix_applied_s_ : -1;
-  p.sequence = ++sequence_;
-  latest_ = p;
-  poses_.push_back(p);
+  p.sequence = sequence_;
+  return p;
+}
+
+void Localizer::publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
+                        const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m) {
+  ++sequence_;
+  latest_ = make_pose(t_s, p_T_B, q_T_B, v_T, std_m);
+  poses_.push_back(*latest_);
   ++counters_.poses;
+}
+
+std::optional<FusedPose> Localizer::current_pose() const {
+  if (!latest_) return std::nullopt;
+  if (params_.mode == FilterMode::kStrapdown) {
+    const InsState* nav = nav_track_.latest();
+    if (!nav) return std::nullopt;
+    return make_pose(nav->t_s, nav->p_T_B_m, nav->q_T_B, nav->v_T_mps,
+                     strapdown_.P().topLeftCorner<3, 3>().diagonal().cwiseSqrt());
+  }
+  const InsState* ins = ins_track_.latest();
+  if (!ins) return std::nullopt;
+  const PositionEskf& f = params_.mode == FilterMode::kFull ? full_.now() : paper_;
+  return make_pose(ins->t_s, ins->p_T_B_m + f.position_error_m(), ins->q_T_B, ins->v_T_mps + f.velocity_error_mps(),
+                   f.position_cov_m2().diagonal().cwiseSqrt());
+}
+
+std::optional<FusedPose> Localizer::pose_now() const { return current_pose(); }
+
+MotionPrior Localizer::prior() const {
+  MotionPrior m;
+  const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
+  const InsState* last = track.latest();
+  if (!last) return m;
+  m.valid = true;
+  m.located = any_fix_;
+  m.state = *last;
+  if (params_.mode == FilterMode::kFull) {
+    m.state.p_T_B_m += full_.now().position_error_m();
+    m.state.v_T_mps += full_.now().velocity_error_mps();
+  } else if (params_.mode == FilterMode::kPaper) {
+    m.state.p_T_B_m += paper_.position_error_m();
+  }
+  // The turn rate over the last 0.1 s of attitude, in body axes.
+  if (const std::optional<InsState> before = track.at(last->t_s - 0.1, 0.0); before && last->t_s > before->t_s) {
+    const Eigen::AngleAxisd d(before->q_T_B.conjugate() * last->q_T_B);
+    m.angular_rate_B_radps = d.axis() * d.angle() / (last->t_s - before->t_s);
+  }
+  m.target_T_m = targets_.position_T_m(targets_.active());
+  return m;
+}
+
+LocalizerCounters Localizer::counters() const {
+  LocalizerCounters c = counters_;
+  const PerceptionCounters& p = stage_.counters();
+  c.revolutions = p.revolutions;
+  c.revolutions_bad_unit = p.revolutions_bad_unit;
+  c.frames = p.frames;
+  c.frames_without_prior = p.frames_without_prior;
+  c.fixes_found = p.fixes_found;
+  c.fixes_inconsistent = p.fixes_inconsistent;
+  c.no_fix_reason = p.no_fix_reason;
+  return c;
 }
 
 void Localizer::on_ins(const InsSample& sample) {
@@ -232,80 +284,9 @@ void Localizer::on_imu(const ImuSample& sample) {
   publish(sample.t_s, nav.p_T_B_m, nav.q_T_B, nav.v_T_mps, sd);
 }
 
-std::optional<InsState> Localizer::estimate_at(double t_s) const {
-  if (params_.mode == FilterMode::kStrapdown) return nav_track_.at(t_s, kMaxInsExtrapolationS);
-  std::optional<InsState> s = ins_track_.at(t_s, kMaxInsExtrapolationS);
-  if (!s) return s;
-  s->p_T_B_m += params_.mode == FilterMode::kFull ? full_.now().position_error_m() : paper_.position_error_m();
-  return s;
-}
-
 void Localizer::on_revolution(perception::Revolution&& revolution) {
-  ++counters_.revolutions;
-  if (revolution.unit < 0 || static_cast<size_t>(revolution.unit) >= units_.size()) {
-    ++counters_.revolutions_bad_unit;
-    return;
-  }
-  UnitSlot& slot = units_[static_cast<size_t>(revolution.unit)];
-  std::swap(slot.revolution, revolution);
-  slot.fresh = true;
-  if (slot.revolution.unit == 0) last_unit0_s_ = slot.revolution.t_end_s;
-  maybe_run_frame(slot.revolution.unit);
-}
-
-void Localizer::maybe_run_frame(int trigger_unit) {
-  const double t_trigger = units_[static_cast<size_t>(trigger_unit)].revolution.t_end_s;
-  // The first unit is the frame clock; any unit takes over when it falls silent.
-  if (trigger_unit != 0 && t_trigger - last_unit0_s_ < kTriggerSilenceS) return;
-  if (t_trigger - last_trigger_s_ < 0.05) return;
-  last_trigger_s_ = t_trigger;
-  ++counters_.frames;
-
-  scans_.clear();
-  double t_mid_sum = 0;
-  for (size_t i = 0; i < units_.size(); ++i) {
-    UnitSlot& u = units_[i];
-    if (!u.fresh || u.revolution.points.empty() || t_trigger - u.revolution.t_end_s > kFrameJoinS) continue;
-    scans_.push_back({&u.revolution, T_B_L_[i]});
-    t_mid_sum += 0.5 * (u.revolution.t_start_s + u.revolution.t_end_s);
-    u.fresh = false;
-  }
-  if (scans_.empty()) return;
-  const double t_frame = t_mid_sum / static_cast<double>(scans_.size());
-
-  perception::TargetFrame frame;
-  frame.units = scans_;
-  const std::optional<InsState> est = estimate_at(t_frame);
-  if (est) {
-    frame.R_T_B = est->q_T_B.toRotationMatrix();
-    perception::BodyMotion motion;
-    motion.velocity_B_mps = frame.R_T_B.transpose() * est->v_T_mps;
-    const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
-    const std::optional<InsState> before = track.at(t_frame - 0.05, 0.0);
-    const std::optional<InsState> after = track.at(t_frame + 0.05, kMaxInsExtrapolationS);
-    if (before && after && after->t_s > before->t_s) {
-      const Eigen::AngleAxisd d(before->q_T_B.conjugate() * after->q_T_B);
-      motion.angular_rate_B_radps = d.axis() * d.angle() / (after->t_s - before->t_s);
-    }
-    frame.motion = motion;
-    if (use_tracker()) frame.predicted_c_B_m = tracker_.predict(t_frame, frame.R_T_B, est->v_T_mps);
-    if (!frame.predicted_c_B_m && any_fix_)
-      frame.predicted_c_B_m = frame.R_T_B.transpose() * (targets_.position_T_m(targets_.active()) - est->p_T_B_m);
-  } else if (const InsState* last = ins_track_.latest()) {
-    frame.R_T_B = last->q_T_B.toRotationMatrix();
-  }
-  perception::extract_target(frame, config_.target, config_.perception, workspace_, fix_);
-  if (!fix_.valid) {
-    const size_t r = static_cast<size_t>(fix_.reason);
-    if (r < counters_.no_fix_reason.size()) ++counters_.no_fix_reason[r];
-    return;
-  }
-  ++counters_.fixes_found;
-  if (use_tracker() && !tracker_.update(fix_, frame.R_T_B, est ? est->v_T_mps : Eigen::Vector3d::Zero())) {
-    ++counters_.fixes_inconsistent;
-    return;
-  }
-  process_fix(fix_, t_trigger);
+  if (const perception::TargetFix* fix = stage_.on_revolution(revolution, prior()))
+    process_fix(*fix, stage_.last_trigger_s());
 }
 
 void Localizer::apply_deferred(double t_nav_s) {

@@ -1,7 +1,9 @@
 #pragma once
-/// The whole positioning pipeline as one pure, single-threaded object: LiDAR revolutions, INS
-/// samples and raw IMU samples go in, in time order; LiDAR fixes and fused poses (at the INS rate)
-/// come out. The daemon and `rhpos replay` run this same code, so a recorded run replays exactly.
+/// Fusion, pure and single-threaded: INS samples, raw IMU samples and LiDAR fixes go in, in time
+/// order; fused poses (at the INS rate) come out. `rhpos replay` also feeds it revolutions, which it
+/// passes through its own PerceptionStage with its own motion prior; the daemon runs a
+/// PerceptionStage on another thread with the prior this object publishes (prior()) and hands the
+/// fixes to on_fix(). Either way the same code decides, so a recorded run replays what ran.
 ///
 /// Modes (config fusion.mode):
 /// - paper: method.md step 7 as written (errata applied): the 12-state filter discretised at the
@@ -26,14 +28,13 @@
 #include "fusion/frames.hpp"
 #include "fusion/ins_sample.hpp"
 #include "fusion/ins_track.hpp"
+#include "fusion/perception_stage.hpp"
 #include "fusion/pose.hpp"
 #include "fusion/position_eskf.hpp"
 #include "fusion/strapdown.hpp"
 #include "fusion/target_set.hpp"
 #include "perception/scan.hpp"
-#include "perception/target_extraction.hpp"
 #include "perception/target_fix.hpp"
-#include "perception/target_tracker.hpp"
 
 namespace rhpos::fusion {
 
@@ -64,7 +65,7 @@ struct InsRecord {
 struct LocalizerCounters {
   uint64_t ins_samples = 0, ins_unusable = 0, ins_out_of_order = 0;
   uint64_t imu_samples = 0, imu_out_of_order = 0;
-  uint64_t revolutions = 0, revolutions_bad_unit = 0, frames = 0;
+  uint64_t revolutions = 0, revolutions_bad_unit = 0, frames = 0, frames_without_prior = 0;
   uint64_t fixes_found = 0, fixes_accepted = 0, fixes_rejected = 0, fixes_too_old = 0, fixes_without_ins = 0;
   uint64_t fixes_inconsistent = 0;  ///< valid extractions the target tracker refused
   uint64_t gate_reopened = 0;  ///< fixes let through after a run of rejections
@@ -81,10 +82,17 @@ class Localizer {
   void on_ins(const InsSample& sample);
   /// A raw IMU sample. In strapdown mode it publishes a pose.
   void on_imu(const ImuSample& sample);
-  /// A complete revolution of one unit; the localizer keeps it until it has been used in a frame.
+  /// A complete revolution of one unit, through the inline perception stage (replay, tests).
   void on_revolution(perception::Revolution&& revolution);
   /// A fix found elsewhere (perception run by another thread): `t_now_s` is when it reaches fusion.
   void on_fix(const perception::TargetFix& fix, double t_now_s) { process_fix(fix, t_now_s); }
+
+  /// The estimate perception needs, as of the newest sample.
+  MotionPrior prior() const;
+  /// The pose at the newest navigation sample with the filter's current correction: published by
+  /// the daemon right after a fix, so a fix reaches the outputs without waiting for the next sample.
+  /// nullopt before the first pose. Not added to take_poses().
+  std::optional<FusedPose> pose_now() const;
 
   /// Moves out what was produced since the last call (appends to the given vectors).
   void take_poses(std::vector<FusedPose>& out);
@@ -93,28 +101,23 @@ class Localizer {
   /// The newest published pose (nullopt before the first).
   const std::optional<FusedPose>& latest_pose() const { return latest_; }
 
-  const LocalizerCounters& counters() const { return counters_; }
+  /// Fusion's counters, with those of the inline perception stage.
+  LocalizerCounters counters() const;
   FilterMode mode() const { return params_.mode; }
   const TunnelFrame& tunnel() const { return tunnel_; }
   const TargetSet& targets() const { return targets_; }
 
  private:
-  struct UnitSlot {
-    perception::Revolution revolution;
-    bool fresh = false;
-  };
   std::optional<InsState> ins_state_from(const InsSample& s) const;
-  void maybe_run_frame(int trigger_unit);
   void process_fix(const perception::TargetFix& fix, double t_now_s);
   void publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
                const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m);
+  FusedPose make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
+                      const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m) const;
+  /// The pose at the newest navigation state with the current correction (publish and pose_now).
+  std::optional<FusedPose> current_pose() const;
   uint32_t status_bits(double t_s) const;
   Eigen::Vector3d ref_point(const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B) const;
-  /// Body estimate at t (INS corrected by the filter, or the strapdown state), for tracking.
-  std::optional<InsState> estimate_at(double t_s) const;
-  bool use_tracker() const {
-    return config_.perception.mode == perception::PerceptionMode::kRefined && config_.perception.tracking;
-  }
 
   config::Config config_;
   FilterParams params_;
@@ -124,15 +127,7 @@ class Localizer {
   Eigen::Vector3d ref_B_m_ = Eigen::Vector3d::Zero();
   TargetSet targets_;
 
-  // Perception.
-  std::vector<UnitSlot> units_;
-  std::vector<Eigen::Isometry3d> T_B_L_;
-  std::vector<perception::UnitScan> scans_;
-  perception::ExtractionWorkspace workspace_;
-  perception::TargetFix fix_;
-  perception::TargetTracker tracker_;
-  double last_trigger_s_ = -1e300;
-  double last_unit0_s_ = -1e300;
+  PerceptionStage stage_;  ///< perception inline (on_revolution)
 
   // INS and the filters.
   InsTrack ins_track_;   ///< raw INS in T

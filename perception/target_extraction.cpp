@@ -59,6 +59,10 @@ constexpr double kChi2Sigmas = 4.0;
 // A ring whose ray passes this far inside the sphere's outline must hit it: a cap that lacks such
 // rings is a helmet, a partly hidden target or the edge of something larger.
 constexpr double kExpectedRingInset_m = 0.05;
+// The tracking pass keeps the points this far beyond the search radius around the prediction: a
+// ring arc near it may reach two diameters further, the isolation shell and the harvest look past
+// the surface, and the body turns a far point by centimetres over a revolution.
+constexpr double kTrackingBallMargin_m = 0.3;
 
 struct Candidate {
   bool ok = false;
@@ -84,6 +88,9 @@ struct Extractor {
   NoFixReason furthest = NoFixReason::kNoPoints;
   const char* rejection = nullptr;
   bool compensate = false;  ///< bring candidate points to t_ref with the body motion
+  bool ball = false;        ///< tracking pass: only points near the predicted centre
+  Eigen::Vector3f ball_c_B = Eigen::Vector3f::Zero();
+  float ball_r2 = 0;
   double t_ref = 0;         ///< the frame time: end of the latest revolution
 
   /// p_B(t_ref) = exp([w] dt) p_B(t) + v dt with dt = t - t_ref (target_fix.hpp).
@@ -172,6 +179,7 @@ struct Extractor {
     for (size_t i = 0; i < n; ++i) {
       const LidarPoint& q = pts[i];
       if (!(q.range_m >= min_r && q.range_m <= max_r)) continue;
+      if (ball && (R_B_L * Eigen::Vector3f(q.x_m, q.y_m, q.z_m) + t_B_L - ball_c_B).squaredNorm() > ball_r2) continue;
       const float x = R_T_L(0, 0) * q.x_m + R_T_L(0, 1) * q.y_m + R_T_L(0, 2) * q.z_m;
       if (!(x > lo_x && x < hi_x)) continue;
       const float z = R_T_L(2, 0) * q.x_m + R_T_L(2, 1) * q.y_m + R_T_L(2, 2) * q.z_m;
@@ -696,6 +704,48 @@ struct Extractor {
     out.unit_count = static_cast<int>(std::min<size_t>(f.units.size(), kMaxUnits));
     out.points_B.clear();
     out.point_unit.clear();
+    for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u)
+      if (f.units[u].revolution != nullptr) t_ref = std::max(t_ref, f.units[u].revolution->t_end_s);
+    compensate = refined && p.motion_compensation && f.motion.has_value();
+    // Tracking: a first pass over the points near the prediction only (a few thousand of the
+    // frame's ~86,000), which finds the target in almost every frame; the full search follows
+    // only when it does not.
+    if (refined && p.tracking && f.predicted_c_B_m) {
+      ball = true;
+      ball_c_B = f.predicted_c_B_m->cast<float>();
+      const double r = p.tracking_gate_m + 3.0 * tm.radius_m + p.isolation_shell_m + kTrackingBallMargin_m;
+      ball_r2 = static_cast<float>(r * r);
+      gate_all_units();
+      ball = false;
+      out.t_s = t_ref;
+      if (!w.arcs_.empty() && search(true)) {
+        out.from_tracking_gate = true;
+        return;
+      }
+    }
+    gate_all_units();
+    out.t_s = t_ref;
+    if (w.stats.gated_points == 0) {
+      fail(w.stats.input_points == 0 ? NoFixReason::kNoPoints : NoFixReason::kNoRingArcs,
+           w.stats.input_points == 0 ? "no points" : "every point was gated out");
+      return;
+    }
+    if (w.arcs_.empty()) {
+      fail(NoFixReason::kNoRingArcs, "no ring arc with the target's curvature");
+      return;
+    }
+    furthest = std::max(furthest, NoFixReason::kNoRingArcs);
+    if (search(false)) return;
+    if (near_why && near_distance < p.tracking_gate_m + tm.radius_m) {
+      fail(near_reason, near_why);
+      return;
+    }
+    fail(furthest == NoFixReason::kNoRingArcs ? NoFixReason::kNoCluster : furthest,
+         rejection ? rejection : "no candidate");
+  }
+
+  /// Steps 1-3 over every unit of the frame, from an empty candidate set.
+  void gate_all_units() {
     w.stats = {};
     w.cand_p_.clear();
     w.cand_origin_.clear();
@@ -708,32 +758,7 @@ struct Extractor {
     w.gated_unit_.clear();
     w.gated_ring_.clear();
     for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u)
-      if (f.units[u].revolution != nullptr) t_ref = std::max(t_ref, f.units[u].revolution->t_end_s);
-    compensate = refined && p.motion_compensation && f.motion.has_value();
-    for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u)
       if (f.units[u].revolution != nullptr) process_unit(static_cast<int>(u), f.units[u]);
-    out.t_s = t_ref;
-    if (w.stats.gated_points == 0) {
-      fail(w.stats.input_points == 0 ? NoFixReason::kNoPoints : NoFixReason::kNoRingArcs,
-           w.stats.input_points == 0 ? "no points" : "every point was gated out");
-      return;
-    }
-    if (w.arcs_.empty()) {
-      fail(NoFixReason::kNoRingArcs, "no ring arc with the target's curvature");
-      return;
-    }
-    furthest = NoFixReason::kNoRingArcs;
-    if (refined && p.tracking && f.predicted_c_B_m && search(true)) {
-      out.from_tracking_gate = true;
-      return;
-    }
-    if (search(false)) return;
-    if (near_why && near_distance < p.tracking_gate_m + tm.radius_m) {
-      fail(near_reason, near_why);
-      return;
-    }
-    fail(furthest == NoFixReason::kNoRingArcs ? NoFixReason::kNoCluster : furthest,
-         rejection ? rejection : "no candidate");
   }
 
   void fail(NoFixReason r, const char* why) {

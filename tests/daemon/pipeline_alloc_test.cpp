@@ -1,6 +1,6 @@
 // The daemon's pipeline (daemon/pipeline.hpp, the threads rhposd runs) against the simulator played
 // live in a child process, with the malloc hook of malloc_hook.cpp: once the data-path threads
-// (LiDAR reception, INS reader, localizer) are warmed up, they make no heap allocation at all.
+// (LiDAR reception, INS reader, perception, fusion) are warmed up, they make no heap allocation at all.
 
 #include <fcntl.h>
 #include <gtest/gtest.h>
@@ -23,7 +23,7 @@ namespace rhpos::daemon {
 namespace {
 
 constexpr int kRunS = 12;
-uint64_t localizer_allocations = 0;
+uint64_t perception_allocations = 0;
 
 TEST(PipelineAllocations, NoHeapAllocationOnTheDataPathInSteadyState) {
   auto loaded = config::load_config_file(std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml");
@@ -66,19 +66,29 @@ TEST(PipelineAllocations, NoHeapAllocationOnTheDataPathInSteadyState) {
   pipeline.stop();
   std::filesystem::remove_all(dir);
 
+#ifdef RHPOS_WITHOUT_MALLOC_HOOK
+  // Sanitizer builds own the allocator, so the hook is left out: the same run then checks the
+  // threads, queues and pose seqlock (what TSan watches) and that the pipeline kept up, not the counts.
+  uint64_t revolutions_seen = 0;
+  for (const auto& u : h.units) revolutions_seen += u.revolutions;
+  EXPECT_GT(revolutions_seen, 3u * 10 * (kRunS / 3)) << "the pipeline must have run at a useful rate";
+  EXPECT_GT(h.ins_samples, 100u * (kRunS / 3));
+  EXPECT_GT(h.poses, 100u * (kRunS / 3));
+  GTEST_SKIP() << "built without the malloc hook: allocations not counted";
+#endif
   ASSERT_TRUE(alloc_probe::hook_installed());
   uint64_t revolutions = 0;
   for (const auto& u : h.units) revolutions += u.revolutions;
   const uint64_t lidar = alloc_probe::allocations(alloc_probe::kLidar);
   const uint64_t ins = alloc_probe::allocations(alloc_probe::kIns);
-  const uint64_t localizer = alloc_probe::allocations(alloc_probe::kLocalizer);
+  const uint64_t perception = alloc_probe::allocations(alloc_probe::kPerception);
+  const uint64_t fusion = alloc_probe::allocations(alloc_probe::kFusion);
   std::printf("revolutions %llu, INS samples %llu, poses %llu, fixes %llu; steady-state allocations: LiDAR "
-              "thread %llu, INS thread %llu, localizer thread %llu (%.2f per INS sample)\n",
+              "thread %llu, INS thread %llu, perception thread %llu, fusion thread %llu\n",
               static_cast<unsigned long long>(revolutions), static_cast<unsigned long long>(h.ins_samples),
               static_cast<unsigned long long>(h.poses), static_cast<unsigned long long>(h.fixes),
               static_cast<unsigned long long>(lidar), static_cast<unsigned long long>(ins),
-              static_cast<unsigned long long>(localizer),
-              static_cast<double>(localizer) / static_cast<double>(std::max<uint64_t>(1, h.ins_samples)));
+              static_cast<unsigned long long>(perception), static_cast<unsigned long long>(fusion));
   EXPECT_GT(revolutions, 3u * 10 * (kRunS / 3)) << "the pipeline must have run at a useful rate";
   EXPECT_GT(h.ins_samples, 100u * (kRunS / 3));
   EXPECT_GT(h.poses, 100u * (kRunS / 3));
@@ -86,7 +96,8 @@ TEST(PipelineAllocations, NoHeapAllocationOnTheDataPathInSteadyState) {
   // The INS reader keeps a per-read line buffer that grows geometrically to the largest burst it
   // has seen; a per-sentence allocation would show as thousands here.
   EXPECT_LE(ins, 3u) << "allocations per INS sample: " << static_cast<double>(ins) / h.ins_samples;
-  localizer_allocations = localizer;
+  perception_allocations = perception;
+  EXPECT_EQ(fusion, 0u) << "the filter and INS histories are preallocated; fixes come in reserved slots";
 }
 
 // The filter and INS histories are preallocated (fusion/history_buffer.hpp), deferred fixes reuse
@@ -94,7 +105,12 @@ TEST(PipelineAllocations, NoHeapAllocationOnTheDataPathInSteadyState) {
 // Perception's clustering scratch may still grow a few times to a new high-water mark when a larger
 // cluster than any before appears; one allocation per frame would show as hundreds here. The figure
 // is printed by the test above.
-TEST(PipelineAllocations, LocalizerDoesNotAllocateInSteadyState) { EXPECT_LE(localizer_allocations, 8u); }
+TEST(PipelineAllocations, PerceptionDoesNotAllocateInSteadyState) {
+#ifdef RHPOS_WITHOUT_MALLOC_HOOK
+  GTEST_SKIP() << "built without the malloc hook: allocations not counted";
+#endif
+  EXPECT_LE(perception_allocations, 8u);
+}
 
 }  // namespace
 }  // namespace rhpos::daemon

@@ -1,7 +1,8 @@
 /// rhpos bench-latency: the daemon's pipeline (daemon/pipeline.hpp, the threads rhposd runs) fed by
-/// `rhpos simulate SCENARIO --live` in a child process, at full sensor rate. Measures, per
-/// revolution, the time from the receive stamp of its last UDP packet to the publication of the
-/// first pose that includes it (the Modbus server reads the published pose for every request, so
+/// `rhpos simulate SCENARIO --live` in a child process, at full sensor rate. Measures, per frame (the
+/// revolution of the first unit completes a frame, with the other units' latest revolutions), the
+/// time from the receive stamp of that revolution's last UDP packet to the publication of the pose
+/// that includes the frame's fix (the Modbus server reads the published pose for every request, so
 /// that is when it is in the registers); and the pipeline's CPU use and peak RSS while it runs.
 
 #include <signal.h>
@@ -83,7 +84,8 @@ int run(const std::vector<std::string>& argv) {
 
   // The simulator plays the run live: UDP to 127.0.0.1 on the units' ports, INS into a pty.
   const int units = static_cast<int>(cfg.lidar.units.size());
-  const double duration_s = 10.0 + static_cast<double>(want) / (10.0 * std::max(1, units)) * 1.5;
+  // Frames come at the first unit's 10 Hz; the target is seen in nearly all of them.
+  const double duration_s = 10.0 + static_cast<double>(want) / 10.0 * 1.3;
   char self[4096] = {};
   if (readlink("/proc/self/exe", self, sizeof(self) - 1) <= 0) {
     std::fprintf(stderr, "rhpos bench-latency: cannot find its own executable\n");
@@ -118,8 +120,9 @@ int run(const std::vector<std::string>& argv) {
   bool sim_done = false;
   while (daemon::monotonic_ns() < warm_until && !(sim_done = waitpid(sim, &status, WNOHANG) == sim))
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  // The histogram is not reset: count the window from here by difference.
-  const uint64_t n0 = pipeline.latency().count();
+  // The window starts empty (a record racing with the reset may be lost: one of a thousand).
+  pipeline.reset_latency();
+  const uint64_t n0 = 0;
   const daemon::Health h0 = pipeline.health();
   const double cpu0 = cpu_seconds();
   const int64_t t0 = daemon::monotonic_ns();
@@ -147,8 +150,8 @@ int run(const std::vector<std::string>& argv) {
   const double max = static_cast<double>(lat.max_ns()) * 1e-6;
   const double cpu_pct = 100.0 * cpu_s / wall_s;
   const double rss = peak_rss_mb();
-  std::printf("revolutions measured: %llu (all runs of the histogram, warm-up included: %llu)\n",
-              static_cast<unsigned long long>(n - n0), static_cast<unsigned long long>(n));
+  std::printf("frames measured: %llu (each completed by a revolution of the first unit, with a fix)\n",
+              static_cast<unsigned long long>(n - n0));
   std::printf("latency last packet -> pose published: p50 %.2f ms, p99 %.2f ms, max %.2f ms (target p99 <= 5 ms)\n",
               p50, p99, max);
   std::printf("input over the window: %.0f packets/s (all units), INS %.1f Hz\n",

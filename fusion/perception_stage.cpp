@@ -1,0 +1,113 @@
+#include "fusion/perception_stage.hpp"
+
+#include <cmath>
+
+#include "fusion/frames.hpp"
+
+namespace rhpos::fusion {
+
+namespace {
+
+/// A revolution of another unit joins the frame when it ended this close to the trigger.
+constexpr double kFrameJoinS = 0.12;
+/// Without revolutions from the first unit for this long, any unit triggers frames.
+constexpr double kTriggerSilenceS = 0.3;
+/// Two frames are at least this far apart (a unit's revolution is 0.1 s).
+constexpr double kMinFrameIntervalS = 0.05;
+/// The prior may be moved this far forward (past the newest INS sample) ...
+constexpr double kMaxPriorExtrapolationS = 0.05;
+/// ... and this far back (the frame time lies half a revolution before its last packet).
+constexpr double kMaxPriorLagS = 0.5;
+
+Eigen::Vector3d vec(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
+
+}  // namespace
+
+InsState MotionPrior::at(double t_s) const {
+  const double dt = t_s - state.t_s;
+  InsState s = state;
+  s.t_s = t_s;
+  s.p_T_B_m += state.v_T_mps * dt;
+  const Eigen::Vector3d turn = angular_rate_B_radps * dt;
+  const double angle = turn.norm();
+  if (angle > 1e-12) s.q_T_B = (state.q_T_B * Eigen::Quaterniond(Eigen::AngleAxisd(angle, turn / angle))).normalized();
+  return s;
+}
+
+PerceptionStage::PerceptionStage(const config::Config& config)
+    : target_(config.target), params_(config.perception), tracker_(config.perception) {
+  units_.resize(config.lidar.units.size());
+  for (const auto& u : config.lidar.units) {
+    const auto& r = u.extrinsics.rotation_deg;
+    T_B_L_.push_back(T_B_S_from_extrinsics(vec(u.extrinsics.position_m), {r.yaw, r.pitch, r.roll}));
+  }
+  scans_.reserve(units_.size());
+}
+
+const perception::TargetFix* PerceptionStage::on_revolution(perception::Revolution& revolution,
+                                                             const MotionPrior& prior) {
+  ++counters_.revolutions;
+  if (revolution.unit < 0 || static_cast<size_t>(revolution.unit) >= units_.size()) {
+    ++counters_.revolutions_bad_unit;
+    return nullptr;
+  }
+  const int trigger_unit = revolution.unit;
+  UnitSlot& slot = units_[static_cast<size_t>(trigger_unit)];
+  std::swap(slot.revolution, revolution);
+  slot.fresh = true;
+  const double t_trigger = slot.revolution.t_end_s;
+  if (trigger_unit == 0) last_unit0_s_ = t_trigger;
+  // The first unit is the frame clock; any unit takes over when it falls silent.
+  if (trigger_unit != 0 && t_trigger - last_unit0_s_ < kTriggerSilenceS) return nullptr;
+  if (t_trigger - last_trigger_s_ < kMinFrameIntervalS) return nullptr;
+  last_trigger_s_ = t_trigger;
+  ++counters_.frames;
+
+  scans_.clear();
+  double t_mid_sum = 0;
+  for (size_t i = 0; i < units_.size(); ++i) {
+    UnitSlot& u = units_[i];
+    if (!u.fresh || u.revolution.points.empty() || t_trigger - u.revolution.t_end_s > kFrameJoinS) continue;
+    scans_.push_back({&u.revolution, T_B_L_[i]});
+    t_mid_sum += 0.5 * (u.revolution.t_start_s + u.revolution.t_end_s);
+    u.fresh = false;
+  }
+  if (scans_.empty()) return nullptr;
+  const double t_frame = t_mid_sum / static_cast<double>(scans_.size());
+
+  perception::TargetFrame frame;
+  frame.units = scans_;
+  const double lag_s = t_frame - prior.state.t_s;
+  const bool recent = prior.valid && lag_s <= kMaxPriorExtrapolationS && lag_s >= -kMaxPriorLagS;
+  Eigen::Vector3d v_T = Eigen::Vector3d::Zero();
+  if (recent) {
+    const InsState est = prior.at(t_frame);
+    frame.R_T_B = est.q_T_B.toRotationMatrix();
+    v_T = est.v_T_mps;
+    perception::BodyMotion motion;
+    motion.velocity_B_mps = frame.R_T_B.transpose() * v_T;
+    motion.angular_rate_B_radps = prior.angular_rate_B_radps;
+    frame.motion = motion;
+    if (use_tracker()) frame.predicted_c_B_m = tracker_.predict(t_frame, frame.R_T_B, v_T);
+    // Without a track, the survey and the estimate say where the target is: before the first fix the
+    // INS alone is tens of centimetres off, a look-alike (a helmet near the machine) metres.
+    if (!frame.predicted_c_B_m) frame.predicted_c_B_m = frame.R_T_B.transpose() * (prior.target_T_m - est.p_T_B_m);
+  } else {
+    ++counters_.frames_without_prior;
+    if (prior.valid) frame.R_T_B = prior.state.q_T_B.toRotationMatrix();
+  }
+  perception::extract_target(frame, target_, params_, workspace_, fix_);
+  if (!fix_.valid) {
+    const size_t r = static_cast<size_t>(fix_.reason);
+    if (r < counters_.no_fix_reason.size()) ++counters_.no_fix_reason[r];
+    return nullptr;
+  }
+  ++counters_.fixes_found;
+  if (use_tracker() && !tracker_.update(fix_, frame.R_T_B, v_T)) {
+    ++counters_.fixes_inconsistent;
+    return nullptr;
+  }
+  return &fix_;
+}
+
+}  // namespace rhpos::fusion
