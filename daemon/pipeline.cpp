@@ -54,7 +54,7 @@ struct FixMessage {
 /// The motion prior as plain words for the seqlock (Eigen types are not trivially copyable).
 struct PriorWords {
   bool valid = false, located = false;
-  double t_s = 0;
+  double t_s = 0, position_std_m = 1e9;
   double p_T_B_m[3] = {}, q_T_B_wxyz[4] = {1, 0, 0, 0}, v_T_mps[3] = {}, rate_B_radps[3] = {}, target_T_m[3] = {};
 };
 
@@ -63,6 +63,7 @@ PriorWords to_words(const fusion::MotionPrior& m) {
   w.valid = m.valid;
   w.located = m.located;
   w.t_s = m.state.t_s;
+  w.position_std_m = m.position_std_m;
   for (int i = 0; i < 3; ++i) {
     w.p_T_B_m[i] = m.state.p_T_B_m[i];
     w.v_T_mps[i] = m.state.v_T_mps[i];
@@ -81,6 +82,7 @@ fusion::MotionPrior from_words(const PriorWords& w) {
   m.valid = w.valid;
   m.located = w.located;
   m.state.t_s = w.t_s;
+  m.position_std_m = w.position_std_m;
   m.state.p_T_B_m = Eigen::Vector3d(w.p_T_B_m[0], w.p_T_B_m[1], w.p_T_B_m[2]);
   m.state.v_T_mps = Eigen::Vector3d(w.v_T_mps[0], w.v_T_mps[1], w.v_T_mps[2]);
   m.state.q_T_B = Eigen::Quaterniond(w.q_T_B_wxyz[0], w.q_T_B_wxyz[1], w.q_T_B_wxyz[2], w.q_T_B_wxyz[3]);

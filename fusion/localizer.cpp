@@ -19,8 +19,6 @@ constexpr double kMaxAttitudeAgeS = 0.2;
 /// A fix may wait this long for the navigation solution to reach its time.
 constexpr double kMaxDeferS = 0.25;
 constexpr size_t kDeferredFixPoints = 4096;
-/// Consecutive gate rejections (1 s of fixes at 10 Hz) after which the gate opens for one fix.
-constexpr int kReopenGateAfterRejections = 10;
 /// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
 constexpr double kGravityCalibrationS = 1.0;
 
@@ -151,8 +149,12 @@ MotionPrior Localizer::prior() const {
   if (params_.mode == FilterMode::kFull) {
     m.state.p_T_B_m += full_.now().position_error_m();
     m.state.v_T_mps += full_.now().velocity_error_mps();
+    m.position_std_m = std::sqrt(full_.now().position_cov_m2().trace());
   } else if (params_.mode == FilterMode::kPaper) {
     m.state.p_T_B_m += paper_.position_error_m();
+    m.position_std_m = std::sqrt(paper_.position_cov_m2().trace());
+  } else {
+    m.position_std_m = std::sqrt(strapdown_.P().topLeftCorner<3, 3>().trace());
   }
   // The turn rate over the last 0.1 s of attitude, in body axes.
   if (const std::optional<InsState> before = track.at(last->t_s - 0.1, 0.0); before && last->t_s > before->t_s) {
@@ -390,10 +392,11 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   }
   rec.std_m = R_T.diagonal().cwiseSqrt();
 
-  // The first fix is not gated: the INS alone may be tens of centimetres off. After a run of
-  // rejections the estimate, not the fixes, is the likely culprit: the gate opens for one fix.
-  const bool reopen = consecutive_rejections_ >= kReopenGateAfterRejections;
-  const double gate = any_fix_ && !reopen ? params_.gate_chi2 : 0.0;
+  // The first fix is not gated: the INS alone may be tens of centimetres off. After it the gate
+  // holds: a fix far outside the fused uncertainty is a look-alike, not a reason to jump. While
+  // fixes are refused the covariance grows, so a true fix is let in again once the estimate's
+  // own uncertainty covers it.
+  const double gate = any_fix_ ? params_.gate_chi2 : 0.0;
   bool accepted = false;
   switch (params_.mode) {
     case FilterMode::kPaper: {
@@ -423,8 +426,6 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
       break;
     }
   }
-  if (accepted && reopen) ++counters_.gate_reopened;
-  consecutive_rejections_ = rec.outcome == FixOutcome::kRejectedGate ? consecutive_rejections_ + 1 : 0;
   if (accepted) {
     ++counters_.fixes_accepted;
     any_fix_ = true;

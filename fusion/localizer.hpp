@@ -68,7 +68,6 @@ struct LocalizerCounters {
   uint64_t revolutions = 0, revolutions_bad_unit = 0, frames = 0, frames_without_prior = 0;
   uint64_t fixes_found = 0, fixes_accepted = 0, fixes_rejected = 0, fixes_too_old = 0, fixes_without_ins = 0;
   uint64_t fixes_inconsistent = 0;  ///< valid extractions the target tracker refused
-  uint64_t gate_reopened = 0;  ///< fixes let through after a run of rejections
   uint64_t zero_velocity_updates = 0, handovers = 0, poses = 0;
   std::array<uint64_t, 8> no_fix_reason{};  ///< by perception::NoFixReason
 };
@@ -141,7 +140,6 @@ class Localizer {
   double last_zupt_s_ = -1e300;
   double last_ins_speed_mps_ = 1e9;
   bool any_fix_ = false;
-  int consecutive_rejections_ = 0;
   std::optional<InsSample> last_attitude_;
   /// Fixes describing a time the INS (or the strapdown solution) has not reached yet. A fixed pool
   /// whose slots are copy-assigned, so their point buffers are reused: deferring never allocates.

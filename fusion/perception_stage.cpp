@@ -18,6 +18,10 @@ constexpr double kMinFrameIntervalS = 0.05;
 constexpr double kMaxPriorExtrapolationS = 0.05;
 /// ... and this far back (the frame time lies half a revolution before its last packet).
 constexpr double kMaxPriorLagS = 0.5;
+/// Once located, a fix must lie within the tracking gate plus this many position standard
+/// deviations of where the estimate puts the target: while the target is hidden, a helmet or a
+/// second sphere metres away must not take its place.
+constexpr double kPredictionGateSigmas = 3.0;
 
 Eigen::Vector3d vec(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
 
@@ -88,10 +92,13 @@ const perception::TargetFix* PerceptionStage::on_revolution(perception::Revoluti
     motion.velocity_B_mps = frame.R_T_B.transpose() * v_T;
     motion.angular_rate_B_radps = prior.angular_rate_B_radps;
     frame.motion = motion;
-    if (use_tracker()) frame.predicted_c_B_m = tracker_.predict(t_frame, frame.R_T_B, v_T);
-    // Without a track, the survey and the estimate say where the target is: before the first fix the
-    // INS alone is tens of centimetres off, a look-alike (a helmet near the machine) metres.
+    // Where the target should be. Once located, from the fused estimate and the survey: a track
+    // born while the target was hidden may follow a look-alike, the survey does not. Before the
+    // first fix, from the track (the INS alone may be tens of centimetres off), else the survey
+    // (a look-alike such as a helmet near the machine is metres off).
+    if (use_tracker() && !prior.located) frame.predicted_c_B_m = tracker_.predict(t_frame, frame.R_T_B, v_T);
     if (!frame.predicted_c_B_m) frame.predicted_c_B_m = frame.R_T_B.transpose() * (prior.target_T_m - est.p_T_B_m);
+    if (prior.located) frame.prediction_gate_m = params_.tracking_gate_m + kPredictionGateSigmas * prior.position_std_m;
   } else {
     ++counters_.frames_without_prior;
     if (prior.valid) frame.R_T_B = prior.state.q_T_B.toRotationMatrix();

@@ -27,6 +27,7 @@ struct MotionPrior {
   bool located = false; ///< a fix was accepted (the position is then centimetre-good)
   InsState state;       ///< body origin, attitude and velocity in T at state.t_s (corrected)
   Eigen::Vector3d angular_rate_B_radps = Eigen::Vector3d::Zero();
+  double position_std_m = 1e9;  ///< 3-D standard deviation of state.p_T_B_m
   Eigen::Vector3d target_T_m = Eigen::Vector3d::Zero();  ///< the active target
 
   /// The state moved to t with the velocity and the turn rate (t a fraction of a second away).
