@@ -3,6 +3,8 @@
 the project's configuration files and a simulated run (when RUN_DIR is given).
 
 usage: tests/fuzz/make_corpus.py SHARED_DATA_REAL_DIR [RUN_DIR]
+The checked-in corpus was made with RUN_DIR from
+  rhpos simulate s-curve --out RUN_DIR --seed 7 --duration 2
 """
 import os
 import struct

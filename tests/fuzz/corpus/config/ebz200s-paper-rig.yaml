@@ -74,6 +74,12 @@ ins:
   expected_rate_hz: 100           # navigation sentence rate
   timeout_s: 0.5                  # no sample this long: INS lost
   use_imu: true                   # read $GTIMU raw IMU (needed by fusion mode strapdown)
+  transport: serial               # serial, or modbus_tcp (SIRIUS-F002SP registers, layout unconfirmed)
+  modbus_tcp:                     # used with transport modbus_tcp, polled at expected_rate_hz
+    address: 192.168.1.20         # IP address of the INS
+    port: 502                     # Modbus TCP port
+    unit_id: 1                    # Modbus unit id of the INS
+    response_timeout_s: 0.2       # a poll without reply fails after this
 
 body:
   reference_point_m: [0.0, -4.8, -0.9]   # published point: the tail "second origin" of the paper's tests
@@ -98,6 +104,11 @@ perception:
   max_rms_residual_m: 0.05        # a worse sphere fit is a look-alike
   motion_compensation: true       # bring target points to one time with the INS motion
   tracking: true                  # search around the predicted target first
+  min_rings: 2                    # fewest distinct scan lines on a refined fix
+  isolation_shell_m: 0.35         # a hung target has nothing this far beyond its surface but its wire
+  max_shell_fraction: 0.1         # more points in that shell per target point mark a look-alike
+  track_lost_s: 1.0               # no fix this long: the track is dropped and re-acquired
+  track_acquire_frames: 2         # consistent fixes before a new track publishes
   body_mask:                      # the machine's own body in the units' view (body frame boxes)
     - min_m: [-1.4, -5.2, -1.0]
       max_m: [1.4, 5.2, 0.85]
@@ -111,15 +122,20 @@ fusion:
   initial_position_sigma_m: 0.5   # initial position std
   initial_velocity_sigma_mps: 0.05  # initial velocity std
   fix_sigma_m: 0.02               # fix std when perception gives no covariance (paper mode)
+  fix_attitude_sigma_deg: 0.03    # INS attitude error; a fix moves by range x angle (added to R)
+  fix_sigma_floor_m: 0.002        # added to every fix's std in R (extrinsics, timing)
   gate_chi2: 11.34                # innovation gate, chi-square 3 dof at 99 %
   history_s: 1.0                  # INS samples and states kept for delayed fixes
   fix_timeout_s: 1.0              # no fix this long: dead reckoning, flagged
   ins_timeout_s: 0.5              # no INS sample this long: INS lost, flagged
   gyro_noise_dps_per_sqrt_hz: 0.001       # strapdown: gyro white noise
   accel_noise_mps2_per_sqrt_hz: 0.0005    # strapdown: accelerometer white noise
-  gyro_bias_sigma_dps: 0.01       # strapdown: initial gyro bias std
+  gyro_bias_sigma_dps: 0.002      # strapdown: initial gyro bias std
+  accel_bias_walk_mps2_per_sqrt_s: 0.00001  # strapdown: accelerometer bias instability
+  gyro_bias_walk_dps_per_sqrt_s: 0.00001    # strapdown: gyro bias instability
   zupt_speed_mps: 0.005           # strapdown: below this the machine stands still
   zupt_sigma_mps: 0.002           # strapdown: zero-velocity update std
+  handover_relax_mps: 0.01        # a target re-anchored at a handover returns to its survey this fast
 
 outputs:
   modbus:
@@ -144,6 +160,7 @@ outputs:
     base_id: 0x300                # first 11-bit frame id (docs/rhpos.dbc)
     rate_hz: 50                   # cyclic frame rate
     fd: false                     # CAN FD frames
+    pcap_path: ""                 # also write every frame to this pcap; empty: none (tests, demos)
 
 logging:
   level: info                     # trace, debug, info, warn, error, critical, off
