@@ -320,8 +320,9 @@ void Pipeline::Impl::fusion_thread() {
   ins_out.reserve(256);
   modbus::Command command;
   uint64_t warm = 0;
-  // Poses come from INS samples, and right after each fix. When the INS falls silent the outputs
-  // must not keep showing the last fused-valid pose: past the INS timeout it is republished at the
+  // Poses come from INS samples, and right after each fix. When the INS falls silent, fixes are
+  // published alone (flagged LiDAR-only, not fused valid); when nothing comes at all, the outputs
+  // must not keep showing the last pose as it was: past the INS timeout it is republished at the
   // INS rate, flagged degraded and no longer valid, so the heartbeat keeps advancing and the status
   // tells the truth.
   const int64_t ins_silence_ns = static_cast<int64_t>(config.ins.timeout_s * 1e9);
@@ -393,7 +394,8 @@ void Pipeline::Impl::fusion_thread() {
       if (++warm == kWarmupFrames * 20) alloc_probe::count_this_thread(alloc_probe::kFusion);
     } else if (have_pose && now_ns - last_fresh_ns > ins_silence_ns && now_ns - last_publish_ns >= stale_period_ns) {
       fusion::FusedPose stale = last_pose;
-      stale.status &= ~(fusion::kStatusFusedValid | fusion::kStatusInsOk | fusion::kStatusLidarFixFresh);
+      stale.status &= ~(fusion::kStatusFusedValid | fusion::kStatusInsOk | fusion::kStatusLidarFixFresh |
+                        fusion::kStatusLidarOnly);
       stale.status |= fusion::kStatusDegraded;
       if (stale.fix_age_s >= 0) stale.fix_age_s += static_cast<double>(now_ns - last_fresh_ns) * 1e-9;
       stale.sequence = ++published;

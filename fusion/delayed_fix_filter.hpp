@@ -13,7 +13,8 @@
 
 namespace rhpos::fusion {
 
-enum class FixOutcome : uint8_t { kAccepted, kRejectedGate, kTooOld, kInFuture, kBadCovariance };
+/// kLidarOnly: the INS was silent, the fix was published alone (the filter did not take it).
+enum class FixOutcome : uint8_t { kAccepted, kRejectedGate, kTooOld, kInFuture, kBadCovariance, kLidarOnly };
 
 struct DelayedFixResult {
   FixOutcome outcome = FixOutcome::kTooOld;

@@ -19,6 +19,11 @@ constexpr double kMaxAttitudeAgeS = 0.2;
 /// A fix may wait this long for the navigation solution to reach its time.
 constexpr double kMaxDeferS = 0.25;
 constexpr size_t kDeferredFixPoints = 4096;
+/// LiDAR-only: the attitude is the INS's last, held, so its uncertainty grows with the time since
+/// (a roadheader slewing along an S turns by about a degree a second). It widens the fix across the
+/// line of sight and moves the reference point on its lever.
+constexpr double kHeldAttitudeSigmaDeg = 0.5;
+constexpr double kHeldAttitudeGrowthDegPerS = 0.5;
 /// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
 constexpr double kGravityCalibrationS = 1.0;
 
@@ -123,6 +128,7 @@ void Localizer::publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Q
 
 std::optional<FusedPose> Localizer::current_pose() const {
   if (!latest_) return std::nullopt;
+  if (latest_->status & kStatusLidarOnly) return latest_;
   if (params_.mode == FilterMode::kStrapdown) {
     const InsState* nav = nav_track_.latest();
     if (!nav) return std::nullopt;
@@ -145,6 +151,14 @@ MotionPrior Localizer::prior() const {
   if (!last) return m;
   m.valid = true;
   m.located = any_fix_;
+  m.target_T_m = targets_.position_T_m(targets_.active());
+  if (lidar_only_ && lidar_only_->t_s > last->t_s) {
+    // The INS is silent: the LiDAR-only position, standing still as far as anyone knows.
+    m.located = true;
+    m.state = *lidar_only_;
+    m.position_std_m = lidar_only_std_m_;
+    return m;
+  }
   m.state = *last;
   if (params_.mode == FilterMode::kFull) {
     m.state.p_T_B_m += full_.now().position_error_m();
@@ -161,7 +175,6 @@ MotionPrior Localizer::prior() const {
     const Eigen::AngleAxisd d(before->q_T_B.conjugate() * last->q_T_B);
     m.angular_rate_B_radps = d.axis() * d.angle() / (last->t_s - before->t_s);
   }
-  m.target_T_m = targets_.position_T_m(targets_.active());
   return m;
 }
 
@@ -351,6 +364,12 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
     ins = ins_track_.at(fix.t_s, kMaxInsExtrapolationS);
   }
   if (!ins) {
+    const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
+    const InsState* last = track.latest();
+    if (last && fix.t_s - last->t_s > params_.ins_timeout_s) {
+      publish_lidar_only(fix, *last, rec);
+      return;
+    }
     ++counters_.fixes_without_ins;
     return;
   }
@@ -434,6 +453,41 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
     ++counters_.fixes_rejected;
   }
   fixes_.push_back(rec);
+}
+
+void Localizer::publish_lidar_only(const perception::TargetFix& fix, const InsState& last, FixRecord& rec) {
+  const Eigen::Matrix3d R_T_B = last.q_T_B.toRotationMatrix();
+  rec.attitude_deg = attitude_of(last.q_T_B);
+  rec.target_id = targets_.active_id();
+  const Eigen::Vector3d p_B = lidar_fix_p_T_B(R_T_B, fix.c_B_m, targets_.position_T_m(targets_.active()));
+  rec.p_T_ref_m = ref_point(p_B, last.q_T_B);
+  Eigen::Matrix3d R_T = R_T_B * fix.cov_B_m2 * R_T_B.transpose();
+  if (!R_T.allFinite() || !(R_T.trace() > 0)) R_T = params_.fix_sigma_m * params_.fix_sigma_m * Eigen::Matrix3d::Identity();
+  const double range = fix.c_B_m.norm();
+  const Eigen::Vector3d u = range > 0 ? Eigen::Vector3d(R_T_B * fix.c_B_m / range) : Eigen::Vector3d::UnitY();
+  const double held_rad =
+      (kHeldAttitudeSigmaDeg + kHeldAttitudeGrowthDegPerS * std::max(0.0, fix.t_s - last.t_s)) * kDegToRad;
+  const double across = range * held_rad, lever = ref_B_m_.norm() * held_rad;
+  R_T += across * across * (Eigen::Matrix3d::Identity() - u * u.transpose()) +
+         (lever * lever + params_.fix_sigma_floor_m * params_.fix_sigma_floor_m) * Eigen::Matrix3d::Identity();
+  rec.std_m = R_T.diagonal().cwiseSqrt();
+  rec.outcome = FixOutcome::kLidarOnly;
+  ++counters_.lidar_only_fixes;
+  fixes_.push_back(rec);
+  if (latest_ && !(fix.t_s > latest_->t_s)) return;
+  InsState s;
+  s.t_s = fix.t_s;
+  s.p_T_B_m = p_B;
+  s.q_T_B = last.q_T_B;
+  lidar_only_ = s;
+  lidar_only_std_m_ = std::sqrt(R_T.trace());
+  ++sequence_;
+  FusedPose p = make_pose(fix.t_s, p_B, last.q_T_B, Eigen::Vector3d::Zero(), rec.std_m);
+  p.status = kStatusLidarOnly | kStatusLidarFixFresh | kStatusDegraded;
+  p.fix_age_s = 0;
+  latest_ = p;
+  poses_.push_back(p);
+  ++counters_.poses;
 }
 
 void Localizer::take_poses(std::vector<FusedPose>& out) {

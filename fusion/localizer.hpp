@@ -69,6 +69,7 @@ struct LocalizerCounters {
   uint64_t fixes_found = 0, fixes_accepted = 0, fixes_rejected = 0, fixes_too_old = 0, fixes_without_ins = 0;
   uint64_t fixes_inconsistent = 0;  ///< valid extractions the target tracker refused
   uint64_t zero_velocity_updates = 0, handovers = 0, poses = 0;
+  uint64_t lidar_only_fixes = 0;  ///< fixes published alone while the INS was silent
   std::array<uint64_t, 8> no_fix_reason{};  ///< by perception::NoFixReason
 };
 
@@ -109,6 +110,8 @@ class Localizer {
  private:
   std::optional<InsState> ins_state_from(const InsSample& s) const;
   void process_fix(const perception::TargetFix& fix, double t_now_s);
+  /// The INS is silent: the fix alone, with the last attitude, published flagged LiDAR-only.
+  void publish_lidar_only(const perception::TargetFix& fix, const InsState& last, FixRecord& rec);
   void publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
                const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m);
   FusedPose make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
@@ -157,6 +160,8 @@ class Localizer {
   double gravity_sum_mps2_ = 0, gravity_start_s_ = 0;
   int gravity_count_ = 0;
 
+  std::optional<InsState> lidar_only_;  ///< the newest LiDAR-only body state (INS silent)
+  double lidar_only_std_m_ = 1e9;
   std::optional<FusedPose> latest_;
   uint64_t sequence_ = 0;
   std::vector<FusedPose> poses_;

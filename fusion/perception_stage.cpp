@@ -14,8 +14,8 @@ constexpr double kFrameJoinS = 0.12;
 constexpr double kTriggerSilenceS = 0.3;
 /// Two frames are at least this far apart (a unit's revolution is 0.1 s).
 constexpr double kMinFrameIntervalS = 0.05;
-/// The prior may be moved this far forward (past the newest INS sample) ...
-constexpr double kMaxPriorExtrapolationS = 0.05;
+/// The prior may be moved this far forward (past the newest INS sample, or LiDAR-only fix) ...
+constexpr double kMaxPriorExtrapolationS = 0.25;
 /// ... and this far back (the frame time lies half a revolution before its last packet).
 constexpr double kMaxPriorLagS = 0.5;
 /// Once located, a fix must lie within the tracking gate plus this many position standard

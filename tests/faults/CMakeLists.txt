@@ -1,6 +1,6 @@
 # Fault tests on the running daemon: simulator live -> fault injectors -> rhposd -> pymodbus
 # (Debian python3-pymodbus, so the system python). Each group shares one simulator run.
-foreach(group lidar ins_io)
+foreach(group lidar ins_io ins_loss)
   add_test(NAME faults_${group}_test
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/faults_test.py --rhposd $<TARGET_FILE:rhposd>
                    --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml

@@ -38,7 +38,7 @@ READ_PERIOD_S = 0.1
 FIRST_FAULT_S = 14.0     # the filter has its first fix well before this
 SLOT_S = 17.0            # one fault and its recovery
 FAULT_S = 5.0            # how long a fault lasts (occlusion: OCCLUSION_S)
-OCCLUSION_S = 10.0
+OCCLUSION_S = 30.0
 STALL_LIMIT_S = 2.0      # the heartbeat must not stand still longer than this (loaded machine)
 
 
@@ -308,9 +308,10 @@ def truth_at(rows, times, t):
 GROUPS = {
     "lidar": ["one_unit", "all_units", "time_jump", "flood", "lookalike"],
     "ins_io": ["ins_garbage", "modbus_100", "sighup_bad"],
-    # Not met yet (docs/faults.md): no pose is published while the INS is silent, and the gate
-    # does not take fixes again within 12 s after a 10 s occlusion.
-    "open": ["ins_stop", "ins_garbage_only", "serial_unplug", "occlusion"],
+    # The INS away (silent, garbage only, unplugged: LiDAR-only fallback) and a 30 s occlusion.
+    # LiDAR-only holds the INS's last attitude: as the machine turns on the S, the position drifts by
+    # centimetres a second (15-20 cm after 5 s measured) and the published std grows with it.
+    "ins_loss": ["ins_stop", "ins_garbage_only", "serial_unplug", "occlusion"],
 }
 # Faults that need simulator parameters for their slot.
 SCENARIO_FAULTS = {"occlusion", "lookalike"}
@@ -448,7 +449,7 @@ def main():
     check(first is not None, f"fused valid before the first fault (first at {first} s)")
     publishing(FIRST_FAULT_S - 6, FIRST_FAULT_S - 0.5, "before the faults")
 
-    truth_checks = []  # (t_a, t_b, limit_m, what): fused-valid reads against truth.csv after the run
+    truth_checks = []  # (t_a, t_b, limit_m, what[, status]): reads with that status bit against truth.csv
     for name in faults:
         t_a = slots[name]
         t_b = t_a + fault_length(name)
@@ -485,6 +486,8 @@ def main():
                   f"{what}: the standard deviation grows ({dr[0][3] if dr else '-'} -> {dr[-1][3] if dr else '-'} m)")
             if name == "all_units":
                 check(st is not None and all(u["quiet"] for u in st["units"]), "all units silent: all reported quiet")
+            else:
+                truth_checks.append((t_b, t_limit, 0.10, "after the occlusion"))
         elif name == "time_jump":
             forwarder.time_shift_us = 7 * 1000000  # every unit's device clock 7 s ahead, then back
             sleep_until(t_a + FAULT_S / 2)
@@ -513,6 +516,7 @@ def main():
             relay.mode = "pass"
             f, n = share(t_a + 1.5, t_b, lambda s: not s & FUSED_VALID and not s & INS_OK and s & LIDAR_ONLY)
             check(f >= 0.9, f"INS silent: not fused valid, INS not ok, LiDAR only in {f * 100:.0f} % of {n} reads")
+            truth_checks.append((t_a + 1.5, t_b, 0.25, "INS silent", LIDAR_ONLY))
         elif name == "ins_garbage":
             relay.mode = "garbage_mixed"
             sleep_until(t_b)
@@ -527,14 +531,17 @@ def main():
             relay.mode = "garbage_only"
             sleep_until(t_b)
             relay.mode = "pass"
-            f, n = share(t_a + 1.5, t_b, lambda s: not s & FUSED_VALID and not s & INS_OK)
-            check(f >= 0.9, f"INS garbage only: not fused valid, INS not ok in {f * 100:.0f} % of {n} reads")
+            f, n = share(t_a + 1.5, t_b, lambda s: not s & FUSED_VALID and not s & INS_OK and s & LIDAR_ONLY)
+            check(f >= 0.9, f"INS garbage only: not fused valid, INS not ok, LiDAR only in {f * 100:.0f} % of {n} reads")
+            truth_checks.append((t_a + 1.5, t_b, 0.25, "INS garbage only", LIDAR_ONLY))
         elif name == "serial_unplug":
             relay.unplug()
             sleep_until(t_b)
             relay.plug()
-            f, n = share(t_a + 1.5, t_b, lambda s: not s & FUSED_VALID and not s & INS_OK)
-            check(f >= 0.9, f"serial device unplugged: not fused valid, INS not ok in {f * 100:.0f} % of {n} reads")
+            f, n = share(t_a + 1.5, t_b, lambda s: not s & FUSED_VALID and not s & INS_OK and s & LIDAR_ONLY)
+            check(f >= 0.9, f"serial device unplugged: not fused valid, INS not ok, LiDAR only in {f * 100:.0f} % "
+                  f"of {n} reads")
+            truth_checks.append((t_a + 1.5, t_b, 0.25, "serial device unplugged", LIDAR_ONLY))
         elif name == "modbus_100":
             answered, closed, hung, connected = many_modbus_clients(daemon_base + 3, 100)
             st = status_json(status_sock)
@@ -583,15 +590,17 @@ def main():
     if truth_checks and os.path.exists(truth_path):
         rows = load_truth(truth_path)
         times = [r[0] for r in rows]
-        for t_a, t_b, limit_m, what in truth_checks:
+        for t_a, t_b, limit_m, what, *bit in truth_checks:
+            bit = bit[0] if bit else FUSED_VALID
+            kind = "LiDAR-only" if bit == LIDAR_ONLY else "fused-valid"
             errors = []
             for r in monitor.between(t_a, t_b):
-                if r[1] & FUSED_VALID:
+                if r[1] & bit:
                     p = truth_at(rows, times, r[0])
                     if p is not None:
                         errors.append(((r[4] - p[0]) ** 2 + (r[5] - p[1]) ** 2 + (r[6] - p[2]) ** 2) ** 0.5)
             worst = max(errors) if errors else float("inf")
-            check(worst <= limit_m and (errors or what.startswith("look-alike")), f"{what}: {len(errors)} fused-valid poses within "
+            check(worst <= limit_m and (errors or what.startswith("look-alike")), f"{what}: {len(errors)} {kind} poses within "
                   f"{worst * 100:.1f} cm of truth (limit {limit_m * 100:.0f} cm)")
 
     if failures:

@@ -321,3 +321,61 @@ TEST(Localizer, StrapdownHoldsPositionWithZeroVelocityUpdates) {
 
 }  // namespace
 }  // namespace rhpos::fusion
+
+namespace rhpos::fusion {
+namespace {
+
+// The INS falls silent for 5 s while fixes go on: past the INS timeout each fix is published
+// alone, flagged LiDAR-only and not fused valid, with the last attitude; when the INS returns the
+// output is fused again, with no gap in the published poses beyond one fix interval.
+TEST(Localizer, LidarOnlyWhileTheInsIsSilent) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(c);
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const double sigma = 0.005, gap_from_s = 10.0, gap_to_s = 15.0;
+  std::vector<FusedPose> poses;
+  std::vector<FixRecord> fixes;
+  double next_fix_t = 0.0537;
+  for (int k = 0; k * 0.01 <= 25.0 + 1e-9; ++k) {
+    const double t = k * 0.01;
+    if (t < gap_from_s || t >= gap_to_s) loc.on_ins(ins_sample(loc, c, truth, t, Eigen::Vector3d(0.05, -0.03, 0.02)));
+    while (next_fix_t <= t) {
+      const Eigen::Vector3d noise(sigma * n(rng), sigma * n(rng), sigma * n(rng));
+      loc.on_fix(target_fix(truth, next_fix_t, Eigen::Vector3d::Zero(), noise, sigma), t);
+      next_fix_t += 0.1;
+    }
+    loc.take_poses(poses);
+  }
+  loc.take_fixes(fixes);
+  int lidar_only = 0;
+  double max_gap_s = 0;
+  for (size_t i = 0; i < poses.size(); ++i) {
+    const FusedPose& p = poses[i];
+    if (i > 0) max_gap_s = std::max(max_gap_s, p.t_s - poses[i - 1].t_s);
+    if (p.t_s > gap_from_s + c.fusion.ins_timeout_s + 0.2 && p.t_s < gap_to_s) {
+      // The body turns by up to 3 degree over the gap; the held attitude turns the lever to the
+      // reference point (4 m) with it, so a few centimetres are honest here.
+      EXPECT_TRUE(p.status & kStatusLidarOnly) << p.t_s;
+      EXPECT_FALSE(p.status & kStatusFusedValid) << p.t_s;
+      EXPECT_FALSE(p.status & kStatusInsOk) << p.t_s;
+      EXPECT_LT((xyz(p) - ref_truth(c, truth, p.t_s)).norm(), 0.25) << p.t_s;
+      ++lidar_only;
+    }
+    if (p.t_s > gap_to_s + 1.0) {
+      EXPECT_TRUE(p.status & kStatusFusedValid) << p.t_s;
+      EXPECT_FALSE(p.status & kStatusLidarOnly) << p.t_s;
+      EXPECT_LT((xyz(p) - ref_truth(c, truth, p.t_s)).norm(), 0.02) << p.t_s;
+    }
+  }
+  EXPECT_GE(lidar_only, 40);  // a pose per fix over the 4.3 s of silence past the timeout
+  EXPECT_LE(max_gap_s, 0.1 + c.fusion.ins_timeout_s + 1e-6);
+  EXPECT_EQ(loc.counters().lidar_only_fixes, static_cast<uint64_t>(lidar_only) + 2u);
+  int flagged = 0;
+  for (const FixRecord& f : fixes) flagged += f.outcome == FixOutcome::kLidarOnly;
+  EXPECT_EQ(static_cast<uint64_t>(flagged), loc.counters().lidar_only_fixes);
+}
+
+}  // namespace
+}  // namespace rhpos::fusion

@@ -55,6 +55,7 @@ const char* outcome_name(fusion::FixOutcome o) {
     case fusion::FixOutcome::kAccepted: return "accepted";
     case fusion::FixOutcome::kRejectedGate: return "rejected_gate";
     case fusion::FixOutcome::kTooOld: return "too_old";
+    case fusion::FixOutcome::kLidarOnly: return "lidar_only";
     case fusion::FixOutcome::kInFuture: return "in_future";
     case fusion::FixOutcome::kBadCovariance: return "bad_covariance";
   }
