@@ -124,6 +124,10 @@ fusion:
   fix_sigma_m: 0.02               # fix std when perception gives no covariance (paper mode)
   fix_attitude_sigma_deg: 0.03    # INS attitude error; a fix moves by range x angle (added to R)
   fix_sigma_floor_m: 0.002        # added to every fix's std in R (extrinsics, timing)
+  ins_position_smoothing_s: 1.0   # full mode: $GPFPD rounds the position to ~1 cm; averaged this long with the INS velocity
+  attitude_error_sigma_deg: 0.05  # full mode: initial std of the INS attitude error state
+  attitude_error_walk_deg_per_sqrt_s: 0.0001  # full mode: its random walk
+  tilt_sigma_mps2: 0.005          # full mode: accelerometer tilt check, std of a 0.1 s mean specific force (0: off)
   gate_chi2: 11.34                # innovation gate, chi-square 3 dof at 99 %
   history_s: 1.0                  # INS samples and states kept for delayed fixes
   fix_timeout_s: 1.0              # no fix this long: dead reckoning, flagged

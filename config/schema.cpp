@@ -125,6 +125,10 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("fix_sigma_m", f.fix_sigma_m, {0.001, 10, "m", "fix std when perception gives none"});
   v.number("fix_attitude_sigma_deg", f.fix_attitude_sigma_deg, {0, 10, "deg", "INS attitude error; moves a fix by range x angle, added to R"});
   v.number("fix_sigma_floor_m", f.fix_sigma_floor_m, {0, 1, "m", "added to every fix's std in R (extrinsics, timing)"});
+  v.number("ins_position_smoothing_s", f.ins_position_smoothing_s, {0, 60, "s", "full mode: the INS's rounded position is averaged this long with its velocity (0: off)"});
+  v.number("attitude_error_sigma_deg", f.attitude_error_sigma_deg, {0.0001, 10, "deg", "full mode: initial std of the INS attitude error state"});
+  v.number("attitude_error_walk_deg_per_sqrt_s", f.attitude_error_walk_deg_per_sqrt_s, {0, 1, "deg/sqrt(s)", "full mode: random walk of the INS attitude error"});
+  v.number("tilt_sigma_mps2", f.tilt_sigma_mps2, {0, 10, "m/s^2", "full mode: std of the 0.1 s mean specific force against the INS velocity change, for the tilt check (0: off)"});
   v.number("gate_chi2", f.gate_chi2, {0.1, 1e6, "", "innovation gate, chi-square 3 dof (11.34 = 99 %)"});
   v.number("history_s", f.history_s, {0.05, 10, "s", "history kept for delayed fixes"});
   v.number("fix_timeout_s", f.fix_timeout_s, {0.05, 600, "s", "no fix this long: dead reckoning"});

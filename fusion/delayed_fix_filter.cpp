@@ -6,21 +6,39 @@
 
 namespace rhpos::fusion {
 
-DelayedFixFilter::DelayedFixFilter(const FilterParams& params) : params_(params), filter_(params) {
+namespace {
+
+/// The 12-state model takes position fixes only (H_position = I).
+FixUpdate update_with(PositionEskf& f, const Eigen::Vector3d& z, const Eigen::Matrix3d& R, double gate_chi2,
+                      const Eigen::Matrix3d&, const Eigen::Matrix3d&) {
+  return f.update(z, R, gate_chi2);
+}
+
+FixUpdate update_with(InsErrorEskf& f, const Eigen::Vector3d& z, const Eigen::Matrix3d& R, double gate_chi2,
+                      const Eigen::Matrix3d& H_position, const Eigen::Matrix3d& H_attitude) {
+  return f.update(z, R, gate_chi2, H_position, H_attitude);
+}
+
+}  // namespace
+
+template <class Eskf>
+BasicDelayedFixFilter<Eskf>::BasicDelayedFixFilter(const FilterParams& params) : params_(params), filter_(params) {
   // The history spans history_s of INS steps; sized for 400 Hz so steady state never allocates.
   const size_t steps = static_cast<size_t>(params.history_s * 400.0) + 16;
   nodes_.reserve(steps);
   fixes_.reserve(static_cast<size_t>(params.history_s * 40.0) + 16);
 }
 
-void DelayedFixFilter::reset() {
+template <class Eskf>
+void BasicDelayedFixFilter<Eskf>::reset() {
   filter_.reset();
   started_ = false;
   nodes_.clear();
   fixes_.clear();
 }
 
-void DelayedFixFilter::advance_to(double t_s) {
+template <class Eskf>
+void BasicDelayedFixFilter<Eskf>::advance_to(double t_s) {
   if (!started_) {
     started_ = true;
     t_now_s_ = t_s;
@@ -34,15 +52,17 @@ void DelayedFixFilter::advance_to(double t_s) {
   prune();
 }
 
-void DelayedFixFilter::prune() {
+template <class Eskf>
+void BasicDelayedFixFilter<Eskf>::prune() {
   const double oldest = t_now_s_ - params_.history_s;
   // Keep one node at or before the horizon so that a fix right at the horizon has a start.
   while (nodes_.size() > 2 && nodes_[1].t_s <= oldest) nodes_.pop_front();
   while (!fixes_.empty() && fixes_.front().t_s < nodes_.front().t_s) fixes_.pop_front();
 }
 
-PositionEskf DelayedFixFilter::at(double t_s) const {
-  PositionEskf f(params_);
+template <class Eskf>
+Eskf BasicDelayedFixFilter<Eskf>::at(double t_s) const {
+  Eskf f(params_);
   auto it = std::upper_bound(nodes_.begin(), nodes_.end(), t_s, [](double t, const Node& n) { return t < n.t_s; });
   if (it == nodes_.begin()) {
     f.set_state(nodes_.front().x, nodes_.front().P);
@@ -54,8 +74,17 @@ PositionEskf DelayedFixFilter::at(double t_s) const {
   return f;
 }
 
-DelayedFixResult DelayedFixFilter::apply_fix(double t_fix, const Eigen::Vector3d& z, const Eigen::Matrix3d& R,
-                                             double gate_chi2) {
+template <class Eskf>
+DelayedFixResult BasicDelayedFixFilter<Eskf>::apply_fix(double t_fix, const Eigen::Vector3d& z,
+                                                        const Eigen::Matrix3d& R, double gate_chi2,
+                                                        const Eigen::Vector3d& los) {
+  return apply(t_fix, z, R, gate_chi2, Eigen::Matrix3d::Identity(), -InsErrorEskf::skew(los));
+}
+
+template <class Eskf>
+DelayedFixResult BasicDelayedFixFilter<Eskf>::apply(double t_fix, const Eigen::Vector3d& z, const Eigen::Matrix3d& R,
+                                                    double gate_chi2, const Eigen::Matrix3d& Hp,
+                                                    const Eigen::Matrix3d& Ha) {
   DelayedFixResult out;
   if (!started_ || nodes_.empty() || t_fix < nodes_.front().t_s) {
     out.outcome = FixOutcome::kTooOld;
@@ -73,7 +102,7 @@ DelayedFixResult DelayedFixFilter::apply_fix(double t_fix, const Eigen::Vector3d
   auto node = std::upper_bound(nodes_.begin(), nodes_.end(), t_fix,
                                [](double t, const Node& n) { return t < n.t_s; });
   --node;
-  PositionEskf f(params_);
+  Eskf f(params_);
   f.set_state(node->x, node->P);
   double t = node->t_s;
   // Fixes kept after the start node but not after t_fix come first (same order as live).
@@ -82,25 +111,25 @@ DelayedFixResult DelayedFixFilter::apply_fix(double t_fix, const Eigen::Vector3d
   for (; fix != fixes_.end() && fix->t_s <= t_fix; ++fix) {
     f.predict(fix->t_s - t);
     t = fix->t_s;
-    f.update(fix->z_m, fix->R_m2, 0.0);
+    update_with(f, fix->z_m, fix->R_m2, 0.0, fix->H_position, fix->H_attitude);
   }
   f.predict(t_fix - t);
   t = t_fix;
-  const FixUpdate u = f.update(z, R, gate_chi2);
+  const FixUpdate u = update_with(f, z, R, gate_chi2, Hp, Ha);
   out.nis = u.nis;
   if (!u.accepted) {
     out.outcome = FixOutcome::kRejectedGate;
     return out;
   }
   out.outcome = FixOutcome::kAccepted;
-  const auto inserted = fixes_.insert(fix, KeptFix{t_fix, z, R});
+  const auto inserted = fixes_.insert(fix, KeptFix{t_fix, z, R, Hp, Ha});
   fix = std::next(inserted);
   // Carry the correction forward through every later step, re-applying later fixes.
   for (auto n = std::next(node); n != nodes_.end(); ++n) {
     for (; fix != fixes_.end() && fix->t_s <= n->t_s; ++fix) {
       f.predict(fix->t_s - t);
       t = fix->t_s;
-      f.update(fix->z_m, fix->R_m2, 0.0);
+      update_with(f, fix->z_m, fix->R_m2, 0.0, fix->H_position, fix->H_attitude);
     }
     f.predict(n->t_s - t);
     t = n->t_s;
@@ -111,5 +140,8 @@ DelayedFixResult DelayedFixFilter::apply_fix(double t_fix, const Eigen::Vector3d
   filter_.set_state(f.x(), f.P());
   return out;
 }
+
+template class BasicDelayedFixFilter<PositionEskf>;
+template class BasicDelayedFixFilter<InsErrorEskf>;
 
 }  // namespace rhpos::fusion

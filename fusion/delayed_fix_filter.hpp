@@ -3,12 +3,16 @@
 /// and arrives tens of milliseconds later. The filter keeps its states at the recent INS sample
 /// times; a fix is applied at its own time and the correction is carried forward to now by
 /// re-predicting through the kept steps (and re-applying any later fixes).
+/// One implementation serves both error models: the 12-state PositionEskf and full mode's
+/// InsErrorEskf with the INS attitude error (the latter uses each fix's line of sight).
 
 #include <cstdint>
+#include <type_traits>
 
 #include <Eigen/Core>
 
 #include "fusion/history_buffer.hpp"
+#include "fusion/ins_error_eskf.hpp"
 #include "fusion/position_eskf.hpp"
 
 namespace rhpos::fusion {
@@ -21,9 +25,13 @@ struct DelayedFixResult {
   double nis = 0;
 };
 
-class DelayedFixFilter {
+template <class Eskf>
+class BasicDelayedFixFilter {
  public:
-  explicit DelayedFixFilter(const FilterParams& params = {});
+  using StateVector = std::decay_t<decltype(std::declval<const Eskf&>().x())>;
+  using StateMatrix = std::decay_t<decltype(std::declval<const Eskf&>().P())>;
+
+  explicit BasicDelayedFixFilter(const FilterParams& params = {});
 
   void reset();
   /// Predicts the filter to `t_s` (an INS sample time, increasing) and keeps the state.
@@ -31,36 +39,57 @@ class DelayedFixFilter {
   /// Applies z = p_lidar(t_fix) - p_ins(t_fix) at t_fix. t_fix older than the history is refused;
   /// t_fix later than the last advance is refused too (the INS must cover the fix time).
   /// `gate_chi2` <= 0 opens the gate (the first fix, when the INS alone may be far off).
+  /// `los_T_m` = R_T_B c_B, the line of sight of the fix in T (used by a model with attitude error).
   DelayedFixResult apply_fix(double t_fix_s, const Eigen::Vector3d& z_m, const Eigen::Matrix3d& R_m2,
-                             double gate_chi2);
+                             double gate_chi2, const Eigen::Vector3d& los_T_m = Eigen::Vector3d::Zero());
+
+  /// Full mode: a measurement of the attitude error alone, z = H_attitude dtheta + noise, at its
+  /// own time (the tilt in the specific force, GravityTilt), kept and re-applied like a fix.
+  DelayedFixResult apply_attitude(double t_s, const Eigen::Vector3d& z, const Eigen::Matrix3d& R,
+                                  double gate_chi2, const Eigen::Matrix3d& H_attitude)
+    requires std::is_same_v<Eskf, InsErrorEskf>
+  {
+    return apply(t_s, z, R, gate_chi2, Eigen::Matrix3d::Zero(), H_attitude);
+  }
 
   /// Estimate at the last advance time.
-  const PositionEskf& now() const { return filter_; }
+  const Eskf& now() const { return filter_; }
   double now_s() const { return t_now_s_; }
   bool started() const { return started_; }
   /// The state at time t inside the history, predicted from the kept step before it (for the
   /// innovation of a fix at its own time).
-  PositionEskf at(double t_s) const;
+  Eskf at(double t_s) const;
 
  private:
   struct Node {
     double t_s;
-    Vector12d x;
-    Matrix12d P;
+    StateVector x;
+    StateMatrix P;
   };
   struct KeptFix {
     double t_s;
     Eigen::Vector3d z_m;
     Eigen::Matrix3d R_m2;
+    Eigen::Matrix3d H_position, H_attitude;
   };
   void prune();
+  DelayedFixResult apply(double t_s, const Eigen::Vector3d& z, const Eigen::Matrix3d& R, double gate_chi2,
+                         const Eigen::Matrix3d& H_position, const Eigen::Matrix3d& H_attitude);
 
   FilterParams params_;
-  PositionEskf filter_;
+  Eskf filter_;
   bool started_ = false;
   double t_now_s_ = 0;
   HistoryBuffer<Node> nodes_;     ///< state after all fixes up to and including its time
-  HistoryBuffer<KeptFix> fixes_;  ///< accepted fixes inside the history, by time
+  HistoryBuffer<KeptFix> fixes_;  ///< accepted measurements inside the history, by time
 };
+
+/// The 12-state model (position only).
+using DelayedFixFilter = BasicDelayedFixFilter<PositionEskf>;
+/// Full mode: the 12 states and the INS attitude error.
+using DelayedInsErrorFilter = BasicDelayedFixFilter<InsErrorEskf>;
+
+extern template class BasicDelayedFixFilter<PositionEskf>;
+extern template class BasicDelayedFixFilter<InsErrorEskf>;
 
 }  // namespace rhpos::fusion

@@ -18,6 +18,10 @@ struct FilterParams {
   double fix_sigma_m = 0.02;               ///< R of a fix when perception gives no covariance (paper mode)
   double fix_attitude_sigma_deg = 0.03;    ///< INS attitude error that moves a fix by range x angle
   double fix_sigma_floor_m = 0.002;        ///< added to perception's covariance (extrinsics, timing)
+  double ins_position_smoothing_s = 1.0;   ///< full mode: the INS's rounded position averaged this long
+  double attitude_error_sigma_deg = 0.05;  ///< full mode: initial std of the INS attitude error
+  double attitude_error_walk_deg_per_sqrt_s = 1e-4;  ///< full mode: its random walk (bias instability)
+  double tilt_sigma_mps2 = 0.005;          ///< full mode: accelerometer tilt check, std of a 0.1 s window (0: off)
   double gate_chi2 = 11.34;                ///< 3 dof, 99 %
   double history_s = 1.0;                  ///< INS samples and filter states kept for delayed fixes
   double fix_timeout_s = 1.0;              ///< no fix for this long: dead reckoning
