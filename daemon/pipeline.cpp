@@ -315,9 +315,9 @@ void Pipeline::Impl::fusion_thread() {
   std::vector<fusion::FusedPose> poses_out;
   std::vector<fusion::FixRecord> fixes_out;
   std::vector<fusion::InsRecord> ins_out;
-  poses_out.reserve(256);
+  poses_out.reserve(1024);  // as the localizer's own buffers: a burst never makes them grow
   fixes_out.reserve(64);
-  ins_out.reserve(256);
+  ins_out.reserve(1024);
   modbus::Command command;
   uint64_t warm = 0;
   // Poses come from INS samples, and right after each fix. When the INS falls silent, fixes are

@@ -59,6 +59,10 @@ Localizer::Localizer(const config::Config& config)
   lever_B_m_ = vec(config.ins.extrinsics.position_m);
   ref_B_m_ = vec(config.body.reference_point_m);
   strapdown_ = StrapdownFilter(params_, tunnel_.R_T_N, origin.latitude_deg, origin.altitude_m);
+  // Output buffers for a burst well beyond the daemon's INS queue (256 samples): no growth later.
+  poses_.reserve(1024);
+  ins_.reserve(1024);
+  fixes_.reserve(64);
   ins_track_ = InsTrack(std::max(2.0, params_.history_s + 1.0));
   nav_track_ = InsTrack(std::max(2.0, params_.history_s + 1.0));
 }

@@ -36,7 +36,34 @@ const char* to_string(NoFixReason r) {
   return "?";
 }
 
-ExtractionWorkspace::ExtractionWorkspace() : hist_x_(16.0, 0.02), hist_z_(16.0, 0.02) {}
+ExtractionWorkspace::ExtractionWorkspace() : hist_x_(16.0, 0.02), hist_z_(16.0, 0.02) {
+  // Room for a full search of a three-unit frame up front (about 10 MB): the tracking pass alone
+  // would leave the buffers small, and the first full search after it would grow them on the data
+  // path. A 16-line unit gives ~1,800 returns per ring and revolution, twice with dual returns.
+  constexpr size_t kRingPoints = 4096, kGatedPoints = 3 * 32768, kCandidatePoints = 16384;
+  rings_.resize(64);
+  for (auto& r : rings_) r.reserve(kRingPoints);
+  labels_.reserve(kRingPoints);
+  stack_.reserve(kRingPoints);
+  reach_.reserve(kRingPoints);
+  offsets_.reserve(kCandidatePoints);
+  members_.reserve(kCandidatePoints);
+  arc_points_.reserve(kRingPoints);
+  arc_plane_.reserve(kRingPoints);
+  cand_p_.reserve(kCandidatePoints);
+  cand_origin_.reserve(kCandidatePoints);
+  cand_t_.reserve(kCandidatePoints);
+  cand_unit_.reserve(kCandidatePoints);
+  cand_ring_.reserve(kCandidatePoints);
+  arcs_.reserve(kRingPoints);
+  subset_.reserve(kCandidatePoints);
+  subset_p_.reserve(kCandidatePoints);
+  labels3_.reserve(kCandidatePoints);
+  gated_B_.reserve(kGatedPoints);
+  gated_t_.reserve(kGatedPoints);
+  gated_unit_.reserve(kGatedPoints);
+  gated_ring_.reserve(kGatedPoints);
+}
 
 namespace {
 

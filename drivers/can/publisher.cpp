@@ -39,21 +39,23 @@ int Publisher::publish(const fusion::FusedPose& pose, int64_t t_unix_ns) {
     for (auto* s : sinks_) all = s->send(f, t_unix_ns) && all;
     if (all) {
       ++sent;
-      ++working_.frames_sent;
+      bump(frames_sent_);
     } else {
-      ++working_.frames_failed;
+      bump(frames_failed_);
     }
   }
-  ++working_.cycles;
-  snapshot();
+  bump(cycles_);
+  describe_sinks(clock_ns(CLOCK_MONOTONIC));
   return sent;
 }
 
-void Publisher::snapshot() {
-  working_.sinks.clear();
-  for (auto* s : sinks_) working_.sinks.push_back(s->describe());
-  std::lock_guard<std::mutex> lock(mutex_);
-  shared_ = working_;
+void Publisher::describe_sinks(int64_t now_ns) {
+  if (now_ns - described_ns_ < 1'000'000'000 && described_ns_ != INT64_MIN) return;
+  std::unique_lock<std::mutex> lock(sinks_mutex_, std::try_to_lock);
+  if (!lock.owns_lock()) return;  // a reader is copying them: next cycle
+  sink_lines_.resize(sinks_.size());
+  for (size_t i = 0; i < sinks_.size(); ++i) sink_lines_[i] = sinks_[i]->describe();
+  described_ns_ = now_ns;
 }
 
 void Publisher::run() {
@@ -71,14 +73,14 @@ void Publisher::run() {
     }
     next += period_ns;
     if (now - next > period_ns) {  // far behind (suspended, overloaded): skip, do not burst
-      ++working_.overruns;
+      bump(overruns_);
       next = now + period_ns;
     }
     if (pose_source_ && pose_source_(pose)) {
       publish(pose, clock_ns(CLOCK_REALTIME));
     } else {
-      ++working_.cycles_without_pose;
-      snapshot();
+      bump(cycles_without_pose_);
+      describe_sinks(now);
     }
   }
   uint64_t v;
@@ -92,8 +94,15 @@ void Publisher::stop() {
 }
 
 PublisherStatus Publisher::status() const {
-  std::lock_guard<std::mutex> lock(mutex_);
-  return shared_;
+  PublisherStatus st;
+  st.cycles = cycles_.load(std::memory_order_relaxed);
+  st.cycles_without_pose = cycles_without_pose_.load(std::memory_order_relaxed);
+  st.frames_sent = frames_sent_.load(std::memory_order_relaxed);
+  st.frames_failed = frames_failed_.load(std::memory_order_relaxed);
+  st.overruns = overruns_.load(std::memory_order_relaxed);
+  std::lock_guard<std::mutex> lock(sinks_mutex_);
+  st.sinks = sink_lines_;
+  return st;
 }
 
 }  // namespace rhpos::can

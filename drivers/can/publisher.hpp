@@ -4,6 +4,7 @@
 /// ends within one cycle or 50 ms, whichever is shorter.
 
 #include <atomic>
+#include <climits>
 #include <cstdint>
 #include <functional>
 #include <mutex>
@@ -45,7 +46,10 @@ class Publisher {
   PublisherStatus status() const;
 
  private:
-  void snapshot();
+  /// Refreshes the sink descriptions for status() about once a second, and only when no reader
+  /// holds them: the cycle never waits for a lock.
+  void describe_sinks(int64_t now_ns);
+  static void bump(std::atomic<uint64_t>& c) { c.store(c.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed); }
 
   config::Can cfg_;
   PoseSource pose_source_;
@@ -53,9 +57,11 @@ class Publisher {
   uint8_t alive_ = 0;
   int wake_fd_ = -1;
   std::atomic<bool> stopping_{false};
-  PublisherStatus working_;
-  mutable std::mutex mutex_;
-  PublisherStatus shared_;
+  // Counters: written by the publishing thread only, read by anyone.
+  std::atomic<uint64_t> cycles_{0}, cycles_without_pose_{0}, frames_sent_{0}, frames_failed_{0}, overruns_{0};
+  int64_t described_ns_ = INT64_MIN;
+  mutable std::mutex sinks_mutex_;  ///< guards sink_lines_ (status() copies them; the cycle only tries)
+  std::vector<std::string> sink_lines_;
 };
 
 }  // namespace rhpos::can

@@ -110,15 +110,13 @@ void SerialReader::close_device() {
 void SerialReader::lose_device(const std::string& why) {
   close_device();
   std::vector<std::pair<std::string, Decoded>> lost_lines;
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    ++counters_.device_lost;
-    counters_.connected = false;
-    framer_.finish([&](std::string_view line, LineFlaw flaw) {
-      last_stamp_s_ = std::max(monotonic_now_s(), last_stamp_s_ + 1e-6);
-      lost_lines.emplace_back(std::string(line), decoder_.decode(line, last_stamp_s_, flaw));
-    });
-  }
+  ++counters_.device_lost;
+  counters_.connected = false;
+  framer_.finish([&](std::string_view line, LineFlaw flaw) {
+    last_stamp_s_ = std::max(monotonic_now_s(), last_stamp_s_ + 1e-6);
+    lost_lines.emplace_back(std::string(line), decoder_.decode(line, last_stamp_s_, flaw));
+  });
+  publish_counters();
   if (handlers_.on_sentence)
     for (const auto& [line, d] : lost_lines) handlers_.on_sentence(d, line);
   uint64_t held = 0;
@@ -128,25 +126,24 @@ void SerialReader::lose_device(const std::string& why) {
 }
 
 void SerialReader::handle_bytes(std::string_view bytes, double t_s) {
-  // Decode under the lock (counters), hand samples out after it: handlers may be slow.
+  // Decode the whole read first, hand samples out after: the stamps of a burst are set back from
+  // its end by the wire time of the bytes that followed each line.
   struct Out {
     Decoded d;
     std::string line;
   };
   thread_local std::vector<Out> out;
   out.clear();
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    counters_.bytes += bytes.size();
-    framer_.feed(bytes, [&](std::string_view line, LineFlaw flaw) {
-      const size_t after = bytes.size() - 1 - framer_.feed_offset();  // bytes that arrived after this line
-      const double stamp = std::max(t_s - static_cast<double>(after) * byte_time_s_, last_stamp_s_ + 1e-6);
-      last_stamp_s_ = stamp;
-      const Decoded& d = decoder_.decode(line, stamp, flaw);
-      out.push_back({d, handlers_.on_sentence ? std::string(line) : std::string()});
-    });
-    counters_.garbage_bytes = framer_.garbage_bytes();
-  }
+  counters_.bytes += bytes.size();
+  framer_.feed(bytes, [&](std::string_view line, LineFlaw flaw) {
+    const size_t after = bytes.size() - 1 - framer_.feed_offset();  // bytes that arrived after this line
+    const double stamp = std::max(t_s - static_cast<double>(after) * byte_time_s_, last_stamp_s_ + 1e-6);
+    last_stamp_s_ = stamp;
+    const Decoded& d = decoder_.decode(line, stamp, flaw);
+    out.push_back({d, handlers_.on_sentence ? std::string(line) : std::string()});
+  });
+  counters_.garbage_bytes = framer_.garbage_bytes();
+  publish_counters();
   for (const Out& o : out) {
     const Decoded& d = o.d;
     if (d.outcome == Outcome::kBadChecksum || d.outcome == Outcome::kMalformed) {
@@ -187,10 +184,8 @@ void SerialReader::run(const std::atomic<bool>& stop) {
     if (fd_ < 0) {
       std::string error;
       if (!open_device(error)) {
-        {
-          std::lock_guard<std::mutex> lock(mutex_);
-          ++counters_.open_failures;
-        }
+        ++counters_.open_failures;
+        publish_counters();
         had_trouble = true;
         uint64_t held = 0;
         if (open_limit_.allow(held))
@@ -200,12 +195,10 @@ void SerialReader::run(const std::atomic<bool>& stop) {
         backoff_s = std::min(backoff_s * 2, options_.reopen_max_s);
         continue;
       }
-      {
-        std::lock_guard<std::mutex> lock(mutex_);
-        ++counters_.opens;
-        if (had_trouble) ++counters_.reopens;
-        counters_.connected = true;
-      }
+      ++counters_.opens;
+      if (had_trouble) ++counters_.reopens;
+      counters_.connected = true;
+      publish_counters();
       log_->info("{} open at {} baud, 8N1 raw{}", options_.device, options_.baud, had_trouble ? " (reopened)" : "");
     }
     pollfd pfd{fd_, POLLIN, 0};
@@ -216,7 +209,10 @@ void SerialReader::run(const std::atomic<bool>& stop) {
       had_trouble = true;
       continue;
     }
-    if (n == 0) continue;
+    if (n == 0) {
+      if (counters_dirty_) publish_counters();
+      continue;
+    }
     if (pfd.revents & POLLNVAL) {
       lose_device("descriptor invalid");
       had_trouble = true;
@@ -243,15 +239,28 @@ void SerialReader::run(const std::atomic<bool>& stop) {
     backoff_s = std::min(backoff_s * 2, options_.reopen_max_s);
   }
   close_device();
-  std::lock_guard<std::mutex> lock(mutex_);
   counters_.connected = false;
+  std::lock_guard<std::mutex> lock(mutex_);  // the last word: wait for a reader if need be
+  shared_ = counters_;
+  shared_.sentences = decoder_.counters();
+  counters_dirty_ = false;
+}
+
+void SerialReader::publish_counters() {
+  // Copy-assigned into the same buffers every time: after the first reads it allocates nothing.
+  std::unique_lock<std::mutex> lock(mutex_, std::try_to_lock);
+  if (!lock.owns_lock()) {
+    counters_dirty_ = true;  // counters() is copying: the next read or poll turn publishes
+    return;
+  }
+  shared_ = counters_;
+  shared_.sentences = decoder_.counters();
+  counters_dirty_ = false;
 }
 
 SerialReaderCounters SerialReader::counters() const {
   std::lock_guard<std::mutex> lock(mutex_);
-  SerialReaderCounters c = counters_;
-  c.sentences = decoder_.counters();
-  return c;
+  return shared_;
 }
 
 }  // namespace rhpos::ins

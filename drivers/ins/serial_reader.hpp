@@ -95,10 +95,16 @@ class SerialReader {
   double last_stamp_s_ = -1e300;
   int fd_ = -1;
 
-  mutable std::mutex mutex_;  ///< guards decoder_, framer_ counters and counters_ against counters()
+  /// Publishes counters_ and the decoder's counts for counters(). The reading thread only tries the
+  /// lock, so it never waits for a status reader; what it could not publish goes out next turn.
+  void publish_counters();
+
   SentenceDecoder decoder_;
   LineFramer framer_;
-  SerialReaderCounters counters_;
+  SerialReaderCounters counters_;  ///< the reading thread's own
+  bool counters_dirty_ = false;
+  mutable std::mutex mutex_;       ///< guards shared_
+  SerialReaderCounters shared_;
 
   std::shared_ptr<spdlog::logger> log_;
   logging::RateLimit open_limit_, lost_limit_, bad_limit_;
