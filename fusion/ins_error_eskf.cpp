@@ -79,10 +79,10 @@ FixUpdate InsErrorEskf::update(const Eigen::Vector3d& z, const Eigen::Matrix3d& 
   if (gate_chi2 > 0 && !(out.nis <= gate_chi2)) return out;
   const Eigen::Matrix<double, 15, 3> K = llt.solve(PHt.transpose()).transpose();
   x_ += K * y;
-  // Joseph form; the model is linear, so the reset leaves P unchanged (the estimate is the
-  // correction applied to every later INS output, as in the 12-state filter).
-  const Matrix15d IKH = Matrix15d::Identity() - K * H;
-  P_ = IKH * P_ * IKH.transpose() + K * R * K.transpose();
+  // P - K S K^T (= P - K H P for the optimal gain): a tenth of the Joseph form's products at 15
+  // states, symmetric by construction. The model is linear, so the reset leaves P unchanged (the
+  // estimate is the correction applied to every later INS output, as in the 12-state filter).
+  P_ -= K * PHt.transpose();
   P_ = 0.5 * (P_ + P_.transpose());
   out.accepted = true;
   return out;

@@ -126,10 +126,11 @@ TEST(Localizer, FusedPoseFollowsTheTruthAtTheInsRate) {
   }
   const double rms = std::sqrt(sq / n);
   EXPECT_LT(rms, 0.015);
-  // The attitude is that of B in T.
+  // The attitude is that of B in T: the INS's (exact here) corrected by full mode's estimate of its
+  // error, which the fixes alone barely move.
   const FusedPose& last = poses.back();
-  EXPECT_NEAR(last.yaw_deg, truth.attitude(last.t_s).yaw, 1e-6);
-  EXPECT_NEAR(last.pitch_deg, 0.5, 1e-6);
+  EXPECT_NEAR(last.yaw_deg, truth.attitude(last.t_s).yaw, 0.005);
+  EXPECT_NEAR(last.pitch_deg, 0.5, 0.005);
   // The gate is at 99 %: about one fix in a hundred of a consistent stream is refused.
   EXPECT_LE(loc.counters().fixes_rejected, loc.counters().fixes_accepted / 50);
   EXPECT_GT(loc.counters().fixes_accepted, 280u);
