@@ -57,8 +57,11 @@ Localizer::Localizer(const config::Config& config)
   }
   R_I_B_ = rotation_from_ypr(ypr(config.ins.extrinsics.rotation_deg));
   lever_B_m_ = vec(config.ins.extrinsics.position_m);
+  ins_smoother_ = InsPositionSmoother(params_.ins_position_smoothing_s, lever_B_m_);
   ref_B_m_ = vec(config.body.reference_point_m);
   strapdown_ = StrapdownFilter(params_, tunnel_.R_T_N, origin.latitude_deg, origin.altitude_m);
+  tilt_ = GravityTilt(tunnel_.R_T_N * Eigen::Vector3d(0, 0, -normal_gravity_mps2(origin.latitude_deg, origin.altitude_m)),
+                      R_I_B_, params_.tilt_sigma_mps2);
   // Output buffers for a burst well beyond the daemon's INS queue (256 samples): no growth later.
   poses_.reserve(1024);
   ins_.reserve(1024);
@@ -141,9 +144,12 @@ std::optional<FusedPose> Localizer::current_pose() const {
   }
   const InsState* ins = ins_track_.latest();
   if (!ins) return std::nullopt;
-  const PositionEskf& f = params_.mode == FilterMode::kFull ? full_.now() : paper_;
-  return make_pose(ins->t_s, ins->p_T_B_m + f.position_error_m(), ins->q_T_B, ins->v_T_mps + f.velocity_error_mps(),
-                   f.position_cov_m2().diagonal().cwiseSqrt());
+  if (params_.mode == FilterMode::kFull) {
+    const InsState c = full_.now().corrected(*ins);
+    return make_pose(c.t_s, c.p_T_B_m, c.q_T_B, c.v_T_mps, full_.now().position_cov_m2().diagonal().cwiseSqrt());
+  }
+  return make_pose(ins->t_s, ins->p_T_B_m + paper_.position_error_m(), ins->q_T_B,
+                   ins->v_T_mps + paper_.velocity_error_mps(), paper_.position_cov_m2().diagonal().cwiseSqrt());
 }
 
 std::optional<FusedPose> Localizer::pose_now() const { return current_pose(); }
@@ -165,8 +171,7 @@ MotionPrior Localizer::prior() const {
   }
   m.state = *last;
   if (params_.mode == FilterMode::kFull) {
-    m.state.p_T_B_m += full_.now().position_error_m();
-    m.state.v_T_mps += full_.now().velocity_error_mps();
+    m.state = full_.now().corrected(m.state);
     m.position_std_m = std::sqrt(full_.now().position_cov_m2().trace());
   } else if (params_.mode == FilterMode::kPaper) {
     m.state.p_T_B_m += paper_.position_error_m();
@@ -216,11 +221,12 @@ void Localizer::on_ins(const InsSample& sample) {
   }
   const double dt = last_ins_s_ > -1e299 ? sample.t_s - last_ins_s_ : 0;
   last_ins_s_ = sample.t_s;
-  const std::optional<InsState> st = ins_state_from(merged);
+  std::optional<InsState> st = ins_state_from(merged);
   if (!st) {
     ++counters_.ins_unusable;
     return;
   }
+  if (params_.mode == FilterMode::kFull) *st = ins_smoother_.smooth(*st, merged.has_velocity);
   last_usable_ins_s_ = sample.t_s;
   ins_track_.push(*st);
   targets_.relax(dt);
@@ -236,9 +242,8 @@ void Localizer::on_ins(const InsSample& sample) {
     case FilterMode::kFull: {
       full_.advance_to(st->t_s);
       apply_deferred(st->t_s);
-      const PositionEskf& f = full_.now();
-      const Eigen::Vector3d sd = f.position_cov_m2().diagonal().cwiseSqrt();
-      publish(st->t_s, st->p_T_B_m + f.position_error_m(), st->q_T_B, st->v_T_mps + f.velocity_error_mps(), sd);
+      const InsState c = full_.now().corrected(*st);
+      publish(st->t_s, c.p_T_B_m, c.q_T_B, c.v_T_mps, full_.now().position_cov_m2().diagonal().cwiseSqrt());
       break;
     }
     case FilterMode::kPaper: {
@@ -265,10 +270,18 @@ void Localizer::on_imu(const ImuSample& sample) {
     return;
   }
   last_imu_s_ = sample.t_s;
-  if (params_.mode != FilterMode::kStrapdown || !strapdown_.initialised()) return;
-  const Eigen::Vector3d w = Eigen::Vector3d(sample.gyro_dps[0], sample.gyro_dps[1], sample.gyro_dps[2]) * kDegToRad;
   const Eigen::Vector3d a =
       Eigen::Vector3d(sample.accel_g[0], sample.accel_g[1], sample.accel_g[2]) * kStandardGravityMps2;
+  if (params_.mode == FilterMode::kFull && params_.tilt_sigma_mps2 > 0) {
+    // The accelerometers see the tilt error of the INS attitude (fusion/gravity_tilt.hpp). $GTIMU
+    // may be read just after the $GPFPD of its own time; the tilt does not change in between.
+    if (const std::optional<InsState> ins = ins_track_.at(sample.t_s, kMaxInsExtrapolationS))
+      if (const std::optional<AttitudeMeasurement> m = tilt_.add(sample.t_s, a, *ins))
+        full_.apply_attitude(std::min(m->t_s, full_.now_s()), m->z, m->R, params_.gate_chi2, m->H_attitude);
+    return;
+  }
+  if (params_.mode != FilterMode::kStrapdown || !strapdown_.initialised()) return;
+  const Eigen::Vector3d w = Eigen::Vector3d(sample.gyro_dps[0], sample.gyro_dps[1], sample.gyro_dps[2]) * kDegToRad;
   // Still: the INS says so (its velocity), recently.
   const bool still = sample.t_s - last_usable_ins_s_ <= params_.ins_timeout_s &&
                      last_ins_speed_mps_ < params_.zupt_speed_mps;
@@ -384,7 +397,7 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   Eigen::Vector3d est_B = ins->p_T_B_m;
   double est_std_m = 1e9;
   if (params_.mode == FilterMode::kFull) {
-    const PositionEskf at = full_.at(fix.t_s);
+    const InsErrorEskf at = full_.at(fix.t_s);
     est_B += at.position_error_m();
     est_std_m = std::sqrt(at.position_cov_m2().trace());
   } else if (params_.mode == FilterMode::kPaper) {
@@ -433,7 +446,7 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
       break;
     }
     case FilterMode::kFull: {
-      const DelayedFixResult r = full_.apply_fix(fix.t_s, p_lidar_B - ins->p_T_B_m, R_T, gate);
+      const DelayedFixResult r = full_.apply_fix(fix.t_s, p_lidar_B - ins->p_T_B_m, R_T, gate, R_T_B * fix.c_B_m);
       rec.nis = r.nis;
       rec.outcome = r.outcome;
       accepted = r.outcome == FixOutcome::kAccepted;

@@ -26,7 +26,9 @@
 #include "config/config.hpp"
 #include "fusion/delayed_fix_filter.hpp"
 #include "fusion/frames.hpp"
+#include "fusion/gravity_tilt.hpp"
 #include "fusion/ins_sample.hpp"
+#include "fusion/ins_smoother.hpp"
 #include "fusion/ins_track.hpp"
 #include "fusion/perception_stage.hpp"
 #include "fusion/pose.hpp"
@@ -134,7 +136,9 @@ class Localizer {
   // INS and the filters.
   InsTrack ins_track_;   ///< raw INS in T
   InsTrack nav_track_;   ///< strapdown solution in T (strapdown mode)
-  DelayedFixFilter full_;
+  DelayedInsErrorFilter full_;       ///< full mode: position and INS attitude error
+  InsPositionSmoother ins_smoother_;  ///< full mode: the INS position without its rounding
+  GravityTilt tilt_;                  ///< full mode: the INS tilt error seen by the accelerometers
   PositionEskf paper_;
   StrapdownFilter strapdown_;
   double last_ins_s_ = -1e300, last_usable_ins_s_ = -1e300, last_imu_s_ = -1e300;
