@@ -53,7 +53,7 @@ int run(const std::vector<std::string>& argv) {
     std::fprintf(stderr, "rhpos bench-latency: %s\n", args.error.c_str());
     return kExitUsage;
   }
-  if (const auto unknown = args.unknown({"config", "revolutions", "scenario", "json"}); !unknown.empty()) {
+  if (const auto unknown = args.unknown({"config", "revolutions", "scenario", "json", "ins-rate"}); !unknown.empty()) {
     std::fprintf(stderr, "rhpos bench-latency: unknown option --%s\n", unknown.front().c_str());
     return kExitUsage;
   }
@@ -62,6 +62,11 @@ int run(const std::vector<std::string>& argv) {
   const long want = std::strtol(args.get("revolutions", "1000").c_str(), nullptr, 10);
   if (want < 1) {
     std::fprintf(stderr, "rhpos bench-latency: --revolutions: expected a positive integer\n");
+    return kExitUsage;
+  }
+  const double ins_rate_hz = std::strtod(args.get("ins-rate", "0").c_str(), nullptr);
+  if (args.has("ins-rate") && !(ins_rate_hz >= 1 && ins_rate_hz <= 1000)) {
+    std::fprintf(stderr, "rhpos bench-latency: --ins-rate: expected a rate from 1 to 1000 Hz\n");
     return kExitUsage;
   }
   auto loaded = config::load_config_file(config_path);
@@ -77,6 +82,10 @@ int run(const std::vector<std::string>& argv) {
   cfg.outputs.modbus.port = 20000 + getpid() % 20000;  // a free port, away from a running rhposd
   cfg.outputs.can.interface.clear();
   cfg.outputs.can.pcap_path.clear();
+  if (ins_rate_hz > 0) {
+    cfg.ins.expected_rate_hz = ins_rate_hz;
+    cfg.ins.baud = std::max(cfg.ins.baud, ins_rate_hz > 100 ? 921600 : 460800);  // room for $GPFPD + $GTIMU
+  }
   cfg.logging.level = "warn";
   logging::set_level("warn");
   const std::string sim_config = (dir / "config.yaml").string();
@@ -92,12 +101,14 @@ int run(const std::vector<std::string>& argv) {
     return kExitUserError;
   }
   const std::string duration = std::to_string(static_cast<int>(duration_s));
+  const std::string ins_rate_set = "ins_rate_hz=" + std::to_string(cfg.ins.expected_rate_hz);
   const pid_t sim = fork();
   if (sim == 0) {
     const int null = open("/dev/null", O_WRONLY);
     dup2(null, 1);
     execl(self, self, "simulate", scenario.c_str(), "--live", "--config", sim_config.c_str(), "--pty-link",
-          cfg.ins.device.c_str(), "--duration", duration.c_str(), static_cast<char*>(nullptr));
+          cfg.ins.device.c_str(), "--duration", duration.c_str(), "--set", ins_rate_set.c_str(),
+          static_cast<char*>(nullptr));
     _exit(127);
   }
   for (int i = 0; i < 200 && !std::filesystem::exists(cfg.ins.device); ++i)
@@ -173,7 +184,7 @@ int run(const std::vector<std::string>& argv) {
 }
 
 rhpos::tool::Registration reg({"bench-latency",
-                               "bench-latency [--config FILE] [--revolutions N] [--scenario NAME] [--json FILE]",
+                               "bench-latency [--config FILE] [--revolutions N] [--scenario NAME] [--ins-rate HZ] [--json FILE]",
                                "last UDP packet of a revolution to the new pose: p50/p99/max, CPU, RSS", &run});
 
 }  // namespace
