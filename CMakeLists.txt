@@ -71,3 +71,19 @@ endif()
 if(RHPOS_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+
+# GCC 12 warns "may be used uninitialized" inside libstdc++'s <regex> (std::function in _StateT)
+# when built with -fsanitize=address: a false positive of its flow analysis on the instrumented
+# code (the same files build clean without ASan), so under ASan the
+# warning stays a warning in the files that use <regex>.
+if(RHPOS_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  foreach(regex_user "rhpos_replay|tools/replay/evaluation.cpp" "systemd_unit_test|tests/systemd/unit_test.cpp")
+    string(REPLACE "|" ";" regex_user "${regex_user}")
+    list(GET regex_user 0 regex_target)
+    list(GET regex_user 1 regex_source)
+    if(TARGET ${regex_target})
+      set_source_files_properties(${regex_source} TARGET_DIRECTORY ${regex_target}
+                                  PROPERTIES COMPILE_OPTIONS -Wno-error=maybe-uninitialized)
+    endif()
+  endforeach()
+endif()

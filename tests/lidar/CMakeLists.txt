@@ -5,7 +5,11 @@ rhpos_add_test(lidar_real_capture_test SOURCES real_capture_test.cpp LIBS rhpos_
 rhpos_add_test(lidar_decode_cli_test SOURCES decode_cli_test.cpp LIBS)
 add_dependencies(lidar_decode_cli_test rhpos)
 rhpos_add_test(lidar_udp_receiver_test SOURCES udp_receiver_test.cpp LIBS rhpos_lidar)
-rhpos_add_test(lidar_alloc_test SOURCES alloc_test.cpp LIBS rhpos_lidar)
+# It replaces the global operator new to count allocations; the sanitizers bring their own, so the
+# count is taken in the ordinary builds only.
+if(NOT RHPOS_SANITIZE AND NOT RHPOS_TSAN)
+  rhpos_add_test(lidar_alloc_test SOURCES alloc_test.cpp LIBS rhpos_lidar)
+endif()
 
 if(RHPOS_BENCHMARKS)
   find_package(benchmark QUIET)
