@@ -10,3 +10,8 @@ if(RHPOS_BENCHMARKS)
     target_link_libraries(fusion_benchmark PRIVATE rhpos_fusion benchmark::benchmark)
   endif()
 endif()
+
+# The paper's Table 1 on the simulated S-curve, every fusion mode (about 40 s).
+if(TARGET rhpos_replay AND TARGET rhpos_simulator)
+  rhpos_add_test(fusion_table1_test SOURCES table1_test.cpp LIBS rhpos_replay rhpos_simulator)
+endif()

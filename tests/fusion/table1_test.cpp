@@ -1,0 +1,94 @@
+// The fusion targets on the simulated S-shaped drive (simulator defaults, seed 1, as `rhpos simulate
+// s-curve --out RUN` makes it): the run is replayed through the daemon's pipeline in every fusion
+// mode and evaluated as the paper's Table 1. Full mode (the default): fused 3-D mean Hausdorff
+// <= 0.6 x LiDAR-only and <= 1.0 cm, ATE RMSE <= 1.5 cm, output at the INS rate; the INS alone
+// shows the simulated drift; paper and strapdown mode are run on the same recording.
+
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "config/loader.hpp"
+#include "tools/replay/evaluation.hpp"
+#include "tools/replay/replay.hpp"
+#include "tools/simulator/run.hpp"
+#include "tools/simulator/scenario.hpp"
+
+namespace rhpos {
+namespace {
+
+namespace fs = std::filesystem;
+
+class Table1 : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    const auto rig = config::load_config_file(std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml");
+    ASSERT_TRUE(rig.ok()) << config::format_errors(rig.errors, "rig");
+    sim::Scenario sc;
+    std::string error;
+    ASSERT_TRUE(sim::make_scenario("s-curve", sc, error)) << error;
+    sim::SimulationSetup setup;
+    ASSERT_TRUE(sim::build_setup(sc, rig.config, 1, setup, error)) << error;
+    run_dir() = (fs::temp_directory_path() / ("rhpos_table1_" + std::to_string(::getpid()))).string();
+    fs::remove_all(run_dir());
+    sim::RunOptions opt;
+    opt.out_dir = run_dir() + "/run";
+    opt.seed = 1;
+    opt.rig_source = "ebz200s-paper-rig.yaml";
+    sim::RunSummary summary;
+    ASSERT_TRUE(sim::simulate_run(sc, setup, opt, summary, error)) << error;
+  }
+  static void TearDownTestSuite() { fs::remove_all(run_dir()); }
+  static std::string& run_dir() {
+    static std::string dir;
+    return dir;
+  }
+
+  static replay::TrajectoryEvaluation replay_and_evaluate(fusion::FilterMode mode) {
+    replay::ReplayOptions o;
+    o.run_dir = run_dir() + "/run";
+    o.out_dir = run_dir() + "/" + replay::mode_name(mode);
+    o.mode = mode;
+    replay::ReplaySummary summary;
+    std::string error;
+    EXPECT_TRUE(replay::run_replay(o, summary, error)) << error;
+    replay::TrajectoryEvaluation e;
+    EXPECT_TRUE(replay::evaluate_trajectories(o.run_dir, o.out_dir, e, error)) << error;
+    return e;
+  }
+};
+
+TEST_F(Table1, FullModeMeetsTheFusionTargets) {
+  const replay::TrajectoryEvaluation e = replay_and_evaluate(fusion::FilterMode::kFull);
+  const double lidar_cm = e.lidar.hausdorff_xyz_m * 100, fused_cm = e.fused.hausdorff_xyz_m * 100;
+  std::printf("full: LiDAR %.3f cm, fused %.3f cm (ratio %.3f), ATE %.3f cm, INS %.1f cm, %.2f Hz\n", lidar_cm,
+              fused_cm, fused_cm / lidar_cm, e.fused.ate.rmse_m * 100, e.ins.hausdorff_xyz_m * 100, e.output_rate_hz);
+  EXPECT_LE(fused_cm, 0.6 * lidar_cm);
+  EXPECT_LE(fused_cm, 1.0);
+  EXPECT_LE(e.fused.ate.rmse_m, 0.015);
+  EXPECT_NEAR(e.output_rate_hz, 100.0, 0.5);
+  EXPECT_LE(e.max_pose_interval_s, 0.0101);  // the published pose is at most one INS period old
+  // The INS alone drifts by the simulated tens of centimetres: the INS chain is really in the loop.
+  EXPECT_GT(e.ins.hausdorff_xyz_m, 0.05);
+  EXPECT_LT(e.ins.hausdorff_xyz_m, 1.0);
+  EXPECT_GT(e.ins.hausdorff_xyz_m, 10 * e.fused.hausdorff_xyz_m);
+}
+
+TEST_F(Table1, PaperAndStrapdownModesRunOnTheSameRecording) {
+  const replay::TrajectoryEvaluation paper = replay_and_evaluate(fusion::FilterMode::kPaper);
+  const replay::TrajectoryEvaluation strapdown = replay_and_evaluate(fusion::FilterMode::kStrapdown);
+  std::printf("paper: fused %.3f cm (ratio %.3f); strapdown: fused %.3f cm (ratio %.3f)\n",
+              paper.fused.hausdorff_xyz_m * 100, paper.fused.hausdorff_xyz_m / paper.lidar.hausdorff_xyz_m,
+              strapdown.fused.hausdorff_xyz_m * 100,
+              strapdown.fused.hausdorff_xyz_m / strapdown.lidar.hausdorff_xyz_m);
+  // The paper's filter does what the paper reports (fused a little better than the fixes) ...
+  EXPECT_LT(paper.fused.hausdorff_xyz_m, paper.lidar.hausdorff_xyz_m);
+  EXPECT_LE(paper.fused.ate.rmse_m, 0.015);
+  // ... and the strapdown mode meets the same targets as full mode.
+  EXPECT_LE(strapdown.fused.hausdorff_xyz_m, 0.6 * strapdown.lidar.hausdorff_xyz_m);
+  EXPECT_LE(strapdown.fused.ate.rmse_m, 0.015);
+}
+
+}  // namespace
+}  // namespace rhpos
