@@ -23,3 +23,8 @@ foreach(sub config fusion perception lidar ins outputs simulator tools daemon sy
     add_subdirectory(${sub})
   endif()
 endforeach()
+# The fuzz targets' corpus and past crashes, replayed without libFuzzer; with RHPOS_FUZZ the top level
+# adds tests/fuzz for the libFuzzer binaries instead.
+if(NOT RHPOS_FUZZ)
+  add_subdirectory(fuzz)
+endif()
