@@ -50,7 +50,8 @@ int Publisher::publish(const fusion::FusedPose& pose, int64_t t_unix_ns) {
 }
 
 void Publisher::describe_sinks(int64_t now_ns) {
-  if (now_ns - described_ns_ < 1'000'000'000 && described_ns_ != INT64_MIN) return;
+  // The sentinel first: now_ns - INT64_MIN would overflow.
+  if (described_ns_ != INT64_MIN && now_ns - described_ns_ < 1'000'000'000) return;
   std::unique_lock<std::mutex> lock(sinks_mutex_, std::try_to_lock);
   if (!lock.owns_lock()) return;  // a reader is copying them: next cycle
   sink_lines_.resize(sinks_.size());
