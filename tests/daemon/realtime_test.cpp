@@ -72,9 +72,17 @@ TEST(Realtime, WithoutPrivilegesItRunsAndSaysRealTimeWasNotGranted) {
     int policy = -1;
     sched_param p{};
     pthread_getschedparam(pthread_self(), &policy, &p);
+    // ASan's runtime replaces mlockall with a no-op that reports success (locking its shadow memory
+    // would be absurd), so there only the scheduler half is checked.
+#if defined(__SANITIZE_ADDRESS__)
+    constexpr bool kRealMlockall = false;
+#else
+    constexpr bool kRealMlockall = true;
+#endif
+    const bool lock_refused = lock.requested && !lock.granted &&
+                              lock.detail.find("mlockall not granted") != std::string::npos;
     const bool ok = rt.requested && !rt.granted && rt.detail.find("not granted") != std::string::npos &&
-                    policy == SCHED_OTHER && lock.requested && !lock.granted &&
-                    lock.detail.find("mlockall not granted") != std::string::npos;
+                    policy == SCHED_OTHER && (lock_refused || !kRealMlockall);
     _exit(ok ? 0 : 4);
   }
   int status = 0;
