@@ -1,11 +1,18 @@
 #include "perception/target_tracker.hpp"
 
+#include <Eigen/Cholesky>
+
 namespace rhpos::perception {
 
 namespace {
 // A tentative track's fixes must agree this well (the target is still; the body barely moves
 // between two revolutions once its velocity is accounted for).
 constexpr double kAcquireAgreement_m = 0.10;
+// A confirmed track refuses a fix that misses it by more than its own precision and the track's
+// allow: chi-square, 3 dof, 99.9 %. A two-ring cap at 7 m can be 13 cm off with a 3 cm bound.
+constexpr double kConsistencyChi2 = 16.27;
+// What the track itself may be off by beyond the previous fix's covariance (motion over a frame).
+constexpr double kTrackSigma_m = 0.02;
 }  // namespace
 
 std::optional<Eigen::Vector3d> TargetTracker::predict(double t_s, const Eigen::Matrix3d& R_T_B,
@@ -25,6 +32,7 @@ bool TargetTracker::update(TargetFix& fix, const Eigen::Matrix3d& R_T_B, const E
   const Eigen::Vector3d c_T = R_T_B * fix.c_B_m;
   const Eigen::Vector3d expected = c_T_ - velocity_T_mps * (fix.t_s - t_);
   const double miss_m = has_state_ ? (c_T - expected).norm() : 0.0;
+  const Eigen::Matrix3d cov_T = R_T_B * fix.cov_B_m2 * R_T_B.transpose();
   if (confirmed_) {
     if (miss_m > params_.tracking_gate_m) {
       fix.valid = false;
@@ -32,7 +40,16 @@ bool TargetTracker::update(TargetFix& fix, const Eigen::Matrix3d& R_T_B, const E
       fix.detail = "fix outside the tracking gate around the track";
       return false;
     }
+    const Eigen::Matrix3d S = cov_T + cov_T_ + kTrackSigma_m * kTrackSigma_m * Eigen::Matrix3d::Identity();
+    const Eigen::Vector3d d = c_T - expected;
+    if (S.allFinite() && d.dot(S.ldlt().solve(d)) > kConsistencyChi2) {
+      fix.valid = false;
+      fix.reason = NoFixReason::kInconsistent;
+      fix.detail = "fix farther from the track than its precision allows";
+      return false;
+    }
     c_T_ = c_T;
+    cov_T_ = cov_T;
     t_ = fix.t_s;
     return true;
   }
@@ -41,6 +58,7 @@ bool TargetTracker::update(TargetFix& fix, const Eigen::Matrix3d& R_T_B, const E
   else consistent_ = 1;
   has_state_ = true;
   c_T_ = c_T;
+  cov_T_ = cov_T;
   t_ = fix.t_s;
   if (consistent_ >= params_.track_acquire_frames) {
     confirmed_ = true;

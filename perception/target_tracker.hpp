@@ -37,6 +37,7 @@ class TargetTracker {
   bool confirmed_ = false;
   bool has_state_ = false;
   Eigen::Vector3d c_T_ = Eigen::Vector3d::Zero();  ///< R_T_B c_B at t_
+  Eigen::Matrix3d cov_T_ = Eigen::Matrix3d::Zero(); ///< its covariance (the fix's, in T)
   double t_ = 0;
   int consistent_ = 0;  ///< consecutive consistent fixes of a tentative track
 };
