@@ -326,6 +326,58 @@ TEST(Localizer, StrapdownHoldsPositionWithZeroVelocityUpdates) {
 namespace rhpos::fusion {
 namespace {
 
+// An NMEA INS sends position (GGA, no velocity) and attitude (PASHR) in separate sentences: each
+// position is paired with the attitude sentence just before it, and full mode fuses them as it
+// fuses $GPFPD; a position without a recent attitude is not used.
+TEST(Localizer, NmeaPositionAndAttitudeSentencesArePaired) {
+  config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(c);
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const double sigma = 0.005;
+  std::vector<FusedPose> poses;
+  double next_fix_t = 0.0537;
+  for (int k = 0; k * 0.01 <= 20.0 + 1e-9; ++k) {
+    const double t = k * 0.01;
+    const InsSample full = ins_sample(loc, c, truth, t, Eigen::Vector3d(0.05, -0.03, 0.02));
+    InsSample attitude = full, position = full;
+    attitude.t_s = t - 0.004;  // PASHR just before GGA
+    attitude.has_position = attitude.has_velocity = false;
+    position.has_attitude = position.has_velocity = false;
+    // From 12 s to 13 s the PASHR sentences are lost: those GGA positions have no attitude.
+    if (t < 12.0 || t >= 13.0) loc.on_ins(attitude);
+    loc.on_ins(position);
+    while (next_fix_t <= t) {
+      const Eigen::Vector3d noise(sigma * n(rng), sigma * n(rng), sigma * n(rng));
+      loc.on_fix(target_fix(truth, next_fix_t, Eigen::Vector3d::Zero(), noise, sigma), t);
+      next_fix_t += 0.1;
+    }
+    loc.take_poses(poses);
+  }
+  // One pose per GGA that had an attitude: 2001 positions, of which those from 12.2 s to 13 s had
+  // none recent enough (the attitude before 12 s still pairs for 0.2 s), plus the LiDAR-only ones.
+  EXPECT_GE(poses.size(), 1900u);
+  EXPECT_LE(poses.size(), 1935u);
+  EXPECT_GE(loc.counters().ins_unusable, 70u);
+  int lidar_only = 0;
+  for (const FusedPose& p : poses) {
+    if (p.t_s < 5) continue;
+    if (p.status & kStatusLidarOnly) {
+      // Past the INS timeout in the gap the fixes go out alone, with the attitude held.
+      EXPECT_GT(p.t_s, 12.0 + c.fusion.ins_timeout_s) << p.t_s;
+      EXPECT_LT(p.t_s, 13.0) << p.t_s;
+      EXPECT_FALSE(p.status & kStatusFusedValid) << p.t_s;
+      ++lidar_only;
+      continue;
+    }
+    EXPECT_TRUE(p.status & kStatusFusedValid) << p.t_s;
+    EXPECT_LT((xyz(p) - ref_truth(c, truth, p.t_s)).norm(), 0.03) << p.t_s;
+    EXPECT_NEAR(p.yaw_deg, truth.attitude(p.t_s).yaw, 0.2) << p.t_s;
+  }
+  EXPECT_GE(lidar_only, 2);
+}
+
 // The INS falls silent for 5 s while fixes go on: past the INS timeout each fix is published
 // alone, flagged LiDAR-only and not fused valid, with the last attitude; when the INS returns the
 // output is fused again, with no gap in the published poses beyond one fix interval.
