@@ -3,6 +3,8 @@
 /// `T_a_b` maps coordinates in frame b to frame a: p_a = T_a_b * p_b. `R_a_b` is its rotation.
 /// Frames: L LiDAR unit, B body, I INS, N navigation (ENU at the tunnel origin), E ECEF, T tunnel.
 
+#include <array>
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
@@ -35,6 +37,8 @@ Eigen::Matrix3d R_T_N_from_survey(double azimuth_deg, double grade_deg, double c
 
 /// T_B_S = [R_S_B^T | position] for a sensor S with position_m in B and rotation R_S_B by eq. 2.
 Eigen::Isometry3d T_B_S_from_extrinsics(const Eigen::Vector3d& position_m, const YprDeg& rotation_deg);
+/// A configuration triple (x, y, z) as a vector.
+inline Eigen::Vector3d vec3(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
 
 // WGS-84 (frames.md).
 constexpr double kWgs84A_m = 6378137.0;

@@ -27,8 +27,6 @@ constexpr double kHeldAttitudeGrowthDegPerS = 0.5;
 /// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
 constexpr double kGravityCalibrationS = 1.0;
 
-Eigen::Vector3d vec(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
-
 YprDeg ypr(const config::RotationDeg& r) { return {r.yaw, r.pitch, r.roll}; }
 
 /// B relative to T in the eq. 2 convention: angles of R_B_T.
@@ -56,9 +54,9 @@ Localizer::Localizer(const config::Config& config)
     d.fix.detail.reserve(256);
   }
   R_I_B_ = rotation_from_ypr(ypr(config.ins.extrinsics.rotation_deg));
-  lever_B_m_ = vec(config.ins.extrinsics.position_m);
+  lever_B_m_ = vec3(config.ins.extrinsics.position_m);
   ins_smoother_ = InsPositionSmoother(params_.ins_position_smoothing_s, lever_B_m_);
-  ref_B_m_ = vec(config.body.reference_point_m);
+  ref_B_m_ = vec3(config.body.reference_point_m);
   strapdown_ = StrapdownFilter(params_, tunnel_.R_T_N, origin.latitude_deg, origin.altitude_m);
   tilt_ = GravityTilt(tunnel_.R_T_N * Eigen::Vector3d(0, 0, -normal_gravity_mps2(origin.latitude_deg, origin.altitude_m)),
                       R_I_B_, params_.tilt_sigma_mps2);
@@ -133,7 +131,7 @@ void Localizer::publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Q
   ++counters_.poses;
 }
 
-std::optional<FusedPose> Localizer::current_pose() const {
+std::optional<FusedPose> Localizer::pose_now() const {
   if (!latest_) return std::nullopt;
   if (latest_->status & kStatusLidarOnly) return latest_;
   if (params_.mode == FilterMode::kStrapdown) {
@@ -151,8 +149,6 @@ std::optional<FusedPose> Localizer::current_pose() const {
   return make_pose(ins->t_s, ins->p_T_B_m + paper_.position_error_m(), ins->q_T_B,
                    ins->v_T_mps + paper_.velocity_error_mps(), paper_.position_cov_m2().diagonal().cwiseSqrt());
 }
-
-std::optional<FusedPose> Localizer::pose_now() const { return current_pose(); }
 
 MotionPrior Localizer::prior() const {
   MotionPrior m;

@@ -118,8 +118,6 @@ class Localizer {
                const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m);
   FusedPose make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
                       const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m) const;
-  /// The pose at the newest navigation state with the current correction (publish and pose_now).
-  std::optional<FusedPose> current_pose() const;
   uint32_t status_bits(double t_s) const;
   Eigen::Vector3d ref_point(const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B) const;
 

@@ -23,8 +23,6 @@ constexpr double kMaxPriorLagS = 0.5;
 /// second sphere metres away must not take its place.
 constexpr double kPredictionGateSigmas = 3.0;
 
-Eigen::Vector3d vec(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
-
 }  // namespace
 
 InsState MotionPrior::at(double t_s) const {
@@ -43,7 +41,7 @@ PerceptionStage::PerceptionStage(const config::Config& config)
   units_.resize(config.lidar.units.size());
   for (const auto& u : config.lidar.units) {
     const auto& r = u.extrinsics.rotation_deg;
-    T_B_L_.push_back(T_B_S_from_extrinsics(vec(u.extrinsics.position_m), {r.yaw, r.pitch, r.roll}));
+    T_B_L_.push_back(T_B_S_from_extrinsics(vec3(u.extrinsics.position_m), {r.yaw, r.pitch, r.roll}));
   }
   scans_.reserve(units_.size());
 }
