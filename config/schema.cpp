@@ -99,6 +99,7 @@ void describe_perception(Visitor& v, perception::TargetParams& p) {
   v.number("tracking_gate_m", p.tracking_gate_m, {0.05, 10, "m", "search radius around the predicted centre"});
   v.number("max_rms_residual_m", p.max_rms_residual_m, {0.001, 1, "m", "worse fits are look-alikes"});
   v.boolean("motion_compensation", p.motion_compensation, "bring target points to one time with the INS motion");
+  v.boolean("trajectory_deskew", p.trajectory_deskew, "motion compensation through the INS poses at each point's time (false: constant velocity and turn rate)");
   v.boolean("tracking", p.tracking, "search around the predicted target first");
   int_field(v, "min_rings", p.min_rings, {1, 64, "fewest distinct scan lines on a refined fix"});
   v.number("isolation_shell_m", p.isolation_shell_m, {0.05, 2, "m", "a hung target has nothing this far beyond its surface but its wire"});
@@ -126,10 +127,18 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("fix_attitude_sigma_deg", f.fix_attitude_sigma_deg, {0, 10, "deg", "INS attitude error; moves a fix by range x angle, added to R"});
   v.number("fix_sigma_floor_m", f.fix_sigma_floor_m, {0, 1, "m", "added to every fix's std in R (extrinsics, timing)"});
   v.number("ins_position_smoothing_s", f.ins_position_smoothing_s, {0, 60, "s", "full mode: the INS's rounded position is averaged this long with its velocity (0: off)"});
+  v.number("ins_jump_m", f.ins_jump_m, {0, 100, "m", "full mode: the INS position stepping this far from its velocity's prediction is a jump: the filter widens, the pose is not valid until a fix is taken (0: off)"});
   v.number("attitude_error_sigma_deg", f.attitude_error_sigma_deg, {0.0001, 10, "deg", "full mode: initial std of the INS attitude error state"});
   v.number("attitude_error_walk_deg_per_sqrt_s", f.attitude_error_walk_deg_per_sqrt_s, {0, 1, "deg/sqrt(s)", "full mode: random walk of the INS attitude error"});
   v.number("tilt_sigma_mps2", f.tilt_sigma_mps2, {0, 10, "m/s^2", "full mode: std of the 0.1 s mean specific force against the INS velocity change, for the tilt check (0: off)"});
   v.number("gate_chi2", f.gate_chi2, {0.1, 1e6, "", "innovation gate, chi-square 3 dof (11.34 = 99 %)"});
+  v.boolean("adaptive_noise", f.adaptive_noise, "full mode: scale the process noise by the innovations (the INS error level estimated online)");
+  v.number("noise_scale_min", f.noise_scale_min, {0.01, 1, "", "full mode: smallest process-noise variance scale"});
+  v.number("noise_scale_max", f.noise_scale_max, {1, 1e6, "", "full mode: largest process-noise variance scale"});
+  v.number("reanchor_after_s", f.reanchor_after_s, {0, 600, "s", "full mode: fixes refused this long that agree with each other re-anchor the filter (0: never)"});
+  int_field(v, "reanchor_fixes", f.reanchor_fixes, {2, 16, "full mode: refused fixes that must agree before a re-anchor"});
+  v.number("reanchor_max_m", f.reanchor_max_m, {0.01, 10, "m", "full mode: largest correction a re-anchor may make"});
+  v.number("reanchor_flag_s", f.reanchor_flag_s, {0, 600, "s", "the pose carries the re-anchored bit this long after one"});
   v.number("history_s", f.history_s, {0.05, 10, "s", "history kept for delayed fixes"});
   v.number("fix_timeout_s", f.fix_timeout_s, {0.05, 600, "s", "no fix this long: dead reckoning"});
   v.number("ins_timeout_s", f.ins_timeout_s, {0.01, 60, "s", "no INS sample this long: INS lost"});

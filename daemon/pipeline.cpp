@@ -56,6 +56,8 @@ struct PriorWords {
   bool valid = false, located = false;
   double t_s = 0, position_std_m = 1e9;
   double p_T_B_m[3] = {}, q_T_B_wxyz[4] = {1, 0, 0, 0}, v_T_mps[3] = {}, rate_B_radps[3] = {}, target_T_m[3] = {};
+  std::array<perception::PoseSample, fusion::MotionPrior::kRecentPoses> recent{};  // plain doubles
+  size_t recent_count = 0;
 };
 
 PriorWords to_words(const fusion::MotionPrior& m) {
@@ -74,6 +76,8 @@ PriorWords to_words(const fusion::MotionPrior& m) {
   w.q_T_B_wxyz[1] = m.state.q_T_B.x();
   w.q_T_B_wxyz[2] = m.state.q_T_B.y();
   w.q_T_B_wxyz[3] = m.state.q_T_B.z();
+  w.recent = m.recent;
+  w.recent_count = m.recent_count;
   return w;
 }
 
@@ -88,6 +92,8 @@ fusion::MotionPrior from_words(const PriorWords& w) {
   m.state.q_T_B = Eigen::Quaterniond(w.q_T_B_wxyz[0], w.q_T_B_wxyz[1], w.q_T_B_wxyz[2], w.q_T_B_wxyz[3]);
   m.angular_rate_B_radps = Eigen::Vector3d(w.rate_B_radps[0], w.rate_B_radps[1], w.rate_B_radps[2]);
   m.target_T_m = Eigen::Vector3d(w.target_T_m[0], w.target_T_m[1], w.target_T_m[2]);
+  m.recent = w.recent;
+  m.recent_count = std::min(w.recent_count, m.recent.size());
   return m;
 }
 

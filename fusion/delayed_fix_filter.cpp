@@ -30,8 +30,63 @@ BasicDelayedFixFilter<Eskf>::BasicDelayedFixFilter(const FilterParams& params) :
 }
 
 template <class Eskf>
+Eskf BasicDelayedFixFilter<Eskf>::make_filter() const {
+  Eskf f(params_);
+  f.set_noise_scale(noise_scale_);
+  return f;
+}
+
+template <class Eskf>
+void BasicDelayedFixFilter<Eskf>::set_noise_scale(double scale) {
+  noise_scale_ = scale;
+  filter_.set_noise_scale(scale);
+}
+
+template <class Eskf>
+DelayedFixResult BasicDelayedFixFilter<Eskf>::reanchor(double t_fix, const Eigen::Vector3d& z,
+                                                       const Eigen::Matrix3d& R, const Eigen::Matrix3d& spread,
+                                                       double over_s, const Eigen::Vector3d& los) {
+  DelayedFixResult out;
+  if (!started_ || nodes_.empty() || t_fix < nodes_.front().t_s || t_fix > t_now_s_ + 1e-9) return out;
+  // Widen the position and velocity blocks of every kept state from t_fix on, then take the fix.
+  auto node = std::upper_bound(nodes_.begin(), nodes_.end(), t_fix,
+                               [](double t, const Node& n) { return t < n.t_s; });
+  --node;
+  const double dt = std::max(over_s, 0.1);
+  for (auto n = node; n != nodes_.end(); ++n) {
+    n->P.template block<3, 3>(0, 0) += spread;
+    n->P.template block<3, 3>(3, 3) += spread / (dt * dt);
+  }
+  return apply(t_fix, z, R, 0.0, Eigen::Matrix3d::Identity(), -InsErrorEskf::skew(los));
+}
+
+template <class Eskf>
+void BasicDelayedFixFilter<Eskf>::reapply(Eskf& f, const KeptFix& k) const {
+  if (!k.widen) {
+    update_with(f, k.z_m, k.R_m2, 0.0, k.H_position, k.H_attitude);
+    return;
+  }
+  StateMatrix P = f.P();
+  P.template block<3, 3>(0, 0) += k.R_m2;
+  f.set_state(f.x(), P);
+}
+
+template <class Eskf>
+void BasicDelayedFixFilter<Eskf>::widen_position(const Eigen::Matrix3d& add) {
+  if (!started_) return;
+  KeptFix k{t_now_s_, Eigen::Vector3d::Zero(), add, Eigen::Matrix3d::Zero(), Eigen::Matrix3d::Zero(), true};
+  reapply(filter_, k);
+  // After every kept entry of this time, so a fix at the same instant sees the widened state.
+  auto at = std::upper_bound(fixes_.begin(), fixes_.end(), t_now_s_,
+                             [](double t, const KeptFix& f) { return t < f.t_s; });
+  fixes_.insert(at, k);
+  if (!nodes_.empty() && nodes_.back().t_s >= t_now_s_) nodes_.back().P = filter_.P();
+}
+
+template <class Eskf>
 void BasicDelayedFixFilter<Eskf>::reset() {
   filter_.reset();
+  filter_.set_noise_scale(noise_scale_);
   started_ = false;
   nodes_.clear();
   fixes_.clear();
@@ -62,7 +117,7 @@ void BasicDelayedFixFilter<Eskf>::prune() {
 
 template <class Eskf>
 Eskf BasicDelayedFixFilter<Eskf>::at(double t_s) const {
-  Eskf f(params_);
+  Eskf f = make_filter();
   auto it = std::upper_bound(nodes_.begin(), nodes_.end(), t_s, [](double t, const Node& n) { return t < n.t_s; });
   if (it == nodes_.begin()) {
     f.set_state(nodes_.front().x, nodes_.front().P);
@@ -102,7 +157,7 @@ DelayedFixResult BasicDelayedFixFilter<Eskf>::apply(double t_fix, const Eigen::V
   auto node = std::upper_bound(nodes_.begin(), nodes_.end(), t_fix,
                                [](double t, const Node& n) { return t < n.t_s; });
   --node;
-  Eskf f(params_);
+  Eskf f = make_filter();
   f.set_state(node->x, node->P);
   double t = node->t_s;
   // Fixes kept after the start node but not after t_fix come first (same order as live).
@@ -111,7 +166,7 @@ DelayedFixResult BasicDelayedFixFilter<Eskf>::apply(double t_fix, const Eigen::V
   for (; fix != fixes_.end() && fix->t_s <= t_fix; ++fix) {
     f.predict(fix->t_s - t);
     t = fix->t_s;
-    update_with(f, fix->z_m, fix->R_m2, 0.0, fix->H_position, fix->H_attitude);
+    reapply(f, *fix);
   }
   f.predict(t_fix - t);
   t = t_fix;
@@ -122,14 +177,14 @@ DelayedFixResult BasicDelayedFixFilter<Eskf>::apply(double t_fix, const Eigen::V
     return out;
   }
   out.outcome = FixOutcome::kAccepted;
-  const auto inserted = fixes_.insert(fix, KeptFix{t_fix, z, R, Hp, Ha});
+  const auto inserted = fixes_.insert(fix, KeptFix{t_fix, z, R, Hp, Ha, false});
   fix = std::next(inserted);
   // Carry the correction forward through every later step, re-applying later fixes.
   for (auto n = std::next(node); n != nodes_.end(); ++n) {
     for (; fix != fixes_.end() && fix->t_s <= n->t_s; ++fix) {
       f.predict(fix->t_s - t);
       t = fix->t_s;
-      update_with(f, fix->z_m, fix->R_m2, 0.0, fix->H_position, fix->H_attitude);
+      reapply(f, *fix);
     }
     f.predict(n->t_s - t);
     t = n->t_s;

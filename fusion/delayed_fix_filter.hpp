@@ -52,6 +52,24 @@ class BasicDelayedFixFilter {
     return apply(t_s, z, R, gate_chi2, Eigen::Matrix3d::Zero(), H_attitude);
   }
 
+  /// The process-noise scale of every step from now on (re-predicted steps included).
+  void set_noise_scale(double scale);
+  double noise_scale() const { return noise_scale_; }
+
+  /// Re-anchors the estimate (a lockout: the fixes agree with each other but not with it). The
+  /// position (and velocity) covariance is widened by `spread_m2` and the fix applied ungated at
+  /// `t_fix_s`, so the estimate moves to it with the uncertainty it then really has. The attitude
+  /// error is left alone: along one line of sight a fix cannot tell it from position, and a
+  /// widened attitude would take up the offset and turn the published point on its lever.
+  DelayedFixResult reanchor(double t_fix_s, const Eigen::Vector3d& z_m, const Eigen::Matrix3d& R_m2,
+                            const Eigen::Matrix3d& spread_m2, double over_s,
+                            const Eigen::Vector3d& los_T_m = Eigen::Vector3d::Zero());
+
+  /// Widens the position covariance by `position_m2` from now on (the INS position jumped by an
+  /// unknown error: the next fix decides). Kept like a fix, so a delayed fix re-predicting
+  /// through this time keeps it.
+  void widen_position(const Eigen::Matrix3d& position_m2);
+
   /// Estimate at the last advance time.
   const Eskf& now() const { return filter_; }
   double now_s() const { return t_now_s_; }
@@ -69,15 +87,21 @@ class BasicDelayedFixFilter {
   struct KeptFix {
     double t_s;
     Eigen::Vector3d z_m;
-    Eigen::Matrix3d R_m2;
+    Eigen::Matrix3d R_m2;  ///< a widening: the position covariance added
     Eigen::Matrix3d H_position, H_attitude;
+    bool widen = false;
   };
+  /// Re-applies a kept measurement or widening to a re-predicted filter.
+  void reapply(Eskf& f, const KeptFix& k) const;
   void prune();
   DelayedFixResult apply(double t_s, const Eigen::Vector3d& z, const Eigen::Matrix3d& R, double gate_chi2,
                          const Eigen::Matrix3d& H_position, const Eigen::Matrix3d& H_attitude);
 
+  Eskf make_filter() const;
+
   FilterParams params_;
   Eskf filter_;
+  double noise_scale_ = 1.0;
   bool started_ = false;
   double t_now_s_ = 0;
   HistoryBuffer<Node> nodes_;     ///< state after all fixes up to and including its time

@@ -19,10 +19,20 @@ struct FilterParams {
   double fix_attitude_sigma_deg = 0.03;    ///< INS attitude error that moves a fix by range x angle
   double fix_sigma_floor_m = 0.002;        ///< added to perception's covariance (extrinsics, timing)
   double ins_position_smoothing_s = 1.0;   ///< full mode: the INS's rounded position averaged this long
+  double ins_jump_m = 0.05;                ///< full mode: a step of the INS position this large is a jump
   double attitude_error_sigma_deg = 0.05;  ///< full mode: initial std of the INS attitude error
   double attitude_error_walk_deg_per_sqrt_s = 1e-4;  ///< full mode: its random walk (bias instability)
   double tilt_sigma_mps2 = 0.005;          ///< full mode: accelerometer tilt check, std of a 0.1 s window (0: off)
   double gate_chi2 = 11.34;                ///< 3 dof, 99 %
+  // Full mode: the INS error level estimated online (fusion/noise_adapter.hpp).
+  bool adaptive_noise = true;
+  double noise_scale_min = 0.5;            ///< variance scale bounds of the process noise
+  double noise_scale_max = 100.0;
+  // Full mode: re-anchoring after a lockout (fixes refused this long that agree with each other).
+  double reanchor_after_s = 1.0;           ///< 0: never
+  int reanchor_fixes = 5;                  ///< refused fixes that must agree
+  double reanchor_max_m = 0.5;             ///< never re-anchor by more than this
+  double reanchor_flag_s = 5.0;            ///< the pose is flagged re-anchored this long after
   double history_s = 1.0;                  ///< INS samples and filter states kept for delayed fixes
   double fix_timeout_s = 1.0;              ///< no fix for this long: dead reckoning
   double ins_timeout_s = 0.5;              ///< no INS sample for this long: INS lost

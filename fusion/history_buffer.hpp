@@ -41,6 +41,10 @@ class HistoryBuffer {
     make_room();
     return items_.insert(begin() + static_cast<std::ptrdiff_t>(index), v);
   }
+  void pop_back() {
+    items_.pop_back();
+    if (items_.size() == head_) clear();
+  }
   void pop_front() {
     if (++head_ == items_.size()) clear();
   }

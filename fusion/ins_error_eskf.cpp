@@ -25,6 +25,12 @@ void InsErrorEskf::reset() {
   cached_dt_s_ = -1;
 }
 
+void InsErrorEskf::set_noise_scale(double scale) {
+  if (scale == position_model_.noise_scale()) return;
+  position_model_.set_noise_scale(scale);
+  cached_dt_s_ = -1;
+}
+
 void InsErrorEskf::predict(double dt_s) {
   if (!(dt_s > 0)) return;
   if (dt_s != cached_dt_s_) {

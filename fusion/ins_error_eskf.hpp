@@ -59,6 +59,10 @@ class InsErrorEskf {
   }
   const FilterParams& params() const { return params_; }
 
+  /// Scales the process noise of the 12 position states (PositionEskf::set_noise_scale).
+  void set_noise_scale(double scale);
+  double noise_scale() const { return position_model_.noise_scale(); }
+
   /// Measurement matrix of a fix with line of sight u: [I 0 0 0 -[u]x].
   static Eigen::Matrix<double, 3, 15> fix_jacobian(const Eigen::Vector3d& los_T_m);
   /// [v]x, the matrix of v.cross(.).

@@ -7,6 +7,7 @@ namespace rhpos::fusion {
 InsState InsPositionSmoother::smooth(const InsState& s, bool has_velocity) {
   const Eigen::Vector3d p_I = s.p_T_B_m + s.q_T_B * lever_B_m_;
   const double dt = s.t_s - t_s_;
+  jump_T_m_.setZero();
   if (!(time_constant_s_ > 0)) return s;
   if (!has_velocity) {
     started_ = false;
@@ -21,6 +22,13 @@ InsState InsPositionSmoother::smooth(const InsState& s, bool has_velocity) {
   }
   // Trapezoid over the step, then a first-order pull towards the reported position.
   const Eigen::Vector3d predicted = p_T_I_m_ + 0.5 * (v_T_mps_ + s.v_T_mps) * dt;
+  if (jump_m_ > 0 && (p_I - predicted).norm() > jump_m_) {
+    jump_T_m_ = p_I - predicted;
+    p_T_I_m_ = p_I;
+    v_T_mps_ = s.v_T_mps;
+    t_s_ = s.t_s;
+    return s;
+  }
   const double gain = std::min(1.0, dt / time_constant_s_);
   p_T_I_m_ = predicted + gain * (p_I - predicted);
   v_T_mps_ = s.v_T_mps;

@@ -22,6 +22,13 @@ class InsPositionSmoother {
                                double max_gap_s = 0.5)
       : time_constant_s_(time_constant_s), max_gap_s_(max_gap_s), lever_B_m_(lever_B_m) {}
 
+  /// A reported position this far from the one its velocity predicts is a step of the INS (a
+  /// re-alignment), not rounding: it is passed through at once, never smoothed into a ramp that
+  /// would look like motion, and reported by jumped(). <= 0: no detection.
+  void set_jump_threshold(double jump_m) { jump_m_ = jump_m; }
+  /// The step the last sample made (zero when it made none).
+  const Eigen::Vector3d& jumped() const { return jump_T_m_; }
+
   /// The sample with its body origin smoothed (attitude and velocity unchanged). Without a
   /// reported velocity there is nothing to carry the motion: the sample passes and the filter restarts.
   InsState smooth(const InsState& sample, bool has_velocity = true);
@@ -30,6 +37,8 @@ class InsPositionSmoother {
  private:
   double time_constant_s_;
   double max_gap_s_;
+  double jump_m_ = 0;
+  Eigen::Vector3d jump_T_m_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d lever_B_m_;
   bool started_ = false;
   double t_s_ = 0;

@@ -29,6 +29,9 @@ class InsTrack {
   /// (a little extrapolation, up to `max_extrapolation_s`, is allowed past the newest sample).
   std::optional<InsState> at(double t_s, double max_extrapolation_s = 0.0) const;
   const InsState* latest() const { return samples_.empty() ? nullptr : &samples_.back(); }
+  size_t size() const { return samples_.size(); }
+  /// The i-th kept sample, oldest first.
+  const InsState& operator[](size_t i) const { return samples_[i]; }
   bool empty() const { return samples_.empty(); }
   void clear() { samples_.clear(); }
 

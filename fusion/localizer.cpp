@@ -24,6 +24,8 @@ constexpr size_t kDeferredFixPoints = 4096;
 /// line of sight and moves the reference point on its lever.
 constexpr double kHeldAttitudeSigmaDeg = 0.5;
 constexpr double kHeldAttitudeGrowthDegPerS = 0.5;
+/// This many gate refusals in a row withdraw fused validity until a fix is accepted again.
+constexpr int kMaxRefusalStreak = 2;
 /// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
 constexpr double kGravityCalibrationS = 1.0;
 
@@ -36,6 +38,7 @@ YprDeg attitude_of(const Eigen::Quaterniond& q_T_B) { return ypr_from_rotation(q
 
 Localizer::Localizer(const config::Config& config)
     : config_(config), params_(config.fusion), stage_(config), full_(config.fusion),
+      noise_(config.fusion.adaptive_noise, config.fusion.noise_scale_min, config.fusion.noise_scale_max),
       paper_(config.fusion), strapdown_(config.fusion, Eigen::Matrix3d::Identity(), 0, 0) {
   const auto& s = config.survey;
   const config::SurveyedTarget origin = s.targets.empty() ? config::SurveyedTarget{} : s.targets.front();
@@ -56,6 +59,7 @@ Localizer::Localizer(const config::Config& config)
   R_I_B_ = rotation_from_ypr(ypr(config.ins.extrinsics.rotation_deg));
   lever_B_m_ = vec3(config.ins.extrinsics.position_m);
   ins_smoother_ = InsPositionSmoother(params_.ins_position_smoothing_s, lever_B_m_);
+  ins_smoother_.set_jump_threshold(params_.ins_jump_m);
   ref_B_m_ = vec3(config.body.reference_point_m);
   strapdown_ = StrapdownFilter(params_, tunnel_.R_T_N, origin.latitude_deg, origin.altitude_m);
   tilt_ = GravityTilt(tunnel_.R_T_N * Eigen::Vector3d(0, 0, -normal_gravity_mps2(origin.latitude_deg, origin.altitude_m)),
@@ -93,8 +97,11 @@ uint32_t Localizer::status_bits(double t_s) const {
   if (fresh) st |= kStatusLidarFixFresh;
   if (!any_fix_) st |= kStatusInitialising;
   if (any_fix_ && !fresh) st |= kStatusDeadReckoning;
-  if (fresh && nav_ok) st |= kStatusFusedValid;
-  if (!(fresh && nav_ok)) st |= kStatusDegraded;
+  // Fixes arrive but are refused, or the INS jumped: the estimate may be off, whichever is wrong.
+  const bool disputed = refusal_streak_ >= kMaxRefusalStreak || ins_jump_pending_;
+  if (fresh && nav_ok && !disputed) st |= kStatusFusedValid;
+  if (!(fresh && nav_ok) || disputed) st |= kStatusDegraded;
+  if (t_s - last_reanchor_s_ <= params_.reanchor_flag_s) st |= kStatusReanchored;
   return st;
 }
 
@@ -150,6 +157,48 @@ std::optional<FusedPose> Localizer::pose_now() const {
                    ins->v_T_mps + paper_.velocity_error_mps(), paper_.position_cov_m2().diagonal().cwiseSqrt());
 }
 
+namespace {
+
+/// The last `kRecentPosesSpanS` of the track into the prior, oldest first, at most kRecentPoses
+/// (every k-th sample at higher INS rates). Positions are integrated from the velocity backward
+/// from the newest sample when the INS reports one: they are smooth where the reported position
+/// steps by its rounding.
+constexpr double kRecentPosesSpanS = 0.35;
+
+void fill_recent_poses(const InsTrack& track, MotionPrior& m) {
+  m.recent_count = 0;
+  const size_t n = track.size();
+  if (n < 2) return;
+  const double t_last = track[n - 1].t_s;
+  size_t first = n - 1;
+  bool moving_velocity = false;
+  while (first > 0 && t_last - track[first - 1].t_s <= kRecentPosesSpanS) --first;
+  for (size_t i = first; i < n; ++i) moving_velocity = moving_velocity || track[i].v_T_mps.squaredNorm() > 0;
+  const size_t count = n - first;
+  const size_t stride = (count + MotionPrior::kRecentPoses - 1) / MotionPrior::kRecentPoses;
+  // Walk back from the newest, integrating the velocity (trapezoid) between kept samples.
+  std::array<perception::PoseSample, MotionPrior::kRecentPoses> back{};
+  size_t k = 0;
+  Eigen::Vector3d p = track[n - 1].p_T_B_m;
+  for (size_t i = n - 1;; ) {
+    const InsState& s = track[i];
+    perception::PoseSample& o = back[k++];
+    o.t_s = s.t_s;
+    for (int a = 0; a < 3; ++a) o.p_T_m[a] = moving_velocity ? p[a] : s.p_T_B_m[a];
+    o.q_T_B_wxyz[0] = s.q_T_B.w();
+    o.q_T_B_wxyz[1] = s.q_T_B.x();
+    o.q_T_B_wxyz[2] = s.q_T_B.y();
+    o.q_T_B_wxyz[3] = s.q_T_B.z();
+    if (k == back.size() || i < first + stride) break;
+    for (size_t j = 0; j < stride; ++j, --i)
+      p -= 0.5 * (track[i].v_T_mps + track[i - 1].v_T_mps) * (track[i].t_s - track[i - 1].t_s);
+  }
+  for (size_t i = 0; i < k; ++i) m.recent[i] = back[k - 1 - i];
+  m.recent_count = k;
+}
+
+}  // namespace
+
 MotionPrior Localizer::prior() const {
   MotionPrior m;
   const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
@@ -175,6 +224,7 @@ MotionPrior Localizer::prior() const {
   } else {
     m.position_std_m = std::sqrt(strapdown_.P().topLeftCorner<3, 3>().trace());
   }
+  fill_recent_poses(track, m);
   // The turn rate over the last 0.1 s of attitude, in body axes.
   if (const std::optional<InsState> before = track.at(last->t_s - 0.1, 0.0); before && last->t_s > before->t_s) {
     const Eigen::AngleAxisd d(before->q_T_B.conjugate() * last->q_T_B);
@@ -193,6 +243,7 @@ LocalizerCounters Localizer::counters() const {
   c.fixes_found = p.fixes_found;
   c.fixes_inconsistent = p.fixes_inconsistent;
   c.no_fix_reason = p.no_fix_reason;
+  c.noise_scale = noise_.scale();
   return c;
 }
 
@@ -222,7 +273,18 @@ void Localizer::on_ins(const InsSample& sample) {
     ++counters_.ins_unusable;
     return;
   }
-  if (params_.mode == FilterMode::kFull) *st = ins_smoother_.smooth(*st, merged.has_velocity);
+  if (params_.mode == FilterMode::kFull) {
+    *st = ins_smoother_.smooth(*st, merged.has_velocity);
+    if (const Eigen::Vector3d& jump = ins_smoother_.jumped(); jump.squaredNorm() > 0 && full_.started()) {
+      // The error of the INS changed by the step (its own re-alignment, or a fault): the filter's
+      // position error is now uncertain by as much, and the pose is not valid until a fix says.
+      full_.advance_to(st->t_s);
+      full_.widen_position(jump.squaredNorm() * Eigen::Matrix3d::Identity());
+      ins_jump_pending_ = true;
+      ins_jump_t_s_ = st->t_s;
+      ++counters_.ins_jumps;
+    }
+  }
   last_usable_ins_s_ = sample.t_s;
   ins_track_.push(*st);
   targets_.relax(dt);
@@ -442,11 +504,26 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
       break;
     }
     case FilterMode::kFull: {
-      const DelayedFixResult r = full_.apply_fix(fix.t_s, p_lidar_B - ins->p_T_B_m, R_T, gate, R_T_B * fix.c_B_m);
+      const Eigen::Vector3d z = p_lidar_B - ins->p_T_B_m, los = R_T_B * fix.c_B_m;
+      const DelayedFixResult r = full_.apply_fix(fix.t_s, z, R_T, gate, los);
       rec.nis = r.nis;
       rec.outcome = r.outcome;
       accepted = r.outcome == FixOutcome::kAccepted;
       if (r.outcome == FixOutcome::kTooOld || r.outcome == FixOutcome::kInFuture) ++counters_.fixes_too_old;
+      // The INS error level follows the innovations while fixes are being taken; in a lockout
+      // it is frozen (a look-alike's innovations must not open the gate to it), and the
+      // re-anchor below decides.
+      if (any_fix_ && (accepted || r.outcome == FixOutcome::kRejectedGate) &&
+          fix.t_s - last_fix_applied_s_ <= params_.fix_timeout_s)
+        full_.set_noise_scale(noise_.add(r.nis, 3));
+      if (accepted) {
+        refused_count_ = 0;
+      } else if (r.outcome == FixOutcome::kRejectedGate && try_reanchor(fix.t_s, z, R_T, los)) {
+        rec.outcome = FixOutcome::kAccepted;
+        accepted = true;
+        ++counters_.reanchors;
+        last_reanchor_s_ = fix.t_s;
+      }
       break;
     }
     case FilterMode::kStrapdown: {
@@ -459,6 +536,11 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
     }
   }
   if (accepted) {
+    refusal_streak_ = 0;
+    if (fix.t_s > ins_jump_t_s_) ins_jump_pending_ = false;  // a fix from after the jump
+  }
+  if (!accepted && rec.outcome == FixOutcome::kRejectedGate) ++refusal_streak_;
+  if (accepted) {
     ++counters_.fixes_accepted;
     any_fix_ = true;
     last_fix_applied_s_ = std::max(last_fix_applied_s_, fix.t_s);
@@ -466,6 +548,56 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
     ++counters_.fixes_rejected;
   }
   fixes_.push_back(rec);
+}
+
+bool Localizer::try_reanchor(double t_fix_s, const Eigen::Vector3d& z, const Eigen::Matrix3d& R,
+                             const Eigen::Vector3d& los) {
+  if (!(params_.reanchor_after_s > 0)) return false;
+  RefusedFix f;
+  f.t_s = t_fix_s;
+  f.z_m = z;
+  f.R_m2 = R;
+  f.los_T_m = los;
+  // The innovation against the estimate at the fix's own time: the INS's own motion and the
+  // modelled drift between the refused fixes are taken out, what is left is the estimate's error.
+  f.innovation_m = z - InsErrorEskf::fix_jacobian(los) * full_.at(t_fix_s).x();
+  if (refused_count_ == refused_.size()) {
+    std::rotate(refused_.begin(), refused_.begin() + 1, refused_.end());
+    --refused_count_;
+  }
+  refused_[refused_count_++] = f;
+  if (t_fix_s - last_fix_applied_s_ < params_.reanchor_after_s) return false;
+  // The newest refused fixes, within the lockout's last stretch, must agree with each other.
+  const size_t need = static_cast<size_t>(std::max(2, params_.reanchor_fixes));
+  if (refused_count_ < need) return false;
+  const double window_s = std::max(params_.reanchor_after_s, 0.5);
+  Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d weighted = Eigen::Vector3d::Zero();
+  size_t used = 0;
+  for (size_t i = refused_count_; i-- > 0 && used < need;) {
+    const RefusedFix& r = refused_[i];
+    if (t_fix_s - r.t_s > window_s) break;
+    const Eigen::Matrix3d W = r.R_m2.inverse();
+    info += W;
+    weighted += W * r.innovation_m;
+    ++used;
+  }
+  if (used < need) return false;
+  const Eigen::Matrix3d mean_cov = info.inverse();
+  const Eigen::Vector3d mean = mean_cov * weighted;
+  if (!mean.allFinite() || mean.norm() > params_.reanchor_max_m) return false;
+  // Chi-square 3 dof, 99.9 %: a look-alike among them, or a target still moving, breaks it.
+  constexpr double kAgreementChi2 = 16.27;
+  for (size_t i = refused_count_ - used; i < refused_count_; ++i) {
+    const Eigen::Vector3d d = refused_[i].innovation_m - mean;
+    if (d.dot((refused_[i].R_m2 - mean_cov).ldlt().solve(d)) > kAgreementChi2) return false;
+  }
+  const Eigen::Matrix3d spread = (mean.squaredNorm() + mean_cov.trace()) * Eigen::Matrix3d::Identity();
+  const double lockout_s = t_fix_s - last_fix_applied_s_;
+  const DelayedFixResult r = full_.reanchor(t_fix_s, z, R, spread, lockout_s, los);
+  if (r.outcome != FixOutcome::kAccepted) return false;
+  refused_count_ = 0;
+  return true;
 }
 
 void Localizer::publish_lidar_only(const perception::TargetFix& fix, const InsState& last, FixRecord& rec) {

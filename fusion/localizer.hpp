@@ -30,6 +30,7 @@
 #include "fusion/ins_sample.hpp"
 #include "fusion/ins_smoother.hpp"
 #include "fusion/ins_track.hpp"
+#include "fusion/noise_adapter.hpp"
 #include "fusion/perception_stage.hpp"
 #include "fusion/pose.hpp"
 #include "fusion/position_eskf.hpp"
@@ -72,6 +73,9 @@ struct LocalizerCounters {
   uint64_t fixes_inconsistent = 0;  ///< valid extractions the target tracker refused
   uint64_t zero_velocity_updates = 0, handovers = 0, poses = 0;
   uint64_t lidar_only_fixes = 0;  ///< fixes published alone while the INS was silent
+  uint64_t reanchors = 0;         ///< lockouts ended by re-anchoring to agreeing refused fixes
+  uint64_t ins_jumps = 0;         ///< steps of the INS position (re-alignments) taken up by the filter
+  double noise_scale = 1;         ///< process-noise variance scale now (1: as configured)
   std::array<uint64_t, 8> no_fix_reason{};  ///< by perception::NoFixReason
 };
 
@@ -114,6 +118,9 @@ class Localizer {
   void process_fix(const perception::TargetFix& fix, double t_now_s);
   /// The INS is silent: the fix alone, with the last attitude, published flagged LiDAR-only.
   void publish_lidar_only(const perception::TargetFix& fix, const InsState& last, FixRecord& rec);
+  /// Full mode: a refused fix joins the lockout buffer; true when the filter was re-anchored to it.
+  bool try_reanchor(double t_fix_s, const Eigen::Vector3d& z_m, const Eigen::Matrix3d& R_m2,
+                    const Eigen::Vector3d& los_T_m);
   void publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
                const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m);
   FusedPose make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
@@ -135,6 +142,24 @@ class Localizer {
   InsTrack ins_track_;   ///< raw INS in T
   InsTrack nav_track_;   ///< strapdown solution in T (strapdown mode)
   DelayedInsErrorFilter full_;       ///< full mode: position and INS attitude error
+  NoiseAdapter noise_;               ///< full mode: the INS error level from the innovations
+  /// Full mode: the fixes refused since the last accepted one, newest last (a lockout's evidence).
+  struct RefusedFix {
+    double t_s = 0;
+    Eigen::Vector3d innovation_m = Eigen::Vector3d::Zero();  ///< against the estimate at its time
+    Eigen::Vector3d z_m = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d R_m2 = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d los_T_m = Eigen::Vector3d::Zero();
+  };
+  std::array<RefusedFix, 16> refused_{};
+  size_t refused_count_ = 0;
+  /// Gate refusals since the last accepted fix: two in a row and the estimate disagrees with what
+  /// the LiDAR sees, so the pose is not published as valid (an INS jump, a drift, a look-alike).
+  int refusal_streak_ = 0;
+  /// The INS position jumped: not valid until a fix has been taken since.
+  bool ins_jump_pending_ = false;
+  double ins_jump_t_s_ = -1e300;
+  double last_reanchor_s_ = -1e300;
   InsPositionSmoother ins_smoother_;  ///< full mode: the INS position without its rounding
   GravityTilt tilt_;                  ///< full mode: the INS tilt error seen by the accelerometers
   PositionEskf paper_;

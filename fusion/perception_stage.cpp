@@ -1,5 +1,6 @@
 #include "fusion/perception_stage.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "fusion/frames.hpp"
@@ -66,16 +67,19 @@ const perception::TargetFix* PerceptionStage::on_revolution(perception::Revoluti
   ++counters_.frames;
 
   scans_.clear();
-  double t_mid_sum = 0;
+  double t_ref = -1e300;
   for (size_t i = 0; i < units_.size(); ++i) {
     UnitSlot& u = units_[i];
     if (!u.fresh || u.revolution.points.empty() || t_trigger - u.revolution.t_end_s > kFrameJoinS) continue;
     scans_.push_back({&u.revolution, T_B_L_[i]});
-    t_mid_sum += 0.5 * (u.revolution.t_start_s + u.revolution.t_end_s);
+    t_ref = std::max(t_ref, u.revolution.t_end_s);
     u.fresh = false;
   }
   if (scans_.empty()) return nullptr;
-  const double t_frame = t_mid_sum / static_cast<double>(scans_.size());
+  // Extraction brings every point to the end of the newest revolution (its fix time); the
+  // attitude, the motion and the prediction are taken at that same instant, or a turn at 15
+  // degree/s would turn the predicted centre by the half revolution between them.
+  const double t_frame = t_ref;
 
   perception::TargetFrame frame;
   frame.units = scans_;
@@ -89,6 +93,7 @@ const perception::TargetFix* PerceptionStage::on_revolution(perception::Revoluti
     perception::BodyMotion motion;
     motion.velocity_B_mps = frame.R_T_B.transpose() * v_T;
     motion.angular_rate_B_radps = prior.angular_rate_B_radps;
+    motion.trajectory = std::span<const perception::PoseSample>(prior.recent.data(), prior.recent_count);
     frame.motion = motion;
     // Where the target should be. Once located, from the fused estimate and the survey: a track
     // born while the target was hidden may follow a look-alike, the survey does not. Before the

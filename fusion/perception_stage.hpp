@@ -29,6 +29,12 @@ struct MotionPrior {
   Eigen::Vector3d angular_rate_B_radps = Eigen::Vector3d::Zero();
   double position_std_m = 1e9;  ///< 3-D standard deviation of state.p_T_B_m
   Eigen::Vector3d target_T_m = Eigen::Vector3d::Zero();  ///< the active target
+  /// The navigation solution's recent poses, oldest first, for de-skewing each point at its own
+  /// time. Positions are integrated from the reported velocity (the reported position is rounded
+  /// to about a centimetre; its velocity to a millimetre per second), relative to the newest.
+  static constexpr size_t kRecentPoses = 48;
+  std::array<perception::PoseSample, kRecentPoses> recent{};
+  size_t recent_count = 0;
 
   /// The state moved to t with the velocity and the turn rate (t a fraction of a second away).
   InsState at(double t_s) const;

@@ -14,6 +14,7 @@ enum PoseStatusBits : uint32_t {
   kStatusDeadReckoning = 1u << 4,  ///< no recent fix: INS with the last correction, growing std
   kStatusLidarOnly = 1u << 5,      ///< INS lost: position from LiDAR fixes alone
   kStatusInitialising = 1u << 6,   ///< no fix yet since start or re-initialisation
+  kStatusReanchored = 1u << 7,     ///< the filter re-anchored to its fixes after a lockout, recently
 };
 
 struct FusedPose {

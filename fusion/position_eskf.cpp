@@ -58,8 +58,9 @@ Matrix12d PositionEskf::transition(double dt) const {
 Matrix12d PositionEskf::process_noise(double dt) const {
   // White noise q_a on a' and q_v on v' integrated over dt (tau dt << 1 over one step):
   // the continuous white-jerk model plus a velocity random walk.
-  const double qa = params_.accel_error_sigma_mps2 * params_.accel_error_sigma_mps2;
-  const double qv = params_.velocity_error_sigma_mps_per_sqrt_s * params_.velocity_error_sigma_mps_per_sqrt_s;
+  const double qa = noise_scale_ * params_.accel_error_sigma_mps2 * params_.accel_error_sigma_mps2;
+  const double qv =
+      noise_scale_ * params_.velocity_error_sigma_mps_per_sqrt_s * params_.velocity_error_sigma_mps_per_sqrt_s;
   const double d2 = dt * dt, d3 = d2 * dt, d4 = d3 * dt, d5 = d4 * dt;
   const double aa = qa * dt, va = qa * d2 / 2.0, pa = qa * d3 / 6.0;
   const double vv = qa * d3 / 3.0 + qv * dt, pv = qa * d4 / 8.0 + qv * d2 / 2.0, pp = qa * d5 / 20.0 + qv * d3 / 3.0;
@@ -73,6 +74,12 @@ Matrix12d PositionEskf::process_noise(double dt) const {
     Q(6 + i, 6 + i) = aa;
   }
   return Q;
+}
+
+void PositionEskf::set_noise_scale(double scale) {
+  if (scale == noise_scale_) return;
+  noise_scale_ = scale;
+  cached_dt_s_ = -1;
 }
 
 void PositionEskf::predict(double dt_s) {

@@ -54,6 +54,11 @@ class PositionEskf {
   }
   const FilterParams& params() const { return params_; }
 
+  /// Scales the full mode's process noise (variance): the INS error level as estimated online
+  /// (fusion/noise_adapter.hpp). 1 is the configured level. Paper mode's Q is not scaled.
+  void set_noise_scale(double scale);
+  double noise_scale() const { return noise_scale_; }
+
   /// Transition of the full mode over dt (exposed for tests).
   Matrix12d transition(double dt_s) const;
   /// Discrete process noise of the full mode over dt.
@@ -62,6 +67,7 @@ class PositionEskf {
  private:
   FilterParams params_;
   double tau_per_s_;  ///< errata 4: tau = -1/T_c
+  double noise_scale_ = 1.0;
   Vector12d x_ = Vector12d::Zero();
   Matrix12d P_ = Matrix12d::Identity();
   // The INS rate is nearly constant: the transition and noise of the last dt are reused.

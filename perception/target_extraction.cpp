@@ -81,6 +81,9 @@ constexpr double kMinIncidenceCos2Fit = 0.067;
 // The wire rises from the top of the sphere; its returns are not clutter.
 constexpr double kWireColumn_m = 0.08;
 constexpr double kOutlierSigmas = 3.0;
+// The trajectory is extrapolated this far past its ends (the newest INS sample may be a few
+// milliseconds older than the revolution's last firing).
+constexpr double kTrajectorySlack_s = 0.03;
 // chi^2/dof of a true sphere is 1 +- sqrt(2/dof); beyond this many of those it is something else.
 constexpr double kChi2Sigmas = 4.0;
 // A ring whose ray passes this far inside the sphere's outline must hit it: a cap that lacks such
@@ -119,9 +122,45 @@ struct Extractor {
   Eigen::Vector3f ball_c_B = Eigen::Vector3f::Zero();
   float ball_r2 = 0;
   double t_ref = 0;         ///< the frame time: end of the latest revolution
+  bool have_ref_pose = false;  ///< the trajectory covers t_ref: de-skew through it
+  Eigen::Isometry3d ref_pose = Eigen::Isometry3d::Identity(), ref_pose_inv = Eigen::Isometry3d::Identity();
 
+  /// The body pose at t from the trajectory (T_T_B), when t lies inside its span (plus a little
+  /// extrapolation past its newest sample, at the constant motion).
+  bool trajectory_pose(double t_s, Eigen::Isometry3d& T_T_B) const {
+    const auto& tr = f.motion->trajectory;
+    if (tr.size() < 2 || t_s < tr.front().t_s - kTrajectorySlack_s || t_s > tr.back().t_s + kTrajectorySlack_s)
+      return false;
+    auto pose_of = [](const PoseSample& s) {
+      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+      T.linear() = Eigen::Quaterniond(s.q_T_B_wxyz[0], s.q_T_B_wxyz[1], s.q_T_B_wxyz[2], s.q_T_B_wxyz[3])
+                       .normalized()
+                       .toRotationMatrix();
+      T.translation() = Eigen::Vector3d(s.p_T_m[0], s.p_T_m[1], s.p_T_m[2]);
+      return T;
+    };
+    const auto after = std::upper_bound(tr.begin() + 1, tr.end() - 1, t_s,
+                                        [](double t, const PoseSample& s) { return t < s.t_s; });
+    const size_t hi = static_cast<size_t>(after - tr.begin());
+    const PoseSample& a = tr[hi - 1];
+    const PoseSample& b = tr[hi];
+    const double span = b.t_s - a.t_s;
+    if (!(span > 0)) return false;
+    const double u = (t_s - a.t_s) / span;  // outside [0, 1]: linear extrapolation of the end pair
+    const Eigen::Quaterniond qa(a.q_T_B_wxyz[0], a.q_T_B_wxyz[1], a.q_T_B_wxyz[2], a.q_T_B_wxyz[3]);
+    const Eigen::Quaterniond qb(b.q_T_B_wxyz[0], b.q_T_B_wxyz[1], b.q_T_B_wxyz[2], b.q_T_B_wxyz[3]);
+    const Eigen::AngleAxisd d(qa.normalized().conjugate() * qb.normalized());
+    T_T_B = pose_of(a);
+    T_T_B.linear() = T_T_B.linear() * Eigen::AngleAxisd(d.angle() * u, d.axis()).toRotationMatrix();
+    T_T_B.translation() += u * (Eigen::Vector3d(b.p_T_m[0], b.p_T_m[1], b.p_T_m[2]) - T_T_B.translation());
+    return true;
+  }
+
+  /// p_B(t_ref) from p_B(t): through the trajectory when it covers t, else the constant motion,
   /// p_B(t_ref) = exp([w] dt) p_B(t) + v dt with dt = t - t_ref (target_fix.hpp).
   Eigen::Vector3d to_reference(const Eigen::Vector3d& p_B, double t_s) const {
+    Eigen::Isometry3d T_T_B;
+    if (have_ref_pose && trajectory_pose(t_s, T_T_B)) return ref_pose_inv * (T_T_B * p_B);
     const double dt = t_s - t_ref;
     const Eigen::Vector3d rot = f.motion->angular_rate_B_radps * dt;
     const double angle = rot.norm();
@@ -131,11 +170,19 @@ struct Extractor {
 
   /// The inverse: where a point given at t_ref was in the body frame at t.
   Eigen::Vector3d from_reference(const Eigen::Vector3d& p_ref_B, double t_s) const {
+    Eigen::Isometry3d T_T_B;
+    if (have_ref_pose && trajectory_pose(t_s, T_T_B)) return T_T_B.inverse() * (ref_pose * p_ref_B);
     const double dt = t_s - t_ref;
     const Eigen::Vector3d rot = f.motion->angular_rate_B_radps * dt;
     const double angle = rot.norm();
     const Eigen::Vector3d q = p_ref_B - f.motion->velocity_B_mps * dt;
     return angle > 1e-12 ? Eigen::AngleAxisd(-angle, rot / angle) * q : q;
+  }
+
+  /// The pose at t_ref, once per frame (the trajectory's interpolation at the frame time).
+  void set_reference_pose() {
+    have_ref_pose = compensate && p.trajectory_deskew && trajectory_pose(t_ref, ref_pose);
+    if (have_ref_pose) ref_pose_inv = ref_pose.inverse();
   }
 
   NoFixReason last_reason = NoFixReason::kNone;
@@ -734,6 +781,7 @@ struct Extractor {
     for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u)
       if (f.units[u].revolution != nullptr) t_ref = std::max(t_ref, f.units[u].revolution->t_end_s);
     compensate = refined && p.motion_compensation && f.motion.has_value();
+    set_reference_pose();
     // Tracking: a first pass over the points near the prediction only (a few thousand of the
     // frame's ~86,000), which finds the target in almost every frame; the full search follows
     // only when it does not.

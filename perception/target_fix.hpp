@@ -26,12 +26,22 @@ struct UnitScan {
   Eigen::Isometry3d T_B_L = Eigen::Isometry3d::Identity();
 };
 
-/// Body motion over the frame, taken constant for the ~0.1 s it spans: velocity of the body origin
-/// and angular rate, both in body axes. A point seen at t is brought to the frame time t0 by
-/// p_B(t0) = exp([w] (t - t0)) p_B(t) + v (t - t0).
+/// One pose of the body in T from the navigation solution, as plain numbers (it crosses threads).
+struct PoseSample {
+  double t_s = 0;
+  double p_T_m[3] = {0, 0, 0};           ///< body origin (only differences between samples matter)
+  double q_T_B_wxyz[4] = {1, 0, 0, 0};
+};
+
+/// Body motion over the frame. With `trajectory` (the navigation solution's poses around the frame,
+/// oldest first), a point seen at t is brought to the frame time t0 through the poses interpolated
+/// at t and t0, rotation included: vibration and turns are followed sample by sample. Without it
+/// (or outside its span) the motion is taken constant: velocity of the body origin and angular
+/// rate, both in body axes, p_B(t0) = exp([w] (t - t0)) p_B(t) + v (t - t0).
 struct BodyMotion {
   Eigen::Vector3d velocity_B_mps = Eigen::Vector3d::Zero();
   Eigen::Vector3d angular_rate_B_radps = Eigen::Vector3d::Zero();
+  std::span<const PoseSample> trajectory;
 };
 
 struct TargetFrame {

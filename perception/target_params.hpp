@@ -47,6 +47,8 @@ struct TargetParams {
   double track_lost_s = 1.0;       ///< no fix this long: the track is dropped and re-acquired
   int track_acquire_frames = 2;    ///< consistent fixes needed before a new track publishes
   bool motion_compensation = true;
+  /// De-skew through the navigation poses interpolated at each point's time (else constant motion).
+  bool trajectory_deskew = true;
   bool tracking = true;
   std::array<BodyBox, 4> body_mask{};  ///< boxes with min == max are unused
   int body_mask_count = 0;

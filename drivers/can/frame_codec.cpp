@@ -73,7 +73,7 @@ Cycle encode_cycle(const fusion::FusedPose& p, uint32_t base_id, uint8_t alive, 
   put(att, 4, 2, field(p.roll_deg, 100, 16, true));
   auto& hs = c[kHeightStatus].data;
   put(hs, 0, 3, field(p.z_m, 1000, 24, true));
-  hs[3] = static_cast<uint8_t>(p.status & 0x7F);
+  hs[3] = static_cast<uint8_t>(p.status & 0xFF);
   put(hs, 4, 2, static_cast<uint32_t>(p.target_id < 0 ? 0 : (p.target_id > 65535 ? 65535 : p.target_id)));
   auto& vel = c[kVelocity].data;
   put(vel, 0, 2, field(p.vx_mps, 1000, 16, true));
@@ -111,7 +111,7 @@ std::optional<DecodedCycle> decode_cycle(const Cycle& c, uint32_t base_id) {
   d.roll_deg = sign_extend(get(att, 4, 2), 16) / 100.0;
   const auto& hs = c[kHeightStatus].data;
   d.z_m = sign_extend(get(hs, 0, 3), 24) / 1000.0;
-  d.status = hs[3] & 0x7F;
+  d.status = hs[3];
   d.target_id = static_cast<int>(get(hs, 4, 2));
   const auto& vel = c[kVelocity].data;
   d.vx_mps = sign_extend(get(vel, 0, 2), 16) / 1000.0;

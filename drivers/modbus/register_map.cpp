@@ -80,7 +80,7 @@ ReadBlock encode_pose(const fusion::FusedPose& p, bool have_pose, FloatWordOrder
     f32(reg::kStdXm + 2 * k, sd[k]);
   }
   const auto target = static_cast<uint16_t>(std::clamp(p.target_id, 0, 65535));
-  at(reg::kStatus) = static_cast<uint16_t>((p.status & 0x7Fu) | (std::min<uint16_t>(target, 255) << 8));
+  at(reg::kStatus) = static_cast<uint16_t>((p.status & 0xFFu) | (std::min<uint16_t>(target, 255) << 8));
   at(reg::kTargetId) = target;
   const bool no_fix = !(p.fix_age_s >= 0);
   const uint32_t age_ms = no_fix ? 0xFFFFFFFFu

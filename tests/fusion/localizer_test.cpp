@@ -3,6 +3,7 @@
 // a jump, and the strapdown mode holding still with zero-velocity updates.
 #include "fusion/localizer.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -137,7 +138,9 @@ TEST(Localizer, FusedPoseFollowsTheTruthAtTheInsRate) {
 }
 
 TEST(Localizer, FixDelayedBy100msGivesTheSameEstimateAsOnTime) {
-  const config::Config c = base_config();
+  config::Config c = base_config();
+  // The innovation-driven noise scale sees the innovations in arrival order: off, for exactness.
+  c.fusion.adaptive_noise = false;
   const Truth truth;
   Localizer on_time(c), late(c);
   // The same fixes (same seed): on time they reach fusion at the first INS sample after their time.
@@ -428,6 +431,159 @@ TEST(Localizer, LidarOnlyWhileTheInsIsSilent) {
   int flagged = 0;
   for (const FixRecord& f : fixes) flagged += f.outcome == FixOutcome::kLidarOnly;
   EXPECT_EQ(static_cast<uint64_t>(flagged), loc.counters().lidar_only_fixes);
+}
+
+}  // namespace
+}  // namespace rhpos::fusion
+
+namespace rhpos::fusion {
+namespace {
+
+/// INS at 100 Hz whose position error steps by `jump_T_m` at `jump_at_s` (a re-alignment, or a
+/// drift the configured noise does not allow for); fixes at 10 Hz of `fix_target_T` (the true
+/// target, or a look-alike beside it) from `fixes_from_s` on, 2 cm noise, 50 ms late.
+struct JumpRun {
+  std::vector<FusedPose> poses;
+  std::vector<FixRecord> fixes;
+};
+JumpRun run_with_jump(Localizer& loc, const config::Config& c, const Truth& truth, double duration_s,
+                      double jump_at_s, const Eigen::Vector3d& jump_T_m, const Eigen::Vector3d& fix_target_T,
+                      double fixes_from_s, double ramp_s = 0) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> n(0.0, 1.0);
+  JumpRun out;
+  std::vector<std::pair<double, perception::TargetFix>> pending;
+  double next_fix_t = 0.0537;
+  for (int k = 0; k * 0.01 <= duration_s + 1e-9; ++k) {
+    const double t = k * 0.01;
+    // The step is spread over ramp_s: faster than any drift the filter allows for, slower than
+    // the smoother's jump detection (a step between two samples).
+    const double u = ramp_s > 0 ? std::clamp((t - jump_at_s) / ramp_s, 0.0, 1.0) : (t >= jump_at_s ? 1.0 : 0.0);
+    const Eigen::Vector3d err = Eigen::Vector3d(0.05, -0.03, 0.0) + u * jump_T_m;
+    loc.on_ins(ins_sample(loc, c, truth, t, err));
+    while (next_fix_t <= t) {
+      const Eigen::Vector3d noise(0.02 * n(rng), 0.02 * n(rng), 0.02 * n(rng));
+      const Eigen::Vector3d target = next_fix_t >= fixes_from_s ? fix_target_T : Eigen::Vector3d::Zero();
+      pending.push_back({next_fix_t + 0.05, target_fix(truth, next_fix_t, target, noise, 0.02)});
+      next_fix_t += 0.1;
+    }
+    while (!pending.empty() && pending.front().first <= t + 1e-12) {
+      loc.on_fix(pending.front().second, t);
+      pending.erase(pending.begin());
+    }
+    loc.take_poses(out.poses);
+  }
+  loc.take_fixes(out.fixes);
+  return out;
+}
+
+TEST(Localizer, ALockoutEndsByReanchoringToAgreeingFixes) {
+  config::Config c = base_config();
+  c.fusion.adaptive_noise = false;          // the re-anchor alone
+  c.fusion.ins_position_smoothing_s = 0;    // the INS's run below reaches the filter as it is
+  const Truth truth;
+  Localizer loc(c);
+  // The INS runs 25 cm sideways within 0.2 s from 10 s, faster than any drift the filter allows
+  // for: the fixes are refused by the gate until the re-anchor.
+  const JumpRun r =
+      run_with_jump(loc, c, truth, 20.0, 10.0, Eigen::Vector3d(0.25, 0.0, 0.0), Eigen::Vector3d::Zero(), 0, 0.2);
+  EXPECT_EQ(loc.counters().reanchors, 1u);
+  double reanchor_t = -1;
+  for (const auto& p : r.poses)
+    if ((p.status & kStatusReanchored) && reanchor_t < 0) reanchor_t = p.t_s;
+  ASSERT_GT(reanchor_t, 10.9) << "re-anchored before the lockout lasted reanchor_after_s";
+  EXPECT_LT(reanchor_t, 12.0);
+  EXPECT_EQ(loc.counters().ins_jumps, 0u);
+  // While locked out the pose said so (dead reckoning after fix_timeout_s); after, it is fused again.
+  for (const auto& p : r.poses) {
+    const double err = (xyz(p) - ref_truth(c, truth, p.t_s)).norm();
+    if (p.t_s > reanchor_t + 1.0) {
+      EXPECT_TRUE(p.status & kStatusFusedValid) << p.t_s;
+      EXPECT_LT(err, 0.03) << p.t_s;
+    }
+    if (p.t_s > reanchor_t + 1.0 && p.t_s < reanchor_t + c.fusion.reanchor_flag_s - 0.1) {
+      EXPECT_TRUE(p.status & kStatusReanchored) << p.t_s;
+    }
+    if (p.t_s > reanchor_t + c.fusion.reanchor_flag_s + 0.2) {
+      EXPECT_FALSE(p.status & kStatusReanchored) << p.t_s;
+    }
+    // A valid pose is never off by more than its own std allows, once two fixes have been refused
+    // (before, nothing but the INS has seen the run: its velocity does not show it either).
+    if ((p.status & kStatusFusedValid) && p.t_s > 10.3) {
+      EXPECT_LT(err, 0.05 + 3 * std::hypot(p.std_x_m, p.std_y_m, p.std_z_m)) << p.t_s;
+    }
+  }
+}
+
+TEST(Localizer, ALookAlikeBeyondTheReanchorLimitIsNeverTaken) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(c);
+  // From 10 s on the only sphere found is a look-alike 0.8 m from the target, steady as a rock.
+  const JumpRun r = run_with_jump(loc, c, truth, 25.0, 1e9, Eigen::Vector3d::Zero(), Eigen::Vector3d(0.8, 0.0, 0.0), 10.0);
+  EXPECT_EQ(loc.counters().reanchors, 0u);
+  for (const auto& p : r.poses) {
+    if (p.t_s < 11.0) continue;
+    EXPECT_FALSE(p.status & kStatusFusedValid) << p.t_s;
+    EXPECT_LT((xyz(p) - ref_truth(c, truth, p.t_s)).norm(), 0.2) << p.t_s;
+  }
+}
+
+TEST(Localizer, AnInsJumpWidensTheFilterAndWithdrawsValidityUntilTheNextFix) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(c);
+  // A 25 cm step between two INS samples (a re-alignment): the fixes decide at once.
+  const JumpRun r = run_with_jump(loc, c, truth, 14.0, 10.0, Eigen::Vector3d(0.25, 0.0, 0.0), Eigen::Vector3d::Zero(), 0);
+  EXPECT_EQ(loc.counters().ins_jumps, 1u);
+  EXPECT_EQ(loc.counters().reanchors, 0u);
+  bool invalid_after_jump = false;
+  for (const auto& p : r.poses) {
+    const double err = (xyz(p) - ref_truth(c, truth, p.t_s)).norm();
+    if (p.t_s >= 10.0 && p.t_s < 10.04) invalid_after_jump = invalid_after_jump || !(p.status & kStatusFusedValid);
+    if (p.status & kStatusFusedValid) {
+      EXPECT_LT(err, 0.05) << p.t_s;
+    }
+    if (p.t_s > 10.5) {
+      EXPECT_TRUE(p.status & kStatusFusedValid) << p.t_s;
+    }
+  }
+  EXPECT_TRUE(invalid_after_jump);
+}
+
+TEST(Localizer, ConsistentFixesLeaveTheNoiseScaleAtItsPrior) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(c);
+  std::vector<FixRecord> fixes;
+  run(loc, c, truth, 30.0, 0.05, 3, 1e9, &fixes);
+  double sum = 0;
+  for (const auto& f : fixes) sum += f.nis;
+
+  std::printf("mean nis %.3f over %zu\n", sum / fixes.size(), fixes.size());
+  EXPECT_LE(loc.counters().noise_scale, 1.5);
+  EXPECT_GE(loc.counters().noise_scale, c.fusion.noise_scale_min);
+  EXPECT_EQ(loc.counters().reanchors, 0u);
+}
+
+TEST(NoiseAdapter, PersistentlyLargeInnovationsRaiseTheScaleToItsBound) {
+  NoiseAdapter a(true, 0.5, 20.0);
+  for (int i = 0; i < 40; ++i) a.add(3.0, 3);
+  EXPECT_DOUBLE_EQ(a.scale(), 1.0);
+  double last = a.scale();
+  for (int i = 0; i < 60; ++i) {
+    a.add(20.0, 3);
+    EXPECT_GE(a.scale(), last);
+    last = a.scale();
+  }
+  EXPECT_GT(a.scale(), 5.0);
+  for (int i = 0; i < 200; ++i) a.add(1e6, 3);  // capped: a burst moves it by bounded steps
+  EXPECT_DOUBLE_EQ(a.scale(), 20.0);
+  for (int i = 0; i < 800; ++i) a.add(0.3, 3);
+  EXPECT_DOUBLE_EQ(a.scale(), 0.5);
+  NoiseAdapter off(false, 0.5, 20.0);
+  for (int i = 0; i < 100; ++i) off.add(100.0, 3);
+  EXPECT_DOUBLE_EQ(off.scale(), 1.0);
 }
 
 }  // namespace

@@ -106,7 +106,7 @@ TEST(CanCodec, SaturationNanAndWrap) {
   p.std_y_m = std::numeric_limits<double>::quiet_NaN();
   p.fix_age_s = -1;                                 // no fix
   p.target_id = 70000;
-  p.status = 0xFFFFFFFF;                            // only bits 0-6 go out
+  p.status = 0xFFFFFFFF;                            // only bits 0-7 go out
   const auto c = encode_cycle(p, 0x300, 0);
   const auto d = decode_cycle(c, 0x300);
   ASSERT_TRUE(d);
@@ -118,8 +118,8 @@ TEST(CanCodec, SaturationNanAndWrap) {
   EXPECT_DOUBLE_EQ(d->std_y_m, 65.535);
   EXPECT_EQ(d->fix_age_s, -1.0);
   EXPECT_EQ(d->target_id, 65535);
-  EXPECT_EQ(d->status, 0x7Fu);
-  EXPECT_EQ(c[kHeightStatus].data[3] & 0x80, 0);
+  EXPECT_EQ(d->status, 0xFFu);
+  EXPECT_EQ(c[kHeightStatus].data[3], 0xFF);
   // A very old fix saturates below the "no fix" code.
   p.fix_age_s = 1e6;
   EXPECT_NEAR(decode_cycle(encode_cycle(p, 0x300, 0), 0x300)->fix_age_s, 655.34, 1e-9);

@@ -46,7 +46,7 @@ fusion::FusedPose pose_for(int k) {
   p.std_x_m = 0.002 * k;
   p.std_y_m = 0.01 + 0.003 * k;
   p.std_z_m = 0.5;
-  p.status = static_cast<uint32_t>(k) & 0x7F;
+  p.status = static_cast<uint32_t>(k) & 0xFF;
   p.target_id = 1 + k % 4;
   p.fix_age_s = k % 5 == 0 ? -1.0 : 0.01 * k * k;
   p.sequence = 1000u + static_cast<uint64_t>(k);
@@ -169,6 +169,7 @@ TEST_F(CanDbc, CandiedDecodesThePoseWithTheDbc) {
     EXPECT_EQ(v["DeadReckoning"], (p.status & fusion::kStatusDeadReckoning) ? 1 : 0);
     EXPECT_EQ(v["LidarOnly"], (p.status & fusion::kStatusLidarOnly) ? 1 : 0);
     EXPECT_EQ(v["Initialising"], (p.status & fusion::kStatusInitialising) ? 1 : 0);
+    EXPECT_EQ(v["Reanchored"], (p.status & fusion::kStatusReanchored) ? 1 : 0);
     EXPECT_EQ(v["TargetId"], p.target_id);
     EXPECT_EQ(v["Heartbeat"], static_cast<double>(p.sequence));
     if (p.fix_age_s < 0) {

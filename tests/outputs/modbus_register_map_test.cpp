@@ -70,7 +70,7 @@ TEST(ModbusRegisterMap, ScalesRoundsAndSaturates) {
     EXPECT_EQ(i16(r, reg::kVxMmps), 32767);
     EXPECT_EQ(r[reg::kStdXmm], 65535);
     EXPECT_EQ(r[reg::kStdYmm], 65535);
-    EXPECT_EQ(r[reg::kStatus], 0x7F | (255 << 8));
+    EXPECT_EQ(r[reg::kStatus], 0xFF | (255 << 8));
     EXPECT_EQ(r[reg::kTargetId], 300);
     EXPECT_EQ(get_u32(&r[reg::kFixAgeMs], o), 0xFFFFFFFFu);
     EXPECT_EQ(get_u32(&r[reg::kHeartbeat], o), 5u);
