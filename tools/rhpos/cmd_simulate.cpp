@@ -14,8 +14,12 @@ namespace {
 
 using namespace rhpos;
 
-void print_parameters(const sim::Scenario& sc) {
-  std::printf("parameters of %s (override with --set key=value or --scenario-file FILE):\n", sc.name.c_str());
+void print_parameters(const sim::Scenario& sc, uint64_t seed) {
+  if (sc.name == "random")
+    std::printf("parameters of the random world of seed %llu (drawn; override with --set key=value):\n",
+                static_cast<unsigned long long>(seed));
+  else
+    std::printf("parameters of %s (override with --set key=value or --scenario-file FILE):\n", sc.name.c_str());
   for (const auto& p : sc.params.all()) std::printf("  %-24s %-12.6g %s\n", p.key.c_str(), p.value, p.doc.c_str());
 }
 
@@ -35,36 +39,7 @@ int run(const std::vector<std::string>& argv) {
   if (args.positional.size() != 1) {
     std::fprintf(stderr, "rhpos simulate: expected one SCENARIO, one of:");
     for (const auto& n : sim::scenario_names()) std::fprintf(stderr, " %s", n.c_str());
-    std::fprintf(stderr, "\n");
-    return kExitUsage;
-  }
-  sim::Scenario scenario;
-  std::string error;
-  if (!sim::make_scenario(args.positional[0], scenario, error)) {
-    std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
-    return kExitUsage;
-  }
-  if (args.has("scenario-file") && !scenario.params.load_file(args.get("scenario-file"), error)) {
-    std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
-    return kExitUserError;
-  }
-  for (const auto& [name, value] : args.options) {
-    if (name == "set" && !scenario.params.set_assignment(value, error)) {
-      std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
-      return kExitUserError;
-    }
-  }
-  if (args.has("duration") && !scenario.params.set("duration_s", args.get("duration"), error)) {
-    std::fprintf(stderr, "rhpos simulate: --duration: %s\n", error.c_str());
-    return kExitUserError;
-  }
-  if (args.has("list")) {
-    print_parameters(scenario);
-    return kExitOk;
-  }
-  const bool live = args.has("live");
-  if (!args.has("out") && !live) {
-    std::fprintf(stderr, "rhpos simulate: --out RUN_DIR is required (or --live)\n");
+    std::fprintf(stderr, " random\n");
     return kExitUsage;
   }
   uint64_t seed = 1;
@@ -78,14 +53,71 @@ int run(const std::vector<std::string>& argv) {
     }
   }
   const std::string rig_path = args.has("config") ? args.get("config") : sim::default_rig_path();
-  const config::LoadResult rig = config::load_config_file(rig_path);
-  if (!rig.ok()) {
-    std::fprintf(stderr, "rhpos simulate: %zu error(s) in %s:\n%s\n", rig.errors.size(), rig_path.c_str(),
-                 config::format_errors(rig.errors, rig_path).c_str());
+  const config::LoadResult loaded = config::load_config_file(rig_path);
+  if (!loaded.ok()) {
+    std::fprintf(stderr, "rhpos simulate: %zu error(s) in %s:\n%s\n", loaded.errors.size(), rig_path.c_str(),
+                 config::format_errors(loaded.errors, rig_path).c_str());
     return kExitUserError;
   }
+  config::Config rig = loaded.config;
+  sim::Scenario scenario;
+  std::string error;
+  const bool random = args.positional[0] == "random";
+  if (random) {
+    // The whole world, and the rig's configuration, drawn from the seed for the run's length.
+    double duration_s = 60;
+    if (args.has("duration")) {
+      const std::string d = args.get("duration");
+      char* end = nullptr;
+      duration_s = std::strtod(d.c_str(), &end);
+      if (d.empty() || end != d.c_str() + d.size() || !(duration_s > 0)) {
+        std::fprintf(stderr, "rhpos simulate: --duration: found '%s', expected a positive number of seconds\n",
+                     d.c_str());
+        return kExitUserError;
+      }
+    }
+    const config::Config paper_rig = rig;
+    if (!sim::make_random_scenario(seed, duration_s, paper_rig, scenario, rig, error)) {
+      std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
+      return kExitUserError;
+    }
+  } else if (!sim::make_scenario(args.positional[0], scenario, error)) {
+    std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
+    return kExitUsage;
+  }
+  if (args.has("scenario-file") && !scenario.params.load_file(args.get("scenario-file"), error)) {
+    std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
+    return kExitUserError;
+  }
+  for (const auto& [name, value] : args.options) {
+    if (name == "set" && !scenario.params.set_assignment(value, error)) {
+      std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
+      return kExitUserError;
+    }
+  }
+  if (!random && args.has("duration") && !scenario.params.set("duration_s", args.get("duration"), error)) {
+    std::fprintf(stderr, "rhpos simulate: --duration: %s\n", error.c_str());
+    return kExitUserError;
+  }
+  if (random && (args.has("set") || args.has("scenario-file"))) {
+    // Overrides of a drawn world change its configuration too (units kept, radius, INS set-up).
+    const config::Config paper_rig = loaded.config;
+    if (!sim::random_world_config(scenario.params, paper_rig, rig, error)) {
+      std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
+      return kExitUserError;
+    }
+  }
+  if (args.has("list")) {
+    print_parameters(scenario, seed);
+    return kExitOk;
+  }
+  const bool live = args.has("live");
+  if (!args.has("out") && !live) {
+    std::fprintf(stderr, "rhpos simulate: --out RUN_DIR is required (or --live)\n");
+    return kExitUsage;
+  }
   sim::SimulationSetup setup;
-  if (!sim::build_setup(scenario, rig.config, seed, setup, error)) {
+  if (!sim::build_setup(scenario, rig, seed, setup, error)) {
     std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
     return kExitUserError;
   }
@@ -96,7 +128,7 @@ int run(const std::vector<std::string>& argv) {
   options.live = live;
   options.pty_link = args.get("pty-link");
   options.seed = seed;
-  options.rig_source = rig_path;
+  options.rig_source = random ? rig_path + " (units, survey and machine drawn from for the random world)" : rig_path;
   options.on_pty_ready = [&](const std::string& path) {
     std::printf("INS pseudo-terminal: %s\n", path.c_str());
     if (!options.pty_link.empty()) std::printf("INS pseudo-terminal link: %s\n", options.pty_link.c_str());
@@ -129,7 +161,7 @@ int run(const std::vector<std::string>& argv) {
 }
 
 rhpos::tool::Registration reg({"simulate",
-                               "simulate SCENARIO --out RUN_DIR [--seed N] [--config FILE] [--live] [--pty-link PATH] "
+                               "simulate SCENARIO|random --out RUN_DIR [--seed N] [--config FILE] [--live] [--pty-link PATH] "
                                "[--duration S] [--set KEY=VALUE]... [--scenario-file FILE] [--list]",
                                "the simulated roadheader: a recorded-run folder, or live UDP and a pseudo-terminal",
                                &run});

@@ -41,6 +41,12 @@ InsSimulator::InsSimulator(const config::Config& config, const fusion::TunnelFra
   pitch_bias_ = rng_.normal(params.attitude_bias_deg);
   roll_bias_ = rng_.normal(params.attitude_bias_deg);
   for (int i = 0; i < 3; ++i) gyro_bias_[i] = rng_.normal(params.gyro_bias_dps);
+  if (params.fixed_biases) {
+    bias_ = params.accel_bias_value_mps2;
+    heading_bias_ = params.heading_bias_value_deg;
+    pitch_bias_ = params.pitch_bias_value_deg;
+    roll_bias_ = params.roll_bias_value_deg;
+  }
 }
 
 void InsSimulator::next(std::vector<TimedSentence>& out) {
@@ -98,6 +104,8 @@ void InsSimulator::next(std::vector<TimedSentence>& out) {
                                       params_.attitude_noise_deg));
   } else {
     lines.push_back(ins::format_gpfpd(s, week));
+  }
+  if (config_.ins.protocol != config::InsProtocol::kNmea && config_.ins.use_imu) {
     fusion::ImuSample imu;
     imu.t_s = t;
     imu.gps_time_s = s.gps_time_s;

@@ -3,8 +3,9 @@
 /// the paper's (method.md step 7): the acceleration error is a first-order Gauss-Markov process plus a
 /// constant accelerometer bias plus white noise; integrated twice it is the position error, which
 /// reaches tens of centimetres over a run. Attitude carries a constant bias and white noise
-/// (0.01-0.05 degree). Output: $GPFPD + $GTIMU, or $GPGGA + $PASHR (ins.protocol nmea), each line with
-/// its receive time (the bytes take their time on the serial line).
+/// (0.01-0.05 degree). Output: $GPFPD + $GTIMU ($GTIMU only when the configuration has ins.use_imu: a
+/// unit set up without it does not send it), or $GPGGA + $PASHR (ins.protocol nmea), each line with its
+/// receive time (the bytes take their time on the serial line).
 
 #include <string>
 #include <utility>
@@ -31,6 +32,11 @@ struct InsErrorParams {
   double gyro_bias_dps = 0.002;
   double align_s = 0.5;
   double latency_s = 0.001;
+  /// When set, these values replace the constant biases drawn from the sigmas above (a random world
+  /// draws and lists its own).
+  bool fixed_biases = false;
+  Eigen::Vector3d accel_bias_value_mps2 = Eigen::Vector3d::Zero();  ///< per ENU axis
+  double heading_bias_value_deg = 0, pitch_bias_value_deg = 0, roll_bias_value_deg = 0;
 };
 
 /// One sentence as received: host time on the simulation clock (t = 0 at the start) and the text.

@@ -79,6 +79,8 @@ void UnitSimulator::next_packet(uint8_t payload[lidar::kPacketBytes], double dev
       const double t_fire = t0 + lidar::record_time_offset_us(profile_, b, first_record, packet.return_mode) * 1e-6;
       // The unit's true pose at this firing: motion during the sweep is in the cloud.
       const BodyPose pose = trajectory_.at(t_fire);
+      bool blind = false;
+      for (const auto& [a, b] : target_blind_s) blind = blind || (t_fire >= a && t_fire < b);
       const Eigen::Isometry3d T_T_L = pose.T_T_B * T_B_L_;
       const Eigen::Matrix3d R_T_L = T_T_L.linear();
       const Eigen::Vector3d o_T = T_T_L.translation();
@@ -100,6 +102,7 @@ void UnitSimulator::next_packet(uint8_t payload[lidar::kPacketBytes], double dev
         Hit hit = world_.cast(o_T, R_T_L * d_L, t_fire);
         const double self = body_.cast(o_B, R_B_L * d_L);
         if (self < hit.range_m) hit = {self, Material::kMachine, -1};
+        if (blind && (hit.material == Material::kTarget || hit.material == Material::kWire)) hit = {};
         double range = hit.range_m;
         Material material = hit.material;
         const double u = rng_.uniform();

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "config/config.hpp"
@@ -56,6 +57,9 @@ class UnitSimulator {
   const config::LidarUnit& unit() const { return unit_; }
   /// When set, every record's cast is appended here.
   std::vector<CastRecord>* capture = nullptr;
+  /// Intervals [start, end) in which this unit sees nothing of any target: rays that would hit a target
+  /// or its wire return nothing (a cover or mud on the window toward the target); dust still acts.
+  std::vector<std::pair<double, double>> target_blind_s;
 
  private:
   double azimuth_deg_at(double t_s) const;

@@ -54,6 +54,15 @@ InsErrorParams ins_errors_from(const ScenarioParams& p) {
   e.gyro_bias_dps = p.get("ins_gyro_bias_dps");
   e.align_s = p.get("ins_align_s");
   e.latency_s = p.get("ins_latency_s");
+  // A random world draws the constant biases themselves (scenario.hpp, make_random_scenario).
+  if (p.has("ins_accel_bias_e_mps2")) {
+    e.fixed_biases = true;
+    e.accel_bias_value_mps2 = {p.get("ins_accel_bias_e_mps2"), p.get("ins_accel_bias_n_mps2"),
+                               p.get("ins_accel_bias_u_mps2")};
+    e.heading_bias_value_deg = p.get("ins_heading_bias_value_deg");
+    e.pitch_bias_value_deg = p.get("ins_pitch_bias_value_deg");
+    e.roll_bias_value_deg = p.get("ins_roll_bias_value_deg");
+  }
   return e;
 }
 
@@ -198,6 +207,11 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
                                                     setup.world, setup.body, *setup.trajectory, noise,
                                                     lidar_rng.fork(i), phase, rate));
     units.back()->capture = options.capture;
+    for (const char* k : {"a", "b"}) {
+      const std::string key = std::string("blind_") + k;
+      if (static_cast<int>(p.get(key + "_unit")) == static_cast<int>(i) && p.get(key + "_end_s") > p.get(key + "_start_s"))
+        units.back()->target_blind_s.emplace_back(p.get(key + "_start_s"), p.get(key + "_end_s"));
+    }
   }
   InsSimulator ins(cfg, setup.tunnel, *setup.trajectory, ins_errors_from(p), ins_rng, setup.start_time_s);
 

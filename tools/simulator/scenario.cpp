@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "tools/simulator/random.hpp"
+#include "tools/simulator/random_world.hpp"
 
 namespace rhpos::sim {
 
@@ -31,6 +32,12 @@ double ScenarioParams::get(const std::string& key) const {
   for (const auto& p : params_)
     if (p.key == key) return p.value;
   throw std::out_of_range("scenario parameter '" + key + "' is not defined");
+}
+
+bool ScenarioParams::has(const std::string& key) const {
+  for (const auto& p : params_)
+    if (p.key == key) return true;
+  return false;
 }
 
 bool ScenarioParams::set(const std::string& key, const std::string& text, std::string& error) {
@@ -114,9 +121,7 @@ const std::vector<std::string>& scenario_names() {
   return names;
 }
 
-namespace {
-
-void define_common(ScenarioParams& p) {
+void define_common_parameters(ScenarioParams& p) {
   p.define("duration_s", 60, "length of the run, s (shortens or extends the scenario)");
   p.define("start_time_s", 1767225600, "host clock at t = 0, s since the Unix epoch (2026-01-01 UTC)");
   p.define("rotation_hz", 10, "LiDAR rotation rate, Hz");
@@ -168,15 +173,25 @@ void define_common(ScenarioParams& p) {
   p.define("vibration_m", 0, "vibration amplitude of the body position while cutting, m");
   p.define("vibration_deg", 0, "vibration amplitude of the body angles while cutting, degree");
   p.define("vibration_hz", 12, "main vibration frequency, Hz");
+  p.define("vibration_accel_mps2", 0, "peak vibration acceleration, m/s^2; > 0 sets vibration_m from it and vibration_hz");
+  p.define("roof_arch_rise_m", 0, "crown of an arched roof above the wall tops, m (0: flat roof)");
+  for (const char* k : {"a", "b"}) {
+    const std::string key = std::string("blind_") + k;
+    p.define(key + "_unit", -1, "a unit (index in lidar.units) that sees nothing of the target, -1: none");
+    p.define(key + "_start_s", 0, "from this time, s");
+    p.define(key + "_end_s", 0, "until this time, s (end <= start: never)");
+  }
 }
-
-}  // namespace
 
 bool make_scenario(const std::string& name, Scenario& out, std::string& error) {
   out = {};
   out.name = name;
   ScenarioParams& p = out.params;
-  define_common(p);
+  define_common_parameters(p);
+  if (name == "random") {
+    error = "the random scenario draws its world from a seed: make it with make_random_scenario";
+    return false;
+  }
   if (name == "static-grid" || name == "ins-static") {
     const bool lidar = name == "static-grid";
     p.define("distance_min_m", lidar ? 3.37 : 2.69, "nearest reference-point-to-target distance (horizontal), m");
@@ -342,6 +357,28 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
     error = "tunnel_width_m / tunnel_height_m: expected at least 3.0 m x 2.5 m for the machine to fit";
     return false;
   }
+  const double rise = p.get("roof_arch_rise_m");
+  if (rise < 0 || rise > 0.5 * p.get("tunnel_width_m") || p.get("tunnel_height_m") - rise < 2.0) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf,
+                  "roof_arch_rise_m: found %g, expected 0 (flat) up to half the width (a semicircle) with walls "
+                  "at least 2 m high", rise);
+    error = buf;
+    return false;
+  }
+  if (sc.name == "random") {
+    // The world and its configuration are drawn together; another rig would not match the world.
+    const bool radius_ok = std::abs(rig.target.radius_m - p.get("target_radius_m")) < 1e-9;
+    size_t kept = 0;
+    for (const auto& q : p.all())
+      if (q.key.size() > 8 && q.key.compare(0, 5, "unit_") == 0 && q.key.compare(q.key.size() - 3, 3, "_on") == 0)
+        kept += q.value != 0;
+    if (!radius_ok || kept != rig.lidar.units.size()) {
+      error = "the configuration does not match the random world (target.radius_m or the units kept); expected the "
+              "configuration of make_random_scenario / random_world_config for these parameters";
+      return false;
+    }
+  }
   Random rng(seed);
   Random world_rng = rng.fork(1);
 
@@ -364,7 +401,7 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
                         std::to_string(p.get("target2_x_m")) + ", " + std::to_string(p.get("target2_y_m")) + ", 0)");
   }
   const bool nmea = out.config.ins.protocol == config::InsProtocol::kNmea;
-  const double bytes_per_sample = nmea ? 165 : 215;
+  const double bytes_per_sample = nmea ? 165 : out.config.ins.use_imu ? 215 : 120;  // $GTIMU only with use_imu
   const int baud = required_baud(bytes_per_sample * p.get("ins_rate_hz"), out.config.ins.baud);
   if (baud != out.config.ins.baud) {
     out.notes.push_back("ins.baud: " + std::to_string(out.config.ins.baud) + " cannot carry " +
@@ -380,6 +417,7 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
   shape.height_m = p.get("tunnel_height_m");
   shape.roof_above_target_m = p.get("roof_above_target_m");
   shape.relief_m = p.get("relief_m");
+  shape.arch_rise_m = rise;
   shape.mesh = p.flag("mesh");
   shape.bolts = p.flag("bolts");
   out.world = World(shape, world_rng.next_u64());
@@ -416,11 +454,19 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
   if (p.flag("duct")) {
     const double r = p.get("duct_radius_m");
     const double side = p.get("duct_side") < 0 ? -1.0 : 1.0;
-    w.axial_cylinders.push_back({side * (wall - r - 0.1), roof - r - 0.15, r, Material::kDuct});
+    double x = side * (wall - r - 0.1), z = roof - r - 0.15;
+    if (shape.arched()) {
+      // Hung under the arch: its centre 0.15 m more than its radius inside the arch's circle.
+      x = side * (wall - r - 0.15);
+      const double inner = shape.arch_radius_m() - r - 0.15;
+      z = std::min(z, shape.arch_centre_z() + std::sqrt(std::max(0.0, inner * inner - x * x)));
+    }
+    w.axial_cylinders.push_back({x, z, r, Material::kDuct});
   }
   const int cables = std::clamp(static_cast<int>(p.get("cables")), 0, 6);
   for (int i = 0; i < cables; ++i)
-    w.axial_cylinders.push_back({-wall + 0.08, roof - 1.1 - 0.12 * i, 0.025 + 0.005 * (i % 3), Material::kCable});
+    w.axial_cylinders.push_back({-wall + 0.08, shape.wall_top_z() - 1.1 - 0.12 * i, 0.025 + 0.005 * (i % 3),
+                                 Material::kCable});
   out.body = MachineBody::ebz200s();
 
   // Each unit's true mounting: the configured one, turned by a small random error when asked.
@@ -476,10 +522,18 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
       keys.push_back({t, pose});
     }
     path = std::make_shared<KeyframePath>(std::move(keys));
+  } else if (sc.name == "random") {
+    path = random_world_path(p, ref_B, contact, floor_z, vib.on_intervals_s);
+  }
+  if (!path) {
+    error = "scenario '" + sc.name + "' has no trajectory";
+    return false;
   }
   vib.position_m = p.get("vibration_m");
   vib.angle_deg = p.get("vibration_deg");
   vib.frequency_hz = p.get("vibration_hz");
+  if (p.get("vibration_accel_mps2") > 0)
+    vib.position_m = Vibration::position_for_peak_accel_m(p.get("vibration_accel_mps2"), vib.frequency_hz);
   Random vib_rng = rng.fork(2);
   for (double& ph : vib.phases_rad) ph = vib_rng.uniform(0, 2 * M_PI);
   out.trajectory = std::make_shared<Trajectory>(path, contact, vib, floor_z);

@@ -5,9 +5,10 @@
 /// Distances of the stop-and-go scenarios are horizontal (in the tunnel's XY plane) from the output
 /// reference point to the target centre, as the paper measures them with plumb lines on a floor grid.
 ///
-/// Scenarios: static-grid, ins-static, s-curve, cutting, target-handover. Every parameter has a
-/// default per scenario and can be overridden (`--set key=value`, or a scenario file of `key: value`
-/// lines); `describe()` lists them with their meaning.
+/// Scenarios: static-grid, ins-static, s-curve, cutting, target-handover, and `random` (a whole world
+/// drawn from a seed: make_random_scenario, docs/random-worlds.md). Every parameter has a default per
+/// scenario (for `random`: its drawn value) and can be overridden (`--set key=value`, or a scenario
+/// file of `key: value` lines); `all()` lists them with their meaning.
 
 #include <cstdint>
 #include <memory>
@@ -33,6 +34,7 @@ class ScenarioParams {
   void define(const std::string& key, double value, const std::string& doc);
   /// The value of a defined key; throws std::out_of_range for an undefined one (a programming error).
   double get(const std::string& key) const;
+  bool has(const std::string& key) const;
   bool flag(const std::string& key) const { return get(key) != 0; }
   /// Sets a defined key from text; false with `error` naming the key or the value when either is wrong.
   bool set(const std::string& key, const std::string& value_text, std::string& error);
@@ -56,10 +58,35 @@ struct Scenario {
 /// exists, else the one of the source tree the tool was built from.
 std::string default_rig_path();
 
-/// The known scenario names, in the order of the paper.
+/// The known scenario names, in the order of the paper (`random` is not among them: it needs a seed).
 const std::vector<std::string>& scenario_names();
-/// The scenario's default parameters; false (with `error` listing the names) for an unknown name.
+/// The scenario's default parameters; false (with `error` listing the names) for an unknown name, and
+/// for `random`, which make_random_scenario makes.
 bool make_scenario(const std::string& name, Scenario& out, std::string& error);
+/// The parameters every scenario shares, at their defaults (sensors, tunnel, clutter, INS errors).
+void define_common_parameters(ScenarioParams& p);
+
+/// The `random` scenario: every world parameter drawn from the distributions of docs/random-worlds.md
+/// with `seed` (the same seed and duration give the same parameters, configuration and files). Draws
+/// that cannot make a sensible run (the target under the machine, a unit outside the tunnel, a
+/// look-alike blocking the line of sight) are redrawn deterministically; this never fails on a draw.
+/// `paper_rig` is the rig whose units are jittered (config/ebz200s-paper-rig.yaml); `rig_out` is the
+/// run's configuration as a commissioning engineer writes it (random_world_config). Pass both to
+/// build_setup and simulate_run as for any scenario:
+///   Scenario sc; config::Config cfg; SimulationSetup setup;
+///   make_random_scenario(seed, 60, paper, sc, cfg, error) && build_setup(sc, cfg, seed, setup, error)
+///     && simulate_run(sc, setup, options_with_the_same_seed, summary, error);
+/// False with `error` only when `paper_rig` has no unit or surveys no target, or duration_s <= 0.
+bool make_random_scenario(uint64_t seed, double duration_s, const config::Config& paper_rig, Scenario& out,
+                          config::Config& rig_out, std::string& error);
+/// The same for 60 s on the rig of default_rig_path(); false with `error` when that file cannot be read.
+bool make_random_scenario(uint64_t seed, Scenario& out, config::Config& rig_out, std::string& error);
+/// A random world's configuration from its parameters (call again after overriding any): defaults
+/// everywhere except the survey, the machine (reference point, body mask, INS lever arm and mounting)
+/// of `paper_rig`, the units kept with their drawn (true) mountings, the target radius, the range
+/// noise and the INS protocol, rate and use_imu. False with `error` when no unit is kept.
+bool random_world_config(const ScenarioParams& p, const config::Config& paper_rig, config::Config& out,
+                         std::string& error);
 
 /// Everything the generators need, made from a scenario, a rig and a seed.
 struct SimulationSetup {

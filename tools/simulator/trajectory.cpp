@@ -72,6 +72,12 @@ void Vibration::at(double t, Eigen::Vector3d& dp, fusion::YprDeg& da) const {
   da.roll = w * angle_deg * wave(5);
 }
 
+double Vibration::position_for_peak_accel_m(double peak_accel_mps2, double frequency_hz) {
+  if (!(frequency_hz > 0)) return 0;
+  const double om = 2.0 * M_PI * frequency_hz;
+  return peak_accel_mps2 / (om * om * (1.0 + 0.5 * 1.7 * 1.7));
+}
+
 BodyPose body_pose_on_floor(const FloorPose& pose, const ContactGeometry& c, double floor_z_m) {
   BodyPose out;
   out.ypr_deg = {pose.yaw_deg, pose.pitch_deg, pose.roll_deg};

@@ -84,6 +84,9 @@ struct Vibration {
   double phases_rad[6] = {0, 1, 2, 3, 4, 5};
   /// Position (T) and angle (yaw, pitch, roll) offsets at t; smoothly faded in and out over 0.5 s.
   void at(double t_s, Eigen::Vector3d& dp_m, fusion::YprDeg& dypr_deg) const;
+  /// The `position_m` whose acceleration peaks at `peak_accel_mps2` on the x and z axes: a pure tone
+  /// needs a / (2 pi f)^2; the second tone (half the amplitude at 1.7 f) adds 0.5 * 1.7^2 of it.
+  static double position_for_peak_accel_m(double peak_accel_mps2, double frequency_hz);
 };
 
 class Trajectory {

@@ -181,7 +181,7 @@ double World::relief_depth_m(int surface, double u, double v, Material& material
       if (surface == 0) {
         on = grid_distance(v, 0.9) < half && std::abs(v) < 2.0;
       } else {
-        const double below_roof = s.roof_z() - v;
+        const double below_roof = s.wall_top_z() - v;
         on = std::abs(below_roof - 0.6) < half || std::abs(below_roof - 1.4) < half;
       }
       if (on) {
@@ -243,6 +243,29 @@ Hit World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_s) 
       // Relief along the ray: a depth behind the plane is depth / cos(incidence) farther, capped at
       // grazing incidence where the real relief would shadow itself.
       best = {t_exit + depth / std::max(cos_incidence, 0.1), m, -1};
+    }
+  }
+  if (s.arched()) {
+    // The arch is the inside of a circle about the tunnel axis: a ray from inside the tunnel leaves it
+    // through the far root of the circle, when that point is on the upper half (the lower half of the
+    // circle lies outside the walls). It comes before the box's roof or upper-wall exit and replaces it;
+    // a later root means the box exit (floor, lower wall, face, open back) is the first one.
+    const double R = s.arch_radius_m(), zc = s.arch_centre_z();
+    const double a = d.x() * d.x() + d.z() * d.z();
+    const double pz = o.z() - zc;
+    const double b = o.x() * d.x() + pz * d.z();
+    const double c = o.x() * o.x() + pz * pz - R * R;
+    const double disc = b * b - a * c;
+    if (a > 1e-15 && disc >= 0) {
+      const double t = (-b + std::sqrt(disc)) / a;
+      const Eigen::Vector3d p = o + t * d;
+      if (t > kMinT && p.z() >= zc && t < t_exit) {
+        const Eigen::Vector3d normal(p.x() / R, 0.0, (p.z() - zc) / R);
+        const double cos_incidence = std::abs(d.dot(normal));
+        Material m;
+        const double depth = relief_depth_m(0, p.y(), p.x(), m);
+        best = {t + depth / std::max(cos_incidence, 0.1), m, -1};
+      }
     }
   }
   for (size_t i = 0; i < spheres.size(); ++i) {

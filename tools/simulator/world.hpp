@@ -4,12 +4,16 @@
 /// own body in the body frame B. Rays are cast analytically against planes, cylinders, spheres and
 /// boxes; a cast allocates nothing.
 ///
-/// The cross-section is a rectangle in T: side walls at x = +-width/2, roof at z = roof_above_target,
-/// floor at z = roof_above_target - height. Walls and roof are rock behind a welded mesh with bolt
-/// plates; their relief is a deterministic function of the surface point (seeded value noise), applied
-/// along the ray as a depth behind the mesh plane.
+/// The cross-section in T: side walls at x = +-width/2, floor at z = roof_above_target - height, and
+/// either a flat roof at z = roof_above_target or an arch: a circular segment through the wall tops
+/// (spring line `arch_rise_m` below the crown) and the crown at z = roof_above_target above x = 0.
+/// Walls and roof are rock behind a welded mesh with bolt plates; their relief is a deterministic
+/// function of the surface point (seeded value noise), applied along the ray as a depth behind the
+/// mesh surface.
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <vector>
@@ -61,7 +65,8 @@ struct Box {
 struct TunnelShape {
   double width_m = 5.0;
   double height_m = 3.6;
-  double roof_above_target_m = 0.45;  ///< the first target's centre hangs this far below the roof
+  double roof_above_target_m = 0.45;  ///< the first target's centre hangs this far below the roof (crown)
+  double arch_rise_m = 0;             ///< crown above the wall tops; 0: a flat roof
   double back_y_m = -80;              ///< the tunnel behind the target is open to beyond max range
   double face_y_m = 30;               ///< the cutting face
   double relief_m = 0.04;             ///< rock lies 0.01 .. 0.01 + relief behind the mesh plane
@@ -74,9 +79,24 @@ struct TunnelShape {
   double bolt_plate_m = 0.15;         ///< square plate side
   double bolt_proud_m = 0.012;        ///< in front of the mesh plane
 
-  double roof_z() const { return roof_above_target_m; }
+  double roof_z() const { return roof_above_target_m; }  ///< the flat roof, or the arch's crown
   double floor_z() const { return roof_above_target_m - height_m; }
   double wall_x() const { return 0.5 * width_m; }
+  bool arched() const { return arch_rise_m > 0; }
+  /// Top of the side walls (the arch's spring line); the roof height for a flat roof.
+  double wall_top_z() const { return roof_z() - std::max(0.0, arch_rise_m); }
+  /// Radius of the arch's circle, (w^2/4 + rise^2) / (2 rise); its centre is at x = 0, z = arch_centre_z().
+  double arch_radius_m() const {
+    const double h = wall_x(), r = arch_rise_m;
+    return r > 0 ? (h * h + r * r) / (2.0 * r) : kNever;
+  }
+  double arch_centre_z() const { return roof_z() - arch_radius_m(); }
+  /// Height of the roof's surface (mesh plane) above x, for |x| <= width / 2.
+  double roof_z_at(double x_m) const {
+    if (!arched()) return roof_z();
+    const double R = arch_radius_m();
+    return arch_centre_z() + std::sqrt(std::max(0.0, R * R - x_m * x_m));
+  }
 };
 
 /// Everything fixed in the tunnel, plus objects that come and go (targets taken down, a person).
