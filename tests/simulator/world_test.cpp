@@ -99,6 +99,66 @@ struct StaticUnit {
   }
 };
 
+TEST(RayCast, ArchedRoofIsTheCircularSegment) {
+  TunnelShape shape;
+  shape.width_m = 5.0;
+  shape.height_m = 3.6;
+  shape.roof_above_target_m = 0.45;
+  shape.arch_rise_m = 0.6;
+  shape.mesh = false;
+  shape.bolts = false;
+  shape.relief_m = 0;  // the rock then lies exactly 1 cm behind the arch's surface, along its normal
+  shape.face_y_m = 1e4;  // every upward ray meets the roof
+  shape.back_y_m = -1e4;
+  World w(shape, 5);
+  // The circle through the wall tops and the crown: R = (2.5^2 + 0.6^2) / 1.2, centre R below the crown.
+  const double R = (2.5 * 2.5 + 0.6 * 0.6) / 1.2, zc = 0.45 - R;
+  EXPECT_NEAR(shape.arch_radius_m(), R, 1e-12);
+  EXPECT_NEAR(shape.roof_z_at(0), 0.45, 1e-12);
+  EXPECT_NEAR(shape.roof_z_at(2.5), shape.wall_top_z(), 1e-12);
+  EXPECT_NEAR(shape.wall_top_z(), 0.45 - 0.6, 1e-12);
+  auto expected = [&](const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
+    // Far root of |(x, z - zc)| = R along the ray, plus the 1 cm rock depth over the incidence cosine.
+    const double a = d.x() * d.x() + d.z() * d.z(), b = o.x() * d.x() + (o.z() - zc) * d.z();
+    const double c = o.x() * o.x() + (o.z() - zc) * (o.z() - zc) - R * R;
+    const double t = (-b + std::sqrt(b * b - a * c)) / a;
+    const Eigen::Vector3d p = o + t * d;
+    const double cos_incidence = std::abs(d.dot(Eigen::Vector3d(p.x(), 0, p.z() - zc) / R));
+    return t + 0.01 / std::max(cos_incidence, 0.1);
+  };
+  // Straight up across the tunnel: the roof is lower toward the walls.
+  for (double x = -2.45; x <= 2.45; x += 0.173) {
+    const Eigen::Vector3d o(x, 3.3, -1.0), d(0, 0, 1);
+    const Hit h = w.cast(o, d, 0);
+    EXPECT_EQ(h.material, Material::kRock) << x;
+    EXPECT_NEAR(h.range_m, expected(o, d), 1e-9) << x;
+    EXPECT_NEAR(h.range_m - 0.01 / ((shape.roof_z_at(x) - zc) / R), shape.roof_z_at(x) + 1.0, 1e-9) << x;
+  }
+  // Sideways above the spring line: the arch, short of the wall; below it: the wall plane.
+  const Eigen::Vector3d high(0, 2.0, 0.0), low(0, 2.0, -1.0), right(1, 0, 0);
+  EXPECT_NEAR(w.cast(high, right, 0).range_m, expected(high, right), 1e-9);
+  EXPECT_LT(w.cast(high, right, 0).range_m, 2.5);
+  EXPECT_NEAR(w.cast(low, right, 0).range_m, 2.5 + 0.01, 1e-9);  // meshed wall height: rock 1 cm behind
+  // Slanted rays from a unit-like place, up, back and sideways: on the circle, or the floor or open back.
+  int on_arch = 0;
+  for (double az = 0; az < 2 * M_PI; az += 0.31)
+    for (double el = 0.05; el < 1.5; el += 0.17) {
+      const Eigen::Vector3d o(0.7, 5.0, -1.3);
+      const Eigen::Vector3d d(std::cos(el) * std::sin(az), std::cos(el) * std::cos(az), std::sin(el));
+      const Hit h = w.cast(o, d, 0);
+      const Eigen::Vector3d p = o + (h.range_m < kNever ? h.range_m : 0) * d;
+      if (h.range_m < kNever && p.z() > shape.wall_top_z() + 0.02) {
+        ++on_arch;
+        EXPECT_NEAR(h.range_m, expected(o, d), 1e-9) << az << " " << el;
+      }
+    }
+  EXPECT_GT(on_arch, 50);
+  // A flat roof is unchanged: straight up hits z = roof_above_target.
+  TunnelShape flat = shape;
+  flat.arch_rise_m = 0;
+  EXPECT_NEAR(World(flat, 5).cast({2.0, 3.3, -1.0}, {0, 0, 1}, 0).range_m, 1.45 + 0.01, 1e-9);
+}
+
 TEST(RingsOnTarget, SimulatedRevolutionsMatchTheClosedForm) {
   LidarNoise quiet;
   quiet.range_noise_m = 0;
