@@ -82,7 +82,9 @@ int run(const std::vector<std::string>& argv) {
       return kExitUserError;
     }
   } else if (!sim::make_scenario(args.positional[0], scenario, error)) {
-    std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
+    // The paper's scenarios are listed by the library; `random` is made here from the seed.
+    std::fprintf(stderr, "rhpos simulate: %s%s\n", error.c_str(),
+                 error.rfind("unknown scenario", 0) == 0 ? " random" : "");
     return kExitUsage;
   }
   if (args.has("scenario-file") && !scenario.params.load_file(args.get("scenario-file"), error)) {
