@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "perception/sphere_fit.hpp"
+
 namespace rhpos::fusion {
 
 namespace {
@@ -366,6 +368,9 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   rec.method = fix.method;
   rec.rings = fix.rings_total;
   rec.points = static_cast<int>(fix.points_B.size());
+  rec.c_B_m = fix.c_B_m;
+  rec.fix_std_B_m = fix.cov_B_m2.diagonal().cwiseMax(0.0).cwiseSqrt();
+  rec.crlb_m = perception::known_radius_crlb_m(fix.points_B, fix.c_B_m, config_.perception.range_noise_m);
 
   // Attitude and INS at the fix time (paper mode: the latest sample, as the paper does).
   std::optional<InsState> ins;

@@ -54,6 +54,11 @@ struct FixRecord {
   perception::FixMethod method = perception::FixMethod::kNone;
   int rings = 0;
   int points = 0;
+  Eigen::Vector3d c_B_m = Eigen::Vector3d::Zero();        ///< the sphere centre perception found, body frame
+  Eigen::Vector3d fix_std_B_m = Eigen::Vector3d::Zero();  ///< perception's own std of c_B (its covariance), body axes
+  /// Known-radius Cramer-Rao bound of the fit's points on the 3-D centre error (method.md:
+  /// sqrt(trace F^-1), F = sum n n^T / sigma^2, sigma = perception.range_noise_m); +inf when singular.
+  double crlb_m = 0;
 };
 
 /// One INS sample as a position of the reference point (ins.csv).

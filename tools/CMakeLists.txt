@@ -1,5 +1,5 @@
 # Libraries behind the rhpos tool (simulator, evaluation, ...), one per subfolder, then the tool.
-foreach(sub plot simulator replay evaluate)
+foreach(sub plot simulator replay)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()
@@ -11,7 +11,7 @@ file(GLOB RHPOS_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rhpos
 add_executable(rhpos ${RHPOS_TOOL_SOURCES})
 target_link_libraries(rhpos PRIVATE rhpos_config Threads::Threads)
 foreach(lib rhpos_fusion rhpos_perception rhpos_lidar rhpos_ins rhpos_modbus rhpos_can rhpos_simulator rhpos_plot
-            rhpos_replay rhpos_evaluate rhpos_pipeline)
+            rhpos_replay rhpos_pipeline)
   if(TARGET ${lib})
     target_link_libraries(rhpos PRIVATE ${lib})
   endif()

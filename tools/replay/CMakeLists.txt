@@ -1,8 +1,10 @@
-# Replay of a recorded run through the daemon's pipeline (fusion::Localizer), and the trajectory
-# metrics of the evaluation (paper eq. 30, ATE).
+# Replay of a recorded run through the daemon's pipeline (fusion::Localizer), the evaluation of a
+# replay against the run's truth (paper eq. 30, ATE, fixes, honesty), and the sweep over simulated
+# worlds (simulate -> replay -> evaluate in-process).
 file(GLOB RHPOS_REPLAY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(rhpos_replay STATIC ${RHPOS_REPLAY_SOURCES})
-target_link_libraries(rhpos_replay PUBLIC rhpos_config rhpos_fusion rhpos_perception rhpos_lidar rhpos_ins)
+target_link_libraries(rhpos_replay PUBLIC rhpos_config rhpos_fusion rhpos_perception rhpos_lidar rhpos_ins
+                                          rhpos_simulator)
 if(TARGET rhpos_plot)
   target_link_libraries(rhpos_replay PUBLIC rhpos_plot)
   target_compile_definitions(rhpos_replay PUBLIC RHPOS_HAVE_PLOT=1)

@@ -37,6 +37,25 @@ struct InsEvent {
 
 }  // namespace
 
+const char* frame_result(const fusion::LocalizerCounters& before, const fusion::LocalizerCounters& after) {
+  if (after.fixes_found != before.fixes_found)
+    return after.fixes_inconsistent != before.fixes_inconsistent ? "inconsistent" : "fix";
+  for (size_t i = 0; i < after.no_fix_reason.size(); ++i) {
+    if (after.no_fix_reason[i] == before.no_fix_reason[i]) continue;
+    switch (static_cast<perception::NoFixReason>(i)) {
+      case perception::NoFixReason::kNoPoints: return "no_points";
+      case perception::NoFixReason::kNoRingArcs: return "no_ring_arcs";
+      case perception::NoFixReason::kNoCluster: return "no_cluster";
+      case perception::NoFixReason::kFitFailed: return "fit_failed";
+      case perception::NoFixReason::kNoSphere: return "no_sphere";
+      case perception::NoFixReason::kLookAlike: return "look_alike";
+      case perception::NoFixReason::kInconsistent: return "inconsistent";
+      case perception::NoFixReason::kNone: break;
+    }
+  }
+  return "no_scans";
+}
+
 const char* mode_name(fusion::FilterMode m) {
   switch (m) {
     case fusion::FilterMode::kPaper: return "paper";
@@ -125,10 +144,14 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   if (!fixes_f) return false;
   File ins_f = open_out(out / "ins.csv", error);
   if (!ins_f) return false;
+  File frames_f = open_out(out / "frames.csv", error);
+  if (!frames_f) return false;
   std::fprintf(poses_f.get(), "t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status\n");
   std::fprintf(fixes_f.get(),
-               "t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status,nis,target_id,range_m,method,rings,points,t_applied\n");
+               "t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status,nis,target_id,range_m,method,rings,points,t_applied,"
+               "c_x,c_y,c_z,fix_std_x,fix_std_y,fix_std_z,crlb_m\n");
   std::fprintf(ins_f.get(), "t,x,y,z,yaw,pitch,roll,mode\n");
+  std::fprintf(frames_f.get(), "t,result\n");
 
   fusion::Localizer loc(cfg);
   std::vector<fusion::FusedPose> poses;
@@ -152,10 +175,14 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
       ++s.poses;
     }
     for (const auto& f : fixes) {
-      std::fprintf(fixes_f.get(), "%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.6f,%.6f,%.6f,%s,%.4f,%d,%.4f,%s,%d,%d,%.6f\n",
+      std::fprintf(fixes_f.get(),
+                   "%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.6f,%.6f,%.6f,%s,%.4f,%d,%.4f,%s,%d,%d,%.6f,%.6f,%.6f,%.6f,%.6f,"
+                   "%.6f,%.6f,%.6g\n",
                    f.t_s, f.p_T_ref_m.x(), f.p_T_ref_m.y(), f.p_T_ref_m.z(), f.attitude_deg.yaw, f.attitude_deg.pitch,
                    f.attitude_deg.roll, f.std_m.x(), f.std_m.y(), f.std_m.z(), outcome_name(f.outcome), f.nis,
-                   f.target_id, f.range_m, perception::to_string(f.method), f.rings, f.points, f.t_applied_s);
+                   f.target_id, f.range_m, perception::to_string(f.method), f.rings, f.points, f.t_applied_s,
+                   f.c_B_m.x(), f.c_B_m.y(), f.c_B_m.z(), f.fix_std_B_m.x(), f.fix_std_B_m.y(), f.fix_std_B_m.z(),
+                   f.crlb_m);
       ++s.fixes;
     }
     for (const auto& r : ins_records)
@@ -185,7 +212,16 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
     const double t = pcap.last_time_s();
     feed_ins_until(t);
     for (auto& r : done) {
+      // What the perception stage made of the frame this revolution completed (if it completed one),
+      // read from its counters: the stage itself decides, the replay only writes it down.
+      const double t_trigger_s = r.t_end_s;
+      const fusion::LocalizerCounters before = loc.counters();
       loc.on_revolution(std::move(r));
+      const fusion::LocalizerCounters after = loc.counters();
+      if (after.frames != before.frames) {
+        std::fprintf(frames_f.get(), "%.6f,%s\n", t_trigger_s, frame_result(before, after));
+        ++s.frames;
+      }
       drain(t);
     }
     done.clear();

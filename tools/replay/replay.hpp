@@ -24,15 +24,28 @@ struct ReplaySummary {
   fusion::LocalizerCounters counters;
   uint64_t ins_lines = 0, ins_used = 0, ins_bad = 0;
   uint64_t lidar_datagrams = 0, lidar_bad_packets = 0;
-  uint64_t poses = 0, fixes = 0;
+  uint64_t poses = 0, fixes = 0, frames = 0;
   double first_t_s = 0, last_t_s = 0;
   double max_pose_age_s = 0;     ///< publication time minus the time the pose describes
   double max_pose_interval_s = 0;
   std::string mode, perception;
 };
 
-/// Runs the replay and writes poses.csv, fixes.csv, ins.csv and summary.json into out_dir
-/// (created when missing). False with `error` naming the file and the problem.
+/// Runs the replay and writes into out_dir (created when missing):
+/// - poses.csv  `t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status`: every published pose (status bits
+///   of fusion/pose.hpp);
+/// - fixes.csv  `t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status,nis,target_id,range_m,method,rings,
+///   points,t_applied,c_x,c_y,c_z,fix_std_x,fix_std_y,fix_std_z,crlb_m`: every fix perception handed to
+///   fusion (fusion::FixRecord): the LiDAR-only reference point in T with the std fusion used (std_*),
+///   the fix outcome (`status`: accepted, rejected_gate, ...), the centre in the body frame (c_*), its
+///   std from perception's covariance (fix_std_*, body axes) and the known-radius Cramer-Rao bound of
+///   its points (crlb_m, method.md);
+/// - frames.csv `t,result`: one row per frame the perception stage ran, t the end of the revolution
+///   that completed it, result `fix`, `inconsistent` (found, refused by the tracker) or the no-fix
+///   reason (no_points, no_ring_arcs, no_cluster, fit_failed, no_sphere, look_alike, no_scans);
+/// - ins.csv    `t,x,y,z,yaw,pitch,roll,mode`: the INS alone as the reference point;
+/// - summary.json.
+/// False with `error` naming the file and the problem.
 bool run_replay(const ReplayOptions& options, ReplaySummary& summary, std::string& error);
 
 /// The summary as JSON (what summary.json holds).
@@ -41,5 +54,7 @@ std::string summary_json(const ReplaySummary& s);
 const char* mode_name(fusion::FilterMode m);
 const char* perception_name(perception::PerceptionMode m);
 const char* outcome_name(fusion::FixOutcome o);
+/// frames.csv's result of a frame, from the localizer's counters before and after it.
+const char* frame_result(const fusion::LocalizerCounters& before, const fusion::LocalizerCounters& after);
 
 }  // namespace rhpos::replay

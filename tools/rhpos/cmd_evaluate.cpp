@@ -1,5 +1,6 @@
-// rhpos evaluate: a replay against the run's truth — the paper's Table 1 (mean Hausdorff, eq. 30),
-// time-aligned ATE, a plot like the paper's Fig. 5, report.md and the JSON of cli.md.
+// rhpos evaluate: what a replay produced, against the run's truth — the paper's Table 1 (mean
+// Hausdorff, eq. 30), time-aligned ATE, the fixes against the truth and the Cramer-Rao bound, the
+// honesty of the stated uncertainties, a plot like the paper's Fig. 5, report.md and the JSON of cli.md.
 
 #include <cstdio>
 #include <filesystem>
@@ -8,10 +9,6 @@
 #include <vector>
 
 #include "tools/replay/evaluation.hpp"
-#if __has_include("tools/evaluate/perception_evaluation.hpp")
-#include "tools/evaluate/perception_evaluation.hpp"
-#define RHPOS_HAVE_PERCEPTION_EVAL 1
-#endif
 #include "tools/rhpos/command.hpp"
 
 namespace {
@@ -34,35 +31,23 @@ int run(const std::vector<std::string>& argv) {
     return tool::kExitUsage;
   }
   const std::string run_dir = args.positional[0], replay_dir = args.positional[1];
-  replay::TrajectoryEvaluation e;
+  replay::Evaluation e;
   std::string error;
-  if (!replay::evaluate_trajectories(run_dir, replay_dir, e, error)) {
+  if (!replay::evaluate_replay(run_dir, replay_dir, replay::EvaluationOptions{}, e, error)) {
     std::fprintf(stderr, "rhpos evaluate: %s\n", error.c_str());
     return tool::kExitUserError;
   }
-  std::string json = "{\n";
-  json.append(replay::trajectory_json_members(e));
   std::string report = "# Evaluation of ";
-  report.append(replay_dir).append(" against ").append(run_dir).append("\n\n").append(replay::trajectory_report_md(e));
+  report.append(replay_dir).append(" against ").append(run_dir).append("\n\n");
+  report.append(replay::trajectory_report_md(e.trajectory)).append("\n").append(replay::fix_report_md(e));
   const std::filesystem::path out(replay_dir);
   const std::string png = (out / "fig5.png").string();
-  if (replay::write_fig5_png(e, png, error)) {
+  if (replay::write_fig5_png(e.trajectory, png, error)) {
     report.append("\n![true path, LiDAR and fused, Y-X and Y-Z views (like the paper's Fig. 5)](fig5.png)\n");
   } else {
     std::fprintf(stderr, "rhpos evaluate: no plot: %s\n", error.c_str());
     error.clear();
   }
-#ifdef RHPOS_HAVE_PERCEPTION_EVAL
-  // The perception figures of the same run (both modes), next to the trajectory figures.
-  evaluate::PerceptionReport perception;
-  if (evaluate::evaluate_perception(evaluate::RunFolder{run_dir}, perception, error)) {
-    json.append(",\n  ").append(evaluate::perception_json_member(perception));
-    report.append("\n").append(evaluate::perception_report_md(perception));
-  } else {
-    std::fprintf(stderr, "rhpos evaluate: no perception figures: %s\n", error.c_str());
-  }
-#endif
-  json.append("\n}\n");
   {
     std::ofstream md(out / "report.md");
     if (!md) {
@@ -71,19 +56,41 @@ int run(const std::vector<std::string>& argv) {
     }
     md << report;
   }
+  std::fputs(report.c_str(), stdout);
+  std::printf("wrote %s\n", (out / "report.md").c_str());
   if (args.has("json")) {
     std::ofstream js(args.get("json"));
     if (!js) {
       std::fprintf(stderr, "rhpos evaluate: cannot write the JSON file %s\n", args.get("json").c_str());
       return tool::kExitUserError;
     }
-    js << json;
+    js << replay::evaluation_json(e);
+    std::printf("wrote %s\n", args.get("json").c_str());
   }
-  std::fputs(report.c_str(), stdout);
   return tool::kExitOk;
 }
 
-tool::Registration reg({"evaluate", "evaluate RUN_DIR REPLAY_DIR [--json FILE]",
-                        "Table 1 (mean Hausdorff), ATE, plot and report.md of a replay against the run's truth", &run});
+tool::Registration reg(
+    {"evaluate", "evaluate RUN_DIR REPLAY_DIR [--json FILE]",
+     "scores a replay (poses.csv, fixes.csv, frames.csv, ins.csv) against the run's truth: Table 1, ATE, fixes, "
+     "honesty; report.md\n"
+     "\n"
+     "  --json FILE   also write the figures as JSON (default: none). Members:\n"
+     "    mean_hausdorff_cm.{lidar,ins,fused}.{yx,yz,xyz}, ate_rmse_cm.*, max_error_cm.*, output_rate_hz,\n"
+     "    fixes_rejected, fused_over_lidar_xyz: the trajectories (eq. 30 and time-aligned error);\n"
+     "    perception.<mode>.{fix_error_cm{median,p95,by_distance[],by_rings[]}, crlb_ratio_median,\n"
+     "      detection_rate, false_fixes, fixes_off_target, fixes_while_hidden, frames, eligible_frames}:\n"
+     "      each fix of fixes.csv against the truth at its time; bins of 2 m of horizontal distance\n"
+     "      reference point to target, ring classes 1-2, 3-4, 5+; bound = known-radius Cramer-Rao bound\n"
+     "      of the fix's points (method.md); detection among frames with >= 2 true rings on the target;\n"
+     "      false = > 10 cm off the true target, or while the target is hidden;\n"
+     "    fix_error_over_std_rms.{x,y,z,by_distance[],by_rings[]}: RMS per T axis of the fix's reference\n"
+     "      point error / the std fusion used (1 honest, > 1 overconfident);\n"
+     "    good_fixes_refused: of the fixes within 3 cm and 3 std of the truth, the fraction the gate refused;\n"
+     "    valid_pose.{poses,max_error_cm,over_3sigma_fraction,error_over_std_rms{x,y,z}}: poses flagged\n"
+     "      fused valid (status bit 0): largest 3-D error, fraction with |error| > 3 std on any axis,\n"
+     "      RMS of error / std per axis;\n"
+     "    availability: of the poses with a fix found within 0.3 s before them, the fraction flagged valid.",
+     &run});
 
 }  // namespace

@@ -62,7 +62,11 @@ void usage(FILE* to) {
   std::fprintf(to, "usage: rhpos SUBCOMMAND [ARGS]\n\nsubcommands:\n");
   auto cmds = rhpos::tool::commands();
   std::sort(cmds.begin(), cmds.end(), [](const auto& a, const auto& b) { return std::string(a.name) < b.name; });
-  for (const auto& c : cmds) std::fprintf(to, "  %-60s %s\n", c.usage, c.summary);
+  for (const auto& c : cmds) {
+    // The summary's first line; the rest (option details) is for 'rhpos SUBCOMMAND --help'.
+    const std::string summary = c.summary;
+    std::fprintf(to, "  %-60s %s\n", c.usage, summary.substr(0, summary.find('\n')).c_str());
+  }
   std::fprintf(to, "\n'rhpos SUBCOMMAND --help' shows a subcommand's usage.\n");
 }
 }  // namespace
