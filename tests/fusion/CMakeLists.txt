@@ -15,3 +15,9 @@ endif()
 if(TARGET rhpos_replay AND TARGET rhpos_simulator)
   rhpos_add_test(fusion_table1_test SOURCES table1_test.cpp LIBS rhpos_replay rhpos_simulator)
 endif()
+
+# rhpos evaluate on a replay (files edited by hand change the figures) and rhpos sweep (a few seconds each).
+if(TARGET rhpos_replay AND TARGET rhpos_simulator)
+  rhpos_add_test(replay_evaluation_test SOURCES evaluation_test.cpp LIBS rhpos_replay rhpos_simulator)
+  rhpos_add_test(replay_sweep_test SOURCES sweep_test.cpp LIBS rhpos_replay rhpos_simulator)
+endif()

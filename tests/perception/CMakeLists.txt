@@ -29,7 +29,7 @@ if(RHPOS_BENCHMARKS)
   endif()
 endif()
 
-# Every simulator scenario through the perception evaluation (both modes).
-if(TARGET rhpos_evaluate)
-  rhpos_add_test(perception_scenario_test SOURCES scenario_test.cpp LIBS rhpos_evaluate rhpos_simulator)
+# Every simulator scenario through the replay and its evaluation (both perception modes).
+if(TARGET rhpos_replay AND TARGET rhpos_simulator)
+  rhpos_add_test(perception_scenario_test SOURCES scenario_test.cpp LIBS rhpos_replay rhpos_simulator)
 endif()

@@ -1,7 +1,8 @@
-// Every simulator scenario through the perception evaluation, both modes: the refined mode never
-// gives a false fix (clutter, the look-alike sphere, the person, dust are in every scenario) and no
-// fix while the target is hidden, finds the target in nearly every frame where two rings hit it,
-// and sits below the known-radius bound; the paper mode is run and reported beside it.
+// Every simulator scenario through the daemon's pipeline (rhpos replay) in both perception modes,
+// scored by the evaluation of the replay's fixes: the refined mode never gives a false fix (clutter,
+// the look-alike sphere, the person, dust are in every scenario) and no fix while the target is
+// hidden, finds the target in nearly every frame where two rings hit it, and sits below the
+// known-radius bound; the paper mode is run and reported beside it.
 
 #include <filesystem>
 #include <string>
@@ -10,7 +11,8 @@
 #include <gtest/gtest.h>
 
 #include "config/loader.hpp"
-#include "tools/evaluate/perception_evaluation.hpp"
+#include "tools/replay/evaluation.hpp"
+#include "tools/replay/replay.hpp"
 #include "tools/simulator/run.hpp"
 #include "tools/simulator/scenario.hpp"
 
@@ -26,7 +28,11 @@ struct Case {
   std::vector<std::string> sets;
 };
 
-evaluate::PerceptionReport simulate_and_evaluate(const Case& c) {
+struct Both {
+  replay::Evaluation paper, refined;
+};
+
+Both simulate_replay_evaluate(const Case& c) {
   const auto rig = config::load_config_file(std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml");
   EXPECT_TRUE(rig.ok()) << config::format_errors(rig.errors, "rig");
   sim::Scenario sc;
@@ -36,29 +42,42 @@ evaluate::PerceptionReport simulate_and_evaluate(const Case& c) {
   for (const auto& s : c.sets) EXPECT_TRUE(sc.params.set_assignment(s, error)) << error;
   sim::SimulationSetup setup;
   EXPECT_TRUE(sim::build_setup(sc, rig.config, 7, setup, error)) << error;
-  const fs::path dir = fs::temp_directory_path() / ("rhpos_perception_" + c.scenario);
+  const fs::path dir = fs::temp_directory_path() / ("rhpos_perception_" + c.scenario + "_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   sim::RunOptions opt;
-  opt.out_dir = dir.string();
+  opt.out_dir = (dir / "run").string();
   opt.seed = 7;
   opt.rig_source = "ebz200s-paper-rig.yaml";
   sim::RunSummary summary;
   EXPECT_TRUE(sim::simulate_run(sc, setup, opt, summary, error)) << error;
-  evaluate::PerceptionReport report;
-  EXPECT_TRUE(evaluate::evaluate_perception({dir.string()}, report, error)) << error;
+  Both out;
+  for (PerceptionMode m : {PerceptionMode::kPaper, PerceptionMode::kRefined}) {
+    replay::ReplayOptions ro;
+    ro.run_dir = opt.out_dir;
+    ro.out_dir = (dir / replay::perception_name(m)).string();
+    ro.perception = m;
+    replay::ReplaySummary rs;
+    EXPECT_TRUE(replay::run_replay(ro, rs, error)) << error;
+    replay::Evaluation& e = m == PerceptionMode::kPaper ? out.paper : out.refined;
+    EXPECT_TRUE(replay::evaluate_replay(ro.run_dir, ro.out_dir, {}, e, error)) << error;
+  }
   fs::remove_all(dir);
-  return report;
+  return out;
 }
 
 class EveryScenario : public ::testing::TestWithParam<Case> {};
 
 TEST_P(EveryScenario, RefinedIsRightOrSilentAndPaperIsReported) {
-  const evaluate::PerceptionReport report = simulate_and_evaluate(GetParam());
-  ASSERT_EQ(report.modes.size(), 2u);
-  const evaluate::ModeReport& paper = report.modes[0];
-  const evaluate::ModeReport& refined = report.modes[1];
-  ASSERT_EQ(paper.mode, PerceptionMode::kPaper);
-  ASSERT_EQ(refined.mode, PerceptionMode::kRefined);
+  const Both both = simulate_replay_evaluate(GetParam());
+  const replay::FixFigures& paper = both.paper.fixes;
+  const replay::FixFigures& refined = both.refined.fixes;
+  ASSERT_EQ(paper.mode, "paper");
+  ASSERT_EQ(refined.mode, "refined");
+  std::printf("%s refined: %d frames, %d eligible, detection %.3f, %d fixes, false %d (hidden %d), median %.2f cm, "
+              "error/bound %.2f; paper: %d fixes, false %d, median %.2f cm\n",
+              GetParam().scenario.c_str(), refined.frames, refined.eligible_frames, refined.detection_rate,
+              refined.fixes, refined.false_fixes, refined.fixes_while_hidden, refined.median_cm,
+              refined.crlb_ratio_median, paper.fixes, paper.false_fixes, paper.median_cm);
   ASSERT_GT(refined.frames, 20);
   EXPECT_EQ(refined.false_fixes, 0);
   EXPECT_EQ(refined.fixes_while_hidden, 0);
@@ -71,8 +90,8 @@ TEST_P(EveryScenario, RefinedIsRightOrSilentAndPaperIsReported) {
     EXPECT_GT(paper.median_cm, refined.median_cm);
   }
   // The JSON carries the fields rhpos evaluate promises.
-  const std::string json = evaluate::to_json(report);
-  for (const char* key : {"\"perception\"", "\"paper\"", "\"refined\"", "\"fix_error_cm\"", "\"median\"", "\"p95\"",
+  const std::string json = replay::evaluation_json(both.refined);
+  for (const char* key : {"\"perception\"", "\"refined\"", "\"fix_error_cm\"", "\"median\"", "\"p95\"",
                           "\"by_distance\"", "\"range_m\"", "\"crlb_median\"", "\"crlb_ratio_median\"",
                           "\"detection_rate\"", "\"false_fixes\""})
     EXPECT_NE(json.find(key), std::string::npos) << key;

@@ -26,7 +26,7 @@
 /// - `valid_pose.{poses, max_error_cm, over_3sigma_fraction, error_over_std_rms{x,y,z}}`: over the
 ///   poses flagged fused valid (status bit 0): largest 3-D error, fraction with |error| > 3 std on
 ///   any axis, per-axis RMS of error / std (NEES-like, 1 is honest).
-/// - `availability`: among the poses with a fix found (frames.csv fix or inconsistent, or a row of
+/// - `availability`: among the poses with a fix found (frames.csv fix or tracker_refused, or a row of
 ///   fixes.csv) within 0.3 s before them (`availability_poses`), the fraction flagged fused valid.
 /// - `fused_over_lidar_xyz`: fused / LiDAR-only 3-D mean Hausdorff; `ate_rmse_cm.fused`.
 

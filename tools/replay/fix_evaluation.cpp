@@ -234,7 +234,7 @@ bool evaluate_replay(const std::string& run_dir, const std::string& replay_dir, 
       const std::string& result = frames_csv.text(i, c[1]);
       frames.push_back({t, result, frame_truth_rings(labels, cfg.lidar.units.size(), t, opt.frame_join_s)});
       ++F.frame_results[result];
-      if (result == "fix" || result == "inconsistent") found_times_s.push_back(t);
+      if (result == "fix" || result == "tracker_refused") found_times_s.push_back(t);
     }
   }
   F.frames = static_cast<int>(frames.size());

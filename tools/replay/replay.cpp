@@ -39,7 +39,7 @@ struct InsEvent {
 
 const char* frame_result(const fusion::LocalizerCounters& before, const fusion::LocalizerCounters& after) {
   if (after.fixes_found != before.fixes_found)
-    return after.fixes_inconsistent != before.fixes_inconsistent ? "inconsistent" : "fix";
+    return after.fixes_inconsistent != before.fixes_inconsistent ? "tracker_refused" : "fix";
   for (size_t i = 0; i < after.no_fix_reason.size(); ++i) {
     if (after.no_fix_reason[i] == before.no_fix_reason[i]) continue;
     switch (static_cast<perception::NoFixReason>(i)) {
@@ -49,7 +49,7 @@ const char* frame_result(const fusion::LocalizerCounters& before, const fusion::
       case perception::NoFixReason::kFitFailed: return "fit_failed";
       case perception::NoFixReason::kNoSphere: return "no_sphere";
       case perception::NoFixReason::kLookAlike: return "look_alike";
-      case perception::NoFixReason::kInconsistent: return "inconsistent";
+      case perception::NoFixReason::kInconsistent: return "outside_prediction_gate";
       case perception::NoFixReason::kNone: break;
     }
   }

@@ -41,8 +41,9 @@ struct ReplaySummary {
 ///   std from perception's covariance (fix_std_*, body axes) and the known-radius Cramer-Rao bound of
 ///   its points (crlb_m, method.md);
 /// - frames.csv `t,result`: one row per frame the perception stage ran, t the end of the revolution
-///   that completed it, result `fix`, `inconsistent` (found, refused by the tracker) or the no-fix
-///   reason (no_points, no_ring_arcs, no_cluster, fit_failed, no_sphere, look_alike, no_scans);
+///   that completed it, result `fix` (handed to fusion), `tracker_refused` (found, refused by the
+///   target tracker) or the no-fix reason (no_points, no_ring_arcs, no_cluster, fit_failed,
+///   no_sphere, look_alike, outside_prediction_gate, no_scans);
 /// - ins.csv    `t,x,y,z,yaw,pitch,roll,mode`: the INS alone as the reference point;
 /// - summary.json.
 /// False with `error` naming the file and the problem.

@@ -1,5 +1,6 @@
 // rhpos replay: a recorded run through the daemon's pipeline (fusion::Localizer), single-threaded
-// and deterministic; writes poses.csv (INS rate), fixes.csv (LiDAR-only), ins.csv (INS-only).
+// and deterministic; writes poses.csv (INS rate), fixes.csv (LiDAR-only), frames.csv (what perception
+// made of each frame), ins.csv (INS-only); columns in tools/replay/replay.hpp and --help.
 
 #include <cstdio>
 #include <string>
@@ -75,6 +76,20 @@ int run(const std::vector<std::string>& argv) {
 }
 
 tool::Registration reg({"replay", "replay RUN_DIR [--mode paper|full|strapdown] [--perception paper|refined] --out DIR",
-                        "runs a recorded run through the daemon's pipeline: poses.csv, fixes.csv, ins.csv", &run});
+                        "runs a recorded run through the daemon's pipeline: poses.csv, fixes.csv, frames.csv, ins.csv\n"
+                        "\n"
+                        "  --mode M          fusion mode (default: the run's config.yaml)\n"
+                        "  --perception P    perception mode (default: the run's config.yaml)\n"
+                        "  --out DIR         output folder (required)\n"
+                        "\n"
+                        "  poses.csv  t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status (status bits: 0 fused valid,\n"
+                        "             1 fix fresh, 2 INS ok, 3 degraded, 4 dead reckoning, 5 LiDAR only, 6 initialising)\n"
+                        "  fixes.csv  t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status,nis,target_id,range_m,method,rings,\n"
+                        "             points,t_applied,c_x,c_y,c_z,fix_std_x,fix_std_y,fix_std_z,crlb_m: each fix fusion\n"
+                        "             got; x,y,z the LiDAR-only reference point in T, std_* the std fusion used, status\n"
+                        "             the outcome (accepted, rejected_gate, ...), c_* the centre in B, fix_std_* its std\n"
+                        "             from perception, crlb_m the known-radius Cramer-Rao bound of its points\n"
+                        "  frames.csv t,result: per perception frame, fix, tracker_refused or the no-fix reason\n"
+                        "  ins.csv    t,x,y,z,yaw,pitch,roll,mode: the INS alone", &run});
 
 }  // namespace

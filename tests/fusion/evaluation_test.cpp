@@ -1,0 +1,221 @@
+// rhpos evaluate scores what rhpos replay wrote: a short simulated s-curve is replayed once, and
+// copies of the replay folder edited by hand (one fix moved, one valid pose moved by 20 cm, one
+// frame's result changed) change exactly the figures they should.
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "config/loader.hpp"
+#include "tools/replay/evaluation.hpp"
+#include "tools/replay/replay.hpp"
+#include "tools/simulator/run.hpp"
+#include "tools/simulator/scenario.hpp"
+
+namespace rhpos {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::vector<std::string> read_lines(const fs::path& p) {
+  std::ifstream in(p);
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  return lines;
+}
+
+void write_lines(const fs::path& p, const std::vector<std::string>& lines) {
+  std::ofstream out(p);
+  for (const auto& l : lines) out << l << "\n";
+}
+
+std::vector<std::string> fields(const std::string& line) {
+  std::vector<std::string> f;
+  std::stringstream ss(line);
+  for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+  return f;
+}
+
+std::string join(const std::vector<std::string>& f) {
+  std::string o;
+  for (size_t i = 0; i < f.size(); ++i) o += (i ? "," : "") + f[i];
+  return o;
+}
+
+size_t column(const std::string& header, const std::string& name) {
+  const auto f = fields(header);
+  for (size_t i = 0; i < f.size(); ++i)
+    if (f[i] == name) return i;
+  ADD_FAILURE() << "no column " << name << " in " << header;
+  return 0;
+}
+
+class Evaluation : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    const auto rig = config::load_config_file(std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml");
+    ASSERT_TRUE(rig.ok()) << config::format_errors(rig.errors, "rig");
+    sim::Scenario sc;
+    std::string error;
+    ASSERT_TRUE(sim::make_scenario("s-curve", sc, error)) << error;
+    ASSERT_TRUE(sc.params.set("duration_s", "4", error)) << error;
+    sim::SimulationSetup setup;
+    ASSERT_TRUE(sim::build_setup(sc, rig.config, 3, setup, error)) << error;
+    dir() = fs::temp_directory_path() / ("rhpos_evaluation_" + std::to_string(::getpid()));
+    fs::remove_all(dir());
+    sim::RunOptions opt;
+    opt.out_dir = run().string();
+    opt.seed = 3;
+    opt.rig_source = "ebz200s-paper-rig.yaml";
+    sim::RunSummary summary;
+    ASSERT_TRUE(sim::simulate_run(sc, setup, opt, summary, error)) << error;
+    replay::ReplayOptions ro;
+    ro.run_dir = run().string();
+    ro.out_dir = rep().string();
+    replay::ReplaySummary rs;
+    ASSERT_TRUE(replay::run_replay(ro, rs, error)) << error;
+    ASSERT_TRUE(replay::evaluate_replay(run().string(), rep().string(), {}, base(), error)) << error;
+  }
+  static void TearDownTestSuite() { fs::remove_all(dir()); }
+  static fs::path& dir() {
+    static fs::path d;
+    return d;
+  }
+  static fs::path run() { return dir() / "run"; }
+  static fs::path rep() { return dir() / "replay"; }
+  static replay::Evaluation& base() {
+    static replay::Evaluation e;
+    return e;
+  }
+  /// A copy of the replay folder to edit.
+  static fs::path copy_of_replay(const std::string& name) {
+    const fs::path d = dir() / name;
+    fs::remove_all(d);
+    fs::copy(rep(), d, fs::copy_options::recursive);
+    return d;
+  }
+  static replay::Evaluation evaluate(const fs::path& replay_dir) {
+    replay::Evaluation e;
+    std::string error;
+    EXPECT_TRUE(replay::evaluate_replay(run().string(), replay_dir.string(), {}, e, error)) << error;
+    return e;
+  }
+};
+
+TEST_F(Evaluation, FiguresComeFromTheReplaysFiles) {
+  const replay::Evaluation& e = base();
+  // Every frame of frames.csv and every fix of fixes.csv is counted, nothing else.
+  EXPECT_EQ(static_cast<size_t>(e.fixes.frames), read_lines(rep() / "frames.csv").size() - 1);
+  EXPECT_EQ(static_cast<size_t>(e.fixes.fixes), read_lines(rep() / "fixes.csv").size() - 1);
+  ASSERT_GT(e.fixes.fixes, 20);
+  EXPECT_EQ(e.fixes.mode, "refined");
+  EXPECT_GT(e.fixes.eligible_frames, 20);
+  EXPECT_GE(e.fixes.detection_rate, 0.9);
+  EXPECT_EQ(e.fixes.false_fixes, 0);
+  EXPECT_LT(e.fixes.median_cm, 1.5);
+  EXPECT_GT(e.fixes.crlb_ratio_median, 0.0);
+  EXPECT_LT(e.fixes.crlb_ratio_median, 1.5);
+  // The stated uncertainties are of the right size: error / std near 1, not 0.01 nor 100.
+  for (double r : {e.fixes.error_over_std.x, e.fixes.error_over_std.y, e.fixes.error_over_std.z}) {
+    EXPECT_GT(r, 0.05);
+    EXPECT_LT(r, 3.0);
+  }
+  EXPECT_EQ(e.fixes.good_fixes_refused, 0.0);
+  EXPECT_GT(e.fixes.good_fixes, 20);
+  EXPECT_GT(e.valid_pose.poses, 200u);
+  EXPECT_LT(e.valid_pose.max_error_m, 0.03);
+  EXPECT_LT(e.valid_pose.over_3sigma_fraction, 0.05);
+  EXPECT_GT(e.valid_pose.availability, 0.9);
+  EXPECT_GT(e.valid_pose.availability_poses, 200u);
+  ASSERT_FALSE(e.fixes.by_rings.empty());
+  ASSERT_FALSE(e.fixes.by_distance.empty());
+  const std::string json = replay::evaluation_json(e);
+  for (const char* key :
+       {"\"mean_hausdorff_cm\"", "\"ate_rmse_cm\"", "\"max_error_cm\"", "\"output_rate_hz\"", "\"fixes_rejected\"",
+        "\"perception\"", "\"refined\"", "\"fix_error_cm\"", "\"by_distance\"", "\"by_rings\"", "\"crlb_ratio_median\"",
+        "\"detection_rate\"", "\"false_fixes\"", "\"fix_error_over_std_rms\"", "\"good_fixes_refused\"",
+        "\"valid_pose\"", "\"over_3sigma_fraction\"", "\"error_over_std_rms\"", "\"availability\"",
+        "\"fused_over_lidar_xyz\""})
+    EXPECT_NE(json.find(key), std::string::npos) << key;
+}
+
+TEST_F(Evaluation, AFixMovedByHandInFixesCsvIsScored) {
+  const fs::path d = copy_of_replay("moved_fix");
+  auto lines = read_lines(d / "fixes.csv");
+  ASSERT_GT(lines.size(), 10u);
+  const size_t cx = column(lines[0], "c_x"), x = column(lines[0], "x"), sx = column(lines[0], "std_x");
+  auto f = fields(lines[5]);
+  // The centre half a metre off in B (a false fix), the reference point 20 std off in x.
+  f[cx] = std::to_string(std::stod(f[cx]) + 0.5);
+  const double std_x = std::stod(f[sx]);
+  f[x] = std::to_string(std::stod(f[x]) + 20 * std_x);
+  lines[5] = join(f);
+  write_lines(d / "fixes.csv", lines);
+  const replay::Evaluation e = evaluate(d);
+  EXPECT_EQ(e.fixes.fixes, base().fixes.fixes);
+  EXPECT_EQ(e.fixes.fixes_off_target, base().fixes.fixes_off_target + 1);
+  EXPECT_EQ(e.fixes.false_fixes, base().fixes.false_fixes + 1);
+  EXPECT_EQ(e.fixes.detected, base().fixes.detected - 1);
+  // One fix 20 std off among n: the RMS of x grows to at least sqrt(400 / n).
+  const double n = static_cast<double>(e.fixes.error_over_std.samples);
+  EXPECT_GE(e.fixes.error_over_std.x, std::sqrt(19.0 * 19.0 / n));
+  EXPECT_GT(e.fixes.error_over_std.x, base().fixes.error_over_std.x + 0.5);
+  EXPECT_DOUBLE_EQ(e.fixes.error_over_std.y, base().fixes.error_over_std.y);
+  EXPECT_EQ(e.fixes.good_fixes, base().fixes.good_fixes - 1);
+}
+
+TEST_F(Evaluation, A20CmErrorInAValidPoseShows) {
+  const fs::path d = copy_of_replay("moved_pose");
+  auto lines = read_lines(d / "poses.csv");
+  const size_t x = column(lines[0], "x"), status = column(lines[0], "status");
+  size_t row = 0;
+  for (size_t i = lines.size() / 2; i < lines.size() && !row; ++i)
+    if (std::stoul(fields(lines[i])[status]) & 1u) row = i;
+  ASSERT_NE(row, 0u) << "no valid pose in the second half";
+  auto f = fields(lines[row]);
+  f[x] = std::to_string(std::stod(f[x]) + 0.20);
+  lines[row] = join(f);
+  write_lines(d / "poses.csv", lines);
+  const replay::Evaluation e = evaluate(d);
+  ASSERT_EQ(e.valid_pose.poses, base().valid_pose.poses);
+  EXPECT_GT(e.valid_pose.max_error_m * 100, 19.0);
+  EXPECT_LT(e.valid_pose.max_error_m * 100, 21.5);
+  const double one = 1.0 / static_cast<double>(e.valid_pose.poses);
+  EXPECT_NEAR(e.valid_pose.over_3sigma_fraction, base().valid_pose.over_3sigma_fraction + one, 1e-9);
+  EXPECT_GT(e.valid_pose.error_over_std.x, base().valid_pose.error_over_std.x);
+  EXPECT_DOUBLE_EQ(e.valid_pose.error_over_std.z, base().valid_pose.error_over_std.z);
+}
+
+TEST_F(Evaluation, FramesCsvDecidesDetectionAndAvailability) {
+  const fs::path d = copy_of_replay("no_frames_found");
+  auto lines = read_lines(d / "frames.csv");
+  for (size_t i = 1; i < lines.size(); ++i) {
+    auto f = fields(lines[i]);
+    if (f[1] == "fix") f[1] = "no_cluster";
+    lines[i] = join(f);
+  }
+  write_lines(d / "frames.csv", lines);
+  const replay::Evaluation e = evaluate(d);
+  EXPECT_EQ(e.fixes.detected, 0);
+  EXPECT_EQ(e.fixes.detection_rate, 0.0);
+  EXPECT_EQ(e.fixes.frame_results.count("fix"), 0u);
+  EXPECT_GT(e.fixes.frame_results.at("no_cluster"), 20);
+  // The fixes themselves are still scored.
+  EXPECT_EQ(e.fixes.fixes_scored, base().fixes.fixes_scored);
+}
+
+TEST_F(Evaluation, AReplayWithoutFramesCsvIsAUserError) {
+  const fs::path d = copy_of_replay("old_replay");
+  fs::remove(d / "frames.csv");
+  replay::Evaluation e;
+  std::string error;
+  EXPECT_FALSE(replay::evaluate_replay(run().string(), d.string(), {}, e, error));
+  EXPECT_NE(error.find("frames.csv"), std::string::npos) << error;
+}
+
+}  // namespace
+}  // namespace rhpos
