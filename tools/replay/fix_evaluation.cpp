@@ -378,7 +378,7 @@ std::string evaluation_json(const Evaluation& e) {
   o += "], \"by_rings\": [";
   for (size_t i = 0; i < F.by_rings.size(); ++i) o += (i ? ", " : "") + group_json(F.by_rings[i], true);
   o += "]},\n    \"crlb_ratio_median\": " + num(F.crlb_ratio_median) + ", \"detection_rate\": " +
-       num(F.detection_rate) + ", \"false_fixes\": " + std::to_string(F.false_fixes) +
+       num(F.detection_rate, 6) + ", \"false_fixes\": " + std::to_string(F.false_fixes) +
        ", \"fixes_off_target\": " + std::to_string(F.fixes_off_target) +
        ", \"fixes_while_hidden\": " + std::to_string(F.fixes_while_hidden) + ", \"frames\": " +
        std::to_string(F.frames) + ", \"eligible_frames\": " + std::to_string(F.eligible_frames) +
