@@ -52,9 +52,10 @@ pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 # Every library sees headers by their folder: #include "perception/sphere_fit.hpp".
 include_directories(${PROJECT_SOURCE_DIR})
 
-# Where the shared real captures live (read-only, beside the project) and the project's own test data.
-set(RHPOS_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "shared/data of the project")
+# The project's test data; tests/data/real holds the captures from real devices (provenance and
+# licences in its README.md).
 set(RHPOS_TEST_DATA_DIR "${PROJECT_SOURCE_DIR}/tests/data")
+set(RHPOS_REAL_DATA_DIR "${RHPOS_TEST_DATA_DIR}/real")
 
 # Dependency order: config -> fusion, perception (pure) -> drivers -> daemon, tools.
 add_subdirectory(config)

@@ -85,7 +85,7 @@ body:
   reference_point_m: [0.0, -4.8, -0.9]   # published point: the tail "second origin" of the paper's tests
 
 perception:
-  mode: refined                   # paper (method.md steps 1-5) or refined (ours)
+  mode: refined                   # paper (docs/method.md steps 1-5) or refined (ours)
   wall_gate_m: 0.3                # paper: drop points within 0.3 m of walls, roof, floor
   min_range_m: 0.5                # closer returns are dust or the machine
   max_range_m: 20.0               # farther returns are dropped

@@ -52,7 +52,7 @@ void describe_survey(Visitor& v, Survey& s) {
     t.number("azimuth_deg", s.tunnel.azimuth_deg, {0, 360, "deg", "heading of the tunnel +Y, clockwise from north", true});
     t.number("grade_deg", s.tunnel.grade_deg, {-45, 45, "deg", "pitch of the tunnel +Y, rising positive", true});
     t.number("cross_fall_deg", s.tunnel.cross_fall_deg, {-45, 45, "deg", "roll of the tunnel", true});
-  }, true, "surveyed tunnel axis (frames.md)");
+  }, true, "surveyed tunnel axis (docs/frames.md)");
   size_t n = s.targets.size();
   v.list("targets", n, [&](size_t k) { s.targets.resize(k); }, [&](size_t i, Visitor& t) {
     auto& tg = s.targets[i];
@@ -65,7 +65,7 @@ void describe_survey(Visitor& v, Survey& s) {
 
 void describe_unit(Visitor& v, LidarUnit& u) {
   v.text("name", u.name, {"unit name used in logs and status", true});
-  enum_field(v, "profile", u.profile, {"gu16", "vlp16"}, "firing-timing profile (formats.md)");
+  enum_field(v, "profile", u.profile, {"gu16", "vlp16"}, "firing-timing profile (docs/formats.md)");
   v.text("bind_address", u.bind_address, {"local address the UDP socket binds"});
   int_field(v, "port", u.port, {1, 65535, "UDP destination port of this unit", true});
   v.number("cut_angle_deg", u.cut_angle_deg, {0, 360, "deg", "azimuth at which a revolution ends"});
@@ -74,14 +74,14 @@ void describe_unit(Visitor& v, LidarUnit& u) {
   extrinsics_fields(v, u.extrinsics, "optical centre in the body frame",
                     "R_L_B by eq. 2; a unit looking backward has yaw 180");
   v.numbers("elevation_deg", u.elevation_deg,
-            {0, 16, -30, 30, "deg", "per-laser elevation by laser id; empty: the formats.md table"});
+            {0, 16, -30, 30, "deg", "per-laser elevation by laser id; empty: the docs/formats.md table"});
   v.number("azimuth_offset_deg", u.azimuth_offset_deg, {-10, 10, "deg", "added to every azimuth"});
   v.number("distance_offset_m", u.distance_offset_m, {-1, 1, "m", "added to every nonzero range"});
   v.number("silence_timeout_s", u.silence_timeout_s, {0.05, 60, "s", "no packet this long: unit reported quiet"});
 }
 
 void describe_perception(Visitor& v, perception::TargetParams& p) {
-  enum_field(v, "mode", p.mode, {"paper", "refined"}, "paper: method.md steps 1-5; refined: ours");
+  enum_field(v, "mode", p.mode, {"paper", "refined"}, "paper: docs/method.md steps 1-5; refined: ours");
   v.number("wall_gate_m", p.wall_gate_m, {0, 2, "m", "drop points this close to walls, roof, floor"});
   v.number("min_range_m", p.min_range_m, {0, 10, "m", "closer returns are dropped"});
   v.number("max_range_m", p.max_range_m, {1, 200, "m", "farther returns are dropped"});

@@ -1,13 +1,13 @@
 find_package(GTest REQUIRED)
 
 # rhpos_add_test(NAME SOURCES a.cpp b.cpp LIBS lib1 lib2 [LABELS l])
-# Registers one GoogleTest binary; tests find data through RHPOS_SHARED_DATA_DIR / RHPOS_TEST_DATA_DIR.
+# Registers one GoogleTest binary; tests find data through RHPOS_REAL_DATA_DIR (tests/data/real) / RHPOS_TEST_DATA_DIR.
 function(rhpos_add_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main Threads::Threads)
   target_compile_definitions(${name} PRIVATE
-    RHPOS_SHARED_DATA_DIR="${RHPOS_SHARED_DATA_DIR}"
+    RHPOS_REAL_DATA_DIR="${RHPOS_REAL_DATA_DIR}"
     RHPOS_TEST_DATA_DIR="${RHPOS_TEST_DATA_DIR}"
     RHPOS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     RHPOS_BINARY_DIR="${PROJECT_BINARY_DIR}")

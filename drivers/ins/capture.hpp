@@ -42,7 +42,7 @@ std::optional<CaptureSummary> decode_capture_file(const std::string& path, const
 std::string capture_csv_header();
 std::string capture_csv_row(const Decoded& d, bool timed);
 
-/// The JSON summary of `rhpos ins-decode --json` (cli.md): sentences, used, no_fix, skipped,
+/// The JSON summary of `rhpos ins-decode --json` (docs/cli.md): sentences, used, no_fix, skipped,
 /// bad_checksum, malformed, comment_lines, garbage_bytes, format, and `types` with the same counts
 /// per sentence address.
 std::string capture_summary_json(const CaptureSummary& s);

@@ -1,4 +1,4 @@
-// Frames and geodesy against shared/design/frames.md: round trips, published values, one test per
+// Frames and geodesy against docs/frames.md: round trips, published values, one test per
 // sign rule, and the LiDAR (eqs. 8-9) and INS (eqs. 10-14) chains on cases worked out by hand.
 #include "fusion/frames.hpp"
 

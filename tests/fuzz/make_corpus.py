@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
-"""Writes the fuzz seed corpus (tests/fuzz/corpus/) from the real captures in ../shared/data/real,
+"""Writes the fuzz seed corpus (tests/fuzz/corpus/) from the real captures in tests/data/real,
 the project's configuration files and a simulated run (when RUN_DIR is given).
 
-usage: tests/fuzz/make_corpus.py SHARED_DATA_REAL_DIR [RUN_DIR]
+usage: tests/fuzz/make_corpus.py REAL_DATA_DIR (tests/data/real) [RUN_DIR]
 The checked-in corpus was made with RUN_DIR from
   rhpos simulate s-curve --out RUN_DIR --seed 7 --duration 2
 """

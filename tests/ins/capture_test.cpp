@@ -217,7 +217,7 @@ GoldenRun decode_real(const std::string& name) {
   GoldenRun r;
   std::string error;
   r.csv = capture_csv_header() + "\n";
-  const auto s = decode_capture_file(std::string(RHPOS_SHARED_DATA_DIR) + "/real/" + name, DecoderOptions{},
+  const auto s = decode_capture_file(std::string(RHPOS_REAL_DATA_DIR) + "/" + name, DecoderOptions{},
                                      [&](const Decoded& d, bool timed) {
                                        r.csv += capture_csv_row(d, timed) + "\n";
                                        if (d.outcome == Outcome::kUsed) r.used.push_back(d);

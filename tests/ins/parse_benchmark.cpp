@@ -70,7 +70,7 @@ void BM_GpfpdWithGtimuStream(benchmark::State& state) { run_stream(state, gpfpd_
 BENCHMARK(BM_GpfpdWithGtimuStream);
 
 void BM_OxtsRst39Capture(benchmark::State& state) {
-  std::ifstream in(std::string(RHPOS_SHARED_DATA_DIR) + "/real/oxts_rst39.nmea.log", std::ios::binary);
+  std::ifstream in(std::string(RHPOS_REAL_DATA_DIR) + "/oxts_rst39.nmea.log", std::ios::binary);
   std::ostringstream s;
   s << in.rdbuf();
   if (s.str().empty()) {

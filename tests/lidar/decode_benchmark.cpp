@@ -131,7 +131,7 @@ BENCHMARK(BM_DecodeAssembleThreeUnits)
 void BM_DecodeRealVlp16Capture(benchmark::State& state) {
   PcapReader r;
   std::string err;
-  if (!r.open(std::string(RHPOS_SHARED_DATA_DIR) + "/real/velodyne_vlp16.pcap", err)) {
+  if (!r.open(std::string(RHPOS_REAL_DATA_DIR) + "/velodyne_vlp16.pcap", err)) {
     state.SkipWithError(err.c_str());
     return;
   }

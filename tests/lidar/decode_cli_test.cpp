@@ -1,4 +1,4 @@
-// `rhpos decode` as a user runs it: exit codes, messages, CSV and JSON files (cli.md).
+// `rhpos decode` as a user runs it: exit codes, messages, CSV and JSON files (docs/cli.md).
 
 #include <gtest/gtest.h>
 
@@ -12,7 +12,7 @@
 
 namespace {
 const std::string kTool = std::string(RHPOS_BINARY_DIR) + "/tools/rhpos";
-const std::string kReal = std::string(RHPOS_SHARED_DATA_DIR) + "/real/";
+const std::string kReal = std::string(RHPOS_REAL_DATA_DIR) + "/";
 const std::string kOut = std::string(RHPOS_BINARY_DIR) + "/lidar_decode_cli_";
 
 struct ToolRun {

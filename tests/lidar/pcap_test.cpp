@@ -38,7 +38,7 @@ TEST(Pcap, Ipv4Text) {
 TEST(Pcap, RealVlp16CaptureFramesAndPorts) {
   PcapReader r;
   std::string err;
-  ASSERT_TRUE(r.open(std::string(RHPOS_SHARED_DATA_DIR) + "/real/velodyne_vlp16.pcap", err)) << err;
+  ASSERT_TRUE(r.open(std::string(RHPOS_REAL_DATA_DIR) + "/velodyne_vlp16.pcap", err)) << err;
   EXPECT_EQ(r.link_type(), 1u);
   PcapDatagram d;
   int data = 0, position = 0;
@@ -104,7 +104,7 @@ TEST(Pcap, WriteThenReadBack) {
 }
 
 TEST(Pcap, TruncatedFileIsCountedNotFatal) {
-  const auto real = slurp(std::string(RHPOS_SHARED_DATA_DIR) + "/real/velodyne_vlp16.pcap");
+  const auto real = slurp(std::string(RHPOS_REAL_DATA_DIR) + "/velodyne_vlp16.pcap");
   ASSERT_GT(real.size(), 5000u);
   const std::string path = temp_path("truncated.pcap");
   {

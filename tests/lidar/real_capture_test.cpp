@@ -1,4 +1,4 @@
-// The real captures of shared/data/real, decoded and compared with the golden files of
+// The real captures of tests/data/real, decoded and compared with the golden files of
 // tests/data/lidar (provenance in its README).
 
 #include <gtest/gtest.h>
@@ -19,7 +19,7 @@ using namespace rhpos;
 using namespace rhpos::lidar;
 
 namespace {
-const std::string kReal = std::string(RHPOS_SHARED_DATA_DIR) + "/real/";
+const std::string kReal = std::string(RHPOS_REAL_DATA_DIR) + "/";
 const std::string kGolden = std::string(RHPOS_TEST_DATA_DIR) + "/lidar/";
 
 std::vector<std::string> lines_of(const std::string& path) {

@@ -19,7 +19,7 @@ struct Registration {
   explicit Registration(Command c) { commands().push_back(c); }
 };
 
-/// Exit codes (cli.md): 0 success, 1 a user error with a message, 2 usage.
+/// Exit codes (docs/cli.md): 0 success, 1 a user error with a message, 2 usage.
 constexpr int kExitOk = 0;
 constexpr int kExitUserError = 1;
 constexpr int kExitUsage = 2;
