@@ -74,7 +74,7 @@ struct InsModbusTcp {
 
 struct Ins {
   std::string device = "/dev/ttyUSB0";
-  int baud = 115200;
+  int baud = 460800;  ///< carries $GPFPD + $GTIMU at up to 182 Hz (min_ins_baud)
   InsProtocol protocol = InsProtocol::kGpfpd;
   Extrinsics extrinsics;          ///< position_m is the lever arm p_B(I); rotation is R_I_B misalignment
   bool flip_pitch = false;

@@ -65,7 +65,7 @@ lidar:
 
 ins:
   device: /dev/ttyUSB0            # serial device of the INS
-  baud: 115200                    # 9600-921600, 8N1
+  baud: 460800                    # 9600-921600, 8N1; 100 Hz of $GPFPD + $GTIMU needs 252 942 or more
   protocol: gpfpd                 # gpfpd ($GPFPD and $GTIMU) or nmea (GGA + PASHR)
   position_m: [0.50, 1.00, 0.20]  # lever arm: INS origin in the body frame
   rotation_deg: {yaw: 0.0, pitch: 0.0, roll: 0.0}   # mounting misalignment R_I_B (the INS is parallel to the body)

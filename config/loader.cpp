@@ -7,6 +7,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -260,13 +261,16 @@ class Writer final : public Visitor {
     std::ostringstream v;
     v.precision(12);
     v << value;
-    line(key, v.str(), spec.doc, spec.unit);
+    line(key, v.str(), spec.doc, range_label(spec.min, spec.max, spec.unit).c_str());
   }
   void integer(const char* key, long& value, const IntegerSpec& spec) override {
-    line(key, std::to_string(value), spec.doc, nullptr);
+    std::string range;
+    if (spec.min != std::numeric_limits<long>::min() && spec.max != std::numeric_limits<long>::max())
+      range = std::to_string(spec.min) + ".." + std::to_string(spec.max);
+    line(key, std::to_string(value), spec.doc, range.c_str());
   }
   void boolean(const char* key, bool& value, const char* doc) override {
-    line(key, value ? "true" : "false", doc, nullptr);
+    line(key, value ? "true" : "false", doc, "true|false");
   }
   void text(const char* key, std::string& value, const TextSpec& spec) override {
     line(key, quote(value), spec.doc, nullptr);
@@ -282,7 +286,10 @@ class Writer final : public Visitor {
     v << "[";
     for (size_t i = 0; i < values.size(); ++i) v << (i ? ", " : "") << values[i];
     v << "]";
-    line(key, v.str(), spec.doc, spec.unit);
+    std::string count = std::to_string(spec.min_count);
+    if (spec.max_count != spec.min_count) count += ".." + std::to_string(spec.max_count);
+    const std::string range = range_label(spec.min, spec.max, spec.unit);
+    line(key, v.str(), spec.doc, (count + " values" + (range.empty() ? "" : ", each " + range)).c_str());
   }
   void map(const char* key, const std::function<void(Visitor&)>& body, bool /*required*/,
            const char* doc) override {
@@ -305,6 +312,15 @@ class Writer final : public Visitor {
   }
 
  private:
+  /// "0..360 deg", "deg" for an unbounded number with a unit, "" for neither.
+  static std::string range_label(double lo, double hi, const char* unit) {
+    const double big = std::numeric_limits<double>::max();
+    std::ostringstream r;
+    r.precision(12);
+    if (lo != -big && hi != big) r << lo << ".." << hi;
+    if (unit && *unit) r << (r.tellp() > 0 ? " " : "") << unit;
+    return r.str();
+  }
   static std::string quote(const std::string& s) {
     std::string q = "\"";
     for (char c : s) {
@@ -335,6 +351,54 @@ class Writer final : public Visitor {
   bool first_in_list_;
 };
 
+/// Every key that appears twice in one map, anywhere in the file: yaml-cpp keeps both and a lookup
+/// silently takes the first, so the second would be ignored.
+void find_duplicate_keys(const YAML::Node& node, const std::string& path, std::vector<ConfigError>& errors) {
+  if (node.IsMap()) {
+    std::map<std::string, int> first_line;
+    for (const auto& kv : node) {
+      if (!kv.first.IsScalar()) continue;
+      const std::string k = kv.first.Scalar();
+      const std::string p = path.empty() ? k : path + "." + k;
+      const auto [it, fresh] = first_line.emplace(k, line_of(kv.first));
+      if (!fresh)
+        errors.push_back({p, line_of(kv.first), "key '" + k + "' a second time (first on line " +
+                                                    std::to_string(it->second) + ")",
+                          "each key once in a map"});
+      find_duplicate_keys(kv.second, p, errors);
+    }
+  } else if (node.IsSequence()) {
+    for (size_t i = 0; i < node.size(); ++i)
+      find_duplicate_keys(node[i], path + "[" + std::to_string(i) + "]", errors);
+  }
+}
+
+/// The line of a YAML path ("lidar.units[1].port") in the file, 0 when it is not there.
+int line_of_path(const YAML::Node& root, const std::string& path) {
+  YAML::Node n = root;
+  size_t at = 0;
+  while (at < path.size()) {
+    if (path[at] == '.') ++at;
+    if (path[at] == '[') {
+      const size_t end = path.find(']', at);
+      if (end == std::string::npos || !n.IsSequence()) return 0;
+      const size_t i = std::stoul(path.substr(at + 1, end - at - 1));
+      if (i >= n.size()) return 0;
+      n = n[i];
+      at = end + 1;
+      continue;
+    }
+    const size_t end = path.find_first_of(".[", at);
+    const std::string key = path.substr(at, end == std::string::npos ? std::string::npos : end - at);
+    if (!n.IsMap()) return 0;
+    const YAML::Node child = n[key];
+    if (!child.IsDefined()) return 0;
+    n = child;
+    at = end == std::string::npos ? path.size() : end;
+  }
+  return line_of(n);
+}
+
 }  // namespace
 
 LoadResult load_config_text(const std::string& text, const std::string& source) {
@@ -353,10 +417,21 @@ LoadResult load_config_text(const std::string& text, const std::string& source) 
                              "a map of sections (survey, lidar, ins, ...)"});
     return result;
   }
+  find_duplicate_keys(root, "", result.errors);
   Reader reader(root, "", result.errors);
   describe_config(reader, result.config);
   reader.finish();
-  if (result.errors.empty()) validate_config(result.config, result.errors);
+  if (result.errors.empty()) {
+    validate_config(result.config, result.errors);
+    for (auto& e : result.errors)
+      if (e.line == 0) e.line = line_of_path(root, e.path);
+  }
+  // In the order of the file; an error without a line (a key left out of a map) after the others.
+  std::stable_sort(result.errors.begin(), result.errors.end(), [](const ConfigError& a, const ConfigError& b) {
+    const int la = a.line > 0 ? a.line : std::numeric_limits<int>::max();
+    const int lb = b.line > 0 ? b.line : std::numeric_limits<int>::max();
+    return la < lb;
+  });
   return result;
 }
 

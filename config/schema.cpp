@@ -1,5 +1,7 @@
 #include "config/schema.hpp"
 
+#include <cmath>
+#include <cstdio>
 #include <map>
 #include <set>
 
@@ -243,6 +245,16 @@ void describe_config(Visitor& v, Config& c) {
   }, false, "health reporting");
 }
 
+double ins_bytes_per_sample(InsProtocol protocol) { return protocol == InsProtocol::kNmea ? 165 : 215; }
+
+double min_ins_baud(InsProtocol protocol, double rate_hz) {
+  return ins_bytes_per_sample(protocol) * rate_hz * 10.0 / 0.85;
+}
+
+double max_ins_rate_hz(InsProtocol protocol, int baud) {
+  return baud * 0.85 / (10.0 * ins_bytes_per_sample(protocol));
+}
+
 void validate_config(const Config& c, std::vector<ConfigError>& errors) {
   std::map<int, size_t> ports;
   std::set<std::string> names;
@@ -269,6 +281,28 @@ void validate_config(const Config& c, std::vector<ConfigError>& errors) {
                       "one of trace, debug, info, warn, error, critical, off"});
   if (c.outputs.modbus.rtu.parity == '?')
     errors.push_back({"outputs.modbus.rtu.parity", 0, "an unknown parity", "N, E or O"});
+  if (c.ins.transport == InsTransport::kSerial) {
+    const double needed = min_ins_baud(c.ins.protocol, c.ins.expected_rate_hz);
+    if (c.ins.baud < needed) {
+      const bool nmea = c.ins.protocol == InsProtocol::kNmea;
+      std::string next = "921600";
+      for (int b : {19200, 38400, 57600, 115200, 230400, 460800, 921600})
+        if (b >= needed) {
+          next = std::to_string(b);
+          break;
+        }
+      char rate[32];
+      std::snprintf(rate, sizeof rate, "%g", c.ins.expected_rate_hz);
+      char max_rate[32];
+      std::snprintf(max_rate, sizeof max_rate, "%.0f", std::floor(max_ins_rate_hz(c.ins.protocol, c.ins.baud)));
+      errors.push_back({"ins.baud", 0,
+                        std::to_string(c.ins.baud) + ", which cannot carry " + rate + " Hz of " +
+                            (nmea ? "GGA + PASHR (165" : "$GPFPD + $GTIMU (215") +
+                            " bytes a sample, 8N1, 15 % of the line kept free)",
+                        "at least " + std::to_string(static_cast<long>(std::ceil(needed))) + " baud (" + next +
+                            "), or ins.expected_rate_hz at most " + max_rate + " Hz"});
+    }
+  }
   if (c.perception.min_range_m >= c.perception.max_range_m)
     errors.push_back({"perception.min_range_m", 0, "min_range_m >= max_range_m", "min_range_m < max_range_m"});
   for (int i = 0; i < c.perception.body_mask_count; ++i)

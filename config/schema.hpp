@@ -66,6 +66,12 @@ class Visitor {
 
 /// Walks every field of `config` (reading or writing, depending on the visitor).
 void describe_config(Visitor& v, Config& config);
+/// The serial line an INS needs: a sample is $GPFPD + $GTIMU (215 bytes) or GGA + PASHR (165 bytes),
+/// sent 8N1 (10 bits a byte) with 15 % of the line kept free. The simulator applies the same rule.
+double ins_bytes_per_sample(InsProtocol protocol);
+double min_ins_baud(InsProtocol protocol, double rate_hz);
+double max_ins_rate_hz(InsProtocol protocol, int baud);
+
 /// Cross-field checks after every field read cleanly (unique ports, unique ids, ...).
 void validate_config(const Config& config, std::vector<ConfigError>& errors);
 

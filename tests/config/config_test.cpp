@@ -128,3 +128,102 @@ TEST(Config, WrongSectionShapesAreErrors) {
   EXPECT_EQ(r.errors[0].expected, "a map");
   EXPECT_EQ(r.errors[1].path, "lidar");
 }
+
+namespace {
+const char* kMinimal = R"(survey:
+  tunnel: {azimuth_deg: 270, grade_deg: 0, cross_fall_deg: 0}
+  targets: [{id: 1, latitude_deg: 34, longitude_deg: 108, altitude_m: 400}]
+lidar:
+  units:
+    - {name: a, port: 2368}
+)";
+}  // namespace
+
+TEST(Config, BaudThatCannotCarryTheSentencesIsAnError) {
+  // 100 Hz of $GPFPD + $GTIMU: 215 bytes x 10 bits x 100 / 0.85 = 252 941 baud.
+  const auto r = load_config_text(std::string(kMinimal) + "ins:\n  baud: 115200\n  expected_rate_hz: 100\n", "baud");
+  ASSERT_EQ(r.errors.size(), 1u) << format_errors(r.errors, "baud");
+  EXPECT_EQ(format_error(r.errors[0], "baud"),
+            "baud:8: ins.baud: found 115200, which cannot carry 100 Hz of $GPFPD + $GTIMU (215 bytes a sample, 8N1, "
+            "15 % of the line kept free), expected at least 252942 baud (460800), or ins.expected_rate_hz at most 45 Hz");
+  // The same line at 45 Hz, or 460800 at 100 Hz, is enough.
+  EXPECT_TRUE(load_config_text(std::string(kMinimal) + "ins:\n  baud: 115200\n  expected_rate_hz: 45\n", "b").ok());
+  EXPECT_TRUE(load_config_text(std::string(kMinimal) + "ins:\n  baud: 460800\n  expected_rate_hz: 100\n", "b").ok());
+  // NMEA: 165 bytes a sample, 59 Hz on 115200; 60 Hz is too much.
+  EXPECT_TRUE(load_config_text(std::string(kMinimal) + "ins:\n  baud: 115200\n  protocol: nmea\n  expected_rate_hz: 59\n", "b").ok());
+  const auto nmea = load_config_text(std::string(kMinimal) + "ins:\n  baud: 115200\n  protocol: nmea\n  expected_rate_hz: 60\n", "b");
+  ASSERT_EQ(nmea.errors.size(), 1u);
+  EXPECT_NE(nmea.errors[0].found.find("GGA + PASHR (165"), std::string::npos) << nmea.errors[0].found;
+  // Over Modbus TCP there is no serial line to fill.
+  EXPECT_TRUE(load_config_text(std::string(kMinimal) + "ins:\n  baud: 9600\n  transport: modbus_tcp\n", "b").ok());
+  // The defaults carry the default rate.
+  EXPECT_TRUE(load_config_text(kMinimal, "defaults").ok());
+}
+
+TEST(Config, DuplicateKeysAreErrors) {
+  const std::string text = std::string(kMinimal) +
+                           "fusion:\n"
+                           "  gate_chi2: 7.81\n"
+                           "  gate_chi2: 11.34\n"
+                           "fusion:\n"
+                           "  mode: paper\n";
+  const auto r = load_config_text(text, "dup");
+  const std::string out = format_errors(r.errors, "dup");
+  ASSERT_EQ(r.errors.size(), 2u) << out;
+  EXPECT_EQ(format_error(r.errors[0], "dup"),
+            "dup:9: fusion.gate_chi2: found key 'gate_chi2' a second time (first on line 8), expected each key once in a map");
+  EXPECT_EQ(format_error(r.errors[1], "dup"),
+            "dup:10: fusion: found key 'fusion' a second time (first on line 7), expected each key once in a map");
+  // In a list entry too.
+  const auto l = load_config_text(std::string(kMinimal) + "    - {name: b, port: 3368, port: 4368}\n", "list");
+  ASSERT_EQ(l.errors.size(), 1u) << format_errors(l.errors, "list");
+  EXPECT_EQ(l.errors[0].path, "lidar.units[1].port");
+  EXPECT_EQ(l.errors[0].line, 7);
+}
+
+TEST(Config, ErrorsComeInTheOrderOfTheFile) {
+  // The unknown key (line 2) is found after the map's fields are read (line 4): sorted by line.
+  const auto r = load_config_text("survey:\n  tunel: {}\n  tunnel:\n    azimuth_deg: 400\n", "order");
+  const std::string out = format_errors(r.errors, "order");
+  ASSERT_GE(r.errors.size(), 3u) << out;
+  for (size_t i = 1; i < r.errors.size(); ++i)
+    if (r.errors[i].line > 0) EXPECT_LE(r.errors[i - 1].line, r.errors[i].line) << out;
+  auto index_of = [&](const std::string& path) {
+    for (size_t i = 0; i < r.errors.size(); ++i)
+      if (r.errors[i].path == path) return static_cast<int>(i);
+    return -1;
+  };
+  const int unknown = index_of("survey.tunel"), range = index_of("survey.tunnel.azimuth_deg");
+  ASSERT_GE(unknown, 0) << out;
+  ASSERT_GE(range, 0) << out;
+  EXPECT_LT(unknown, range) << out;
+  EXPECT_EQ(r.errors[static_cast<size_t>(unknown)].line, 2);
+  EXPECT_EQ(r.errors[static_cast<size_t>(range)].line, 4);
+}
+
+TEST(Config, CrossFieldErrorsNameTheirLine) {
+  const auto r = load_config_text(std::string(kMinimal) + "    - {name: a, port: 3368}\n", "names");
+  ASSERT_EQ(r.errors.size(), 1u) << format_errors(r.errors, "names");
+  EXPECT_EQ(format_error(r.errors[0], "names"),
+            "names:7: lidar.units[1].name: found name 'a' used twice, expected a name of its own per unit");
+}
+
+TEST(Config, DumpShowsEachKeysRangeAndUnit) {
+  const auto r = load_config_file(rig());
+  ASSERT_TRUE(r.ok());
+  const std::string text = dump_config(r.config);
+  auto line_with = [&](const std::string& start) {
+    const size_t at = text.find(start);
+    if (at == std::string::npos) return std::string("(no line starting '" + start + "')");
+    return text.substr(at, text.find('\n', at) - at);
+  };
+  EXPECT_NE(line_with("    azimuth_deg: 270.13").find("[0..360 deg]"), std::string::npos) << line_with("    azimuth_deg");
+  EXPECT_NE(line_with("  baud: 460800").find("[9600..921600]"), std::string::npos) << line_with("  baud");
+  EXPECT_NE(line_with("  expected_rate_hz: 100").find("[1..1000 Hz]"), std::string::npos);
+  EXPECT_NE(line_with("  protocol: gpfpd").find("[gpfpd|nmea]"), std::string::npos);
+  EXPECT_NE(line_with("  flip_pitch: false").find("[true|false]"), std::string::npos);
+  EXPECT_NE(line_with("  reference_point_m:").find("[3 values, each -50..50 m]"), std::string::npos)
+      << line_with("  reference_point_m:");
+  EXPECT_NE(line_with("      elevation_deg: []").find("[0..16 values, each -30..30 deg]"), std::string::npos)
+      << line_with("      elevation_deg:");
+}

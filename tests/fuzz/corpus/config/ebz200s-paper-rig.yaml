@@ -65,7 +65,7 @@ lidar:
 
 ins:
   device: /dev/ttyUSB0            # serial device of the INS
-  baud: 115200                    # 9600-921600, 8N1
+  baud: 460800                    # 9600-921600, 8N1; 100 Hz of $GPFPD + $GTIMU needs 252 942 or more
   protocol: gpfpd                 # gpfpd ($GPFPD and $GTIMU) or nmea (GGA + PASHR)
   position_m: [0.50, 1.00, 0.20]  # lever arm: INS origin in the body frame
   rotation_deg: {yaw: 0.0, pitch: 0.0, roll: 0.0}   # mounting misalignment R_I_B (the INS is parallel to the body)
@@ -85,7 +85,7 @@ body:
   reference_point_m: [0.0, -4.8, -0.9]   # published point: the tail "second origin" of the paper's tests
 
 perception:
-  mode: refined                   # paper (method.md steps 1-5) or refined (ours)
+  mode: refined                   # paper (docs/method.md steps 1-5) or refined (ours)
   wall_gate_m: 0.3                # paper: drop points within 0.3 m of walls, roof, floor
   min_range_m: 0.5                # closer returns are dust or the machine
   max_range_m: 20.0               # farther returns are dropped
@@ -124,6 +124,10 @@ fusion:
   fix_sigma_m: 0.02               # fix std when perception gives no covariance (paper mode)
   fix_attitude_sigma_deg: 0.03    # INS attitude error; a fix moves by range x angle (added to R)
   fix_sigma_floor_m: 0.002        # added to every fix's std in R (extrinsics, timing)
+  ins_position_smoothing_s: 1.0   # full mode: $GPFPD rounds the position to ~1 cm; averaged this long with the INS velocity
+  attitude_error_sigma_deg: 0.05  # full mode: initial std of the INS attitude error state
+  attitude_error_walk_deg_per_sqrt_s: 0.0001  # full mode: its random walk
+  tilt_sigma_mps2: 0.005          # full mode: accelerometer tilt check, std of a 0.1 s mean specific force (0: off)
   gate_chi2: 11.34                # innovation gate, chi-square 3 dof at 99 %
   history_s: 1.0                  # INS samples and states kept for delayed fixes
   fix_timeout_s: 1.0              # no fix this long: dead reckoning, flagged
