@@ -193,6 +193,7 @@ TEST(Capture, InsLogWithTimePrefixes) {
 
 /// Decodes a real capture to CSV + JSON as `rhpos ins-decode` does and compares with the golden files.
 struct GoldenRun {
+  bool decoded = false;  ///< the capture was read; the tests stop at once when it was not
   CaptureSummary summary;
   std::string csv;
   std::vector<Decoded> used;
@@ -213,6 +214,14 @@ void expect_same_lines(const std::string& got, const std::string& want, const st
   }
 }
 
+/// The counts of one sentence type; a type the capture lacks is a failure, not a null dereference.
+const SentenceCounts& counts_of(const DecoderCounters& c, const std::string& type) {
+  static const SentenceCounts none{};
+  const SentenceCounts* found = c.find(type);
+  if (!found) ADD_FAILURE() << "no " << type << " sentence counted";
+  return found ? *found : none;
+}
+
 GoldenRun decode_real(const std::string& name) {
   GoldenRun r;
   std::string error;
@@ -224,7 +233,9 @@ GoldenRun decode_real(const std::string& name) {
                                      },
                                      error);
   EXPECT_TRUE(s) << error;
-  if (s) r.summary = *s;
+  if (!s) return r;
+  r.decoded = true;
+  r.summary = *s;
   const std::string golden = std::string(RHPOS_TEST_DATA_DIR) + "/ins/" + name.substr(0, name.rfind(".log"));
   expect_same_lines(r.csv, read_file(golden + ".csv"), golden + ".csv");
   expect_same_lines(capture_summary_json(r.summary), read_file(golden + ".json"), golden + ".json");
@@ -233,6 +244,7 @@ GoldenRun decode_real(const std::string& name) {
 
 TEST(RealCapture, OxtsRst39) {
   const GoldenRun r = decode_real("oxts_rst39.nmea.log");
+  ASSERT_TRUE(r.decoded);
   const auto& c = r.summary.counters;
   EXPECT_EQ(r.summary.format, CaptureFormat::kRaw);
   EXPECT_EQ(r.summary.comment_lines, 6u);
@@ -240,10 +252,10 @@ TEST(RealCapture, OxtsRst39) {
   EXPECT_EQ(c.total.sentences, 152u);
   EXPECT_EQ(c.total.bad_checksum, 0u);
   EXPECT_EQ(c.total.malformed, 0u);
-  EXPECT_EQ(c.find("PASHR")->used, 100u);
-  EXPECT_EQ(c.find("GPGGA")->used, 40u);
-  EXPECT_EQ(c.find("GPRMC")->skipped, 4u);
-  EXPECT_EQ(c.find("GPZDA")->skipped, 4u);
+  EXPECT_EQ(counts_of(c, "PASHR").used, 100u);
+  EXPECT_EQ(counts_of(c, "GPGGA").used, 40u);
+  EXPECT_EQ(counts_of(c, "GPRMC").skipped, 4u);
+  EXPECT_EQ(counts_of(c, "GPZDA").skipped, 4u);
   int gga = 0, pashr = 0;
   for (const Decoded& d : r.used) {
     if (d.type == "GPGGA") {
@@ -268,17 +280,18 @@ TEST(RealCapture, OxtsRst39) {
 
 TEST(RealCapture, HemisphereNoFixThenFix) {
   const GoldenRun r = decode_real("hemisphere_hemi.nmea.log");
+  ASSERT_TRUE(r.decoded);
   const auto& c = r.summary.counters;
   EXPECT_EQ(c.total.sentences, 753u);
   EXPECT_EQ(c.total.bad_checksum, 0u);
   EXPECT_EQ(c.total.malformed, 0u);
-  EXPECT_EQ(c.find("GPGGA")->sentences, 215u);
-  EXPECT_GT(c.find("GPGGA")->no_fix, 100u);
-  EXPECT_GT(c.find("GPGGA")->used, 0u);
-  EXPECT_GT(c.find("GPHDT")->no_fix, 100u);
-  EXPECT_GT(c.find("GPHDT")->used, 0u);
-  EXPECT_EQ(c.find("GPVTG")->skipped, 215u);
-  EXPECT_EQ(c.find("GPZDA")->skipped, 108u);
+  EXPECT_EQ(counts_of(c, "GPGGA").sentences, 215u);
+  EXPECT_GT(counts_of(c, "GPGGA").no_fix, 100u);
+  EXPECT_GT(counts_of(c, "GPGGA").used, 0u);
+  EXPECT_GT(counts_of(c, "GPHDT").no_fix, 100u);
+  EXPECT_GT(counts_of(c, "GPHDT").used, 0u);
+  EXPECT_EQ(counts_of(c, "GPVTG").skipped, 215u);
+  EXPECT_EQ(counts_of(c, "GPZDA").skipped, 108u);
   for (const Decoded& d : r.used) {
     if (d.type == "GPGGA") {
       EXPECT_NEAR(d.nav.latitude_deg, 42.3637, 0.0005);

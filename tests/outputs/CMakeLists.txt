@@ -15,13 +15,8 @@ endif()
 if(TARGET rhpos_can)
   rhpos_add_test(can_codec_test SOURCES can_codec_test.cpp LIBS rhpos_can)
   rhpos_add_test(can_dbc_test SOURCES can_dbc_test.cpp LIBS rhpos_can)
-  # The DBC decoder is the npm package candied, installed once into the build folder (needs npm and
-  # the registry; the folder is ignored by git like the rest of build-*/).
-  add_test(NAME outputs_candied_install
-           COMMAND sh -c "test -f npm/node_modules/candied/package.json || npm install --prefix npm --no-audit --no-fund --loglevel=error candied@2.2.0"
-           WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
-  set_tests_properties(outputs_candied_install PROPERTIES FIXTURES_SETUP candied TIMEOUT 300)
-  set_tests_properties(can_dbc_test PROPERTIES FIXTURES_REQUIRED candied)
+  # The DBC decoder is the npm package candied, which tools/install-deps puts into the test cache.
+  target_compile_definitions(can_dbc_test PRIVATE RHPOS_TEST_CACHE_DIR="${RHPOS_TEST_CACHE_DIR}")
 endif()
 
 # SocketCAN in a real kernel: Debian's kernel under QEMU (TCG) with vcan, the publisher and candump.
@@ -32,7 +27,7 @@ if(TARGET rhpos_can)
   if(RHPOS_QEMU)
     add_test(NAME outputs_vcan_qemu
              COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vcan_qemu.sh $<TARGET_FILE:can_vcan_publisher>
-                     ${PROJECT_BINARY_DIR}/vcan-qemu)
+                     ${PROJECT_BINARY_DIR}/vcan-qemu ${RHPOS_TEST_CACHE_DIR}/kernel)
     set_tests_properties(outputs_vcan_qemu PROPERTIES TIMEOUT 300 LABELS qemu)
   endif()
 endif()

@@ -54,7 +54,7 @@ fusion::FusedPose pose_for(int k) {
 }
 
 const std::string kDbc = std::string(RHPOS_SOURCE_DIR) + "/docs/rhpos.dbc";
-const std::string kNodeModules = std::string(RHPOS_BINARY_DIR) + "/npm/node_modules";
+const std::string kNodeModules = std::string(RHPOS_TEST_CACHE_DIR) + "/npm/node_modules";
 
 class CanDbc : public ::testing::Test {
  protected:
@@ -114,8 +114,7 @@ TEST_F(CanDbc, TsharkReadsEveryFrameAsSent) {
 TEST_F(CanDbc, CandiedDecodesThePoseWithTheDbc) {
   std::ifstream probe(kNodeModules + "/candied/package.json");
   ASSERT_TRUE(probe.good()) << "npm package candied not found under " << kNodeModules
-                            << "; ctest installs it (test outputs_candied_install), or run: npm install --prefix "
-                            << RHPOS_BINARY_DIR << "/npm candied@2.2.0";
+                            << "; tools/install-deps installs it into the test cache (RHPOS_TEST_CACHE_DIR)";
   const std::string frames = std::string(RHPOS_BINARY_DIR) + "/can_dbc_test.frames";
   {
     std::ofstream out(frames);

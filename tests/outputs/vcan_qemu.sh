@@ -5,50 +5,31 @@
 # checks it counts the failure, reopens, and that candump sees every frame sent after the reopen; a
 # third sends CAN FD frames; a fourth injects a bus-off error frame and checks the reopen.
 #
-# usage: vcan_qemu.sh PUBLISHER WORK_DIR
-#   PUBLISHER  the can_vcan_publisher executable (links rhpos_can)
-#   WORK_DIR   scratch folder in the build tree; the kernel is cached in WORK_DIR/cache
-# Needs: apt-get (first run only: downloads the kernel package, nothing is installed), dpkg,
-# qemu-system-x86_64, busybox-static, cpio, iproute2, can-utils. Prints "VCAN-TEST: PASS" or FAIL.
+# usage: vcan_qemu.sh PUBLISHER WORK_DIR KERNEL_CACHE
+#   PUBLISHER     the can_vcan_publisher executable (links rhpos_can)
+#   WORK_DIR      scratch folder in the build tree, removed at the end
+#   KERNEL_CACHE  the kernel folder of the test cache (tools/install-deps fills it)
+# Needs: qemu-system-x86_64, busybox-static, cpio, iproute2, can-utils. Prints "VCAN-TEST: PASS" or FAIL.
 set -euo pipefail
 
 publisher=$(realpath "$1")
 work=$(realpath -m "$2")
-cache="$work/cache"
-mkdir -p "$cache"
+kernel_cache=$3
+mkdir -p "$work"
+trap 'rm -rf "$work"' EXIT  # the initramfs, its root and the console log: nothing is left behind
 
-for tool in qemu-system-x86_64 cpio dpkg apt-get ip candump cansend; do
+for tool in qemu-system-x86_64 cpio ip candump cansend; do
   command -v "$tool" >/dev/null || { echo "VCAN-TEST: FAIL: $tool not found (tools/install-deps installs it)"; exit 1; }
 done
 [[ -x /bin/busybox ]] || { echo "VCAN-TEST: FAIL: /bin/busybox (busybox-static) not found"; exit 1; }
 
-# The kernel package the linux-image-amd64 metapackage names, e.g. linux-image-6.1.0-58-amd64.
-kernel_pkg() { apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/ {print $2; exit}'; }
-pkg=$(kernel_pkg)
-if [[ -z "$pkg" && $(id -u) -eq 0 ]]; then  # no package lists yet (a fresh container)
-  apt-get update -qq >/dev/null 2>&1 || true
-  pkg=$(kernel_pkg)
-fi
-[[ -n "$pkg" ]] || { echo "VCAN-TEST: FAIL: apt-cache names no kernel for linux-image-amd64 (apt-get update?)"; exit 1; }
-kdir="$cache/$pkg"
-modules=(can can-raw can-dev vcan)  # insmod order: can-dev and vcan need can
-if [[ ! -f "$kdir/vmlinuz" ]]; then
-  echo "vcan_qemu: fetching $pkg into $cache"
-  rm -rf "$cache/unpack" "$kdir" && mkdir -p "$cache/unpack" "$kdir"
-  (cd "$cache" && apt-get download "$pkg" >/dev/null 2>&1) || { echo "VCAN-TEST: FAIL: apt-get download $pkg failed"; exit 1; }
-  dpkg -x "$cache/${pkg}"_*.deb "$cache/unpack"
-  cp "$cache/unpack"/boot/vmlinuz-* "$kdir/vmlinuz"
-  for m in "${modules[@]}"; do
-    f=$(find "$cache/unpack/lib/modules" -name "$m.ko" -o -name "$m.ko.xz" -o -name "$m.ko.zst" | head -n 1)
-    [[ -n "$f" ]] || { echo "VCAN-TEST: FAIL: module $m not in $pkg"; exit 1; }
-    case "$f" in
-      *.xz) xz -dc "$f" > "$kdir/$m.ko" ;;
-      *.zst) zstd -qdc "$f" > "$kdir/$m.ko" ;;
-      *) cp "$f" "$kdir/$m.ko" ;;
-    esac
-  done
-  rm -rf "$cache/unpack" "$cache/${pkg}"_*.deb  # keep only what the test boots
-fi
+# The kernel: tools/install-deps unpacks Debian 12's (the package linux-image-amd64 names) into
+# KERNEL_CACHE/<package>/: vmlinuz and the CAN modules. Nothing is fetched here.
+kdir=$(find "$kernel_cache" -mindepth 2 -maxdepth 2 -name vmlinuz -printf '%h\n' 2>/dev/null | sort | tail -n 1)
+[[ -n "$kdir" ]] || { echo "VCAN-TEST: FAIL: no kernel in $kernel_cache (tools/install-deps unpacks Debian's there)"; exit 1; }
+for m in can can-raw can-dev vcan; do
+  [[ -f "$kdir/$m.ko" ]] || { echo "VCAN-TEST: FAIL: $kdir/$m.ko missing (rerun tools/install-deps)"; exit 1; }
+done
 
 # The initramfs: busybox, the modules, ip, candump, the publisher and their shared libraries.
 root="$work/root"
