@@ -41,6 +41,19 @@ if(RHPOS_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+include(GNUInstallDirs)
+
+# RHPOS_VERSION from git describe, regenerated at every build (the header changes only with the version).
+set(RHPOS_VERSION_HEADER "${PROJECT_BINARY_DIR}/generated/rhpos_version.hpp")
+add_custom_target(rhpos_version_header
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${RHPOS_VERSION_HEADER}
+          -DFALLBACK=${PROJECT_VERSION} -P ${PROJECT_SOURCE_DIR}/cmake/version.cmake
+  BYPRODUCTS ${RHPOS_VERSION_HEADER}
+  COMMENT "" VERBATIM)
+add_library(rhpos_version INTERFACE)
+target_include_directories(rhpos_version INTERFACE ${PROJECT_BINARY_DIR}/generated)
+add_dependencies(rhpos_version rhpos_version_header)
+
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
@@ -56,6 +69,14 @@ include_directories(${PROJECT_SOURCE_DIR})
 # licences in its README.md).
 set(RHPOS_TEST_DATA_DIR "${PROJECT_SOURCE_DIR}/tests/data")
 set(RHPOS_REAL_DATA_DIR "${RHPOS_TEST_DATA_DIR}/real")
+# What tools/install-deps fetches for the tests before they run (the npm DBC decoder, Debian's kernel
+# for the QEMU test, the arm64 yaml-cpp): no test downloads anything.
+if(DEFINED ENV{RHPOS_TEST_CACHE})
+  set(rhpos_default_cache "$ENV{RHPOS_TEST_CACHE}")
+else()
+  set(rhpos_default_cache "/var/cache/rhpos-test")
+endif()
+set(RHPOS_TEST_CACHE_DIR "${rhpos_default_cache}" CACHE PATH "the test cache tools/install-deps fills")
 
 # Dependency order: config -> fusion, perception (pure) -> drivers -> daemon, tools.
 add_subdirectory(config)
@@ -64,6 +85,8 @@ add_subdirectory(perception)
 add_subdirectory(drivers)
 add_subdirectory(tools)
 add_subdirectory(daemon)
+
+include(cmake/install.cmake)
 
 if(RHPOS_TESTS)
   enable_testing()

@@ -20,17 +20,17 @@ if(RHPOS_DAEMON_SOURCES)
 endif()
 
 add_executable(rhposd main.cpp)
-target_link_libraries(rhposd PRIVATE rhpos_config rhpos_daemon_runtime)
+target_link_libraries(rhposd PRIVATE rhpos_config rhpos_daemon_runtime rhpos_version)
 if(TARGET rhpos_daemon)
   target_link_libraries(rhposd PRIVATE rhpos_daemon)
 endif()
-install(TARGETS rhposd RUNTIME DESTINATION bin)
+install(TARGETS rhposd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
 
 # The rhpos tool's status, record and bench-latency subcommands use the daemon's code; tools/ is
 # configured before daemon/, so the link is added from here.
 if(TARGET rhpos)
   target_link_libraries(rhpos PRIVATE rhpos_daemon_runtime)
-  target_compile_definitions(rhpos PRIVATE RHPOS_VERSION="${PROJECT_VERSION}")
+  target_link_libraries(rhpos PRIVATE rhpos_version)
   if(TARGET rhpos_daemon)
     target_link_libraries(rhpos PRIVATE rhpos_daemon)
   endif()

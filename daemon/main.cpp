@@ -9,16 +9,19 @@
 #include "config/loader.hpp"
 #include "config/logging.hpp"
 #include "daemon/daemon.hpp"
+#include "rhpos_version.hpp"
 
 namespace {
 
 void usage(FILE* to) {
   std::fprintf(to,
                "usage: rhposd --config FILE [--check] [--log-level LEVEL] [--run-for SECONDS]\n"
+               "       rhposd --version | --help\n"
                "  --config FILE      the daemon configuration (YAML, see config/ebz200s-paper-rig.yaml)\n"
                "  --check            validate FILE, print the resolved configuration or every error, exit 0 or 1\n"
                "  --log-level LEVEL  trace, debug, info, warn, error, critical or off (overrides logging.level)\n"
                "  --run-for SECONDS  stop by itself after this long (demos, tests)\n"
+               "  --version          print the version (from git describe at build time) and exit\n"
                "signals: SIGTERM/SIGINT stop, SIGHUP reloads FILE (validated; a bad file keeps the running one)\n");
 }
 
@@ -45,6 +48,9 @@ int main(int argc, char** argv) {
       check = true;
     } else if (a == "--help" || a == "-h") {
       usage(stdout);
+      return 0;
+    } else if (a == "--version") {
+      std::printf("rhposd %s\n", RHPOS_VERSION);
       return 0;
     } else {
       std::fprintf(stderr, "rhposd: unknown or incomplete option '%s'\n", a.c_str());

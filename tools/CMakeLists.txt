@@ -16,4 +16,4 @@ foreach(lib rhpos_fusion rhpos_perception rhpos_lidar rhpos_ins rhpos_modbus rhp
     target_link_libraries(rhpos PRIVATE ${lib})
   endif()
 endforeach()
-install(TARGETS rhpos RUNTIME DESTINATION bin)
+install(TARGETS rhpos RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)

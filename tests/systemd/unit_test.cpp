@@ -1,9 +1,12 @@
-// systemd/rhposd.service: `systemd-analyze verify` accepts it (with ExecStart pointing at the built
-// rhposd, since verify checks that the binary exists), it carries the directives the daemon relies
-// on, and `systemd-analyze security` rates its exposure below 3.0 ("OK").
+// The unit CMake generates from systemd/rhposd.service.in with the install paths: `systemd-analyze
+// verify` accepts it (with ExecStart pointing at the built rhposd, since verify checks that the binary
+// exists), it carries the directives the daemon relies on, runs as the system user rhpos with three
+// capabilities, and `systemd-analyze security` rates its exposure below 3.0 ("OK").
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+
+#include <cstdlib>
 
 #include <cstdio>
 #include <fstream>
@@ -36,15 +39,19 @@ class Unit : public testing::Test {
   void SetUp() override {
     std::string out;
     ASSERT_EQ(run("command -v systemd-analyze", out), 0) << "systemd-analyze is missing: run tools/install-deps";
-    unit_ = read_file(std::string(RHPOS_SOURCE_DIR) + "/systemd/rhposd.service");
+    unit_ = read_file(std::string(RHPOS_BINARY_DIR) + "/systemd/rhposd.service");
     ASSERT_FALSE(unit_.empty());
     std::string local = unit_;
-    const std::string daemon = std::string(RHPOS_BINARY_DIR) + "/daemon/rhposd";
-    for (size_t at; (at = local.find("/usr/local/bin/rhposd")) != std::string::npos;)
-      local.replace(at, 21, daemon);
-    dir_ = testing::TempDir() + "rhposd-unit-test";
-    ASSERT_EQ(run("mkdir -p " + dir_, out), 0);
+    const std::string installed = RHPOSD_INSTALL_PATH, daemon = std::string(RHPOS_BINARY_DIR) + "/daemon/rhposd";
+    for (size_t at; (at = local.find(installed)) != std::string::npos;) local.replace(at, installed.size(), daemon);
+    char tmpl[] = "/tmp/rhposd-unit-test.XXXXXX";
+    ASSERT_NE(mkdtemp(tmpl), nullptr);
+    dir_ = tmpl;
     std::ofstream(dir_ + "/rhposd.service") << local;
+  }
+  void TearDown() override {
+    std::string out;
+    if (!dir_.empty()) run("rm -rf " + dir_, out);
   }
   bool has(const std::string& line) const {
     return std::regex_search(unit_, std::regex("(^|\n)" + line + "(\n|$)"));
@@ -60,12 +67,22 @@ TEST_F(Unit, SystemdAnalyzeVerifyAcceptsIt) {
 
 TEST_F(Unit, CarriesTheDirectivesTheDaemonReliesOn) {
   for (const char* line : {"Type=notify", "WatchdogSec=[0-9]+s", "Restart=on-failure", "ProtectSystem=strict",
-                           "NoNewPrivileges=yes", "CapabilityBoundingSet=CAP_NET_BIND_SERVICE",
+                           "NoNewPrivileges=yes",
+                           "CapabilityBoundingSet=CAP_NET_BIND_SERVICE CAP_SYS_NICE CAP_IPC_LOCK",
+                           "AmbientCapabilities=CAP_NET_BIND_SERVICE CAP_SYS_NICE CAP_IPC_LOCK", "User=rhpos",
+                           "SupplementaryGroups=dialout",
                            "RestrictAddressFamilies=AF_INET AF_INET6 AF_UNIX AF_CAN AF_NETLINK",
-                           "DeviceAllow=/dev/ttyUSB0 rw", "LimitRTPRIO=[0-9]+", "RuntimeDirectory=rhposd",
+                           "DeviceAllow=/dev/ttyUSB0 rw", "RuntimeDirectory=rhposd",
                            "ExecReload=/bin/kill -HUP \\$MAINPID"})
     EXPECT_TRUE(has(line)) << "missing: " << line;
   EXPECT_FALSE(has("RestrictRealtime=(yes|true|1)")) << "SCHED_FIFO threads need real-time scheduling";
+  EXPECT_FALSE(has("DynamicUser=yes")) << "the package's user rhpos owns nothing that a dynamic user could not";
+}
+
+TEST_F(Unit, NamesTheInstallPaths) {
+  EXPECT_TRUE(has("ExecStart=" + std::string(RHPOSD_INSTALL_PATH) + " --config " + RHPOS_INSTALL_CONFIG))
+      << unit_;
+  EXPECT_EQ(unit_.find('@'), unit_.find("@system-service")) << "an unconfigured @VARIABLE@ is left";
 }
 
 TEST_F(Unit, SecurityExposureIsBelowThree) {

@@ -30,9 +30,7 @@
 #include "drivers/lidar/udp_receiver.hpp"
 #include "tools/rhpos/command.hpp"
 
-#ifndef RHPOS_VERSION
-#define RHPOS_VERSION "unknown"
-#endif
+#include "rhpos_version.hpp"
 
 namespace {
 

@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "rhpos_version.hpp"
 #include "tools/rhpos/command.hpp"
 
 namespace rhpos::tool {
@@ -59,7 +60,7 @@ std::vector<std::string> Args::unknown(const std::vector<std::string>& known) co
 
 namespace {
 void usage(FILE* to) {
-  std::fprintf(to, "usage: rhpos SUBCOMMAND [ARGS]\n\nsubcommands:\n");
+  std::fprintf(to, "usage: rhpos SUBCOMMAND [ARGS]   (rhpos --version, rhpos --help)\n\nsubcommands:\n");
   auto cmds = rhpos::tool::commands();
   std::sort(cmds.begin(), cmds.end(), [](const auto& a, const auto& b) { return std::string(a.name) < b.name; });
   for (const auto& c : cmds) std::fprintf(to, "  %-60s %s\n", c.usage, c.summary);
@@ -72,6 +73,10 @@ int main(int argc, char** argv) {
   if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
     usage(argc < 2 ? stderr : stdout);
     return argc < 2 ? kExitUsage : kExitOk;
+  }
+  if (std::string(argv[1]) == "--version") {
+    std::printf("rhpos %s\n", RHPOS_VERSION);
+    return kExitOk;
   }
   const std::string name = argv[1];
   for (const auto& c : commands()) {
