@@ -34,7 +34,8 @@ set(CPACK_PACKAGE_DESCRIPTION "rhposd finds a surveyed sphere target in the poin
 LiDARs, fuses the fixes with a strapdown INS in an error-state Kalman filter, and publishes the
 pose of a point on the machine over Modbus TCP/RTU and CAN. The rhpos tool decodes captures,
 simulates, records, replays and evaluates runs.")
-set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+# The prefix the unit file and the paths were generated with (tools/package configures /usr).
+set(CPACK_PACKAGING_INSTALL_PREFIX "${CMAKE_INSTALL_PREFIX}")
 set(CPACK_STRIP_FILES TRUE)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_ARCHITECTURE ${RHPOS_DEB_ARCH})

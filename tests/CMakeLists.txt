@@ -1,5 +1,27 @@
 find_package(GTest REQUIRED)
 
+# Tiers, as ctest labels: every test is in exactly one.
+#   unit  fast and self-contained (the whole tier runs in well under a minute on 2 cores)
+#   live  real time: the daemon, the simulator or peers over sockets and pseudo-terminals
+#   slow  minutes: accuracy over whole simulated runs, fault injection, the soak, the kernel under
+#         QEMU, the package installed into a Debian 12 root
+# `tools/test --quick` runs unit and live; tools/test runs all three.
+set(RHPOS_LIVE_TESTS daemon_e2e_test daemon_signals_test daemon_pipeline_alloc_test daemon_pipeline_threads_test
+    modbus_peers_test modbus_server_test lidar_udp_receiver_test ins_serial_reader_test daemon_status_test
+    daemon_realtime_test simulator_run_test)
+set(RHPOS_SLOW_TESTS fusion_table1_test perception_scenario_test faults_lidar_test faults_ins_io_test
+    faults_ins_loss_test soak_short_test outputs_vcan_qemu package_install_test)
+# rhpos_tier(NAME): adds the test's tier label (call it in the folder that added the test).
+function(rhpos_tier name)
+  if(name IN_LIST RHPOS_SLOW_TESTS)
+    set_property(TEST ${name} APPEND PROPERTY LABELS slow)
+  elseif(name IN_LIST RHPOS_LIVE_TESTS)
+    set_property(TEST ${name} APPEND PROPERTY LABELS live)
+  else()
+    set_property(TEST ${name} APPEND PROPERTY LABELS unit)
+  endif()
+endfunction()
+
 # rhpos_add_test(NAME SOURCES a.cpp b.cpp LIBS lib1 lib2 [LABELS l])
 # Registers one GoogleTest binary; tests find data through RHPOS_REAL_DATA_DIR (tests/data/real) / RHPOS_TEST_DATA_DIR.
 function(rhpos_add_test name)
@@ -16,9 +38,10 @@ function(rhpos_add_test name)
   if(T_LABELS)
     set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}")
   endif()
+  rhpos_tier(${name})
 endfunction()
 
-foreach(sub config fusion perception lidar ins outputs simulator tools daemon systemd faults)
+foreach(sub config fusion perception lidar ins outputs simulator tools daemon systemd faults packaging)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()

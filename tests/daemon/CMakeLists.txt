@@ -27,9 +27,11 @@ add_test(NAME daemon_e2e_test
 # Not under TSan: the instrumented simulator plays at 0.1x real time there, so no fix passes the
 # timing gates; the pipeline's threads are covered in-process by daemon_pipeline_threads_test.
 set_tests_properties(daemon_e2e_test PROPERTIES TIMEOUT 180 LABELS "daemon;e2e" RUN_SERIAL TRUE)
+rhpos_tier(daemon_e2e_test)
 
 # SIGHUP reloads (a broken file refused, a log level applied, a port change restarting), SIGINT stops.
 add_test(NAME daemon_signals_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/signals_test.py --rhposd $<TARGET_FILE:rhposd>
                  --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml)
 set_tests_properties(daemon_signals_test PROPERTIES TIMEOUT 120 LABELS "daemon;tsan")
+rhpos_tier(daemon_signals_test)

@@ -6,6 +6,7 @@ foreach(group lidar ins_io ins_loss)
                    --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml
                    --faults ${group})
   set_tests_properties(faults_${group}_test PROPERTIES TIMEOUT 300 LABELS faults RUN_SERIAL ON)
+  rhpos_tier(faults_${group}_test)
 endforeach()
 
 # A short soak (tools/soak runs the long one): memory, counters and packet accounting over 75 s.
@@ -14,3 +15,4 @@ add_test(NAME soak_short_test
                  --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml
                  --minutes 1.25)
 set_tests_properties(soak_short_test PROPERTIES TIMEOUT 300 LABELS soak RUN_SERIAL ON)
+rhpos_tier(soak_short_test)

@@ -26,5 +26,6 @@ foreach(entry ${rhpos_fuzz_targets})
              COMMAND fuzz_${target}_replay ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target}
                      --regressions ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${target})
     set_tests_properties(fuzz_${target}_replay PROPERTIES TIMEOUT 120 LABELS fuzz)
+    rhpos_tier(fuzz_${target}_replay)
   endif()
 endforeach()

@@ -29,5 +29,6 @@ if(TARGET rhpos_can)
              COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vcan_qemu.sh $<TARGET_FILE:can_vcan_publisher>
                      ${PROJECT_BINARY_DIR}/vcan-qemu ${RHPOS_TEST_CACHE_DIR}/kernel)
     set_tests_properties(outputs_vcan_qemu PROPERTIES TIMEOUT 300 LABELS qemu)
+    rhpos_tier(outputs_vcan_qemu)
   endif()
 endif()
