@@ -25,8 +25,9 @@ deb=$(ls "$work"/cpack/rhpos_*.deb 2>/dev/null | head -n 1)
 [[ -n "$deb" ]] || fail "cpack made no .deb"
 echo "package: $(basename "$deb"), $(stat -c %s "$deb") bytes"
 dpkg-deb --info "$deb" | sed -n 's/^ \(Depends\|Architecture\|Version\):/  \1:/p'
-dpkg-deb --contents "$deb" | grep -q " \./etc/rhpos/rhposd.yaml$" || fail "the package has no /etc/rhpos/rhposd.yaml"
-dpkg-deb --ctrl-tarfile "$deb" | tar -xO ./conffiles | grep -qx /etc/rhpos/rhposd.yaml || fail "rhposd.yaml is not a conffile"
+contents=$(dpkg-deb --contents "$deb") conffiles=$(dpkg-deb --ctrl-tarfile "$deb" | tar -xO ./conffiles)
+grep -q " \.$config$" <<<"$contents" || fail "the package has no $config"
+grep -qx "$config" <<<"$conffiles" || fail "$config is not a conffile"
 
 mkdir "$work/root"
 tar -C "$work/root" -xf "$root_tar"
@@ -34,10 +35,13 @@ cp "$deb" "$work/root/tmp/rhpos.deb"
 mount -t proc proc "$work/root/proc"
 mount --bind /dev "$work/root/dev"
 in_root() { chroot "$work/root" /usr/bin/env -i PATH=/usr/sbin:/usr/bin:/sbin:/bin "$@"; }
-# The state to come back to: every file outside the package database and logs, users and groups.
+# The state to come back to: every file outside the package database and logs, users and groups
+# (the contents of passwd, group, shadow, gshadow; their backups passwd- ... are rewritten by any
+# useradd or userdel and so are left out).
 snapshot() {
   (cd "$work/root" && find . -xdev \( -path ./proc -o -path ./dev -o -path ./tmp -o -path ./var/lib/dpkg \
-     -o -path ./var/log -o -path ./var/cache/debconf -o -path ./run \) -prune -o -print | sort)
+     -o -path ./var/log -o -path ./var/cache/debconf -o -path ./run \) -prune -o -print | sort |
+     grep -Ev '^\./etc/(passwd|group|shadow|gshadow)-$')
   cat "$work/root/etc/passwd" "$work/root/etc/group" "$work/root/etc/shadow" "$work/root/etc/gshadow"
 }
 snapshot > "$work/before"
