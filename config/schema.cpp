@@ -1,5 +1,7 @@
 #include "config/schema.hpp"
 
+#include <cmath>
+#include <cstdio>
 #include <map>
 #include <set>
 
@@ -52,7 +54,7 @@ void describe_survey(Visitor& v, Survey& s) {
     t.number("azimuth_deg", s.tunnel.azimuth_deg, {0, 360, "deg", "heading of the tunnel +Y, clockwise from north", true});
     t.number("grade_deg", s.tunnel.grade_deg, {-45, 45, "deg", "pitch of the tunnel +Y, rising positive", true});
     t.number("cross_fall_deg", s.tunnel.cross_fall_deg, {-45, 45, "deg", "roll of the tunnel", true});
-  }, true, "surveyed tunnel axis (frames.md)");
+  }, true, "surveyed tunnel axis (docs/frames.md)");
   size_t n = s.targets.size();
   v.list("targets", n, [&](size_t k) { s.targets.resize(k); }, [&](size_t i, Visitor& t) {
     auto& tg = s.targets[i];
@@ -65,7 +67,7 @@ void describe_survey(Visitor& v, Survey& s) {
 
 void describe_unit(Visitor& v, LidarUnit& u) {
   v.text("name", u.name, {"unit name used in logs and status", true});
-  enum_field(v, "profile", u.profile, {"gu16", "vlp16"}, "firing-timing profile (formats.md)");
+  enum_field(v, "profile", u.profile, {"gu16", "vlp16"}, "firing-timing profile (docs/formats.md)");
   v.text("bind_address", u.bind_address, {"local address the UDP socket binds"});
   int_field(v, "port", u.port, {1, 65535, "UDP destination port of this unit", true});
   v.number("cut_angle_deg", u.cut_angle_deg, {0, 360, "deg", "azimuth at which a revolution ends"});
@@ -74,14 +76,14 @@ void describe_unit(Visitor& v, LidarUnit& u) {
   extrinsics_fields(v, u.extrinsics, "optical centre in the body frame",
                     "R_L_B by eq. 2; a unit looking backward has yaw 180");
   v.numbers("elevation_deg", u.elevation_deg,
-            {0, 16, -30, 30, "deg", "per-laser elevation by laser id; empty: the formats.md table"});
+            {0, 16, -30, 30, "deg", "per-laser elevation by laser id; empty: the docs/formats.md table"});
   v.number("azimuth_offset_deg", u.azimuth_offset_deg, {-10, 10, "deg", "added to every azimuth"});
   v.number("distance_offset_m", u.distance_offset_m, {-1, 1, "m", "added to every nonzero range"});
   v.number("silence_timeout_s", u.silence_timeout_s, {0.05, 60, "s", "no packet this long: unit reported quiet"});
 }
 
 void describe_perception(Visitor& v, perception::TargetParams& p) {
-  enum_field(v, "mode", p.mode, {"paper", "refined"}, "paper: method.md steps 1-5; refined: ours");
+  enum_field(v, "mode", p.mode, {"paper", "refined"}, "paper: docs/method.md steps 1-5; refined: ours");
   v.number("wall_gate_m", p.wall_gate_m, {0, 2, "m", "drop points this close to walls, roof, floor"});
   v.number("min_range_m", p.min_range_m, {0, 10, "m", "closer returns are dropped"});
   v.number("max_range_m", p.max_range_m, {1, 200, "m", "farther returns are dropped"});
@@ -252,6 +254,16 @@ void describe_config(Visitor& v, Config& c) {
   }, false, "health reporting");
 }
 
+double ins_bytes_per_sample(InsProtocol protocol) { return protocol == InsProtocol::kNmea ? 165 : 215; }
+
+double min_ins_baud(InsProtocol protocol, double rate_hz) {
+  return ins_bytes_per_sample(protocol) * rate_hz * 10.0 / 0.85;
+}
+
+double max_ins_rate_hz(InsProtocol protocol, int baud) {
+  return baud * 0.85 / (10.0 * ins_bytes_per_sample(protocol));
+}
+
 void validate_config(const Config& c, std::vector<ConfigError>& errors) {
   std::map<int, size_t> ports;
   std::set<std::string> names;
@@ -278,6 +290,28 @@ void validate_config(const Config& c, std::vector<ConfigError>& errors) {
                       "one of trace, debug, info, warn, error, critical, off"});
   if (c.outputs.modbus.rtu.parity == '?')
     errors.push_back({"outputs.modbus.rtu.parity", 0, "an unknown parity", "N, E or O"});
+  if (c.ins.transport == InsTransport::kSerial) {
+    const double needed = min_ins_baud(c.ins.protocol, c.ins.expected_rate_hz);
+    if (c.ins.baud < needed) {
+      const bool nmea = c.ins.protocol == InsProtocol::kNmea;
+      std::string next = "921600";
+      for (int b : {19200, 38400, 57600, 115200, 230400, 460800, 921600})
+        if (b >= needed) {
+          next = std::to_string(b);
+          break;
+        }
+      char rate[32];
+      std::snprintf(rate, sizeof rate, "%g", c.ins.expected_rate_hz);
+      char max_rate[32];
+      std::snprintf(max_rate, sizeof max_rate, "%.0f", std::floor(max_ins_rate_hz(c.ins.protocol, c.ins.baud)));
+      errors.push_back({"ins.baud", 0,
+                        std::to_string(c.ins.baud) + ", which cannot carry " + rate + " Hz of " +
+                            (nmea ? "GGA + PASHR (165" : "$GPFPD + $GTIMU (215") +
+                            " bytes a sample, 8N1, 15 % of the line kept free)",
+                        "at least " + std::to_string(static_cast<long>(std::ceil(needed))) + " baud (" + next +
+                            "), or ins.expected_rate_hz at most " + max_rate + " Hz"});
+    }
+  }
   if (c.perception.min_range_m >= c.perception.max_range_m)
     errors.push_back({"perception.min_range_m", 0, "min_range_m >= max_range_m", "min_range_m < max_range_m"});
   for (int i = 0; i < c.perception.body_mask_count; ++i)
