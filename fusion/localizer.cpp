@@ -491,11 +491,12 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   }
   rec.std_m = R_T.diagonal().cwiseSqrt();
 
-  // The first fix is not gated: the INS alone may be tens of centimetres off. After it the gate
-  // holds: a fix far outside the fused uncertainty is a look-alike, not a reason to jump. While
-  // fixes are refused the covariance grows, so a true fix is let in again once the estimate's
-  // own uncertainty covers it.
-  const double gate = any_fix_ ? params_.gate_chi2 : 0.0;
+  // Every fix is gated, the first one too: before it the covariance is the INS's own start-up
+  // uncertainty (initial_position_sigma_m), so a look-alike metres from where the INS and the
+  // survey put the target is never the first fix. After it a fix far outside the fused
+  // uncertainty is a look-alike, not a reason to jump. While fixes are refused the covariance
+  // grows, so a true fix is let in again once the estimate's own uncertainty covers it.
+  const double gate = params_.gate_chi2;
   bool accepted = false;
   switch (params_.mode) {
     case FilterMode::kPaper: {

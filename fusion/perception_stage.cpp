@@ -23,6 +23,8 @@ constexpr double kMaxPriorLagS = 0.5;
 /// deviations of where the estimate puts the target: while the target is hidden, a helmet or a
 /// second sphere metres away must not take its place.
 constexpr double kPredictionGateSigmas = 3.0;
+/// Before it, times the 3-D standard deviation of the INS-only estimate.
+constexpr double kAcquireGateStds = 2.0;
 
 }  // namespace
 
@@ -101,7 +103,10 @@ const perception::TargetFix* PerceptionStage::on_revolution(perception::Revoluti
     // (a look-alike such as a helmet near the machine is metres off).
     if (use_tracker() && !prior.located) frame.predicted_c_B_m = tracker_.predict(t_frame, frame.R_T_B, v_T);
     if (!frame.predicted_c_B_m) frame.predicted_c_B_m = frame.R_T_B.transpose() * (prior.target_T_m - est.p_T_B_m);
-    if (prior.located) frame.prediction_gate_m = params_.tracking_gate_m + kPredictionGateSigmas * prior.position_std_m;
+    // Before the first fix the INS alone predicts the target, as well as its start-up uncertainty
+    // allows (about the 99 % radius of three axes): a look-alike beyond it is not the target.
+    frame.prediction_gate_m = params_.tracking_gate_m + (prior.located ? kPredictionGateSigmas : kAcquireGateStds) *
+                                                            prior.position_std_m;
   } else {
     ++counters_.frames_without_prior;
     if (prior.valid) frame.R_T_B = prior.state.q_T_B.toRotationMatrix();

@@ -187,7 +187,9 @@ TEST(Config, ErrorsComeInTheOrderOfTheFile) {
   const std::string out = format_errors(r.errors, "order");
   ASSERT_GE(r.errors.size(), 3u) << out;
   for (size_t i = 1; i < r.errors.size(); ++i)
-    if (r.errors[i].line > 0) EXPECT_LE(r.errors[i - 1].line, r.errors[i].line) << out;
+    if (r.errors[i].line > 0) {
+      EXPECT_LE(r.errors[i - 1].line, r.errors[i].line) << out;
+    }
   auto index_of = [&](const std::string& path) {
     for (size_t i = 0; i < r.errors.size(); ++i)
       if (r.errors[i].path == path) return static_cast<int>(i);

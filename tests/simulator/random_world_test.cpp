@@ -191,7 +191,9 @@ TEST(RandomWorld, EveryDrawWithinItsDocumentedRange) {
         EXPECT_LE(std::abs(p.get(s + "yaw_deg")), 25) << s;
         EXPECT_LE(std::abs(p.get(s + "pitch_deg")), 6) << s;
         EXPECT_LE(std::abs(p.get(s + "roll_deg")), 6) << s;
-        if (k > 1) EXPECT_TRUE(p.get(s + "advance_m") >= 0 && p.get(s + "advance_m") <= 2) << s;
+        if (k > 1) {
+          EXPECT_TRUE(p.get(s + "advance_m") >= 0 && p.get(s + "advance_m") <= 2) << s;
+        }
       }
     }
 
@@ -211,7 +213,9 @@ TEST(RandomWorld, EveryDrawWithinItsDocumentedRange) {
       EXPECT_LE(p.get("blind_a_end_s") - p.get("blind_a_start_s"), 10);
       EXPECT_LE(p.get("blind_a_end_s"), duration_s);
     }
-    if (ub >= 0) EXPECT_LT(ub, static_cast<int>(w.config.lidar.units.size()));
+    if (ub >= 0) {
+      EXPECT_LT(ub, static_cast<int>(w.config.lidar.units.size()));
+    }
     if (p.flag("person")) {
       ++seen["person"];
       EXPECT_LE(p.get("person_start_s"), 0.7 * duration_s);

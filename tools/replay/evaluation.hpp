@@ -124,6 +124,7 @@ struct FixFigures {
   int good_fixes = 0, good_fixes_refused_count = 0;
   double good_fixes_refused = 0;
   std::map<std::string, int> frame_results;
+  std::map<std::string, int> missed_results;  ///< eligible frames without a correct fix, by result
   std::vector<ScoredFix> scored;
 };
 

@@ -293,7 +293,10 @@ bool evaluate_replay(const std::string& run_dir, const std::string& replay_dir, 
     }
   }
   F.fixes_scored = static_cast<int>(F.scored.size());
-  for (const Frame& f : frames) F.detected += f.detected && f.truth_rings >= opt.min_truth_rings;
+  for (const Frame& f : frames) {
+    F.detected += f.detected && f.truth_rings >= opt.min_truth_rings;
+    if (!f.detected && f.truth_rings >= opt.min_truth_rings) ++F.missed_results[f.result];
+  }
   F.detection_rate = F.eligible_frames ? static_cast<double>(F.detected) / F.eligible_frames : 0.0;
 
   std::map<double, std::vector<const ScoredFix*>> by_bin;
@@ -386,6 +389,9 @@ std::string evaluation_json(const Evaluation& e) {
        ", \"fixes_scored\": " + std::to_string(F.fixes_scored) + ", \"frame_results\": {";
   size_t k = 0;
   for (const auto& [name, n] : F.frame_results) o += (k++ ? ", \"" : "\"") + name + "\": " + std::to_string(n);
+  o += "}, \"missed_results\": {";
+  k = 0;
+  for (const auto& [name, n] : F.missed_results) o += (k++ ? ", \"" : "\"") + name + "\": " + std::to_string(n);
   o += "}}},\n";
   o += "  \"fix_error_over_std_rms\": {\"x\": " + num(F.error_over_std.x) + ", \"y\": " + num(F.error_over_std.y) +
        ", \"z\": " + num(F.error_over_std.z) + ", \"fixes\": " + std::to_string(F.error_over_std.samples) +
@@ -429,6 +435,8 @@ std::string fix_report_md(const Evaluation& e) {
     << num(F.crlb_ratio_median, 2) << " |\n\n";
   o << "Frames by result:";
   for (const auto& [name, n] : F.frame_results) o << " " << name << " " << n << ";";
+  o << "\n\nEligible frames missed, by result:";
+  for (const auto& [name, n] : F.missed_results) o << " " << name << " " << n << ";";
   o << "\n\nError / std fusion used, RMS per T axis x / y / z (1 is honest, above 1 overconfident): "
     << axis_md(F.error_over_std) << " over " << F.error_over_std.samples << " fixes.\n\n";
   auto table = [&](const char* title, const std::vector<FixGroup>& groups, bool rings) {

@@ -85,13 +85,14 @@ bool run_sweep(const SweepOptions& o, SweepResult& out, std::string& error) {
     error = "the number of worlds is " + std::to_string(o.worlds) + ", expected at least 1";
     return false;
   }
+  const bool random = o.scenario == "random";
   sim::Scenario base;
-  if (!sim::make_scenario(o.scenario, base, error)) return false;
-  if (o.seconds > 0 && !base.params.set("duration_s", num(o.seconds, 3), error)) {
+  if (!random && !sim::make_scenario(o.scenario, base, error)) return false;
+  if (!random && o.seconds > 0 && !base.params.set("duration_s", num(o.seconds, 3), error)) {
     error = "--seconds: " + error;
     return false;
   }
-  out.seconds = base.params.get("duration_s");
+  out.seconds = random ? (o.seconds > 0 ? o.seconds : 60.0) : base.params.get("duration_s");
   const std::string rig_path = o.rig_path.empty() ? sim::default_rig_path() : o.rig_path;
   const config::LoadResult rig = config::load_config_file(rig_path);
   if (!rig.ok()) {
@@ -123,10 +124,14 @@ bool run_sweep(const SweepOptions& o, SweepResult& out, std::string& error) {
       say(prefix + "failed: " + what);
     };
     sim::Scenario sc = base;
+    config::Config world_config = rig.config;
     sim::SimulationSetup setup;
     std::string e;
     say(prefix + "simulating " + num(out.seconds, 1) + " s of " + o.scenario);
-    if (!sim::build_setup(sc, rig.config, w.seed, setup, e)) {
+    // A random world draws its scenario and its commissioned configuration from the seed.
+    if (random && !sim::make_random_scenario(w.seed, out.seconds, rig.config, sc, world_config, e)) {
+      fail("random world: " + e);
+    } else if (!sim::build_setup(sc, world_config, w.seed, setup, e)) {
       fail("simulation set-up: " + e);
     } else {
       sim::RunOptions ro;
