@@ -129,6 +129,7 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("fix_attitude_sigma_deg", f.fix_attitude_sigma_deg, {0, 10, "deg", "INS attitude error; moves a fix by range x angle, added to R"});
   v.number("fix_sigma_floor_m", f.fix_sigma_floor_m, {0, 1, "m", "added to every fix's std in R (extrinsics, timing)"});
   v.number("ins_position_smoothing_s", f.ins_position_smoothing_s, {0, 60, "s", "full mode: the INS's rounded position is averaged this long with its velocity (0: off)"});
+  v.number("fix_correlation_length_m", f.fix_correlation_length_m, {0, 10, "m", "full mode: successive fixes share their perception error while the body moves less than about this; that share is added to R and kept under the published std (0: fixes independent)"});
   v.number("ins_jump_m", f.ins_jump_m, {0, 100, "m", "full mode: the INS position stepping this far from its velocity's prediction is a jump: the filter widens, the pose is not valid until a fix is taken (0: off)"});
   v.number("attitude_error_sigma_deg", f.attitude_error_sigma_deg, {0.0001, 10, "deg", "full mode: initial std of the INS attitude error state"});
   v.number("attitude_error_walk_deg_per_sqrt_s", f.attitude_error_walk_deg_per_sqrt_s, {0, 1, "deg/sqrt(s)", "full mode: random walk of the INS attitude error"});

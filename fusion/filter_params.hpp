@@ -18,6 +18,8 @@ struct FilterParams {
   double fix_sigma_m = 0.02;               ///< R of a fix when perception gives no covariance (paper mode)
   double fix_attitude_sigma_deg = 0.03;    ///< INS attitude error that moves a fix by range x angle
   double fix_sigma_floor_m = 0.002;        ///< added to perception's covariance (extrinsics, timing)
+  /// Full mode: fixes' errors are shared while the body moves less than this (same cap geometry).
+  double fix_correlation_length_m = 0.1;
   double ins_position_smoothing_s = 1.0;   ///< full mode: the INS's rounded position averaged this long
   double ins_jump_m = 0.05;                ///< full mode: a step of the INS position this large is a jump
   double attitude_error_sigma_deg = 0.05;  ///< full mode: initial std of the INS attitude error

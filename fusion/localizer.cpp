@@ -26,6 +26,8 @@ constexpr size_t kDeferredFixPoints = 4096;
 /// line of sight and moves the reference point on its lever.
 constexpr double kHeldAttitudeSigmaDeg = 0.5;
 constexpr double kHeldAttitudeGrowthDegPerS = 0.5;
+/// The window over which the body's motion decorrelates successive fixes' errors.
+constexpr double kCorrelationWindowS = 3.0;
 /// This many gate refusals in a row withdraw fused validity until a fix is accepted again.
 constexpr int kMaxRefusalStreak = 2;
 /// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
@@ -83,6 +85,11 @@ std::optional<InsState> Localizer::ins_state_from(const InsSample& s) const {
   st.q_T_B = Eigen::Quaterniond(R_T_B).normalized();
   if (s.has_velocity) st.v_T_mps = tunnel_.R_T_N * Eigen::Vector3d(s.ve_mps, s.vn_mps, s.vu_mps);
   return st;
+}
+
+Eigen::Vector3d Localizer::full_position_std_m() const {
+  // The filter's own covariance cannot average away what the recent fixes share.
+  return (full_.now().position_cov_m2() + correlated_T_m2_).diagonal().cwiseSqrt();
 }
 
 Eigen::Vector3d Localizer::ref_point(const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B) const {
@@ -153,7 +160,7 @@ std::optional<FusedPose> Localizer::pose_now() const {
   if (!ins) return std::nullopt;
   if (params_.mode == FilterMode::kFull) {
     const InsState c = full_.now().corrected(*ins);
-    return make_pose(c.t_s, c.p_T_B_m, c.q_T_B, c.v_T_mps, full_.now().position_cov_m2().diagonal().cwiseSqrt());
+    return make_pose(c.t_s, c.p_T_B_m, c.q_T_B, c.v_T_mps, full_position_std_m());
   }
   return make_pose(ins->t_s, ins->p_T_B_m + paper_.position_error_m(), ins->q_T_B,
                    ins->v_T_mps + paper_.velocity_error_mps(), paper_.position_cov_m2().diagonal().cwiseSqrt());
@@ -303,7 +310,7 @@ void Localizer::on_ins(const InsSample& sample) {
       full_.advance_to(st->t_s);
       apply_deferred(st->t_s);
       const InsState c = full_.now().corrected(*st);
-      publish(st->t_s, c.p_T_B_m, c.q_T_B, c.v_T_mps, full_.now().position_cov_m2().diagonal().cwiseSqrt());
+      publish(st->t_s, c.p_T_B_m, c.q_T_B, c.v_T_mps, full_position_std_m());
       break;
     }
     case FilterMode::kPaper: {
@@ -477,17 +484,16 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
 
   const Eigen::Vector3d p_lidar_B = lidar_fix_p_T_B(R_T_B, fix.c_B_m, targets_.position_T_m(k));
   rec.p_T_ref_m = ref_point(p_lidar_B, ins->q_T_B);
-  // R: perception's covariance of the centre, plus what the fix chain adds: the attitude error
-  // turns the line of sight (range x angle, across it) and a floor for extrinsics and timing.
-  Eigen::Matrix3d R_T = R_T_B * fix.cov_B_m2 * R_T_B.transpose();
-  if (params_.mode == FilterMode::kPaper || !R_T.allFinite() || !(R_T.trace() > 0)) {
-    R_T = params_.fix_sigma_m * params_.fix_sigma_m * Eigen::Matrix3d::Identity();
-  } else {
-    const double range = fix.c_B_m.norm();
-    const Eigen::Vector3d u = range > 0 ? Eigen::Vector3d(R_T_B * fix.c_B_m / range) : Eigen::Vector3d::UnitY();
-    const double across = range * params_.fix_attitude_sigma_deg * kDegToRad;
-    R_T += across * across * (Eigen::Matrix3d::Identity() - u * u.transpose()) +
-           params_.fix_sigma_floor_m * params_.fix_sigma_floor_m * Eigen::Matrix3d::Identity();
+  // Paper mode: the paper's fixed R.
+  Eigen::Matrix3d R_T = params_.mode == FilterMode::kPaper
+                            ? Eigen::Matrix3d(params_.fix_sigma_m * params_.fix_sigma_m * Eigen::Matrix3d::Identity())
+                            : fix_covariance_T(fix, R_T_B, params_.fix_attitude_sigma_deg * kDegToRad, 0.0);
+  // The part of the fix error that the next fixes share (the same cap geometry while the machine
+  // stands or creeps): averaging more of them does not shrink it, so full mode adds it to the
+  // fix's R and keeps it under the published std.
+  if (params_.mode == FilterMode::kFull) {
+    correlated_T_m2_ = correlated_fraction(fix.t_s) * perception_covariance_T(fix, R_T_B);
+    R_T += correlated_T_m2_;
   }
   rec.std_m = R_T.diagonal().cwiseSqrt();
 
@@ -556,6 +562,36 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   fixes_.push_back(rec);
 }
 
+Eigen::Matrix3d Localizer::perception_covariance_T(const perception::TargetFix& fix,
+                                                   const Eigen::Matrix3d& R_T_B) const {
+  const Eigen::Matrix3d C = R_T_B * fix.cov_B_m2 * R_T_B.transpose();
+  if (!C.allFinite() || !(C.trace() > 0)) return params_.fix_sigma_m * params_.fix_sigma_m * Eigen::Matrix3d::Identity();
+  return C;
+}
+
+Eigen::Matrix3d Localizer::fix_covariance_T(const perception::TargetFix& fix, const Eigen::Matrix3d& R_T_B,
+                                            double attitude_sigma_rad, double extra_sigma_m) const {
+  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+  // Perception's covariance of the centre, plus what the fix chain adds: the attitude error turns
+  // the line of sight (range x angle, across it), a floor for extrinsics and timing, and what
+  // the caller adds (a held attitude's lever).
+  const double range = fix.c_B_m.norm();
+  const Eigen::Vector3d u = range > 0 ? Eigen::Vector3d(R_T_B * fix.c_B_m / range) : Eigen::Vector3d::UnitY();
+  const double across = range * attitude_sigma_rad;
+  const double floor2 = params_.fix_sigma_floor_m * params_.fix_sigma_floor_m + extra_sigma_m * extra_sigma_m;
+  return perception_covariance_T(fix, R_T_B) + across * across * (I - u * u.transpose()) + floor2 * I;
+}
+
+double Localizer::correlated_fraction(double t_s) const {
+  const double L = params_.fix_correlation_length_m;
+  if (!(L > 0)) return 0.0;
+  // How far the body moved over the window: the fixes' geometry changes with it.
+  const std::optional<InsState> now = ins_track_.at(t_s, kMaxInsExtrapolationS);
+  const std::optional<InsState> before = ins_track_.at(t_s - kCorrelationWindowS, 0.0);
+  const double moved_m = now && before ? (now->p_T_B_m - before->p_T_B_m).norm() : 0.0;
+  return L / (L + moved_m);
+}
+
 bool Localizer::try_reanchor(double t_fix_s, const Eigen::Vector3d& z, const Eigen::Matrix3d& R,
                              const Eigen::Vector3d& los) {
   if (!(params_.reanchor_after_s > 0)) return false;
@@ -612,15 +648,10 @@ void Localizer::publish_lidar_only(const perception::TargetFix& fix, const InsSt
   rec.target_id = targets_.active_id();
   const Eigen::Vector3d p_B = lidar_fix_p_T_B(R_T_B, fix.c_B_m, targets_.position_T_m(targets_.active()));
   rec.p_T_ref_m = ref_point(p_B, last.q_T_B);
-  Eigen::Matrix3d R_T = R_T_B * fix.cov_B_m2 * R_T_B.transpose();
-  if (!R_T.allFinite() || !(R_T.trace() > 0)) R_T = params_.fix_sigma_m * params_.fix_sigma_m * Eigen::Matrix3d::Identity();
-  const double range = fix.c_B_m.norm();
-  const Eigen::Vector3d u = range > 0 ? Eigen::Vector3d(R_T_B * fix.c_B_m / range) : Eigen::Vector3d::UnitY();
   const double held_rad =
       (kHeldAttitudeSigmaDeg + kHeldAttitudeGrowthDegPerS * std::max(0.0, fix.t_s - last.t_s)) * kDegToRad;
-  const double across = range * held_rad, lever = ref_B_m_.norm() * held_rad;
-  R_T += across * across * (Eigen::Matrix3d::Identity() - u * u.transpose()) +
-         (lever * lever + params_.fix_sigma_floor_m * params_.fix_sigma_floor_m) * Eigen::Matrix3d::Identity();
+  // The held attitude also swings the published point on its lever.
+  const Eigen::Matrix3d R_T = fix_covariance_T(fix, R_T_B, held_rad, ref_B_m_.norm() * held_rad);
   rec.std_m = R_T.diagonal().cwiseSqrt();
   rec.outcome = FixOutcome::kLidarOnly;
   ++counters_.lidar_only_fixes;

@@ -123,6 +123,17 @@ class Localizer {
   void process_fix(const perception::TargetFix& fix, double t_now_s);
   /// The INS is silent: the fix alone, with the last attitude, published flagged LiDAR-only.
   void publish_lidar_only(const perception::TargetFix& fix, const InsState& last, FixRecord& rec);
+  /// The covariance in T of a fix's body position, the one place it is built: perception's
+  /// covariance of the centre (perception_covariance_T), the attitude error across the line of
+  /// sight, a floor, and `extra_sigma_m` more per axis (paper mode uses its fixed R instead).
+  Eigen::Matrix3d fix_covariance_T(const perception::TargetFix& fix, const Eigen::Matrix3d& R_T_B,
+                                   double attitude_sigma_rad, double extra_sigma_m) const;
+  Eigen::Matrix3d perception_covariance_T(const perception::TargetFix& fix, const Eigen::Matrix3d& R_T_B) const;
+  /// The share of a fix's perception error that the next fixes repeat: 1 while the body stands,
+  /// falling as it moves by more than fusion.fix_correlation_length_m over a few seconds.
+  double correlated_fraction(double t_s) const;
+  /// Full mode's published std: the filter's covariance plus the recent fixes' shared error.
+  Eigen::Vector3d full_position_std_m() const;
   /// Full mode: a refused fix joins the lockout buffer; true when the filter was re-anchored to it.
   bool try_reanchor(double t_fix_s, const Eigen::Vector3d& z_m, const Eigen::Matrix3d& R_m2,
                     const Eigen::Vector3d& los_T_m);
@@ -161,6 +172,7 @@ class Localizer {
   /// Gate refusals since the last accepted fix: two in a row and the estimate disagrees with what
   /// the LiDAR sees, so the pose is not published as valid (an INS jump, a drift, a look-alike).
   int refusal_streak_ = 0;
+  Eigen::Matrix3d correlated_T_m2_ = Eigen::Matrix3d::Zero();  ///< the last fix's shared error
   /// The INS position jumped: not valid until a fix has been taken since.
   bool ins_jump_pending_ = false;
   double ins_jump_t_s_ = -1e300;

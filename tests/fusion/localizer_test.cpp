@@ -508,8 +508,9 @@ TEST(Localizer, ALockoutEndsByReanchoringToAgreeingFixes) {
       EXPECT_FALSE(p.status & kStatusReanchored) << p.t_s;
     }
     // A valid pose is never off by more than its own std allows, once two fixes have been refused
-    // (before, nothing but the INS has seen the run: its velocity does not show it either).
-    if ((p.status & kStatusFusedValid) && p.t_s > 10.3) {
+    // (the second reaches fusion at 10.31 s; before, nothing but the INS has seen the run, and its
+    // velocity does not show it either).
+    if ((p.status & kStatusFusedValid) && p.t_s > 10.315) {
       EXPECT_LT(err, 0.05 + 3 * std::hypot(p.std_x_m, p.std_y_m, p.std_z_m)) << p.t_s;
     }
   }
