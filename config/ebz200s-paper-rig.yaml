@@ -119,8 +119,8 @@ fusion:
   accel_error_sigma_mps2: 0.0002  # driving noise of the acceleration error
   accel_bias_sigma_mps2: 0.0005   # initial std of the constant acceleration bias
   velocity_error_sigma_mps_per_sqrt_s: 0.001  # full mode: random walk of the INS velocity error
-  initial_position_sigma_m: 0.5   # initial position std
-  initial_velocity_sigma_mps: 0.05  # initial velocity std
+  initial_position_sigma_m: 0.3   # initial position std: the INS at start-up; also the first fix's gate
+  initial_velocity_sigma_mps: 0.01  # initial velocity std
   fix_sigma_m: 0.02               # fix std when perception gives no covariance (paper mode)
   fix_attitude_sigma_deg: 0.03    # INS attitude error; a fix moves by range x angle (added to R)
   fix_sigma_floor_m: 0.002        # added to every fix's std in R (extrinsics, timing)

@@ -13,8 +13,8 @@ struct FilterParams {
   double accel_error_sigma_mps2 = 2e-4;    ///< driving noise of the acceleration error
   double accel_bias_sigma_mps2 = 5e-4;     ///< initial std of the constant bias da0
   double velocity_error_sigma_mps_per_sqrt_s = 1e-3;  ///< full mode: random walk of the INS velocity error
-  double initial_position_sigma_m = 0.5;
-  double initial_velocity_sigma_mps = 0.05;
+  double initial_position_sigma_m = 0.3;   ///< the INS at start-up (aligned at a surveyed station, or carried over)
+  double initial_velocity_sigma_mps = 0.01;  ///< an aligned INS knows its velocity to millimetres a second
   double fix_sigma_m = 0.02;               ///< R of a fix when perception gives no covariance (paper mode)
   double fix_attitude_sigma_deg = 0.03;    ///< INS attitude error that moves a fix by range x angle
   double fix_sigma_floor_m = 0.002;        ///< added to perception's covariance (extrinsics, timing)
