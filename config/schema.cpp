@@ -135,9 +135,9 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("attitude_error_walk_deg_per_sqrt_s", f.attitude_error_walk_deg_per_sqrt_s, {0, 1, "deg/sqrt(s)", "full mode: random walk of the INS attitude error"});
   v.number("tilt_sigma_mps2", f.tilt_sigma_mps2, {0, 10, "m/s^2", "full mode: std of the 0.1 s mean specific force against the INS velocity change, for the tilt check (0: off)"});
   v.number("gate_chi2", f.gate_chi2, {0.1, 1e6, "", "innovation gate, chi-square 3 dof (11.34 = 99 %)"});
-  v.boolean("adaptive_noise", f.adaptive_noise, "full mode: scale the process noise by the innovations (the INS error level estimated online)");
-  v.number("noise_scale_min", f.noise_scale_min, {0.01, 1, "", "full mode: smallest process-noise variance scale"});
-  v.number("noise_scale_max", f.noise_scale_max, {1, 1e6, "", "full mode: largest process-noise variance scale"});
+  v.boolean("adaptive_noise", f.adaptive_noise, "full mode: scale the process noise and the fix covariance by the innovations (the error level estimated online)");
+  v.number("noise_scale_min", f.noise_scale_min, {0.01, 1, "", "full mode: smallest variance scale of process noise and fixes"});
+  v.number("noise_scale_max", f.noise_scale_max, {1, 1e6, "", "full mode: largest variance scale of process noise and fixes"});
   v.number("reanchor_after_s", f.reanchor_after_s, {0, 600, "s", "full mode: fixes refused this long that agree with each other re-anchor the filter (0: never)"});
   int_field(v, "reanchor_fixes", f.reanchor_fixes, {2, 16, "full mode: refused fixes that must agree before a re-anchor"});
   v.number("reanchor_max_m", f.reanchor_max_m, {0.01, 10, "m", "full mode: largest correction a re-anchor may make"});

@@ -26,7 +26,7 @@ struct FilterParams {
   double attitude_error_walk_deg_per_sqrt_s = 1e-4;  ///< full mode: its random walk (bias instability)
   double tilt_sigma_mps2 = 0.005;          ///< full mode: accelerometer tilt check, std of a 0.1 s window (0: off)
   double gate_chi2 = 11.34;                ///< 3 dof, 99 %
-  // Full mode: the INS error level estimated online (fusion/noise_adapter.hpp).
+  // Full mode: the error level of INS and fixes estimated online (fusion/noise_adapter.hpp).
   bool adaptive_noise = true;
   double noise_scale_min = 0.5;            ///< variance scale bounds of the process noise
   double noise_scale_max = 100.0;

@@ -492,8 +492,11 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   // stands or creeps): averaging more of them does not shrink it, so full mode adds it to the
   // fix's R and keeps it under the published std.
   if (params_.mode == FilterMode::kFull) {
-    correlated_T_m2_ = correlated_fraction(fix.t_s) * perception_covariance_T(fix, R_T_B);
-    R_T += correlated_T_m2_;
+    // The innovations' scale applies to the fix as much as to the INS: when they are persistently
+    // larger than predicted, every uncertainty is (the gain stays, the std becomes honest).
+    const double scale = noise_.scale();
+    correlated_T_m2_ = scale * correlated_fraction(fix.t_s) * perception_covariance_T(fix, R_T_B);
+    R_T = scale * R_T + correlated_T_m2_;
   }
   rec.std_m = R_T.diagonal().cwiseSqrt();
 

@@ -1,9 +1,10 @@
 #pragma once
-/// The INS error level estimated online from the fixes' innovations: the configured process noise
-/// is a prior, scaled up when the normalised innovations are persistently larger than their
-/// degrees of freedom say (the INS drifts faster than configured) and down, to a floor, when they
-/// are persistently smaller. Without it an INS five times worse than configured locks the filter
-/// out of its own fixes; with it the filter follows the INS it really has.
+/// The error level estimated online from the fixes' innovations: the configured process noise and
+/// fix covariance are a prior, scaled up when the normalised innovations are persistently larger
+/// than their degrees of freedom say (the INS drifts faster, or the fixes scatter more, than
+/// configured) and down, to a floor, when they are persistently smaller. Without it an INS five
+/// times worse than configured locks the filter out of its own fixes, and fixes worse than their
+/// covariance make a std that is too small; with it the std is what the innovations show.
 ///
 /// Covariance matching on an exponentially weighted mean of NIS / dof; each NIS is capped, so one
 /// look-alike or a burst of bad fixes moves the scale by a bounded step only.
@@ -46,8 +47,8 @@ class NoiseAdapter {
   static constexpr int kWarmUp = 20;
   static constexpr double kNisCapPerDof = 10.0;
   // The weighted mean of a consistent filter's NIS / dof wanders by about 0.15 around 1: the scale
-  // leaves the prior only on evidence far outside that, and relaxes back when it is gone.
-  static constexpr double kHigh = 1.8, kLow = 0.45, kBackToPrior = 1.2;
+  // leaves the prior only on evidence well outside that, and relaxes back when it is gone.
+  static constexpr double kHigh = 1.5, kLow = 0.45, kBackToPrior = 1.1;
   static constexpr double kMaxStep = 1.2;       ///< variance factor per fix at most
   static constexpr double kRelax = 0.99;        ///< per fix
   bool enabled_ = false;
