@@ -209,6 +209,13 @@ MotionPrior Localizer::prior() const {
   m.valid = true;
   m.located = any_fix_;
   m.target_T_m = targets_.position_T_m(targets_.active());
+  // Every surveyed target, active first (the stage predicts and gates around each in view).
+  for (size_t i = 0; i < targets_.size() && m.target_count < MotionPrior::kMaxTargets; ++i) {
+    const int k = i == 0 ? targets_.active() : static_cast<int>(i) - (static_cast<int>(i) <= targets_.active() ? 1 : 0);
+    m.targets_T_m[m.target_count] = targets_.position_T_m(k);
+    m.target_index[m.target_count] = k;
+    ++m.target_count;
+  }
   if (lidar_only_ && lidar_only_->t_s > last->t_s) {
     // The INS is silent: the LiDAR-only position, standing still as far as anyone knows.
     m.located = true;

@@ -25,6 +25,9 @@ constexpr double kMaxPriorLagS = 0.5;
 constexpr double kPredictionGateSigmas = 3.0;
 /// Before it, times the 3-D standard deviation of the INS-only estimate.
 constexpr double kAcquireGateStds = 2.0;
+/// A surveyed target other than the active one is tried when it lies within max_range_m plus this
+/// of the body origin (the units sit a few metres from it).
+constexpr double kInViewMargin_m = 4.0;
 
 }  // namespace
 
@@ -40,7 +43,8 @@ InsState MotionPrior::at(double t_s) const {
 }
 
 PerceptionStage::PerceptionStage(const config::Config& config)
-    : target_(config.target), params_(config.perception), tracker_(config.perception) {
+    : target_(config.target), params_(config.perception),
+      trackers_(MotionPrior::kMaxTargets, perception::TargetTracker(config.perception)) {
   units_.resize(config.lidar.units.size());
   for (const auto& u : config.lidar.units) {
     const auto& r = u.extrinsics.rotation_deg;
@@ -88,37 +92,72 @@ const perception::TargetFix* PerceptionStage::on_revolution(perception::Revoluti
   const double lag_s = t_frame - prior.state.t_s;
   const bool recent = prior.valid && lag_s <= kMaxPriorExtrapolationS && lag_s >= -kMaxPriorLagS;
   Eigen::Vector3d v_T = Eigen::Vector3d::Zero();
-  if (recent) {
-    const InsState est = prior.at(t_frame);
-    frame.R_T_B = est.q_T_B.toRotationMatrix();
-    v_T = est.v_T_mps;
-    perception::BodyMotion motion;
-    motion.velocity_B_mps = frame.R_T_B.transpose() * v_T;
-    motion.angular_rate_B_radps = prior.angular_rate_B_radps;
-    motion.trajectory = std::span<const perception::PoseSample>(prior.recent.data(), prior.recent_count);
-    frame.motion = motion;
+  if (!recent) {
+    ++counters_.frames_without_prior;
+    if (prior.valid) frame.R_T_B = prior.state.q_T_B.toRotationMatrix();
+    perception::extract_target(frame, target_, params_, workspace_, fix_);
+    return finish_frame(frame, v_T, 0);
+  }
+  const InsState est = prior.at(t_frame);
+  frame.R_T_B = est.q_T_B.toRotationMatrix();
+  v_T = est.v_T_mps;
+  perception::BodyMotion motion;
+  motion.velocity_B_mps = frame.R_T_B.transpose() * v_T;
+  motion.angular_rate_B_radps = prior.angular_rate_B_radps;
+  motion.trajectory = std::span<const perception::PoseSample>(prior.recent.data(), prior.recent_count);
+  frame.motion = motion;
+  // Before the first fix the INS alone predicts the target, as well as its start-up uncertainty
+  // allows (about the 99 % radius of three axes): a look-alike beyond it is not the target.
+  frame.prediction_gate_m =
+      params_.tracking_gate_m + (prior.located ? kPredictionGateSigmas : kAcquireGateStds) * prior.position_std_m;
+  // Each surveyed target in view is predicted and gated in turn, the active one first: after the
+  // active target is taken down the next one must be found where it hangs, not refused as being
+  // outside the active one's gate. The first target that gives a fix ends the frame; with none,
+  // the frame reports the active target's result.
+  const size_t count = prior.target_count > 0 ? std::min(prior.target_count, MotionPrior::kMaxTargets) : 1;
+  bool have_first = false;
+  for (size_t k = 0; k < count; ++k) {
+    const Eigen::Vector3d target_T = prior.target_count > 0 ? prior.targets_T_m[k] : prior.target_T_m;
+    const size_t track = prior.target_count > 0 ? tracker_slot(prior.target_index[k]) : 0;
+    const Eigen::Vector3d survey_c_B = frame.R_T_B.transpose() * (target_T - est.p_T_B_m);
+    // A target farther than the units reach cannot be in this frame.
+    if (k > 0 && survey_c_B.norm() > params_.max_range_m + kInViewMargin_m) continue;
     // Where the target should be. Once located, from the fused estimate and the survey: a track
     // born while the target was hidden may follow a look-alike, the survey does not. Before the
     // first fix, from the track (the INS alone may be tens of centimetres off), else the survey
     // (a look-alike such as a helmet near the machine is metres off).
-    if (use_tracker() && !prior.located) frame.predicted_c_B_m = tracker_.predict(t_frame, frame.R_T_B, v_T);
-    if (!frame.predicted_c_B_m) frame.predicted_c_B_m = frame.R_T_B.transpose() * (prior.target_T_m - est.p_T_B_m);
-    // Before the first fix the INS alone predicts the target, as well as its start-up uncertainty
-    // allows (about the 99 % radius of three axes): a look-alike beyond it is not the target.
-    frame.prediction_gate_m = params_.tracking_gate_m + (prior.located ? kPredictionGateSigmas : kAcquireGateStds) *
-                                                            prior.position_std_m;
-  } else {
-    ++counters_.frames_without_prior;
-    if (prior.valid) frame.R_T_B = prior.state.q_T_B.toRotationMatrix();
+    frame.predicted_c_B_m.reset();
+    if (use_tracker() && !prior.located) frame.predicted_c_B_m = trackers_[track].predict(t_frame, frame.R_T_B, v_T);
+    if (!frame.predicted_c_B_m) frame.predicted_c_B_m = survey_c_B;
+    perception::TargetFix& out = have_first ? other_fix_ : fix_;
+    perception::extract_target(frame, target_, params_, workspace_, out);
+    if (!have_first) {
+      have_first = true;
+      if (fix_.valid) return finish_frame(frame, v_T, track);
+      continue;
+    }
+    if (other_fix_.valid) {
+      std::swap(fix_, other_fix_);
+      return finish_frame(frame, v_T, track);
+    }
   }
-  perception::extract_target(frame, target_, params_, workspace_, fix_);
+  return finish_frame(frame, v_T, 0);
+}
+
+size_t PerceptionStage::tracker_slot(int target_index) const {
+  if (target_index < 0) return 0;
+  return std::min(static_cast<size_t>(target_index), trackers_.size() - 1);
+}
+
+const perception::TargetFix* PerceptionStage::finish_frame(const perception::TargetFrame& frame,
+                                                           const Eigen::Vector3d& v_T, size_t track) {
   if (!fix_.valid) {
     const size_t r = static_cast<size_t>(fix_.reason);
     if (r < counters_.no_fix_reason.size()) ++counters_.no_fix_reason[r];
     return nullptr;
   }
   ++counters_.fixes_found;
-  if (use_tracker() && !tracker_.update(fix_, frame.R_T_B, v_T)) {
+  if (use_tracker() && !trackers_[track].update(fix_, frame.R_T_B, v_T)) {
     ++counters_.fixes_inconsistent;
     return nullptr;
   }

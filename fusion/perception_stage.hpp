@@ -29,6 +29,12 @@ struct MotionPrior {
   Eigen::Vector3d angular_rate_B_radps = Eigen::Vector3d::Zero();
   double position_std_m = 1e9;  ///< 3-D standard deviation of state.p_T_B_m
   Eigen::Vector3d target_T_m = Eigen::Vector3d::Zero();  ///< the active target
+  /// Every surveyed target the fix chain knows (survey + anchor), active first: after a target is
+  /// taken down the next one must be predicted and gated too, or its fixes are refused.
+  static constexpr size_t kMaxTargets = 8;
+  std::array<Eigen::Vector3d, kMaxTargets> targets_T_m{};
+  std::array<int, kMaxTargets> target_index{};  ///< survey index of each entry (trackers are per target)
+  size_t target_count = 0;                      ///< 0: only target_T_m is known
   /// The navigation solution's recent poses, oldest first, for de-skewing each point at its own
   /// time. Positions are integrated from the reported velocity (the reported position is rounded
   /// to about a centimetre; its velocity to a millimetre per second), relative to the newest.
@@ -66,6 +72,10 @@ class PerceptionStage {
     perception::Revolution revolution;
     bool fresh = false;
   };
+  /// Counts the frame's result and passes a valid fix through the track of target slot `track`.
+  const perception::TargetFix* finish_frame(const perception::TargetFrame& frame, const Eigen::Vector3d& v_T,
+                                            size_t track);
+  size_t tracker_slot(int target_index) const;
   bool use_tracker() const {
     return params_.mode == perception::PerceptionMode::kRefined && params_.tracking;
   }
@@ -77,7 +87,9 @@ class PerceptionStage {
   std::vector<perception::UnitScan> scans_;
   perception::ExtractionWorkspace workspace_;
   perception::TargetFix fix_;
-  perception::TargetTracker tracker_;
+  perception::TargetFix other_fix_;  ///< a further target's attempt, swapped into fix_ when it gives one
+  /// One track per surveyed target (index kMaxTargets-1 and beyond share the last).
+  std::vector<perception::TargetTracker> trackers_;
   double last_trigger_s_ = -1e300;
   double last_unit0_s_ = -1e300;
   PerceptionCounters counters_;
