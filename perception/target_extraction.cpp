@@ -93,6 +93,14 @@ constexpr double kExpectedRingInset_m = 0.05;
 // ring arc near it may reach two diameters further, the isolation shell and the harvest look past
 // the surface, and the body turns a far point by centimetres over a revolution.
 constexpr double kTrackingBallMargin_m = 0.3;
+// The fitted centre prefers solutions at least this fraction of the radius behind a cap's
+// centroid; a centre this many sigmas in front of it is a concave surface.
+constexpr double kConvexDepthFraction = 0.3;
+constexpr double kConvexSigmas = 3.0;
+// The ring DBSCAN radius is at least this many of the range-noise difference of two neighbours.
+constexpr double kRingEpsNoiseSigmas = 2.5;
+// A ring arc's curvature is measurable when the sagitta to tell apart exceeds this many of its noise.
+constexpr double kSagittaNoiseSigmas = 2.0;
 
 struct Candidate {
   bool ok = false;
@@ -277,10 +285,13 @@ struct Extractor {
     }
 
     const Eigen::Vector3d origin_B = scan.T_B_L.translation();
+    // Neighbours along a ring differ in range by sqrt(2) sigma: with 3 cm of range noise a fixed
+    // 8 cm radius splits a far target's arc into pieces too short to keep.
+    const double ring_eps_m = std::max(p.ring_eps_m, kRingEpsNoiseSigmas * std::sqrt(2.0) * p.range_noise_m);
     for (size_t ring = 0; ring < w.rings_.size(); ++ring) {
       const auto& rp = w.rings_[ring];
       if (static_cast<int>(rp.size()) < p.ring_min_points) continue;
-      const int k = dbscan_ring(rp, p.ring_eps_m, p.ring_min_points, w.labels_, w.stack_, w.reach_);
+      const int k = dbscan_ring(rp, ring_eps_m, p.ring_min_points, w.labels_, w.stack_, w.reach_);
       group_by_label(w.labels_, k, w.offsets_, w.members_);
       for (int c = 0; c < k; ++c) {
         w.arc_points_.clear();
@@ -303,8 +314,18 @@ struct Extractor {
           w.arc_plane_.emplace_back(u, d.dot(plane.v));
         }
         const CircleFit2 circle = fit_circle_algebraic(w.arc_plane_);
-        if (!circle.ok || circle.radius_m > p.ring_max_circle_radius_m || circle.radius_m < p.ring_min_circle_radius_m)
-          continue;
+        if (!circle.ok) continue;
+        if (circle.radius_m > p.ring_max_circle_radius_m || circle.radius_m < p.ring_min_circle_radius_m) {
+          // Near the prediction a short arc is kept when its curvature cannot be measured: the
+          // sagitta of a circle of ring_max_circle_radius_m over the arc's chord is below the
+          // noise of the arc's sagitta (a far target's ring of a few points). Walls, ducts and
+          // cables give long arcs, refused by the extent test below.
+          const double half_chord_m = 0.5 * (u_max - u_min);
+          const double r_max = p.ring_max_circle_radius_m;
+          const double sagitta_m = half_chord_m < r_max ? r_max - std::sqrt(r_max * r_max - half_chord_m * half_chord_m) : r_max;
+          const double sagitta_noise_m = kSagittaNoiseSigmas * p.range_noise_m / std::sqrt(static_cast<double>(w.arc_points_.size()));
+          if (!(refined && ball && sagitta_m < sagitta_noise_m)) continue;
+        }
         if (refined && u_max - u_min > 2.0 * tm.radius_m + kArcExtentMargin_m) continue;
         ExtractionWorkspace::Arc arc;
         arc.begin = static_cast<uint32_t>(w.cand_p_.size());
@@ -446,8 +467,11 @@ struct Extractor {
     return cand;
   }
 
-  /// The fixed-radius fit of the points in `idx` from the better of two initialisers: the algebraic
-  /// centre (when it is a plausible sphere) and the cap's centroid pushed back along the view.
+  /// The fixed-radius fit of the points in `idx` from the better of several initialisers: the
+  /// algebraic centre (when it is a plausible sphere) and the cap's centroid pushed back along the
+  /// view. A shallow cap of two noisy rings fits its mirror image, a centre in front of the points,
+  /// about as well as the true one; the units see the near side of a sphere, so a solution behind
+  /// the cap is preferred whenever one converges (the concave-cap test would refuse the mirror).
   GeometricFit fixed_fit(const std::vector<uint32_t>& idx) {
     gather(idx);
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), origin = Eigen::Vector3d::Zero();
@@ -458,12 +482,23 @@ struct Extractor {
     centroid /= static_cast<double>(w.fit_p_.size());
     origin /= static_cast<double>(w.fit_p_.size());
     const Eigen::Vector3d view = (centroid - origin).normalized();
-    GeometricFit best = fit_sphere_fixed_radius(w.fit_p_, {}, centroid + 0.7 * tm.radius_m * view, tm.radius_m);
+    GeometricFit best;
+    bool best_behind = false;
+    auto consider = [&](const GeometricFit& g) {
+      if (!g.ok) return;
+      const bool behind = (g.centre_m - centroid).dot(view) > kConvexDepthFraction * tm.radius_m;
+      if (!best.ok || (behind && !best_behind) ||
+          (behind == best_behind && g.rms_residual_m < best.rms_residual_m)) {
+        best = g;
+        best_behind = behind;
+      }
+    };
+    consider(fit_sphere_fixed_radius(w.fit_p_, {}, centroid + 0.7 * tm.radius_m * view, tm.radius_m));
     const SphereFit alg = fit_sphere_algebraic(w.fit_p_);
-    if (alg.ok && std::abs(alg.radius_m - tm.radius_m) < tm.radius_m && (alg.centre_m - centroid).dot(view) > 0) {
-      const GeometricFit g = fit_sphere_fixed_radius(w.fit_p_, {}, alg.centre_m, tm.radius_m);
-      if (g.ok && (!best.ok || g.rms_residual_m < best.rms_residual_m)) best = g;
-    }
+    if (alg.ok && std::abs(alg.radius_m - tm.radius_m) < tm.radius_m && (alg.centre_m - centroid).dot(view) > 0)
+      consider(fit_sphere_fixed_radius(w.fit_p_, {}, alg.centre_m, tm.radius_m));
+    // Undamped Gauss-Newton can step through a flat cap: start once more from a full radius behind it.
+    if (!best_behind) consider(fit_sphere_fixed_radius(w.fit_p_, {}, centroid + tm.radius_m * view, tm.radius_m));
     return best;
   }
 
@@ -482,17 +517,25 @@ struct Extractor {
     return chi2 / std::max(1.0, static_cast<double>(w.fit_p_.size()) - 3.0);
   }
 
-  /// The centre must lie behind the points as seen from the units (a convex cap faces them).
-  bool faces_units(const Eigen::Vector3d& c, const std::vector<uint32_t>& idx) const {
+  /// The centre must not lie in front of the points as seen from the units (a convex cap faces
+  /// them; a concave surface such as a corner or the inside of a duct fits a centre in front). The
+  /// depth of the centre behind the cap's centroid is about 0.8 sqrt(R^2 - h^2) for a ring crossing
+  /// at height h, so two rings straddling the outline of a far target put it near zero: only a
+  /// centre in front by more than the noise of that depth (the fit's along the view and the
+  /// centroid's) marks a concave cap.
+  bool faces_units(const GeometricFit& fit, const std::vector<uint32_t>& idx) const {
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), origin = Eigen::Vector3d::Zero();
     for (uint32_t i : idx) {
       centroid += w.cand_p_[i];
       origin += w.cand_origin_[i];
     }
-    centroid /= static_cast<double>(idx.size());
-    origin /= static_cast<double>(idx.size());
+    const double n = static_cast<double>(idx.size());
+    centroid /= n;
+    origin /= n;
     const Eigen::Vector3d view = (centroid - origin).normalized();
-    return (c - centroid).dot(view) > 0.3 * tm.radius_m;
+    const double s2 = p.range_noise_m * p.range_noise_m;
+    const double var_depth_m2 = s2 * view.dot(fit.normal_inverse.topLeftCorner<3, 3>() * view) + s2 / n;
+    return (fit.centre_m - centroid).dot(view) > -kConvexSigmas * std::sqrt(std::max(0.0, var_depth_m2));
   }
 
   Candidate evaluate_refined(const std::vector<uint32_t>& cluster) {
@@ -550,7 +593,7 @@ struct Extractor {
       reject(NoFixReason::kLookAlike, "residuals larger than the range noise explains");
       return cand;
     }
-    if (!faces_units(fit.centre_m, w.inliers_)) {
+    if (!faces_units(fit, w.inliers_)) {
       reject(NoFixReason::kLookAlike, "concave cap: the centre is in front of the points");
       return cand;
     }

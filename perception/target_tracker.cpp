@@ -1,5 +1,8 @@
 #include "perception/target_tracker.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include <Eigen/Cholesky>
 
 namespace rhpos::perception {
@@ -13,6 +16,9 @@ constexpr double kAcquireAgreement_m = 0.10;
 constexpr double kConsistencyChi2 = 16.27;
 // What the track itself may be off by beyond the previous fix's covariance (motion over a frame).
 constexpr double kTrackSigma_m = 0.02;
+// The body's motion between fixes is taken from the estimated velocity; its error grows the
+// allowance with the time since the track's fix (a turn or a drive between stations).
+constexpr double kTrackVelocitySigma_mps = 0.05;
 }  // namespace
 
 std::optional<Eigen::Vector3d> TargetTracker::predict(double t_s, const Eigen::Matrix3d& R_T_B,
@@ -40,14 +46,35 @@ bool TargetTracker::update(TargetFix& fix, const Eigen::Matrix3d& R_T_B, const E
       fix.detail = "fix outside the tracking gate around the track";
       return false;
     }
-    const Eigen::Matrix3d S = cov_T + cov_T_ + kTrackSigma_m * kTrackSigma_m * Eigen::Matrix3d::Identity();
+    const double dt_s = std::abs(fix.t_s - t_);
+    const double allow_m2 = kTrackSigma_m * kTrackSigma_m + kTrackVelocitySigma_mps * kTrackVelocitySigma_mps * dt_s * dt_s;
+    const Eigen::Matrix3d S = cov_T + cov_T_ + allow_m2 * Eigen::Matrix3d::Identity();
     const Eigen::Vector3d d = c_T - expected;
     if (S.allFinite() && d.dot(S.ldlt().solve(d)) > kConsistencyChi2) {
+      // The track may itself rest on a bad fix (a two-ring cap centimetres off that was let in):
+      // refused fixes that agree with each other, after the motion between them, for
+      // track_acquire_frames in a row take the track over, as a new track would be acquired.
+      const Eigen::Vector3d refused_expected = refused_c_T_ - velocity_T_mps * (fix.t_s - refused_t_);
+      if (refused_ > 0 && (c_T - refused_expected).norm() <= kAcquireAgreement_m &&
+          fix.t_s - refused_t_ <= params_.track_lost_s)
+        ++refused_;
+      else
+        refused_ = 1;
+      refused_c_T_ = c_T;
+      refused_t_ = fix.t_s;
+      if (refused_ >= std::max(2, params_.track_acquire_frames)) {
+        refused_ = 0;
+        c_T_ = c_T;
+        cov_T_ = cov_T;
+        t_ = fix.t_s;
+        return true;
+      }
       fix.valid = false;
       fix.reason = NoFixReason::kInconsistent;
       fix.detail = "fix farther from the track than its precision allows";
       return false;
     }
+    refused_ = 0;
     c_T_ = c_T;
     cov_T_ = cov_T;
     t_ = fix.t_s;

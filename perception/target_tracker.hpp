@@ -40,6 +40,9 @@ class TargetTracker {
   Eigen::Matrix3d cov_T_ = Eigen::Matrix3d::Zero(); ///< its covariance (the fix's, in T)
   double t_ = 0;
   int consistent_ = 0;  ///< consecutive consistent fixes of a tentative track
+  int refused_ = 0;     ///< consecutive mutually agreeing fixes the confirmed track refused
+  Eigen::Vector3d refused_c_T_ = Eigen::Vector3d::Zero();  ///< the last of them, R_T_B c_B
+  double refused_t_ = 0;
 };
 
 }  // namespace rhpos::perception
