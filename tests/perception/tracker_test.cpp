@@ -77,5 +77,46 @@ TEST(Tracker, DropsAStaleTrackAndReacquires) {
   EXPECT_TRUE(tr.update(d, R));
 }
 
+TEST(Tracker, AllowsForTheMotionBetweenFixesAfterADrive) {
+  TargetParams p;
+  TargetTracker tr(p);
+  const Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  const Eigen::Matrix3d tight = 1e-6 * Eigen::Matrix3d::Identity();  // 1 mm fixes
+  TargetFix a = fix_at({0, -6, 0.5}, 0.0), b = fix_at({0, -6, 0.5}, 0.1);
+  a.cov_B_m2 = b.cov_B_m2 = tight;
+  tr.update(a, R);
+  ASSERT_TRUE(tr.update(b, R));
+  // 0.9 s later, after a drive at 0.2 m/s whose estimated velocity was 5 cm/s off: 4.5 cm of
+  // unexplained motion is within what the velocity error allows over that time.
+  TargetFix c = fix_at({0, -6.0 - 0.18 - 0.045, 0.5}, 1.0);
+  c.cov_B_m2 = tight;
+  EXPECT_TRUE(tr.update(c, R, Eigen::Vector3d(0, 0.2, 0)));
+}
+
+TEST(Tracker, RefusedFixesThatAgreeTakeTheTrackOverFromABadFix) {
+  TargetParams p;
+  p.track_acquire_frames = 2;
+  TargetTracker tr(p);
+  const Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  const Eigen::Matrix3d tight = 1e-6 * Eigen::Matrix3d::Identity();
+  // The track was born on two-ring caps 12 cm off in z, with a covariance they do not deserve.
+  TargetFix a = fix_at({0, -6, 0.62}, 0.0), b = fix_at({0, -6, 0.62}, 0.1);
+  a.cov_B_m2 = b.cov_B_m2 = tight;
+  tr.update(a, R);
+  ASSERT_TRUE(tr.update(b, R));
+  // ... the good fixes after it disagree with it; the first is refused, the second agrees with
+  // the first and the track follows them from then on.
+  TargetFix g1 = fix_at({0, -6, 0.5}, 0.3), g2 = fix_at({0.005, -6, 0.5}, 0.4), g3 = fix_at({0, -6, 0.5}, 0.5);
+  g1.cov_B_m2 = g2.cov_B_m2 = g3.cov_B_m2 = tight;
+  EXPECT_FALSE(tr.update(g1, R));
+  EXPECT_TRUE(tr.update(g2, R));
+  EXPECT_TRUE(tr.update(g3, R));
+  // One look-alike frame never takes the track: it is refused and the next good fix is accepted.
+  TargetFix odd = fix_at({0, -6, 0.7}, 0.6), g4 = fix_at({0, -6, 0.5}, 0.7);
+  odd.cov_B_m2 = g4.cov_B_m2 = tight;
+  EXPECT_FALSE(tr.update(odd, R));
+  EXPECT_TRUE(tr.update(g4, R));
+}
+
 }  // namespace
 }  // namespace rhpos::perception
