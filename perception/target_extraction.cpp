@@ -81,6 +81,9 @@ constexpr double kMinIncidenceCos2Fit = 0.067;
 // The wire rises from the top of the sphere; its returns are not clutter.
 constexpr double kWireColumn_m = 0.08;
 constexpr double kOutlierSigmas = 3.0;
+// Fixes on this few scan lines have their vertical variance widened by this factor (finish()).
+constexpr int kFewRings = 2;
+constexpr double kFewRingsVerticalVarianceFactor = 4.0;
 // The trajectory is extrapolated this far past its ends (the newest INS sample may be a few
 // milliseconds older than the revolution's last firing).
 constexpr double kTrajectorySlack_s = 0.03;
@@ -803,6 +806,15 @@ struct Extractor {
     for (size_t u = 0; u < kMaxUnits; ++u) {
       out.units[u].rings = std::popcount(mask[u]);
       out.rings_total += out.units[u].rings;
+    }
+    // Two scan lines on a cap fix the centre across them well, but along the vertical only through
+    // the lines' small chord differences, where the linearised covariance is optimistic: over the
+    // sweep of random worlds the vertical error of such fixes is about twice its Gauss-Newton std
+    // (three or more lines: about one). Refined mode widens that direction accordingly.
+    if (refined && out.rings_total <= kFewRings && out.cov_B_m2.allFinite()) {
+      const Eigen::Vector3d up_B = f.R_T_B.row(2).transpose();
+      const double var_up = up_B.dot(out.cov_B_m2 * up_B);
+      out.cov_B_m2 += (kFewRingsVerticalVarianceFactor - 1.0) * var_up * up_B * up_B.transpose();
     }
   }
 
