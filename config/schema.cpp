@@ -143,6 +143,7 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("reanchor_max_m", f.reanchor_max_m, {0.01, 10, "m", "full mode: largest correction a re-anchor may make"});
   v.number("reanchor_flag_s", f.reanchor_flag_s, {0, 600, "s", "the pose carries the re-anchored bit this long after one"});
   v.number("history_s", f.history_s, {0.05, 10, "s", "history kept for delayed fixes"});
+  v.number("valid_max_std_m", f.valid_max_std_m, {0, 100, "m", "the pose is fused valid only while the std of every axis is at most this: the accuracy the cutting controller acts on (0: no limit)"});
   v.number("fix_timeout_s", f.fix_timeout_s, {0.05, 600, "s", "no fix this long: dead reckoning"});
   v.number("ins_timeout_s", f.ins_timeout_s, {0.01, 60, "s", "no INS sample this long: INS lost"});
   v.number("gyro_noise_dps_per_sqrt_hz", f.gyro_noise_dps_per_sqrt_hz, {0, 10, "deg/s/sqrt(Hz)", "strapdown gyro white noise"});

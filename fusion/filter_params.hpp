@@ -37,6 +37,7 @@ struct FilterParams {
   double reanchor_flag_s = 5.0;            ///< the pose is flagged re-anchored this long after
   double history_s = 1.0;                  ///< INS samples and filter states kept for delayed fixes
   double fix_timeout_s = 1.0;              ///< no fix for this long: dead reckoning
+  double valid_max_std_m = 0.05;           ///< fused valid only while every axis's std is at most this (0: no limit)
   double ins_timeout_s = 0.5;              ///< no INS sample for this long: INS lost
   // Strapdown mode (raw IMU).
   double gyro_noise_dps_per_sqrt_hz = 0.001;

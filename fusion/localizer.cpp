@@ -133,6 +133,11 @@ FusedPose Localizer::make_pose(double t_s, const Eigen::Vector3d& p_T_B, const E
   p.std_y_m = std_m.y();
   p.std_z_m = std_m.z();
   p.status = status_bits(t_s);
+  // Valid promises the accuracy the controller cuts by: a pose whose std exceeds it is published,
+  // honestly, as degraded.
+  const double limit = params_.valid_max_std_m;
+  if (limit > 0 && (p.status & kStatusFusedValid) && !(std_m.maxCoeff() <= limit))
+    p.status = (p.status & ~kStatusFusedValid) | kStatusDegraded;
   p.target_id = targets_.active_id();
   p.fix_age_s = any_fix_ ? t_s - last_fix_applied_s_ : -1;
   p.sequence = sequence_;

@@ -122,13 +122,12 @@ const perception::TargetFix* PerceptionStage::on_revolution(perception::Revoluti
     const Eigen::Vector3d survey_c_B = frame.R_T_B.transpose() * (target_T - est.p_T_B_m);
     // A target farther than the units reach cannot be in this frame.
     if (k > 0 && survey_c_B.norm() > params_.max_range_m + kInViewMargin_m) continue;
-    // Where the target should be. Once located, from the fused estimate and the survey: a track
-    // born while the target was hidden may follow a look-alike, the survey does not. Before the
-    // first fix, from the track (the INS alone may be tens of centimetres off), else the survey
-    // (a look-alike such as a helmet near the machine is metres off).
-    frame.predicted_c_B_m.reset();
-    if (use_tracker() && !prior.located) frame.predicted_c_B_m = trackers_[track].predict(t_frame, frame.R_T_B, v_T);
-    if (!frame.predicted_c_B_m) frame.predicted_c_B_m = survey_c_B;
+    // Where the target should be: from the estimate and the survey, before the first fix too. A
+    // track may be born on a look-alike (the target hidden, or seen by one unit only); predicting
+    // from it kept perception on the look-alike that fusion refused, frame after frame, while the
+    // target was in view. The survey is off by the INS's error only, which the tracking pass and
+    // the gate allow for, and the candidate nearest to it wins.
+    frame.predicted_c_B_m = survey_c_B;
     perception::TargetFix& out = have_first ? other_fix_ : fix_;
     perception::extract_target(frame, target_, params_, workspace_, out);
     if (!have_first) {

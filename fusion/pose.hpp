@@ -7,7 +7,7 @@ namespace rhpos::fusion {
 
 /// Status bits of a published pose (Modbus status word, CAN status signal, replay status column).
 enum PoseStatusBits : uint32_t {
-  kStatusFusedValid = 1u << 0,     ///< position is fused LiDAR+INS and within its timeouts
+  kStatusFusedValid = 1u << 0,     ///< fused LiDAR+INS, within timeouts, undisputed, std within the limit
   kStatusLidarFixFresh = 1u << 1,  ///< a LiDAR fix was applied within the fix timeout
   kStatusInsOk = 1u << 2,          ///< INS samples arrive at the expected rate in a usable mode
   kStatusDegraded = 1u << 3,       ///< something is missing (a unit, the INS, fixes); see the others

@@ -811,10 +811,15 @@ struct Extractor {
     // the lines' small chord differences, where the linearised covariance is optimistic: over the
     // sweep of random worlds the vertical error of such fixes is about twice its Gauss-Newton std
     // (three or more lines: about one). Refined mode widens that direction accordingly.
+    // Two lines also fit a centre on the other side of them nearly as well (the chords match a
+    // centre above the lines or below them): at 12 m a fix 10-14 cm off with a 2 cm std was
+    // seen, so the vertical std of such a fix is at least half the radius.
     if (refined && out.rings_total <= kFewRings && out.cov_B_m2.allFinite()) {
       const Eigen::Vector3d up_B = f.R_T_B.row(2).transpose();
       const double var_up = up_B.dot(out.cov_B_m2 * up_B);
-      out.cov_B_m2 += (kFewRingsVerticalVarianceFactor - 1.0) * var_up * up_B * up_B.transpose();
+      const double half_radius = 0.5 * tm.radius_m;
+      const double wanted = std::max(kFewRingsVerticalVarianceFactor * var_up, half_radius * half_radius);
+      out.cov_B_m2 += (wanted - var_up) * up_B * up_B.transpose();
     }
   }
 
