@@ -84,6 +84,7 @@ constexpr double kOutlierSigmas = 3.0;
 // Fixes on this few scan lines have their vertical variance widened by this factor (finish()).
 constexpr int kFewRings = 2;
 constexpr double kFewRingsVerticalVarianceFactor = 4.0;
+constexpr double kFewRingsMinVerticalStdPerRadius = 0.25;
 // The trajectory is extrapolated this far past its ends (the newest INS sample may be a few
 // milliseconds older than the revolution's last firing).
 constexpr double kTrajectorySlack_s = 0.03;
@@ -813,11 +814,12 @@ struct Extractor {
     // (three or more lines: about one). Refined mode widens that direction accordingly.
     // Two lines also fit a centre on the other side of them nearly as well (the chords match a
     // centre above the lines or below them): at 12 m a fix 10-14 cm off with a 2 cm std was
-    // seen, so the vertical std of such a fix is at least half the radius.
+    // seen, so the vertical std of such a fix is at least a quarter of the radius (half the radius
+    // made the S-curve's pose invalid a quarter of the time for fixes that were right).
     if (refined && out.rings_total <= kFewRings && out.cov_B_m2.allFinite()) {
       const Eigen::Vector3d up_B = f.R_T_B.row(2).transpose();
       const double var_up = up_B.dot(out.cov_B_m2 * up_B);
-      const double half_radius = 0.5 * tm.radius_m;
+      const double half_radius = kFewRingsMinVerticalStdPerRadius * tm.radius_m;
       const double wanted = std::max(kFewRingsVerticalVarianceFactor * var_up, half_radius * half_radius);
       out.cov_B_m2 += (wanted - var_up) * up_B * up_B.transpose();
     }
