@@ -31,25 +31,7 @@ int run(const std::vector<std::string>& argv) {
   replay::ReplayOptions o;
   o.run_dir = args.positional[0];
   o.out_dir = args.get("out");
-  if (args.has("mode")) {
-    const std::string m = args.get("mode");
-    if (m == "paper") o.mode = fusion::FilterMode::kPaper;
-    else if (m == "full") o.mode = fusion::FilterMode::kFull;
-    else if (m == "strapdown") o.mode = fusion::FilterMode::kStrapdown;
-    else {
-      std::fprintf(stderr, "rhpos replay: --mode '%s' unknown, expected paper, full or strapdown\n", m.c_str());
-      return tool::kExitUsage;
-    }
-  }
-  if (args.has("perception")) {
-    const std::string m = args.get("perception");
-    if (m == "paper") o.perception = perception::PerceptionMode::kPaper;
-    else if (m == "refined") o.perception = perception::PerceptionMode::kRefined;
-    else {
-      std::fprintf(stderr, "rhpos replay: --perception '%s' unknown, expected paper or refined\n", m.c_str());
-      return tool::kExitUsage;
-    }
-  }
+  if (!tool::parse_pipeline_modes(args, "replay", o.mode, o.perception)) return tool::kExitUsage;
   replay::ReplaySummary s;
   std::string error;
   if (!replay::run_replay(o, s, error)) {

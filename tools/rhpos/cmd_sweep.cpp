@@ -57,25 +57,7 @@ int run(const std::vector<std::string>& argv) {
                  args.get("first-seed").c_str());
     return tool::kExitUserError;
   }
-  if (args.has("mode")) {
-    const std::string m = args.get("mode");
-    if (m == "paper") o.mode = fusion::FilterMode::kPaper;
-    else if (m == "full") o.mode = fusion::FilterMode::kFull;
-    else if (m == "strapdown") o.mode = fusion::FilterMode::kStrapdown;
-    else {
-      std::fprintf(stderr, "rhpos sweep: --mode '%s' unknown, expected paper, full or strapdown\n", m.c_str());
-      return tool::kExitUsage;
-    }
-  }
-  if (args.has("perception")) {
-    const std::string m = args.get("perception");
-    if (m == "paper") o.perception = perception::PerceptionMode::kPaper;
-    else if (m == "refined") o.perception = perception::PerceptionMode::kRefined;
-    else {
-      std::fprintf(stderr, "rhpos sweep: --perception '%s' unknown, expected paper or refined\n", m.c_str());
-      return tool::kExitUsage;
-    }
-  }
+  if (!tool::parse_pipeline_modes(args, "sweep", o.mode, o.perception)) return tool::kExitUsage;
   o.progress = [](const std::string& line) {
     std::fprintf(stderr, "rhpos sweep: %s\n", line.c_str());
     std::fflush(stderr);

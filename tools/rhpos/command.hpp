@@ -1,8 +1,12 @@
 #pragma once
 /// Subcommands of the rhpos tool register themselves here, one file each (cmd_*.cpp).
 
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "fusion/filter_params.hpp"
+#include "perception/target_params.hpp"
 
 namespace rhpos::tool {
 
@@ -37,5 +41,11 @@ struct Args {
   /// The names given that are not in `known`: callers reject them as usage errors.
   std::vector<std::string> unknown(const std::vector<std::string>& known) const;
 };
+
+/// --mode (paper, full, strapdown) and --perception (paper, refined) of the commands that run the
+/// pipeline, into `mode` and `perception` when given; false with the message printed (as `command`)
+/// for an unknown value, which is a usage error.
+bool parse_pipeline_modes(const Args& args, const char* command, std::optional<fusion::FilterMode>& mode,
+                          std::optional<perception::PerceptionMode>& perception_mode);
 
 }  // namespace rhpos::tool

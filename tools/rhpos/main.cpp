@@ -39,6 +39,30 @@ Args Args::parse(const std::vector<std::string>& args, const std::vector<std::st
   return out;
 }
 
+bool parse_pipeline_modes(const Args& args, const char* command, std::optional<fusion::FilterMode>& mode,
+                          std::optional<perception::PerceptionMode>& perception_mode) {
+  if (args.has("mode")) {
+    const std::string m = args.get("mode");
+    if (m == "paper") mode = fusion::FilterMode::kPaper;
+    else if (m == "full") mode = fusion::FilterMode::kFull;
+    else if (m == "strapdown") mode = fusion::FilterMode::kStrapdown;
+    else {
+      std::fprintf(stderr, "rhpos %s: --mode '%s' unknown, expected paper, full or strapdown\n", command, m.c_str());
+      return false;
+    }
+  }
+  if (args.has("perception")) {
+    const std::string m = args.get("perception");
+    if (m == "paper") perception_mode = perception::PerceptionMode::kPaper;
+    else if (m == "refined") perception_mode = perception::PerceptionMode::kRefined;
+    else {
+      std::fprintf(stderr, "rhpos %s: --perception '%s' unknown, expected paper or refined\n", command, m.c_str());
+      return false;
+    }
+  }
+  return true;
+}
+
 bool Args::has(const std::string& name) const {
   return std::any_of(options.begin(), options.end(), [&](const auto& o) { return o.first == name; });
 }
