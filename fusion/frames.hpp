@@ -1,5 +1,5 @@
 #pragma once
-/// Frames and geodesy exactly as shared/design/frames.md defines them.
+/// Frames and geodesy exactly as docs/frames.md defines them.
 /// `T_a_b` maps coordinates in frame b to frame a: p_a = T_a_b * p_b. `R_a_b` is its rotation.
 /// Frames: L LiDAR unit, B body, I INS, N navigation (ENU at the tunnel origin), E ECEF, T tunnel.
 

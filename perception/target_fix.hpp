@@ -1,7 +1,7 @@
 #pragma once
 /// Input and output of sphere-target extraction: a frame (the latest revolution of each unit, the
 /// extrinsics, the attitude, optionally the motion and a predicted centre) gives a TargetFix.
-/// Frames as shared/design/frames.md: T_B_L maps unit coordinates to the body, R_T_B body to tunnel.
+/// Frames as docs/frames.md: T_B_L maps unit coordinates to the body, R_T_B body to tunnel.
 
 #include <array>
 #include <cstdint>
