@@ -185,9 +185,9 @@ void fill_recent_poses(const InsTrack& track, MotionPrior& m) {
   if (n < 2) return;
   const double t_last = track[n - 1].t_s;
   size_t first = n - 1;
-  bool moving_velocity = false;
+  bool has_velocity = false;
   while (first > 0 && t_last - track[first - 1].t_s <= kRecentPosesSpanS) --first;
-  for (size_t i = first; i < n; ++i) moving_velocity = moving_velocity || track[i].v_T_mps.squaredNorm() > 0;
+  for (size_t i = first; i < n; ++i) has_velocity = has_velocity || track[i].v_T_mps.squaredNorm() > 0;
   const size_t count = n - first;
   const size_t stride = (count + MotionPrior::kRecentPoses - 1) / MotionPrior::kRecentPoses;
   // Walk back from the newest, integrating the velocity (trapezoid) between kept samples.
@@ -198,7 +198,7 @@ void fill_recent_poses(const InsTrack& track, MotionPrior& m) {
     const InsState& s = track[i];
     perception::PoseSample& o = back[k++];
     o.t_s = s.t_s;
-    for (int a = 0; a < 3; ++a) o.p_T_m[a] = moving_velocity ? p[a] : s.p_T_B_m[a];
+    for (int a = 0; a < 3; ++a) o.p_T_m[a] = has_velocity ? p[a] : s.p_T_B_m[a];
     o.q_T_B_wxyz[0] = s.q_T_B.w();
     o.q_T_B_wxyz[1] = s.q_T_B.x();
     o.q_T_B_wxyz[2] = s.q_T_B.y();
@@ -562,12 +562,10 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
       break;
     }
   }
+  if (!accepted && rec.outcome == FixOutcome::kRejectedGate) ++refusal_streak_;
   if (accepted) {
     refusal_streak_ = 0;
     if (fix.t_s > ins_jump_t_s_) ins_jump_pending_ = false;  // a fix from after the jump
-  }
-  if (!accepted && rec.outcome == FixOutcome::kRejectedGate) ++refusal_streak_;
-  if (accepted) {
     ++counters_.fixes_accepted;
     any_fix_ = true;
     last_fix_applied_s_ = std::max(last_fix_applied_s_, fix.t_s);
@@ -612,9 +610,7 @@ bool Localizer::try_reanchor(double t_fix_s, const Eigen::Vector3d& z, const Eig
   if (!(params_.reanchor_after_s > 0)) return false;
   RefusedFix f;
   f.t_s = t_fix_s;
-  f.z_m = z;
   f.R_m2 = R;
-  f.los_T_m = los;
   // The innovation against the estimate at the fix's own time: the INS's own motion and the
   // modelled drift between the refused fixes are taken out, what is left is the estimate's error.
   f.innovation_m = z - InsErrorEskf::fix_jacobian(los) * full_.at(t_fix_s).x();

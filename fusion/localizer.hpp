@@ -163,9 +163,7 @@ class Localizer {
   struct RefusedFix {
     double t_s = 0;
     Eigen::Vector3d innovation_m = Eigen::Vector3d::Zero();  ///< against the estimate at its time
-    Eigen::Vector3d z_m = Eigen::Vector3d::Zero();
     Eigen::Matrix3d R_m2 = Eigen::Matrix3d::Identity();
-    Eigen::Vector3d los_T_m = Eigen::Vector3d::Zero();
   };
   std::array<RefusedFix, 16> refused_{};
   size_t refused_count_ = 0;
