@@ -95,8 +95,13 @@ INSTANTIATE_TEST_SUITE_P(
 TEST(Config, BothErrorsOfOneFileAreReported) {
   const auto r = load_config_file(bad("two-errors.yaml"));
   const std::string text = format_errors(r.errors, "two-errors.yaml");
+  EXPECT_EQ(r.errors.size(), 2u) << text;
+  EXPECT_NE(text.find("two-errors.yaml:2: survey.tunnel.azimuth_deg: found '400', expected a number in 0..360 deg"),
+            std::string::npos) << text;
   EXPECT_NE(text.find("two-errors.yaml:9: lidar.units[0].profil: found unknown key 'profil', expected a known key (did you mean 'profile'?)"),
             std::string::npos) << text;
+  // Sorted by line, as --check prints them.
+  EXPECT_LT(text.find("two-errors.yaml:2:"), text.find("two-errors.yaml:9:")) << text;
 }
 
 TEST(Config, MissingFileIsAnErrorNotAThrow) {

@@ -23,7 +23,6 @@ namespace rhpos::daemon {
 namespace {
 
 constexpr int kRunS = 12;
-uint64_t perception_allocations = 0;
 
 TEST(PipelineAllocations, NoHeapAllocationOnTheDataPathInSteadyState) {
   auto loaded = config::load_config_file(std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml");
@@ -96,20 +95,12 @@ TEST(PipelineAllocations, NoHeapAllocationOnTheDataPathInSteadyState) {
   // The INS reader keeps a per-read line buffer that grows geometrically to the largest burst it
   // has seen; a per-sentence allocation would show as thousands here.
   EXPECT_LE(ins, 3u) << "allocations per INS sample: " << static_cast<double>(ins) / h.ins_samples;
-  perception_allocations = perception;
+  // The filter and INS histories are preallocated (fusion/history_buffer.hpp), deferred fixes reuse
+  // fixed slots, perception reuses its workspace. Perception's clustering scratch may still grow a
+  // few times to a new high-water mark when a larger cluster than any before appears; one
+  // allocation per frame would show as hundreds here.
+  EXPECT_LE(perception, 8u) << "allocations per frame: " << static_cast<double>(perception) / (revolutions / 3.0);
   EXPECT_EQ(fusion, 0u) << "the filter and INS histories are preallocated; fixes come in reserved slots";
-}
-
-// The filter and INS histories are preallocated (fusion/history_buffer.hpp), deferred fixes reuse
-// fixed slots, perception reuses its workspace: nothing is allocated per INS sample or revolution.
-// Perception's clustering scratch may still grow a few times to a new high-water mark when a larger
-// cluster than any before appears; one allocation per frame would show as hundreds here. The figure
-// is printed by the test above.
-TEST(PipelineAllocations, PerceptionDoesNotAllocateInSteadyState) {
-#ifdef RHPOS_WITHOUT_MALLOC_HOOK
-  GTEST_SKIP() << "built without the malloc hook: allocations not counted";
-#endif
-  EXPECT_LE(perception_allocations, 8u);
 }
 
 }  // namespace

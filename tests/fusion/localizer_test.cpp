@@ -238,10 +238,9 @@ TEST(Localizer, HandoverToASecondTargetMakesNoJump) {
   EXPECT_NEAR(final_err.x(), 0.03, 0.01);
 }
 
-TEST(Localizer, HandoverWithoutReanchoringWouldJump) {
-  // The same survey error seen by the fix chain alone: the two targets' fixes differ by 3.6 cm.
-  config::Config c = base_config();
-  const Localizer probe(c);
+TEST(Localizer, TheSurveyErrorMakesTheFixChainItselfJumpAtHandover) {
+  // Why the test above means something: the same survey error seen by the fix chain alone (no
+  // filter) makes the two targets' fixes differ by 3.6 cm, where the fused output moved < 1 cm.
   const Eigen::Vector3d surveyed_second(0.03, 20.0, -0.02);
   const Truth truth;
   const Eigen::Matrix3d R_T_B = truth.R_T_B(1.0);

@@ -81,14 +81,13 @@ TEST_P(EveryScenario, RefinedIsRightOrSilentAndPaperIsReported) {
   ASSERT_GT(refined.frames, 20);
   EXPECT_EQ(refined.false_fixes, 0);
   EXPECT_EQ(refined.fixes_while_hidden, 0);
-  if (refined.eligible_frames > 10) {
-    // Two frames go to acquiring the track; a short run cannot show 99 %.
-    EXPECT_GE(refined.detection_rate, 0.9) << refined.detected << "/" << refined.eligible_frames;
-    EXPECT_LT(refined.median_cm, 1.5);
-    EXPECT_LT(refined.crlb_ratio_median, 1.0);
-    EXPECT_GT(paper.fixes, 0);
-    EXPECT_GT(paper.median_cm, refined.median_cm);
-  }
+  ASSERT_GT(refined.eligible_frames, 10) << "every scenario keeps the target in view of two rings most of the time";
+  // Two frames go to acquiring the track; a short run cannot show 99 %.
+  EXPECT_GE(refined.detection_rate, 0.9) << refined.detected << "/" << refined.eligible_frames;
+  EXPECT_LT(refined.median_cm, 1.5);
+  EXPECT_LT(refined.crlb_ratio_median, 1.0);
+  EXPECT_GT(paper.fixes, 0);
+  EXPECT_GT(paper.median_cm, refined.median_cm);
   // The JSON carries the fields rhpos evaluate promises.
   const std::string json = replay::evaluation_json(both.refined);
   for (const char* key : {"\"perception\"", "\"refined\"", "\"fix_error_cm\"", "\"median\"", "\"p95\"",
