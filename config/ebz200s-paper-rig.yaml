@@ -139,6 +139,7 @@ fusion:
   gyro_bias_walk_dps_per_sqrt_s: 0.00001    # strapdown: gyro bias instability
   zupt_speed_mps: 0.005           # strapdown: below this the machine stands still
   zupt_sigma_mps: 0.002           # strapdown: zero-velocity update std
+  imu_device_time: true           # strapdown/tilt: integrate $GTIMU over its own time stamps, never receive jitter
   handover_relax_mps: 0.01        # a target re-anchored at a handover returns to its survey this fast
 
 outputs:

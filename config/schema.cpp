@@ -147,6 +147,7 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("fix_timeout_s", f.fix_timeout_s, {0.05, 600, "s", "no fix this long: dead reckoning"});
   v.number("ins_timeout_s", f.ins_timeout_s, {0.01, 60, "s", "no INS sample this long: INS lost"});
   v.number("gyro_noise_dps_per_sqrt_hz", f.gyro_noise_dps_per_sqrt_hz, {0, 10, "deg/s/sqrt(Hz)", "strapdown gyro white noise"});
+  v.boolean("imu_device_time", f.imu_device_time, "integrate $GTIMU over the device's own time stamps (mapped to the host clock), not over receive times, so serial receive jitter never enters a step");
   v.number("accel_noise_mps2_per_sqrt_hz", f.accel_noise_mps2_per_sqrt_hz, {0, 10, "m/s^2/sqrt(Hz)", "strapdown accelerometer white noise"});
   v.number("gyro_bias_sigma_dps", f.gyro_bias_sigma_dps, {0, 10, "deg/s", "strapdown initial gyro bias std"});
   v.number("accel_bias_walk_mps2_per_sqrt_s", f.accel_bias_walk_mps2_per_sqrt_s, {0, 1, "m/s^2/sqrt(s)", "strapdown accelerometer bias instability"});

@@ -47,6 +47,9 @@ struct FilterParams {
   double gyro_bias_walk_dps_per_sqrt_s = 1e-5;    ///< strapdown: gyro bias instability
   double zupt_speed_mps = 0.005;           ///< below this (from the INS) the machine stands still
   double zupt_sigma_mps = 0.002;
+  /// Strapdown and tilt: $GTIMU integrated over the device's time stamps mapped to the host clock
+  /// (fusion/sensor_clock.hpp); false: over receive times (the earlier form, kept to compare).
+  bool imu_device_time = true;
   // Target handover.
   double handover_relax_mps = 0.01;        ///< a re-anchored target moves back to its survey this fast
 };

@@ -344,55 +344,61 @@ void Localizer::on_ins(const InsSample& sample) {
 
 void Localizer::on_imu(const ImuSample& sample) {
   ++counters_.imu_samples;
-  if (!(sample.t_s > last_imu_s_)) {
+  // Integrate over the device's own sample times: receive jitter times vibration would otherwise
+  // become velocity error (fusion/sensor_clock.hpp).
+  const uint64_t resets_before = imu_clock_.resets();
+  const double t_s =
+      params_.imu_device_time ? imu_clock_.host_time_s(sample.t_s, sample.gps_time_s) : sample.t_s;
+  counters_.imu_clock_resets += imu_clock_.resets() - resets_before;
+  if (!(t_s > last_imu_s_)) {
     ++counters_.imu_out_of_order;
     return;
   }
-  last_imu_s_ = sample.t_s;
+  last_imu_s_ = t_s;
   const Eigen::Vector3d a =
       Eigen::Vector3d(sample.accel_g[0], sample.accel_g[1], sample.accel_g[2]) * kStandardGravityMps2;
   if (params_.mode == FilterMode::kFull && params_.tilt_sigma_mps2 > 0) {
     // The accelerometers see the tilt error of the INS attitude (fusion/gravity_tilt.hpp). $GTIMU
     // may be read just after the $GPFPD of its own time; the tilt does not change in between.
-    if (const std::optional<InsState> ins = ins_track_.at(sample.t_s, kMaxInsExtrapolationS))
-      if (const std::optional<AttitudeMeasurement> m = tilt_.add(sample.t_s, a, *ins))
+    if (const std::optional<InsState> ins = ins_track_.at(t_s, kMaxInsExtrapolationS))
+      if (const std::optional<AttitudeMeasurement> m = tilt_.add(t_s, a, *ins))
         full_.apply_attitude(std::min(m->t_s, full_.now_s()), m->z, m->R, params_.gate_chi2, m->H_attitude);
     return;
   }
   if (params_.mode != FilterMode::kStrapdown || !strapdown_.initialised()) return;
   const Eigen::Vector3d w = Eigen::Vector3d(sample.gyro_dps[0], sample.gyro_dps[1], sample.gyro_dps[2]) * kDegToRad;
   // Still: the INS says so (its velocity), recently.
-  const bool still = sample.t_s - last_usable_ins_s_ <= params_.ins_timeout_s &&
+  const bool still = t_s - last_usable_ins_s_ <= params_.ins_timeout_s &&
                      last_ins_speed_mps_ < params_.zupt_speed_mps;
   if (!gravity_calibrated_) {
-    if (gravity_count_ == 0) gravity_start_s_ = sample.t_s;
+    if (gravity_count_ == 0) gravity_start_s_ = t_s;
     if (!still) {
       gravity_calibrated_ = true;  // moving from the start: keep normal gravity
     } else {
       gravity_sum_mps2_ += a.norm();
       ++gravity_count_;
-      if (sample.t_s - gravity_start_s_ >= kGravityCalibrationS && gravity_count_ >= 20) {
+      if (t_s - gravity_start_s_ >= kGravityCalibrationS && gravity_count_ >= 20) {
         strapdown_.set_gravity_magnitude(gravity_sum_mps2_ / gravity_count_);
         gravity_calibrated_ = true;
       }
     }
   }
-  strapdown_.propagate(sample.t_s, w, a);
-  if (still && sample.t_s - last_zupt_s_ >= kZuptIntervalS) {
+  strapdown_.propagate(t_s, w, a);
+  if (still && t_s - last_zupt_s_ >= kZuptIntervalS) {
     if (strapdown_.update_zero_velocity().accepted) ++counters_.zero_velocity_updates;
-    last_zupt_s_ = sample.t_s;
+    last_zupt_s_ = t_s;
   }
   const Eigen::Matrix3d R_T_B = strapdown_.R_T_I() * R_I_B_;
   const Eigen::Quaterniond q_T_B(R_T_B);
   InsState nav;
-  nav.t_s = sample.t_s;
+  nav.t_s = t_s;
   nav.p_T_B_m = strapdown_.p_T_I_m() - R_T_B * lever_B_m_;
   nav.q_T_B = q_T_B.normalized();
   nav.v_T_mps = strapdown_.v_T_mps();
   nav_track_.push(nav);
-  apply_deferred(sample.t_s);
+  apply_deferred(t_s);
   const Eigen::Vector3d sd = strapdown_.P().topLeftCorner<3, 3>().diagonal().cwiseSqrt();
-  publish(sample.t_s, nav.p_T_B_m, nav.q_T_B, nav.v_T_mps, sd);
+  publish(t_s, nav.p_T_B_m, nav.q_T_B, nav.v_T_mps, sd);
 }
 
 void Localizer::on_revolution(perception::Revolution&& revolution) {

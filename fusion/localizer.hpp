@@ -28,6 +28,7 @@
 #include "fusion/frames.hpp"
 #include "fusion/gravity_tilt.hpp"
 #include "fusion/ins_sample.hpp"
+#include "fusion/sensor_clock.hpp"
 #include "fusion/ins_smoother.hpp"
 #include "fusion/ins_track.hpp"
 #include "fusion/noise_adapter.hpp"
@@ -73,6 +74,7 @@ struct InsRecord {
 struct LocalizerCounters {
   uint64_t ins_samples = 0, ins_unusable = 0, ins_out_of_order = 0;
   uint64_t imu_samples = 0, imu_out_of_order = 0;
+  uint64_t imu_clock_resets = 0;  ///< steps of the INS device clock against the host's (re-seeded)
   uint64_t revolutions = 0, revolutions_bad_unit = 0, frames = 0, frames_without_prior = 0;
   uint64_t fixes_found = 0, fixes_accepted = 0, fixes_rejected = 0, fixes_too_old = 0, fixes_without_ins = 0;
   uint64_t fixes_inconsistent = 0;  ///< valid extractions the target tracker refused
@@ -180,6 +182,7 @@ class Localizer {
   PositionEskf paper_;
   StrapdownFilter strapdown_;
   double last_ins_s_ = -1e300, last_usable_ins_s_ = -1e300, last_imu_s_ = -1e300;
+  SensorClock imu_clock_;  ///< $GTIMU device time onto the host clock
   double last_fix_applied_s_ = -1e300;  ///< time the last accepted fix described
   double last_paper_fix_arrival_s_ = -1e300;
   double last_zupt_s_ = -1e300;

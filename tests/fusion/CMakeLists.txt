@@ -2,6 +2,7 @@ rhpos_add_test(frames_test SOURCES frames_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(position_eskf_test SOURCES position_eskf_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(ins_error_eskf_test SOURCES ins_error_eskf_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(localizer_test SOURCES localizer_test.cpp LIBS rhpos_fusion rhpos_perception)
+rhpos_add_test(sensor_clock_test SOURCES sensor_clock_test.cpp LIBS rhpos_fusion)
 
 if(RHPOS_BENCHMARKS)
   find_package(benchmark QUIET)
@@ -14,6 +15,8 @@ endif()
 # The paper's Table 1 on the simulated S-curve, every fusion mode (about 40 s).
 if(TARGET rhpos_replay AND TARGET rhpos_simulator)
   rhpos_add_test(fusion_table1_test SOURCES table1_test.cpp LIBS rhpos_replay rhpos_simulator)
+  # Strapdown over device time against receive time on a vibrating, jittery run (about 60 s).
+  rhpos_add_test(fusion_imu_time_test SOURCES imu_time_test.cpp LIBS rhpos_replay rhpos_simulator)
 endif()
 
 # rhpos evaluate on a replay (files edited by hand change the figures) and rhpos sweep (a few seconds each).

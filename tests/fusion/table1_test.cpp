@@ -68,7 +68,9 @@ TEST_F(Table1, FullModeMeetsTheFusionTargets) {
   EXPECT_LE(fused_cm, 1.0);
   EXPECT_LE(e.fused.ate.rmse_m, 0.015);
   EXPECT_NEAR(e.output_rate_hz, 100.0, 0.5);
-  EXPECT_LE(e.max_pose_interval_s, 0.0101);  // the published pose is at most one INS period old
+  // The published pose is at most one INS period old, plus the serial line's receive jitter (the
+  // simulator's ins_receive_jitter_s, 1 ms: the pose is published when its sample is read).
+  EXPECT_LE(e.max_pose_interval_s, 0.0111);
   // The INS alone drifts by the simulated tens of centimetres: the INS chain is really in the loop.
   EXPECT_GT(e.ins.hausdorff_xyz_m, 0.05);
   EXPECT_LT(e.ins.hausdorff_xyz_m, 1.0);

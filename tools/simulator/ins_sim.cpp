@@ -29,7 +29,7 @@ void gps_time_from_unix(double unix_s, int& week, double& sow) {
 
 InsSimulator::InsSimulator(const config::Config& config, const fusion::TunnelFrame& tunnel,
                            const Trajectory& trajectory, const InsErrorParams& params, Random rng, double start_time_s)
-    : config_(config), tunnel_(tunnel), trajectory_(trajectory), params_(params), rng_(rng), start_time_s_(start_time_s) {
+    : config_(config), tunnel_(tunnel), trajectory_(trajectory), params_(params), rng_(rng), jitter_rng_(Random(rng).fork(0x7a11)), start_time_s_(start_time_s) {
   const auto& e = config.ins.extrinsics;
   lever_B_m_ = {e.position_m[0], e.position_m[1], e.position_m[2]};
   R_I_B_ = fusion::rotation_from_ypr({e.rotation_deg.yaw, e.rotation_deg.pitch, e.rotation_deg.roll});
@@ -127,7 +127,7 @@ void InsSimulator::next(std::vector<TimedSentence>& out) {
     lines.push_back(ins::format_gtimu(imu, week));
   }
   // Receive times: the bytes leave back to back at the configured baud (8N1: 10 bits a byte).
-  double t_line = t + params_.latency_s;
+  double t_line = t + params_.latency_s + jitter_rng_.uniform(0, params_.receive_jitter_s);
   const double s_per_byte = 10.0 / std::max(1200, config_.ins.baud);
   for (auto& l : lines) {
     t_line += (l.size() + 2) * s_per_byte;

@@ -32,6 +32,9 @@ struct InsErrorParams {
   double gyro_bias_dps = 0.002;
   double align_s = 0.5;
   double latency_s = 0.001;
+  /// Extra receive delay of each sample, uniform in [0, this): the UART FIFO, the USB latency timer
+  /// and scheduling on the host. Device time stamps do not see it.
+  double receive_jitter_s = 0.001;
   /// When set, these values replace the constant biases drawn from the sigmas above (a random world
   /// draws and lists its own).
   bool fixed_biases = false;
@@ -68,6 +71,7 @@ class InsSimulator {
   const Trajectory& trajectory_;
   InsErrorParams params_;
   Random rng_;
+  Random jitter_rng_;  ///< its own stream: the jitter shifts no other draw
   double start_time_s_;
   Eigen::Vector3d lever_B_m_;
   Eigen::Matrix3d R_I_B_;

@@ -344,6 +344,7 @@ void draw_sensors(Random& lr, Random& ir, Drawer& d) {
   d.uniform(ir, "ins_pitch_bias_value_deg", -0.03, 0.03, "constant pitch bias, degree");
   d.uniform(ir, "ins_roll_bias_value_deg", -0.03, 0.03, "constant roll bias, degree");
   d.uniform(ir, "ins_latency_s", 0, 0.005, "receive delay of a sentence before its bytes on the line, s");
+  d.uniform(ir, "ins_receive_jitter_s", 0, 0.001, "extra receive delay of each INS sample (host side), uniform in [0, this), s");
 }
 
 void draw_occlusion(Random& r, Drawer& d, int units, double duration_s) {

@@ -54,6 +54,7 @@ InsErrorParams ins_errors_from(const ScenarioParams& p) {
   e.gyro_bias_dps = p.get("ins_gyro_bias_dps");
   e.align_s = p.get("ins_align_s");
   e.latency_s = p.get("ins_latency_s");
+  e.receive_jitter_s = p.get("ins_receive_jitter_s");
   // A random world draws the constant biases themselves (scenario.hpp, make_random_scenario).
   if (p.has("ins_accel_bias_e_mps2")) {
     e.fixed_biases = true;

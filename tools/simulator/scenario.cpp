@@ -170,6 +170,7 @@ void define_common_parameters(ScenarioParams& p) {
   p.define("ins_gyro_bias_dps", 0.002, "sigma of the constant gyro bias, degree/s");
   p.define("ins_align_s", 0.5, "fine alignment at the start (status 2), then pure inertial (8), s");
   p.define("ins_latency_s", 0.001, "receive delay of a sentence before its bytes on the line, s");
+  p.define("ins_receive_jitter_s", 0.001, "extra receive delay of each INS sample, uniform in [0, this), s (host side: not in the device time)");
   p.define("vibration_m", 0, "vibration amplitude of the body position while cutting, m");
   p.define("vibration_deg", 0, "vibration amplitude of the body angles while cutting, degree");
   p.define("vibration_hz", 12, "main vibration frequency, Hz");
