@@ -31,20 +31,39 @@ std::shared_ptr<spdlog::logger> get(const std::string& component) {
 }
 
 bool RateLimit::allow(int64_t now_ns, uint64_t& suppressed) {
-  int64_t last = last_ns_.load(std::memory_order_relaxed);
-  if (now_ns - last >= interval_ns_ &&
-      last_ns_.compare_exchange_strong(last, now_ns, std::memory_order_relaxed)) {
+  int64_t window = window_ns_.load(std::memory_order_relaxed);
+  if (now_ns - window >= interval_ns_ && window_ns_.compare_exchange_strong(window, now_ns, std::memory_order_relaxed)) {
+    in_window_.store(1, std::memory_order_relaxed);
+    suppressed = held_.exchange(0, std::memory_order_relaxed);
+    return true;
+  }
+  if (in_window_.fetch_add(1, std::memory_order_relaxed) < burst_) {
     suppressed = held_.exchange(0, std::memory_order_relaxed);
     return true;
   }
   held_.fetch_add(1, std::memory_order_relaxed);
+  suppressed = 0;
   return false;
 }
 
-bool RateLimit::allow(uint64_t& suppressed) {
+bool RateLimit::allow(uint64_t& suppressed) { return allow(monotonic_ns(), suppressed); }
+
+uint64_t RateLimit::take_expired(int64_t now_ns) {
+  if (held_.load(std::memory_order_relaxed) == 0) return 0;
+  if (now_ns - window_ns_.load(std::memory_order_relaxed) < interval_ns_) return 0;
+  return held_.exchange(0, std::memory_order_relaxed);
+}
+
+int64_t monotonic_ns() {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
-  return allow(static_cast<int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec, suppressed);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+void flush_suppressed(spdlog::logger& log, spdlog::level::level_enum level, RateLimit& limit, const char* kind,
+                      int64_t now_ns) {
+  if (const uint64_t n = limit.take_expired(now_ns))
+    log.log(level, "{}: {} more suppressed", kind, n);
 }
 
 }  // namespace rhpos::logging
