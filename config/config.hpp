@@ -107,9 +107,13 @@ struct Modbus {
   int unit_id = 1;
   FloatWordOrder float_word_order = FloatWordOrder::kAbcd;
   int max_clients = 32;
+  int max_clients_per_address = 4;  ///< connections one IP address may hold at once
   double idle_timeout_s = 10.0;    ///< a silent client is dropped after this
   double indication_timeout_s = 0.5;  ///< a half frame is abandoned after this
   bool writes_enabled = true;      ///< the controller may select the target and request re-initialisation
+  /// Addresses or CIDR networks ("10.0.0.5", "10.0.1.0/24") that always get a slot (readers and
+  /// writers both); writers are also the only ones that may write, when the list is not empty.
+  std::vector<std::string> readers, writers;
   ModbusRtu rtu;
 };
 

@@ -149,9 +149,12 @@ outputs:
     unit_id: 1                    # unit (slave) id
     float_word_order: abcd        # abcd (high word first) or cdab
     max_clients: 32               # simultaneous TCP clients
+    max_clients_per_address: 4    # simultaneous TCP clients from one IP address
     idle_timeout_s: 10.0          # a silent client is dropped after this
     indication_timeout_s: 0.5     # a half frame is abandoned after this
     writes_enabled: true          # controller may select the target / request re-initialisation
+    readers: []                   # controllers that always get a slot: addresses or networks, e.g. [10.0.0.5, 10.0.1.0/24]
+    writers: []                   # as readers, and only they may write; empty: any client may write
     rtu:
       device: ""                  # RS-485 serial device; empty: no RTU
       baud: 19200

@@ -154,6 +154,28 @@ class Reader final : public Visitor {
     if (ok) values = std::move(out);
   }
 
+  void texts(const char* key, std::vector<std::string>& values, size_t max_count, const char* /*doc*/) override {
+    const std::string want = "a list of at most " + std::to_string(max_count) + " strings";
+    YAML::Node n;
+    if (!lookup(key, false, want, n)) return;
+    if (!n.IsSequence() || n.size() > max_count) {
+      error(key, n, describe(n), want);
+      return;
+    }
+    std::vector<std::string> out;
+    bool ok = true;
+    for (size_t i = 0; i < n.size(); ++i) {
+      if (!n[i].IsScalar() || n[i].Scalar().empty()) {
+        errors_.push_back({child_path(key) + "[" + std::to_string(i) + "]", line_of(n[i]), describe(n[i]),
+                           "a non-empty string"});
+        ok = false;
+      } else {
+        out.push_back(n[i].Scalar());
+      }
+    }
+    if (ok) values = std::move(out);
+  }
+
   void map(const char* key, const std::function<void(Visitor&)>& body, bool required,
            const char* /*doc*/) override {
     YAML::Node n;
@@ -290,6 +312,12 @@ class Writer final : public Visitor {
     if (spec.max_count != spec.min_count) count += ".." + std::to_string(spec.max_count);
     const std::string range = range_label(spec.min, spec.max, spec.unit);
     line(key, v.str(), spec.doc, (count + " values" + (range.empty() ? "" : ", each " + range)).c_str());
+  }
+  void texts(const char* key, std::vector<std::string>& values, size_t max_count, const char* doc) override {
+    std::string v = "[";
+    for (size_t i = 0; i < values.size(); ++i) v += (i ? ", " : "") + quote(values[i]);
+    v += "]";
+    line(key, v, doc, ("0.." + std::to_string(max_count) + " strings").c_str());
   }
   void map(const char* key, const std::function<void(Visitor&)>& body, bool /*required*/,
            const char* doc) override {

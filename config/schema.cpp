@@ -6,9 +6,13 @@
 #include <set>
 
 #include "config/loader.hpp"
+#include "config/net_address.hpp"
 
 namespace rhpos::config {
 namespace {
+
+/// An allow-list names a few controllers and networks; thousands would be a mistake.
+constexpr size_t kMaxAllowListEntries = 64;
 
 void int_field(Visitor& v, const char* key, int& value, IntegerSpec spec) {
   long x = value;
@@ -165,9 +169,15 @@ void describe_outputs(Visitor& v, Outputs& o) {
     int_field(m, "unit_id", b.unit_id, {0, 247, "Modbus unit (slave) id"});
     enum_field(m, "float_word_order", b.float_word_order, {"abcd", "cdab"}, "float32 word order");
     int_field(m, "max_clients", b.max_clients, {1, 1000, "simultaneous TCP clients"});
+    int_field(m, "max_clients_per_address", b.max_clients_per_address,
+              {1, 1000, "simultaneous TCP clients from one IP address"});
     m.number("idle_timeout_s", b.idle_timeout_s, {0.1, 3600, "s", "a silent client is dropped after this"});
     m.number("indication_timeout_s", b.indication_timeout_s, {0.01, 60, "s", "a half frame is abandoned after this"});
     m.boolean("writes_enabled", b.writes_enabled, "controller may write the command registers (docs/modbus.md)");
+    m.texts("readers", b.readers, kMaxAllowListEntries,
+            "IPv4 addresses or CIDR networks that always get a connection slot (docs/modbus.md)");
+    m.texts("writers", b.writers, kMaxAllowListEntries,
+            "addresses or networks that always get a slot and alone may write; empty: any client may write");
     m.map("rtu", [&](Visitor& r) {
       r.text("device", b.rtu.device, {"RS-485 serial device; empty: no RTU"});
       int_field(r, "baud", b.rtu.baud, {1200, 921600, "serial baud rate"});
@@ -290,6 +300,21 @@ void validate_config(const Config& c, std::vector<ConfigError>& errors) {
   if (!levels.count(c.logging.level))
     errors.push_back({"logging.level", 0, "'" + c.logging.level + "'",
                       "one of trace, debug, info, warn, error, critical, off"});
+  for (const auto* list : {&c.outputs.modbus.readers, &c.outputs.modbus.writers})
+    for (size_t i = 0; i < list->size(); ++i) {
+      Ipv4Network net;
+      std::string why;
+      if (!parse_ipv4_network((*list)[i], net, why))
+        errors.push_back({std::string("outputs.modbus.") + (list == &c.outputs.modbus.readers ? "readers" : "writers") +
+                              "[" + std::to_string(i) + "]",
+                          0, "'" + (*list)[i] + "' (" + why + ")",
+                          "an IPv4 address (10.0.0.5) or a CIDR network (10.0.1.0/24)"});
+    }
+  if (c.outputs.modbus.max_clients_per_address > c.outputs.modbus.max_clients)
+    errors.push_back({"outputs.modbus.max_clients_per_address", 0,
+                      std::to_string(c.outputs.modbus.max_clients_per_address) + ", more than max_clients (" +
+                          std::to_string(c.outputs.modbus.max_clients) + ")",
+                      "at most outputs.modbus.max_clients"});
   if (c.outputs.modbus.rtu.parity == '?')
     errors.push_back({"outputs.modbus.rtu.parity", 0, "an unknown parity", "N, E or O"});
   if (c.ins.transport == InsTransport::kSerial) {

@@ -57,6 +57,8 @@ class Visitor {
   virtual void text(const char* key, std::string& value, const TextSpec& spec) = 0;
   virtual void choice(const char* key, int& index, const std::vector<std::string>& names, const char* doc) = 0;
   virtual void numbers(const char* key, std::vector<double>& values, const ListSpec& spec) = 0;
+  /// A list of strings (any count up to `max_count`, none when the key is absent).
+  virtual void texts(const char* key, std::vector<std::string>& values, size_t max_count, const char* doc) = 0;
   virtual void map(const char* key, const std::function<void(Visitor&)>& body, bool required,
                    const char* doc) = 0;
   virtual void list(const char* key, size_t& count, const std::function<void(size_t)>& resize,

@@ -1,1 +1,3 @@
 rhpos_add_test(config_test SOURCES config_test.cpp LIBS rhpos_config)
+rhpos_add_test(config_net_address_test SOURCES net_address_test.cpp LIBS rhpos_config)
+rhpos_add_test(logging_rate_limit_test SOURCES rate_limit_test.cpp LIBS rhpos_config)

@@ -229,3 +229,45 @@ TEST(Config, DumpShowsEachKeysRangeAndUnit) {
   EXPECT_NE(line_with("      elevation_deg: []").find("[0..16 values, each -30..30 deg]"), std::string::npos)
       << line_with("      elevation_deg:");
 }
+
+TEST(Config, ModbusAllowListsTakeAddressesAndNetworksAndNameTheBadEntry) {
+  const std::string head = R"(
+survey:
+  tunnel: {azimuth_deg: 270, grade_deg: 0, cross_fall_deg: 0}
+  targets: [{id: 1, latitude_deg: 34, longitude_deg: 108, altitude_m: 400}]
+lidar:
+  units:
+    - {name: a, port: 2368}
+outputs:
+  modbus:
+)";
+  const auto good = load_config_text(head + "    readers: [10.0.0.5, 10.0.1.0/24]\n    writers: [10.0.0.5]\n"
+                                            "    max_clients_per_address: 2\n", "good");
+  ASSERT_TRUE(good.ok()) << format_errors(good.errors, "good");
+  EXPECT_EQ(good.config.outputs.modbus.readers, (std::vector<std::string>{"10.0.0.5", "10.0.1.0/24"}));
+  EXPECT_EQ(good.config.outputs.modbus.writers, (std::vector<std::string>{"10.0.0.5"}));
+  EXPECT_EQ(good.config.outputs.modbus.max_clients_per_address, 2);
+  // The lists survive a dump and a reload.
+  const auto again = load_config_text(dump_config(good.config), "dump");
+  ASSERT_TRUE(again.ok()) << format_errors(again.errors, "dump");
+  EXPECT_EQ(again.config.outputs.modbus.readers, good.config.outputs.modbus.readers);
+
+  const auto bad_list = load_config_text(head + "    readers: [10.0.0.5, 10.0.1.7/24, plc.local, 10.0.0.0/33]\n", "bad");
+  const std::string text = format_errors(bad_list.errors, "bad");
+  ASSERT_EQ(bad_list.errors.size(), 3u) << text;
+  EXPECT_NE(text.find("outputs.modbus.readers[1]: found '10.0.1.7/24' (host bits set below the /24 prefix)"),
+            std::string::npos) << text;
+  EXPECT_NE(text.find("readers[2]: found 'plc.local' (not a dotted IPv4 address), expected an IPv4 address"),
+            std::string::npos) << text;
+  EXPECT_NE(text.find("readers[3]: found '10.0.0.0/33'"), std::string::npos) << text;
+
+  const auto not_list = load_config_text(head + "    writers: 10.0.0.5\n", "scalar");
+  ASSERT_EQ(not_list.errors.size(), 1u);
+  EXPECT_NE(format_errors(not_list.errors, "s").find("writers: found '10.0.0.5', expected a list of at most 64 strings"),
+            std::string::npos) << format_errors(not_list.errors, "s");
+
+  const auto over = load_config_text(head + "    max_clients: 4\n    max_clients_per_address: 5\n", "over");
+  ASSERT_EQ(over.errors.size(), 1u);
+  EXPECT_NE(format_errors(over.errors, "o").find("max_clients_per_address: found 5, more than max_clients (4)"),
+            std::string::npos) << format_errors(over.errors, "o");
+}
