@@ -59,9 +59,25 @@ uint16_t crc16_modbus(const uint8_t* data, size_t length) {
   return crc;
 }
 
-Server::Server(const config::Modbus& cfg, std::vector<int> target_ids, PoseSource pose, CommandSink commands)
-    : cfg_(cfg), target_ids_(std::move(target_ids)), pose_source_(std::move(pose)), command_sink_(std::move(commands)) {
+Server::Server(const config::Modbus& cfg, std::vector<int> target_ids, PoseSource pose, CommandSink commands,
+               TurnHook on_turn, double log_interval_s)
+    : cfg_(cfg),
+      target_ids_(std::move(target_ids)),
+      pose_source_(std::move(pose)),
+      command_sink_(std::move(commands)),
+      on_turn_(std::move(on_turn)),
+      limits_(log_interval_s) {
   wake_fd_ = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  for (auto [list, out] : {std::pair{&cfg_.readers, &readers_}, std::pair{&cfg_.writers, &writers_}})
+    for (const auto& text : *list) {
+      config::Ipv4Network net;
+      std::string why;
+      if (config::parse_ipv4_network(text, net, why))
+        out->push_back(net);
+      else
+        logging::get("modbus")->error("outputs.modbus: allow-list entry '{}' left out: {}; expected an IPv4 address "
+                                      "or a CIDR network", text, why);
+    }
 }
 
 Server::~Server() {
@@ -144,6 +160,7 @@ Counters Server::counters() const {
   c.exceptions = n_.exceptions.load(std::memory_order_relaxed);
   c.clients_accepted = n_.clients_accepted.load(std::memory_order_relaxed);
   c.clients_rejected = n_.clients_rejected.load(std::memory_order_relaxed);
+  c.clients_evicted = n_.clients_evicted.load(std::memory_order_relaxed);
   c.clients_now = n_.clients_now.load(std::memory_order_relaxed);
   c.timeouts = n_.timeouts.load(std::memory_order_relaxed);
   c.idle_drops = n_.idle_drops.load(std::memory_order_relaxed);
@@ -159,6 +176,7 @@ void Server::run() {
   if (listen_fd_ < 0) return;
   std::vector<pollfd> fds;
   while (!stopping_.load(std::memory_order_relaxed)) {
+    if (on_turn_) on_turn_();
     fds.clear();
     const int64_t before = now_ns();
     if (rtu_ && rtu_fd_ < 0 && before >= rtu_reopen_ns_) reopen_rtu(before);
@@ -223,6 +241,10 @@ void Server::run() {
         process_rtu(now_ns());
       }
     }
+    if (now >= next_flush_ns_) {
+      next_flush_ns_ = now + 1'000'000'000;
+      flush_log_summaries(now);
+    }
   }
   // Drain the wake-up so a later run() after another open would not return at once.
   uint64_t v;
@@ -230,7 +252,6 @@ void Server::run() {
 }
 
 void Server::accept_clients(int64_t now) {
-  static logging::RateLimit limit(5.0);
   auto log = logging::get("modbus");
   for (;;) {
     sockaddr_in addr{};
@@ -239,22 +260,23 @@ void Server::accept_clients(int64_t now) {
     if (fd < 0) {
       if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) {
         accept_paused_until_ns_ = now + 100'000'000;
-        uint64_t held = 0;
-        if (limit.allow(held))
-          log->warn("accept failed: {}; new Modbus clients wait ({} more held back)", std::strerror(errno), held);
+        logging::limited(*log, spdlog::level::warn, limits_.accept, "Modbus accept failures",
+                         "accept failed: {}; new Modbus clients wait", std::strerror(errno));
       }
       return;
     }
     char ip[INET_ADDRSTRLEN] = "?";
     inet_ntop(AF_INET, &addr.sin_addr, ip, sizeof ip);
     std::string peer = std::string(ip) + ":" + std::to_string(ntohs(addr.sin_port));
-    if (static_cast<int>(clients_.size()) >= cfg_.max_clients) {
+    const uint32_t host_ip = ntohl(addr.sin_addr.s_addr);
+    const bool writer = config::any_contains(writers_, host_ip);
+    const bool listed = writer || config::any_contains(readers_, host_ip);
+    std::string why;
+    if (!make_room(host_ip, listed, now, why)) {
       n_.clients_rejected.fetch_add(1, std::memory_order_relaxed);  // counted before the peer sees the close
       ::close(fd);
-      uint64_t held = 0;
-      if (limit.allow(held))
-        log->warn("refused Modbus client {}: {} clients connected (outputs.modbus.max_clients) ({} more held back)",
-                  peer, clients_.size(), held);
+      logging::limited(*log, spdlog::level::warn, limits_.refused, "Modbus connection refusals",
+                       "refused Modbus client {}: {}", peer, why);
       continue;
     }
     const int one = 1;
@@ -263,17 +285,78 @@ void Server::accept_clients(int64_t now) {
     c.fd = fd;
     c.last_activity_ns = now;
     c.peer = std::move(peer);
+    c.ip = host_ip;
+    c.listed = listed;
+    c.may_write = writers_.empty() || writer;
     c.buffer.reserve(kMaxTcpAdu);
-    log->debug("Modbus client {} connected", c.peer);
+    logging::limited(*log, spdlog::level::debug, limits_.connect, "Modbus connection messages",
+                     "Modbus client {} connected{}", c.peer, listed ? " (listed)" : "");
     clients_.push_back(std::move(c));
     n_.clients_accepted.fetch_add(1, std::memory_order_relaxed);
     n_.clients_now.store(clients_.size(), std::memory_order_relaxed);
   }
 }
 
+bool Server::make_room(uint32_t ip, bool listed, int64_t now, std::string& why) {
+  (void)now;
+  auto log = logging::get("modbus");
+  // The connection silent longest among those `eligible` accepts: the one to give up.
+  auto oldest = [&](auto eligible) {
+    size_t best = clients_.size();
+    for (size_t i = 0; i < clients_.size(); ++i)
+      if (eligible(clients_[i]) && (best == clients_.size() || clients_[i].last_activity_ns < clients_[best].last_activity_ns))
+        best = i;
+    return best;
+  };
+  auto evict = [&](size_t i, const char* reason) {
+    n_.clients_evicted.fetch_add(1, std::memory_order_relaxed);
+    logging::limited(*log, spdlog::level::warn, limits_.evicted, "Modbus evictions",
+                     "Modbus client {} closed after {:.1f} s of silence: {}", clients_[i].peer,
+                     static_cast<double>(now - clients_[i].last_activity_ns) * 1e-9, reason);
+    close_client(i, "was closed to make room");
+  };
+  const int from_ip = static_cast<int>(std::count_if(clients_.begin(), clients_.end(), [&](const Client& c) { return c.ip == ip; }));
+  if (from_ip >= cfg_.max_clients_per_address) {
+    if (!listed) {
+      why = std::to_string(from_ip) + " connections from that address already (outputs.modbus.max_clients_per_address)";
+      return false;
+    }
+    evict(oldest([&](const Client& c) { return c.ip == ip; }), "its address reconnected at its per-address limit");
+  }
+  if (static_cast<int>(clients_.size()) < cfg_.max_clients) return true;
+  if (!listed) {
+    why = std::to_string(clients_.size()) + " clients connected (outputs.modbus.max_clients)";
+    return false;
+  }
+  const size_t victim = oldest([](const Client& c) { return !c.listed; });
+  if (victim == clients_.size()) {
+    why = "every one of the " + std::to_string(clients_.size()) +
+          " slots is held by a listed address (outputs.modbus.max_clients, readers, writers)";
+    return false;
+  }
+  evict(victim, "a listed controller needed the slot (outputs.modbus.readers/writers)");
+  return true;
+}
+
+void Server::flush_log_summaries(int64_t now) {
+  auto log = logging::get("modbus");
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.accept, "Modbus accept failures", now);
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.refused, "Modbus connection refusals", now);
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.evicted, "Modbus evictions", now);
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.malformed, "Modbus malformed frames", now);
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.exception, "Modbus exception replies", now);
+  logging::flush_suppressed(*log, spdlog::level::info, limits_.command, "Modbus commands", now);
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.rtu_frame, "Modbus RTU frame errors", now);
+  if (log->should_log(spdlog::level::debug)) {
+    logging::flush_suppressed(*log, spdlog::level::debug, limits_.connect, "Modbus connection messages", now);
+    logging::flush_suppressed(*log, spdlog::level::debug, limits_.drop, "Modbus disconnection messages", now);
+  }
+}
+
 void Server::close_client(size_t index, const char* why) {
   auto& c = clients_[index];
-  logging::get("modbus")->debug("Modbus client {} dropped: it {}", c.peer, why);
+  logging::limited(*logging::get("modbus"), spdlog::level::debug, limits_.drop, "Modbus disconnection messages",
+                   "Modbus client {} dropped: it {}", c.peer, why);
   ::close(c.fd);
   clients_.erase(clients_.begin() + static_cast<std::ptrdiff_t>(index));
   n_.clients_now.store(clients_.size(), std::memory_order_relaxed);
@@ -299,7 +382,6 @@ bool Server::read_client(Client& c, int64_t now) {
 }
 
 bool Server::process_client(Client& c) {
-  static logging::RateLimit limit(5.0);
   size_t at = 0;
   bool ok = true;
   while (c.buffer.size() - at >= 7) {
@@ -307,12 +389,10 @@ bool Server::process_client(Client& c) {
     const uint16_t protocol = be16(adu + 2), length = be16(adu + 4);
     if (protocol != 0 || length < 2 || length > 254) {
       n_.malformed.fetch_add(1, std::memory_order_relaxed);
-      uint64_t held = 0;
-      if (limit.allow(held))
-        logging::get("modbus")->warn(
-            "Modbus client {} sent bytes that are no Modbus TCP frame (protocol id {}, length {}; expected "
-            "protocol id 0 and length 2..254); dropping it ({} more held back)",
-            c.peer, protocol, length, held);
+      logging::limited(*logging::get("modbus"), spdlog::level::warn, limits_.malformed, "Modbus malformed frames",
+                       "Modbus client {} sent bytes that are no Modbus TCP frame (protocol id {}, length {}; expected "
+                       "protocol id 0 and length 2..254); dropping it",
+                       c.peer, protocol, length);
       return false;
     }
     const size_t total = 6u + length;
@@ -324,11 +404,11 @@ bool Server::process_client(Client& c) {
       modbus_set_socket(tcp_, c.fd);
       n_.requests.fetch_add(1, std::memory_order_relaxed);
       ok = reply_exception(tcp_, adu, kExceptionGatewayTarget,
-                           "unit id " + std::to_string(unit) + " (this server is unit " +
+                           "unit id " + std::to_string(unit) + " from " + c.peer + " (this server is unit " +
                                std::to_string(cfg_.unit_id) + ", 0 or 255)");
     } else {
       modbus_set_socket(tcp_, c.fd);
-      ok = handle(tcp_, adu, static_cast<int>(total), 7, static_cast<int>(length) - 1);
+      ok = handle(tcp_, adu, static_cast<int>(total), 7, static_cast<int>(length) - 1, c.may_write, c.peer);
     }
     at += total;
     if (!ok) break;
@@ -348,7 +428,6 @@ void Server::rtu_lost(const char* why) {
 }
 
 void Server::reopen_rtu(int64_t now) {
-  static logging::RateLimit limit(60.0);
   if (modbus_connect(rtu_) == 0) {
     rtu_fd_ = modbus_get_socket(rtu_);
     logging::get("modbus")->info("Modbus RTU on {} reopened", cfg_.rtu.device);
@@ -356,7 +435,7 @@ void Server::reopen_rtu(int64_t now) {
   }
   rtu_reopen_ns_ = now + 1'000'000'000;
   uint64_t held = 0;
-  if (limit.allow(held))
+  if (limits_.rtu_reopen.allow(held))
     logging::get("modbus")->warn("Modbus RTU: cannot reopen {}: {} ({} more held back)", cfg_.rtu.device,
                                  modbus_strerror(errno), held);
 }
@@ -373,7 +452,6 @@ void Server::read_rtu(int64_t now) {
 }
 
 void Server::process_rtu(int64_t now) {
-  static logging::RateLimit limit(5.0);
   auto log = logging::get("modbus");
   while (!rtu_buffer_.empty()) {
     const int expected = rtu_expected_length(rtu_buffer_);
@@ -385,10 +463,9 @@ void Server::process_rtu(int64_t now) {
       if (rtu_buffer_.size() > kMaxRtuAdu ||
           now - rtu_partial_since_ns_ > seconds_ns(cfg_.indication_timeout_s)) {
         n_.timeouts.fetch_add(1, std::memory_order_relaxed);
-        uint64_t held = 0;
-        if (limit.allow(held))
-          log->warn("Modbus RTU: {} bytes of an unfinished frame abandoned after the indication timeout "
-                    "({} more held back)", rtu_buffer_.size(), held);
+        logging::limited(*log, spdlog::level::warn, limits_.rtu_frame, "Modbus RTU frame errors",
+                         "Modbus RTU: {} bytes of an unfinished frame abandoned after the indication timeout",
+                         rtu_buffer_.size());
         rtu_buffer_.clear();
       }
       return;
@@ -397,9 +474,8 @@ void Server::process_rtu(int64_t now) {
     const bool crc_ok = frame >= 4 && crc16_modbus(f, frame - 2) == (f[frame - 2] | (f[frame - 1] << 8));
     if (!crc_ok || frame > kMaxRtuAdu) {
       n_.malformed.fetch_add(1, std::memory_order_relaxed);
-      uint64_t held = 0;
-      if (limit.allow(held))
-        log->warn("Modbus RTU: dropped a {}-byte frame with a bad CRC or length ({} more held back)", frame, held);
+      logging::limited(*log, spdlog::level::warn, limits_.rtu_frame, "Modbus RTU frame errors",
+                       "Modbus RTU: dropped a {}-byte frame with a bad CRC or length", frame);
       rtu_buffer_.clear();  // resynchronise on the next frame
       return;
     }
@@ -420,12 +496,9 @@ void Server::refresh_mapping() {
 }
 
 bool Server::reply_exception(_modbus* ctx, const uint8_t* req, int code, const std::string& why) {
-  static logging::RateLimit limit(5.0);
   n_.exceptions.fetch_add(1, std::memory_order_relaxed);
-  uint64_t held = 0;
-  if (limit.allow(held))
-    logging::get("modbus")->warn("Modbus request answered with exception {}: {} ({} more held back)", code, why,
-                                 held);
+  logging::limited(*logging::get("modbus"), spdlog::level::warn, limits_.exception, "Modbus exception replies",
+                   "Modbus request answered with exception {}: {}", code, why);
   if (modbus_reply_exception(ctx, req, static_cast<unsigned>(code)) < 0) {
     n_.send_failures.fetch_add(1, std::memory_order_relaxed);
     return false;
@@ -433,7 +506,8 @@ bool Server::reply_exception(_modbus* ctx, const uint8_t* req, int code, const s
   return true;
 }
 
-bool Server::handle(_modbus* ctx, const uint8_t* req, int length, int header, int pdu_length) {
+bool Server::handle(_modbus* ctx, const uint8_t* req, int length, int header, int pdu_length, bool may_write,
+                    const std::string& peer) {
   n_.requests.fetch_add(1, std::memory_order_relaxed);
   const uint8_t* pdu = req + header;
   const int function = pdu[0];
@@ -446,12 +520,10 @@ bool Server::handle(_modbus* ctx, const uint8_t* req, int length, int header, in
   if (function & 0x80) {
     // 128-255 are exception codes, never requests. libmodbus would answer function + 0x80, which wraps
     // to a normal-looking reply; answer "illegal function" with the byte as it came.
-    static logging::RateLimit limit(5.0);
     n_.exceptions.fetch_add(1, std::memory_order_relaxed);
-    uint64_t held = 0;
-    if (limit.allow(held))
-      logging::get("modbus")->warn("Modbus request with function {} (an exception code, not a request) answered with "
-                                   "exception 1 ({} more held back)", function, held);
+    logging::limited(*logging::get("modbus"), spdlog::level::warn, limits_.exception, "Modbus exception replies",
+                     "Modbus request with function {} (an exception code, not a request) answered with exception 1",
+                     function);
     uint8_t rsp[9];
     size_t n = 0;
     if (header == 7) {
@@ -522,6 +594,10 @@ bool Server::handle(_modbus* ctx, const uint8_t* req, int length, int header, in
   }
 
   std::vector<Command> commands;
+  if (write_address >= 0 && !may_write) {
+    n_.writes_rejected.fetch_add(1, std::memory_order_relaxed);
+    return bad_address("write from " + peer + ", which is not in outputs.modbus.writers");
+  }
   if (write_address >= 0) {
     WriteCheck check = check_write(write_address, write_values, target_ids_, cfg_.writes_enabled);
     if (check.result != WriteCheck::Result::kOk) {
@@ -542,9 +618,12 @@ bool Server::handle(_modbus* ctx, const uint8_t* req, int length, int header, in
   for (const auto& c : commands) {
     ++command_count_;
     if (c.kind == Command::Kind::kSelectTarget)
-      log->info("controller selected target {}", c.target_id == 0 ? std::string("automatic") : std::to_string(c.target_id));
+      logging::limited(*log, spdlog::level::info, limits_.command, "Modbus commands", "controller{}{} selected target {}",
+                       peer.empty() ? "" : " ", peer,
+                       c.target_id == 0 ? std::string("automatic") : std::to_string(c.target_id));
     else
-      log->info("controller requested re-initialisation");
+      logging::limited(*log, spdlog::level::info, limits_.command, "Modbus commands",
+                       "controller{}{} requested re-initialisation", peer.empty() ? "" : " ", peer);
     if (command_sink_) command_sink_(c);
   }
   refresh_mapping();  // one pose for the whole reply

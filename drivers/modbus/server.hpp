@@ -8,6 +8,14 @@
 /// resynchronised), a silent client after idle_timeout_s. Every request is checked (length, function,
 /// address range, value) before libmodbus builds the reply; what fails gets a Modbus exception.
 /// The pose is pulled once per request, so all registers of one read come from the same pose.
+///
+/// Connection slots are a trust boundary: anyone on the network can open TCP connections, so
+/// addresses in `readers`/`writers` (the controllers) always get a slot: when all max_clients are
+/// taken, the connection of another address that has been silent longest is closed to make room.
+/// No address holds more than max_clients_per_address connections (a controller over its limit
+/// replaces its own oldest one: a reconnect after a cable fault leaves half-open ones behind).
+/// With `writers` set only those addresses may write. Every log line a client can cause is rate
+/// limited per kind (logging::RateLimit), so a flood of requests cannot flood the log.
 
 #include <atomic>
 #include <cstdint>
@@ -16,6 +24,8 @@
 #include <vector>
 
 #include "config/config.hpp"
+#include "config/logging.hpp"
+#include "config/net_address.hpp"
 #include "drivers/modbus/register_map.hpp"
 #include "fusion/pose.hpp"
 
@@ -29,12 +39,16 @@ namespace rhpos::modbus {
 using PoseSource = std::function<bool(fusion::FusedPose&)>;
 /// Receives the validated commands a controller wrote, on run()'s thread; must not block.
 using CommandSink = std::function<void(const Command&)>;
+/// Called on run()'s thread once per loop turn (at least every poll period, 50 ms): the daemon's
+/// liveness check of this server, which needs no connection slot.
+using TurnHook = std::function<void()>;
 
 struct Counters {
   uint64_t requests = 0;          ///< complete requests handled (TCP and RTU)
   uint64_t exceptions = 0;        ///< requests answered with a Modbus exception
   uint64_t clients_accepted = 0;  ///< TCP connections accepted
-  uint64_t clients_rejected = 0;  ///< connections closed at once because max_clients were connected
+  uint64_t clients_rejected = 0;  ///< connections closed at once: no slot (max_clients, per address)
+  uint64_t clients_evicted = 0;   ///< connections closed to give a listed address its slot
   uint64_t clients_now = 0;       ///< TCP clients connected now
   uint64_t timeouts = 0;          ///< half frames abandoned after the indication timeout
   uint64_t idle_drops = 0;        ///< clients dropped after idle_timeout_s of silence
@@ -48,7 +62,10 @@ struct Counters {
 class Server {
  public:
   /// `target_ids`: the surveyed ids a controller may select (0, automatic, is always allowed).
-  Server(const config::Modbus& cfg, std::vector<int> target_ids, PoseSource pose, CommandSink commands);
+  /// Addresses in cfg.readers/writers must parse (config validation checks them); one that does not
+  /// is left out and logged.
+  Server(const config::Modbus& cfg, std::vector<int> target_ids, PoseSource pose, CommandSink commands,
+         TurnHook on_turn = nullptr, double log_interval_s = 5.0);
   ~Server();
   Server(const Server&) = delete;
   Server& operator=(const Server&) = delete;
@@ -73,6 +90,9 @@ class Server {
     int64_t last_activity_ns = 0;
     int64_t partial_since_ns = 0;  ///< 0: no partial frame buffered
     std::string peer;
+    uint32_t ip = 0;        ///< host byte order
+    bool listed = false;    ///< in readers or writers: never evicted for another
+    bool may_write = true;
   };
 
   void accept_clients(int64_t now_ns);
@@ -83,7 +103,12 @@ class Server {
   void reopen_rtu(int64_t now_ns);
   void process_rtu(int64_t now_ns);
   /// Handles one complete request; `header` is 7 (TCP MBAP) or 1 (RTU address). False: send failed.
-  bool handle(_modbus* ctx, const uint8_t* req, int length, int header, int pdu_length);
+  bool handle(_modbus* ctx, const uint8_t* req, int length, int header, int pdu_length, bool may_write = true,
+              const std::string& peer = "");
+  /// The slot for a new connection from `ip`: true to take it (after closing what had to make
+  /// room), false to refuse it with the reason in `why`.
+  bool make_room(uint32_t ip, bool listed, int64_t now_ns, std::string& why);
+  void flush_log_summaries(int64_t now_ns);
   bool reply_exception(_modbus* ctx, const uint8_t* req, int code, const std::string& why);
   void refresh_mapping();
   void close_client(size_t index, const char* why);
@@ -92,6 +117,20 @@ class Server {
   std::vector<int> target_ids_;
   PoseSource pose_source_;
   CommandSink command_sink_;
+  TurnHook on_turn_;
+  std::vector<config::Ipv4Network> readers_, writers_;
+
+  /// One limiter per kind of message a peer can cause.
+  struct Limits {
+    explicit Limits(double interval_s)
+        : accept(interval_s, logging::kPeerLogBurst), refused(interval_s, logging::kPeerLogBurst),
+          evicted(interval_s, logging::kPeerLogBurst), malformed(interval_s, logging::kPeerLogBurst),
+          exception(interval_s, logging::kPeerLogBurst), command(interval_s, logging::kPeerLogBurst),
+          rtu_frame(interval_s, logging::kPeerLogBurst), rtu_reopen(60.0, 1),
+          connect(interval_s, logging::kPeerLogBurst), drop(interval_s, logging::kPeerLogBurst) {}
+    logging::RateLimit accept, refused, evicted, malformed, exception, command, rtu_frame, rtu_reopen, connect, drop;
+  } limits_;
+  int64_t next_flush_ns_ = 0;
 
   _modbus* tcp_ = nullptr;
   _modbus* rtu_ = nullptr;
@@ -112,7 +151,8 @@ class Server {
   fusion::FusedPose pose_;
 
   struct AtomicCounters {
-    std::atomic<uint64_t> requests{0}, exceptions{0}, clients_accepted{0}, clients_rejected{0}, clients_now{0},
+    std::atomic<uint64_t> requests{0}, exceptions{0}, clients_accepted{0}, clients_rejected{0}, clients_evicted{0},
+        clients_now{0},
         timeouts{0}, idle_drops{0}, malformed{0}, writes_accepted{0}, writes_rejected{0}, send_failures{0},
         rtu_failures{0};
   } n_;

@@ -251,12 +251,16 @@ def status_json(sock_path):
 
 
 def many_modbus_clients(port, count):
-    """`count` TCP connections at once, each sends one read of the block; returns (answered, closed, hung)."""
+    """`count` TCP connections at once, each sends one read of the block; returns (answered, closed, hung).
+
+    They come from 25 addresses (127.0.2.1-25; loopback takes any 127/8 source bound before connect),
+    as many hosts would: one address alone gets only outputs.modbus.max_clients_per_address slots."""
     conns = []
-    for _ in range(count):
+    for k in range(count):
         s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         s.settimeout(5)
         try:
+            s.bind((f"127.0.2.{k % 25 + 1}", 0))
             s.connect(("127.0.0.1", port))
             conns.append(s)
         except OSError:

@@ -11,7 +11,10 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
+#include <cstring>
+#include <thread>
 #include <functional>
 
 #include "tests/outputs/modbus_test_support.hpp"
@@ -223,6 +226,136 @@ TEST(ModbusServer, MaxClientsRefusesTheExtraOne) {
   close(a);
   close(b);
   close(c);
+}
+
+/// A connection to the server from the loopback address 127.a.b.c: Linux accepts any 127/8 source
+/// bound before connect(), so one test can be many hosts. -1 when the server closed it at once.
+int connect_from(int port, uint8_t a, uint8_t b, uint8_t c) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in src{};
+  src.sin_family = AF_INET;
+  src.sin_addr.s_addr = htonl((127u << 24) | (uint32_t{a} << 16) | (uint32_t{b} << 8) | c);
+  EXPECT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&src), sizeof src), 0) << std::strerror(errno);
+  sockaddr_in dst{};
+  dst.sin_family = AF_INET;
+  dst.sin_port = htons(static_cast<uint16_t>(port));
+  dst.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  EXPECT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&dst), sizeof dst), 0) << std::strerror(errno);
+  return fd;
+}
+
+/// True once the server has closed `fd` (EOF within `wait_ms`).
+bool closed_by_server(int fd, int wait_ms = 2000) {
+  bool closed = false;
+  receive(fd, 1, wait_ms, &closed);
+  return closed;
+}
+
+/// 64 idle clients, one from each of 127.0.1.1 .. 127.0.1.64, against 32 slots.
+std::vector<int> fill_with_idle_clients(RunningServer& server) {
+  std::vector<int> idle;
+  for (int k = 1; k <= 64; ++k) idle.push_back(connect_from(server.port(), 0, 1, static_cast<uint8_t>(k)));
+  EXPECT_TRUE(eventually([&] {
+    const auto c = server.server().counters();
+    return c.clients_now == 32 && c.clients_rejected == 32;
+  })) << server.server().counters().clients_now << " connected, " << server.server().counters().clients_rejected
+      << " refused";
+  return idle;
+}
+
+TEST(ModbusServer, AListedControllerIsServedWhileIdleClientsHoldEverySlot) {
+  config::Modbus cfg;
+  cfg.max_clients = 32;
+  cfg.readers = {"127.0.0.1"};
+  RunningServer server(cfg);
+  std::vector<int> idle = fill_with_idle_clients(server);
+  // The controller (libmodbus, from 127.0.0.1) takes the slot of the client silent longest.
+  for (int i = 0; i < 5; ++i) EXPECT_TRUE(client_reads_test_register(server.port())) << "read " << i;
+  // The first read made room; the controller's closed connection left that slot free for the rest.
+  EXPECT_TRUE(eventually([&] { return server.server().counters().clients_now == 31; }));
+  EXPECT_EQ(server.server().counters().clients_evicted, 1u);
+  // Another unlisted address still finds no slot, and its refusal does not disturb anyone.
+  const int newcomer = connect_from(server.port(), 0, 2, 1);
+  EXPECT_TRUE(closed_by_server(newcomer));
+  close(newcomer);
+  for (int fd : idle) close(fd);
+}
+
+TEST(ModbusServer, WithoutTheListsIdleClientsDoKeepTheControllerOut) {
+  // The same flood without readers: the controller is refused. This is what the lists are for, and
+  // it shows the test above can fail.
+  config::Modbus cfg;
+  cfg.max_clients = 32;
+  RunningServer server(cfg);
+  std::vector<int> idle = fill_with_idle_clients(server);
+  EXPECT_FALSE(client_reads_test_register(server.port()));
+  EXPECT_EQ(server.server().counters().clients_evicted, 0u);
+  for (int fd : idle) close(fd);
+}
+
+TEST(ModbusServer, OneAddressHoldsAtMostItsLimitAndAListedOneReplacesItsOldest) {
+  config::Modbus cfg;
+  cfg.max_clients_per_address = 2;
+  cfg.readers = {"127.0.4.0/24"};
+  RunningServer server(cfg);
+  const int a = connect_from(server.port(), 0, 3, 1), b = connect_from(server.port(), 0, 3, 1);
+  ASSERT_TRUE(eventually([&] { return server.server().counters().clients_now == 2; }));
+  const int third = connect_from(server.port(), 0, 3, 1);
+  EXPECT_TRUE(closed_by_server(third));
+  EXPECT_EQ(server.server().counters().clients_rejected, 1u);
+  const int other = connect_from(server.port(), 0, 3, 2);  // another address is not affected
+  ASSERT_TRUE(eventually([&] { return server.server().counters().clients_now == 3; }));
+  // A listed address at its limit: its oldest connection goes, the new one is served.
+  const int l1 = connect_from(server.port(), 0, 4, 7);
+  usleep(20'000);
+  const int l2 = connect_from(server.port(), 0, 4, 7);
+  ASSERT_TRUE(eventually([&] { return server.server().counters().clients_now == 5; }));
+  const int l3 = connect_from(server.port(), 0, 4, 7);
+  EXPECT_TRUE(closed_by_server(l1));
+  send_all(l3, mbap(9, 1, {0x03, 0x00, 0x40, 0x00, 0x01}));
+  const Bytes r = receive(l3, 11, 2000);
+  ASSERT_EQ(r.size(), 11u);
+  EXPECT_EQ((r[9] << 8) | r[10], kMapVersionValue);
+  EXPECT_EQ(server.server().counters().clients_evicted, 1u);
+  for (int fd : {a, b, third, other, l1, l2, l3}) close(fd);
+}
+
+TEST(ModbusServer, WithWritersSetOnlyTheyMayWrite) {
+  config::Modbus cfg;
+  cfg.writers = {"127.0.0.9"};
+  RunningServer server(cfg);
+  const Bytes select_2 = mbap(5, 1, {0x06, 0x00, 0x64, 0x00, 0x02});
+  const int stranger = connect_from(server.port(), 0, 0, 1);
+  send_all(stranger, select_2);
+  const Bytes refused = receive(stranger, 9, 2000);
+  ASSERT_EQ(refused.size(), 9u);
+  EXPECT_EQ(refused[7], 0x86);
+  EXPECT_EQ(refused[8], 0x02);  // illegal data address, as with writes disabled
+  // A stranger may still read.
+  send_all(stranger, mbap(6, 1, {0x03, 0x00, 0x40, 0x00, 0x01}));
+  EXPECT_EQ(receive(stranger, 11, 2000).size(), 11u);
+  const int controller = connect_from(server.port(), 0, 0, 9);
+  send_all(controller, select_2);
+  EXPECT_EQ(receive(controller, 12, 2000), select_2);  // the echo of an accepted write-single
+  ASSERT_EQ(server.commands().size(), 1u);
+  EXPECT_EQ(server.commands()[0].target_id, 2);
+  EXPECT_EQ(server.server().counters().writes_rejected, 1u);
+  close(stranger);
+  close(controller);
+}
+
+TEST(ModbusServer, ItsLoopTurnsWithoutAnyClient) {
+  std::atomic<int> turns{0};
+  config::Modbus cfg;
+  cfg.address = "127.0.0.1";
+  cfg.port = 0;
+  Server server(cfg, {1}, nullptr, nullptr, [&] { turns.fetch_add(1); });
+  std::string error;
+  ASSERT_TRUE(server.open(error)) << error;
+  std::thread loop([&] { server.run(); });
+  EXPECT_TRUE(eventually([&] { return turns.load() >= 3; }));
+  server.stop();
+  loop.join();
 }
 
 TEST(ModbusServer, BeforeTheFirstPoseStatusReadsNotValid) {
