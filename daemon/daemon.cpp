@@ -85,7 +85,7 @@ int Daemon::run() {
     notifier.status("cannot start: " + error);
     return 1;
   }
-  auto status_socket = std::make_unique<StatusSocket>(config_.status.socket_path);
+  auto status_socket = std::make_unique<StatusSocket>(config_.status.socket_path, config_.logging.repeat_interval_s);
   if (status_socket->fd() < 0) log->warn("{}; `rhpos status` will not reach this daemon", status_socket->error());
   notifier.ready();
   log->info("running: {} LiDAR unit(s), INS on {}, Modbus {}, CAN {}; real-time: {}; status socket {}",
@@ -117,13 +117,22 @@ int Daemon::run() {
     return h;
   };
 
+  // The status socket's thread answers from what this loop last published, so no client ever makes
+  // this loop (signals, watchdog) wait.
+  auto publish_status = [&](int64_t now_ns) {
+    Health h = snapshot(now_ns);
+    rates.carry(h);
+    status_socket->publish(format_health_line(h), format_health_json(h));
+  };
+  publish_status(start_ns);
+
   bool stop = false;
   while (!stop) {
-    pollfd fds[2] = {{signals.fd(), POLLIN, 0}, {status_socket->fd(), POLLIN, 0}};
+    pollfd fds[1] = {{signals.fd(), POLLIN, 0}};
     const int64_t now0 = monotonic_ns();
     int64_t wait_ns = std::min<int64_t>(next_sample_ns - now0, kMainLoopPollMs * 1'000'000);
     if (watchdog_period_ns) wait_ns = std::min(wait_ns, next_watchdog_ns - now0);
-    poll(fds, status_socket->fd() >= 0 ? 2 : 1, static_cast<int>(std::max<int64_t>(0, wait_ns / 1'000'000)));
+    poll(fds, 1, static_cast<int>(std::max<int64_t>(0, wait_ns / 1'000'000)));
     const int64_t now = monotonic_ns();
 
     if (fds[0].revents & POLLIN) {
@@ -132,7 +141,7 @@ int Daemon::run() {
           notifier.reloading();
           reload();
           if (status_socket->path() != config_.status.socket_path) {
-            status_socket = std::make_unique<StatusSocket>(config_.status.socket_path);
+            status_socket = std::make_unique<StatusSocket>(config_.status.socket_path, config_.logging.repeat_interval_s);
             if (status_socket->fd() < 0) log->warn("{}", status_socket->error());
           }
           rates.reset();
@@ -147,11 +156,7 @@ int Daemon::run() {
       log->info("run time of {} s reached: stopping", options_.run_for_s);
       stop = true;
     }
-    if (status_socket->fd() >= 0 && (fds[1].revents & POLLIN)) {
-      Health h = snapshot(now);
-      rates.carry(h);
-      status_socket->serve([&] { return format_health_line(h); }, [&] { return format_health_json(h); });
-    }
+    if (stop) break;
     if (watchdog_period_ns && now >= next_watchdog_ns) {
       next_watchdog_ns = now + watchdog_period_ns;
       const std::string stale = stale_heartbeats(pipeline_->heartbeats(), kHeartbeatMaxAgeS, now);
@@ -168,10 +173,13 @@ int Daemon::run() {
       rates.fill(h, now);
       rates.advance(h, now);
       notifier.status(format_health_line(h));
+      status_socket->publish(format_health_line(h), format_health_json(h));
       if (now >= next_log_ns) {
         next_log_ns = now + static_cast<int64_t>(config_.status.log_period_s * 1e9);
         log->info("{}", format_health_line(h));
       }
+    } else {
+      publish_status(now);
     }
   }
   notifier.stopping();
@@ -210,7 +218,10 @@ void Daemon::reload() {
   }
   log->info("configuration changed: restarting the pipeline");
   pipeline_->stop();
-  pipeline_ = std::make_unique<Pipeline>(next);
+  // The controller watches the heartbeat (the pose sequence) for a stand-still or a restart; a
+  // reload is neither, so the sequence goes on.
+  const uint64_t sequence = pipeline_->last_sequence();
+  pipeline_ = std::make_unique<Pipeline>(next, sequence);
   std::string error;
   if (pipeline_->start(error)) {
     config_ = next;
@@ -218,7 +229,7 @@ void Daemon::reload() {
     return;
   }
   log->error("the new configuration cannot start ({}); going back to the running one", error);
-  pipeline_ = std::make_unique<Pipeline>(config_);
+  pipeline_ = std::make_unique<Pipeline>(config_, sequence);
   if (!pipeline_->start(error)) log->critical("the previous configuration does not start again either: {}", error);
 }
 

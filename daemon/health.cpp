@@ -119,7 +119,8 @@ std::string format_health_json(const Health& h) {
        ",\"sequence\":" + std::to_string(p.sequence) + "}";
   j += ",\"modbus\":{\"enabled\":" + std::string(h.modbus_enabled ? "true" : "false") +
        ",\"requests\":" + std::to_string(h.modbus_requests) + ",\"clients\":" + std::to_string(h.modbus_clients) +
-       ",\"errors\":" + std::to_string(h.modbus_errors) + "}";
+       ",\"errors\":" + std::to_string(h.modbus_errors) + ",\"refused\":" + std::to_string(h.modbus_refused) +
+       ",\"evicted\":" + std::to_string(h.modbus_evicted) + "}";
   j += ",\"can\":{\"enabled\":" + std::string(h.can_enabled ? "true" : "false") +
        ",\"frames\":" + std::to_string(h.can_frames) + ",\"errors\":" + std::to_string(h.can_errors) + "}";
   j += ",\"data_path_allocations\":" + std::to_string(h.data_path_allocations);

@@ -37,6 +37,8 @@ struct Health {
   uint64_t modbus_requests = 0;
   int modbus_clients = 0;
   uint64_t modbus_errors = 0;
+  uint64_t modbus_refused = 0;    ///< connections refused for want of a slot (max_clients, per address)
+  uint64_t modbus_evicted = 0;    ///< connections closed to give a listed controller its slot
   bool modbus_enabled = false;
   uint64_t can_frames = 0;
   uint64_t can_errors = 0;

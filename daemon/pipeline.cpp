@@ -7,8 +7,6 @@
 #include <cmath>
 #include <thread>
 
-#include <modbus/modbus.h>
-
 #include "config/logging.hpp"
 #include "daemon/alloc_probe.hpp"
 #include "daemon/spsc_queue.hpp"
@@ -137,7 +135,13 @@ class Wakeup {
 }  // namespace
 
 struct Pipeline::Impl {
-  explicit Impl(const config::Config& c) : config(c), perception(c), localizer(c) {
+  Impl(const config::Config& c, uint64_t first_sequence)
+      : config(c),
+        sequence_base(first_sequence),
+        perception(c),
+        localizer(c),
+        command_limit(c.logging.repeat_interval_s, logging::kPeerLogBurst),
+        command_drop_limit(c.logging.repeat_interval_s, logging::kPeerLogBurst) {
     fix_queue.for_each_slot([](FixMessage& m) {
       m.fix.points_B.reserve(kFixPointsReserve);
       m.fix.point_unit.reserve(kFixPointsReserve);
@@ -154,6 +158,7 @@ struct Pipeline::Impl {
   }
 
   config::Config config;
+  uint64_t sequence_base;  ///< the pose sequence (Modbus heartbeat) goes on from here
   std::shared_ptr<spdlog::logger> log = logging::get("pipeline");
   std::atomic<bool> stop{false};
   Wakeup wake;
@@ -191,6 +196,8 @@ struct Pipeline::Impl {
   std::atomic<uint64_t> fixes{0}, fixes_rejected{0}, poses{0};
   std::atomic<double> last_fix_t_s{-1};
   Heartbeat fusion_beat;
+  // A controller (or anyone who may write) decides how often these are logged.
+  logging::RateLimit command_limit, command_drop_limit;
 
   // Outputs.
   std::unique_ptr<modbus::Server> modbus_server;
@@ -333,7 +340,7 @@ void Pipeline::Impl::fusion_thread() {
   // tells the truth.
   const int64_t ins_silence_ns = static_cast<int64_t>(config.ins.timeout_s * 1e9);
   const int64_t stale_period_ns = static_cast<int64_t>(1e9 / config.ins.expected_rate_hz);
-  uint64_t published = 0;  ///< output sequence: every stored pose, fresh or stale (the heartbeat)
+  uint64_t published = sequence_base;  ///< output sequence: every stored pose, fresh or stale (the heartbeat)
   fusion::FusedPose last_pose;
   bool have_pose = false;
   int64_t last_fresh_ns = 0, last_publish_ns = 0;
@@ -374,9 +381,11 @@ void Pipeline::Impl::fusion_thread() {
     }
     while (commands.try_pop(command)) {
       if (command.kind == modbus::Command::Kind::kSelectTarget)
-        log->info("Modbus: target {} selected by the controller", command.target_id);
+        logging::limited(*log, spdlog::level::info, command_limit, "Modbus commands taken",
+                         "Modbus: target {} selected by the controller", command.target_id);
       else
-        log->info("Modbus: re-initialisation requested by the controller");
+        logging::limited(*log, spdlog::level::info, command_limit, "Modbus commands taken",
+                         "Modbus: re-initialisation requested by the controller");
     }
     poses_out.clear();
     fixes_out.clear();
@@ -430,11 +439,13 @@ void Pipeline::Impl::can_thread() {
 
 void Pipeline::Impl::modbus_thread() {
   note_realtime(apply_thread_realtime(config.realtime.modbus, "rhpos-modbus"), "modbus");
-  // Its heartbeat comes from probe_outputs(): a real request answered by this loop.
+  // Its heartbeat is the server loop's own turn (TurnHook): a liveness check that needs no
+  // connection slot, so clients holding every slot cannot stop the watchdog.
   modbus_server->run();
 }
 
-Pipeline::Pipeline(const config::Config& config) : impl_(std::make_unique<Impl>(config)) {}
+Pipeline::Pipeline(const config::Config& config, uint64_t first_sequence)
+    : impl_(std::make_unique<Impl>(config, first_sequence)) {}
 
 Pipeline::~Pipeline() { stop(); }
 
@@ -512,8 +523,11 @@ bool Pipeline::start(std::string& error) {
         m.config.outputs.modbus, ids,
         [&m](fusion::FusedPose& out) { return m.pose_for_output(out); },
         [&m](const modbus::Command& c) {
-          if (!m.commands.try_push(c)) m.log->warn("Modbus command dropped: the localizer is not taking them");
-        });
+          if (!m.commands.try_push(c))
+            logging::limited(*m.log, spdlog::level::warn, m.command_drop_limit, "Modbus commands dropped",
+                             "Modbus command dropped: the localizer is not taking them");
+        },
+        [&m] { m.modbus_beat.beat(); }, m.config.logging.repeat_interval_s);
     std::string e;
     if (!m.modbus_server->open(e)) error += (error.empty() ? "" : "; ") + std::string("Modbus: ") + e;
   }
@@ -533,6 +547,12 @@ bool Pipeline::start(std::string& error) {
              {"fusion", &m.fusion_beat}};
   if (m.modbus_server) m.beats.push_back({"modbus", &m.modbus_beat});
   if (m.can_publisher) m.beats.push_back({"can", &m.can_beat});
+  // Started counts as a beat: before this the watchdog check saw "never" for the threads that beat
+  // only once running (and CAN's only after the first probe, a second later) and withheld the
+  // watchdog at every start. A thread that never turns is still stale kHeartbeatMaxAgeS later.
+  const int64_t started_ns = monotonic_ns();
+  for (Heartbeat* b : {&m.lidar_beat, &m.ins_beat, &m.perception_beat, &m.fusion_beat, &m.modbus_beat, &m.can_beat})
+    b->beat(started_ns);
   m.threads.emplace_back([&m] { m.lidar_thread(); });
   m.threads.emplace_back([&m] { m.ins_thread(); });
   m.threads.emplace_back([&m] { m.perception_thread(); });
@@ -601,6 +621,8 @@ Health Pipeline::health() const {
     h.modbus_requests = c.requests;
     h.modbus_clients = static_cast<int>(c.clients_now);
     h.modbus_errors = c.exceptions + c.malformed + c.timeouts + c.send_failures;
+    h.modbus_refused = c.clients_rejected;
+    h.modbus_evicted = c.clients_evicted;
   }
   if (m.can_publisher) {
     const auto st = m.can_publisher->status();
@@ -622,20 +644,9 @@ void Pipeline::probe_outputs() {
     if (cycles != m.can_last_cycles) m.can_beat.beat();
     m.can_last_cycles = cycles;
   }
-  if (!m.modbus_server) return;
-  // A Modbus read of the map version, as a controller would make it: proves the server's loop turns.
-  const std::string host = m.config.outputs.modbus.address == "0.0.0.0" ? "127.0.0.1" : m.config.outputs.modbus.address;
-  modbus_t* ctx = modbus_new_tcp(host.c_str(), m.modbus_server->tcp_port());
-  if (!ctx) return;
-  modbus_set_slave(ctx, m.config.outputs.modbus.unit_id);
-  modbus_set_response_timeout(ctx, 0, 300000);
-  uint16_t version = 0;
-  if (modbus_connect(ctx) == 0 && modbus_read_registers(ctx, modbus::reg::kMapVersion, 1, &version) == 1 &&
-      version == modbus::kMapVersionValue)
-    m.modbus_beat.beat();
-  modbus_close(ctx);
-  modbus_free(ctx);
 }
+
+uint64_t Pipeline::last_sequence() const { return impl_->latest.version() == 0 ? impl_->sequence_base : impl_->latest.load().sequence; }
 
 std::string Pipeline::realtime_summary() const {
   const int req = impl_->rt_requested.load(), got = impl_->rt_granted.load();

@@ -29,7 +29,9 @@ constexpr uint64_t kWarmupFrames = 20;
 
 class Pipeline {
  public:
-  explicit Pipeline(const config::Config& config);
+  /// `first_sequence`: the pose sequence (the Modbus heartbeat) the last pipeline reached, so a
+  /// restart on reload continues it instead of starting again at 1.
+  explicit Pipeline(const config::Config& config, uint64_t first_sequence = 0);
   ~Pipeline();
   Pipeline(const Pipeline&) = delete;
   Pipeline& operator=(const Pipeline&) = delete;
@@ -44,9 +46,11 @@ class Pipeline {
   /// Counter totals; the rate fields are left 0 (the caller derives them over its interval).
   Health health() const;
   std::vector<NamedHeartbeat> heartbeats() const;
-  /// Asks each output thread one real question (a Modbus read over TCP); an answer beats its
-  /// heartbeat. Called from the main loop about once a second; blocks at most 300 ms.
+  /// Beats the CAN publisher's heartbeat when it has counted cycles since the last call (the Modbus
+  /// server beats its own from its loop). Called from the main loop about once a second.
   void probe_outputs();
+  /// The sequence number of the newest published pose (first_sequence before any).
+  uint64_t last_sequence() const;
   /// Summary of the real-time options the threads got: "off", "granted", "partial", "not granted".
   std::string realtime_summary() const;
 

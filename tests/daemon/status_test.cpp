@@ -1,10 +1,15 @@
 #include <gtest/gtest.h>
+#include <poll.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <sys/un.h>
 #include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <memory>
+#include <vector>
 #include <thread>
 
 #include "daemon/health.hpp"
@@ -68,6 +73,8 @@ TEST(Health, JsonCarriesTheCounters) {
 TEST(StatusSocket, AnswersTextAndJsonAndReplacesAStaleSocket) {
   const std::string path = testing::TempDir() + "rhpos-status-test.sock";
   { StatusSocket stale(path); }  // leaves nothing behind
+  struct stat st{};
+  EXPECT_NE(lstat(path.c_str(), &st), 0);
   // A stale socket file from a crashed run:
   {
     const int fd = socket(AF_UNIX, SOCK_STREAM, 0);
@@ -79,20 +86,85 @@ TEST(StatusSocket, AnswersTextAndJsonAndReplacesAStaleSocket) {
   }
   StatusSocket server(path);
   ASSERT_GE(server.fd(), 0) << server.error();
-  std::atomic<bool> stop{false};
-  std::thread loop([&] {
-    while (!stop.load()) {
-      server.serve([] { return std::string("the line"); }, [] { return std::string("{\"a\":1}"); });
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
-  });
+  server.publish("the line", "{\"a\":1}");
   std::string reply, error;
   ASSERT_TRUE(query_status(path, "text", reply, error)) << error;
   EXPECT_EQ(reply, "the line");
   ASSERT_TRUE(query_status(path, "json", reply, error)) << error;
   EXPECT_EQ(reply, "{\"a\":1}");
-  stop.store(true);
-  loop.join();
+  // Any local user may read the health, whatever the umask.
+  ASSERT_EQ(lstat(path.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISSOCK(st.st_mode));
+  EXPECT_EQ(st.st_mode & 0777, 0666u);
+  EXPECT_EQ(server.counters().served, 2u);
+}
+
+/// A client connected to `path` that has sent `bytes` and nothing more.
+int trickling_client(const std::string& path, const std::string& bytes) {
+  const int fd = socket(AF_UNIX, SOCK_STREAM, 0);
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  std::snprintf(a.sun_path, sizeof(a.sun_path), "%s", path.c_str());
+  EXPECT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)), 0);
+  EXPECT_EQ(send(fd, bytes.data(), bytes.size(), MSG_NOSIGNAL), static_cast<ssize_t>(bytes.size()));
+  return fd;
+}
+
+TEST(StatusSocket, SlowClientsNeitherDelayOthersNorOutliveTheirDeadline) {
+  const std::string path = testing::TempDir() + "rhpos-status-slow.sock";
+  StatusSocket server(path);
+  ASSERT_GE(server.fd(), 0) << server.error();
+  server.publish("the line", "{}");
+  std::vector<int> slow;
+  for (int i = 0; i < 4; ++i) slow.push_back(trickling_client(path, "js"));
+  std::string reply, error;
+  for (int i = 0; i < 5; ++i) {
+    ASSERT_TRUE(query_status(path, "text", reply, error)) << error;
+    EXPECT_EQ(reply, "the line");
+  }
+  // Each slow client is answered and closed at its deadline, however it trickles.
+  for (int fd : slow) {
+    char buf[64];
+    pollfd p{fd, POLLIN, 0};
+    ASSERT_EQ(poll(&p, 1, 10'000), 1);
+    const ssize_t n = recv(fd, buf, sizeof buf, 0);
+    EXPECT_EQ(std::string(buf, n > 0 ? static_cast<size_t>(n) : 0), "the line\n");
+    close(fd);
+  }
+  EXPECT_EQ(server.counters().timed_out, 4u);
+}
+
+TEST(StatusSocket, ClientsBeyondTheLimitAreClosedAndTheDestructorDoesNotWaitForAny) {
+  const std::string path = testing::TempDir() + "rhpos-status-many.sock";
+  auto server = std::make_unique<StatusSocket>(path);
+  ASSERT_GE(server->fd(), 0) << server->error();
+  std::vector<int> held;
+  for (int i = 0; i < kMaxStatusClients + 4; ++i) held.push_back(trickling_client(path, ""));
+  for (int i = 0; i < 200 && server->counters().refused < 4; ++i) usleep(10'000);
+  EXPECT_EQ(server->counters().refused, 4u);
+  server.reset();  // with kMaxStatusClients clients mid-request
+  for (int fd : held) close(fd);
+  struct stat st{};
+  EXPECT_NE(lstat(path.c_str(), &st), 0);
+}
+
+TEST(StatusSocket, ANameThatIsNotASocketIsNeverReplacedNorFollowed) {
+  const std::string target = testing::TempDir() + "rhpos-status-target";
+  const std::string path = testing::TempDir() + "rhpos-status-link.sock";
+  unlink(path.c_str());
+  { std::ofstream(target) << "not yours"; }
+  chmod(target.c_str(), 0600);
+  ASSERT_EQ(symlink(target.c_str(), path.c_str()), 0);
+  StatusSocket server(path);
+  EXPECT_LT(server.fd(), 0);
+  EXPECT_NE(server.error().find("something other than a socket"), std::string::npos) << server.error();
+  struct stat st{};
+  ASSERT_EQ(stat(target.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0600u);  // the file the link points to is untouched
+  ASSERT_EQ(lstat(path.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISLNK(st.st_mode));
+  unlink(path.c_str());
+  unlink(target.c_str());
 }
 
 TEST(StatusSocket, NoDaemonGivesAClearError) {
