@@ -1,0 +1,8 @@
+# Peers that try to stall the running daemon: idle Modbus clients holding every slot, a trickling
+# status client, a Modbus write flood (Debian python3-pymodbus, so the system python).
+add_test(NAME security_no_stall_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/no_stall_test.py --rhposd $<TARGET_FILE:rhposd>
+                 --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml)
+# Serial: the simulator must keep real time (see daemon_e2e_test).
+set_tests_properties(security_no_stall_test PROPERTIES TIMEOUT 180 LABELS security RUN_SERIAL TRUE)
+rhpos_tier(security_no_stall_test)
