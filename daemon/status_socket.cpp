@@ -157,10 +157,10 @@ void StatusSocket::serve() {
     }
     // Never blocks: a reply of a few kB fits the socket buffer of any client that has not already
     // filled it on purpose; such a client gets what fits.
+    served_.fetch_add(1, std::memory_order_relaxed);  // before the client can see its reply
     [[maybe_unused]] const ssize_t n = send(c.fd, reply.data(), reply.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
     close(c.fd);
     c.fd = -1;
-    served_.fetch_add(1, std::memory_order_relaxed);
   };
 
   while (!stop_.load(std::memory_order_relaxed)) {

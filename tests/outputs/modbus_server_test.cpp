@@ -274,10 +274,14 @@ TEST(ModbusServer, AListedControllerIsServedWhileIdleClientsHoldEverySlot) {
   // The first read made room; the controller's closed connection left that slot free for the rest.
   EXPECT_TRUE(eventually([&] { return server.server().counters().clients_now == 31; }));
   EXPECT_EQ(server.server().counters().clients_evicted, 1u);
-  // Another unlisted address still finds no slot, and its refusal does not disturb anyone.
+  // Unlisted newcomers: the first takes the free slot, the next finds none.
   const int newcomer = connect_from(server.port(), 0, 2, 1);
-  EXPECT_TRUE(closed_by_server(newcomer));
+  ASSERT_TRUE(eventually([&] { return server.server().counters().clients_now == 32; }));
+  const int refused = connect_from(server.port(), 0, 2, 2);
+  EXPECT_TRUE(closed_by_server(refused));
+  EXPECT_TRUE(client_reads_test_register(server.port()));
   close(newcomer);
+  close(refused);
   for (int fd : idle) close(fd);
 }
 
