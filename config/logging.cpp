@@ -61,8 +61,8 @@ int64_t monotonic_ns() {
 }
 
 void flush_suppressed(spdlog::logger& log, spdlog::level::level_enum level, RateLimit& limit, const char* kind,
-                      int64_t now_ns) {
-  if (const uint64_t n = limit.take_expired(now_ns))
+                      int64_t now_ns, bool all) {
+  if (const uint64_t n = all ? limit.take_held() : limit.take_expired(now_ns))
     log.log(level, "{}: {} more suppressed", kind, n);
 }
 

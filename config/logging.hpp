@@ -35,6 +35,8 @@ class RateLimit {
   /// The held-back count once their interval is over and no message has reported it; 0 otherwise.
   /// For a summary line when a flood stops: nothing would report it then.
   uint64_t take_expired(int64_t now_ns);
+  /// The held-back count whatever the interval, reset.
+  uint64_t take_held() { return held_.exchange(0, std::memory_order_relaxed); }
   int64_t interval_ns() const { return interval_ns_; }
 
  private:
@@ -63,8 +65,9 @@ void limited(spdlog::logger& log, spdlog::level::level_enum level, RateLimit& li
   log.log(level, format, std::forward<Args>(args)...);
 }
 
-/// The summary line of what `limit` held back in an interval that is over (see take_expired).
+/// The summary line of what `limit` held back in an interval that is over (see take_expired), or of
+/// everything it holds back when `all` (its owner stops: nothing would report it later).
 void flush_suppressed(spdlog::logger& log, spdlog::level::level_enum level, RateLimit& limit, const char* kind,
-                      int64_t now_ns);
+                      int64_t now_ns, bool all = false);
 
 }  // namespace rhpos::logging

@@ -246,6 +246,7 @@ void Server::run() {
       flush_log_summaries(now);
     }
   }
+  flush_log_summaries(now_ns(), true);  // a reload replaces this server: its counts would be lost
   // Drain the wake-up so a later run() after another open would not return at once.
   uint64_t v;
   [[maybe_unused]] ssize_t n = ::read(wake_fd_, &v, sizeof v);
@@ -338,18 +339,18 @@ bool Server::make_room(uint32_t ip, bool listed, int64_t now, std::string& why) 
   return true;
 }
 
-void Server::flush_log_summaries(int64_t now) {
+void Server::flush_log_summaries(int64_t now, bool all) {
   auto log = logging::get("modbus");
-  logging::flush_suppressed(*log, spdlog::level::warn, limits_.accept, "Modbus accept failures", now);
-  logging::flush_suppressed(*log, spdlog::level::warn, limits_.refused, "Modbus connection refusals", now);
-  logging::flush_suppressed(*log, spdlog::level::warn, limits_.evicted, "Modbus evictions", now);
-  logging::flush_suppressed(*log, spdlog::level::warn, limits_.malformed, "Modbus malformed frames", now);
-  logging::flush_suppressed(*log, spdlog::level::warn, limits_.exception, "Modbus exception replies", now);
-  logging::flush_suppressed(*log, spdlog::level::info, limits_.command, "Modbus commands", now);
-  logging::flush_suppressed(*log, spdlog::level::warn, limits_.rtu_frame, "Modbus RTU frame errors", now);
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.accept, "Modbus accept failures", now, all);
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.refused, "Modbus connection refusals", now, all);
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.evicted, "Modbus evictions", now, all);
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.malformed, "Modbus malformed frames", now, all);
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.exception, "Modbus exception replies", now, all);
+  logging::flush_suppressed(*log, spdlog::level::info, limits_.command, "Modbus commands", now, all);
+  logging::flush_suppressed(*log, spdlog::level::warn, limits_.rtu_frame, "Modbus RTU frame errors", now, all);
   if (log->should_log(spdlog::level::debug)) {
-    logging::flush_suppressed(*log, spdlog::level::debug, limits_.connect, "Modbus connection messages", now);
-    logging::flush_suppressed(*log, spdlog::level::debug, limits_.drop, "Modbus disconnection messages", now);
+    logging::flush_suppressed(*log, spdlog::level::debug, limits_.connect, "Modbus connection messages", now, all);
+    logging::flush_suppressed(*log, spdlog::level::debug, limits_.drop, "Modbus disconnection messages", now, all);
   }
 }
 

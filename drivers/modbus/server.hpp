@@ -108,7 +108,7 @@ class Server {
   /// The slot for a new connection from `ip`: true to take it (after closing what had to make
   /// room), false to refuse it with the reason in `why`.
   bool make_room(uint32_t ip, bool listed, int64_t now_ns, std::string& why);
-  void flush_log_summaries(int64_t now_ns);
+  void flush_log_summaries(int64_t now_ns, bool all = false);
   bool reply_exception(_modbus* ctx, const uint8_t* req, int code, const std::string& why);
   void refresh_mapping();
   void close_client(size_t index, const char* why);

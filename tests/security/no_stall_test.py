@@ -17,6 +17,7 @@ Run: no_stall_test.py --rhposd build/daemon/rhposd --rhpos build/tools/rhpos --c
 import argparse
 import logging
 import os
+import re
 import signal
 import socket
 import struct
@@ -249,8 +250,6 @@ def main():
         check(echoed >= 0.99 * WRITES, f"{echoed} of {WRITES} Modbus writes accepted in {t_b - t_a:.1f} s")
         check(rate <= LOG_BYTES_PER_S_LIMIT, f"log grew by {size_b - size_a} bytes during the write flood, "
               f"{rate:.0f} B/s (limit {LOG_BYTES_PER_S_LIMIT} B/s)")
-        flood_log = open(log_path, "rb").read()[size_a:size_b].decode(errors="replace")
-        check("more suppressed" in flood_log, "the held-back messages are summarised (\"N more suppressed\")")
 
         # Reload that restarts the pipeline: the heartbeat continues.
         before = max(r[2] for r in monitor.reads)
@@ -294,6 +293,9 @@ def main():
         sim.communicate()
         daemon_log.close()
     log_text = open(log_path, "rb").read().decode(errors="replace")
+    # The summary comes once the flood's interval (logging.repeat_interval_s) is over.
+    check(re.search(r"Modbus commands: \d+ more suppressed", log_text) is not None,
+          "the held-back messages of the write flood are summarised (\"N more suppressed\")")
     check("watchdog withheld" not in log_text, "no \"watchdog withheld\" in the whole run, its start included")
     check("stopped cleanly" in log_text, "rhposd logged its clean stop")
     print(f"log: {log_path}", flush=True)
