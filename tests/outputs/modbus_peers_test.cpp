@@ -97,7 +97,9 @@ TEST(ModbusPeers, PymodbusReadsEveryFieldCdab) {
 TEST(ModbusPeers, TwentyClientsAtOnceEachGetConsistentPoses) {
   // Every call publishes a new pose whose fields all derive from its sequence number.
   std::atomic<uint64_t> n{0};
-  RunningServer server({}, [&](fusion::FusedPose& p) {
+  config::Modbus cfg;
+  cfg.max_clients_per_address = cfg.max_clients;  // twenty clients, all from this host
+  RunningServer server(cfg, [&](fusion::FusedPose& p) {
     p = known_pose();
     p.sequence = ++n;
     p.x_m = static_cast<double>(p.sequence) / 1000.0;
