@@ -1,5 +1,5 @@
 # Libraries behind the rhpos tool (simulator, evaluation, ...), one per subfolder, then the tool.
-foreach(sub plot simulator replay)
+foreach(sub cli plot simulator replay)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()
@@ -10,7 +10,7 @@ endforeach()
 file(GLOB RHPOS_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rhpos/*.cpp)
 add_executable(rhpos ${RHPOS_TOOL_SOURCES})
 target_link_libraries(rhpos PRIVATE rhpos_config Threads::Threads)
-foreach(lib rhpos_fusion rhpos_perception rhpos_lidar rhpos_ins rhpos_modbus rhpos_can rhpos_simulator rhpos_plot
+foreach(lib rhpos_cli rhpos_fusion rhpos_perception rhpos_lidar rhpos_ins rhpos_modbus rhpos_can rhpos_simulator rhpos_plot
             rhpos_replay rhpos_pipeline)
   if(TARGET ${lib})
     target_link_libraries(rhpos PRIVATE ${lib})
