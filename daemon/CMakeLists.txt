@@ -20,7 +20,7 @@ if(RHPOS_DAEMON_SOURCES)
 endif()
 
 add_executable(rhposd main.cpp)
-target_link_libraries(rhposd PRIVATE rhpos_config rhpos_daemon_runtime rhpos_version)
+target_link_libraries(rhposd PRIVATE rhpos_config rhpos_daemon_runtime rhpos_version rhpos_cli)
 if(TARGET rhpos_daemon)
   target_link_libraries(rhposd PRIVATE rhpos_daemon)
 endif()

@@ -4,11 +4,13 @@
 #include <filesystem>
 #include <memory>
 #include <sstream>
+#include <utility>
 #include <vector>
 
 #include "config/loader.hpp"
 #include "drivers/ins/capture.hpp"
 #include "drivers/lidar/pcap_source.hpp"
+#include "tools/replay/replay_files.hpp"
 
 namespace rhpos::replay {
 
@@ -146,12 +148,9 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   if (!ins_f) return false;
   File frames_f = open_out(out / "frames.csv", error);
   if (!frames_f) return false;
-  std::fprintf(poses_f.get(), "t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status\n");
-  std::fprintf(fixes_f.get(),
-               "t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status,nis,target_id,range_m,method,rings,points,t_applied,"
-               "c_x,c_y,c_z,fix_std_x,fix_std_y,fix_std_z,crlb_m\n");
-  std::fprintf(ins_f.get(), "t,x,y,z,yaw,pitch,roll,mode\n");
-  std::fprintf(frames_f.get(), "t,result\n");
+  for (const auto& [file, name] : {std::pair{poses_f.get(), "poses.csv"}, std::pair{fixes_f.get(), "fixes.csv"},
+                                   std::pair{ins_f.get(), "ins.csv"}, std::pair{frames_f.get(), "frames.csv"}})
+    std::fprintf(file, "%s\n", csv_header(replay_file(name)).c_str());
 
   fusion::Localizer loc(cfg);
   std::vector<fusion::FusedPose> poses;
@@ -205,12 +204,20 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
       drain(e.t_s);
     }
   };
+  // Progress is measured on the INS log's span, known up front, in steps of a second of the run.
+  const double run_start_s = ins.empty() ? 0 : ins.front().t_s;
+  const double run_length_s = ins.empty() ? 0 : ins.back().t_s - run_start_s;
+  double next_progress_s = 0;
   std::vector<perception::Revolution> done;
   const lidar::RevolutionSink sink = [&](perception::Revolution& r) { done.push_back(r); };
   while (pcap.step(sink)) {
     ++s.lidar_datagrams;
     const double t = pcap.last_time_s();
     feed_ins_until(t);
+    if (o.on_progress && t - run_start_s >= next_progress_s) {
+      o.on_progress(t - run_start_s, run_length_s);
+      next_progress_s = t - run_start_s + 1.0;
+    }
     for (auto& r : done) {
       // What the perception stage made of the frame this revolution completed (if it completed one),
       // read from its counters: the stage itself decides, the replay only writes it down.
@@ -237,6 +244,14 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   if (!sum) return false;
   const std::string js = summary_json(s);
   std::fputs(js.c_str(), sum.get());
+  for (File* f : {&poses_f, &fixes_f, &ins_f, &frames_f, &sum}) {
+    if (std::fclose(f->release()) != 0) {
+      error = "writing " + out.string() + " failed (disk full?)";
+      return false;
+    }
+  }
+  for (const auto& f : replay_files()) s.files.push_back((out / f.name).string());
+  if (o.on_progress) o.on_progress(run_length_s, run_length_s);
   return true;
 }
 

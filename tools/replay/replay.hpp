@@ -4,8 +4,10 @@
 /// their receive time, LiDAR revolutions at the receive time of the datagram that completed them.
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "fusion/filter_params.hpp"
 #include "fusion/localizer.hpp"
@@ -18,6 +20,8 @@ struct ReplayOptions {
   std::string out_dir;
   std::optional<fusion::FilterMode> mode;                 ///< overrides the run's configuration
   std::optional<perception::PerceptionMode> perception;  ///< idem
+  /// Called now and then with the run time replayed so far and the run's length, seconds.
+  std::function<void(double done_s, double total_s)> on_progress;
 };
 
 struct ReplaySummary {
@@ -29,9 +33,11 @@ struct ReplaySummary {
   double max_pose_age_s = 0;     ///< publication time minus the time the pose describes
   double max_pose_interval_s = 0;
   std::string mode, perception;
+  std::vector<std::string> files;  ///< the paths written, in order
 };
 
-/// Runs the replay and writes into out_dir (created when missing):
+/// Runs the replay and writes into out_dir (created when missing; columns and units in
+/// tools/replay/replay_files.hpp):
 /// - poses.csv  `t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status`: every published pose (status bits
 ///   of fusion/pose.hpp);
 /// - fixes.csv  `t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status,nis,target_id,range_m,method,rings,

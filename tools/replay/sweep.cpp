@@ -111,6 +111,9 @@ bool run_sweep(const SweepOptions& o, SweepResult& out, std::string& error) {
   auto say = [&](const std::string& line) {
     if (o.progress) o.progress(line);
   };
+  auto advance = [&](double worlds_done) {
+    if (o.on_progress) o.on_progress(worlds_done, o.worlds);
+  };
   for (int i = 0; i < o.worlds; ++i) {
     SweepWorld w;
     w.seed = o.first_seed + static_cast<uint64_t>(i);
@@ -142,6 +145,7 @@ bool run_sweep(const SweepOptions& o, SweepResult& out, std::string& error) {
       if (!sim::simulate_run(sc, setup, ro, rs, e)) {
         fail("simulation: " + e);
       } else {
+        advance(i + 1.0 / 3);
         say(prefix + "replaying");
         ReplayOptions rep;
         rep.run_dir = ro.out_dir;
@@ -152,6 +156,7 @@ bool run_sweep(const SweepOptions& o, SweepResult& out, std::string& error) {
         if (!run_replay(rep, summary, e)) {
           fail("replay: " + e);
         } else {
+          advance(i + 2.0 / 3);
           say(prefix + "evaluating");
           Evaluation ev;
           if (!evaluate_replay(rep.run_dir, rep.out_dir, EvaluationOptions{}, ev, e)) {
@@ -172,6 +177,7 @@ bool run_sweep(const SweepOptions& o, SweepResult& out, std::string& error) {
     if (w.ok) say(prefix + "done in " + num(w.wall_s, 1) + " s");
     out.failed += !w.ok;
     out.worlds.push_back(std::move(w));
+    advance(i + 1);
   }
   if (!o.keep) fs::remove_all(tmp, ec);
   out.figures = summarize_worlds(out.worlds);

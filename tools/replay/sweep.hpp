@@ -29,7 +29,9 @@ struct SweepOptions {
   std::optional<fusion::FilterMode> mode;
   std::optional<perception::PerceptionMode> perception;
   bool keep = false;                ///< keep each world's run and replay folders (DIR/world-<seed>)
-  std::function<void(const std::string&)> progress;  ///< one line per step (stderr in the tool)
+  std::function<void(const std::string&)> progress;  ///< one line per step
+  /// The worlds done so far (fractions for a world's simulate, replay, evaluate steps), of `worlds`.
+  std::function<void(double worlds_done, int worlds)> on_progress;
 };
 
 struct SweepWorld {

@@ -46,25 +46,36 @@ double peak_rss_mb() {
   return 0;
 }
 
-int run(const std::vector<std::string>& argv) {
+rhpos::cli::Spec spec() {
+  rhpos::cli::Spec s;
+  s.summary = "last UDP packet of a revolution to the new pose: p50/p99/max latency, CPU, RSS";
+  s.description =
+      "Runs the daemon's pipeline in-process, fed by 'rhpos simulate SCENARIO --live' in a child at full sensor "
+      "rate, and measures per frame the time from the receive stamp of the revolution's last UDP packet to the "
+      "publication of the pose that includes its fix, after a 5 s warm-up; also the pipeline's CPU use and peak "
+      "RSS. Needs the configured ports free (stop rhposd). The figures go to stdout.";
+  s.options = {
+      {.name = "config", .arg = "FILE", .help = "the rig configuration", .default_value = "config/ebz200s-paper-rig.yaml"},
+      {.name = "revolutions", .arg = "N", .help = "frames to measure after the warm-up", .default_value = "1000"},
+      {.name = "scenario", .arg = "NAME", .help = "the simulator scenario played live", .default_value = "s-curve"},
+      {.name = "ins-rate", .arg = "HZ", .help = "INS output rate, 1-1000 Hz (raises the baud rate to fit)",
+       .default_text = "the configuration's ins.expected_rate_hz"},
+      {.name = "json", .arg = "FILE", .help = "also write the figures as JSON"},
+      rhpos::tool::quiet_option()};
+  s.examples = {"rhpos bench-latency --revolutions 600 --ins-rate 200 --json bench.json"};
+  return s;
+}
+
+int run(const rhpos::cli::Parsed& args) {
   using namespace rhpos::tool;
-  const Args args = Args::parse(argv);
-  if (!args.error.empty()) {
-    std::fprintf(stderr, "rhpos bench-latency: %s\n", args.error.c_str());
-    return kExitUsage;
-  }
-  if (const auto unknown = args.unknown({"config", "revolutions", "scenario", "json", "ins-rate"}); !unknown.empty()) {
-    std::fprintf(stderr, "rhpos bench-latency: unknown option --%s\n", unknown.front().c_str());
-    return kExitUsage;
-  }
-  const std::string config_path = args.get("config", "config/ebz200s-paper-rig.yaml");
-  const std::string scenario = args.get("scenario", "s-curve");
-  const long want = std::strtol(args.get("revolutions", "1000").c_str(), nullptr, 10);
+  const std::string config_path = args.get("config");
+  const std::string scenario = args.get("scenario");
+  const long want = std::strtol(args.get("revolutions").c_str(), nullptr, 10);
   if (want < 1) {
     std::fprintf(stderr, "rhpos bench-latency: --revolutions: expected a positive integer\n");
     return kExitUsage;
   }
-  const double ins_rate_hz = std::strtod(args.get("ins-rate", "0").c_str(), nullptr);
+  const double ins_rate_hz = std::strtod(args.get("ins-rate").c_str(), nullptr);
   if (args.has("ins-rate") && !(ins_rate_hz >= 1 && ins_rate_hz <= 1000)) {
     std::fprintf(stderr, "rhpos bench-latency: --ins-rate: expected a rate from 1 to 1000 Hz\n");
     return kExitUsage;
@@ -108,7 +119,7 @@ int run(const std::vector<std::string>& argv) {
     dup2(null, 1);
     execl(self, self, "simulate", scenario.c_str(), "--live", "--config", sim_config.c_str(), "--pty-link",
           cfg.ins.device.c_str(), "--duration", duration.c_str(), "--set", ins_rate_set.c_str(),
-          static_cast<char*>(nullptr));
+          "--quiet", static_cast<char*>(nullptr));
     _exit(127);
   }
   for (int i = 0; i < 200 && !std::filesystem::exists(cfg.ins.device); ++i)
@@ -137,10 +148,13 @@ int run(const std::vector<std::string>& argv) {
   const daemon::Health h0 = pipeline.health();
   const double cpu0 = cpu_seconds();
   const int64_t t0 = daemon::monotonic_ns();
+  rhpos::cli::Progress progress("bench-latency", static_cast<double>(want), "frames measured", args.has("quiet"));
   while (!sim_done && pipeline.latency().count() - n0 < static_cast<uint64_t>(want)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    progress.update(static_cast<double>(pipeline.latency().count() - n0));
     sim_done = waitpid(sim, &status, WNOHANG) == sim;
   }
+  progress.finish();
   const double wall_s = static_cast<double>(daemon::monotonic_ns() - t0) * 1e-9;
   const double cpu_s = cpu_seconds() - cpu0;
   const daemon::Health h1 = pipeline.health();
@@ -174,6 +188,12 @@ int run(const std::vector<std::string>& argv) {
       << ",\"packets_per_s\":" << static_cast<double>(packets) / wall_s << ",\"ins_rate_hz\":" << ins_hz
       << ",\"cpu_percent_one_core\":" << cpu_pct << ",\"peak_rss_mb\":" << rss << ",\"window_s\":" << wall_s
       << "}\n";
+    j.close();
+    if (!j) {
+      std::fprintf(stderr, "rhpos bench-latency: cannot write the JSON file %s\n", args.get("json").c_str());
+      return kExitUserError;
+    }
+    rhpos::cli::print_wrote(args.get("json"));
   }
   if (n - n0 < static_cast<uint64_t>(want)) {
     std::fprintf(stderr, "rhpos bench-latency: the run ended after %llu of %ld revolutions (is the machine loaded?)\n",
@@ -183,8 +203,6 @@ int run(const std::vector<std::string>& argv) {
   return kExitOk;
 }
 
-rhpos::tool::Registration reg({"bench-latency",
-                               "bench-latency [--config FILE] [--revolutions N] [--scenario NAME] [--ins-rate HZ] [--json FILE]",
-                               "last UDP packet of a revolution to the new pose: p50/p99/max, CPU, RSS", &run});
+const rhpos::tool::Registration reg("bench-latency", spec(), &run);
 
 }  // namespace

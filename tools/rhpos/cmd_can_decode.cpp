@@ -15,22 +15,23 @@ namespace {
 
 using namespace rhpos;
 
-int run(const std::vector<std::string>& argv) {
-  const auto args = tool::Args::parse(argv);
-  if (!args.error.empty()) {
-    std::fprintf(stderr, "rhpos can-decode: %s\n", args.error.c_str());
-    return tool::kExitUsage;
-  }
-  const auto unknown = args.unknown({"base-id", "csv"});
-  if (!unknown.empty()) {
-    std::fprintf(stderr, "rhpos can-decode: unknown option --%s\n", unknown.front().c_str());
-    return tool::kExitUsage;
-  }
-  if (args.positional.size() != 1) {
-    std::fprintf(stderr, "rhpos can-decode: expected one capture file (PCAP), got %zu arguments\n",
-                 args.positional.size());
-    return tool::kExitUsage;
-  }
+rhpos::cli::Spec spec() {
+  rhpos::cli::Spec s;
+  s.summary = "the rhpos pose cycles in a SocketCAN capture, as CSV";
+  s.description =
+      "Reads a CAN capture (pcap, LINKTYPE_CAN_SOCKETCAN: tcpdump -i can0 -w, Wireshark, or rhposd's own pcap "
+      "sink) and writes one CSV row per complete pose cycle at the base id (can.md), to check on site what the "
+      "PLC receives. Counts of other ids and broken cycles go to stderr.";
+  s.positionals = {{"PCAP", "the CAN capture"}};
+  s.options = {
+      {.name = "base-id", .arg = "ID", .help = "11-bit id of the cycle's first frame, 0-0x7FA (decimal or 0x hex)",
+       .default_value = "0x300"},
+      {.name = "csv", .arg = "FILE", .help = "write the CSV here", .default_text = "stdout"}};
+  s.examples = {"rhpos can-decode can.pcap --csv cycles.csv"};
+  return s;
+}
+
+int run(const rhpos::cli::Parsed& args) {
   uint32_t base_id = 0x300;
   if (args.has("base-id")) {
     const std::string text = args.get("base-id");
@@ -69,17 +70,20 @@ int run(const std::vector<std::string>& argv) {
                  c.yaw_deg, c.pitch_deg, c.roll_deg, c.vx_mps, c.vy_mps, c.vz_mps, c.std_x_m, c.std_y_m, c.std_z_m,
                  c.status, c.target_id, c.fix_age_s);
   }
-  if (out != stdout) std::fclose(out);
+  if (out != stdout && std::fclose(out) != 0) {
+    std::fprintf(stderr, "rhpos can-decode: writing %s failed: %s\n", args.get("csv").c_str(), std::strerror(errno));
+    return tool::kExitUserError;
+  }
   std::fprintf(stderr,
                "rhpos can-decode: %zu frames, %zu complete cycles at base id 0x%03X; %llu frames of other ids, "
                "%llu frames in broken cycles (bad CRC, missing or out-of-order frames), %llu records not CAN "
                "data frames\n",
                frames.size(), scan.cycles.size(), base_id, static_cast<unsigned long long>(scan.other_ids),
                static_cast<unsigned long long>(scan.broken), static_cast<unsigned long long>(skipped));
+  if (args.has("csv")) cli::print_wrote(args.get("csv"));
   return tool::kExitOk;
 }
 
-const rhpos::tool::Registration reg({"can-decode", "can-decode PCAP [--base-id 0x300] [--csv FILE]",
-                                     "the rhpos pose cycles in a SocketCAN capture, as CSV", &run});
+const rhpos::tool::Registration reg("can-decode", spec(), &run);
 
 }  // namespace

@@ -24,24 +24,30 @@ bool parse_number(const std::string& text, double lo, double hi, double& out) {
   return true;
 }
 
-int run(const std::vector<std::string>& argv) {
-  const auto args = tool::Args::parse(argv);
-  if (!args.error.empty()) {
-    std::fprintf(stderr, "rhpos decode: %s\n", args.error.c_str());
-    return tool::kExitUsage;
-  }
-  const auto unknown = args.unknown({"profile", "port", "csv", "json", "cut-angle", "return-mode", "config"});
-  if (!unknown.empty()) {
-    std::fprintf(stderr, "rhpos decode: unknown option --%s\n", unknown.front().c_str());
-    return tool::kExitUsage;
-  }
-  if (args.positional.size() != 1) {
-    std::fprintf(stderr, "rhpos decode: expected one capture file (PCAP), got %zu arguments\n",
-                 args.positional.size());
-    return tool::kExitUsage;
-  }
+cli::Spec spec() {
+  cli::Spec s;
+  s.summary = "decodes a LiDAR capture: points as CSV, counters and profile check as JSON";
+  s.description =
+      "Decodes a LiDAR capture (pcap of the units' UDP packets) for a check on site: the packets, revolutions and "
+      "points, whether the packets match the expected profile, and optionally every point as CSV. The summary "
+      "goes to stdout.";
+  s.positionals = {{"PCAP", "the LiDAR capture"}};
+  s.options = {
+      {.name = "profile", .arg = "P", .help = "packet profile: gu16 or vlp16", .default_value = "gu16"},
+      {.name = "port", .arg = "N", .help = "only the packets to this UDP port, 1-65535", .default_text = "every port"},
+      {.name = "csv", .arg = "FILE", .help = "write every point as CSV"},
+      {.name = "json", .arg = "FILE", .help = "write the summary as JSON"},
+      {.name = "cut-angle", .arg = "DEG", .help = "azimuth where a revolution ends, 0-360 deg",
+       .default_text = "the decoder's"},
+      {.name = "return-mode", .arg = "M", .help = "strongest, last or dual", .default_text = "the decoder's"},
+      {.name = "config", .arg = "FILE", .help = "take the units (with --port: that unit) from this configuration"}};
+  s.examples = {"rhpos decode capture.pcap --profile vlp16 --port 2368 --csv points.csv --json summary.json"};
+  return s;
+}
+
+int run(const rhpos::cli::Parsed& args) {
   lidar::CaptureDecodeOptions options;
-  const std::string profile = args.get("profile", "gu16");
+  const std::string profile = args.get("profile");
   if (!lidar::parse_profile_name(profile.c_str(), options.profile)) {
     std::fprintf(stderr, "rhpos decode: --profile '%s' unknown, expected gu16 or vlp16\n", profile.c_str());
     return tool::kExitUserError;
@@ -119,12 +125,11 @@ int run(const std::vector<std::string>& argv) {
     }
   }
   std::fputs(lidar::capture_summary_text(result).c_str(), stdout);
+  for (const char* f : {"csv", "json"})
+    if (args.has(f)) cli::print_wrote(args.get(f));
   return tool::kExitOk;
 }
 
-tool::Registration reg({"decode",
-                        "decode PCAP [--profile gu16|vlp16] [--port N] [--csv FILE] [--json FILE] [--cut-angle DEG] "
-                        "[--return-mode strongest|last|dual] [--config FILE]",
-                        "decodes a LiDAR capture: points as CSV, counters and profile check as JSON", &run});
+const rhpos::tool::Registration reg("decode", spec(), &run);
 
 }  // namespace

@@ -15,82 +15,95 @@ namespace {
 
 using namespace rhpos;
 
-int run(const std::vector<std::string>& argv) {
-  const auto args = tool::Args::parse(argv);
-  if (!args.error.empty()) {
-    std::fprintf(stderr, "rhpos evaluate: %s\n", args.error.c_str());
-    return tool::kExitUsage;
-  }
-  const auto unknown = args.unknown({"json"});
-  if (!unknown.empty()) {
-    std::fprintf(stderr, "rhpos evaluate: unknown option --%s\n", unknown.front().c_str());
-    return tool::kExitUsage;
-  }
-  if (args.positional.size() != 2) {
-    std::fprintf(stderr, "rhpos evaluate: expected RUN_DIR REPLAY_DIR, got %zu arguments\n", args.positional.size());
-    return tool::kExitUsage;
-  }
+cli::Spec spec() {
+  cli::Spec s;
+  s.summary = "scores a replay against the run's truth: Table 1, ATE, fixes, honesty; report.md and fig5.png";
+  s.description =
+      "Reads what rhpos replay wrote (poses.csv, fixes.csv, frames.csv, ins.csv, summary.json) and the run's "
+      "truth.csv (simulated runs only) and scores them: the paper's Table 1 (mean Hausdorff distance, eq. 30), "
+      "time-aligned error, each fix against the truth and the Cramer-Rao bound, and whether the stated standard "
+      "deviations are honest. Writes report.md and fig5.png into REPLAY_DIR and prints the report on stdout.";
+  s.positionals = {{"RUN_DIR", "the recorded-run folder, with truth.csv"},
+                   {"REPLAY_DIR", "what rhpos replay wrote for it"}};
+  s.options = {{.name = "json", .arg = "FILE", .help = "also write the figures as JSON (members below)"},
+               tool::quiet_option()};
+  s.examples = {"rhpos evaluate RUN REP --json REP/figures.json"};
+  s.details =
+      "JSON members:\n"
+      "  mean_hausdorff_cm.{lidar,ins,fused}.{yx,yz,xyz}, ate_rmse_cm.*, max_error_cm.*, output_rate_hz,\n"
+      "  fixes_rejected, fused_over_lidar_xyz: the trajectories (eq. 30 and time-aligned error), cm and Hz;\n"
+      "  perception.<mode>.{fix_error_cm{median,p95,by_distance[],by_rings[]}, crlb_ratio_median,\n"
+      "    detection_rate, false_fixes, fixes_off_target, fixes_while_hidden, frames, eligible_frames}:\n"
+      "    each fix of fixes.csv against the truth at its time; bins of 2 m of horizontal distance\n"
+      "    reference point to target, ring classes 1-2, 3-4, 5+; bound = known-radius Cramer-Rao bound\n"
+      "    of the fix's points (method.md); detection among frames with >= 2 true rings on the target;\n"
+      "    false = > 10 cm off the true target, or while the target is hidden;\n"
+      "  fix_error_over_std_rms.{x,y,z,by_distance[],by_rings[]}: RMS per T axis of the fix's reference\n"
+      "    point error / the std fusion used (1 honest, > 1 overconfident);\n"
+      "  good_fixes_refused: of the fixes within 3 cm and 3 std of the truth, the fraction the gate refused;\n"
+      "  valid_pose.{poses,max_error_cm,over_3sigma_fraction,error_over_std_rms{x,y,z}}: poses flagged\n"
+      "    fused valid (status bit 0): largest 3-D error, fraction with |error| > 3 std on any axis,\n"
+      "    RMS of error / std per axis;\n"
+      "  availability: of the poses with a fix found within 0.3 s before them, the fraction flagged valid.\n";
+  return s;
+}
+
+int run(const cli::Parsed& args) {
   const std::string run_dir = args.positional[0], replay_dir = args.positional[1];
+  // The scoring is one library call; progress counts its steps (score, plot, files).
+  cli::Progress progress("evaluate", 3, "steps", args.has("quiet"));
   replay::Evaluation e;
   std::string error;
   if (!replay::evaluate_replay(run_dir, replay_dir, replay::EvaluationOptions{}, e, error)) {
+    progress.finish();
     std::fprintf(stderr, "rhpos evaluate: %s\n", error.c_str());
     return tool::kExitUserError;
   }
+  progress.update(1);
   std::string report = "# Evaluation of ";
   report.append(replay_dir).append(" against ").append(run_dir).append("\n\n");
   report.append(replay::trajectory_report_md(e.trajectory)).append("\n").append(replay::fix_report_md(e));
   const std::filesystem::path out(replay_dir);
   const std::string png = (out / "fig5.png").string();
+  std::vector<std::string> written;
   if (replay::write_fig5_png(e.trajectory, png, error)) {
     report.append("\n![true path, LiDAR and fused, Y-X and Y-Z views (like the paper's Fig. 5)](fig5.png)\n");
+    written.push_back(png);
   } else {
     std::fprintf(stderr, "rhpos evaluate: no plot: %s\n", error.c_str());
     error.clear();
   }
+  progress.update(2);
+  const std::string md = (out / "report.md").string();
   {
-    std::ofstream md(out / "report.md");
-    if (!md) {
-      std::fprintf(stderr, "rhpos evaluate: cannot write %s\n", (out / "report.md").c_str());
+    std::ofstream f(md);
+    f << report;
+    f.close();
+    if (!f) {
+      progress.finish();
+      std::fprintf(stderr, "rhpos evaluate: cannot write %s\n", md.c_str());
       return tool::kExitUserError;
     }
-    md << report;
   }
-  std::fputs(report.c_str(), stdout);
-  std::printf("wrote %s\n", (out / "report.md").c_str());
+  written.push_back(md);
   if (args.has("json")) {
     std::ofstream js(args.get("json"));
+    js << replay::evaluation_json(e);
+    js.close();
     if (!js) {
+      progress.finish();
       std::fprintf(stderr, "rhpos evaluate: cannot write the JSON file %s\n", args.get("json").c_str());
       return tool::kExitUserError;
     }
-    js << replay::evaluation_json(e);
-    std::printf("wrote %s\n", args.get("json").c_str());
+    written.push_back(args.get("json"));
   }
+  progress.update(3);
+  progress.finish();
+  std::fputs(report.c_str(), stdout);
+  for (const auto& f : written) cli::print_wrote(f);
   return tool::kExitOk;
 }
 
-tool::Registration reg(
-    {"evaluate", "evaluate RUN_DIR REPLAY_DIR [--json FILE]",
-     "scores a replay (poses.csv, fixes.csv, frames.csv, ins.csv) against the run's truth: Table 1, ATE, fixes, "
-     "honesty; report.md\n"
-     "\n"
-     "  --json FILE   also write the figures as JSON (default: none). Members:\n"
-     "    mean_hausdorff_cm.{lidar,ins,fused}.{yx,yz,xyz}, ate_rmse_cm.*, max_error_cm.*, output_rate_hz,\n"
-     "    fixes_rejected, fused_over_lidar_xyz: the trajectories (eq. 30 and time-aligned error);\n"
-     "    perception.<mode>.{fix_error_cm{median,p95,by_distance[],by_rings[]}, crlb_ratio_median,\n"
-     "      detection_rate, false_fixes, fixes_off_target, fixes_while_hidden, frames, eligible_frames}:\n"
-     "      each fix of fixes.csv against the truth at its time; bins of 2 m of horizontal distance\n"
-     "      reference point to target, ring classes 1-2, 3-4, 5+; bound = known-radius Cramer-Rao bound\n"
-     "      of the fix's points (method.md); detection among frames with >= 2 true rings on the target;\n"
-     "      false = > 10 cm off the true target, or while the target is hidden;\n"
-     "    fix_error_over_std_rms.{x,y,z,by_distance[],by_rings[]}: RMS per T axis of the fix's reference\n"
-     "      point error / the std fusion used (1 honest, > 1 overconfident);\n"
-     "    good_fixes_refused: of the fixes within 3 cm and 3 std of the truth, the fraction the gate refused;\n"
-     "    valid_pose.{poses,max_error_cm,over_3sigma_fraction,error_over_std_rms{x,y,z}}: poses flagged\n"
-     "      fused valid (status bit 0): largest 3-D error, fraction with |error| > 3 std on any axis,\n"
-     "      RMS of error / std per axis;\n"
-     "    availability: of the poses with a fix found within 0.3 s before them, the fraction flagged valid.",
-     &run});
+const tool::Registration reg("evaluate", spec(), &run);
 
 }  // namespace

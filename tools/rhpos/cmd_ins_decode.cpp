@@ -13,24 +13,27 @@ namespace {
 
 using namespace rhpos;
 
-int run(const std::vector<std::string>& argv) {
-  const auto args = tool::Args::parse(argv, {"flip-pitch", "flip-roll"});
-  if (!args.error.empty()) {
-    std::fprintf(stderr, "rhpos ins-decode: %s\n", args.error.c_str());
-    return tool::kExitUsage;
-  }
-  const auto unknown = args.unknown({"protocol", "csv", "json", "flip-pitch", "flip-roll"});
-  if (!unknown.empty()) {
-    std::fprintf(stderr, "rhpos ins-decode: unknown option --%s\n", unknown.front().c_str());
-    return tool::kExitUsage;
-  }
-  if (args.positional.size() != 1) {
-    std::fprintf(stderr, "rhpos ins-decode: expected one capture file (LOG), got %zu arguments\n",
-                 args.positional.size());
-    return tool::kExitUsage;
-  }
+cli::Spec spec() {
+  cli::Spec s;
+  s.summary = "decodes an INS serial capture or a run's ins.log";
+  s.description =
+      "Decodes an INS serial capture (raw bytes) or a recorded run's ins.log: every sentence, whether it was used, "
+      "skipped and why, with counts per sentence type on stdout and the first errors on stderr.";
+  s.positionals = {{"LOG", "the capture or ins.log"}};
+  s.options = {
+      {.name = "protocol", .arg = "P", .help = "sentences to read: gpfpd ($GPFPD, $GTIMU), nmea or all",
+       .default_value = "all"},
+      {.name = "csv", .arg = "FILE", .help = "write one row per sentence"},
+      {.name = "json", .arg = "FILE", .help = "write the summary as JSON"},
+      {.name = "flip-pitch", .help = "negate the INS pitch (ins.flip_pitch)"},
+      {.name = "flip-roll", .help = "negate the INS roll (ins.flip_roll)"}};
+  s.examples = {"rhpos ins-decode RUN/ins.log --json ins.json"};
+  return s;
+}
+
+int run(const rhpos::cli::Parsed& args) {
   ins::DecoderOptions options;  // default: every sentence this reader knows
-  const std::string protocol = args.get("protocol", "all");
+  const std::string protocol = args.get("protocol");
   if (protocol == "gpfpd") {
     options.nmea = false;
   } else if (protocol == "nmea") {
@@ -92,10 +95,11 @@ int run(const std::vector<std::string>& argv) {
                 type.c_str(), static_cast<unsigned long long>(c.sentences), static_cast<unsigned long long>(c.used),
                 static_cast<unsigned long long>(c.no_fix), static_cast<unsigned long long>(c.skipped),
                 static_cast<unsigned long long>(c.bad_checksum), static_cast<unsigned long long>(c.malformed));
+  for (const char* f : {"csv", "json"})
+    if (args.has(f)) cli::print_wrote(args.get(f));
   return tool::kExitOk;
 }
 
-tool::Registration reg({"ins-decode", "ins-decode LOG [--protocol gpfpd|nmea|all] [--csv FILE] [--json FILE]",
-                        "decodes an INS serial capture or a run's ins.log", &run});
+const rhpos::tool::Registration reg("ins-decode", spec(), &run);
 
 }  // namespace

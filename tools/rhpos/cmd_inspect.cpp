@@ -12,22 +12,26 @@ namespace {
 
 using namespace rhpos;
 
-int run(const std::vector<std::string>& argv) {
-  using tool::kExitOk, tool::kExitUsage, tool::kExitUserError;
-  const auto args = tool::Args::parse(argv);
-  if (!args.error.empty()) {
-    std::fprintf(stderr, "rhpos inspect: %s\n", args.error.c_str());
-    return kExitUsage;
-  }
-  const auto unknown = args.unknown({"png", "csv", "tolerance"});
-  if (!unknown.empty()) {
-    std::fprintf(stderr, "rhpos inspect: unknown option --%s\n", unknown.front().c_str());
-    return kExitUsage;
-  }
-  if (args.positional.size() != 1) {
-    std::fprintf(stderr, "rhpos inspect: expected one RUN_DIR\n");
-    return kExitUsage;
-  }
+cli::Spec spec() {
+  cli::Spec s;
+  s.summary = "per unit packets, revolutions, points; rings and points on the target against distance";
+  s.description =
+      "Reads a recorded-run folder and prints, per LiDAR unit, the packets, revolutions and points; with the "
+      "run's truth (simulated runs) also the rings and points on the target against distance, as a table and a "
+      "PNG.";
+  s.positionals = {{"RUN_DIR", "the recorded-run folder"}};
+  s.options = {
+      {.name = "png", .arg = "FILE", .help = "the plot (runs with truth.csv only)", .default_text = "RUN_DIR/inspect.png"},
+      {.name = "csv", .arg = "FILE", .help = "also write the table as CSV"},
+      {.name = "tolerance", .arg = "M", .help = "a point this close to the true sphere is on the target, m (0-1)",
+       .default_value = "0.06"},
+      tool::quiet_option()};
+  s.examples = {"rhpos inspect RUN --csv RUN/inspect.csv"};
+  return s;
+}
+
+int run(const rhpos::cli::Parsed& args) {
+  using tool::kExitOk, tool::kExitUserError;
   const std::string dir = args.positional[0];
   double tolerance_m = 0.06;
   if (args.has("tolerance")) {
@@ -44,33 +48,37 @@ int run(const std::vector<std::string>& argv) {
   }
   sim::InspectResult result;
   std::string error;
-  if (!sim::inspect_run(dir, result, error, tolerance_m)) {
+  cli::Progress progress("inspect", 0, "s of the capture read", args.has("quiet"));
+  const bool ok = sim::inspect_run(dir, result, error, tolerance_m, [&](double done_s) { progress.update(done_s); });
+  progress.finish();
+  if (!ok) {
     std::fprintf(stderr, "rhpos inspect: %s\n", error.c_str());
     return kExitUserError;
   }
   std::fputs(sim::format_inspect_table(result).c_str(), stdout);
+  std::vector<std::string> written;
   if (args.has("csv")) {
     std::ofstream out(args.get("csv"));
     out << sim::format_inspect_csv(result);
+    out.close();
+    written.push_back(args.get("csv"));
     if (!out) {
       std::fprintf(stderr, "rhpos inspect: cannot write %s\n", args.get("csv").c_str());
       return kExitUserError;
     }
   }
   if (result.has_truth) {
-    const std::string png = args.get("png", (std::filesystem::path(dir) / "inspect.png").string());
+    const std::string png = args.has("png") ? args.get("png") : (std::filesystem::path(dir) / "inspect.png").string();
     if (!sim::write_inspect_png(result, png, error)) {
       std::fprintf(stderr, "rhpos inspect: %s\n", error.c_str());
       return kExitUserError;
     }
-    std::printf("plot: %s\n", png.c_str());
+    written.push_back(png);
   }
+  for (const auto& f : written) cli::print_wrote(f);
   return kExitOk;
 }
 
-rhpos::tool::Registration reg({"inspect", "inspect RUN_DIR [--png FILE] [--csv FILE] [--tolerance M]",
-                               "per unit packets, revolutions, points; rings and points on the target against "
-                               "distance (table and PNG)",
-                               &run});
+const rhpos::tool::Registration reg("inspect", spec(), &run);
 
 }  // namespace

@@ -41,21 +41,24 @@ using namespace rhpos;
 constexpr uint32_t kSourceIp = 0xC0A801C8;  // 192.168.1.200
 constexpr uint16_t kSourcePort = 2368;
 
-int run(const std::vector<std::string>& argv) {
+rhpos::cli::Spec spec() {
+  rhpos::cli::Spec s;
+  s.summary = "records the live LiDAR packets and INS sentences as a recorded-run folder";
+  s.description =
+      "The black box: records every configured LiDAR unit's UDP packets and every INS sentence into a "
+      "recorded-run folder (lidar.pcap, ins.log, config.yaml, manifest.yaml; formats.md) that rhpos replay reads. "
+      "It opens the same ports and device as rhposd: stop the daemon while recording. Ctrl-C ends it.";
+  s.options = {
+      {.name = "out", .arg = "RUN_DIR", .help = "the run folder (created; must not hold a recording)", .required = true},
+      {.name = "config", .arg = "FILE", .help = "the rig configuration", .default_value = "/etc/rhpos/rhposd.yaml"},
+      {.name = "duration", .arg = "S", .help = "stop after this many seconds", .default_text = "until Ctrl-C"},
+      rhpos::tool::quiet_option()};
+  s.examples = {"rhpos record --out /var/lib/rhpos/run-1 --duration 600"};
+  return s;
+}
+
+int run(const rhpos::cli::Parsed& args) {
   using namespace rhpos::tool;
-  const Args args = Args::parse(argv);
-  if (!args.error.empty()) {
-    std::fprintf(stderr, "rhpos record: %s\n", args.error.c_str());
-    return kExitUsage;
-  }
-  if (const auto unknown = args.unknown({"out", "config", "duration"}); !unknown.empty()) {
-    std::fprintf(stderr, "rhpos record: unknown option --%s\n", unknown.front().c_str());
-    return kExitUsage;
-  }
-  if (!args.has("out") || !args.positional.empty()) {
-    std::fprintf(stderr, "rhpos record: usage: rhpos record --out RUN_DIR [--config FILE] [--duration S]\n");
-    return kExitUsage;
-  }
   double duration_s = 0;
   if (args.has("duration")) {
     char* end = nullptr;
@@ -66,7 +69,7 @@ int run(const std::vector<std::string>& argv) {
       return kExitUsage;
     }
   }
-  const std::string config_path = args.get("config", "/etc/rhpos/rhposd.yaml");
+  const std::string config_path = args.get("config");
   const auto loaded = config::load_config_file(config_path);
   if (!loaded.ok()) {
     std::fprintf(stderr, "rhpos record: %zu error(s) in %s:\n%s", loaded.errors.size(), config_path.c_str(),
@@ -138,6 +141,7 @@ int run(const std::vector<std::string>& argv) {
   std::printf("recording %zu LiDAR unit(s) and the INS on %s into %s; Ctrl-C ends it\n", receivers.size(),
               cfg.ins.device.c_str(), out.c_str());
   std::fflush(stdout);
+  cli::Progress progress("record", duration_s, "s recorded", args.has("quiet"));
   std::vector<uint64_t> packets(receivers.size(), 0);
   std::vector<pollfd> fds;
   for (const auto& r : receivers) fds.push_back({r->fd(), POLLIN, 0});
@@ -149,6 +153,7 @@ int run(const std::vector<std::string>& argv) {
       if (signals.next() != 0) stop.store(true);
     }
     if (duration_s > 0 && lidar::monotonic_now_s() - t0 >= duration_s) stop.store(true);
+    progress.update(lidar::monotonic_now_s() - t0);
     for (size_t u = 0; u < receivers.size(); ++u) {
       if (!(fds[u].revents & POLLIN)) continue;
       for (int got; (got = receivers[u]->receive_batch()) > 0;) {
@@ -164,6 +169,7 @@ int run(const std::vector<std::string>& argv) {
     }
   }
   ins_thread.join();
+  progress.finish();
   const double t1 = lidar::monotonic_now_s();
   const bool pcap_ok = pcap.close() && !write_failed;
   const bool log_ok = std::fclose(ins_log) == 0;
@@ -197,10 +203,10 @@ int run(const std::vector<std::string>& argv) {
     std::fprintf(stderr, "rhpos record: writing the run folder failed (disk full?); the recording is incomplete\n");
     return kExitUserError;
   }
+  for (const char* f : {"lidar.pcap", "ins.log", "config.yaml", "manifest.yaml"}) cli::print_wrote((out / f).string());
   return kExitOk;
 }
 
-rhpos::tool::Registration reg({"record", "record --out RUN_DIR [--config FILE] [--duration S]",
-                               "records the live LiDAR packets and INS sentences as a recorded-run folder", &run});
+const rhpos::tool::Registration reg("record", spec(), &run);
 
 }  // namespace

@@ -1,40 +1,50 @@
 // rhpos replay: a recorded run through the daemon's pipeline (fusion::Localizer), single-threaded
-// and deterministic; writes poses.csv (INS rate), fixes.csv (LiDAR-only), frames.csv (what perception
-// made of each frame), ins.csv (INS-only); columns in tools/replay/replay.hpp and --help.
+// and deterministic; the files it writes and their columns are tools/replay/replay_files.hpp's table.
 
 #include <cstdio>
 #include <string>
 #include <vector>
 
 #include "tools/replay/replay.hpp"
+#include "tools/replay/replay_files.hpp"
 #include "tools/rhpos/command.hpp"
 
 namespace {
 
 using namespace rhpos;
 
-int run(const std::vector<std::string>& argv) {
-  const auto args = tool::Args::parse(argv);
-  if (!args.error.empty()) {
-    std::fprintf(stderr, "rhpos replay: %s\n", args.error.c_str());
-    return tool::kExitUsage;
-  }
-  const auto unknown = args.unknown({"mode", "perception", "out"});
-  if (!unknown.empty()) {
-    std::fprintf(stderr, "rhpos replay: unknown option --%s\n", unknown.front().c_str());
-    return tool::kExitUsage;
-  }
-  if (args.positional.size() != 1 || !args.has("out")) {
-    std::fprintf(stderr, "rhpos replay: expected RUN_DIR and --out DIR\n");
-    return tool::kExitUsage;
-  }
+cli::Spec spec() {
+  cli::Spec s;
+  s.summary = "runs a recorded run through the daemon's pipeline: poses.csv, fixes.csv, frames.csv, ins.csv";
+  s.description =
+      "Feeds a recorded-run folder (lidar.pcap, ins.log, config.yaml; formats.md) through the same perception and "
+      "fusion code rhposd runs, in time order, single-threaded and deterministic: the same run and options give "
+      "the same files. A summary of the counters goes to stdout, progress to stderr.";
+  s.positionals = {{"RUN_DIR", "the recorded-run folder (rhpos simulate, rhpos record)"}};
+  s.options = {{.name = "out", .arg = "DIR", .help = "the folder to write the files into (created when missing)",
+                .required = true}};
+  for (auto& o : tool::pipeline_mode_options()) s.options.push_back(o);
+  s.options.push_back(tool::quiet_option());
+  s.examples = {"rhpos replay RUN --out REP", "rhpos replay RUN --mode full --perception refined --out REP"};
+  s.details = replay::replay_files_text();
+  return s;
+}
+
+int run(const cli::Parsed& args) {
   replay::ReplayOptions o;
   o.run_dir = args.positional[0];
   o.out_dir = args.get("out");
   if (!tool::parse_pipeline_modes(args, "replay", o.mode, o.perception)) return tool::kExitUsage;
+  cli::Progress progress("replay", 0, "s of the run", args.has("quiet"));
+  o.on_progress = [&](double done_s, double total_s) {
+    progress.set_total(total_s);
+    progress.update(done_s);
+  };
   replay::ReplaySummary s;
   std::string error;
-  if (!replay::run_replay(o, s, error)) {
+  const bool ok = replay::run_replay(o, s, error);
+  progress.finish();
+  if (!ok) {
     std::fprintf(stderr, "rhpos replay: %s\n", error.c_str());
     return tool::kExitUserError;
   }
@@ -54,24 +64,10 @@ int run(const std::vector<std::string>& argv) {
               static_cast<unsigned long long>(s.ins_bad), static_cast<unsigned long long>(s.lidar_datagrams),
               static_cast<unsigned long long>(s.lidar_bad_packets), static_cast<unsigned long long>(c.handovers),
               static_cast<unsigned long long>(c.zero_velocity_updates));
+  for (const auto& f : s.files) cli::print_wrote(f);
   return tool::kExitOk;
 }
 
-tool::Registration reg({"replay", "replay RUN_DIR [--mode paper|full|strapdown] [--perception paper|refined] --out DIR",
-                        "runs a recorded run through the daemon's pipeline: poses.csv, fixes.csv, frames.csv, ins.csv\n"
-                        "\n"
-                        "  --mode M          fusion mode (default: the run's config.yaml)\n"
-                        "  --perception P    perception mode (default: the run's config.yaml)\n"
-                        "  --out DIR         output folder (required)\n"
-                        "\n"
-                        "  poses.csv  t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status (status bits: 0 fused valid,\n"
-                        "             1 fix fresh, 2 INS ok, 3 degraded, 4 dead reckoning, 5 LiDAR only, 6 initialising)\n"
-                        "  fixes.csv  t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status,nis,target_id,range_m,method,rings,\n"
-                        "             points,t_applied,c_x,c_y,c_z,fix_std_x,fix_std_y,fix_std_z,crlb_m: each fix fusion\n"
-                        "             got; x,y,z the LiDAR-only reference point in T, std_* the std fusion used, status\n"
-                        "             the outcome (accepted, rejected_gate, ...), c_* the centre in B, fix_std_* its std\n"
-                        "             from perception, crlb_m the known-radius Cramer-Rao bound of its points\n"
-                        "  frames.csv t,result: per perception frame, fix, tracker_refused or the no-fix reason\n"
-                        "  ins.csv    t,x,y,z,yaw,pitch,roll,mode: the INS alone", &run});
+const tool::Registration reg("replay", spec(), &run);
 
 }  // namespace

@@ -23,27 +23,42 @@ void print_parameters(const sim::Scenario& sc, uint64_t seed) {
   for (const auto& p : sc.params.all()) std::printf("  %-24s %-12.6g %s\n", p.key.c_str(), p.value, p.doc.c_str());
 }
 
-int run(const std::vector<std::string>& argv) {
+cli::Spec spec() {
+  cli::Spec s;
+  s.summary = "the simulated roadheader: a recorded-run folder, or live UDP and a pseudo-terminal";
+  s.description =
+      "Simulates the roadheader in its tunnel: the three LiDAR units' packets, the INS sentences and the truth. "
+      "With --out it writes a recorded-run folder (lidar.pcap, ins.log, config.yaml, truth.csv, manifest.yaml; "
+      "formats.md) as fast as it can; with --live it plays the run in real time, UDP to 127.0.0.1 on each unit's "
+      "port and the INS into a pseudo-terminal, for rhposd. SCENARIO is one of the paper's scenarios or random, a "
+      "whole world drawn from --seed (random-worlds.md).";
+  std::string names;
+  for (const auto& n : sim::scenario_names()) names += n + ", ";
+  s.positionals = {{"SCENARIO", names + "or random"}};
+  s.options = {
+      {.name = "out", .arg = "RUN_DIR", .help = "write the recorded-run folder here",
+       .default_text = "none; required unless --live"},
+      {.name = "seed", .arg = "N", .help = "random seed (noise, and the whole world for random)", .default_value = "1"},
+      {.name = "config", .arg = "FILE", .help = "rig configuration the simulator starts from",
+       .default_text = "config/ebz200s-paper-rig.yaml in the current folder, else the paper rig built in"},
+      {.name = "live", .help = "play in real time: UDP to 127.0.0.1 and the INS into a pseudo-terminal"},
+      {.name = "pty-link", .arg = "PATH", .help = "live: also make PATH a symlink to the pseudo-terminal"},
+      {.name = "duration", .arg = "S", .help = "seconds to simulate",
+       .default_text = "the scenario's duration_s (60 for random)"},
+      {.name = "set", .arg = "KEY=VALUE", .help = "override a scenario parameter (--list shows them)",
+       .repeatable = true},
+      {.name = "scenario-file", .arg = "FILE", .help = "scenario parameters from a YAML file"},
+      {.name = "list", .help = "print the scenario's parameters with their values and meanings, and exit"},
+      tool::quiet_option()};
+  s.examples = {"rhpos simulate s-curve --out RUN --seed 1", "rhpos simulate random --seed 7 --out RUN --duration 30",
+                "rhpos simulate s-curve --live --pty-link /tmp/ins.pty --duration 60"};
+  return s;
+}
+
+int run(const cli::Parsed& args) {
   using tool::kExitOk, tool::kExitUsage, tool::kExitUserError;
-  const auto args = tool::Args::parse(argv, {"live", "list"});
-  if (!args.error.empty()) {
-    std::fprintf(stderr, "rhpos simulate: %s\n", args.error.c_str());
-    return kExitUsage;
-  }
-  const auto unknown =
-      args.unknown({"out", "seed", "config", "live", "pty-link", "duration", "set", "scenario-file", "list"});
-  if (!unknown.empty()) {
-    std::fprintf(stderr, "rhpos simulate: unknown option --%s\n", unknown.front().c_str());
-    return kExitUsage;
-  }
-  if (args.positional.size() != 1) {
-    std::fprintf(stderr, "rhpos simulate: expected one SCENARIO, one of:");
-    for (const auto& n : sim::scenario_names()) std::fprintf(stderr, " %s", n.c_str());
-    std::fprintf(stderr, " random\n");
-    return kExitUsage;
-  }
-  uint64_t seed = 1;
-  if (args.has("seed")) {
+  uint64_t seed = 0;
+  {
     const std::string s = args.get("seed");
     char* end = nullptr;
     seed = std::strtoull(s.c_str(), &end, 10);
@@ -91,8 +106,8 @@ int run(const std::vector<std::string>& argv) {
     std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
     return kExitUserError;
   }
-  for (const auto& [name, value] : args.options) {
-    if (name == "set" && !scenario.params.set_assignment(value, error)) {
+  for (const auto& value : args.all("set")) {
+    if (!scenario.params.set_assignment(value, error)) {
       std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
       return kExitUserError;
     }
@@ -139,9 +154,13 @@ int run(const std::vector<std::string>& argv) {
     std::printf("\n");
     std::fflush(stdout);
   };
+  cli::Progress progress(live ? "simulate (live)" : "simulate", setup.duration_s, "s simulated", args.has("quiet"));
+  options.on_progress = [&](double done_s, double) { progress.update(done_s); };
   sim::RunSummary summary;
   const auto t0 = std::chrono::steady_clock::now();
-  if (!sim::simulate_run(scenario, setup, options, summary, error)) {
+  const bool ok = sim::simulate_run(scenario, setup, options, summary, error);
+  progress.finish();
+  if (!ok) {
     std::fprintf(stderr, "rhpos simulate: %s\n", error.c_str());
     return kExitUserError;
   }
@@ -159,13 +178,10 @@ int run(const std::vector<std::string>& argv) {
                 static_cast<unsigned long long>(summary.udp_send_errors),
                 static_cast<unsigned long long>(summary.pty_dropped));
   if (!options.out_dir.empty()) std::printf("run folder: %s\n", options.out_dir.c_str());
+  for (const auto& f : summary.files) cli::print_wrote(f);
   return kExitOk;
 }
 
-rhpos::tool::Registration reg({"simulate",
-                               "simulate SCENARIO|random --out RUN_DIR [--seed N] [--config FILE] [--live] [--pty-link PATH] "
-                               "[--duration S] [--set KEY=VALUE]... [--scenario-file FILE] [--list]",
-                               "the simulated roadheader: a recorded-run folder, or live UDP and a pseudo-terminal",
-                               &run});
+const tool::Registration reg("simulate", spec(), &run);
 
 }  // namespace

@@ -10,21 +10,23 @@
 
 namespace {
 
-int run(const std::vector<std::string>& argv) {
+rhpos::cli::Spec spec() {
+  rhpos::cli::Spec s;
+  s.summary = "the running rhposd's health line (or JSON) from its status socket";
+  s.description =
+      "Asks the running rhposd for its health over its status socket: per LiDAR unit, the INS, fusion and the "
+      "outputs, as one line readable by a technician, or as JSON.";
+  s.options = {
+      {.name = "json", .help = "JSON instead of the text line"},
+      {.name = "socket", .arg = "PATH", .help = "the status socket",
+       .default_text = "status.socket_path of --config, else " + rhpos::config::Config{}.status.socket_path},
+      {.name = "config", .arg = "FILE", .help = "the daemon's configuration, for its status socket"}};
+  s.examples = {"rhpos status --json --config /etc/rhpos/rhposd.yaml"};
+  return s;
+}
+
+int run(const rhpos::cli::Parsed& args) {
   using namespace rhpos::tool;
-  const Args args = Args::parse(argv, {"json"});
-  if (!args.error.empty()) {
-    std::fprintf(stderr, "rhpos status: %s\n", args.error.c_str());
-    return kExitUsage;
-  }
-  if (const auto unknown = args.unknown({"json", "socket", "config"}); !unknown.empty()) {
-    std::fprintf(stderr, "rhpos status: unknown option --%s\n", unknown.front().c_str());
-    return kExitUsage;
-  }
-  if (!args.positional.empty()) {
-    std::fprintf(stderr, "rhpos status: unexpected argument '%s'\n", args.positional.front().c_str());
-    return kExitUsage;
-  }
   // The socket: --socket, else the one of --config FILE, else the default of the configuration.
   std::string socket = rhpos::config::Config{}.status.socket_path;
   if (args.has("config")) {
@@ -45,7 +47,6 @@ int run(const std::vector<std::string>& argv) {
   return kExitOk;
 }
 
-rhpos::tool::Registration reg({"status", "status [--json] [--socket PATH | --config FILE]",
-                               "the running rhposd's health line (or JSON) from its status socket", &run});
+const rhpos::tool::Registration reg("status", spec(), &run);
 
 }  // namespace

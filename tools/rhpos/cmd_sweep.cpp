@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -20,27 +21,45 @@ bool parse_count(const std::string& s, uint64_t& out) {
   return !s.empty() && s[0] != '-' && end == s.c_str() + s.size();
 }
 
-int run(const std::vector<std::string>& argv) {
-  const auto args = tool::Args::parse(argv, {"keep"});
-  if (!args.error.empty()) {
-    std::fprintf(stderr, "rhpos sweep: %s\n", args.error.c_str());
-    return tool::kExitUsage;
-  }
-  const auto unknown =
-      args.unknown({"seconds", "out", "first-seed", "scenario", "mode", "perception", "json", "keep", "config"});
-  if (!unknown.empty()) {
-    std::fprintf(stderr, "rhpos sweep: unknown option --%s\n", unknown.front().c_str());
-    return tool::kExitUsage;
-  }
+cli::Spec spec() {
+  cli::Spec s;
+  s.summary = "N simulated worlds through simulate, replay and evaluate: each figure's median, p90 and worst";
+  s.description =
+      "Simulates N worlds (seeds K .. K+N-1), replays and evaluates each in-process, and reports every headline "
+      "figure's median, 90th percentile and worst over the worlds with the worst world's seed. Figures are the "
+      "evaluation's (rhpos evaluate --help). worst is the largest value for error-like figures and the smallest "
+      "for rates (detection_rate, availability, output_rate_hz), as worst_is says; p90 is the value 90 % of the "
+      "worlds are at least as good as. Each world's failures are reported on stderr; the others are scored.";
+  s.positionals = {{"N", "number of worlds, a positive integer"}};
+  s.options = {
+      {.name = "seconds", .arg = "S", .help = "simulated seconds per world", .default_text = "the scenario's duration"},
+      {.name = "out", .arg = "DIR",
+       .help = "worlds.csv (one row per world) and, with --keep, world-<seed>/{run,replay}", .default_value = "sweep"},
+      {.name = "first-seed", .arg = "K", .help = "first seed", .default_value = "1"},
+      {.name = "scenario", .arg = "NAME", .help = "simulator scenario: random, or one of rhpos simulate's",
+       .default_value = "random"},
+      {.name = "config", .arg = "FILE", .help = "rig configuration", .default_text = "the simulator's default rig"}};
+  for (auto& o : tool::pipeline_mode_options()) s.options.push_back(o);
+  s.options.push_back({.name = "json", .arg = "F",
+                       .help = "write {scenario, seconds, worlds, failed, seeds, figures.<name>.{median, p90, worst, "
+                               "worst_seed, worst_is, worlds}}"});
+  s.options.push_back({.name = "keep", .help = "keep every world's folders (otherwise each is deleted once scored)"});
+  s.options.push_back(tool::quiet_option());
+  s.examples = {"rhpos sweep 50 --seconds 30 --out SWEEP --json SWEEP/figures.json"};
+  return s;
+}
+
+int run(const cli::Parsed& args) {
   uint64_t n = 0;
-  if (args.positional.size() != 1 || !parse_count(args.positional[0], n) || n < 1 || n > 100000) {
-    std::fprintf(stderr, "rhpos sweep: expected N, the number of worlds (a positive integer)\n");
+  if (!parse_count(args.positional[0], n) || n < 1 || n > 100000) {
+    std::fprintf(stderr, "rhpos sweep: N: found '%s', expected the number of worlds (an integer 1-100000)\n",
+                 args.positional[0].c_str());
     return tool::kExitUsage;
   }
   replay::SweepOptions o;
   o.worlds = static_cast<int>(n);
-  o.out_dir = args.get("out", "sweep");
-  o.scenario = args.get("scenario", "random");
+  o.out_dir = args.get("out");
+  o.scenario = args.get("scenario");
   o.rig_path = args.get("config");
   o.keep = args.has("keep");
   if (args.has("seconds")) {
@@ -52,58 +71,44 @@ int run(const std::vector<std::string>& argv) {
       return tool::kExitUserError;
     }
   }
-  if (args.has("first-seed") && !parse_count(args.get("first-seed"), o.first_seed)) {
+  if (!parse_count(args.get("first-seed"), o.first_seed)) {
     std::fprintf(stderr, "rhpos sweep: --first-seed: found '%s', expected a non-negative integer\n",
                  args.get("first-seed").c_str());
     return tool::kExitUserError;
   }
   if (!tool::parse_pipeline_modes(args, "sweep", o.mode, o.perception)) return tool::kExitUsage;
+  cli::Progress progress("sweep", static_cast<double>(n), "worlds", args.has("quiet"));
   o.progress = [](const std::string& line) {
+    // The steps show in the progress line; a failed world is a finding and always reported.
+    if (line.find(": failed: ") == std::string::npos) return;
     std::fprintf(stderr, "rhpos sweep: %s\n", line.c_str());
     std::fflush(stderr);
   };
+  o.on_progress = [&](double done, int) { progress.update(done); };
   replay::SweepResult r;
   std::string error;
-  if (!replay::run_sweep(o, r, error)) {
+  const bool ok = replay::run_sweep(o, r, error);
+  progress.finish();
+  if (!ok) {
     std::fprintf(stderr, "rhpos sweep: %s\n", error.c_str());
     if (o.scenario == "random") std::fprintf(stderr, "rhpos sweep: (--scenario NAME picks another scenario)\n");
     return tool::kExitUserError;
   }
   std::fputs(replay::sweep_text(r).c_str(), stdout);
-  std::printf("wrote %s/worlds.csv\n", o.out_dir.c_str());
+  cli::print_wrote((std::filesystem::path(o.out_dir) / "worlds.csv").string());
   if (args.has("json")) {
     std::ofstream js(args.get("json"));
+    js << replay::sweep_json(r);
+    js.close();
     if (!js) {
       std::fprintf(stderr, "rhpos sweep: cannot write the JSON file %s\n", args.get("json").c_str());
       return tool::kExitUserError;
     }
-    js << replay::sweep_json(r);
-    std::printf("wrote %s\n", args.get("json").c_str());
+    cli::print_wrote(args.get("json"));
   }
   return r.failed == static_cast<int>(r.worlds.size()) ? tool::kExitUserError : tool::kExitOk;
 }
 
-tool::Registration reg(
-    {"sweep",
-     "sweep N [--seconds S] [--out DIR] [--first-seed K] [--scenario NAME] [--mode M] [--perception P] [--json F] "
-     "[--keep]",
-     "N simulated worlds through simulate, replay and evaluate: each figure's median, p90 and worst with its seed\n"
-     "\n"
-     "  N                  number of worlds, seeds K .. K+N-1\n"
-     "  --seconds S        simulated seconds per world (default: the scenario's duration)\n"
-     "  --out DIR          worlds.csv (one row per world) and, with --keep, world-<seed>/{run,replay} (default: sweep)\n"
-     "  --first-seed K     first seed (default: 1)\n"
-     "  --scenario NAME    simulator scenario (default: random; s-curve, static-grid, ... as rhpos simulate)\n"
-     "  --config FILE      rig configuration (default: the simulator's default rig)\n"
-     "  --mode M           fusion mode for the replay: paper, full, strapdown (default: the run's configuration)\n"
-     "  --perception P     perception mode for the replay: paper, refined (default: the run's configuration)\n"
-     "  --json F           write {scenario, seconds, worlds, failed, seeds, figures.<name>.{median, p90, worst,\n"
-     "                     worst_seed, worst_is, worlds}} (default: none)\n"
-     "  --keep             keep every world's folders (default: each is deleted once scored)\n"
-     "\n"
-     "  Figures are the evaluation's (rhpos evaluate --help). worst is the largest value for error-like figures\n"
-     "  and the smallest for rates (detection_rate, availability, output_rate_hz), as worst_is says; p90 is the\n"
-     "  value 90 % of the worlds are at least as good as. Progress goes to stderr.",
-     &run});
+const tool::Registration reg("sweep", spec(), &run);
 
 }  // namespace

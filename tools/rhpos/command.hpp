@@ -1,5 +1,7 @@
 #pragma once
-/// Subcommands of the rhpos tool register themselves here, one file each (cmd_*.cpp).
+/// Subcommands of the rhpos tool register themselves here, one file each (cmd_*.cpp). Each declares
+/// one option table (cli::Spec); main.cpp parses the arguments against it and prints its --help, so
+/// a subcommand's run() sees only arguments its table allows.
 
 #include <optional>
 #include <string>
@@ -7,20 +9,24 @@
 
 #include "fusion/filter_params.hpp"
 #include "perception/target_params.hpp"
+#include "tools/cli/options.hpp"
+#include "tools/cli/progress.hpp"
 
 namespace rhpos::tool {
 
 struct Command {
-  const char* name;
-  const char* usage;    ///< one line: "decode PCAP [--profile gu16|vlp16] ..."
-  const char* summary;  ///< one line: what it does
-  int (*run)(const std::vector<std::string>& args);  ///< args after the subcommand; returns the exit code
+  std::string name;  ///< the subcommand: "replay"
+  cli::Spec spec;    ///< its program is "rhpos NAME"
+  int (*run)(const cli::Parsed& args);  ///< returns the exit code
 };
 
 std::vector<Command>& commands();
 
 struct Registration {
-  explicit Registration(Command c) { commands().push_back(c); }
+  Registration(std::string name, cli::Spec spec, int (*run)(const cli::Parsed&)) {
+    spec.program = "rhpos " + name;
+    commands().push_back({std::move(name), std::move(spec), run});
+  }
 };
 
 /// Exit codes (docs/cli.md): 0 success, 1 a user error with a message, 2 usage.
@@ -28,24 +34,14 @@ constexpr int kExitOk = 0;
 constexpr int kExitUserError = 1;
 constexpr int kExitUsage = 2;
 
-/// Minimal option parsing shared by the subcommands: --name VALUE and --flag, positionals in order.
-struct Args {
-  std::vector<std::string> positional;
-  std::vector<std::pair<std::string, std::string>> options;  ///< name without dashes, value ("" for flags)
-  std::string error;  ///< non-empty when parsing failed
+/// --quiet, the same on every subcommand that shows progress.
+cli::Option quiet_option();
+/// --mode and --perception of the commands that run the pipeline.
+std::vector<cli::Option> pipeline_mode_options();
 
-  /// `flags` lists the options that take no value.
-  static Args parse(const std::vector<std::string>& args, const std::vector<std::string>& flags = {});
-  bool has(const std::string& name) const;
-  std::string get(const std::string& name, const std::string& fallback = "") const;
-  /// The names given that are not in `known`: callers reject them as usage errors.
-  std::vector<std::string> unknown(const std::vector<std::string>& known) const;
-};
-
-/// --mode (paper, full, strapdown) and --perception (paper, refined) of the commands that run the
-/// pipeline, into `mode` and `perception` when given; false with the message printed (as `command`)
-/// for an unknown value, which is a usage error.
-bool parse_pipeline_modes(const Args& args, const char* command, std::optional<fusion::FilterMode>& mode,
+/// --mode (paper, full, strapdown) and --perception (paper, refined) into `mode` and `perception`
+/// when given; false with the message printed (as `command`) for an unknown value, a usage error.
+bool parse_pipeline_modes(const cli::Parsed& args, const char* command, std::optional<fusion::FilterMode>& mode,
                           std::optional<perception::PerceptionMode>& perception_mode);
 
 }  // namespace rhpos::tool

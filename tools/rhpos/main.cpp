@@ -14,32 +14,18 @@ std::vector<Command>& commands() {
   return all;
 }
 
-Args Args::parse(const std::vector<std::string>& args, const std::vector<std::string>& flags) {
-  Args out;
-  for (size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    if (a.size() > 2 && a.rfind("--", 0) == 0) {
-      std::string name = a.substr(2), value;
-      const auto eq = name.find('=');
-      if (eq != std::string::npos) {
-        value = name.substr(eq + 1);
-        name = name.substr(0, eq);
-      } else if (std::find(flags.begin(), flags.end(), name) == flags.end()) {
-        if (i + 1 >= args.size()) {
-          out.error = "option --" + name + " needs a value";
-          return out;
-        }
-        value = args[++i];
-      }
-      out.options.emplace_back(name, value);
-    } else {
-      out.positional.push_back(a);
-    }
-  }
-  return out;
+cli::Option quiet_option() {
+  return {.name = "quiet", .help = "no progress line on stderr (the results and the 'wrote' lines stay)"};
 }
 
-bool parse_pipeline_modes(const Args& args, const char* command, std::optional<fusion::FilterMode>& mode,
+std::vector<cli::Option> pipeline_mode_options() {
+  return {{.name = "mode", .arg = "M", .help = "fusion mode: paper, full or strapdown",
+           .default_text = "the run's config.yaml"},
+          {.name = "perception", .arg = "P", .help = "perception mode: paper or refined",
+           .default_text = "the run's config.yaml"}};
+}
+
+bool parse_pipeline_modes(const cli::Parsed& args, const char* command, std::optional<fusion::FilterMode>& mode,
                           std::optional<perception::PerceptionMode>& perception_mode) {
   if (args.has("mode")) {
     const std::string m = args.get("mode");
@@ -63,66 +49,81 @@ bool parse_pipeline_modes(const Args& args, const char* command, std::optional<f
   return true;
 }
 
-bool Args::has(const std::string& name) const {
-  return std::any_of(options.begin(), options.end(), [&](const auto& o) { return o.first == name; });
-}
-
-std::string Args::get(const std::string& name, const std::string& fallback) const {
-  for (const auto& o : options)
-    if (o.first == name) return o.second;
-  return fallback;
-}
-
-std::vector<std::string> Args::unknown(const std::vector<std::string>& known) const {
-  std::vector<std::string> out;
-  for (const auto& o : options)
-    if (std::find(known.begin(), known.end(), o.first) == known.end()) out.push_back(o.first);
-  return out;
-}
-
 }  // namespace rhpos::tool
 
 namespace {
-void usage(FILE* to) {
-  std::fprintf(to, "usage: rhpos SUBCOMMAND [ARGS]   (rhpos --version, rhpos --help)\n\nsubcommands:\n");
-  auto cmds = rhpos::tool::commands();
-  std::sort(cmds.begin(), cmds.end(), [](const auto& a, const auto& b) { return std::string(a.name) < b.name; });
-  for (const auto& c : cmds) {
-    // The summary's first line; the rest (option details) is for 'rhpos SUBCOMMAND --help'.
-    const std::string summary = c.summary;
-    std::fprintf(to, "  %-60s %s\n", c.usage, summary.substr(0, summary.find('\n')).c_str());
-  }
-  std::fprintf(to, "\n'rhpos SUBCOMMAND --help' shows a subcommand's usage.\n");
+
+using rhpos::tool::Command;
+
+std::vector<const Command*> sorted_commands() {
+  std::vector<const Command*> out;
+  for (const auto& c : rhpos::tool::commands()) out.push_back(&c);
+  std::sort(out.begin(), out.end(), [](const Command* a, const Command* b) { return a->name < b->name; });
+  return out;
 }
+
+void usage(FILE* to) {
+  std::fprintf(to,
+               "usage: rhpos SUBCOMMAND [ARGS]   (rhpos --version, rhpos --help, rhpos SUBCOMMAND --help)\n\n"
+               "subcommands:\n");
+  for (const Command* c : sorted_commands()) std::fprintf(to, "  %-14s %s\n", c->name.c_str(), c->spec.summary.c_str());
+  std::fprintf(to, "\n'rhpos SUBCOMMAND --help' (or 'rhpos help SUBCOMMAND') shows its options with their defaults.\n");
+}
+
+const Command* find_command(const std::string& name) {
+  for (const auto& c : rhpos::tool::commands())
+    if (c.name == name) return &c;
+  return nullptr;
+}
+
+int unknown_subcommand(const std::string& name) {
+  std::fprintf(stderr, "rhpos: unknown subcommand '%s'; 'rhpos --help' lists them\n\n", name.c_str());
+  usage(stderr);
+  return rhpos::tool::kExitUsage;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  using namespace rhpos;
   using namespace rhpos::tool;
-  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
-    usage(argc < 2 ? stderr : stdout);
-    return argc < 2 ? kExitUsage : kExitOk;
+  if (argc < 2) {
+    usage(stderr);
+    return kExitUsage;
   }
-  if (std::string(argv[1]) == "--version") {
+  const std::string name = argv[1];
+  if (name == "--help" || name == "-h" || name == "help") {
+    if (name == "help" && argc > 2) {
+      const Command* c = find_command(argv[2]);
+      if (!c) return unknown_subcommand(argv[2]);
+      std::fputs(cli::help_text(c->spec).c_str(), stdout);
+      return kExitOk;
+    }
+    usage(stdout);
+    return kExitOk;
+  }
+  if (name == "--version") {
     std::printf("rhpos %s\n", RHPOS_VERSION);
     return kExitOk;
   }
-  const std::string name = argv[1];
-  for (const auto& c : commands()) {
-    if (name != c.name) continue;
-    std::vector<std::string> args(argv + 2, argv + argc);
-    if (std::find(args.begin(), args.end(), "--help") != args.end()) {
-      std::printf("usage: rhpos %s\n%s\n", c.usage, c.summary);
+  const Command* c = find_command(name);
+  if (!c) return unknown_subcommand(name);
+  cli::Parsed args;
+  std::string error;
+  switch (cli::parse(c->spec, std::vector<std::string>(argv + 2, argv + argc), args, error)) {
+    case cli::Outcome::kHelp:
+      std::fputs(cli::help_text(c->spec).c_str(), stdout);
       return kExitOk;
-    }
-    try {
-      return c.run(args);
-    } catch (const std::exception& e) {
-      // A last line of defence: user errors are reported by the subcommands themselves.
-      std::fprintf(stderr, "rhpos %s: %s\n", c.name, e.what());
-      return kExitUserError;
-    }
+    case cli::Outcome::kUsageError:
+      return cli::usage_error(c->spec, error);
+    case cli::Outcome::kRun:
+      break;
   }
-  std::fprintf(stderr, "rhpos: unknown subcommand '%s'\n\n", name.c_str());
-  usage(stderr);
-  return kExitUsage;
+  try {
+    return c->run(args);
+  } catch (const std::exception& e) {
+    // A last line of defence: user errors are reported by the subcommands themselves.
+    std::fprintf(stderr, "rhpos %s: %s\n", c->name.c_str(), e.what());
+    return kExitUserError;
+  }
 }

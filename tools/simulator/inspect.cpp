@@ -18,7 +18,8 @@
 
 namespace rhpos::sim {
 
-bool inspect_run(const std::string& run_dir, InspectResult& out, std::string& error, double tolerance_m) {
+bool inspect_run(const std::string& run_dir, InspectResult& out, std::string& error, double tolerance_m,
+                 const std::function<void(double done_s)>& on_progress) {
   out = {};
   const std::filesystem::path dir(run_dir);
   const config::LoadResult loaded = config::load_config_file((dir / "config.yaml").string());
@@ -95,7 +96,13 @@ bool inspect_run(const std::string& run_dir, InspectResult& out, std::string& er
   lidar::PcapReader reader;
   if (!reader.open((dir / "lidar.pcap").string(), error)) return false;
   lidar::PcapDatagram dg;
+  double first_t_s = -1, next_progress_s = 0;
   while (reader.next(dg)) {
+    if (first_t_s < 0) first_t_s = dg.t_s;
+    if (on_progress && dg.t_s - first_t_s >= next_progress_s) {
+      on_progress(dg.t_s - first_t_s);
+      next_progress_s = dg.t_s - first_t_s + 1.0;
+    }
     const auto it = by_port.find(dg.dst_port);
     if (it == by_port.end()) {
       ++out.skipped_datagrams;

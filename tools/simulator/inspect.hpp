@@ -5,6 +5,7 @@
 /// in each unit frame comes from truth.csv (simulated runs) and the configured extrinsics.
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -39,8 +40,10 @@ struct InspectResult {
 
 /// Reads RUN_DIR/config.yaml, lidar.pcap and (when present) truth.csv. `tolerance_m` is how far from
 /// the sphere's surface a point may lie and still count as on the target. False with `error` when
-/// the folder cannot be read.
-bool inspect_run(const std::string& run_dir, InspectResult& out, std::string& error, double tolerance_m = 0.06);
+/// the folder cannot be read. `on_progress`, when given, is called now and then with the seconds of
+/// the capture read so far.
+bool inspect_run(const std::string& run_dir, InspectResult& out, std::string& error, double tolerance_m = 0.06,
+                 const std::function<void(double done_s)>& on_progress = {});
 
 /// The table: units, then rings and points on target per unit in distance bins of `bin_m`.
 std::string format_inspect_table(const InspectResult& r, double bin_m = 0.5);

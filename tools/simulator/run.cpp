@@ -262,6 +262,7 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
   std::vector<TimedSentence> batch;
   uint8_t payload[lidar::kPacketBytes];
   const double end = setup.duration_s;
+  double next_progress_s = 0;
   bool ok = true;
   while (ok) {
     size_t next_unit = units.size();
@@ -274,6 +275,10 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
       }
     }
     if (t_unit > end) t_unit = kNever;
+    if (options.on_progress && t_unit < kNever && t_unit >= next_progress_s) {
+      options.on_progress(t_unit, end);
+      next_progress_s = t_unit + 0.5;  // half a second of simulated time between calls
+    }
     const double t_sample = ins.next_sample_time_s() < end ? ins.next_sample_time_s() : kNever;
     if (pending.empty() && t_sample <= t_unit && t_sample < kNever) {
       batch.clear();
@@ -317,6 +322,7 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
   }
   for (const auto& u : units)
     summary.units.push_back({u->unit().name, u->unit().port, u->packets(), u->returns()});
+  if (options.on_progress) options.on_progress(end, end);
 
   if (!files) return true;
   // Truth at 100 Hz (or the INS rate when faster), on the sample instants.
@@ -347,8 +353,14 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
          ", returns: " + std::to_string(u.returns) + "}\n";
   m += "ins_sentences: " + std::to_string(summary.ins_sentences) + "\n";
   m += "truth_rows: " + std::to_string(summary.truth_rows) + "\n";
-  m += "files: [lidar.pcap, ins.log, config.yaml, truth.csv, manifest.yaml]\n";
-  return write_text(dir / "manifest.yaml", m, error);
+  // The manifest's list and the summary's are one list: what this function wrote.
+  const char* const written[] = {"lidar.pcap", "ins.log", "config.yaml", "truth.csv", "manifest.yaml"};
+  m += "files: [";
+  for (const char* f : written) m += std::string(f == written[0] ? "" : ", ") + f;
+  m += "]\n";
+  if (!write_text(dir / "manifest.yaml", m, error)) return false;
+  for (const char* f : written) summary.files.push_back((dir / f).string());
+  return true;
 }
 
 }  // namespace rhpos::sim

@@ -25,6 +25,8 @@ struct RunOptions {
   std::vector<CastRecord>* capture = nullptr;  ///< tests: every record cast
   /// Live: called with the pseudo-terminal's path once it exists (before the first sentence).
   std::function<void(const std::string&)> on_pty_ready;
+  /// Called now and then with the simulated time done and the run's length, seconds.
+  std::function<void(double done_s, double total_s)> on_progress;
 };
 
 struct UnitSummary {
@@ -42,6 +44,7 @@ struct RunSummary {
   uint64_t pty_dropped = 0;       ///< live: sentences not written because the pty was full
   double duration_s = 0;
   std::string pty_path;
+  std::vector<std::string> files;  ///< the paths written into the run folder, in order
 };
 
 /// Everything of the run; false with `error` (a file that cannot be written, a socket or pty that
