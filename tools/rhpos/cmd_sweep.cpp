@@ -1,6 +1,7 @@
 // rhpos sweep: N simulated worlds through simulate -> replay -> evaluate, in-process; each headline
 // figure's median, 90th percentile and worst over the worlds, with the worst world's seed.
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -95,6 +96,19 @@ int run(const cli::Parsed& args) {
     return tool::kExitUserError;
   }
   std::fputs(replay::sweep_text(r).c_str(), stdout);
+  if (o.keep) {
+    // Each kept world's folder is emptied before its world runs: what is in it now, the sweep wrote.
+    for (const auto& w : r.worlds) {
+      const std::filesystem::path world = std::filesystem::path(o.out_dir) / ("world-" + std::to_string(w.seed));
+      std::vector<std::string> files;
+      std::error_code ec;
+      for (auto it = std::filesystem::recursive_directory_iterator(world, ec);
+           !ec && it != std::filesystem::recursive_directory_iterator(); it.increment(ec))
+        if (it->is_regular_file()) files.push_back(it->path().string());
+      std::sort(files.begin(), files.end());
+      for (const auto& f : files) cli::print_wrote(f);
+    }
+  }
   cli::print_wrote((std::filesystem::path(o.out_dir) / "worlds.csv").string());
   if (args.has("json")) {
     std::ofstream js(args.get("json"));
