@@ -61,6 +61,7 @@ find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 
 # Every library sees headers by their folder: #include "perception/sphere_fit.hpp".
 include_directories(${PROJECT_SOURCE_DIR})

@@ -311,7 +311,7 @@ TEST(SimulatedRun, InspectSeesTheTargetAsTheClosedFormSays) {
   ASSERT_GT(n, 50);
   EXPECT_NEAR(rings / n, rings_cf / n, 0.35);
   EXPECT_GT(rings_cf / n, 1.0);
-  ASSERT_TRUE(write_inspect_png(r, (run.dir / "inspect.png").string(), error)) << error;
+  ASSERT_TRUE(write_inspect_plot(r, (run.dir / "inspect.png").string(), error)) << error;
   EXPECT_GT(fs::file_size(run.dir / "inspect.png"), 1000u);
   fs::remove_all(run.dir);
 }

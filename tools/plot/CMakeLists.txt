@@ -1,2 +1,5 @@
-# PNG line and scatter plots with no outside dependency (own rasteriser and PNG encoder).
-add_library(rhpos_plot STATIC plot.cpp png.cpp)
+# Line and scatter plots drawn with cairo: PNG through cairo's image surface, SVG written directly
+# (text kept as text), both laid out with cairo's font metrics.
+add_library(rhpos_plot STATIC plot.cpp)
+# PRIVATE: plot.hpp does not include cairo, so its users compile without cairo's include flags.
+target_link_libraries(rhpos_plot PRIVATE PkgConfig::CAIRO)

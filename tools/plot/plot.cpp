@@ -1,80 +1,519 @@
+#include "tools/plot/plot.hpp"
+
+#include <cairo.h>
+
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
-
-#include "tools/plot/plot.hpp"
+#include <fstream>
+#include <limits>
+#include <memory>
+#include <numbers>
 
 namespace rhpos::plot {
 
 namespace {
-/// 5x7 glyphs of ASCII 32-95, one byte a row (bit 4 is the left column).
-constexpr uint8_t kFont[64][7] = {
-    {0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00},  // space
-    {0x04, 0x04, 0x04, 0x04, 0x04, 0x00, 0x04},  // !
-    {0x0A, 0x0A, 0x00, 0x00, 0x00, 0x00, 0x00},  // "
-    {0x0A, 0x1F, 0x0A, 0x0A, 0x0A, 0x1F, 0x0A},  // #
-    {0x04, 0x0F, 0x14, 0x0E, 0x05, 0x1E, 0x04},  // $
-    {0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03},  // %
-    {0x0C, 0x12, 0x14, 0x08, 0x15, 0x12, 0x0D},  // &
-    {0x04, 0x04, 0x00, 0x00, 0x00, 0x00, 0x00},  // quote
-    {0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02},  // (
-    {0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08},  // )
-    {0x00, 0x04, 0x15, 0x0E, 0x15, 0x04, 0x00},  // *
-    {0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00},  // +
-    {0x00, 0x00, 0x00, 0x00, 0x0C, 0x04, 0x08},  // ,
-    {0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00},  // -
-    {0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C},  // .
-    {0x00, 0x01, 0x02, 0x04, 0x08, 0x10, 0x00},  // /
-    {0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E},  // 0
-    {0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E},  // 1
-    {0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F},  // 2
-    {0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E},  // 3
-    {0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02},  // 4
-    {0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E},  // 5
-    {0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E},  // 6
-    {0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08},  // 7
-    {0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E},  // 8
-    {0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C},  // 9
-    {0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x0C, 0x00},  // :
-    {0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x04, 0x08},  // ;
-    {0x02, 0x04, 0x08, 0x10, 0x08, 0x04, 0x02},  // <
-    {0x00, 0x00, 0x1F, 0x00, 0x1F, 0x00, 0x00},  // =
-    {0x08, 0x04, 0x02, 0x01, 0x02, 0x04, 0x08},  // >
-    {0x0E, 0x11, 0x01, 0x02, 0x04, 0x00, 0x04},  // ?
-    {0x0E, 0x11, 0x01, 0x0D, 0x15, 0x15, 0x0E},  // @
-    {0x0E, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11},  // A
-    {0x1E, 0x11, 0x11, 0x1E, 0x11, 0x11, 0x1E},  // B
-    {0x0E, 0x11, 0x10, 0x10, 0x10, 0x11, 0x0E},  // C
-    {0x1C, 0x12, 0x11, 0x11, 0x11, 0x12, 0x1C},  // D
-    {0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F},  // E
-    {0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10},  // F
-    {0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F},  // G
-    {0x11, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11},  // H
-    {0x0E, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E},  // I
-    {0x07, 0x02, 0x02, 0x02, 0x02, 0x12, 0x0C},  // J
-    {0x11, 0x12, 0x14, 0x18, 0x14, 0x12, 0x11},  // K
-    {0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F},  // L
-    {0x11, 0x1B, 0x15, 0x15, 0x11, 0x11, 0x11},  // M
-    {0x11, 0x11, 0x19, 0x15, 0x13, 0x11, 0x11},  // N
-    {0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E},  // O
-    {0x1E, 0x11, 0x11, 0x1E, 0x10, 0x10, 0x10},  // P
-    {0x0E, 0x11, 0x11, 0x11, 0x15, 0x12, 0x0D},  // Q
-    {0x1E, 0x11, 0x11, 0x1E, 0x14, 0x12, 0x11},  // R
-    {0x0F, 0x10, 0x10, 0x0E, 0x01, 0x01, 0x1E},  // S
-    {0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04},  // T
-    {0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E},  // U
-    {0x11, 0x11, 0x11, 0x11, 0x11, 0x0A, 0x04},  // V
-    {0x11, 0x11, 0x11, 0x15, 0x15, 0x15, 0x0A},  // W
-    {0x11, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x11},  // X
-    {0x11, 0x11, 0x0A, 0x04, 0x04, 0x04, 0x04},  // Y
-    {0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F},  // Z
-    {0x0E, 0x08, 0x08, 0x08, 0x08, 0x08, 0x0E},  // [
-    {0x00, 0x10, 0x08, 0x04, 0x02, 0x01, 0x00},  // backslash
-    {0x0E, 0x02, 0x02, 0x02, 0x02, 0x02, 0x0E},  // ]
-    {0x04, 0x0A, 0x11, 0x00, 0x00, 0x00, 0x00},  // ^
-    {0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x1F},  // _
+
+/// fontconfig resolves this generic family to an installed sans face (DejaVu Sans on Debian 12
+/// with fonts-dejavu-core, which fontconfig-config itself depends on or on an alternative); SVG
+/// viewers resolve the same generic name to theirs.
+constexpr const char* kFontFamily = "sans-serif";
+constexpr double kTickFont_px = 12, kAxisFont_px = 13, kTitleFont_px = 15, kLegendFont_px = 12;
+constexpr double kDashOn_px = 9, kDashOff_px = 6;
+/// Baseline below a line's centre that centres digits and capitals on it (DejaVu cap height ~0.73 em).
+constexpr double kCentreToBaseline_em = 0.36;
+
+enum class Anchor : uint8_t { kStart, kMiddle, kEnd };
+
+struct Point {
+  double x, y;
 };
-constexpr int kGlyphW = 5, kGlyphH = 7, kAdvance = 6;
+
+/// What a figure is drawn with: cairo for PNG, SVG elements written out directly (cairo's SVG
+/// surface turns text into glyph outlines; as <text> it stays searchable and editable).
+class Canvas {
+ public:
+  virtual ~Canvas() = default;
+  virtual void begin_group(double dx, double dy) = 0;
+  virtual void end_group() = 0;
+  virtual void begin_clip(double x, double y, double w, double h) = 0;
+  virtual void end_clip() = 0;
+  virtual void polyline(const std::vector<Point>& pts, Color c, double width_px, bool dashed) = 0;
+  virtual void fill_polygon(const std::vector<Point>& pts, Color c, double opacity) = 0;
+  virtual void fill_rect(double x, double y, double w, double h, Color c, double opacity) = 0;
+  virtual void stroke_rect(double x, double y, double w, double h, Color c, double width_px) = 0;
+  virtual void disc(double cx, double cy, double r, Color c) = 0;
+  /// (x, y) is on the baseline; `upright`: turned a quarter counter-clockwise (a y axis title).
+  virtual void text(double x, double y, const std::string& s, double size_px, Anchor anchor, bool bold,
+                    bool upright, Color c) = 0;
+};
+
+void set_source(cairo_t* cr, Color c, double opacity = 1.0) {
+  cairo_set_source_rgba(cr, c.r / 255.0, c.g / 255.0, c.b / 255.0, opacity);
+}
+
+/// Advances unrounded to whole pixels: the layout then scales with the size and matches what an
+/// SVG viewer sets, and the PNG's text is where the layout put it.
+void use_unhinted_metrics(cairo_t* cr) {
+  cairo_font_options_t* options = cairo_font_options_create();
+  cairo_font_options_set_hint_metrics(options, CAIRO_HINT_METRICS_OFF);
+  cairo_set_font_options(cr, options);
+  cairo_font_options_destroy(options);
+}
+
+void set_font(cairo_t* cr, double size_px, bool bold) {
+  cairo_select_font_face(cr, kFontFamily, CAIRO_FONT_SLANT_NORMAL,
+                         bold ? CAIRO_FONT_WEIGHT_BOLD : CAIRO_FONT_WEIGHT_NORMAL);
+  cairo_set_font_size(cr, size_px);
+}
+
+double advance_px(cairo_t* cr, const std::string& s, double size_px, bool bold) {
+  set_font(cr, size_px, bold);
+  cairo_text_extents_t ext;
+  cairo_text_extents(cr, s.c_str(), &ext);
+  return ext.x_advance;
+}
+
+class CairoCanvas final : public Canvas {
+ public:
+  explicit CairoCanvas(cairo_t* cr) : cr_(cr) {}
+  void begin_group(double dx, double dy) override {
+    cairo_save(cr_);
+    cairo_translate(cr_, dx, dy);
+  }
+  void end_group() override { cairo_restore(cr_); }
+  void begin_clip(double x, double y, double w, double h) override {
+    cairo_save(cr_);
+    cairo_rectangle(cr_, x, y, w, h);
+    cairo_clip(cr_);
+  }
+  void end_clip() override { cairo_restore(cr_); }
+  void polyline(const std::vector<Point>& pts, Color c, double width_px, bool dashed) override {
+    if (pts.size() < 2) return;
+    cairo_new_path(cr_);
+    cairo_move_to(cr_, pts[0].x, pts[0].y);
+    for (size_t i = 1; i < pts.size(); ++i) cairo_line_to(cr_, pts[i].x, pts[i].y);
+    const double dash[2] = {kDashOn_px, kDashOff_px};
+    cairo_set_dash(cr_, dash, dashed ? 2 : 0, 0);
+    cairo_set_line_width(cr_, width_px);
+    cairo_set_line_join(cr_, CAIRO_LINE_JOIN_ROUND);
+    cairo_set_line_cap(cr_, CAIRO_LINE_CAP_BUTT);
+    set_source(cr_, c);
+    cairo_stroke(cr_);
+    cairo_set_dash(cr_, nullptr, 0, 0);
+  }
+  void fill_polygon(const std::vector<Point>& pts, Color c, double opacity) override {
+    if (pts.size() < 3) return;
+    cairo_new_path(cr_);
+    cairo_move_to(cr_, pts[0].x, pts[0].y);
+    for (size_t i = 1; i < pts.size(); ++i) cairo_line_to(cr_, pts[i].x, pts[i].y);
+    cairo_close_path(cr_);
+    set_source(cr_, c, opacity);
+    cairo_fill(cr_);
+  }
+  void fill_rect(double x, double y, double w, double h, Color c, double opacity) override {
+    cairo_rectangle(cr_, x, y, w, h);
+    set_source(cr_, c, opacity);
+    cairo_fill(cr_);
+  }
+  void stroke_rect(double x, double y, double w, double h, Color c, double width_px) override {
+    cairo_rectangle(cr_, x, y, w, h);
+    cairo_set_line_width(cr_, width_px);
+    set_source(cr_, c);
+    cairo_stroke(cr_);
+  }
+  void disc(double cx, double cy, double r, Color c) override {
+    cairo_new_path(cr_);
+    cairo_arc(cr_, cx, cy, r, 0, 2 * std::numbers::pi);
+    set_source(cr_, c);
+    cairo_fill(cr_);
+  }
+  void text(double x, double y, const std::string& s, double size_px, Anchor anchor, bool bold, bool upright,
+            Color c) override {
+    const double w = advance_px(cr_, s, size_px, bold);
+    const double shift = anchor == Anchor::kStart ? 0 : anchor == Anchor::kMiddle ? -0.5 * w : -w;
+    cairo_save(cr_);
+    cairo_translate(cr_, x, y);
+    if (upright) cairo_rotate(cr_, -std::numbers::pi / 2);
+    cairo_move_to(cr_, shift, 0);
+    set_source(cr_, c);
+    cairo_show_text(cr_, s.c_str());
+    cairo_restore(cr_);
+  }
+
+ private:
+  cairo_t* cr_;
+};
+
+std::string hex(Color c) {
+  char b[8];
+  std::snprintf(b, sizeof b, "#%02x%02x%02x", c.r, c.g, c.b);
+  return b;
+}
+
+std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", v);
+  return b;
+}
+
+std::string xml_escaped(const std::string& s) {
+  std::string o;
+  o.reserve(s.size());
+  for (char ch : s) {
+    switch (ch) {
+      case '&': o += "&amp;"; break;
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '"': o += "&quot;"; break;
+      case '\'': o += "&apos;"; break;
+      default:
+        // Control characters are not allowed in XML 1.0 text.
+        if (static_cast<unsigned char>(ch) >= 0x20 || ch == '\t' || ch == '\n') o += ch;
+    }
+  }
+  return o;
+}
+
+class SvgCanvas final : public Canvas {
+ public:
+  SvgCanvas(int width_px, int height_px) {
+    out_ = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" +
+           std::to_string(width_px) + "\" height=\"" + std::to_string(height_px) + "\" viewBox=\"0 0 " +
+           std::to_string(width_px) + " " + std::to_string(height_px) + "\">\n";
+    out_ += "<rect x=\"0\" y=\"0\" width=\"" + std::to_string(width_px) + "\" height=\"" + std::to_string(height_px) +
+            "\" fill=\"#ffffff\"/>\n";
+  }
+  std::string finish() { return out_ + "</svg>\n"; }
+
+  void begin_group(double dx, double dy) override {
+    out_ += "<g transform=\"translate(" + num(dx) + " " + num(dy) + ")\">\n";
+  }
+  void end_group() override { out_ += "</g>\n"; }
+  void begin_clip(double x, double y, double w, double h) override {
+    const std::string id = "clip" + std::to_string(next_clip_++);
+    out_ += "<clipPath id=\"" + id + "\"><rect x=\"" + num(x) + "\" y=\"" + num(y) + "\" width=\"" + num(w) +
+            "\" height=\"" + num(h) + "\"/></clipPath>\n<g clip-path=\"url(#" + id + ")\">\n";
+  }
+  void end_clip() override { out_ += "</g>\n"; }
+  void polyline(const std::vector<Point>& pts, Color c, double width_px, bool dashed) override {
+    if (pts.size() < 2) return;
+    out_ += "<polyline fill=\"none\" stroke=\"" + hex(c) + "\" stroke-width=\"" + num(width_px) +
+            "\" stroke-linejoin=\"round\"";
+    if (dashed) out_ += " stroke-dasharray=\"" + num(kDashOn_px) + " " + num(kDashOff_px) + "\"";
+    out_ += " points=\"" + points(pts) + "\"/>\n";
+  }
+  void fill_polygon(const std::vector<Point>& pts, Color c, double opacity) override {
+    if (pts.size() < 3) return;
+    out_ += "<polygon fill=\"" + hex(c) + "\" fill-opacity=\"" + num(opacity) + "\" stroke=\"none\" points=\"" +
+            points(pts) + "\"/>\n";
+  }
+  void fill_rect(double x, double y, double w, double h, Color c, double opacity) override {
+    out_ += "<rect x=\"" + num(x) + "\" y=\"" + num(y) + "\" width=\"" + num(w) + "\" height=\"" + num(h) +
+            "\" fill=\"" + hex(c) + "\" fill-opacity=\"" + num(opacity) + "\"/>\n";
+  }
+  void stroke_rect(double x, double y, double w, double h, Color c, double width_px) override {
+    out_ += "<rect x=\"" + num(x) + "\" y=\"" + num(y) + "\" width=\"" + num(w) + "\" height=\"" + num(h) +
+            "\" fill=\"none\" stroke=\"" + hex(c) + "\" stroke-width=\"" + num(width_px) + "\"/>\n";
+  }
+  void disc(double cx, double cy, double r, Color c) override {
+    out_ += "<circle cx=\"" + num(cx) + "\" cy=\"" + num(cy) + "\" r=\"" + num(r) + "\" fill=\"" + hex(c) + "\"/>\n";
+  }
+  void text(double x, double y, const std::string& s, double size_px, Anchor anchor, bool bold, bool upright,
+            Color c) override {
+    out_ += "<text x=\"" + num(x) + "\" y=\"" + num(y) + "\" font-family=\"" + kFontFamily + "\" font-size=\"" +
+            num(size_px) + "\" fill=\"" + hex(c) + "\"";
+    if (anchor != Anchor::kStart) out_ += anchor == Anchor::kMiddle ? " text-anchor=\"middle\"" : " text-anchor=\"end\"";
+    if (bold) out_ += " font-weight=\"bold\"";
+    if (upright) out_ += " transform=\"rotate(-90 " + num(x) + " " + num(y) + ")\"";
+    out_ += ">" + xml_escaped(s) + "</text>\n";
+  }
+
+ private:
+  static std::string points(const std::vector<Point>& pts) {
+    std::string s;
+    s.reserve(pts.size() * 14);
+    for (const auto& p : pts) s += num(p.x) + "," + num(p.y) + " ";
+    if (!s.empty()) s.pop_back();
+    return s;
+  }
+  std::string out_;
+  int next_clip_ = 0;
+};
+
+/// One cairo context for measuring text, per thread (sweeps may plot from several).
+cairo_t* measuring_context() {
+  struct Holder {
+    cairo_surface_t* surface = cairo_image_surface_create(CAIRO_FORMAT_ARGB32, 1, 1);
+    cairo_t* cr = [this] {
+      cairo_t* c = cairo_create(surface);
+      use_unhinted_metrics(c);
+      return c;
+    }();
+    ~Holder() {
+      cairo_destroy(cr);
+      cairo_surface_destroy(surface);
+    }
+  };
+  thread_local Holder holder;
+  return holder.cr;
+}
+
+double measure(const std::string& s, double size_px, bool bold = false) {
+  return advance_px(measuring_context(), s, size_px, bold);
+}
+
+std::pair<double, double> data_range(const Figure& f, bool x_axis) {
+  double lo = INFINITY, hi = -INFINITY;
+  auto take = [&](const std::vector<double>& values) {
+    for (double v : values)
+      if (std::isfinite(v)) {
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+  };
+  for (const auto& s : f.series) take(x_axis ? s.x : s.y);
+  for (const auto& b : f.bands) {
+    if (x_axis) {
+      take(b.x);
+    } else {
+      take(b.lo);
+      take(b.hi);
+    }
+  }
+  if (!std::isfinite(lo)) return {0, 1};
+  if (hi - lo < 1e-12) {
+    const double pad = std::max(1e-3, std::abs(lo) * 0.1);
+    return {lo - pad, hi + pad};
+  }
+  const double pad = 0.05 * (hi - lo);
+  return {lo - pad, hi + pad};
+}
+
+struct LegendEntry {
+  std::string label;
+  Color color;
+  const Series* series = nullptr;  ///< null: a band
+  double opacity = 1;
+};
+
+constexpr Color kInk{40, 40, 40}, kGridColor{225, 225, 225};
+constexpr double kSwatch_px = 28, kLegendGap_px = 14;
+
+void draw_figure(Canvas& cv, const Figure& f) {
+  std::vector<LegendEntry> legend;
+  if (f.legend) {
+    for (size_t i = 0; i < f.series.size(); ++i)
+      if (!f.series[i].label.empty())
+        legend.push_back({f.series[i].label, f.series[i].color ? *f.series[i].color : palette(i), &f.series[i], 1});
+    for (const auto& b : f.bands)
+      if (!b.label.empty()) legend.push_back({b.label, b.color, nullptr, b.opacity});
+  }
+  double legend_w = 0;
+  for (const auto& e : legend) legend_w = std::max(legend_w, measure(e.label, kLegendFont_px));
+  if (!legend.empty()) legend_w += kSwatch_px + 8;
+
+  const auto [x0_lo, x0_hi] = f.x_range ? *f.x_range : data_range(f, true);
+  const auto [y0_lo, y0_hi] = f.y_range ? *f.y_range : data_range(f, false);
+  const double top = f.title.empty() ? 12 : 14 + kTitleFont_px + 10;
+  const double bottom = 5 + 4 + kTickFont_px + 6 + (f.x_label.empty() ? 0 : kAxisFont_px + 8) + 4;
+  const double right = legend.empty() ? 16 : kLegendGap_px + legend_w + 10;
+  const double ph = std::max(10.0, f.height_px - top - bottom);
+
+  // The left margin depends on the y tick labels, which (equal aspect) depend on the plot width:
+  // two passes settle it.
+  double left = 60, xlo = x0_lo, xhi = x0_hi, ylo = y0_lo, yhi = y0_hi, pw = 10;
+  std::vector<Tick> yt;
+  for (int pass = 0; pass < 2; ++pass) {
+    xlo = x0_lo, xhi = x0_hi, ylo = y0_lo, yhi = y0_hi;
+    pw = std::max(10.0, f.width_px - left - right);
+    if (f.equal_aspect && xhi > xlo && yhi > ylo) {
+      // Widen whichever axis has fewer pixels per unit, about its centre.
+      const double sx = pw / (xhi - xlo), sy = ph / (yhi - ylo);
+      if (sx > sy) {
+        const double c = 0.5 * (xlo + xhi), half = 0.5 * pw / sy;
+        xlo = c - half;
+        xhi = c + half;
+      } else {
+        const double c = 0.5 * (ylo + yhi), half = 0.5 * ph / sx;
+        ylo = c - half;
+        yhi = c + half;
+      }
+    }
+    yt = nice_ticks(ylo, yhi);
+    double ytick_w = 0;
+    for (const auto& t : yt) ytick_w = std::max(ytick_w, measure(t.label, kTickFont_px));
+    left = std::ceil(10 + (f.y_label.empty() ? 0 : kAxisFont_px + 8) + ytick_w + 5 + 4);
+  }
+  const std::vector<Tick> xt = nice_ticks(xlo, xhi);
+  auto px = [&](double x) { return left + (x - xlo) / (xhi - xlo) * pw; };
+  auto py = [&](double y) { return top + ph - (y - ylo) / (yhi - ylo) * ph; };
+
+  if (f.grid) {
+    for (const auto& t : xt) cv.polyline({{px(t.value), top}, {px(t.value), top + ph}}, kGridColor, 1.0, false);
+    for (const auto& t : yt) cv.polyline({{left, py(t.value)}, {left + pw, py(t.value)}}, kGridColor, 1.0, false);
+  }
+  cv.begin_clip(left, top, pw, ph);
+  for (const auto& b : f.bands) {
+    const size_t n = std::min({b.x.size(), b.lo.size(), b.hi.size()});
+    std::vector<Point> upper, lower;
+    auto flush = [&] {
+      if (upper.size() >= 2) {
+        std::vector<Point> poly = upper;
+        poly.insert(poly.end(), lower.rbegin(), lower.rend());
+        cv.fill_polygon(poly, b.color, b.opacity);
+      }
+      upper.clear();
+      lower.clear();
+    };
+    for (size_t k = 0; k < n; ++k) {
+      if (!std::isfinite(b.x[k]) || !std::isfinite(b.lo[k]) || !std::isfinite(b.hi[k])) {
+        flush();
+        continue;
+      }
+      upper.push_back({px(b.x[k]), py(b.hi[k])});
+      lower.push_back({px(b.x[k]), py(b.lo[k])});
+    }
+    flush();
+  }
+  for (size_t i = 0; i < f.series.size(); ++i) {
+    const Series& s = f.series[i];
+    const Color c = s.color ? *s.color : palette(i);
+    const size_t n = std::min(s.x.size(), s.y.size());
+    std::vector<Point> run;
+    for (size_t k = 0; k <= n; ++k) {
+      const bool ok = k < n && std::isfinite(s.x[k]) && std::isfinite(s.y[k]);
+      if (ok) run.push_back({px(s.x[k]), py(s.y[k])});
+      if (!ok || k == n) {
+        if (s.style != Style::kScatter) cv.polyline(run, c, s.line_width_px, s.dashed);
+        if (s.style != Style::kLine)
+          for (const auto& p : run) cv.disc(p.x, p.y, s.marker_radius_px, c);
+        run.clear();
+      }
+    }
+  }
+  cv.end_clip();
+
+  // Frame, ticks and their labels, titles.
+  cv.stroke_rect(left, top, pw, ph, kInk, 1.0);
+  for (const auto& t : xt) {
+    cv.polyline({{px(t.value), top + ph}, {px(t.value), top + ph + 5}}, kInk, 1.0, false);
+    cv.text(px(t.value), top + ph + 9 + kTickFont_px * 0.8, t.label, kTickFont_px, Anchor::kMiddle, false, false,
+            kInk);
+  }
+  for (const auto& t : yt) {
+    cv.polyline({{left - 5, py(t.value)}, {left, py(t.value)}}, kInk, 1.0, false);
+    cv.text(left - 9, py(t.value) + kCentreToBaseline_em * kTickFont_px, t.label, kTickFont_px, Anchor::kEnd, false,
+            false, kInk);
+  }
+  if (!f.title.empty()) cv.text(left + pw / 2, 14 + kTitleFont_px * 0.8, f.title, kTitleFont_px, Anchor::kMiddle, true, false, kInk);
+  if (!f.x_label.empty())
+    cv.text(left + pw / 2, top + ph + 9 + kTickFont_px + 8 + kAxisFont_px * 0.8, f.x_label, kAxisFont_px,
+            Anchor::kMiddle, false, false, kInk);
+  if (!f.y_label.empty())
+    cv.text(10 + kAxisFont_px * 0.8, top + ph / 2, f.y_label, kAxisFont_px, Anchor::kMiddle, false, true, kInk);
+
+  // Legend: a column right of the data area, level with its top.
+  const double lx = left + pw + kLegendGap_px, row = kLegendFont_px + 8;
+  for (size_t k = 0; k < legend.size(); ++k) {
+    const LegendEntry& e = legend[k];
+    const double cy = top + 4 + (k + 0.5) * row;
+    if (!e.series) {
+      cv.fill_rect(lx, cy - 5, kSwatch_px, 10, e.color, e.opacity);
+    } else {
+      if (e.series->style != Style::kScatter)
+        cv.polyline({{lx, cy}, {lx + kSwatch_px, cy}}, e.color, e.series->line_width_px, e.series->dashed);
+      if (e.series->style != Style::kLine) cv.disc(lx + kSwatch_px / 2, cy, std::max(2.5, e.series->marker_radius_px), e.color);
+    }
+    cv.text(lx + kSwatch_px + 8, cy + kCentreToBaseline_em * kLegendFont_px, e.label, kLegendFont_px, Anchor::kStart,
+            false, false, kInk);
+  }
+}
+
+/// Where the panels of a grid go: each column as wide as its widest figure, each row as high as its
+/// highest (a short panel under a tall one leaves no blank band).
+struct GridLayout {
+  std::vector<long long> column_x, row_y;  ///< left and top edges, then the total width / height
+  long long width() const { return column_x.back(); }
+  long long height() const { return row_y.back(); }
+};
+
+GridLayout grid_layout(const std::vector<Figure>& figures, int columns) {
+  const size_t cols = static_cast<size_t>(columns), rows = (figures.size() + cols - 1) / cols;
+  std::vector<long long> col_w(cols, 0), row_h(rows, 0);
+  for (size_t i = 0; i < figures.size(); ++i) {
+    col_w[i % cols] = std::max<long long>(col_w[i % cols], figures[i].width_px);
+    row_h[i / cols] = std::max<long long>(row_h[i / cols], figures[i].height_px);
+  }
+  GridLayout g;
+  g.column_x = {0};
+  for (long long w : col_w) g.column_x.push_back(g.column_x.back() + w);
+  g.row_y = {0};
+  for (long long h : row_h) g.row_y.push_back(g.row_y.back() + h);
+  return g;
+}
+
+void draw_grid(Canvas& cv, const std::vector<Figure>& figures, int columns, const GridLayout& g) {
+  for (size_t i = 0; i < figures.size(); ++i) {
+    cv.begin_group(static_cast<double>(g.column_x[i % columns]), static_cast<double>(g.row_y[i / columns]));
+    draw_figure(cv, figures[i]);
+    cv.end_group();
+  }
+}
+
+std::string lower_extension(const std::string& path) {
+  const auto slash = path.find_last_of('/');
+  const auto dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+  std::string ext = path.substr(dot);
+  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return ext;
+}
+
+bool write_png(const std::vector<Figure>& figures, int columns, const GridLayout& g, const std::string& path,
+               std::string& error) {
+  const int w = static_cast<int>(g.width()), h = static_cast<int>(g.height());
+  std::unique_ptr<cairo_surface_t, decltype(&cairo_surface_destroy)> surface(
+      cairo_image_surface_create(CAIRO_FORMAT_RGB24, w, h), &cairo_surface_destroy);
+  std::unique_ptr<cairo_t, decltype(&cairo_destroy)> cr(cairo_create(surface.get()), &cairo_destroy);
+  use_unhinted_metrics(cr.get());
+  cairo_set_source_rgb(cr.get(), 1, 1, 1);
+  cairo_paint(cr.get());
+  CairoCanvas cv(cr.get());
+  draw_grid(cv, figures, columns, g);
+  if (cairo_status(cr.get()) != CAIRO_STATUS_SUCCESS) {
+    error = "cannot draw " + path + ": " + cairo_status_to_string(cairo_status(cr.get()));
+    return false;
+  }
+  cairo_surface_flush(surface.get());
+  const cairo_status_t st = cairo_surface_write_to_png(surface.get(), path.c_str());
+  if (st != CAIRO_STATUS_SUCCESS) {
+    error = "cannot write " + path + ": " + cairo_status_to_string(st);
+    return false;
+  }
+  return true;
+}
+
+bool write_svg(const std::vector<Figure>& figures, int columns, const GridLayout& g, const std::string& path,
+               std::string& error) {
+  SvgCanvas cv(static_cast<int>(g.width()), static_cast<int>(g.height()));
+  draw_grid(cv, figures, columns, g);
+  const std::string text = cv.finish();
+  std::ofstream out(path, std::ios::binary);
+  if (!out) {
+    error = "cannot write " + path + ": cannot open it for writing";
+    return false;
+  }
+  out << text;
+  out.close();
+  if (!out) {
+    error = "writing " + path + " failed (disk full?)";
+    return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 Color palette(size_t i) {
@@ -99,305 +538,94 @@ Series& Figure::add_scatter(const std::string& label, std::vector<double> x, std
   return s;
 }
 
-Image::Image(int w, int h, Color fill) : width(std::max(0, w)), height(std::max(0, h)) {
-  rgb.resize(static_cast<size_t>(width) * height * 3);
-  for (size_t i = 0; i < rgb.size(); i += 3) {
-    rgb[i] = fill.r;
-    rgb[i + 1] = fill.g;
-    rgb[i + 2] = fill.b;
-  }
+Band& Figure::add_band(const std::string& label, std::vector<double> x, std::vector<double> lo,
+                       std::vector<double> hi) {
+  Band b;
+  b.label = label;
+  b.x = std::move(x);
+  b.lo = std::move(lo);
+  b.hi = std::move(hi);
+  bands.push_back(std::move(b));
+  return bands.back();
 }
 
-void Image::blend(int x, int y, Color c, double a) {
-  if (x < 0 || y < 0 || x >= width || y >= height || a <= 0) return;
-  a = std::min(a, 1.0);
-  uint8_t* p = &rgb[(static_cast<size_t>(y) * width + x) * 3];
-  p[0] = static_cast<uint8_t>(std::lround(p[0] + (c.r - p[0]) * a));
-  p[1] = static_cast<uint8_t>(std::lround(p[1] + (c.g - p[1]) * a));
-  p[2] = static_cast<uint8_t>(std::lround(p[2] + (c.b - p[2]) * a));
-}
-
-Color Image::at(int x, int y) const {
-  const uint8_t* p = &rgb[(static_cast<size_t>(y) * width + x) * 3];
-  return {p[0], p[1], p[2]};
-}
-
-void Image::paste(const Image& src, int x0, int y0) {
-  for (int y = 0; y < src.height; ++y)
-    for (int x = 0; x < src.width; ++x) blend(x0 + x, y0 + y, src.at(x, y), 1.0);
-}
-
-int text_width(const std::string& text, int scale) {
-  return text.empty() ? 0 : (static_cast<int>(text.size()) * kAdvance - 1) * scale;
-}
-
-int draw_text(Image& img, int x, int y, const std::string& text, Color color, int scale) {
-  int cx = x;
-  for (char ch : text) {
-    int c = static_cast<unsigned char>(ch);
-    if (c >= 'a' && c <= 'z') c -= 32;
-    if (c < 32 || c > 95) c = '?';
-    const bool small = ch >= 'a' && ch <= 'z';  // lower case: a smaller capital on the baseline
-    for (int r = 0; r < kGlyphH; ++r)
-      for (int col = 0; col < kGlyphW; ++col) {
-        if (!(kFont[c - 32][r] & (0x10 >> col))) continue;
-        if (small) {
-          // rows 0-6 squeezed into rows 2-6: drop rows 1 and 4
-          if (r == 1 || r == 4) continue;
-          const int rr = r == 0 ? 2 : r < 4 ? r + 1 : r;
-          for (int dy = 0; dy < scale; ++dy)
-            for (int dx = 0; dx < scale; ++dx) img.blend(cx + col * scale + dx, y + rr * scale + dy, color, 1.0);
-          continue;
-        }
-        for (int dy = 0; dy < scale; ++dy)
-          for (int dx = 0; dx < scale; ++dx) img.blend(cx + col * scale + dx, y + r * scale + dy, color, 1.0);
-      }
-    cx += kAdvance * scale;
-  }
-  return cx - x;
-}
-
-std::vector<double> nice_ticks(double lo, double hi, int target) {
-  std::vector<double> out;
-  if (!(hi > lo) || !std::isfinite(lo) || !std::isfinite(hi) || target < 1) return out;
+std::vector<Tick> nice_ticks(double lo, double hi, int target) {
+  std::vector<Tick> out;
+  if (!(hi > lo) || !std::isfinite(lo) || !std::isfinite(hi) || !std::isfinite(hi - lo) || target < 1) return out;
   const double raw = (hi - lo) / target;
-  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
-  double step = mag;
-  for (double m : {1.0, 2.0, 2.5, 5.0, 10.0}) {
-    step = m * mag;
-    if (step >= raw) break;
+  // step = mantissa x 10^exponent, kept as integers so the labels can be printed exactly.
+  int exponent = static_cast<int>(std::floor(std::log10(raw)));
+  auto pow10 = [](int k) { return k >= 0 ? std::pow(10.0, k) : 1.0 / std::pow(10.0, -k); };
+  auto step_of = [&](int m, int k) { return k >= 0 ? m * pow10(k) : m / pow10(-k); };
+  int mantissa = 1;
+  // log10 may land one decade off near powers of ten; start a decade low and take the first that fits.
+  exponent -= 1;
+  for (bool found = false; !found;) {
+    for (int m : {1, 2, 5}) {
+      if (step_of(m, exponent) >= raw * (1 - 1e-12)) {
+        mantissa = m;
+        found = true;
+        break;
+      }
+    }
+    if (!found) ++exponent;
   }
-  const double first = std::ceil(lo / step - 1e-9) * step;
-  for (double v = first; v <= hi + step * 1e-9; v += step) out.push_back(std::abs(v) < step * 1e-9 ? 0.0 : v);
+  const double step = step_of(mantissa, exponent);
+  const double first = std::ceil(lo / step - 1e-9), last = std::floor(hi / step + 1e-9);
+  if (std::max(std::abs(first), std::abs(last)) > 1e15) return out;
+  const int decimals = std::max(0, -exponent);
+  for (double n = first; n <= last; n += 1) {
+    // The tick is (n * mantissa) x 10^exponent: print that integer and place the decimal point.
+    const long long units = static_cast<long long>(n) * mantissa;
+    const unsigned long long mag = static_cast<unsigned long long>(units < 0 ? -units : units);
+    std::string digits = std::to_string(mag);
+    if (exponent > 0 && mag != 0) digits.append(static_cast<size_t>(exponent), '0');
+    if (decimals > 0) {
+      if (digits.size() <= static_cast<size_t>(decimals))
+        digits.insert(0, static_cast<size_t>(decimals) + 1 - digits.size(), '0');
+      digits.insert(digits.size() - static_cast<size_t>(decimals), ".");
+    }
+    Tick t;
+    t.value = exponent >= 0 ? static_cast<double>(units) * pow10(exponent) : static_cast<double>(units) / pow10(-exponent);
+    t.label = (units < 0 ? "-" : "") + digits;
+    out.push_back(std::move(t));
+  }
   return out;
 }
 
-namespace {
+double text_width_px(const std::string& text, double size_px) { return measure(text, size_px); }
 
-struct Clip {
-  int x0, y0, x1, y1;
-  bool inside(int x, int y) const { return x >= x0 && x <= x1 && y >= y0 && y <= y1; }
-};
-
-/// An anti-aliased thick segment: coverage from the pixel centre's distance to the segment.
-void draw_segment(Image& img, const Clip& clip, double ax, double ay, double bx, double by, double width, Color c) {
-  const double h = 0.5 * width + 1.0;
-  const int x0 = std::max(clip.x0, static_cast<int>(std::floor(std::min(ax, bx) - h)));
-  const int x1 = std::min(clip.x1, static_cast<int>(std::ceil(std::max(ax, bx) + h)));
-  const int y0 = std::max(clip.y0, static_cast<int>(std::floor(std::min(ay, by) - h)));
-  const int y1 = std::min(clip.y1, static_cast<int>(std::ceil(std::max(ay, by) + h)));
-  const double dx = bx - ax, dy = by - ay, len2 = dx * dx + dy * dy;
-  for (int y = y0; y <= y1; ++y)
-    for (int x = x0; x <= x1; ++x) {
-      const double px = x + 0.5 - ax, py = y + 0.5 - ay;
-      const double t = len2 > 0 ? std::clamp((px * dx + py * dy) / len2, 0.0, 1.0) : 0.0;
-      const double d = std::hypot(px - t * dx, py - t * dy);
-      img.blend(x, y, c, std::clamp(0.5 * width + 0.5 - d, 0.0, 1.0));
-    }
+bool save(const Figure& figure, const std::string& path, std::string& error) {
+  return save_grid({figure}, 1, path, error);
 }
 
-void draw_disc(Image& img, const Clip& clip, double cx, double cy, double r, Color c) {
-  for (int y = static_cast<int>(std::floor(cy - r - 1)); y <= static_cast<int>(std::ceil(cy + r + 1)); ++y)
-    for (int x = static_cast<int>(std::floor(cx - r - 1)); x <= static_cast<int>(std::ceil(cx + r + 1)); ++x) {
-      if (!clip.inside(x, y)) continue;
-      const double d = std::hypot(x + 0.5 - cx, y + 0.5 - cy);
-      img.blend(x, y, c, std::clamp(r + 0.5 - d, 0.0, 1.0));
-    }
-}
-
-void draw_polyline(Image& img, const Clip& clip, const std::vector<std::pair<double, double>>& pts, double width,
-                   Color c, bool dashed) {
-  constexpr double kOn = 9, kOff = 6;
-  double phase = 0;
-  for (size_t i = 1; i < pts.size(); ++i) {
-    const auto [ax, ay] = pts[i - 1];
-    const auto [bx, by] = pts[i];
-    if (!std::isfinite(ax) || !std::isfinite(ay) || !std::isfinite(bx) || !std::isfinite(by)) continue;
-    if (!dashed) {
-      draw_segment(img, clip, ax, ay, bx, by, width, c);
-      continue;
-    }
-    const double len = std::hypot(bx - ax, by - ay);
-    double s = 0;
-    while (s < len) {
-      const double in_period = std::fmod(phase, kOn + kOff);
-      const bool on = in_period < kOn;
-      const double step = std::min(len - s, on ? kOn - in_period : kOn + kOff - in_period);
-      if (on && len > 0)
-        draw_segment(img, clip, ax + (bx - ax) * s / len, ay + (by - ay) * s / len, ax + (bx - ax) * (s + step) / len,
-                     ay + (by - ay) * (s + step) / len, width, c);
-      s += step;
-      phase += step;
-    }
+bool save_grid(const std::vector<Figure>& figures, int columns, const std::string& path, std::string& error) {
+  if (figures.empty()) {
+    error = "cannot write " + path + ": no figure to draw";
+    return false;
   }
-}
-
-std::string tick_label(double v, double step) {
-  const int decimals = step >= 1 ? 0 : std::min(6, static_cast<int>(std::ceil(-std::log10(step) - 1e-9)));
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
-  if (std::string(buf) == "-0" || std::string(buf).find_first_not_of("-0.") == std::string::npos) {
-    std::snprintf(buf, sizeof buf, "%.*f", decimals, 0.0);
-  }
-  return buf;
-}
-
-std::pair<double, double> data_range(const Figure& f, bool x_axis) {
-  double lo = INFINITY, hi = -INFINITY;
-  for (const auto& s : f.series)
-    for (double v : x_axis ? s.x : s.y)
-      if (std::isfinite(v)) {
-        lo = std::min(lo, v);
-        hi = std::max(hi, v);
-      }
-  if (!std::isfinite(lo)) return {0, 1};
-  if (hi - lo < 1e-12) {
-    const double pad = std::max(1e-3, std::abs(lo) * 0.1);
-    return {lo - pad, hi + pad};
-  }
-  const double pad = 0.05 * (hi - lo);
-  return {lo - pad, hi + pad};
-}
-
-}  // namespace
-
-Image render(const Figure& f) {
-  Image img(f.width_px, f.height_px);
-  const Color ink{40, 40, 40}, grid{225, 225, 225};
-  constexpr int kScale = 2;
-  const int char_h = 7 * kScale;
-  auto [xlo, xhi] = f.x_range ? *f.x_range : data_range(f, true);
-  auto [ylo, yhi] = f.y_range ? *f.y_range : data_range(f, false);
-  std::vector<double> yt = nice_ticks(ylo, yhi);
-  const double ystep = yt.size() > 1 ? yt[1] - yt[0] : 1;
-  int ytick_w = 0;
-  for (double v : yt) ytick_w = std::max(ytick_w, text_width(tick_label(v, ystep), kScale));
-  const int left = 12 + (f.y_label.empty() ? 0 : char_h + 10) + ytick_w + 8;
-  const int top = f.title.empty() ? 14 : char_h + 22;
-  const int bottom = char_h + 16 + (f.x_label.empty() ? 0 : char_h + 10);
-  const int right = 18;
-  const int pw = std::max(10, f.width_px - left - right), ph = std::max(10, f.height_px - top - bottom);
-  if (f.equal_aspect) {
-    // Widen whichever axis has fewer pixels per unit, about its centre.
-    const double sx = pw / (xhi - xlo), sy = ph / (yhi - ylo);
-    if (sx > sy) {
-      const double c = 0.5 * (xlo + xhi), half = 0.5 * pw / sy;
-      xlo = c - half;
-      xhi = c + half;
-    } else {
-      const double c = 0.5 * (ylo + yhi), half = 0.5 * ph / sx;
-      ylo = c - half;
-      yhi = c + half;
-    }
-    yt = nice_ticks(ylo, yhi);
-  }
-  const std::vector<double> xt = nice_ticks(xlo, xhi);
-  const double xstep = xt.size() > 1 ? xt[1] - xt[0] : 1;
-  const double ystep2 = yt.size() > 1 ? yt[1] - yt[0] : 1;
-  auto px = [&](double x) { return left + (x - xlo) / (xhi - xlo) * pw; };
-  auto py = [&](double y) { return top + ph - (y - ylo) / (yhi - ylo) * ph; };
-  const Clip all{0, 0, f.width_px - 1, f.height_px - 1};
-  const Clip area{left, top, left + pw, top + ph};
-
-  if (f.grid) {
-    for (double v : xt) draw_segment(img, area, px(v), top, px(v), top + ph, 1.0, grid);
-    for (double v : yt) draw_segment(img, area, left, py(v), left + pw, py(v), 1.0, grid);
-  }
-  for (size_t i = 0; i < f.series.size(); ++i) {
-    const Series& s = f.series[i];
-    const Color c = s.color ? *s.color : palette(i);
-    const size_t n = std::min(s.x.size(), s.y.size());
-    std::vector<std::pair<double, double>> pts(n);
-    for (size_t k = 0; k < n; ++k) pts[k] = {px(s.x[k]), py(s.y[k])};
-    if (s.style != Style::kScatter) draw_polyline(img, area, pts, s.line_width_px, c, s.dashed);
-    if (s.style != Style::kLine)
-      for (const auto& [x, y] : pts)
-        if (std::isfinite(x) && std::isfinite(y)) draw_disc(img, area, x, y, s.marker_radius_px, c);
-  }
-  // Frame, ticks and their labels.
-  draw_segment(img, all, left, top, left + pw, top, 1.0, ink);
-  draw_segment(img, all, left, top + ph, left + pw, top + ph, 1.0, ink);
-  draw_segment(img, all, left, top, left, top + ph, 1.0, ink);
-  draw_segment(img, all, left + pw, top, left + pw, top + ph, 1.0, ink);
-  for (double v : xt) {
-    draw_segment(img, all, px(v), top + ph, px(v), top + ph + 5, 1.0, ink);
-    const std::string t = tick_label(v, xstep);
-    draw_text(img, static_cast<int>(px(v)) - text_width(t, kScale) / 2, top + ph + 9, t, ink, kScale);
-  }
-  for (double v : yt) {
-    draw_segment(img, all, left - 5, py(v), left, py(v), 1.0, ink);
-    const std::string t = tick_label(v, ystep2);
-    draw_text(img, left - 8 - text_width(t, kScale), static_cast<int>(py(v)) - char_h / 2, t, ink, kScale);
-  }
-  if (!f.title.empty())
-    draw_text(img, left + pw / 2 - text_width(f.title, kScale) / 2, 10, f.title, ink, kScale);
-  if (!f.x_label.empty())
-    draw_text(img, left + pw / 2 - text_width(f.x_label, kScale) / 2, top + ph + char_h + 18, f.x_label, ink, kScale);
-  if (!f.y_label.empty()) {
-    // Drawn horizontally into a strip, then turned a quarter counter-clockwise.
-    Image strip(text_width(f.y_label, kScale) + 2, char_h + 2);
-    draw_text(strip, 1, 1, f.y_label, ink, kScale);
-    const int x0 = 12, y0 = top + ph / 2 + strip.width / 2;
-    for (int y = 0; y < strip.height; ++y)
-      for (int x = 0; x < strip.width; ++x) {
-        const Color c = strip.at(x, y);
-        if (c.r == 255 && c.g == 255 && c.b == 255) continue;
-        img.blend(x0 + y, y0 - x, c, 1.0);
-      }
-  }
-  // Legend, top right inside the plot.
-  if (f.legend) {
-    std::vector<size_t> listed;
-    int w = 0;
-    for (size_t i = 0; i < f.series.size(); ++i)
-      if (!f.series[i].label.empty()) {
-        listed.push_back(i);
-        w = std::max(w, text_width(f.series[i].label, kScale));
-      }
-    if (!listed.empty()) {
-      const int row = char_h + 8, bw = w + 50, bh = static_cast<int>(listed.size()) * row + 8;
-      const int bx = left + pw - bw - 8, by = top + 8;
-      for (int y = by; y < by + bh; ++y)
-        for (int x = bx; x < bx + bw; ++x) img.blend(x, y, {255, 255, 255}, 0.85);
-      draw_segment(img, all, bx, by, bx + bw, by, 1.0, ink);
-      draw_segment(img, all, bx, by + bh, bx + bw, by + bh, 1.0, ink);
-      draw_segment(img, all, bx, by, bx, by + bh, 1.0, ink);
-      draw_segment(img, all, bx + bw, by, bx + bw, by + bh, 1.0, ink);
-      for (size_t k = 0; k < listed.size(); ++k) {
-        const Series& s = f.series[listed[k]];
-        const Color c = s.color ? *s.color : palette(listed[k]);
-        const double cy = by + 4 + k * row + row / 2.0;
-        if (s.style != Style::kScatter)
-          draw_polyline(img, all, {{bx + 8.0, cy}, {bx + 36.0, cy}}, s.line_width_px, c, s.dashed);
-        if (s.style != Style::kLine) draw_disc(img, all, bx + 22.0, cy, s.marker_radius_px, c);
-        draw_text(img, bx + 42, static_cast<int>(cy) - char_h / 2, s.label, ink, kScale);
-      }
-    }
-  }
-  return img;
-}
-
-Image render_grid(const std::vector<Figure>& figures, int columns) {
-  if (figures.empty()) return {};
   columns = std::clamp(columns, 1, static_cast<int>(figures.size()));
-  int cw = 0, ch = 0;
-  for (const auto& f : figures) {
-    cw = std::max(cw, f.width_px);
-    ch = std::max(ch, f.height_px);
+  for (const auto& f : figures)
+    if (f.width_px <= 0 || f.height_px <= 0) {
+      error = "cannot write " + path + ": a figure of " + std::to_string(f.width_px) + " x " +
+              std::to_string(f.height_px) + " px, expected both sizes positive";
+      return false;
+    }
+  const GridLayout g = grid_layout(figures, columns);
+  // cairo's image surfaces stop at 32767 pixels a side; the SVG is held to the same.
+  if (g.width() > 32767 || g.height() > 32767) {
+    error = "cannot write " + path + ": the plot would be " + std::to_string(g.width()) + " x " +
+            std::to_string(g.height()) + " px, expected at most 32767 a side";
+    return false;
   }
-  const int rows = (static_cast<int>(figures.size()) + columns - 1) / columns;
-  Image out(cw * columns, ch * rows);
-  for (size_t i = 0; i < figures.size(); ++i)
-    out.paste(render(figures[i]), static_cast<int>(i % columns) * cw, static_cast<int>(i / columns) * ch);
-  return out;
-}
-
-bool save_png(const Figure& figure, const std::string& path, std::string& error) {
-  return write_png(render(figure), path, error);
-}
-
-bool save_png_grid(const std::vector<Figure>& figures, int columns, const std::string& path, std::string& error) {
-  return write_png(render_grid(figures, columns), path, error);
+  const std::string ext = lower_extension(path);
+  if (ext == ".png")
+    return write_png(figures, columns, g, path, error);
+  if (ext == ".svg")
+    return write_svg(figures, columns, g, path, error);
+  error = "cannot write " + path + ": unknown plot format '" + (ext.empty() ? std::string("(no extension)") : ext) +
+          "', expected a file name ending in .png or .svg";
+  return false;
 }
 
 }  // namespace rhpos::plot

@@ -1,7 +1,6 @@
 #pragma once
-/// A small plotting library that writes PNG files with no outside dependency: line and scatter plots
-/// with axes, ticks, labels and a legend, drawn by its own anti-aliased rasteriser and saved by a
-/// minimal PNG encoder (stored deflate blocks, CRC-32, Adler-32).
+/// Line and scatter plots with axes, exact tick labels, axis titles, a legend beside the data and
+/// filled bands (e.g. a +-3 sigma envelope), written as PNG (cairo, deflate-compressed) or SVG.
 ///
 /// Use:
 ///   rhpos::plot::Figure fig;
@@ -9,11 +8,14 @@
 ///   fig.add_line("closed form", xs, ys);
 ///   fig.add_scatter("left unit", xs2, ys2);
 ///   std::string error;
-///   if (!rhpos::plot::save_png(fig, "rings.png", error)) { ... }
-/// Several panels side by side or stacked: save_png_grid({fig_a, fig_b}, 2, "fig5.png", error).
-/// Text is a 5x7 bitmap font (ASCII; lower case is drawn as small capitals).
+///   if (!rhpos::plot::save(fig, "rings.png", error)) { ... }
+/// Several panels stacked or side by side: save_grid({fig_a, fig_b}, 1, "fig5.svg", error).
+///
+/// The format is the file's extension: ".png" or ".svg" (any case); anything else is refused with
+/// an error naming both. Text is set in the "sans-serif" face that fontconfig resolves (DejaVu Sans
+/// with the package's fonts-dejavu-core). The SVG keeps text as <text> elements (searchable,
+/// editable), drawn with the same layout as the PNG: cairo measures the text for both.
 
-#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -41,52 +43,50 @@ struct Series {
   bool dashed = false;
 };
 
+/// The area between two curves over the same x, filled translucent under the series.
+struct Band {
+  std::string label;                 ///< shown in the legend; empty: not listed
+  std::vector<double> x, lo, hi;     ///< same length; a non-finite value splits the band
+  Color color{120, 120, 120};
+  double opacity = 0.3;
+};
+
 struct Figure {
   int width_px = 900, height_px = 560;
-  std::string title, x_label, y_label;
+  std::string title, x_label, y_label;  ///< axis titles carry their unit: "distance (m)"
   std::vector<Series> series;
+  std::vector<Band> bands;
   std::optional<std::pair<double, double>> x_range, y_range;  ///< default: the data, padded
   bool equal_aspect = false;     ///< one metre is as long on both axes (trajectories)
-  bool legend = true;
+  bool legend = true;            ///< to the right of the data area, never over it
   bool grid = true;
 
   Series& add_line(const std::string& label, std::vector<double> x, std::vector<double> y);
   Series& add_scatter(const std::string& label, std::vector<double> x, std::vector<double> y);
+  Band& add_band(const std::string& label, std::vector<double> x, std::vector<double> lo, std::vector<double> hi);
 };
 
-/// An RGB image, rows top to bottom.
-struct Image {
-  int width = 0, height = 0;
-  std::vector<uint8_t> rgb;  ///< width * height * 3
-  Image() = default;
-  Image(int w, int h, Color fill = {255, 255, 255});
-  /// Alpha-blends `c` over pixel (x, y) with coverage `alpha` in [0, 1]; outside pixels are ignored.
-  void blend(int x, int y, Color c, double alpha);
-  Color at(int x, int y) const;
-  /// Copies `src` with its top-left corner at (x, y).
-  void paste(const Image& src, int x, int y);
+/// One axis tick: its value and the label printed for it, which is that value exactly.
+struct Tick {
+  double value = 0;
+  std::string label;
 };
 
-/// Draws the figure.
-Image render(const Figure& figure);
-/// Panels in a grid of `columns`, each panel at its own figure size (the largest sets the cell).
-Image render_grid(const std::vector<Figure>& figures, int columns);
+/// Ticks at the multiples of a step of 1, 2 or 5 x 10^k inside [lo, hi], about `target` of them
+/// (the smallest such step giving at most `target` intervals). Each label has exactly the decimals
+/// the step needs (step 0.1: "0.3"; step 20: "40"; step 2e-5: "0.00004"), made from the integer
+/// multiple, so it is the tick's value and never a rounding of it; zero is "0", "0.0", ..., never
+/// "-0". Empty when the range is empty, not finite, or too large for its step (|value| / step
+/// beyond 1e15, where doubles stop being exact).
+std::vector<Tick> nice_ticks(double lo, double hi, int target = 6);
 
-/// The PNG file bytes of an image (8-bit RGB, no interlace, stored deflate blocks).
-std::vector<uint8_t> encode_png(const Image& image);
-bool write_png(const Image& image, const std::string& path, std::string& error);
-bool save_png(const Figure& figure, const std::string& path, std::string& error);
-bool save_png_grid(const std::vector<Figure>& figures, int columns, const std::string& path, std::string& error);
+/// Width in pixels of `text` at `size_px` in the plot face (cairo's measurement).
+double text_width_px(const std::string& text, double size_px);
 
-/// Checksums of the PNG format: CRC-32 (ISO 3309, polynomial 0xEDB88320) and zlib's Adler-32.
-uint32_t crc32(const uint8_t* data, size_t size, uint32_t crc = 0);
-uint32_t adler32(const uint8_t* data, size_t size, uint32_t adler = 1);
-
-/// "Nice" tick positions (1, 2, 5 x 10^k steps) covering [lo, hi], about `target` of them.
-std::vector<double> nice_ticks(double lo, double hi, int target = 6);
-
-/// Draws text with the 5x7 font at integer `scale`; (x, y) is the top-left corner. Returns the width.
-int draw_text(Image& image, int x, int y, const std::string& text, Color color, int scale = 1);
-int text_width(const std::string& text, int scale = 1);
+/// Writes one figure, or panels in a grid of `columns` (each column as wide as its widest figure,
+/// each row as high as its highest),
+/// to `path` as PNG or SVG by its extension. False with `error` naming the file and the problem.
+bool save(const Figure& figure, const std::string& path, std::string& error);
+bool save_grid(const std::vector<Figure>& figures, int columns, const std::string& path, std::string& error);
 
 }  // namespace rhpos::plot

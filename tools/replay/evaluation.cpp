@@ -150,7 +150,7 @@ std::string trajectory_json_members(const TrajectoryEvaluation& e) {
   return o.str();
 }
 
-bool write_fig5_png(const TrajectoryEvaluation& e, const std::string& path, std::string& error) {
+bool write_fig5_plot(const TrajectoryEvaluation& e, const std::string& path, std::string& error) {
 #ifdef RHPOS_HAVE_PLOT
   auto column = [](const TimedPath& p, int axis) {
     std::vector<double> v;
@@ -180,7 +180,7 @@ bool write_fig5_png(const TrajectoryEvaluation& e, const std::string& path, std:
     f.add_line("fused", column(e.fused_path, 1), column(e.fused_path, axis)).line_width_px = 1.5;
     panels.push_back(std::move(f));
   }
-  return plot::save_png_grid(panels, 1, path, error);
+  return plot::save_grid(panels, 1, path, error);
 #else
   (void)e;
   error = "cannot write " + path + ": this build has no plotting library";

@@ -69,7 +69,7 @@ std::string trajectory_json_members(const TrajectoryEvaluation& e);
 
 /// A plot like the paper's Fig. 5: true path, LiDAR fixes and fused output in the Y-X and Y-Z views.
 /// False with `error` when the PNG cannot be written (or plotting is not built in).
-bool write_fig5_png(const TrajectoryEvaluation& e, const std::string& path, std::string& error);
+bool write_fig5_plot(const TrajectoryEvaluation& e, const std::string& path, std::string& error);
 
 /// Table 1 and the ATE as Markdown, with the paper's figures beside ours.
 std::string trajectory_report_md(const TrajectoryEvaluation& e);

@@ -42,7 +42,7 @@ int run(const std::vector<std::string>& argv) {
   report.append(replay::trajectory_report_md(e.trajectory)).append("\n").append(replay::fix_report_md(e));
   const std::filesystem::path out(replay_dir);
   const std::string png = (out / "fig5.png").string();
-  if (replay::write_fig5_png(e.trajectory, png, error)) {
+  if (replay::write_fig5_plot(e.trajectory, png, error)) {
     report.append("\n![true path, LiDAR and fused, Y-X and Y-Z views (like the paper's Fig. 5)](fig5.png)\n");
   } else {
     std::fprintf(stderr, "rhpos evaluate: no plot: %s\n", error.c_str());

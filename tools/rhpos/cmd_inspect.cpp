@@ -19,7 +19,7 @@ int run(const std::vector<std::string>& argv) {
     std::fprintf(stderr, "rhpos inspect: %s\n", args.error.c_str());
     return kExitUsage;
   }
-  const auto unknown = args.unknown({"png", "csv", "tolerance"});
+  const auto unknown = args.unknown({"plot", "png", "csv", "tolerance"});
   if (!unknown.empty()) {
     std::fprintf(stderr, "rhpos inspect: unknown option --%s\n", unknown.front().c_str());
     return kExitUsage;
@@ -58,19 +58,24 @@ int run(const std::vector<std::string>& argv) {
     }
   }
   if (result.has_truth) {
-    const std::string png = args.get("png", (std::filesystem::path(dir) / "inspect.png").string());
-    if (!sim::write_inspect_png(result, png, error)) {
+    // --png is the older name of --plot, kept for scripts that use it.
+    const std::string plot_file =
+        args.get("plot", args.get("png", (std::filesystem::path(dir) / "inspect.png").string()));
+    if (!sim::write_inspect_plot(result, plot_file, error)) {
       std::fprintf(stderr, "rhpos inspect: %s\n", error.c_str());
       return kExitUserError;
     }
-    std::printf("plot: %s\n", png.c_str());
+    std::printf("plot: %s\n", plot_file.c_str());
   }
   return kExitOk;
 }
 
-rhpos::tool::Registration reg({"inspect", "inspect RUN_DIR [--png FILE] [--csv FILE] [--tolerance M]",
+rhpos::tool::Registration reg({"inspect", "inspect RUN_DIR [--plot FILE] [--csv FILE] [--tolerance M]",
                                "per unit packets, revolutions, points; rings and points on the target against "
-                               "distance (table and PNG)",
+                               "distance (table and plot)\n"
+                               "\n"
+                               "  --plot FILE   the plot (default RUN_DIR/inspect.png); PNG or SVG by the name's\n"
+                               "                extension, .png or .svg (--png FILE: the same, older name)",
                                &run});
 
 }  // namespace

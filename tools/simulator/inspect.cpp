@@ -177,7 +177,7 @@ std::string format_inspect_csv(const InspectResult& r) {
   return s;
 }
 
-bool write_inspect_png(const InspectResult& r, const std::string& path, std::string& error) {
+bool write_inspect_plot(const InspectResult& r, const std::string& path, std::string& error) {
   plot::Figure rings, points;
   rings.title = "Laser lines on the target per revolution";
   rings.x_label = "unit to target distance (m)";
@@ -212,7 +212,7 @@ bool write_inspect_png(const InspectResult& r, const std::string& path, std::str
   };
   closed_form(rings, cf_rings);
   closed_form(points, cf_points);
-  return plot::save_png_grid({rings, points}, 1, path, error);
+  return plot::save_grid({rings, points}, 1, path, error);
 }
 
 }  // namespace rhpos::sim

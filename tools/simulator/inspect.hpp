@@ -46,7 +46,8 @@ bool inspect_run(const std::string& run_dir, InspectResult& out, std::string& er
 std::string format_inspect_table(const InspectResult& r, double bin_m = 0.5);
 /// One CSV row per target revolution: unit,revolution,t_s,target_id,distance_m,rings,points,expected_rings,expected_points
 std::string format_inspect_csv(const InspectResult& r);
-/// Two panels (rings and points on target against distance, measured per unit and closed form).
-bool write_inspect_png(const InspectResult& r, const std::string& path, std::string& error);
+/// Two panels (rings and points on target against distance, measured per unit and closed form), PNG
+/// or SVG by the extension of `path` (tools/plot/plot.hpp).
+bool write_inspect_plot(const InspectResult& r, const std::string& path, std::string& error);
 
 }  // namespace rhpos::sim
