@@ -41,9 +41,11 @@ set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_ARCHITECTURE ${RHPOS_DEB_ARCH})
 set(CPACK_DEBIAN_PACKAGE_SECTION misc)
 set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
-# The Debian 12 libraries the binaries link (the same names on amd64 and arm64).
+# The Debian 12 libraries the binaries link (the same names on amd64 and arm64), and the font the
+# plots of the rhpos tool are set in: cairo finds it through fontconfig as "sans-serif"
+# (fontconfig-config accepts one of several fonts; naming it keeps the plots the same everywhere).
 set(CPACK_DEBIAN_PACKAGE_DEPENDS
-    "libc6 (>= 2.36), libstdc++6 (>= 12), libgcc-s1 (>= 3.0), libyaml-cpp0.7 (>= 0.7.0), libspdlog1.10 (>= 1:1.10.0), libfmt9 (>= 9.1.0), libmodbus5 (>= 3.1.6), libsystemd0")
+    "libc6 (>= 2.36), libstdc++6 (>= 12), libgcc-s1 (>= 3.0), libyaml-cpp0.7 (>= 0.7.0), libspdlog1.10 (>= 1:1.10.0), libfmt9 (>= 9.1.0), libmodbus5 (>= 3.1.6), libsystemd0, libcairo2 (>= 1.16.0), fonts-dejavu-core")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION TRUE)
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     ${PROJECT_SOURCE_DIR}/packaging/conffiles ${PROJECT_SOURCE_DIR}/packaging/postinst
