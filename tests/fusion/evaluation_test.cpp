@@ -143,6 +143,49 @@ TEST_F(Evaluation, FiguresComeFromTheReplaysFiles) {
     EXPECT_NE(json.find(key), std::string::npos) << key;
 }
 
+TEST_F(Evaluation, Fig5PlotsTheFusedErrorAgainstTimeInsideItsStatedBand) {
+  const replay::TrajectoryEvaluation& t = base().trajectory;
+  // The std of every fused pose is read from poses.csv with it.
+  ASSERT_EQ(t.fused_std_m.size(), t.fused_path.size());
+  ASSERT_GT(t.fused_std_m.size(), 200u);
+  for (const auto& s : t.fused_std_m) {
+    ASSERT_GT(s.minCoeff(), 0.0);
+    ASSERT_LT(s.maxCoeff(), 1.0);
+  }
+  const fs::path d = dir() / "fig5";
+  fs::create_directories(d);
+  std::string error;
+  ASSERT_TRUE(replay::write_fig5_plot(t, (d / "fig5.svg").string(), error)) << error;
+  ASSERT_TRUE(replay::write_fig5_plot(t, (d / "fig5.png").string(), error)) << error;
+  EXPECT_GT(fs::file_size(d / "fig5.png"), 10000u);
+  std::ifstream in(d / "fig5.svg");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string svg = ss.str();
+  for (const char* text : {">Y-X plane</text>", ">Y-Z plane</text>", ">Fused error in X against time</text>",
+                           ">Fused error in Y against time</text>", ">Fused error in Z against time</text>",
+                           ">Z error (cm)</text>", ">time since the run&apos;s start (s)</text>", ">±3σ (stated std)</text>",
+                           ">fused − true</text>", ">LiDAR</text>", ">true path</text>"})
+    EXPECT_NE(svg.find(text), std::string::npos) << text;
+  // Three bands (one per axis), each one polygon over the run: the poses went in.
+  size_t bands = 0;
+  for (size_t k = svg.find("<polygon"); k != std::string::npos; k = svg.find("<polygon", k + 1)) ++bands;
+  EXPECT_EQ(bands, 3u);
+  // A poses.csv without the std columns cannot give the band: a clear error, not a plot of zeros.
+  const fs::path bare = copy_of_replay("no_std");
+  auto lines = read_lines(bare / "poses.csv");
+  const size_t sx = column(lines[0], "std_x");
+  for (auto& l : lines) {
+    auto f = fields(l);
+    f.erase(f.begin() + static_cast<long>(sx));
+    l = join(f);
+  }
+  write_lines(bare / "poses.csv", lines);
+  replay::TrajectoryEvaluation e;
+  EXPECT_FALSE(replay::evaluate_trajectories(run().string(), bare.string(), e, error));
+  EXPECT_NE(error.find("std_x"), std::string::npos) << error;
+}
+
 TEST_F(Evaluation, AFixMovedByHandInFixesCsvIsScored) {
   const fs::path d = copy_of_replay("moved_fix");
   auto lines = read_lines(d / "fixes.csv");

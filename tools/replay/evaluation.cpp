@@ -1,5 +1,6 @@
 #include "tools/replay/evaluation.hpp"
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -73,20 +74,50 @@ bool evaluate_trajectories(const std::string& run_dir, const std::string& replay
   if (!read_path_csv((rep / "fixes.csv").string(), fixes, error)) return false;
   if (!read_path_csv((rep / "ins.csv").string(), ins, error)) return false;
 
-  // Status column of poses.csv: drop the initialising poses (INS alone, before the first fix).
+  // Status column of poses.csv: drop the initialising poses (INS alone, before the first fix). The
+  // stated std of each kept pose goes with it (the Fig. 5 error panels draw it as a band).
   {
-    std::ifstream in((rep / "poses.csv").string());
+    const std::string poses_file = (rep / "poses.csv").string();
+    std::ifstream in(poses_file);
     std::string line;
     std::getline(in, line);
+    std::vector<std::string> header;
+    {
+      std::stringstream ss(line);
+      for (std::string cell; std::getline(ss, cell, ',');) header.push_back(cell);
+    }
+    auto col = [&](const char* name) {
+      const auto it = std::find(header.begin(), header.end(), name);
+      return it == header.end() ? -1 : static_cast<int>(it - header.begin());
+    };
+    const int c_sx = col("std_x"), c_sy = col("std_y"), c_sz = col("std_z"), c_status = col("status");
+    if (c_sx < 0 || c_sy < 0 || c_sz < 0 || c_status < 0) {
+      error = poses_file + ":1: header '" + line + "' lacks std_x, std_y, std_z or status (rhpos replay writes them)";
+      return false;
+    }
+    const int need = std::max({c_sx, c_sy, c_sz, c_status});
     TimedPath fused;
     size_t i = 0;
+    int line_no = 1;
+    std::vector<std::string> cells;
     while (std::getline(in, line) && i < poses.size()) {
+      ++line_no;
       if (line.empty()) continue;
-      const auto comma = line.rfind(',');
-      const unsigned long status = std::strtoul(line.c_str() + comma + 1, nullptr, 10);
+      cells.clear();
+      std::stringstream ss(line);
+      for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
+      if (static_cast<int>(cells.size()) <= need) {
+        error = poses_file + ":" + std::to_string(line_no) + ": " + std::to_string(cells.size()) +
+                " columns, expected " + std::to_string(header.size());
+        return false;
+      }
+      const unsigned long status = std::strtoul(cells[static_cast<size_t>(c_status)].c_str(), nullptr, 10);
       if (!(status & (1u << 6))) {  // fusion::kStatusInitialising
         fused.t_s.push_back(poses.t_s[i]);
         fused.p_m.push_back(poses.p_m[i]);
+        out.fused_std_m.emplace_back(std::strtod(cells[static_cast<size_t>(c_sx)].c_str(), nullptr),
+                                     std::strtod(cells[static_cast<size_t>(c_sy)].c_str(), nullptr),
+                                     std::strtod(cells[static_cast<size_t>(c_sz)].c_str(), nullptr));
       }
       ++i;
     }
@@ -178,6 +209,37 @@ bool write_fig5_plot(const TrajectoryEvaluation& e, const std::string& path, std
     f.add_line("true path", column(truth, 1), column(truth, axis));
     f.add_scatter("LiDAR", column(e.lidar_path, 1), column(e.lidar_path, axis)).marker_radius_px = 1.5;
     f.add_line("fused", column(e.fused_path, 1), column(e.fused_path, axis)).line_width_px = 1.5;
+    panels.push_back(std::move(f));
+  }
+  // The fused error against time inside its own stated +-3 std: an honest filter stays inside the
+  // band nearly always, and a band far wider than the error says the filter claims too little.
+  constexpr double kSigmas = 3.0;
+  const char* axis_name[3] = {"X", "Y", "Z"};
+  // Time from the run's first truth row: epoch seconds would make ten-digit tick labels.
+  const double t_start_s = e.truth_path.empty() ? 0.0 : e.truth_path.t_s.front();
+  std::vector<double> t_s, err_cm[3], lo_cm[3], hi_cm[3];
+  for (size_t i = 0; i < e.fused_path.size(); ++i) {
+    Eigen::Vector3d p_true;
+    if (!interpolate(e.truth_path, e.fused_path.t_s[i], p_true)) continue;
+    const Eigen::Vector3d err_m = e.fused_path.p_m[i] - p_true;
+    const Eigen::Vector3d std_m = i < e.fused_std_m.size() ? e.fused_std_m[i] : Eigen::Vector3d::Constant(NAN);
+    t_s.push_back(e.fused_path.t_s[i] - t_start_s);
+    for (int a = 0; a < 3; ++a) {
+      err_cm[a].push_back(100 * err_m(a));
+      lo_cm[a].push_back(-100 * kSigmas * std_m(a));
+      hi_cm[a].push_back(100 * kSigmas * std_m(a));
+    }
+  }
+  for (int a = 0; a < 3; ++a) {
+    plot::Figure f;
+    f.width_px = 900;
+    f.height_px = 300;
+    f.title = std::string("Fused error in ") + axis_name[a] + " against time";
+    f.x_label = "time since the run's start (s)";
+    f.y_label = std::string(axis_name[a]) + " error (cm)";
+    f.add_band("±3σ (stated std)", t_s, lo_cm[a], hi_cm[a]).color = plot::Color{0, 114, 178};
+    f.add_line("fused − true", t_s, err_cm[a]).line_width_px = 1.2;
+    f.series.back().color = plot::Color{213, 94, 0};
     panels.push_back(std::move(f));
   }
   return plot::save_grid(panels, 1, path, error);

@@ -55,6 +55,7 @@ struct TrajectoryEvaluation {
   long fixes_accepted = 0;
   std::string mode, perception;
   TimedPath truth_path, lidar_path, ins_path, fused_path;  ///< what the figures were computed on
+  std::vector<Eigen::Vector3d> fused_std_m;  ///< poses.csv std_x,y,z of each fused_path pose
 };
 
 /// Reads RUN_DIR/truth.csv and REPLAY_DIR/{poses,fixes,ins}.csv (and summary.json when present).
@@ -67,8 +68,10 @@ bool evaluate_trajectories(const std::string& run_dir, const std::string& replay
 /// output_rate_hz, fixes_rejected and a few more, as members (no surrounding braces).
 std::string trajectory_json_members(const TrajectoryEvaluation& e);
 
-/// A plot like the paper's Fig. 5: true path, LiDAR fixes and fused output in the Y-X and Y-Z views.
-/// False with `error` when the PNG cannot be written (or plotting is not built in).
+/// A plot like the paper's Fig. 5: true path, LiDAR fixes and fused output in the Y-X and Y-Z views,
+/// then the fused error (pose minus the truth at its time) on X, Y and Z against time inside the
+/// band of +-3 stated std (poses.csv std_*) around zero. PNG or SVG by the extension of `path`
+/// (plot.hpp). False with `error` when it cannot be written (or plotting is not built in).
 bool write_fig5_plot(const TrajectoryEvaluation& e, const std::string& path, std::string& error);
 
 /// Table 1 and the ATE as Markdown, with the paper's figures beside ours.

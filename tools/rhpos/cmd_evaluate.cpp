@@ -41,13 +41,20 @@ int run(const std::vector<std::string>& argv) {
   report.append(replay_dir).append(" against ").append(run_dir).append("\n\n");
   report.append(replay::trajectory_report_md(e.trajectory)).append("\n").append(replay::fix_report_md(e));
   const std::filesystem::path out(replay_dir);
-  const std::string png = (out / "fig5.png").string();
-  if (replay::write_fig5_plot(e.trajectory, png, error)) {
-    report.append("\n![true path, LiDAR and fused, Y-X and Y-Z views (like the paper's Fig. 5)](fig5.png)\n");
-  } else {
-    std::fprintf(stderr, "rhpos evaluate: no plot: %s\n", error.c_str());
-    error.clear();
+  // The PNG for report.md, the SVG beside it for print and editing (text stays text).
+  bool png_written = false;
+  for (const std::string name : {"fig5.png", "fig5.svg"}) {
+    if (replay::write_fig5_plot(e.trajectory, (out / name).string(), error)) {
+      png_written = png_written || name == "fig5.png";
+    } else {
+      std::fprintf(stderr, "rhpos evaluate: no plot: %s\n", error.c_str());
+      error.clear();
+    }
   }
+  if (png_written)
+    report.append(
+        "\n![true path, LiDAR and fused, Y-X and Y-Z views (like the paper's Fig. 5); fused error against time "
+        "inside its stated ±3σ](fig5.png)\n");
   {
     std::ofstream md(out / "report.md");
     if (!md) {
@@ -73,7 +80,11 @@ int run(const std::vector<std::string>& argv) {
 tool::Registration reg(
     {"evaluate", "evaluate RUN_DIR REPLAY_DIR [--json FILE]",
      "scores a replay (poses.csv, fixes.csv, frames.csv, ins.csv) against the run's truth: Table 1, ATE, fixes, "
-     "honesty; report.md\n"
+     "honesty; report.md, fig5.png and fig5.svg in REPLAY_DIR\n"
+     "\n"
+     "  The plot fig5.png (and the same as fig5.svg, text kept as text): true path, LiDAR fixes and fused\n"
+     "  output in the Y-X and Y-Z views, then the fused error in X, Y and Z (cm) against time inside the\n"
+     "  band of +-3 stated std (poses.csv std_*) around zero.\n"
      "\n"
      "  --json FILE   also write the figures as JSON (default: none). Members:\n"
      "    mean_hausdorff_cm.{lidar,ins,fused}.{yx,yz,xyz}, ate_rmse_cm.*, max_error_cm.*, output_rate_hz,\n"
