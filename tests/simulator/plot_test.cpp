@@ -322,6 +322,15 @@ TEST_F(Files, TheFormatIsTheExtensionAndAnythingElseIsRefused) {
     EXPECT_FALSE(save(sample(), path(name), error));
     EXPECT_NE(error.find(path(name)), std::string::npos) << error;
   }
+  // Nothing to scale by (an empty given range, no data, a NaN): still a plot, not an error or a crash.
+  Figure odd = sample();
+  odd.x_range = std::make_pair(3.0, 3.0);
+  odd.y_range = std::make_pair(NAN, 1.0);
+  odd.add_line("nan", {NAN, 1, 2}, {1, NAN, 3});
+  Figure none;
+  ASSERT_TRUE(save_grid({odd, none}, 2, path("odd.png"), error)) << error;
+  Decoded img;
+  EXPECT_TRUE(decode(path("odd.png"), img));
   EXPECT_FALSE(save_grid({}, 1, path("empty.png"), error));
   EXPECT_NE(error.find("no figure"), std::string::npos) << error;
 }

@@ -314,8 +314,12 @@ void draw_figure(Canvas& cv, const Figure& f) {
   for (const auto& e : legend) legend_w = std::max(legend_w, measure(e.label, kLegendFont_px));
   if (!legend.empty()) legend_w += kSwatch_px + 8;
 
-  const auto [x0_lo, x0_hi] = f.x_range ? *f.x_range : data_range(f, true);
-  const auto [y0_lo, y0_hi] = f.y_range ? *f.y_range : data_range(f, false);
+  // A given range that is empty or not finite would put every point at infinity: the data's instead.
+  auto usable = [](const std::optional<std::pair<double, double>>& r) {
+    return r && std::isfinite(r->first) && std::isfinite(r->second) && r->second > r->first;
+  };
+  const auto [x0_lo, x0_hi] = usable(f.x_range) ? *f.x_range : data_range(f, true);
+  const auto [y0_lo, y0_hi] = usable(f.y_range) ? *f.y_range : data_range(f, false);
   const double top = f.title.empty() ? 12 : 14 + kTitleFont_px + 10;
   const double bottom = 5 + 4 + kTickFont_px + 6 + (f.x_label.empty() ? 0 : kAxisFont_px + 8) + 4;
   const double right = legend.empty() ? 16 : kLegendGap_px + legend_w + 10;
@@ -581,9 +585,9 @@ std::vector<Tick> nice_ticks(double lo, double hi, int target) {
     std::string digits = std::to_string(mag);
     if (exponent > 0 && mag != 0) digits.append(static_cast<size_t>(exponent), '0');
     if (decimals > 0) {
-      if (digits.size() <= static_cast<size_t>(decimals))
-        digits.insert(0, static_cast<size_t>(decimals) + 1 - digits.size(), '0');
-      digits.insert(digits.size() - static_cast<size_t>(decimals), ".");
+      const size_t d = static_cast<size_t>(decimals);
+      if (digits.size() <= d) digits = std::string(d + 1 - digits.size(), '0') + digits;
+      digits = digits.substr(0, digits.size() - d) + "." + digits.substr(digits.size() - d);
     }
     Tick t;
     t.value = exponent >= 0 ? static_cast<double>(units) * pow10(exponent) : static_cast<double>(units) / pow10(-exponent);
