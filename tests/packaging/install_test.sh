@@ -3,6 +3,7 @@
 # Debian 12 root (debootstrap minbase, made by tools/install-deps), and in it, offline:
 #   dpkg -i    the programs, the unit, the user rhpos in dialout, the conffile are there, and
 #              `rhposd --check` of the installed configuration passes, as the user rhpos too;
+#              `rhpos` draws a plot with its text in DejaVu Sans (the font the package depends on);
 #   dpkg -r    the programs and the unit are gone, the edited conffile and the user stay;
 #   dpkg -P    nothing is left: the root's files, users and groups are as before the install.
 # usage: install_test.sh BUILD_DIR ROOT_TAR RHPOSD_PATH CONFIG_FILE UNIT_DIR
@@ -61,6 +62,23 @@ in_root "$rhposd" --config "$config" --check > "$work/check.log" 2>&1 || { cat "
 echo "installed: rhposd --check $config: $(head -n 1 "$work/check.log")"
 in_root setpriv --reuid=rhpos --regid=rhpos --init-groups "$rhposd" --config "$config" --check >/dev/null 2>&1 ||
   fail "rhposd --check as the user rhpos"
+
+# The tool's plots with only the package's Depends: cairo asks fontconfig for "sans-serif", which must
+# be DejaVu Sans (FC_DEBUG=1 makes fontconfig print the file it matched). As the user rhpos with its
+# HOME in /tmp, so fontconfig's cache goes there and not into the root's /var/cache.
+rhpos_tool="$(dirname "$rhposd")/rhpos"
+as_rhpos=(setpriv --reuid=rhpos --regid=rhpos --init-groups env HOME=/tmp/rhpos-home)
+# The installed configuration is the paper rig's (the tool's built-in default points into the source tree).
+in_root "${as_rhpos[@]}" "$rhpos_tool" simulate s-curve --config "$config" --out /tmp/plot-run --duration 2 \
+  > "$work/simulate.log" 2>&1 ||
+  { tail -n 20 "$work/simulate.log"; fail "rhpos simulate in the root"; }
+in_root "${as_rhpos[@]}" FC_DEBUG=1 "$rhpos_tool" inspect /tmp/plot-run --plot /tmp/plot-run/inspect.png \
+  > "$work/inspect.log" 2>&1 || { tail -n 20 "$work/inspect.log"; fail "rhpos inspect (a plot) in the root"; }
+font=$(grep -o 'file: "[^"]*"' "$work/inspect.log" | head -n 1 || true)
+[[ "$font" == *DejaVuSans.ttf* ]] || fail "the plots' text is not set in DejaVu Sans: fontconfig matched ${font:-no font file}"
+plot_bytes=$(stat -c %s "$work/root/tmp/plot-run/inspect.png" 2>/dev/null || echo 0)
+[[ $plot_bytes -gt 10000 ]] || fail "rhpos inspect wrote no plot (inspect.png: $plot_bytes bytes)"
+echo "plots: inspect.png $plot_bytes bytes, text in $font"
 
 # Remove: the programs go, the (edited) conffile and the user stay.
 echo "# commissioned" >> "$work/root$config"
