@@ -188,7 +188,8 @@ TEST_F(Files, PngDecodesWithCairoAtItsSizeAndIsCompressed) {
       }
       if (img.b(x, y) > 200 && img.r(x, y) < 60 && img.g(x, y) < 60) ++blue;
       // the band: green at 30 % over white
-      if (img.g(x, y) > 200 && img.r(x, y) > 150 && img.r(x, y) < 200 && img.b(x, y) > 150 && img.b(x, y) < 200) ++green;
+      const bool pale = img.r(x, y) > 150 && img.r(x, y) < 200 && img.b(x, y) > 150 && img.b(x, y) < 200;
+      if (img.g(x, y) > 200 && pale) ++green;
     }
   // A 2 px horizontal line at y = 5: a narrow band of rows in the middle of the data area.
   EXPECT_LE(red_max - red_min, 3);
@@ -291,7 +292,8 @@ TEST_F(Files, SvgIsWellFormedWithItsTitlesAndLegendAsText) {
     EXPECT_NE(svg.find(text), std::string::npos) << text;
   // The legend is right of the data area, not over it: the frame is the stroked rectangle.
   std::smatch frame, legend;
-  ASSERT_TRUE(std::regex_search(svg, frame, std::regex(R"re(<rect x="([0-9.]+)" y="[0-9.]+" width="([0-9.]+)" height="[0-9.]+" fill="none")re")));
+  const std::regex frame_rect(R"re(<rect x="([0-9.]+)" y="[0-9.]+" width="([0-9.]+)" height="[0-9.]+" fill="none")re");
+  ASSERT_TRUE(std::regex_search(svg, frame, frame_rect));
   ASSERT_TRUE(std::regex_search(svg, legend, std::regex(R"re(<text x="([0-9.]+)"[^>]*>red line</text>)re")));
   const double frame_right = std::stod(frame[1]) + std::stod(frame[2]);
   EXPECT_GT(std::stod(legend[1]), frame_right);

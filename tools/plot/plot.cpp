@@ -224,7 +224,8 @@ class SvgCanvas final : public Canvas {
             Color c) override {
     out_ += "<text x=\"" + num(x) + "\" y=\"" + num(y) + "\" font-family=\"" + kFontFamily + "\" font-size=\"" +
             num(size_px) + "\" fill=\"" + hex(c) + "\"";
-    if (anchor != Anchor::kStart) out_ += anchor == Anchor::kMiddle ? " text-anchor=\"middle\"" : " text-anchor=\"end\"";
+    if (anchor == Anchor::kMiddle) out_ += " text-anchor=\"middle\"";
+    if (anchor == Anchor::kEnd) out_ += " text-anchor=\"end\"";
     if (bold) out_ += " font-weight=\"bold\"";
     if (upright) out_ += " transform=\"rotate(-90 " + num(x) + " " + num(y) + ")\"";
     out_ += ">" + xml_escaped(s) + "</text>\n";
@@ -411,7 +412,8 @@ void draw_figure(Canvas& cv, const Figure& f) {
     cv.text(left - 9, py(t.value) + kCentreToBaseline_em * kTickFont_px, t.label, kTickFont_px, Anchor::kEnd, false,
             false, kInk);
   }
-  if (!f.title.empty()) cv.text(left + pw / 2, 14 + kTitleFont_px * 0.8, f.title, kTitleFont_px, Anchor::kMiddle, true, false, kInk);
+  if (!f.title.empty())
+    cv.text(left + pw / 2, 14 + kTitleFont_px * 0.8, f.title, kTitleFont_px, Anchor::kMiddle, true, false, kInk);
   if (!f.x_label.empty())
     cv.text(left + pw / 2, top + ph + 9 + kTickFont_px + 8 + kAxisFont_px * 0.8, f.x_label, kAxisFont_px,
             Anchor::kMiddle, false, false, kInk);
@@ -428,7 +430,8 @@ void draw_figure(Canvas& cv, const Figure& f) {
     } else {
       if (e.series->style != Style::kScatter)
         cv.polyline({{lx, cy}, {lx + kSwatch_px, cy}}, e.color, e.series->line_width_px, e.series->dashed);
-      if (e.series->style != Style::kLine) cv.disc(lx + kSwatch_px / 2, cy, std::max(2.5, e.series->marker_radius_px), e.color);
+      if (e.series->style != Style::kLine)
+        cv.disc(lx + kSwatch_px / 2, cy, std::max(2.5, e.series->marker_radius_px), e.color);
     }
     cv.text(lx + kSwatch_px + 8, cy + kCentreToBaseline_em * kLegendFont_px, e.label, kLegendFont_px, Anchor::kStart,
             false, false, kInk);
@@ -590,7 +593,8 @@ std::vector<Tick> nice_ticks(double lo, double hi, int target) {
       digits = digits.substr(0, digits.size() - d) + "." + digits.substr(digits.size() - d);
     }
     Tick t;
-    t.value = exponent >= 0 ? static_cast<double>(units) * pow10(exponent) : static_cast<double>(units) / pow10(-exponent);
+    const double u = static_cast<double>(units);
+    t.value = exponent >= 0 ? u * pow10(exponent) : u / pow10(-exponent);
     t.label = (units < 0 ? "-" : "") + digits;
     out.push_back(std::move(t));
   }
