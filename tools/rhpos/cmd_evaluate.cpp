@@ -17,12 +17,14 @@ using namespace rhpos;
 
 cli::Spec spec() {
   cli::Spec s;
-  s.summary = "scores a replay against the run's truth: Table 1, ATE, fixes, honesty; report.md and fig5.png";
+  s.summary = "scores a replay against the run's truth: Table 1, ATE, fixes, honesty; report.md, fig5.png, fig5.svg";
   s.description =
       "Reads what rhpos replay wrote (poses.csv, fixes.csv, frames.csv, ins.csv, summary.json) and the run's "
       "truth.csv (simulated runs only) and scores them: the paper's Table 1 (mean Hausdorff distance, eq. 30), "
       "time-aligned error, each fix against the truth and the Cramer-Rao bound, and whether the stated standard "
-      "deviations are honest. Writes report.md and fig5.png into REPLAY_DIR and prints the report on stdout.";
+      "deviations are honest. Writes report.md, fig5.png and fig5.svg into REPLAY_DIR and prints the report on "
+      "stdout. The plot: true path, LiDAR fixes and fused output in the Y-X and Y-Z views, then the fused error "
+      "in X, Y and Z (cm) against time inside the band of +-3 stated std (poses.csv std_*) around zero.";
   s.positionals = {{"RUN_DIR", "the recorded-run folder, with truth.csv"},
                    {"REPLAY_DIR", "what rhpos replay wrote for it"}};
   s.options = {{.name = "json", .arg = "FILE", .help = "also write the figures as JSON (members below)"},
@@ -64,15 +66,23 @@ int run(const cli::Parsed& args) {
   report.append(replay_dir).append(" against ").append(run_dir).append("\n\n");
   report.append(replay::trajectory_report_md(e.trajectory)).append("\n").append(replay::fix_report_md(e));
   const std::filesystem::path out(replay_dir);
-  const std::string png = (out / "fig5.png").string();
+  // The PNG for report.md, the SVG beside it for print and editing (text stays text).
   std::vector<std::string> written;
-  if (replay::write_fig5_png(e.trajectory, png, error)) {
-    report.append("\n![true path, LiDAR and fused, Y-X and Y-Z views (like the paper's Fig. 5)](fig5.png)\n");
-    written.push_back(png);
-  } else {
-    std::fprintf(stderr, "rhpos evaluate: no plot: %s\n", error.c_str());
-    error.clear();
+  bool png_written = false;
+  for (const std::string name : {"fig5.png", "fig5.svg"}) {
+    const std::string path = (out / name).string();
+    if (replay::write_fig5_plot(e.trajectory, path, error)) {
+      png_written = png_written || name == "fig5.png";
+      written.push_back(path);
+    } else {
+      std::fprintf(stderr, "rhpos evaluate: no plot: %s\n", error.c_str());
+      error.clear();
+    }
   }
+  if (png_written)
+    report.append(
+        "\n![true path, LiDAR and fused, Y-X and Y-Z views (like the paper's Fig. 5); fused error against time "
+        "inside its stated ±3σ](fig5.png)\n");
   progress.update(2);
   const std::string md = (out / "report.md").string();
   {

@@ -18,10 +18,13 @@ cli::Spec spec() {
   s.description =
       "Reads a recorded-run folder and prints, per LiDAR unit, the packets, revolutions and points; with the "
       "run's truth (simulated runs) also the rings and points on the target against distance, as a table and a "
-      "PNG.";
+      "plot.";
   s.positionals = {{"RUN_DIR", "the recorded-run folder"}};
   s.options = {
-      {.name = "png", .arg = "FILE", .help = "the plot (runs with truth.csv only)", .default_text = "RUN_DIR/inspect.png"},
+      {.name = "plot", .arg = "FILE",
+       .help = "the plot (runs with truth.csv only): PNG or SVG by the name's extension, .png or .svg",
+       .default_text = "RUN_DIR/inspect.png"},
+      {.name = "png", .arg = "FILE", .help = "the same as --plot (the older name)"},
       {.name = "csv", .arg = "FILE", .help = "also write the table as CSV"},
       {.name = "tolerance", .arg = "M", .help = "a point this close to the true sphere is on the target, m (0-1)",
        .default_value = "0.06"},
@@ -68,12 +71,15 @@ int run(const rhpos::cli::Parsed& args) {
     }
   }
   if (result.has_truth) {
-    const std::string png = args.has("png") ? args.get("png") : (std::filesystem::path(dir) / "inspect.png").string();
-    if (!sim::write_inspect_png(result, png, error)) {
+    // --png is the older name of --plot, kept for scripts that use it.
+    const std::string plot_file = args.has("plot")  ? args.get("plot")
+                                  : args.has("png") ? args.get("png")
+                                                    : (std::filesystem::path(dir) / "inspect.png").string();
+    if (!sim::write_inspect_plot(result, plot_file, error)) {
       std::fprintf(stderr, "rhpos inspect: %s\n", error.c_str());
       return kExitUserError;
     }
-    written.push_back(png);
+    written.push_back(plot_file);
   }
   for (const auto& f : written) cli::print_wrote(f);
   return kExitOk;
