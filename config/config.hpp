@@ -47,6 +47,9 @@ struct LidarUnit {
   LidarProfile profile = LidarProfile::kGu16;
   std::string bind_address = "0.0.0.0";
   int port = 2368;
+  /// The unit's own IPv4 address: datagrams from any other sender are dropped (required in a file).
+  std::string source_address;
+  int source_port = 0;              ///< the unit's sending UDP port when fixed; 0: any
   double cut_angle_deg = 0;         ///< a revolution ends when the azimuth passes this angle
   ReturnMode return_mode = ReturnMode::kStrongest;  ///< which returns to keep in dual mode
   Extrinsics extrinsics;

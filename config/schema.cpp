@@ -1,5 +1,8 @@
 #include "config/schema.hpp"
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -70,6 +73,9 @@ void describe_unit(Visitor& v, LidarUnit& u) {
   enum_field(v, "profile", u.profile, {"gu16", "vlp16"}, "firing-timing profile (docs/formats.md)");
   v.text("bind_address", u.bind_address, {"local address the UDP socket binds"});
   int_field(v, "port", u.port, {1, 65535, "UDP destination port of this unit", true});
+  v.text("source_address", u.source_address,
+         {"IPv4 address the unit sends from; datagrams from any other sender are dropped and counted", true});
+  int_field(v, "source_port", u.source_port, {0, 65535, "UDP port the unit sends from, when fixed (0: any)"});
   v.number("cut_angle_deg", u.cut_angle_deg, {0, 360, "deg", "azimuth at which a revolution ends"});
   enum_field(v, "return_mode", u.return_mode, {"strongest", "last", "dual"},
              "returns kept when the unit sends dual returns");
@@ -275,6 +281,10 @@ void validate_config(const Config& c, std::vector<ConfigError>& errors) {
     if (!ports.emplace(u.port, i).second)
       errors.push_back({p + ".port", 0, "port " + std::to_string(u.port) + " already used by lidar.units[" +
                                           std::to_string(ports[u.port]) + "]", "a port of its own per unit"});
+    in_addr source{};
+    if (inet_pton(AF_INET, u.source_address.c_str(), &source) != 1)
+      errors.push_back({p + ".source_address", 0, "'" + u.source_address + "'",
+                        "the unit's IPv4 address, e.g. 192.168.1.201 (127.0.0.1 for the simulator)"});
     if (!names.insert(u.name).second)
       errors.push_back({p + ".name", 0, "name '" + u.name + "' used twice", "a name of its own per unit"});
     if (!u.elevation_deg.empty() && u.elevation_deg.size() != 16)

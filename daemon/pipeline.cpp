@@ -444,7 +444,8 @@ bool Pipeline::start(std::string& error) {
   for (size_t i = 0; i < m.receivers.size(); ++i) {
     const auto& u = m.config.lidar.units[i];
     std::string e;
-    if (!m.receivers[i]->open(u.bind_address, u.port, m.config.lidar.receive_buffer_bytes, e))
+    if (!m.receivers[i]->open(u.bind_address, u.port, m.config.lidar.receive_buffer_bytes, e) ||
+        !m.receivers[i]->set_source(u.name, u.source_address, u.source_port, e))
       error += (error.empty() ? "" : "; ") + std::string("LiDAR unit ") + u.name + ": " + e;
   }
   {

@@ -13,7 +13,7 @@
 namespace rhpos::lidar {
 
 namespace {
-enum : size_t { kDatagrams, kBatches, kTruncated, kErrors, kStamps, kDrops };
+enum : size_t { kDatagrams, kBatches, kTruncated, kErrors, kStamps, kDrops, kForeign };
 
 double to_s(const timespec& t) { return static_cast<double>(t.tv_sec) + static_cast<double>(t.tv_nsec) * 1e-9; }
 }  // namespace
@@ -24,7 +24,25 @@ double monotonic_now_s() {
   return to_s(t);
 }
 
-UdpReceiver::UdpReceiver() : buffers_(kBatch) {}
+std::string format_ipv4(uint32_t address, uint16_t port) {
+  return std::to_string(address >> 24) + "." + std::to_string((address >> 16) & 0xFF) + "." +
+         std::to_string((address >> 8) & 0xFF) + "." + std::to_string(address & 0xFF) + (port ? ":" + std::to_string(port) : std::string());
+}
+
+UdpReceiver::UdpReceiver() : log_(logging::get("lidar")), buffers_(kBatch) {}
+
+bool UdpReceiver::set_source(const std::string& label, const std::string& address, int port, std::string& error) {
+  in_addr a{};
+  if (port < 0 || port > 65535 || inet_pton(AF_INET, address.c_str(), &a) != 1) {
+    error = "source " + address + ":" + std::to_string(port) + ": expected the unit's IPv4 address and a port 0-65535";
+    return false;
+  }
+  label_ = label;
+  source_address_ = a.s_addr;
+  source_port_ = htons(static_cast<uint16_t>(port));
+  source_set_ = true;
+  return true;
+}
 
 UdpReceiver::~UdpReceiver() { close(); }
 
@@ -49,8 +67,8 @@ bool UdpReceiver::open(const std::string& bind_address, int port, int receive_bu
     return false;
   }
   const int one = 1;
-  // Several listeners (daemon and a recorder) may share a unit's broadcast port.
-  ::setsockopt(fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  // No SO_REUSEADDR/SO_REUSEPORT: with either, another local process could bind the same port and
+  // take the unit's datagrams. The port belongs to this socket alone.
   // SO_RCVBUFFORCE passes net.core.rmem_max when privileged; otherwise the capped SO_RCVBUF.
   if (::setsockopt(fd_, SOL_SOCKET, SO_RCVBUFFORCE, &receive_buffer_bytes, sizeof receive_buffer_bytes) != 0)
     ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &receive_buffer_bytes, sizeof receive_buffer_bytes);
@@ -60,7 +78,10 @@ bool UdpReceiver::open(const std::string& bind_address, int port, int receive_bu
   ::setsockopt(fd_, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one);
   if (::bind(fd_, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
     error = "LiDAR socket " + where + ": bind(): " + std::strerror(errno) +
-            (errno == EADDRINUSE ? " (another process owns the port?)" : "") +
+            (errno == EADDRINUSE ? " (port " + std::to_string(port) +
+                                       " is taken by another socket: another rhposd or a recorder? stop it or "
+                                       "give the unit a port of its own)"
+                                 : "") +
             (errno == EADDRNOTAVAIL ? " (no local interface has this address)" : "");
     close();
     return false;
@@ -83,6 +104,8 @@ int UdpReceiver::receive_batch() {
     headers_[i].msg_hdr.msg_control = control_[i].data();
     headers_[i].msg_hdr.msg_controllen = control_[i].size();
     headers_[i].msg_hdr.msg_flags = 0;
+    headers_[i].msg_hdr.msg_name = &senders_[i];
+    headers_[i].msg_hdr.msg_namelen = sizeof senders_[i];
     headers_[i].msg_len = 0;
   }
   const int n = ::recvmmsg(fd_, headers_.data(), kBatch, MSG_DONTWAIT, nullptr);
@@ -122,6 +145,25 @@ int UdpReceiver::receive_batch() {
         }
       }
     }
+    const sockaddr_in& from = senders_[i];
+    if (source_set_ && (h.msg_namelen < sizeof from || from.sin_family != AF_INET ||
+                        from.sin_addr.s_addr != source_address_ || (source_port_ && from.sin_port != source_port_))) {
+      counters_[kForeign].fetch_add(1, std::memory_order_relaxed);
+      const uint32_t address = ntohl(from.sin_addr.s_addr);
+      const uint16_t sender_port = ntohs(from.sin_port);
+      last_foreign_.store(static_cast<uint64_t>(address) << 16 | sender_port, std::memory_order_relaxed);
+      uint64_t held = 0;
+      if (foreign_limit_.allow(held)) {
+        log_->warn("lidar {}: datagram from {} on port {}, expected the unit at {}{}; dropped ({} from other "
+                   "senders in all{})",
+                   label_, format_ipv4(address, sender_port), local_port_,
+                   format_ipv4(ntohl(source_address_), ntohs(source_port_)),
+                   source_port_ ? "" : " (any port)",
+                   counters_[kForeign].load(std::memory_order_relaxed),
+                   held ? ", " + std::to_string(held) + " since the last message" : std::string());
+      }
+      continue;
+    }
     if (h.msg_flags & MSG_TRUNC) {
       counters_[kTruncated].fetch_add(1, std::memory_order_relaxed);
       continue;
@@ -157,6 +199,10 @@ ReceiveCounters UdpReceiver::counters() const {
   c.errors = counters_[kErrors].load(std::memory_order_relaxed);
   c.kernel_stamps = counters_[kStamps].load(std::memory_order_relaxed);
   c.kernel_drops = counters_[kDrops].load(std::memory_order_relaxed);
+  c.foreign = counters_[kForeign].load(std::memory_order_relaxed);
+  const uint64_t last = last_foreign_.load(std::memory_order_relaxed);
+  c.last_foreign_address = static_cast<uint32_t>(last >> 16);
+  c.last_foreign_port = static_cast<uint16_t>(last & 0xFFFF);
   return c;
 }
 
@@ -174,7 +220,8 @@ bool LidarInput::open(std::string& error) {
   for (size_t i = 0; i < receivers_.size(); ++i) {
     const auto& u = lidar_.units[i];
     std::string e;
-    if (!receivers_[i]->open(u.bind_address, u.port, lidar_.receive_buffer_bytes, e)) {
+    if (!receivers_[i]->open(u.bind_address, u.port, lidar_.receive_buffer_bytes, e) ||
+        !receivers_[i]->set_source(u.name, u.source_address, u.source_port, e)) {
       if (!error.empty()) error += '\n';
       error += "lidar.units[";
       error += std::to_string(i);
@@ -217,6 +264,9 @@ std::vector<std::string> LidarInput::status_lines() const {
     if (c.kernel_drops) s += ", socket drops " + std::to_string(c.kernel_drops);
     if (c.truncated) s += ", oversized datagrams " + std::to_string(c.truncated);
     if (c.errors) s += ", receive errors " + std::to_string(c.errors);
+    if (c.foreign)
+      s += ", foreign packets " + std::to_string(c.foreign) + " (last from " +
+           format_ipv4(c.last_foreign_address, c.last_foreign_port) + ")";
     out.push_back(s);
   }
   return out;

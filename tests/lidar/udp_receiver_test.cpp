@@ -8,6 +8,7 @@
 #include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <vector>
@@ -23,7 +24,20 @@ namespace {
 class Sender {
  public:
   Sender() : fd_(::socket(AF_INET, SOCK_DGRAM, 0)) {}
+  /// Sends from `address` (loopback takes any 127/8 source) and port (0: any free one).
+  Sender(const char* address, uint16_t port) : Sender() {
+    sockaddr_in from{};
+    from.sin_family = AF_INET;
+    from.sin_port = htons(port);
+    inet_pton(AF_INET, address, &from.sin_addr);
+    bound_ = ::bind(fd_, reinterpret_cast<const sockaddr*>(&from), sizeof from) == 0;
+    socklen_t len = sizeof from;
+    ::getsockname(fd_, reinterpret_cast<sockaddr*>(&from), &len);
+    port_ = ntohs(from.sin_port);
+  }
   ~Sender() { ::close(fd_); }
+  bool bound() const { return bound_; }
+  uint16_t port() const { return port_; }
   bool send(uint16_t port, const std::vector<uint8_t>& payload) const {
     sockaddr_in to{};
     to.sin_family = AF_INET;
@@ -35,6 +49,8 @@ class Sender {
 
  private:
   int fd_;
+  bool bound_ = false;
+  uint16_t port_ = 0;
 };
 
 /// A port that was free a moment ago (the configuration needs a fixed one).
@@ -56,6 +72,7 @@ config::LidarUnit vlp16_unit(int port) {
   u.profile = config::LidarProfile::kVlp16;
   u.bind_address = "127.0.0.1";
   u.port = port;
+  u.source_address = "127.0.0.1";
   return u;
 }
 
@@ -178,4 +195,102 @@ TEST(LidarInput, OpenFailureNamesTheUnit) {
   std::string err;
   EXPECT_FALSE(input.open(err));
   EXPECT_NE(err.find("lidar.units[0]"), std::string::npos) << err;
+}
+
+namespace {
+/// Datagrams queued on `rx` until none came for 200 ms.
+size_t drain_all(UdpReceiver& rx, UnitDecoder& dec) {
+  size_t got = 0;
+  while (wait_readable(rx.fd(), 200)) got += rx.drain(dec, {});
+  return got;
+}
+
+/// Binds a UDP socket to `address:port` the way a process trying to share the port would
+/// (SO_REUSEADDR and SO_REUSEPORT set); returns errno, 0 when it was bound.
+int try_steal(const char* address, uint16_t port) {
+  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+  const int one = 1;
+  ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  ::setsockopt(fd, SOL_SOCKET, SO_REUSEPORT, &one, sizeof one);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(port);
+  inet_pton(AF_INET, address, &a.sin_addr);
+  const int r = ::bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0 ? 0 : errno;
+  ::close(fd);
+  return r;
+}
+}  // namespace
+
+TEST(UdpReceiver, DropsDatagramsFromAForeignSender) {
+  UdpReceiver rx;
+  std::string err;
+  ASSERT_TRUE(rx.open("0.0.0.0", 0, 8 << 20, err)) << err;
+  EXPECT_FALSE(rx.set_source("loop", "localhost", 0, err));  // a name is not an address
+  EXPECT_NE(err.find("expected the unit's IPv4 address"), std::string::npos) << err;
+  ASSERT_TRUE(rx.set_source("loop", "127.0.0.1", 0, err)) << err;
+  UnitDecoder dec(vlp16_unit(rx.local_port()), 0);
+  SyntheticStream stream{timing_profile(config::LidarProfile::kVlp16)};
+  Sender unit("127.0.0.1", 0), spoofer("127.0.0.2", 0);
+  ASSERT_TRUE(unit.bound() && spoofer.bound());
+  for (int i = 0; i < 30; ++i) {
+    double t = 0;
+    const auto wire = stream.next(t);
+    ASSERT_TRUE(unit.send(rx.local_port(), wire));
+    if (i % 3 == 0) {
+      ASSERT_TRUE(spoofer.send(rx.local_port(), wire));
+    }
+  }
+  EXPECT_EQ(drain_all(rx, dec), 30u);
+  auto c = rx.counters();
+  EXPECT_EQ(c.datagrams, 30u);
+  EXPECT_EQ(c.foreign, 10u);
+  EXPECT_EQ(format_ipv4(c.last_foreign_address, c.last_foreign_port),
+            "127.0.0.2:" + std::to_string(spoofer.port()));
+  EXPECT_EQ(dec.counters()[Counter::kPackets], 30u);
+  EXPECT_EQ(dec.counters()[Counter::kRepeated], 0u);  // the copies never reached the decoder
+
+  // With the unit's port fixed, the right address from another port is foreign too.
+  ASSERT_TRUE(rx.set_source("loop", "127.0.0.1", unit.port(), err)) << err;
+  Sender same_host("127.0.0.1", 0);
+  for (int i = 0; i < 5; ++i) {
+    double t = 0;
+    const auto wire = stream.next(t);
+    ASSERT_TRUE(unit.send(rx.local_port(), wire));
+    ASSERT_TRUE(same_host.send(rx.local_port(), wire));
+  }
+  EXPECT_EQ(drain_all(rx, dec), 5u);
+  c = rx.counters();
+  EXPECT_EQ(c.foreign, 15u);
+  EXPECT_EQ(c.last_foreign_port, same_host.port());
+}
+
+TEST(UdpReceiver, PortIsExclusive) {
+  UdpReceiver rx;
+  std::string err;
+  ASSERT_TRUE(rx.open("0.0.0.0", 0, 65536, err)) << err;
+  const uint16_t port = rx.local_port();
+  // Neither the wildcard nor a specific address can be bound again, reuse options or not.
+  EXPECT_EQ(try_steal("0.0.0.0", port), EADDRINUSE);
+  EXPECT_EQ(try_steal("127.0.0.1", port), EADDRINUSE);
+  // Nor from another process.
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) _exit(try_steal("127.0.0.1", port) == EADDRINUSE ? 0 : 1);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "another process bound port " << port;
+  // A second receiver on the port is refused with a message naming the address and the port.
+  UdpReceiver second;
+  EXPECT_FALSE(second.open("0.0.0.0", port, 65536, err));
+  EXPECT_NE(err.find("0.0.0.0:" + std::to_string(port)), std::string::npos) << err;
+  EXPECT_NE(err.find("is taken by another socket"), std::string::npos) << err;
+  // LidarInput names the unit too.
+  config::Lidar lidar;
+  lidar.units = {vlp16_unit(port)};
+  lidar.units[0].bind_address = "0.0.0.0";
+  LidarInput input(lidar);
+  EXPECT_FALSE(input.open(err));
+  EXPECT_NE(err.find("lidar.units[0] loop" + std::to_string(port)), std::string::npos) << err;
+  EXPECT_NE(err.find("is taken by another socket"), std::string::npos) << err;
 }

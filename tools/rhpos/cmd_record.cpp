@@ -93,7 +93,8 @@ int run(const std::vector<std::string>& argv) {
   for (const auto& u : cfg.lidar.units) {
     receivers.push_back(std::make_unique<lidar::UdpReceiver>());
     std::string error;
-    if (!receivers.back()->open(u.bind_address, u.port, cfg.lidar.receive_buffer_bytes, error)) {
+    if (!receivers.back()->open(u.bind_address, u.port, cfg.lidar.receive_buffer_bytes, error) ||
+        !receivers.back()->set_source(u.name, u.source_address, u.source_port, error)) {
       std::fprintf(stderr, "rhpos record: LiDAR unit %s: %s\n", u.name.c_str(), error.c_str());
       return kExitUserError;
     }
