@@ -50,6 +50,8 @@ const char* counter_name(Counter c) {
     case Counter::kTimeResets: return "time_resets";
     case Counter::kDroppedPartial: return "dropped_partial";
     case Counter::kOverflowPoints: return "overflow_points";
+    case Counter::kSenderConflicts: return "sender_conflicts";
+    case Counter::kConflictRevolutions: return "conflict_revolutions";
     case Counter::kCount: break;
   }
   return "unknown";
@@ -148,10 +150,17 @@ ProfileCheck UnitDecoder::profile_check() const {
   c.dual = dual;
   c.expected_packet_interval_us = profile_.packet_interval_us() * (dual ? 0.5 : 1.0);
   c.expected_block_step_deg = profile_.block_step_deg(kNominalRotationHz);
-  c.interval_samples = interval_n_.load(std::memory_order_relaxed);
-  c.step_samples = step_n_.load(std::memory_order_relaxed);
-  if (c.interval_samples) c.packet_interval_us = interval_sum_us_.load(std::memory_order_relaxed) / c.interval_samples;
-  if (c.step_samples) c.block_step_deg = step_sum_cdeg_.load(std::memory_order_relaxed) / c.step_samples / 100.0;
+  // The window being filled once it has enough for a verdict, else the last full one.
+  const bool current = interval_n_.load(std::memory_order_relaxed) >= kProfileCheckMinPackets ||
+                       prev_interval_n_.load(std::memory_order_relaxed) == 0;
+  const auto& n_interval = current ? interval_n_ : prev_interval_n_;
+  const auto& sum_interval = current ? interval_sum_us_ : prev_interval_sum_us_;
+  const auto& n_step = current ? step_n_ : prev_step_n_;
+  const auto& sum_step = current ? step_sum_cdeg_ : prev_step_sum_cdeg_;
+  c.interval_samples = n_interval.load(std::memory_order_relaxed);
+  c.step_samples = n_step.load(std::memory_order_relaxed);
+  if (c.interval_samples) c.packet_interval_us = sum_interval.load(std::memory_order_relaxed) / c.interval_samples;
+  if (c.step_samples) c.block_step_deg = sum_step.load(std::memory_order_relaxed) / c.step_samples / 100.0;
   c.evaluated = c.interval_samples >= kProfileCheckMinPackets;
   if (c.evaluated) {
     c.interval_mismatch =
@@ -163,14 +172,58 @@ ProfileCheck UnitDecoder::profile_check() const {
 }
 
 void UnitDecoder::update_profile_check() {
-  if (reported_mismatch_.load(std::memory_order_relaxed)) return;
-  // A verdict once enough packets are in, then every 64 packets.
+  // A verdict once enough packets are in, then every 64 packets: logged when it changes.
   const uint64_t n = interval_n_.load(std::memory_order_relaxed);
   if (n < kProfileCheckMinPackets || (n != kProfileCheckMinPackets && n % 64 != 0)) return;
   const ProfileCheck c = profile_check();
-  if (!c.mismatch()) return;
-  reported_mismatch_.store(true, std::memory_order_relaxed);
-  log_->error("lidar {}: {}", unit_.name, c.finding());
+  if (c.mismatch() == reported_mismatch_.load(std::memory_order_relaxed)) return;
+  reported_mismatch_.store(c.mismatch(), std::memory_order_relaxed);
+  if (c.mismatch())
+    log_->error("lidar {}: {}", unit_.name, c.finding());
+  else
+    log_->info("lidar {}: timing matches the {} profile again", unit_.name, profile_.name);
+}
+
+void UnitDecoder::add_interval(double interval_us) {
+  const uint64_t n = interval_n_.fetch_add(1, std::memory_order_relaxed) + 1;
+  interval_sum_us_.store(interval_sum_us_.load(std::memory_order_relaxed) + interval_us, std::memory_order_relaxed);
+  if (n < kProfileWindowPackets) return;
+  prev_interval_n_.store(n, std::memory_order_relaxed);
+  prev_interval_sum_us_.store(interval_sum_us_.load(std::memory_order_relaxed), std::memory_order_relaxed);
+  prev_step_n_.store(step_n_.load(std::memory_order_relaxed), std::memory_order_relaxed);
+  prev_step_sum_cdeg_.store(step_sum_cdeg_.load(std::memory_order_relaxed), std::memory_order_relaxed);
+  interval_n_.store(0, std::memory_order_relaxed);
+  interval_sum_us_.store(0, std::memory_order_relaxed);
+  step_n_.store(0, std::memory_order_relaxed);
+  step_sum_cdeg_.store(0, std::memory_order_relaxed);
+}
+
+void UnitDecoder::restart_profile_window() {
+  // Measurements of another return mode say nothing about this one's timing.
+  for (auto* a : {&interval_n_, &step_n_, &prev_interval_n_, &prev_step_n_}) a->store(0, std::memory_order_relaxed);
+  for (auto* a : {&interval_sum_us_, &step_sum_cdeg_, &prev_interval_sum_us_, &prev_step_sum_cdeg_})
+    a->store(0, std::memory_order_relaxed);
+}
+
+void UnitDecoder::note_backward_step(double t_recv_s, int64_t step_us) {
+  backward_t_s_[backward_next_] = t_recv_s;
+  backward_next_ = (backward_next_ + 1) % backward_t_s_.size();
+  if (backward_count_ < backward_t_s_.size()) ++backward_count_;
+  const bool in_conflict = sender_conflict(t_recv_s);
+  // The ring is full: its oldest entry is the one to be overwritten next.
+  if (!in_conflict && !(backward_count_ == backward_t_s_.size() &&
+                        t_recv_s - backward_t_s_[backward_next_] <= kConflictWindowS))
+    return;
+  conflict_until_s_.store(t_recv_s + kConflictHoldOffS, std::memory_order_relaxed);
+  if (in_conflict) return;
+  count(Counter::kSenderConflicts);
+  conflict_reported_ = true;
+  log_->error("lidar {}: SENDER CONFLICT: device time stepped back {} times within {} s (last step {} s): "
+              "two senders with different clocks on port {}; the unit's revolutions are dropped and the pose "
+              "is not valid until {} s after the last step back; check for a second device or a spoofer on "
+              "the unit's network",
+              unit_.name, kConflictBackwardSteps, fixed(t_recv_s - backward_t_s_[backward_next_], 2),
+              fixed(step_us * 1e-6, 3), unit_.port, fixed(kConflictHoldOffS, 0));
 }
 
 void UnitDecoder::note_truncated_capture(const std::string& message) {
@@ -179,6 +232,10 @@ void UnitDecoder::note_truncated_capture(const std::string& message) {
 }
 
 bool UnitDecoder::check_quiet(double now_s) {
+  if (conflict_reported_ && !sender_conflict(now_s)) {
+    conflict_reported_ = false;
+    log_->warn("lidar {}: sender conflict over ({} s without a step back)", unit_.name, fixed(kConflictHoldOffS, 0));
+  }
   if (quiet_reference_s_ < 0) quiet_reference_s_ = now_s;
   if (!quiet_.load(std::memory_order_relaxed) && now_s - quiet_reference_s_ > unit_.silence_timeout_s) {
     quiet_.store(true, std::memory_order_relaxed);
@@ -200,6 +257,11 @@ void UnitDecoder::drop_partial() {
 }
 
 void UnitDecoder::close_revolution(const RevolutionSink& sink, bool at_cut) {
+  if (sender_conflict(last_recv_s_)) {  // points of two streams: no revolution of the unit
+    count(Counter::kConflictRevolutions);
+    current_.points.clear();
+    return;
+  }
   if (at_cut) count(Counter::kRevolutions);
   count(Counter::kPoints, current_.points.size());
   current_.unit = unit_index_;
@@ -274,6 +336,7 @@ PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_
       return PacketOutcome::kDropped;
     }
     // A few late packets are out of order; a run of them is a device clock that stepped back.
+    if (d < 0) note_backward_step(t_recv_s, d);
     if (d < 0 && d > -1000000 && consecutive_out_of_order_ < kOutOfOrderRunIsReset) {
       ++consecutive_out_of_order_;
       count(Counter::kOutOfOrder);
@@ -296,11 +359,8 @@ PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_
       device_us = last_device_us_ + static_cast<uint64_t>(d);
       const double interval_us = static_cast<double>(d);
       const double expected_us = profile_.packet_interval_us() * (dual ? 0.5 : 1.0);
-      if (interval_us > 0 && interval_us < 5 * expected_us) {
-        interval_n_.fetch_add(1, std::memory_order_relaxed);
-        interval_sum_us_.store(interval_sum_us_.load(std::memory_order_relaxed) + interval_us,
-                               std::memory_order_relaxed);
-      }
+      if (dual == dual_.load(std::memory_order_relaxed) && interval_us > 0 && interval_us < 5 * expected_us)
+        add_interval(interval_us);
     }
     if (host_d > unit_.silence_timeout_s) drop_partial();  // stale points of before the silence
   }
@@ -309,6 +369,8 @@ PacketOutcome UnitDecoder::push(std::span<const uint8_t> payload, double t_recv_
     log_->info("lidar {}: packets again after a quiet period", unit_.name);
   }
   quiet_reference_s_ = t_recv_s;
+  if (have_return_mode_ && dual != dual_.load(std::memory_order_relaxed)) restart_profile_window();
+  have_return_mode_ = true;
   dual_.store(dual, std::memory_order_relaxed);
 
   const double device_s = static_cast<double>(device_us) * 1e-6;

@@ -16,6 +16,13 @@
 /// - Profile check: the device-time interval between packets and the azimuth step between blocks
 ///   are compared with the configured profile at the nominal 10 Hz rotation (formats.md); a unit of
 ///   another model (e.g. a 32-laser unit on a 16-line profile) is reported, never decoded silently.
+///   The verdict is of the recent packets (a window of kProfileWindowPackets, restarted when the
+///   return mode changes), so a mismatch clears once the packets fit the profile again.
+/// - Sender conflict: one unit's device clock only goes forward, bar a rare reset. Device time that
+///   keeps stepping back (kConflictBackwardSteps backward steps within kConflictWindowS) is two
+///   senders with different clocks on one port: raised as a sender conflict, during which the
+///   unit's revolutions are dropped (a mix of two streams) and the daemon withdraws fused validity,
+///   until kConflictHoldOffS after the last backward step.
 /// - Steady state allocates nothing: revolution buffers are reserved at construction and swapped.
 
 #include <array>
@@ -41,6 +48,14 @@ constexpr double kIntervalTolerance = 0.03;
 constexpr double kBlockStepTolerance = 0.30;
 /// Packets measured before the profile check gives a verdict.
 constexpr uint64_t kProfileCheckMinPackets = 20;
+/// The profile verdict is of at most this many recent packet intervals (a third of a second).
+constexpr uint64_t kProfileWindowPackets = 256;
+/// This many backward device-time steps within kConflictWindowS are two senders on one port; a
+/// genuine clock step back gives kOutOfOrderRunIsReset + 1 (decoder.cpp), far fewer.
+constexpr int kConflictBackwardSteps = 16;
+constexpr double kConflictWindowS = 1.0;
+/// A sender conflict lasts this long past its last backward step (fused validity stays withdrawn).
+constexpr double kConflictHoldOffS = 5.0;
 
 /// What the decoder counts per unit (the daemon's status shows them).
 enum class Counter : uint8_t {
@@ -59,6 +74,8 @@ enum class Counter : uint8_t {
   kTimeResets,       ///< device clock jumps that re-seeded the device-to-host time mapping
   kDroppedPartial,   ///< partial revolutions dropped because the unit went quiet in between
   kOverflowPoints,   ///< points beyond the reserved revolution buffer, dropped (unit not turning?)
+  kSenderConflicts,  ///< times device time kept stepping back: two senders on the unit's port
+  kConflictRevolutions,  ///< revolutions dropped during a sender conflict
   kCount
 };
 const char* counter_name(Counter c);
@@ -117,6 +134,9 @@ class UnitDecoder {
   UnitCounters counters() const;
   ProfileCheck profile_check() const;
   bool quiet() const { return quiet_.load(std::memory_order_relaxed); }
+  /// A sender conflict (two device clocks on the port) raised and not yet past its hold-off at
+  /// `now_s` (host clock of the receive times). Readable from any thread.
+  bool sender_conflict(double now_s) const { return now_s < conflict_until_s_.load(std::memory_order_relaxed); }
   const std::string& name() const { return unit_.name; }
   const config::LidarUnit& unit() const { return unit_; }
   int unit_index() const { return unit_index_; }
@@ -131,6 +151,9 @@ class UnitDecoder {
  private:
   void count(Counter c, uint64_t n = 1) { counters_[static_cast<size_t>(c)].fetch_add(n, std::memory_order_relaxed); }
   void update_profile_check();
+  void add_interval(double interval_us);
+  void restart_profile_window();
+  void note_backward_step(double t_recv_s, int64_t step_us);
   template <class Describe>
   void warn(Counter c, Describe&& describe);
   void close_revolution(const RevolutionSink& sink, bool at_cut);
@@ -179,11 +202,21 @@ class UnitDecoder {
   std::atomic<bool> quiet_{false};
   double quiet_reference_s_ = -1;  ///< last packet, or the first check when none came yet
 
-  // Profile check (written by the decoding thread, read by status).
+  // Profile check (written by the decoding thread, read by status): the window being filled and the
+  // last full one.
   std::atomic<uint64_t> interval_n_{0}, step_n_{0};
   std::atomic<double> interval_sum_us_{0}, step_sum_cdeg_{0};
+  std::atomic<uint64_t> prev_interval_n_{0}, prev_step_n_{0};
+  std::atomic<double> prev_interval_sum_us_{0}, prev_step_sum_cdeg_{0};
+  bool have_return_mode_ = false;
   std::atomic<bool> reported_mismatch_{false};
   std::atomic<bool> dual_{false};
+
+  // Sender conflict: receive times of the newest backward steps (a ring).
+  std::array<double, kConflictBackwardSteps> backward_t_s_{};
+  size_t backward_next_ = 0, backward_count_ = 0;
+  std::atomic<double> conflict_until_s_{-1e300};
+  bool conflict_reported_ = false;
 
   double first_azimuth_deg_ = -1;
   uint32_t first_device_time_us_ = 0;

@@ -553,3 +553,86 @@ TEST(Decoder, DeviceClockSteppingBackIsAResetNotEndlessDrops) {
   const auto pts = all_points(got);
   for (size_t k = 1; k < pts.size(); ++k) ASSERT_GE(pts[k].t_s, pts[k - 1].t_s - 1e-9);
 }
+
+TEST(Decoder, TwoDeviceClocksOnOnePortAreASenderConflict) {
+  UnitDecoder dec(vlp16_unit(), 0);
+  auto real = vlp16_stream(0);
+  Collected got;
+  double t = 0;
+  for (int i = 0; i < 800; ++i) push_next(dec, real, got.sink(), &t);
+  const size_t clean_revolutions = got.revolutions.size();
+  ASSERT_GE(clean_revolutions, 9u);
+  EXPECT_FALSE(dec.sender_conflict(t));
+
+  // A second sender on the port, its clock 0.2 s ahead, interleaved packet by packet.
+  auto spoof = vlp16_stream(90);
+  spoof.device_us = real.device_us + 200000;
+  spoof.host_s = real.host_s + 0.0003;
+  bool raised_at_some_point = false;
+  for (int i = 0; i < 400; ++i) {
+    push_next(dec, real, got.sink(), &t);
+    double ts = 0;
+    const auto wire = spoof.next(ts);
+    dec.push(wire, ts, got.sink());
+    raised_at_some_point = raised_at_some_point || dec.sender_conflict(ts);
+  }
+  EXPECT_TRUE(raised_at_some_point);
+  EXPECT_TRUE(dec.sender_conflict(t));
+  EXPECT_EQ(dec.counters()[Counter::kSenderConflicts], 1u);  // one conflict, however long
+  EXPECT_GT(dec.counters()[Counter::kConflictRevolutions], 0u);
+  // The mixed stream gave no revolution once the conflict was raised (at most the one in progress).
+  EXPECT_LE(got.revolutions.size(), clean_revolutions + 1);
+
+  // The spoofer stops: the conflict lasts its hold-off, then revolutions come again.
+  const double last_step_s = t;
+  while (t < last_step_s + kConflictHoldOffS - 0.1) push_next(dec, real, got.sink(), &t);
+  EXPECT_TRUE(dec.sender_conflict(t));
+  const size_t before_end = got.revolutions.size();
+  while (t < last_step_s + kConflictHoldOffS + 0.5) push_next(dec, real, got.sink(), &t);
+  EXPECT_FALSE(dec.sender_conflict(t));
+  dec.check_quiet(t);
+  EXPECT_GT(got.revolutions.size(), before_end);
+  EXPECT_EQ(dec.counters()[Counter::kSenderConflicts], 1u);
+}
+
+TEST(Decoder, OneClockStepBackIsNoSenderConflict) {
+  UnitDecoder dec(vlp16_unit(), 0);
+  auto stream = vlp16_stream(0);
+  double t = 0;
+  for (int i = 0; i < 20; ++i) push_next(dec, stream, {}, &t);
+  for (int k = 0; k < 3; ++k) {  // three genuine steps back, a few seconds apart
+    stream.device_us -= 300000;
+    for (int i = 0; i < 3000; ++i) push_next(dec, stream, {}, &t);
+  }
+  EXPECT_EQ(dec.counters()[Counter::kTimeResets], 3u);
+  EXPECT_EQ(dec.counters()[Counter::kSenderConflicts], 0u);
+  EXPECT_FALSE(dec.sender_conflict(t));
+}
+
+TEST(Decoder, ProfileMismatchClearsWhenThePacketsFitAgain) {
+  UnitDecoder dec(vlp16_unit(), 0);
+  // A 32-laser unit's timing on the port: a mismatch.
+  SyntheticStream wrong{TimingProfile{"hdl32", 23.04, 1.152}};
+  double t = 0;
+  for (int i = 0; i < 100; ++i) push_next(dec, wrong, {}, &t);
+  ASSERT_TRUE(dec.profile_check().mismatch());
+  EXPECT_NE(dec.status_line().find("PROFILE MISMATCH"), std::string::npos);
+
+  // The right unit again (its clock continues from the other's): the verdict follows the recent packets.
+  auto right = vlp16_stream(0);
+  right.device_us = wrong.device_us;
+  right.host_s = wrong.host_s;
+  for (int i = 0; i < 2 * static_cast<int>(kProfileWindowPackets); ++i) push_next(dec, right, {}, &t);
+  EXPECT_TRUE(dec.profile_check().evaluated);
+  EXPECT_FALSE(dec.profile_check().mismatch()) << dec.profile_check().finding();
+  EXPECT_EQ(dec.status_line().find("PROFILE MISMATCH"), std::string::npos) << dec.status_line();
+
+  // One dual-return packet slipped in among single-return ones leaves no lasting finding.
+  right.return_mode = kReturnModeDual;
+  push_next(dec, right, {}, &t);
+  right.return_mode = kReturnModeStrongest;
+  for (int i = 0; i < 100; ++i) push_next(dec, right, {}, &t);
+  EXPECT_TRUE(dec.profile_check().evaluated);
+  EXPECT_FALSE(dec.profile_check().mismatch()) << dec.profile_check().finding();
+  EXPECT_FALSE(dec.profile_check().dual);
+}
