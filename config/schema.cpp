@@ -282,7 +282,7 @@ void validate_config(const Config& c, std::vector<ConfigError>& errors) {
       errors.push_back({p + ".port", 0, "port " + std::to_string(u.port) + " already used by lidar.units[" +
                                           std::to_string(ports[u.port]) + "]", "a port of its own per unit"});
     in_addr source{};
-    if (inet_pton(AF_INET, u.source_address.c_str(), &source) != 1)
+    if (!u.source_address.empty() && inet_pton(AF_INET, u.source_address.c_str(), &source) != 1)
       errors.push_back({p + ".source_address", 0, "'" + u.source_address + "'",
                         "the unit's IPv4 address, e.g. 192.168.1.201 (127.0.0.1 for the simulator)"});
     if (!names.insert(u.name).second)

@@ -80,9 +80,9 @@ INSTANTIATE_TEST_SUITE_P(
                 "missing-key.yaml:3: survey.tunnel.grade_deg: found the key missing, expected a number in -45..45 deg"},
         BadCase{"wrong-type.yaml", 1,
                 "wrong-type.yaml:8: lidar.units[0].port: found 'twenty', expected an integer in 1..65535"},
-        BadCase{"out-of-range.yaml", 1, "out-of-range.yaml:10: ins.baud: found '300', expected an integer in 9600..921600"},
+        BadCase{"out-of-range.yaml", 1, "out-of-range.yaml:11: ins.baud: found '300', expected an integer in 9600..921600"},
         BadCase{"unknown-key.yaml", 1,
-                "unknown-key.yaml:10: fusion.gate_chi: found unknown key 'gate_chi', expected a known key (did you mean 'gate_chi2'?)"},
+                "unknown-key.yaml:11: fusion.gate_chi: found unknown key 'gate_chi', expected a known key (did you mean 'gate_chi2'?)"},
         BadCase{"syntax-error.yaml", 1, "syntax-error.yaml:3: found a YAML syntax error"},
         BadCase{"two-errors.yaml", 2, "two-errors.yaml:2: survey.tunnel.azimuth_deg: found '400', expected a number in 0..360 deg"}),
     [](const auto& info) {
@@ -95,7 +95,7 @@ INSTANTIATE_TEST_SUITE_P(
 TEST(Config, BothErrorsOfOneFileAreReported) {
   const auto r = load_config_file(bad("two-errors.yaml"));
   const std::string text = format_errors(r.errors, "two-errors.yaml");
-  EXPECT_NE(text.find("two-errors.yaml:9: lidar.units[0].profil: found unknown key 'profil', expected a known key (did you mean 'profile'?)"),
+  EXPECT_NE(text.find("two-errors.yaml:10: lidar.units[0].profil: found unknown key 'profil', expected a known key (did you mean 'profile'?)"),
             std::string::npos) << text;
 }
 
@@ -112,13 +112,37 @@ survey:
   targets: [{id: 1, latitude_deg: 34, longitude_deg: 108, altitude_m: 400}]
 lidar:
   units:
-    - {name: a, port: 2368}
-    - {name: b, port: 2368}
+    - {name: a, port: 2368, source_address: 127.0.0.1}
+    - {name: b, port: 2368, source_address: 127.0.0.1}
 )";
   const auto r = load_config_text(text, "dup");
   ASSERT_EQ(r.errors.size(), 1u);
   EXPECT_NE(format_errors(r.errors, "dup").find("lidar.units[1].port: found port 2368 already used by lidar.units[0]"),
             std::string::npos) << format_errors(r.errors, "dup");
+}
+
+TEST(Config, ASourceAddressIsRequiredAndMustBeIPv4) {
+  const std::string head = R"(survey:
+  tunnel: {azimuth_deg: 270, grade_deg: 0, cross_fall_deg: 0}
+  targets: [{id: 1, latitude_deg: 34, longitude_deg: 108, altitude_m: 400}]
+lidar:
+  units:
+)";
+  const auto missing = load_config_text(head + "    - {name: a, port: 2368}\n", "src");
+  ASSERT_EQ(missing.errors.size(), 1u) << format_errors(missing.errors, "src");
+  EXPECT_EQ(format_error(missing.errors[0], "src"),
+            "src:6: lidar.units[0].source_address: found the key missing, expected a string");
+  const auto name = load_config_text(head + "    - {name: a, port: 2368, source_address: lidar-left}\n", "src");
+  ASSERT_EQ(name.errors.size(), 1u) << format_errors(name.errors, "src");
+  EXPECT_NE(format_error(name.errors[0], "src").find("lidar.units[0].source_address: found 'lidar-left', expected "
+                                                       "the unit's IPv4 address"),
+            std::string::npos)
+      << format_error(name.errors[0], "src");
+  const auto ok = load_config_text(
+      head + "    - {name: a, port: 2368, source_address: 192.168.1.201, source_port: 2368}\n", "src");
+  ASSERT_TRUE(ok.ok()) << format_errors(ok.errors, "src");
+  EXPECT_EQ(ok.config.lidar.units[0].source_address, "192.168.1.201");
+  EXPECT_EQ(ok.config.lidar.units[0].source_port, 2368);
 }
 
 TEST(Config, WrongSectionShapesAreErrors) {
@@ -135,7 +159,7 @@ const char* kMinimal = R"(survey:
   targets: [{id: 1, latitude_deg: 34, longitude_deg: 108, altitude_m: 400}]
 lidar:
   units:
-    - {name: a, port: 2368}
+    - {name: a, port: 2368, source_address: 127.0.0.1}
 )";
 }  // namespace
 
@@ -175,7 +199,7 @@ TEST(Config, DuplicateKeysAreErrors) {
   EXPECT_EQ(format_error(r.errors[1], "dup"),
             "dup:10: fusion: found key 'fusion' a second time (first on line 7), expected each key once in a map");
   // In a list entry too.
-  const auto l = load_config_text(std::string(kMinimal) + "    - {name: b, port: 3368, port: 4368}\n", "list");
+  const auto l = load_config_text(std::string(kMinimal) + "    - {name: b, port: 3368, source_address: 127.0.0.1, port: 4368}\n", "list");
   ASSERT_EQ(l.errors.size(), 1u) << format_errors(l.errors, "list");
   EXPECT_EQ(l.errors[0].path, "lidar.units[1].port");
   EXPECT_EQ(l.errors[0].line, 7);
@@ -204,7 +228,7 @@ TEST(Config, ErrorsComeInTheOrderOfTheFile) {
 }
 
 TEST(Config, CrossFieldErrorsNameTheirLine) {
-  const auto r = load_config_text(std::string(kMinimal) + "    - {name: a, port: 3368}\n", "names");
+  const auto r = load_config_text(std::string(kMinimal) + "    - {name: a, port: 3368, source_address: 127.0.0.1}\n", "names");
   ASSERT_EQ(r.errors.size(), 1u) << format_errors(r.errors, "names");
   EXPECT_EQ(format_error(r.errors[0], "names"),
             "names:7: lidar.units[1].name: found name 'a' used twice, expected a name of its own per unit");
