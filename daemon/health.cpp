@@ -61,6 +61,11 @@ std::string format_health_line(const Health& h) {
     if (u.revolutions_dropped)
       appendf(line, " %llu rev dropped", static_cast<unsigned long long>(u.revolutions_dropped));
     if (u.quiet) line += " QUIET";
+    if (u.foreign_packets)
+      appendf(line, " %llu foreign (last %s)", static_cast<unsigned long long>(u.foreign_packets),
+              u.last_foreign_sender.c_str());
+    if (u.sender_conflict) line += " SENDER CONFLICT";
+    if (u.profile_mismatch) line += " PROFILE MISMATCH";
   }
   appendf(line, " | INS %.1f Hz %llu err", h.ins_rate_hz, static_cast<unsigned long long>(h.ins_errors));
   if (h.ins_lost) line += " LOST";
@@ -99,7 +104,12 @@ std::string format_health_json(const Health& h) {
          ",\"packets\":" + std::to_string(u.packets) + ",\"errors\":" + std::to_string(u.errors) +
          ",\"revolutions\":" + std::to_string(u.revolutions) +
          ",\"revolutions_dropped\":" + std::to_string(u.revolutions_dropped) +
-         ",\"quiet\":" + (u.quiet ? "true" : "false") + "}";
+         ",\"quiet\":" + (u.quiet ? "true" : "false") +
+         ",\"foreign_packets\":" + std::to_string(u.foreign_packets) +
+         ",\"last_foreign_sender\":" + (u.last_foreign_sender.empty() ? "null" : json_string(u.last_foreign_sender)) +
+         ",\"sender_conflicts\":" + std::to_string(u.sender_conflicts) +
+         ",\"sender_conflict\":" + (u.sender_conflict ? "true" : "false") +
+         ",\"profile_mismatch\":" + (u.profile_mismatch ? "true" : "false") + "}";
   }
   j += "],\"ins\":{\"rate_hz\":" + json_number(h.ins_rate_hz) + ",\"samples\":" + std::to_string(h.ins_samples) +
        ",\"errors\":" + std::to_string(h.ins_errors) + ",\"dropped\":" + std::to_string(h.ins_dropped) +

@@ -18,6 +18,11 @@ struct UnitHealth {
   uint64_t revolutions = 0;
   uint64_t revolutions_dropped = 0;  ///< skipped by perception to take a newer one, or refused when full
   bool quiet = false;           ///< no packet within the unit's silence timeout
+  uint64_t foreign_packets = 0; ///< datagrams from a sender other than the unit's source, dropped
+  std::string last_foreign_sender;  ///< "address:port" of the newest of them ("" when none)
+  uint64_t sender_conflicts = 0;    ///< times two device clocks were seen on the unit's port
+  bool sender_conflict = false;     ///< one is going on now (fused validity withdrawn)
+  bool profile_mismatch = false;    ///< the recent packets do not fit the unit's timing profile
 };
 
 struct Health {

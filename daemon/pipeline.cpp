@@ -339,6 +339,13 @@ void Pipeline::Impl::fusion_thread() {
   int64_t last_fresh_ns = 0, last_publish_ns = 0;
   auto store = [&](const fusion::FusedPose& p, int64_t now_ns) {
     last_pose = p;
+    // Two senders on a unit's port: its fixes cannot be trusted, whatever the filter thinks of them.
+    const double now_s = static_cast<double>(now_ns) * 1e-9;
+    for (const auto& d : decoders)
+      if (d->sender_conflict(now_s)) {
+        last_pose.status = (last_pose.status & ~fusion::kStatusFusedValid) | fusion::kStatusDegraded;
+        break;
+      }
     last_pose.sequence = ++published;
     have_pose = true;
     latest.store(last_pose);
@@ -570,8 +577,14 @@ Health Pipeline::health() const {
     UnitHealth u;
     u.name = m.decoders[i]->name();
     u.packets = c[lidar::Counter::kPackets];
+    const lidar::ReceiveCounters rc = m.receivers[i]->counters();
     u.errors = c.bad_packets() + c[lidar::Counter::kAzimuthJumps] + c[lidar::Counter::kOutOfOrder] +
-               c[lidar::Counter::kRepeated] + m.receivers[i]->counters().kernel_drops;
+               c[lidar::Counter::kRepeated] + c[lidar::Counter::kTimeResets] + rc.kernel_drops + rc.truncated;
+    u.foreign_packets = rc.foreign;
+    if (rc.foreign) u.last_foreign_sender = lidar::format_ipv4(rc.last_foreign_address, rc.last_foreign_port);
+    u.sender_conflicts = c[lidar::Counter::kSenderConflicts];
+    u.sender_conflict = m.decoders[i]->sender_conflict(lidar::monotonic_now_s());
+    u.profile_mismatch = m.decoders[i]->profile_check().mismatch();
     u.revolutions = c[lidar::Counter::kRevolutions];
     u.revolutions_dropped = m.revolutions[i]->dropped_oldest() + m.revolutions[i]->refused();
     u.quiet = m.decoders[i]->quiet();

@@ -17,7 +17,8 @@ namespace {
 
 Health sample_health() {
   Health h;
-  h.units = {{"left", 754.2, 7542, 3, 100, 0, false}, {"centre", 0, 0, 0, 0, 0, true}};
+  h.units = {{"left", 754.2, 7542, 3, 100, 0, false, 0, "", 0, false, false},
+             {"centre", 0, 0, 0, 0, 0, true, 0, "", 0, false, false}};
   h.ins_rate_hz = 100.04;
   h.ins_errors = 2;
   h.fix_rate_hz = 9.9;
@@ -63,6 +64,27 @@ TEST(Health, JsonCarriesTheCounters) {
   EXPECT_NE(j.find("\"packets\":7542"), std::string::npos) << j;
   EXPECT_NE(j.find("\"filter_mode\":\"fused\""), std::string::npos) << j;
   EXPECT_NE(j.find("\"last_fix_age_s\":0.042"), std::string::npos) << j;
+  EXPECT_NE(j.find("\"foreign_packets\":0,\"last_foreign_sender\":null"), std::string::npos) << j;
+}
+
+TEST(Health, ForeignSendersAndSenderConflictsAreShown) {
+  auto h = sample_health();
+  h.units[1].foreign_packets = 57;
+  h.units[1].last_foreign_sender = "127.0.0.2:40000";
+  h.units[1].sender_conflicts = 2;
+  h.units[1].sender_conflict = true;
+  h.units[0].profile_mismatch = true;
+  const std::string j = format_health_json(h);
+  EXPECT_NE(j.find("\"foreign_packets\":57,\"last_foreign_sender\":\"127.0.0.2:40000\",\"sender_conflicts\":2,"
+                   "\"sender_conflict\":true,\"profile_mismatch\":false"),
+            std::string::npos)
+      << j;
+  EXPECT_NE(j.find("\"profile_mismatch\":true"), std::string::npos) << j;
+  const std::string line = format_health_line(h);
+  EXPECT_NE(line.find("centre 0 pkt/s 0 err QUIET 57 foreign (last 127.0.0.2:40000) SENDER CONFLICT"),
+            std::string::npos)
+      << line;
+  EXPECT_NE(line.find("left 754 pkt/s 3 err PROFILE MISMATCH"), std::string::npos) << line;
 }
 
 TEST(StatusSocket, AnswersTextAndJsonAndReplacesAStaleSocket) {
