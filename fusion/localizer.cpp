@@ -30,6 +30,15 @@ constexpr double kHeldAttitudeGrowthDegPerS = 0.5;
 constexpr double kCorrelationWindowS = 3.0;
 /// This many gate refusals in a row withdraw fused validity until a fix is accepted again.
 constexpr int kMaxRefusalStreak = 2;
+/// Motion check (full mode): a fix this close in time to the last accepted one must have moved as
+/// the INS did. Over so short an interval the INS's relative motion is good to its rounding and a
+/// little velocity error; beyond it the INS drift makes the check meaningless and the gate alone decides.
+constexpr double kMotionCheckMaxS = 1.0;
+constexpr double kMotionInsSigmaM = 0.03;
+constexpr double kMotionInsSigmaMps = 0.05;
+/// A fix is refused when its motion differs from the INS's by more than this many combined
+/// standard deviations (Mahalanobis distance, 3 dof: chi-square 25, p about 2e-5 for a good fix).
+constexpr double kMotionCheckSigmas = 5.0;
 /// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
 constexpr double kGravityCalibrationS = 1.0;
 
@@ -420,6 +429,22 @@ void Localizer::apply_deferred(double t_nav_s) {
   }
 }
 
+bool Localizer::motion_contradicts_ins(double t_s, int target_id, const Eigen::Vector3d& p_lidar_B_m,
+                                       const Eigen::Vector3d& p_ins_B_m, const Eigen::Matrix3d& R_m2,
+                                       double& d2) const {
+  const AcceptedFix& a = last_accepted_;
+  const double dt_s = std::fabs(t_s - a.t_s);
+  // Another target's survey error, or an INS jump in between, is motion the check cannot tell apart.
+  if (!a.valid || a.target_id != target_id || dt_s > kMotionCheckMaxS ||
+      ins_jump_t_s_ >= std::min(t_s, a.t_s) - kMotionCheckMaxS)
+    return false;
+  const Eigen::Vector3d d_m = (p_lidar_B_m - a.p_lidar_B_m) - (p_ins_B_m - a.p_ins_B_m);
+  const double ins_sigma_m = kMotionInsSigmaM + kMotionInsSigmaMps * dt_s;
+  const Eigen::Matrix3d S_m2 = R_m2 + a.R_m2 + ins_sigma_m * ins_sigma_m * Eigen::Matrix3d::Identity();
+  d2 = d_m.dot(S_m2.ldlt().solve(d_m));
+  return d2 > kMotionCheckSigmas * kMotionCheckSigmas;
+}
+
 void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   // A fix of a time the navigation solution has not reached waits for the next samples.
   if (params_.mode != FilterMode::kPaper) {
@@ -517,6 +542,21 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   // survey put the target is never the first fix. After it a fix far outside the fused
   // uncertainty is a look-alike, not a reason to jump. While fixes are refused the covariance
   // grows, so a true fix is let in again once the estimate's own uncertainty covers it.
+  // The gate's first part: a fix that moved otherwise than the INS since the last accepted fix is
+  // not of the machine's motion (a second sender, a look-alike that a widened innovation gate would
+  // let in). Refused before the filter sees it: a gate refusal (its nis is the motion check's
+  // chi-square), counted apart too; it neither moves the noise level nor joins a re-anchor.
+  double motion_d2 = 0;
+  if (params_.mode == FilterMode::kFull &&
+      motion_contradicts_ins(fix.t_s, rec.target_id, p_lidar_B, ins->p_T_B_m, R_T, motion_d2)) {
+    rec.outcome = FixOutcome::kRejectedGate;
+    rec.nis = motion_d2;
+    ++counters_.fixes_rejected_motion;
+    ++counters_.fixes_rejected;
+    ++refusal_streak_;
+    fixes_.push_back(rec);
+    return;
+  }
   const double gate = params_.gate_chi2;
   bool accepted = false;
   switch (params_.mode) {
@@ -569,6 +609,7 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
     ++counters_.fixes_accepted;
     any_fix_ = true;
     last_fix_applied_s_ = std::max(last_fix_applied_s_, fix.t_s);
+    last_accepted_ = {true, fix.t_s, rec.target_id, p_lidar_B, ins->p_T_B_m, R_T};
   } else if (rec.outcome == FixOutcome::kRejectedGate) {
     ++counters_.fixes_rejected;
   }

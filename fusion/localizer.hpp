@@ -76,6 +76,7 @@ struct LocalizerCounters {
   uint64_t revolutions = 0, revolutions_bad_unit = 0, frames = 0, frames_without_prior = 0;
   uint64_t fixes_found = 0, fixes_accepted = 0, fixes_rejected = 0, fixes_too_old = 0, fixes_without_ins = 0;
   uint64_t fixes_inconsistent = 0;  ///< valid extractions the target tracker refused
+  uint64_t fixes_rejected_motion = 0;  ///< full mode: motion since the last accepted fix contradicts the INS's
   uint64_t zero_velocity_updates = 0, handovers = 0, poses = 0;
   uint64_t lidar_only_fixes = 0;  ///< fixes published alone while the INS was silent
   uint64_t reanchors = 0;         ///< lockouts ended by re-anchoring to agreeing refused fixes
@@ -171,6 +172,20 @@ class Localizer {
   /// the LiDAR sees, so the pose is not published as valid (an INS jump, a drift, a look-alike).
   int refusal_streak_ = 0;
   Eigen::Matrix3d correlated_T_m2_ = Eigen::Matrix3d::Zero();  ///< the last fix's shared error
+  /// Full mode: the last accepted fix, for the motion check of the next ones: its LiDAR body
+  /// position, the raw INS body position at its time, and its covariance (all in T).
+  struct AcceptedFix {
+    bool valid = false;
+    double t_s = 0;
+    int target_id = 0;
+    Eigen::Vector3d p_lidar_B_m = Eigen::Vector3d::Zero();
+    Eigen::Vector3d p_ins_B_m = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d R_m2 = Eigen::Matrix3d::Zero();
+  };
+  AcceptedFix last_accepted_;
+  /// True when the fix moved, since the last accepted fix, otherwise than the INS did (method.md).
+  bool motion_contradicts_ins(double t_s, int target_id, const Eigen::Vector3d& p_lidar_B_m,
+                              const Eigen::Vector3d& p_ins_B_m, const Eigen::Matrix3d& R_m2, double& d2) const;
   /// The INS position jumped: not valid until a fix has been taken since.
   bool ins_jump_pending_ = false;
   double ins_jump_t_s_ = -1e300;

@@ -135,6 +135,7 @@ TEST(Localizer, FusedPoseFollowsTheTruthAtTheInsRate) {
   // The gate is at 99 %: about one fix in a hundred of a consistent stream is refused.
   EXPECT_LE(loc.counters().fixes_rejected, loc.counters().fixes_accepted / 50);
   EXPECT_GT(loc.counters().fixes_accepted, 280u);
+  EXPECT_EQ(loc.counters().fixes_rejected_motion, 0u);  // good fixes move as the INS does
 }
 
 TEST(Localizer, FixDelayedBy100msGivesTheSameEstimateAsOnTime) {
@@ -173,6 +174,42 @@ TEST(Localizer, OutlierFixIsRejectedAndCounted) {
   InsSample next = ins_sample(loc, c, truth, 10.01, Eigen::Vector3d(0.07, -0.02, 0.0));
   loc.on_ins(next);
   EXPECT_LT((xyz(*loc.latest_pose()) - xyz(before)).norm(), 0.01);
+}
+
+TEST(Localizer, AFixMovingOtherwiseThanTheInsIsRefused) {
+  config::Config c = base_config();
+  // The innovation gate wide open: the motion check alone must refuse the fix.
+  c.fusion.gate_chi2 = 1e6;
+  const Truth truth;
+  Localizer loc(c);
+  run(loc, c, truth, 10.0, 0.05, 7);
+  EXPECT_EQ(loc.counters().fixes_rejected_motion, 0u);
+  const uint64_t rejected_before = loc.counters().fixes_rejected;
+  const FusedPose before = *loc.latest_pose();
+  // 0.1 s after the last fix the sphere is seen 30 cm from where the INS's motion puts it: what a
+  // second sender with its clock 0.2 s ahead gives at creeping speed plus a small shift.
+  perception::TargetFix moved = target_fix(truth, 9.99, Eigen::Vector3d::Zero(), Eigen::Vector3d(0.25, 0.15, 0.05), 0.01);
+  loc.on_fix(moved, 10.0);
+  std::vector<FixRecord> fixes;
+  loc.take_fixes(fixes);
+  ASSERT_FALSE(fixes.empty());
+  EXPECT_EQ(fixes.back().outcome, FixOutcome::kRejectedGate);
+  EXPECT_GT(fixes.back().nis, 25.0);
+  EXPECT_EQ(loc.counters().fixes_rejected_motion, 1u);
+  EXPECT_EQ(loc.counters().fixes_rejected, rejected_before + 1);
+  loc.on_ins(ins_sample(loc, c, truth, 10.01, Eigen::Vector3d(0.07, -0.02, 0.0)));
+  EXPECT_LT((xyz(*loc.latest_pose()) - xyz(before)).norm(), 0.01);  // the estimate did not follow it
+
+  // The same offset 2 s after the last accepted fix: beyond the check's interval, the (open) gate decides.
+  Localizer late(c);
+  run(late, c, truth, 10.0, 0.05, 7, 8.0);
+  perception::TargetFix late_fix = target_fix(truth, 9.99, Eigen::Vector3d::Zero(), Eigen::Vector3d(0.25, 0.15, 0.05), 0.01);
+  late.on_fix(late_fix, 10.0);
+  std::vector<FixRecord> late_fixes;
+  late.take_fixes(late_fixes);
+  ASSERT_FALSE(late_fixes.empty());
+  EXPECT_EQ(late_fixes.back().outcome, FixOutcome::kAccepted);
+  EXPECT_EQ(late.counters().fixes_rejected_motion, 0u);
 }
 
 TEST(Localizer, DeadReckoningWhenFixesStop) {
