@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <ctime>
 
@@ -25,8 +26,11 @@ double monotonic_now_s() {
 }
 
 std::string format_ipv4(uint32_t address, uint16_t port) {
-  return std::to_string(address >> 24) + "." + std::to_string((address >> 16) & 0xFF) + "." +
-         std::to_string((address >> 8) & 0xFF) + "." + std::to_string(address & 0xFF) + (port ? ":" + std::to_string(port) : std::string());
+  char buf[32];
+  const int n = std::snprintf(buf, sizeof buf, "%u.%u.%u.%u", address >> 24, (address >> 16) & 0xFFu,
+                              (address >> 8) & 0xFFu, address & 0xFFu);
+  if (port) std::snprintf(buf + n, sizeof buf - static_cast<size_t>(n), ":%u", static_cast<unsigned>(port));
+  return buf;
 }
 
 UdpReceiver::UdpReceiver() : log_(logging::get("lidar")), buffers_(kBatch) {}
