@@ -7,3 +7,4 @@ lidar:
   units:
     - name: centre
       port: 2368
+      source_address: 127.0.0.1

@@ -8,3 +8,4 @@ lidar:
   units:
     - name: centre
       port: 2368
+      source_address: 127.0.0.1

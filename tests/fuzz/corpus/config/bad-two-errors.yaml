@@ -6,4 +6,5 @@ lidar:
   units:
     - name: centre
       port: 2368
+      source_address: 127.0.0.1
       profil: vlp16

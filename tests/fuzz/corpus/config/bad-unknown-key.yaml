@@ -6,5 +6,6 @@ lidar:
   units:
     - name: centre
       port: 2368
+      source_address: 127.0.0.1
 fusion:
   gate_chi: 7.81

@@ -6,3 +6,4 @@ lidar:
   units:
     - name: centre
       port: twenty
+      source_address: 127.0.0.1

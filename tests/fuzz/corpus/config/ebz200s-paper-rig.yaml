@@ -30,6 +30,9 @@ lidar:
       profile: gu16               # firing timing: gu16 (GUL50 family) or vlp16
       bind_address: 0.0.0.0       # local address of the UDP socket
       port: 2368                  # UDP destination port of this unit
+      source_address: 127.0.0.1   # the unit's own IPv4 address, e.g. 192.168.1.201 on the machine;
+                                  # 127.0.0.1 for the simulator. Other senders are dropped and counted
+      source_port: 0              # the unit's sending UDP port when it is fixed; 0: any
       cut_angle_deg: 0            # a revolution ends when the azimuth passes this angle
       return_mode: strongest      # strongest, last or dual (returns kept in dual mode)
       position_m: [-0.80, -3.00, 1.00]   # optical centre in the body frame
@@ -42,6 +45,7 @@ lidar:
       profile: gu16
       bind_address: 0.0.0.0
       port: 3368
+      source_address: 127.0.0.1
       cut_angle_deg: 0
       return_mode: strongest
       position_m: [0.00, -3.10, 1.05]
@@ -54,6 +58,7 @@ lidar:
       profile: gu16
       bind_address: 0.0.0.0
       port: 4368
+      source_address: 127.0.0.1
       cut_angle_deg: 0
       return_mode: strongest
       position_m: [0.80, -3.00, 1.00]
@@ -119,8 +124,8 @@ fusion:
   accel_error_sigma_mps2: 0.0002  # driving noise of the acceleration error
   accel_bias_sigma_mps2: 0.0005   # initial std of the constant acceleration bias
   velocity_error_sigma_mps_per_sqrt_s: 0.001  # full mode: random walk of the INS velocity error
-  initial_position_sigma_m: 0.5   # initial position std
-  initial_velocity_sigma_mps: 0.05  # initial velocity std
+  initial_position_sigma_m: 0.3   # initial position std: the INS at start-up; also the first fix's gate
+  initial_velocity_sigma_mps: 0.01  # initial velocity std
   fix_sigma_m: 0.02               # fix std when perception gives no covariance (paper mode)
   fix_attitude_sigma_deg: 0.03    # INS attitude error; a fix moves by range x angle (added to R)
   fix_sigma_floor_m: 0.002        # added to every fix's std in R (extrinsics, timing)

@@ -16,6 +16,7 @@ lidar:                                        # LiDAR units (GUL50 family, Velod
       profile: gu16                           # firing-timing profile (formats.md) [gu16|vlp16]
       bind_address: "0.0.0.0"                 # local address the UDP socket binds
       port: 2368                              # UDP destination port of this unit
+      source_address: "127.0.0.1"             # IPv4 address the unit sends from
       cut_angle_deg: 0                        # azimuth at which a revolution ends [deg]
       return_mode: strongest                  # returns kept when the unit sends dual returns [strongest|last|dual]
       position_m: [-0.8, -3, 1]               # optical centre in the body frame [m]
@@ -31,6 +32,7 @@ lidar:                                        # LiDAR units (GUL50 family, Velod
       profile: gu16                           # firing-timing profile (formats.md) [gu16|vlp16]
       bind_address: "0.0.0.0"                 # local address the UDP socket binds
       port: 3368                              # UDP destination port of this unit
+      source_address: "127.0.0.1"             # IPv4 address the unit sends from
       cut_angle_deg: 0                        # azimuth at which a revolution ends [deg]
       return_mode: strongest                  # returns kept when the unit sends dual returns [strongest|last|dual]
       position_m: [0, -3.1, 1.05]             # optical centre in the body frame [m]
@@ -46,6 +48,7 @@ lidar:                                        # LiDAR units (GUL50 family, Velod
       profile: gu16                           # firing-timing profile (formats.md) [gu16|vlp16]
       bind_address: "0.0.0.0"                 # local address the UDP socket binds
       port: 4368                              # UDP destination port of this unit
+      source_address: "127.0.0.1"             # IPv4 address the unit sends from
       cut_angle_deg: 0                        # azimuth at which a revolution ends [deg]
       return_mode: strongest                  # returns kept when the unit sends dual returns [strongest|last|dual]
       position_m: [0.8, -3, 1]                # optical centre in the body frame [m]
