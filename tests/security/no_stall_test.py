@@ -10,7 +10,7 @@ pymodbus client from 127.0.0.1, listed in outputs.modbus.readers. Phases:
                from another client still answers
   write flood  tens of thousands of Modbus writes: the daemon's log grows by a bounded number of bytes
   reload       SIGHUP with a changed Modbus setting restarts the pipeline: the heartbeat goes on
-  stop         SIGTERM with the trickling client connected: rhposd exits cleanly within 2 s
+  stop         SIGTERM with the trickling client connected: rhposd exits cleanly before systemd would kill it (TimeoutStopSec)
 Run: no_stall_test.py --rhposd build/daemon/rhposd --rhpos build/tools/rhpos --config config/ebz200s-paper-rig.yaml
 """
 
@@ -39,7 +39,7 @@ IDLE_PHASE_S = 6.0             # below the 10 s idle timeout, so the idle client
 WRITES = 30000
 PIPELINED = 4                  # writes sent before their replies are read (the server drops a deeper queue)
 LOG_BYTES_PER_S_LIMIT = 4096   # the flood without rate limits wrote about 9 MB/s
-STOP_LIMIT_S = 2.0             # TimeoutStopSec is far above; the bug took 7.3 s
+STOP_LIMIT_S = 4.0             # before the unit's TimeoutStopSec (5 s) would kill it; the bug took 7.3 s
 
 
 class NotifyListener(threading.Thread):

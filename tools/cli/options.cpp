@@ -25,7 +25,7 @@ std::string wrap(const std::string& text, size_t indent, size_t width) {
   std::string out, line;
   size_t start = 0;
   auto flush = [&] {
-    if (!out.empty()) out += "\n" + std::string(indent, ' ');
+    if (!out.empty()) out.append("\n").append(indent, ' ');
     out += line;
     line.clear();
   };
@@ -136,7 +136,7 @@ std::string default_of(const Option& o) {
 
 std::string usage_line(const Spec& spec) {
   std::string out = spec.program;
-  if (!spec.positionals.empty()) out += " " + positional_list(spec);
+  if (!spec.positionals.empty()) out.append(" ").append(positional_list(spec));
   for (const auto& o : spec.options) {
     std::string form = "--" + o.name + (o.arg.empty() ? "" : " " + o.arg);
     if (!o.required) form = "[" + form + "]";

@@ -84,7 +84,10 @@ const ReplayFile& replay_file(const std::string& name) {
 
 std::string csv_header(const ReplayFile& f) {
   std::string out;
-  for (const auto& c : f.columns) out += (out.empty() ? "" : ",") + std::string(c.name);
+  for (const auto& c : f.columns) {
+    if (!out.empty()) out += ',';
+    out += c.name;
+  }
   return out;
 }
 
