@@ -109,7 +109,7 @@ struct Modbus {
   int max_clients = 32;
   double idle_timeout_s = 10.0;    ///< a silent client is dropped after this
   double indication_timeout_s = 0.5;  ///< a half frame is abandoned after this
-  bool writes_enabled = true;      ///< the controller may select the target and request re-initialisation
+  bool writes_enabled = false;     ///< the controller may select the target and request re-initialisation
   ModbusRtu rtu;
 };
 
@@ -159,6 +159,8 @@ struct Config {
   Logging logging;
   Realtime realtime;
   Status status;
+  /// Only a file saying so may move the daemon's endpoints on a reload (schema.hpp endpoint_changes).
+  bool allow_reload_of_endpoints = false;
 };
 
 }  // namespace rhpos::config

@@ -1,13 +1,16 @@
 #include "config/loader.hpp"
 
+#include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <limits>
 #include <map>
+#include <new>
 #include <set>
 #include <sstream>
 
@@ -74,6 +77,7 @@ class Reader final : public Visitor {
   void integer(const char* key, long& value, const IntegerSpec& spec) override {
     std::ostringstream want;
     want << "an integer in " << spec.min << ".." << spec.max;
+    if (spec.why && *spec.why) want << " (" << spec.why << ")";
     YAML::Node n;
     if (!lookup(key, spec.required, want.str(), n)) return;
     long v = 0;
@@ -232,13 +236,25 @@ class Reader final : public Visitor {
     if (!node_.IsMap()) return false;
     const YAML::Node n = node_[key];
     if (n.IsDefined()) known_.insert(key);
-    if (!n.IsDefined() || n.IsNull()) {
+    if (!n.IsDefined()) {
       if (required)
         errors_.push_back({child_path(key), line_of(node_), "the key missing", expected});
       return false;
     }
+    if (n.IsNull()) {
+      // `writes_enabled:` left empty must not quietly become the default: the writer meant something.
+      errors_.push_back({child_path(key), key_line(key), "the key without a value", expected});
+      return false;
+    }
     out = n;
     return true;
+  }
+
+  /// The line of `key` itself: an empty value has no position of its own worth showing.
+  int key_line(const char* key) const {
+    for (const auto& kv : node_)
+      if (kv.first.IsScalar() && kv.first.Scalar() == key) return line_of(kv.first);
+    return line_of(node_);
   }
 
   void error(const char* key, const YAML::Node& n, const std::string& found, const std::string& expected) {
@@ -399,10 +415,168 @@ int line_of_path(const YAML::Node& root, const std::string& path) {
   return line_of(n);
 }
 
-}  // namespace
 
-LoadResult load_config_text(const std::string& text, const std::string& source) {
+/// A limit of InputLimits passed while the file is being read, thrown out of the YAML event parser
+/// so that no tree of the oversized input is ever built.
+struct InputRefused {
+  ConfigError error;
+};
+
+/// Walks the YAML events before yaml-cpp builds its node tree (which holds every node of a file at
+/// a few hundred bytes each): lists, maps, nesting and the number of values are bounded while
+/// parsing, and aliases are refused, since one alias can stand for an exponential number of nodes.
+class InputScanner final : public YAML::EventHandler {
+ public:
+  void OnDocumentStart(const YAML::Mark& mark) override {
+    if (++documents_ > 1)
+      refuse("", mark, "a second YAML document (after '---')", "one document: a configuration is one file of sections");
+  }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark& mark, YAML::anchor_t) override { leaf(mark, ""); }
+  void OnAlias(const YAML::Mark& mark, YAML::anchor_t) override {
+    entry(mark, nullptr);
+    refuse(path_of(stack_.size()), mark, "an alias (*name)",
+           "plain values (anchors and aliases are not accepted in a configuration)");
+  }
+  void OnScalar(const YAML::Mark& mark, const std::string&, YAML::anchor_t, const std::string& value) override {
+    leaf(mark, value);
+  }
+  void OnSequenceStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {
+    open(mark, false);
+  }
+  void OnSequenceEnd() override { stack_.pop_back(); }
+  void OnMapStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {
+    open(mark, true);
+  }
+  void OnMapEnd() override { stack_.pop_back(); }
+
+ private:
+  struct Frame {
+    bool map;
+    int line;
+    size_t entries = 0;
+    bool at_key = true;
+    std::string key;  ///< the key (or [index]) of the entry being read, naming the frame above
+  };
+
+  [[noreturn]] static void refuse(const std::string& path, const YAML::Mark& mark, const std::string& found,
+                                  const std::string& expected) {
+    throw InputRefused{{path, mark.line >= 0 ? mark.line + 1 : 0, found, expected}};
+  }
+
+  /// The YAML path of the first `depth` frames' current entries: "lidar.units[1]".
+  std::string path_of(size_t depth) const {
+    std::string p;
+    for (size_t i = 0; i < depth && i < stack_.size(); ++i) {
+      const std::string& k = stack_[i].key;
+      if (!p.empty() && !k.empty() && k[0] != '[') p += '.';
+      p += k;
+    }
+    return p;
+  }
+
+  void count(const YAML::Mark& mark) {
+    if (++nodes_ > InputLimits::kMaxNodes)
+      refuse(path_of(stack_.size()), mark, "more than " + std::to_string(InputLimits::kMaxNodes) + " values",
+             "at most " + std::to_string(InputLimits::kMaxNodes) + " values in a file (a configuration has a few hundred)");
+  }
+
+  /// A new node is an entry of the container on top: a key or value of a map, an element of a list.
+  void entry(const YAML::Mark& mark, const std::string* scalar) {
+    count(mark);
+    if (stack_.empty()) return;
+    Frame& f = stack_.back();
+    if (f.map) {
+      if (f.at_key) {
+        if (++f.entries > InputLimits::kMaxMapKeys)
+          refuse(path_of(stack_.size() - 1), mark,
+                 "a map of more than " + std::to_string(InputLimits::kMaxMapKeys) + " keys (from line " +
+                     std::to_string(f.line) + ")",
+                 "at most " + std::to_string(InputLimits::kMaxMapKeys) + " keys in a map");
+        f.key = scalar ? *scalar : "?";
+      }
+      f.at_key = !f.at_key;
+    } else {
+      if (++f.entries > InputLimits::kMaxListEntries)
+        refuse(path_of(stack_.size() - 1), mark,
+               "a list of more than " + std::to_string(InputLimits::kMaxListEntries) + " entries (from line " +
+                   std::to_string(f.line) + ")",
+               "at most " + std::to_string(InputLimits::kMaxListEntries) +
+                   " entries in a list (the longest list of the schema takes 64)");
+      f.key = "[" + std::to_string(f.entries - 1) + "]";
+    }
+  }
+
+  void leaf(const YAML::Mark& mark, const std::string& value) { entry(mark, &value); }
+
+  void open(const YAML::Mark& mark, bool map) {
+    entry(mark, nullptr);
+    if (stack_.size() >= InputLimits::kMaxDepth)
+      refuse(path_of(stack_.size()), mark,
+             "maps and lists nested more than " + std::to_string(InputLimits::kMaxDepth) + " deep",
+             "at most " + std::to_string(InputLimits::kMaxDepth) + " levels (the schema's deepest key has 5)");
+    stack_.push_back({map, mark.line + 1, 0, true, {}});
+  }
+
+  std::vector<Frame> stack_;
+  size_t nodes_ = 0;
+  int documents_ = 0;
+};
+
+/// The top-level sections of the schema, in its order.
+class SectionLister final : public Visitor {
+ public:
+  std::vector<std::string> sections;
+  void number(const char*, double&, const NumberSpec&) override {}
+  void integer(const char*, long&, const IntegerSpec&) override {}
+  void boolean(const char*, bool&, const char*) override {}
+  void text(const char*, std::string&, const TextSpec&) override {}
+  void choice(const char*, int&, const std::vector<std::string>&, const char*) override {}
+  void numbers(const char*, std::vector<double>&, const ListSpec&) override {}
+  void map(const char* key, const std::function<void(Visitor&)>&, bool, const char*) override {
+    sections.emplace_back(key);
+  }
+  void list(const char*, size_t&, const std::function<void(size_t)>&, const std::function<void(size_t, Visitor&)>&,
+            const ListCount&, const char*) override {}
+};
+
+std::string size_text(uintmax_t bytes) {
+  std::ostringstream s;
+  s << bytes << " bytes";
+  if (bytes >= (1u << 20)) s << " (" << (bytes >> 20) << " MiB)";
+  return s.str();
+}
+
+ConfigError too_large(const std::string& found) {
+  return {"", 0, found,
+          "at most " + size_text(InputLimits::kMaxBytes) + " (a configuration is about 10 kB; is this the right file?)"};
+}
+
+ConfigError out_of_memory() {
+  return {"", 0, "memory running out while loading the configuration",
+          "a configuration of at most " + size_text(InputLimits::kMaxBytes) + " that fits the memory left"};
+}
+
+LoadResult load_checked_text(const std::string& text) {
   LoadResult result;
+  if (text.size() > InputLimits::kMaxBytes) {
+    result.errors.push_back(too_large("a configuration of " + size_text(text.size())));
+    return result;
+  }
+  try {
+    std::istringstream in(text);
+    YAML::Parser parser(in);
+    InputScanner scanner;
+    while (parser.HandleNextDocument(scanner)) {
+    }
+  } catch (const InputRefused& refused) {
+    result.errors.push_back(refused.error);
+    return result;
+  } catch (const YAML::ParserException& e) {
+    result.errors.push_back({"", e.mark.line + 1, "a YAML syntax error: " + e.msg,
+                             "well-formed YAML (check indentation, colons and brackets)"});
+    return result;
+  }
   YAML::Node root;
   try {
     root = YAML::Load(text);
@@ -411,7 +585,6 @@ LoadResult load_config_text(const std::string& text, const std::string& source) 
                              "well-formed YAML (check indentation, colons and brackets)"});
     return result;
   }
-  (void)source;
   if (!root.IsMap()) {
     result.errors.push_back({"", root.IsDefined() ? line_of(root) : 1, describe(root),
                              "a map of sections (survey, lidar, ins, ...)"});
@@ -421,6 +594,26 @@ LoadResult load_config_text(const std::string& text, const std::string& source) 
   Reader reader(root, "", result.errors);
   describe_config(reader, result.config);
   reader.finish();
+  // One error naming every section left out (a file cut short while it was written loses the last
+  // ones), instead of one per section.
+  SectionLister lister;
+  Config scratch;
+  describe_config(lister, scratch);
+  std::string missing, all;
+  for (const auto& section : lister.sections) {
+    all += (all.empty() ? "" : ", ") + section;
+    if (!root[section].IsDefined()) missing += (missing.empty() ? "" : ", ") + section;
+  }
+  if (!missing.empty()) {
+    std::erase_if(result.errors, [&](const ConfigError& e) {
+      return e.found == "the key missing" && std::find(lister.sections.begin(), lister.sections.end(), e.path) !=
+                                                 lister.sections.end();
+    });
+    const int last_line = static_cast<int>(std::count(text.begin(), text.end(), '\n')) +
+                          (text.empty() || text.back() == '\n' ? 0 : 1);
+    result.errors.push_back({"", std::max(1, last_line), "the section(s) " + missing + " missing",
+                             "every section: " + all + " (an empty one as 'name: {}')"});
+  }
   if (result.errors.empty()) {
     validate_config(result.config, result.errors);
     for (auto& e : result.errors)
@@ -435,16 +628,60 @@ LoadResult load_config_text(const std::string& text, const std::string& source) 
   return result;
 }
 
-LoadResult load_config_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
+}  // namespace
+
+LoadResult load_config_text(const std::string& text, const std::string& /*source*/) {
+  // The loading boundary: nothing a file holds may end the process.
+  try {
+    return load_checked_text(text);
+  } catch (const std::bad_alloc&) {
     LoadResult result;
-    result.errors.push_back({"", 0, "no readable file at '" + path + "'", "a YAML configuration file"});
+    result.errors.push_back(out_of_memory());
+    return result;
+  } catch (const YAML::Exception& e) {
+    LoadResult result;
+    result.errors.push_back({"", e.mark.line >= 0 ? e.mark.line + 1 : 0, "a YAML error: " + e.msg, "well-formed YAML"});
+    return result;
+  } catch (const std::exception& e) {
+    LoadResult result;
+    result.errors.push_back({"", 0, std::string("an error while reading it: ") + e.what(), "a readable configuration"});
     return result;
   }
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  return load_config_text(buffer.str(), path);
+}
+
+LoadResult load_config_file(const std::string& path) {
+  LoadResult result;
+  try {
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec)) {
+      result.errors.push_back({"", 0, "a directory at '" + path + "'", "a YAML configuration file"});
+      return result;
+    }
+    std::ifstream in(path, std::ios::binary);
+    if (!in) {
+      result.errors.push_back({"", 0, "no readable file at '" + path + "'", "a YAML configuration file"});
+      return result;
+    }
+    // Read one byte past the limit and no more: the size a file claims can change while it is
+    // read, and a device or pipe claims none.
+    std::string text(InputLimits::kMaxBytes + 1, '\0');
+    in.read(text.data(), static_cast<std::streamsize>(text.size()));
+    text.resize(static_cast<size_t>(in.gcount()));
+    if (text.size() > InputLimits::kMaxBytes) {
+      const auto bytes = std::filesystem::is_regular_file(path, ec) ? std::filesystem::file_size(path, ec) : 0;
+      result.errors.push_back(too_large(bytes > InputLimits::kMaxBytes && !ec
+                                            ? "a file of " + size_text(bytes)
+                                            : "more than " + size_text(InputLimits::kMaxBytes)));
+      return result;
+    }
+    return load_config_text(text, path);
+  } catch (const std::bad_alloc&) {
+    result.errors.push_back(out_of_memory());
+    return result;
+  } catch (const std::exception& e) {
+    result.errors.push_back({"", 0, "an error reading '" + path + "': " + e.what(), "a readable YAML configuration file"});
+    return result;
+  }
 }
 
 std::string format_error(const ConfigError& e, const std::string& source) {

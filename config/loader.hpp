@@ -23,9 +23,21 @@ struct LoadResult {
   bool ok() const { return errors.empty(); }
 };
 
-/// Parses and validates `text`; `source` names it in messages (a file name).
+/// What a configuration may hold, enforced while it is read and before any of it is kept: a
+/// configuration is about 10 kB, so anything near these is a mistake or an attack, not a machine.
+struct InputLimits {
+  static constexpr size_t kMaxBytes = 1 << 20;      ///< the file (1 MiB)
+  static constexpr size_t kMaxListEntries = 256;    ///< any one list; the schema's longest takes 64 targets
+  static constexpr size_t kMaxMapKeys = 256;        ///< any one map; the largest section has about 40 keys
+  static constexpr size_t kMaxDepth = 16;           ///< nesting of maps and lists; the schema's deepest is 5
+  static constexpr size_t kMaxNodes = 20000;        ///< values in the whole file; the example rig has about 400
+};
+
+/// Parses and validates `text`; `source` names it in messages (a file name). Never throws: a
+/// syntax error, a limit of InputLimits passed or memory running out is an error of the result.
 LoadResult load_config_text(const std::string& text, const std::string& source = "<config>");
-/// Reads the file at `path`; a missing or unreadable file is reported as an error, not thrown.
+/// Reads the file at `path`, at most InputLimits::kMaxBytes of it; a missing, unreadable or larger
+/// file is reported as an error, not thrown.
 LoadResult load_config_file(const std::string& path);
 
 /// "file:12: lidar.units[1].port: found 'abc', expected an integer in 1..65535"

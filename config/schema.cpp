@@ -1,5 +1,8 @@
 #include "config/schema.hpp"
 
+#include <arpa/inet.h>
+#include <net/if.h>
+
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -9,6 +12,9 @@
 
 namespace rhpos::config {
 namespace {
+
+constexpr const char* kUnitIdWhy =
+    "0 is the broadcast address, which no server answers, and 248-255 are reserved by the Modbus specification";
 
 void int_field(Visitor& v, const char* key, int& value, IntegerSpec spec) {
   long x = value;
@@ -162,7 +168,7 @@ void describe_outputs(Visitor& v, Outputs& o) {
     m.boolean("enabled", b.enabled, "serve the pose over Modbus");
     m.text("address", b.address, {"TCP listen address"});
     int_field(m, "port", b.port, {1, 65535, "TCP port (502 is the standard)"});
-    int_field(m, "unit_id", b.unit_id, {0, 247, "Modbus unit (slave) id"});
+    int_field(m, "unit_id", b.unit_id, {1, 247, "Modbus unit (slave) id", false, kUnitIdWhy});
     enum_field(m, "float_word_order", b.float_word_order, {"abcd", "cdab"}, "float32 word order");
     int_field(m, "max_clients", b.max_clients, {1, 1000, "simultaneous TCP clients"});
     m.number("idle_timeout_s", b.idle_timeout_s, {0.1, 3600, "s", "a silent client is dropped after this"});
@@ -203,7 +209,7 @@ void describe_config(Visitor& v, Config& c) {
   v.map("survey", [&](Visitor& s) { describe_survey(s, c.survey); }, true, "mine survey of tunnel and targets");
   v.map("target", [&](Visitor& t) {
     t.number("radius_m", c.target.radius_m, {0.02, 1, "m", "sphere target radius"});
-  }, false, "the sphere target");
+  }, true, "the sphere target");
   v.map("lidar", [&](Visitor& l) {
     size_t n = c.lidar.units.size();
     l.list("units", n, [&](size_t k) { c.lidar.units.resize(k); },
@@ -227,20 +233,20 @@ void describe_config(Visitor& v, Config& c) {
     i.map("modbus_tcp", [&](Visitor& m) {
       m.text("address", s.modbus_tcp.address, {"IP address of the INS"});
       int_field(m, "port", s.modbus_tcp.port, {1, 65535, "Modbus TCP port"});
-      int_field(m, "unit_id", s.modbus_tcp.unit_id, {0, 247, "Modbus unit id of the INS"});
+      int_field(m, "unit_id", s.modbus_tcp.unit_id, {1, 247, "Modbus unit id of the INS", false, kUnitIdWhy});
       m.number("response_timeout_s", s.modbus_tcp.response_timeout_s, {0.01, 10, "s", "a poll without reply fails after this"});
     }, false, "the INS over Modbus TCP, polled at expected_rate_hz (transport modbus_tcp)");
-  }, false, "the strapdown INS on its serial line");
+  }, true, "the strapdown INS on its serial line");
   v.map("body", [&](Visitor& b) {
     vec3_field(b, "reference_point_m", c.body.reference_point_m, -50, 50, "published point in the body frame");
-  }, false, "the machine body");
-  v.map("perception", [&](Visitor& p) { describe_perception(p, c.perception); }, false, "target extraction");
-  v.map("fusion", [&](Visitor& f) { describe_fusion(f, c.fusion); }, false, "error-state Kalman filter");
-  v.map("outputs", [&](Visitor& o) { describe_outputs(o, c.outputs); }, false, "what the daemon publishes");
+  }, true, "the machine body");
+  v.map("perception", [&](Visitor& p) { describe_perception(p, c.perception); }, true, "target extraction");
+  v.map("fusion", [&](Visitor& f) { describe_fusion(f, c.fusion); }, true, "error-state Kalman filter");
+  v.map("outputs", [&](Visitor& o) { describe_outputs(o, c.outputs); }, true, "what the daemon publishes");
   v.map("logging", [&](Visitor& l) {
     l.text("level", c.logging.level, {"trace, debug, info, warn, error, critical or off"});
     l.number("repeat_interval_s", c.logging.repeat_interval_s, {0, 3600, "s", "repeats of a message are summarised this often"});
-  }, false, "logging");
+  }, true, "logging");
   v.map("realtime", [&](Visitor& r) {
     r.boolean("mlockall", c.realtime.mlockall, "lock all memory (needs CAP_IPC_LOCK)");
     thread_rt(r, "lidar", c.realtime.lidar);
@@ -249,11 +255,13 @@ void describe_config(Visitor& v, Config& c) {
     thread_rt(r, "fusion", c.realtime.fusion);
     thread_rt(r, "modbus", c.realtime.modbus);
     thread_rt(r, "can", c.realtime.can);
-  }, false, "real-time scheduling (needs CAP_SYS_NICE; runs without, and logs it)");
+  }, true, "real-time scheduling (needs CAP_SYS_NICE; runs without, and logs it)");
   v.map("status", [&](Visitor& s) {
-    s.text("socket_path", c.status.socket_path, {"unix socket that `rhpos status` reads"});
+    s.text("socket_path", c.status.socket_path, {"unix socket that `rhpos status` reads (1..107 bytes)"});
     s.number("log_period_s", c.status.log_period_s, {0.5, 3600, "s", "health line period in the log"});
-  }, false, "health reporting");
+  }, true, "health reporting");
+  v.boolean("allow_reload_of_endpoints", c.allow_reload_of_endpoints,
+            "a reload (SIGHUP) may change listen addresses, ports, devices and Modbus writes; remove it once done");
 }
 
 double ins_bytes_per_sample(InsProtocol protocol) { return protocol == InsProtocol::kNmea ? 165 : 215; }
@@ -266,7 +274,40 @@ double max_ins_rate_hz(InsProtocol protocol, int baud) {
   return baud * 0.85 / (10.0 * ins_bytes_per_sample(protocol));
 }
 
+namespace {
+
+bool ipv4(const std::string& address) {
+  in_addr a{};
+  return inet_pton(AF_INET, address.c_str(), &a) == 1;
+}
+
+void check_address(const std::string& path, const std::string& address, std::vector<ConfigError>& errors) {
+  if (!ipv4(address))
+    errors.push_back({path, 0, "'" + address + "'", "an IPv4 address in dotted form (0.0.0.0: every local address)"});
+}
+
+}  // namespace
+
 void validate_config(const Config& c, std::vector<ConfigError>& errors) {
+  // Values the daemon would otherwise find wrong only when it opens them, in the field.
+  for (size_t i = 0; i < c.lidar.units.size(); ++i)
+    check_address("lidar.units[" + std::to_string(i) + "].bind_address", c.lidar.units[i].bind_address, errors);
+  check_address("outputs.modbus.address", c.outputs.modbus.address, errors);
+  check_address("ins.modbus_tcp.address", c.ins.modbus_tcp.address, errors);
+  if (c.status.socket_path.empty() || c.status.socket_path.size() > kMaxSocketPathBytes)
+    errors.push_back({"status.socket_path", 0,
+                      c.status.socket_path.empty() ? std::string("an empty path")
+                                                   : "a path of " + std::to_string(c.status.socket_path.size()) + " bytes",
+                      "1.." + std::to_string(kMaxSocketPathBytes) +
+                          " bytes (a unix socket address holds at most that: sun_path)"});
+  if (c.outputs.can.interface.size() >= IFNAMSIZ)
+    errors.push_back({"outputs.can.interface", 0,
+                      "a name of " + std::to_string(c.outputs.can.interface.size()) + " characters",
+                      "at most " + std::to_string(IFNAMSIZ - 1) + " characters (IFNAMSIZ), or empty for no bus"});
+  if (c.outputs.modbus.enabled && !c.outputs.modbus.rtu.device.empty() && c.ins.transport == InsTransport::kSerial &&
+      c.outputs.modbus.rtu.device == c.ins.device)
+    errors.push_back({"outputs.modbus.rtu.device", 0, "'" + c.outputs.modbus.rtu.device + "', the INS device",
+                      "a serial device of its own (the INS and Modbus RTU cannot share one line)"});
   std::map<int, size_t> ports;
   std::set<std::string> names;
   for (size_t i = 0; i < c.lidar.units.size(); ++i) {
@@ -324,6 +365,40 @@ void validate_config(const Config& c, std::vector<ConfigError>& errors) {
                           "min_m <= max_m on every axis"});
         break;
       }
+}
+
+std::vector<std::string> endpoint_changes(const Config& running, const Config& next) {
+  std::vector<std::string> changes;
+  auto text = [&](const std::string& key, const std::string& was, const std::string& now) {
+    if (was != now) changes.push_back(key + ": '" + was + "' -> '" + now + "'");
+  };
+  auto number = [&](const std::string& key, long was, long now) {
+    if (was != now) changes.push_back(key + ": " + std::to_string(was) + " -> " + std::to_string(now));
+  };
+  auto flag = [&](const std::string& key, bool was, bool now) {
+    if (was != now) changes.push_back(key + ": " + (was ? "true" : "false") + " -> " + (now ? "true" : "false"));
+  };
+  const auto &a = running.outputs.modbus, &b = next.outputs.modbus;
+  flag("outputs.modbus.enabled", a.enabled, b.enabled);
+  text("outputs.modbus.address", a.address, b.address);
+  number("outputs.modbus.port", a.port, b.port);
+  text("outputs.modbus.rtu.device", a.rtu.device, b.rtu.device);
+  flag("outputs.modbus.writes_enabled", a.writes_enabled, b.writes_enabled);
+  flag("outputs.can.enabled", running.outputs.can.enabled, next.outputs.can.enabled);
+  text("outputs.can.interface", running.outputs.can.interface, next.outputs.can.interface);
+  text("status.socket_path", running.status.socket_path, next.status.socket_path);
+  auto transport = [](InsTransport t) { return std::string(t == InsTransport::kSerial ? "serial" : "modbus_tcp"); };
+  text("ins.transport", transport(running.ins.transport), transport(next.ins.transport));
+  text("ins.device", running.ins.device, next.ins.device);
+  text("ins.modbus_tcp.address", running.ins.modbus_tcp.address, next.ins.modbus_tcp.address);
+  number("ins.modbus_tcp.port", running.ins.modbus_tcp.port, next.ins.modbus_tcp.port);
+  number("lidar.units (count)", static_cast<long>(running.lidar.units.size()), static_cast<long>(next.lidar.units.size()));
+  for (size_t i = 0; i < running.lidar.units.size() && i < next.lidar.units.size(); ++i) {
+    const std::string p = "lidar.units[" + std::to_string(i) + "]";
+    text(p + ".bind_address", running.lidar.units[i].bind_address, next.lidar.units[i].bind_address);
+    number(p + ".port", running.lidar.units[i].port, next.lidar.units[i].port);
+  }
+  return changes;
 }
 
 }  // namespace rhpos::config

@@ -27,6 +27,7 @@ struct IntegerSpec {
   long max = std::numeric_limits<long>::max();
   const char* doc = "";
   bool required = false;
+  const char* why = "";  ///< why the range is what it is, shown with an out-of-range value
 };
 
 struct TextSpec {
@@ -72,7 +73,17 @@ double ins_bytes_per_sample(InsProtocol protocol);
 double min_ins_baud(InsProtocol protocol, double rate_hz);
 double max_ins_rate_hz(InsProtocol protocol, int baud);
 
-/// Cross-field checks after every field read cleanly (unique ports, unique ids, ...).
+/// Cross-field checks after every field read cleanly (unique ports, unique ids, ...), and the
+/// values that would otherwise fail only when the daemon opens them (addresses, path lengths).
 void validate_config(const Config& config, std::vector<ConfigError>& errors);
+
+/// sun_path of a unix socket holds 108 bytes with the terminating NUL.
+constexpr size_t kMaxSocketPathBytes = 107;
+
+/// What a reload from `running` to `next` would change among the endpoints (listen addresses and
+/// ports, the status socket, the CAN interface, the INS device or address, the LiDAR units' bind
+/// addresses and ports, whether Modbus writes are enabled): one "key: old -> new" per change.
+/// A reload changing any of them needs allow_reload_of_endpoints: true in the new file.
+std::vector<std::string> endpoint_changes(const Config& running, const Config& next);
 
 }  // namespace rhpos::config

@@ -1,9 +1,17 @@
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <sstream>
+#include <vector>
 
 #include "config/loader.hpp"
+#include "config/schema.hpp"
 
 using namespace rhpos::config;
 
@@ -105,16 +113,26 @@ TEST(Config, MissingFileIsAnErrorNotAThrow) {
   EXPECT_NE(format_errors(r.errors, "x").find("no readable file at '/nonexistent/rhpos.yaml'"), std::string::npos);
 }
 
+namespace {
+const char* kSections[] = {"target", "ins", "body", "perception", "fusion", "outputs", "logging", "realtime", "status"};
+
+/// The smallest valid file: every section, empty ones as {} (but those in `without`), the LiDAR
+/// units last so a test can append a unit.
+std::string minimal(std::initializer_list<std::string> without = {}) {
+  std::string text =
+      "survey:\n"
+      "  tunnel: {azimuth_deg: 270, grade_deg: 0, cross_fall_deg: 0}\n"
+      "  targets: [{id: 1, latitude_deg: 34, longitude_deg: 108, altitude_m: 400}]\n";
+  for (const char* s : kSections)
+    if (std::find(without.begin(), without.end(), s) == without.end()) text += std::string(s) + ": {}\n";
+  return text + "lidar:\n  units:\n    - {name: a, port: 2368}\n";
+}
+
+int lines(const std::string& text) { return static_cast<int>(std::count(text.begin(), text.end(), '\n')); }
+}  // namespace
+
 TEST(Config, CrossFieldChecksCatchDuplicatePorts) {
-  const std::string text = R"(
-survey:
-  tunnel: {azimuth_deg: 270, grade_deg: 0, cross_fall_deg: 0}
-  targets: [{id: 1, latitude_deg: 34, longitude_deg: 108, altitude_m: 400}]
-lidar:
-  units:
-    - {name: a, port: 2368}
-    - {name: b, port: 2368}
-)";
+  const std::string text = minimal() + "    - {name: b, port: 2368}\n";
   const auto r = load_config_text(text, "dup");
   ASSERT_EQ(r.errors.size(), 1u);
   EXPECT_NE(format_errors(r.errors, "dup").find("lidar.units[1].port: found port 2368 already used by lidar.units[0]"),
@@ -123,28 +141,20 @@ lidar:
 
 TEST(Config, WrongSectionShapesAreErrors) {
   const auto r = load_config_text("survey: 5\nlidar: [1, 2]\n", "shape");
-  ASSERT_EQ(r.errors.size(), 2u) << format_errors(r.errors, "shape");
+  ASSERT_EQ(r.errors.size(), 3u) << format_errors(r.errors, "shape");
   EXPECT_EQ(r.errors[0].path, "survey");
   EXPECT_EQ(r.errors[0].expected, "a map");
   EXPECT_EQ(r.errors[1].path, "lidar");
+  EXPECT_NE(r.errors[2].found.find("section(s) target, ins, body"), std::string::npos) << r.errors[2].found;
 }
-
-namespace {
-const char* kMinimal = R"(survey:
-  tunnel: {azimuth_deg: 270, grade_deg: 0, cross_fall_deg: 0}
-  targets: [{id: 1, latitude_deg: 34, longitude_deg: 108, altitude_m: 400}]
-lidar:
-  units:
-    - {name: a, port: 2368}
-)";
-}  // namespace
 
 TEST(Config, BaudThatCannotCarryTheSentencesIsAnError) {
   // 100 Hz of $GPFPD + $GTIMU: 215 bytes x 10 bits x 100 / 0.85 = 252 941 baud.
+  const std::string kMinimal = minimal({"ins"});
   const auto r = load_config_text(std::string(kMinimal) + "ins:\n  baud: 115200\n  expected_rate_hz: 100\n", "baud");
   ASSERT_EQ(r.errors.size(), 1u) << format_errors(r.errors, "baud");
   EXPECT_EQ(format_error(r.errors[0], "baud"),
-            "baud:8: ins.baud: found 115200, which cannot carry 100 Hz of $GPFPD + $GTIMU (215 bytes a sample, 8N1, "
+            "baud:" + std::to_string(lines(kMinimal) + 2) + ": ins.baud: found 115200, which cannot carry 100 Hz of $GPFPD + $GTIMU (215 bytes a sample, 8N1, "
             "15 % of the line kept free), expected at least 252942 baud (460800), or ins.expected_rate_hz at most 45 Hz");
   // The same line at 45 Hz, or 460800 at 100 Hz, is enough.
   EXPECT_TRUE(load_config_text(std::string(kMinimal) + "ins:\n  baud: 115200\n  expected_rate_hz: 45\n", "b").ok());
@@ -157,11 +167,13 @@ TEST(Config, BaudThatCannotCarryTheSentencesIsAnError) {
   // Over Modbus TCP there is no serial line to fill.
   EXPECT_TRUE(load_config_text(std::string(kMinimal) + "ins:\n  baud: 9600\n  transport: modbus_tcp\n", "b").ok());
   // The defaults carry the default rate.
-  EXPECT_TRUE(load_config_text(kMinimal, "defaults").ok());
+  EXPECT_TRUE(load_config_text(minimal(), "defaults").ok());
 }
 
 TEST(Config, DuplicateKeysAreErrors) {
-  const std::string text = std::string(kMinimal) +
+  const std::string base = minimal({"fusion"});
+  const int n = lines(base);
+  const std::string text = base +
                            "fusion:\n"
                            "  gate_chi2: 7.81\n"
                            "  gate_chi2: 11.34\n"
@@ -170,15 +182,18 @@ TEST(Config, DuplicateKeysAreErrors) {
   const auto r = load_config_text(text, "dup");
   const std::string out = format_errors(r.errors, "dup");
   ASSERT_EQ(r.errors.size(), 2u) << out;
+  auto at = [&](int k) { return "dup:" + std::to_string(n + k) + ": "; };
   EXPECT_EQ(format_error(r.errors[0], "dup"),
-            "dup:9: fusion.gate_chi2: found key 'gate_chi2' a second time (first on line 8), expected each key once in a map");
+            at(3) + "fusion.gate_chi2: found key 'gate_chi2' a second time (first on line " + std::to_string(n + 2) +
+                "), expected each key once in a map");
   EXPECT_EQ(format_error(r.errors[1], "dup"),
-            "dup:10: fusion: found key 'fusion' a second time (first on line 7), expected each key once in a map");
+            at(4) + "fusion: found key 'fusion' a second time (first on line " + std::to_string(n + 1) +
+                "), expected each key once in a map");
   // In a list entry too.
-  const auto l = load_config_text(std::string(kMinimal) + "    - {name: b, port: 3368, port: 4368}\n", "list");
+  const auto l = load_config_text(minimal() + "    - {name: b, port: 3368, port: 4368}\n", "list");
   ASSERT_EQ(l.errors.size(), 1u) << format_errors(l.errors, "list");
   EXPECT_EQ(l.errors[0].path, "lidar.units[1].port");
-  EXPECT_EQ(l.errors[0].line, 7);
+  EXPECT_EQ(l.errors[0].line, lines(minimal()) + 1);
 }
 
 TEST(Config, ErrorsComeInTheOrderOfTheFile) {
@@ -204,10 +219,10 @@ TEST(Config, ErrorsComeInTheOrderOfTheFile) {
 }
 
 TEST(Config, CrossFieldErrorsNameTheirLine) {
-  const auto r = load_config_text(std::string(kMinimal) + "    - {name: a, port: 3368}\n", "names");
+  const auto r = load_config_text(minimal() + "    - {name: a, port: 3368}\n", "names");
   ASSERT_EQ(r.errors.size(), 1u) << format_errors(r.errors, "names");
   EXPECT_EQ(format_error(r.errors[0], "names"),
-            "names:7: lidar.units[1].name: found name 'a' used twice, expected a name of its own per unit");
+            "names:" + std::to_string(lines(minimal()) + 1) + ": lidar.units[1].name: found name 'a' used twice, expected a name of its own per unit");
 }
 
 TEST(Config, DumpShowsEachKeysRangeAndUnit) {
@@ -228,4 +243,259 @@ TEST(Config, DumpShowsEachKeysRangeAndUnit) {
       << line_with("  reference_point_m:");
   EXPECT_NE(line_with("      elevation_deg: []").find("[0..16 values, each -30..30 deg]"), std::string::npos)
       << line_with("      elevation_deg:");
+}
+
+// ---- Strict rules: the configuration is a trust boundary (docs/faults.md, Security) ----
+
+namespace {
+/// A folder of its own under the system's temporary folder, removed with everything in it.
+struct TempDir {
+  std::filesystem::path path;
+  TempDir() {
+    std::string tmpl = (std::filesystem::temp_directory_path() / "rhpos-config-test.XXXXXX").string();
+    if (mkdtemp(tmpl.data())) path = tmpl;
+  }
+  ~TempDir() {
+    std::error_code ec;
+    if (!path.empty()) std::filesystem::remove_all(path, ec);
+  }
+};
+
+std::string joined(const LoadResult& r) { return format_errors(r.errors, "f"); }
+}  // namespace
+
+TEST(ConfigStrict, AFileAboveOneMebibyteIsRefusedWithItsSize) {
+  TempDir dir;
+  ASSERT_FALSE(dir.path.empty());
+  const auto big = dir.path / "big.yaml";
+  {
+    // A valid start and 100 MiB of comments: only the size is wrong.
+    std::ofstream out(big, std::ios::binary);
+    out << minimal();
+    const std::string comment = "# " + std::string(1021, 'x') + "\n";
+    for (int i = 0; i < 100 * 1024; ++i) out << comment;
+  }
+  const auto size = std::filesystem::file_size(big);
+  ASSERT_GT(size, 100u << 20);
+  const auto r = load_config_file(big.string());
+  ASSERT_EQ(r.errors.size(), 1u) << joined(r);
+  EXPECT_EQ(r.errors[0].found, "a file of " + std::to_string(size) + " bytes (100 MiB)");
+  EXPECT_NE(r.errors[0].expected.find("at most 1048576 bytes (1 MiB)"), std::string::npos) << r.errors[0].expected;
+  // The same through the text entry point, one byte over the limit; at the limit the size is no objection.
+  std::string text = minimal();
+  text.resize(InputLimits::kMaxBytes + 1, '\n');
+  const auto over = load_config_text(text, "t");
+  ASSERT_EQ(over.errors.size(), 1u) << joined(over);
+  EXPECT_NE(over.errors[0].found.find("1048577 bytes"), std::string::npos);
+  text.resize(InputLimits::kMaxBytes);
+  EXPECT_TRUE(load_config_text(text, "t").ok()) << joined(load_config_text(text, "t"));
+}
+
+TEST(ConfigStrict, ListsAreBoundedWhileParsing) {
+  // 10^6 entries do not fit in 1 MiB (two bytes each at the least): the size limit refuses them first.
+  std::string million = minimal() + "extra: [";
+  for (int i = 0; i < 1000000; ++i) million += "0,";
+  million += "0]\n";
+  const auto r = load_config_text(million, "m");
+  ASSERT_EQ(r.errors.size(), 1u) << joined(r);
+  EXPECT_NE(r.errors[0].found.find("a configuration of 2"), std::string::npos) << r.errors[0].found;
+  // 400 000 entries within the size limit: refused by the list bound at the 257th entry, before
+  // any node tree is built (no "unknown key" error: the schema never saw the file).
+  std::string many = minimal({"body"}) + "body:\n  reference_point_m: [";
+  for (int i = 0; i < 400000; ++i) many += "0,";
+  many += "0]\n";
+  ASSERT_LT(many.size(), InputLimits::kMaxBytes);
+  const auto l = load_config_text(many, "l");
+  ASSERT_EQ(l.errors.size(), 1u) << joined(l);
+  EXPECT_EQ(l.errors[0].path, "body.reference_point_m");
+  EXPECT_EQ(l.errors[0].line, lines(minimal({"body"})) + 2);
+  EXPECT_NE(l.errors[0].found.find("a list of more than 256 entries"), std::string::npos) << l.errors[0].found;
+  // Within the parse bound the schema's own count applies: 65 targets are refused as such.
+  std::string targets = "survey:\n  tunnel: {azimuth_deg: 270, grade_deg: 0, cross_fall_deg: 0}\n  targets:\n";
+  for (int i = 1; i <= 65; ++i)
+    targets += "    - {id: " + std::to_string(i) + ", latitude_deg: 34, longitude_deg: 108, altitude_m: 400}\n";
+  const std::string rest = minimal();
+  const auto t = load_config_text(targets + rest.substr(rest.find("target:")), "t");
+  ASSERT_EQ(t.errors.size(), 1u) << joined(t);
+  EXPECT_EQ(format_error(t.errors[0], "t"), "t:4: survey.targets: found a list of 65, expected a list of 1..64 entries");
+  // Nine LiDAR units: at most eight.
+  std::string units = minimal();
+  for (int i = 1; i <= 8; ++i) units += "    - {name: u" + std::to_string(i) + ", port: " + std::to_string(3000 + i) + "}\n";
+  const auto u = load_config_text(units, "u");
+  ASSERT_EQ(u.errors.size(), 1u) << joined(u);
+  EXPECT_EQ(u.errors[0].expected, "a list of 1..8 entries");
+}
+
+TEST(ConfigStrict, AliasesDepthAndSecondDocumentsAreRefused) {
+  const auto alias = load_config_text(minimal({"body"}) + "body:\n  reference_point_m: &p [0, 0, 0]\n  again: *p\n", "a");
+  ASSERT_EQ(alias.errors.size(), 1u) << joined(alias);
+  EXPECT_EQ(alias.errors[0].path, "body.again");
+  EXPECT_NE(alias.errors[0].found.find("an alias"), std::string::npos);
+  std::string deep = minimal() + "deep: ";
+  for (int i = 0; i < 40; ++i) deep += "[";
+  for (int i = 0; i < 40; ++i) deep += "]";
+  const auto d = load_config_text(deep + "\n", "d");
+  ASSERT_EQ(d.errors.size(), 1u) << joined(d);
+  EXPECT_NE(d.errors[0].found.find("nested more than 16 deep"), std::string::npos) << d.errors[0].found;
+  const auto two = load_config_text(minimal() + "---\n" + minimal(), "two");
+  ASSERT_EQ(two.errors.size(), 1u) << joined(two);
+  EXPECT_NE(two.errors[0].found.find("a second YAML document"), std::string::npos);
+}
+
+TEST(ConfigStrict, AKeyWithoutAValueIsAnErrorNotItsDefault) {
+  const std::string base = minimal({"outputs"});
+  const auto r = load_config_text(base + "outputs:\n  modbus:\n    writes_enabled:\n    port: 1502\n", "v");
+  ASSERT_EQ(r.errors.size(), 1u) << joined(r);
+  EXPECT_EQ(format_error(r.errors[0], "v"), "v:" + std::to_string(lines(base) + 3) +
+                                                ": outputs.modbus.writes_enabled: found the key without a value, "
+                                                "expected true or false");
+  // null and ~ are no value either; an empty map of a section stays allowed (its defaults).
+  EXPECT_EQ(load_config_text(base + "outputs:\n  modbus: {port: ~}\n", "v").errors.size(), 1u);
+  EXPECT_EQ(load_config_text(base + "outputs:\n  modbus: {port: null}\n", "v").errors.size(), 1u);
+  const auto section = load_config_text(base + "outputs:\n", "v");
+  ASSERT_EQ(section.errors.size(), 1u) << joined(section);
+  EXPECT_EQ(section.errors[0].path, "outputs");
+  EXPECT_EQ(section.errors[0].found, "the key without a value");
+  EXPECT_TRUE(load_config_text(base + "outputs: {}\n", "v").ok());
+}
+
+TEST(ConfigStrict, EverySectionIsRequiredAndAllMissingOnesAreListed) {
+  const std::string text = minimal({"fusion", "status"});
+  const auto r = load_config_text(text, "cut");
+  ASSERT_EQ(r.errors.size(), 1u) << joined(r);
+  EXPECT_EQ(format_error(r.errors[0], "cut"),
+            "cut:" + std::to_string(lines(text)) +
+                ": found the section(s) fusion, status missing, expected every section: survey, target, lidar, ins, "
+                "body, perception, fusion, outputs, logging, realtime, status (an empty one as 'name: {}')");
+  // The first half of the example rig, as a file caught while it is being written.
+  std::ifstream in(rig());
+  std::stringstream whole;
+  whole << in.rdbuf();
+  const std::string half = whole.str().substr(0, whole.str().size() / 2);
+  const auto h = load_config_text(half, "half");
+  ASSERT_FALSE(h.ok());
+  EXPECT_NE(joined(h).find("section(s) fusion, outputs, logging, realtime, status missing"), std::string::npos) << joined(h);
+}
+
+TEST(ConfigStrict, ModbusWritesAreOffUnlessTheFileTurnsThemOn) {
+  const auto r = load_config_text(minimal(), "w");
+  ASSERT_TRUE(r.ok()) << joined(r);
+  EXPECT_FALSE(r.config.outputs.modbus.writes_enabled);
+  const auto on = load_config_text(minimal({"outputs"}) + "outputs:\n  modbus: {writes_enabled: true}\n", "w");
+  ASSERT_TRUE(on.ok()) << joined(on);
+  EXPECT_TRUE(on.config.outputs.modbus.writes_enabled);
+}
+
+TEST(ConfigStrict, TheStatusSocketPathFitsSunPath) {
+  const std::string base = minimal({"status"});
+  const std::string fits = "/" + std::string(106, 's');
+  EXPECT_TRUE(load_config_text(base + "status: {socket_path: " + fits + "}\n", "s").ok());
+  const auto r = load_config_text(base + "status: {socket_path: " + fits + "x}\n", "s");
+  ASSERT_EQ(r.errors.size(), 1u) << joined(r);
+  EXPECT_EQ(format_error(r.errors[0], "s"),
+            "s:" + std::to_string(lines(base) + 1) +
+                ": status.socket_path: found a path of 108 bytes, expected 1..107 bytes (a unix socket address "
+                "holds at most that: sun_path)");
+  const auto tooLong = load_config_text(base + "status: {socket_path: /" + std::string(199, 'p') + "}\n", "s");
+  EXPECT_EQ(tooLong.errors.size(), 1u) << joined(tooLong);
+  EXPECT_EQ(load_config_text(base + "status: {socket_path: \"\"}\n", "s").errors.size(), 1u);
+}
+
+TEST(ConfigStrict, ModbusUnitIdsZeroAnd255AreRefusedWithTheReason) {
+  const std::string base = minimal({"outputs"});
+  for (const char* id : {"0", "255", "248"}) {
+    const auto r = load_config_text(base + "outputs:\n  modbus: {unit_id: " + id + "}\n", "u");
+    ASSERT_EQ(r.errors.size(), 1u) << id << ": " << joined(r);
+    EXPECT_EQ(r.errors[0].found, std::string("'") + id + "'");
+    EXPECT_EQ(r.errors[0].expected,
+              "an integer in 1..247 (0 is the broadcast address, which no server answers, and 248-255 are reserved "
+              "by the Modbus specification)");
+  }
+  for (const char* id : {"1", "247"})
+    EXPECT_TRUE(load_config_text(base + "outputs:\n  modbus: {unit_id: " + id + "}\n", "u").ok()) << id;
+  const std::string noins = minimal({"ins"});
+  EXPECT_EQ(load_config_text(noins + "ins:\n  modbus_tcp: {unit_id: 0}\n", "u").errors.size(), 1u);
+  EXPECT_EQ(load_config_text(noins + "ins:\n  modbus_tcp: {unit_id: 255}\n", "u").errors.size(), 1u);
+}
+
+TEST(ConfigStrict, RunTimeFailuresAreFoundUpFront) {
+  const std::string base = minimal({"outputs"});
+  const auto addr = load_config_text(base + "outputs:\n  modbus: {address: 10.0.0.300}\n", "a");
+  ASSERT_EQ(addr.errors.size(), 1u) << joined(addr);
+  EXPECT_EQ(addr.errors[0].path, "outputs.modbus.address");
+  const auto can = load_config_text(base + "outputs:\n  can: {interface: a-very-long-can-name}\n", "c");
+  ASSERT_EQ(can.errors.size(), 1u) << joined(can);
+  EXPECT_EQ(can.errors[0].expected, "at most 15 characters (IFNAMSIZ), or empty for no bus");
+  const auto rtu = load_config_text(base + "outputs:\n  modbus: {rtu: {device: /dev/ttyUSB0}}\n", "r");
+  ASSERT_EQ(rtu.errors.size(), 1u) << joined(rtu);
+  EXPECT_EQ(rtu.errors[0].path, "outputs.modbus.rtu.device");
+  const auto bind = load_config_text(minimal() + "    - {name: b, port: 3368, bind_address: localhost}\n", "b");
+  ASSERT_EQ(bind.errors.size(), 1u) << joined(bind);
+  EXPECT_EQ(bind.errors[0].path, "lidar.units[1].bind_address");
+}
+
+TEST(ConfigStrict, EndpointChangesAreNamedAndTheAllowKeyIsRead) {
+  const auto a = load_config_file(rig());
+  ASSERT_TRUE(a.ok());
+  Config b = a.config;
+  EXPECT_TRUE(endpoint_changes(a.config, b).empty());
+  b.logging.level = "debug";
+  b.fusion.gate_chi2 = 7.81;
+  EXPECT_TRUE(endpoint_changes(a.config, b).empty()) << "tuning is not an endpoint";
+  b.outputs.modbus.port = 1502;
+  b.status.socket_path = "/run/elsewhere.sock";
+  b.lidar.units[2].bind_address = "10.0.0.2";
+  b.outputs.modbus.writes_enabled = !a.config.outputs.modbus.writes_enabled;
+  const auto changes = endpoint_changes(a.config, b);
+  ASSERT_EQ(changes.size(), 4u);
+  EXPECT_EQ(changes[0], "outputs.modbus.port: 502 -> 1502");
+  EXPECT_EQ(changes[2], "status.socket_path: '/run/rhposd/status.sock' -> '/run/elsewhere.sock'");
+  EXPECT_EQ(changes[3], "lidar.units[2].bind_address: '0.0.0.0' -> '10.0.0.2'");
+  Config c = a.config;
+  c.outputs.can.interface = "can1";
+  c.ins.device = "/dev/rhpos-ins";
+  c.lidar.units.pop_back();
+  EXPECT_EQ(endpoint_changes(a.config, c).size(), 3u);
+  // The key that allows them: off by default, read from the file, printed by --check.
+  EXPECT_FALSE(a.config.allow_reload_of_endpoints);
+  const auto allowed = load_config_text(minimal() + "allow_reload_of_endpoints: true\n", "e");
+  ASSERT_TRUE(allowed.ok()) << joined(allowed);
+  EXPECT_TRUE(allowed.config.allow_reload_of_endpoints);
+  EXPECT_NE(dump_config(allowed.config).find("allow_reload_of_endpoints: true"), std::string::npos);
+}
+
+TEST(ConfigStrict, RunningOutOfMemoryWhileLoadingIsAnErrorNotAnAbort) {
+  // In a child whose address space is capped just above what it uses, loading a large (valid-size)
+  // file must fail with the loader's message; an abort or a crash ends the child by a signal.
+  std::string text = minimal() + "# ";
+  text.resize(InputLimits::kMaxBytes - 2, 'x');
+  text += "\n";
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    std::ifstream status("/proc/self/status");
+    long vm_kib = 0;
+    for (std::string line; std::getline(status, line);)
+      if (line.rfind("VmSize:", 0) == 0) vm_kib = std::stol(line.substr(7));
+    std::vector<void*> hog;
+    hog.reserve(1 << 14);
+    const rlimit cap{static_cast<rlim_t>(vm_kib + (64 << 10)) * 1024, static_cast<rlim_t>(vm_kib + (64 << 10)) * 1024};
+    if (vm_kib == 0 || setrlimit(RLIMIT_AS, &cap) != 0) _exit(3);
+    // Every byte under the cap taken, then 256 KiB given back: room for an error message, none for
+    // the loader's copies of a 1 MiB text.
+    while (hog.size() < hog.capacity())
+      if (void* p = std::malloc(64 << 10)) hog.push_back(p);
+      else break;
+    for (int i = 0; i < 4 && !hog.empty(); ++i) {
+      std::free(hog.back());
+      hog.pop_back();
+    }
+    const auto r = load_config_text(text, "oom");
+    const bool said = r.errors.size() == 1 && r.errors[0].found == "memory running out while loading the configuration";
+    _exit(said ? 0 : r.ok() ? 2 : 1);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status)) << "the child ended by signal " << WTERMSIG(status);
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "1: another error, 2: loaded (the cap too high), 3: no cap set";
 }
