@@ -7,7 +7,9 @@
 
 #include "config/loader.hpp"
 #include "config/logging.hpp"
+#include "config/schema.hpp"
 #include "daemon/alloc_probe.hpp"
+#include "daemon/config_reloader.hpp"
 #include "daemon/heartbeat.hpp"
 #include "daemon/notify.hpp"
 #include "daemon/pipeline.hpp"
@@ -75,6 +77,8 @@ int Daemon::run() {
   auto log = logging::get("daemon");
   // Before any thread exists, so every thread inherits the blocked signals.
   SignalWatcher signals;
+  ConfigReloader reloader;
+  bool read_again = false;  // a SIGHUP came while a parse ran: its file may be newer than what was read
   Notifier notifier;
   log_realtime_outcome(apply_memory_lock(config_.realtime.mlockall), "memory");
 
@@ -114,29 +118,59 @@ int Daemon::run() {
     h.uptime_s = static_cast<double>(now_ns - start_ns) * 1e-9;
     h.realtime = pipeline_->realtime_summary();
     h.data_path_allocations = alloc_probe::allocations();
+    h.reloads_accepted = reloads_accepted_;
+    h.reloads_refused = reloads_refused_;
+    h.last_reload = last_reload_;
     return h;
+  };
+
+  auto start_reload = [&] {
+    log->info("SIGHUP: reading {} (the daemon runs on meanwhile)", options_.config_path);
+    notifier.reloading();
+    std::string why;
+    if (!reloader.start(options_.config_path, why)) {
+      refuse_reload(why);
+      notifier.ready();
+    }
   };
 
   bool stop = false;
   while (!stop) {
-    pollfd fds[2] = {{signals.fd(), POLLIN, 0}, {status_socket->fd(), POLLIN, 0}};
+    // poll() skips a negative descriptor: a status socket that could not be opened.
+    pollfd fds[3] = {{signals.fd(), POLLIN, 0}, {reloader.fd(), POLLIN, 0}, {status_socket->fd(), POLLIN, 0}};
     const int64_t now0 = monotonic_ns();
     int64_t wait_ns = std::min<int64_t>(next_sample_ns - now0, kMainLoopPollMs * 1'000'000);
     if (watchdog_period_ns) wait_ns = std::min(wait_ns, next_watchdog_ns - now0);
-    poll(fds, status_socket->fd() >= 0 ? 2 : 1, static_cast<int>(std::max<int64_t>(0, wait_ns / 1'000'000)));
+    poll(fds, 3, static_cast<int>(std::max<int64_t>(0, wait_ns / 1'000'000)));
     const int64_t now = monotonic_ns();
 
-    if (fds[0].revents & POLLIN) {
-      for (int sig; (sig = signals.next()) != 0;) {
-        if (sig == SIGHUP) {
-          notifier.reloading();
-          reload();
+    if (fds[1].revents & POLLIN) {
+      if (auto loaded = reloader.take()) {
+        if (read_again) {
+          read_again = false;
+          log->info("SIGHUP during that read: reading {} again", options_.config_path);
+          start_reload();
+        } else {
+          apply_reload(*loaded);
           if (status_socket->path() != config_.status.socket_path) {
             status_socket = std::make_unique<StatusSocket>(config_.status.socket_path);
             if (status_socket->fd() < 0) log->warn("{}", status_socket->error());
           }
           rates.reset();
           notifier.ready();
+        }
+      }
+    }
+    if (fds[0].revents & POLLIN) {
+      for (int sig; (sig = signals.next()) != 0;) {
+        if (sig == SIGHUP) {
+          if (reloader.busy()) {
+            if (!read_again) log->info("SIGHUP while {} is being read: it is read again once that read ends",
+                                       options_.config_path);
+            read_again = true;
+          } else {
+            start_reload();
+          }
         } else {
           log->info("{} received: stopping", sig == SIGTERM ? "SIGTERM" : "SIGINT");
           stop = true;
@@ -185,26 +219,45 @@ int Daemon::run() {
   return 0;
 }
 
-void Daemon::reload() {
+void Daemon::refuse_reload(const std::string& why) {
+  ++reloads_refused_;
+  last_reload_ = "refused: " + why;
+  logging::get("daemon")->error("reload refused, keeping the running configuration: {}", why);
+}
+
+void Daemon::apply_reload(const config::LoadResult& loaded) {
   auto log = logging::get("daemon");
-  log->info("SIGHUP: reloading {}", options_.config_path);
-  const auto loaded = config::load_config_file(options_.config_path);
   if (!loaded.ok()) {
     std::string text = config::format_errors(loaded.errors, options_.config_path);
     while (!text.empty() && text.back() == '\n') text.pop_back();
-    log->error("reload refused, keeping the running configuration: {} error(s) in {}:\n{}", loaded.errors.size(),
-               options_.config_path, text);
+    const std::string count = std::to_string(loaded.errors.size()) + " error(s) in " + options_.config_path;
+    ++reloads_refused_;
+    last_reload_ = "refused: " + count + "; first: " + config::format_error(loaded.errors.front(), options_.config_path);
+    log->error("reload refused, keeping the running configuration: {}:\n{}", count, text);
     return;
   }
   const config::Config& next = loaded.config;
+  // The endpoints decide who reaches the daemon and whom it trusts: a file edited in passing (or
+  // a file written by whoever can write it) must not move them unless it says so in so many words.
+  const auto moved = config::endpoint_changes(config_, next);
+  if (!moved.empty() && !next.allow_reload_of_endpoints) {
+    std::string list;
+    for (const auto& m : moved) list += (list.empty() ? "" : "; ") + m;
+    refuse_reload("the new file changes endpoint(s) (" + list +
+                  ") without allow_reload_of_endpoints: true; restart the daemon, or add that key to the file");
+    return;
+  }
   const bool restart = reloadable_view(next, config_) != config::dump_config(config_);
   if (options_.log_level.empty() && next.logging.level != config_.logging.level) {
     logging::set_level(next.logging.level);
     log->info("log level now {}", next.logging.level);
   }
+  if (!moved.empty()) log->warn("reload moves endpoint(s) (allow_reload_of_endpoints: true): {}", moved.front());
   if (!restart) {
     const bool same = config::dump_config(next) == config::dump_config(config_);
     config_ = next;
+    ++reloads_accepted_;
+    last_reload_ = same ? "accepted: unchanged" : "accepted: logging/status only";
     log->info(same ? "configuration unchanged" : "configuration reloaded (logging/status only, no restart)");
     return;
   }
@@ -214,10 +267,12 @@ void Daemon::reload() {
   std::string error;
   if (pipeline_->start(error)) {
     config_ = next;
+    ++reloads_accepted_;
+    last_reload_ = "accepted: pipeline restarted";
     log->info("pipeline restarted with the new configuration; real-time: {}", pipeline_->realtime_summary());
     return;
   }
-  log->error("the new configuration cannot start ({}); going back to the running one", error);
+  refuse_reload("the new configuration cannot start (" + error + "); going back to the running one");
   pipeline_ = std::make_unique<Pipeline>(config_);
   if (!pipeline_->start(error)) log->critical("the previous configuration does not start again either: {}", error);
 }

@@ -4,10 +4,15 @@
 /// STATUS), logs the health line periodically and answers `rhpos status` on the status socket.
 /// Everything here runs on the main thread, none of it on the data path.
 
+#include <cstdint>
 #include <memory>
 #include <string>
 
 #include "config/config.hpp"
+
+namespace rhpos::config {
+struct LoadResult;
+}  // namespace rhpos::config
 
 namespace rhpos::daemon {
 
@@ -31,11 +36,15 @@ class Daemon {
   int run();
 
  private:
-  void reload();
+  /// Applies a reload's parsed file, or refuses it and keeps the running configuration.
+  void apply_reload(const config::LoadResult& loaded);
+  void refuse_reload(const std::string& why);
 
   DaemonOptions options_;
   config::Config config_;
   std::unique_ptr<Pipeline> pipeline_;
+  uint64_t reloads_accepted_ = 0, reloads_refused_ = 0;
+  std::string last_reload_ = "none";  ///< the last reload's outcome, for the status
 };
 
 }  // namespace rhpos::daemon

@@ -85,6 +85,9 @@ std::string format_health_line(const Health& h) {
             static_cast<unsigned long long>(h.can_errors));
   else
     line += " | can off";
+  if (h.reloads_accepted || h.reloads_refused)
+    appendf(line, " | reloads %llu ok %llu refused", static_cast<unsigned long long>(h.reloads_accepted),
+            static_cast<unsigned long long>(h.reloads_refused));
   return line;
 }
 
@@ -124,6 +127,8 @@ std::string format_health_json(const Health& h) {
        ",\"frames\":" + std::to_string(h.can_frames) + ",\"errors\":" + std::to_string(h.can_errors) + "}";
   j += ",\"data_path_allocations\":" + std::to_string(h.data_path_allocations);
   j += ",\"realtime\":" + json_string(h.realtime);
+  j += ",\"reload\":{\"accepted\":" + std::to_string(h.reloads_accepted) +
+       ",\"refused\":" + std::to_string(h.reloads_refused) + ",\"last\":" + json_string(h.last_reload) + "}";
   return j + "}";
 }
 

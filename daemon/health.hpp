@@ -45,6 +45,9 @@ struct Health {
   uint64_t fixes_dropped = 0;     ///< fixes refused by a full queue to the fusion thread
   uint64_t data_path_allocations = 0;  ///< counted only when a malloc hook is linked
   std::string realtime = "off";   ///< "granted", "partial", "not granted" or "off"
+  uint64_t reloads_accepted = 0;  ///< SIGHUPs whose file was applied (or found unchanged)
+  uint64_t reloads_refused = 0;   ///< SIGHUPs refused: the running configuration kept
+  std::string last_reload = "none";  ///< "accepted: ..." or "refused: ..." (why), "none" before any
 };
 
 /// "fused", "dead-reckoning", "lidar-only", "initialising", "degraded" or "no pose".

@@ -1,5 +1,8 @@
 /// rhposd: the positioning daemon. `--check` validates a configuration and exits.
 
+#include <pthread.h>
+
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -28,6 +31,13 @@ void usage(FILE* to) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // SIGHUP's default action ends the process: one sent while the configuration is still being read
+  // (before the daemon's signalfd exists) would kill it. Blocked here, it waits in the kernel and
+  // is read as a reload once the daemon runs; threads inherit the mask.
+  sigset_t hup;
+  sigemptyset(&hup);
+  sigaddset(&hup, SIGHUP);
+  pthread_sigmask(SIG_BLOCK, &hup, nullptr);
   std::string config_path, log_level;
   bool check = false;
   double run_for_s = 0;

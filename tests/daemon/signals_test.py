@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """rhposd and its signals, as an operator meets them: SIGHUP with a broken file keeps the running
 configuration and logs every error; SIGHUP with a changed log level applies it without a restart;
-SIGHUP with another Modbus port restarts the pipeline on it; SIGINT stops cleanly with exit 0.
+SIGHUP with another Modbus port (and allow_reload_of_endpoints: true) restarts the pipeline on it; SIGINT stops cleanly with exit 0.
 No sensors are needed: the units stay quiet and the INS device is retried in the background."""
 
 import argparse
@@ -81,6 +81,8 @@ def main():
     check(wait_for(lambda: log_has(r"logging/status only, no restart")), "a log-level change applies without a restart")
 
     moved = re.sub(r"(# TCP listen address\n\s+port:) \d+", rf"\g<1> {base + 4}", text, count=1)
+    # A reload may move an endpoint only when the new file says so (tests/security covers the refusal).
+    moved = moved.replace("allow_reload_of_endpoints: false", "allow_reload_of_endpoints: true")
     open(config, "w").write(moved)
     daemon.send_signal(signal.SIGHUP)
     check(wait_for(lambda: log_has(r"pipeline restarted with the new configuration")), "a port change restarts the pipeline")
