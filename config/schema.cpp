@@ -261,7 +261,7 @@ void describe_config(Visitor& v, Config& c) {
     s.number("log_period_s", c.status.log_period_s, {0.5, 3600, "s", "health line period in the log"});
   }, true, "health reporting");
   v.boolean("allow_reload_of_endpoints", c.allow_reload_of_endpoints,
-            "a reload (SIGHUP) may change listen addresses, ports, devices and Modbus writes; remove it once done");
+            "a reload (SIGHUP) may change listen addresses, ports, devices and Modbus writes; true for one reload, then back to false");
 }
 
 double ins_bytes_per_sample(InsProtocol protocol) { return protocol == InsProtocol::kNmea ? 165 : 215; }
