@@ -5,7 +5,8 @@
 #   lib/systemd/system/rhposd.service           generated from systemd/rhposd.service.in
 #   lib/sysusers.d/rhpos.conf                   the system user rhpos (in dialout)
 #   share/doc/rhpos/                            README, docs/*.md, rhpos.dbc, modbus-registers.csv,
-#                                               copyright, examples/ (configuration, udev rule)
+#                                               copyright, examples/ (configuration, udev rule,
+#                                               unit drop-ins for devices and network)
 # The binaries' install rules are in daemon/ and tools/.
 
 set(RHPOS_CONFIG_FILE "${CMAKE_INSTALL_FULL_SYSCONFDIR}/rhpos/rhposd.yaml")
@@ -28,6 +29,7 @@ file(GLOB rhpos_doc_pages CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/docs/*.md)
 install(FILES ${rhpos_doc_pages} ${PROJECT_SOURCE_DIR}/docs/rhpos.dbc ${PROJECT_SOURCE_DIR}/docs/modbus-registers.csv
         DESTINATION ${CMAKE_INSTALL_DOCDIR}/docs COMPONENT runtime)
 install(FILES ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml ${PROJECT_SOURCE_DIR}/systemd/99-rhpos-ins.rules
+              ${PROJECT_SOURCE_DIR}/systemd/rhposd-devices.conf ${PROJECT_SOURCE_DIR}/systemd/rhposd-network.conf
         DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples COMPONENT runtime)
 
 include(cmake/package.cmake)

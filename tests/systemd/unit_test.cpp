@@ -79,6 +79,35 @@ TEST_F(Unit, CarriesTheDirectivesTheDaemonReliesOn) {
   EXPECT_FALSE(has("DynamicUser=yes")) << "the package's user rhpos owns nothing that a dynamic user could not";
 }
 
+TEST_F(Unit, AllowsOnlyTheConfiguredDeviceAndBoundsMemory) {
+  // The example configuration's INS device and nothing else: no class of serial devices.
+  EXPECT_FALSE(std::regex_search(unit_, std::regex("(^|\n)DeviceAllow=char-"))) << unit_;
+  EXPECT_TRUE(has("DevicePolicy=closed"));
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(unit_, m, std::regex("(^|\n)MemoryMax=([0-9]+)M(\n|$)"))) << "no MemoryMax= in M";
+  // Well above the peak RSS measured at full rate (30 MB, README), so a normal run never meets it.
+  EXPECT_GE(std::stoi(m[2]), 4 * 30);
+}
+
+TEST_F(Unit, TheDocumentedDropInsVerify) {
+  // The drop-ins shipped under the doc folder's examples/, as a commissioning engineer installs them.
+  std::string out;
+  ASSERT_EQ(run("mkdir -p " + dir_ + "/rhposd.service.d", out), 0) << out;
+  for (const char* name : {"rhposd-devices.conf", "rhposd-network.conf"}) {
+    const std::string text = read_file(std::string(RHPOS_SOURCE_DIR) + "/systemd/" + name);
+    ASSERT_FALSE(text.empty()) << name;
+    std::ofstream(dir_ + "/rhposd.service.d/" + name) << text;
+  }
+  EXPECT_EQ(run("systemd-analyze verify " + dir_ + "/rhposd.service", out), 0) << out;
+  EXPECT_EQ(out, "") << "verify printed warnings";
+  const std::string devices = read_file(std::string(RHPOS_SOURCE_DIR) + "/systemd/rhposd-devices.conf");
+  EXPECT_NE(devices.find("\nDeviceAllow=\nDeviceAllow=/dev/rhpos-ins rw\n"), std::string::npos)
+      << "the drop-in resets the unit's list and allows the udev-named INS";
+  const std::string network = read_file(std::string(RHPOS_SOURCE_DIR) + "/systemd/rhposd-network.conf");
+  EXPECT_NE(network.find("\nIPAddressDeny=any\n"), std::string::npos);
+  EXPECT_NE(network.find("\nIPAddressAllow=localhost\n"), std::string::npos);
+}
+
 TEST_F(Unit, NamesTheInstallPaths) {
   EXPECT_TRUE(has("ExecStart=" + std::string(RHPOSD_INSTALL_PATH) + " --config " + RHPOS_INSTALL_CONFIG))
       << unit_;
