@@ -112,7 +112,9 @@ TEST(ModbusPeers, TwentyClientsAtOnceEachGetConsistentPoses) {
 }
 
 TEST(ModbusPeers, PymodbusGetsExceptionsForBadRequests) {
-  RunningServer server;
+  config::Modbus cfg;
+  cfg.writes_enabled = true;  // off by default
+  RunningServer server(cfg);
   const std::string port = std::to_string(server.port());
   EXPECT_EQ(peer("raw " + port + " 1 3 60 50")["exception"].as<int>(), 2);   // beyond the map
   EXPECT_EQ(peer("raw " + port + " 1 4 66 1")["exception"].as<int>(), 2);    // input block ends at 65
@@ -129,7 +131,9 @@ TEST(ModbusPeers, PymodbusGetsExceptionsForBadRequests) {
 }
 
 TEST(ModbusPeers, PymodbusWritesCommands) {
-  RunningServer server;
+  config::Modbus cfg;
+  cfg.writes_enabled = true;  // off by default
+  RunningServer server(cfg);
   const std::string port = std::to_string(server.port());
   EXPECT_TRUE(peer("write " + port + " 1 100 2")["exception"].IsNull());
   EXPECT_TRUE(peer("write " + port + " 1 101 1")["exception"].IsNull());

@@ -318,6 +318,7 @@ TEST(ModbusServer, RtuOverAPseudoTerminal) {
   cfg.rtu.device = name;
   cfg.rtu.baud = 115200;
   cfg.unit_id = 7;
+  cfg.writes_enabled = true;  // off by default; the writes below are the test
   cfg.indication_timeout_s = 0.3;
   RunningServer server(cfg);
 
