@@ -65,6 +65,18 @@ TEST(Health, JsonCarriesTheCounters) {
   EXPECT_NE(j.find("\"last_fix_age_s\":0.042"), std::string::npos) << j;
 }
 
+TEST(Health, ReloadOutcomesAreReported) {
+  auto h = sample_health();
+  EXPECT_EQ(format_health_line(h).find("reloads"), std::string::npos) << "nothing to say before the first reload";
+  h.reloads_accepted = 1;
+  h.reloads_refused = 2;
+  h.last_reload = "refused: outputs.modbus.port: 502 -> 1502";
+  EXPECT_NE(format_health_line(h).find(" | reloads 1 ok 2 refused"), std::string::npos) << format_health_line(h);
+  const std::string j = format_health_json(h);
+  EXPECT_NE(j.find("\"reload\":{\"accepted\":1,\"refused\":2,\"last\":\"refused: outputs.modbus.port: 502 -> 1502\"}"),
+            std::string::npos) << j;
+}
+
 TEST(StatusSocket, AnswersTextAndJsonAndReplacesAStaleSocket) {
   const std::string path = testing::TempDir() + "rhpos-status-test.sock";
   { StatusSocket stale(path); }  // leaves nothing behind

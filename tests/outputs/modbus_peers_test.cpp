@@ -219,7 +219,9 @@ TEST(ModbusPeers, MbpollReadsIntegersAndFloatsInBothWordOrders) {
 }
 
 TEST(ModbusPeers, MbpollWritesATargetSelection) {
-  RunningServer server;
+  config::Modbus cfg;
+  cfg.writes_enabled = true;  // off by default
+  RunningServer server(cfg);
   int status = 0;
   const std::string out = run_command(
       "mbpoll -m tcp -p " + std::to_string(server.port()) + " -0 -1 -a 1 -t 4 -r 100 127.0.0.1 3 2>&1", status);
@@ -283,6 +285,7 @@ TEST(ModbusPeers, MbpollReadsOverRtu) {
   cfg.unit_id = 7;
   cfg.rtu.device = cable.end(0);
   cfg.rtu.baud = 19200;
+  cfg.writes_enabled = true;  // off by default; a write is part of the test
   RunningServer server(cfg);
   const std::string line = "mbpoll -m rtu -b 19200 -P none -a 7 -0 -1 -o 2 ";
   int status = 0;
