@@ -181,7 +181,7 @@ int Daemon::run() {
       log->info("run time of {} s reached: stopping", options_.run_for_s);
       stop = true;
     }
-    if (status_socket->fd() >= 0 && (fds[1].revents & POLLIN)) {
+    if (status_socket->fd() >= 0 && (fds[2].revents & POLLIN)) {
       Health h = snapshot(now);
       rates.carry(h);
       status_socket->serve([&] { return format_health_line(h); }, [&] { return format_health_json(h); });
