@@ -1,4 +1,5 @@
 # The smallest valid configuration: the broken files below are this one with one or two faults.
+# Every section must be there (an empty one as `name: {}`, taking every default).
 survey:
   tunnel: {azimuth_deg: 270.13, grade_deg: 0.02, cross_fall_deg: 0.25}
   targets:
@@ -7,3 +8,12 @@ lidar:
   units:
     - name: centre
       port: 2368
+target: {}
+ins: {}
+body: {}
+perception: {}
+fusion: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}

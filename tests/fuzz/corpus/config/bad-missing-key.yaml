@@ -8,3 +8,12 @@ lidar:
   units:
     - name: centre
       port: 2368
+target: {}
+ins: {}
+body: {}
+perception: {}
+fusion: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}

@@ -8,3 +8,11 @@ lidar:
       port: 2368
 ins:
   baud: 300
+target: {}
+body: {}
+perception: {}
+fusion: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}

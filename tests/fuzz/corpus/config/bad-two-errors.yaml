@@ -7,3 +7,12 @@ lidar:
     - name: centre
       port: 2368
       profil: vlp16
+target: {}
+ins: {}
+body: {}
+perception: {}
+fusion: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}

@@ -8,3 +8,11 @@ lidar:
       port: 2368
 fusion:
   gate_chi: 7.81
+target: {}
+ins: {}
+body: {}
+perception: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}

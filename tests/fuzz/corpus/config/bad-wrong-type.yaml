@@ -6,3 +6,12 @@ lidar:
   units:
     - name: centre
       port: twenty
+target: {}
+ins: {}
+body: {}
+perception: {}
+fusion: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}

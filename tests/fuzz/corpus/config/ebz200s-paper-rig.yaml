@@ -6,6 +6,8 @@
 # machine's main frame; eq. 2 angles (yaw, pitch, roll) in degrees; lengths in metres.
 # Every key is listed with its default where the rig does not need another value.
 # `rhposd --config FILE --check` validates a file and prints every key it resolved.
+# Every section below must be present (an empty one as `name: {}` takes every default); a key
+# written without a value is an error, not its default; the file is at most 1 MiB.
 
 survey:
   tunnel:                         # the mine survey of the tunnel axis (+Y toward the cutting face)
@@ -119,8 +121,8 @@ fusion:
   accel_error_sigma_mps2: 0.0002  # driving noise of the acceleration error
   accel_bias_sigma_mps2: 0.0005   # initial std of the constant acceleration bias
   velocity_error_sigma_mps_per_sqrt_s: 0.001  # full mode: random walk of the INS velocity error
-  initial_position_sigma_m: 0.5   # initial position std
-  initial_velocity_sigma_mps: 0.05  # initial velocity std
+  initial_position_sigma_m: 0.3   # initial position std: the INS at start-up; also the first fix's gate
+  initial_velocity_sigma_mps: 0.01  # initial velocity std
   fix_sigma_m: 0.02               # fix std when perception gives no covariance (paper mode)
   fix_attitude_sigma_deg: 0.03    # INS attitude error; a fix moves by range x angle (added to R)
   fix_sigma_floor_m: 0.002        # added to every fix's std in R (extrinsics, timing)
@@ -151,7 +153,7 @@ outputs:
     max_clients: 32               # simultaneous TCP clients
     idle_timeout_s: 10.0          # a silent client is dropped after this
     indication_timeout_s: 0.5     # a half frame is abandoned after this
-    writes_enabled: true          # controller may select the target / request re-initialisation
+    writes_enabled: false         # true: the controller may select the target / request re-initialisation
     rtu:
       device: ""                  # RS-485 serial device; empty: no RTU
       baud: 19200
@@ -182,3 +184,9 @@ realtime:                         # needs CAP_SYS_NICE / CAP_IPC_LOCK; runs with
 status:
   socket_path: /run/rhposd/status.sock   # unix socket read by `rhpos status`
   log_period_s: 10.0              # health line period in the log
+
+# A reload (SIGHUP, `systemctl reload rhposd`) that would move an endpoint (Modbus address, port,
+# RTU device or writes_enabled, the CAN interface, the status socket, the INS device or address, a
+# LiDAR unit's bind address or port) is refused unless the new file says true here. Set it for the
+# one reload that moves them, then set it back.
+allow_reload_of_endpoints: false
