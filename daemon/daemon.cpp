@@ -60,9 +60,10 @@ class RateSampler {
 };
 
 std::string reloadable_view(config::Config c, const config::Config& running) {
-  // What needs a pipeline restart: everything but logging and the status section.
+  // What needs a pipeline restart: everything but logging, the status section and the reload permission.
   c.logging = running.logging;
   c.status = running.status;
+  c.allow_reload_of_endpoints = running.allow_reload_of_endpoints;  // permission for a reload, no setting
   return config::dump_config(c);
 }
 
@@ -240,9 +241,9 @@ void Daemon::apply_reload(const config::LoadResult& loaded) {
   // The endpoints decide who reaches the daemon and whom it trusts: a file edited in passing (or
   // a file written by whoever can write it) must not move them unless it says so in so many words.
   const auto moved = config::endpoint_changes(config_, next);
+  std::string list;
+  for (const auto& m : moved) list += (list.empty() ? "" : "; ") + m;
   if (!moved.empty() && !next.allow_reload_of_endpoints) {
-    std::string list;
-    for (const auto& m : moved) list += (list.empty() ? "" : "; ") + m;
     refuse_reload("the new file changes endpoint(s) (" + list +
                   ") without allow_reload_of_endpoints: true; restart the daemon, or add that key to the file");
     return;
@@ -252,7 +253,7 @@ void Daemon::apply_reload(const config::LoadResult& loaded) {
     logging::set_level(next.logging.level);
     log->info("log level now {}", next.logging.level);
   }
-  if (!moved.empty()) log->warn("reload moves endpoint(s) (allow_reload_of_endpoints: true): {}", moved.front());
+  if (!moved.empty()) log->warn("reload moves endpoint(s) (allow_reload_of_endpoints: true): {}", list);
   if (!restart) {
     const bool same = config::dump_config(next) == config::dump_config(config_);
     config_ = next;
