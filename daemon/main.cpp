@@ -1,6 +1,9 @@
 /// rhposd: the positioning daemon. `--check` validates a configuration and exits.
 
+#include <pthread.h>
+
 #include <algorithm>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -41,6 +44,13 @@ rhpos::cli::Spec spec() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // SIGHUP's default action ends the process: one sent while the configuration is still being read
+  // (before the daemon's signalfd exists) would kill it. Blocked here, it waits in the kernel and
+  // is read as a reload once the daemon runs; threads inherit the mask.
+  sigset_t hup;
+  sigemptyset(&hup);
+  sigaddset(&hup, SIGHUP);
+  pthread_sigmask(SIG_BLOCK, &hup, nullptr);
   const rhpos::cli::Spec cli_spec = spec();
   rhpos::cli::Parsed args;
   std::string error;

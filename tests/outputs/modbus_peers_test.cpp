@@ -114,7 +114,9 @@ TEST(ModbusPeers, TwentyClientsAtOnceEachGetConsistentPoses) {
 }
 
 TEST(ModbusPeers, PymodbusGetsExceptionsForBadRequests) {
-  RunningServer server;
+  config::Modbus cfg;
+  cfg.writes_enabled = true;  // off by default
+  RunningServer server(cfg);
   const std::string port = std::to_string(server.port());
   EXPECT_EQ(peer("raw " + port + " 1 3 60 50")["exception"].as<int>(), 2);   // beyond the map
   EXPECT_EQ(peer("raw " + port + " 1 4 66 1")["exception"].as<int>(), 2);    // input block ends at 65
@@ -131,7 +133,9 @@ TEST(ModbusPeers, PymodbusGetsExceptionsForBadRequests) {
 }
 
 TEST(ModbusPeers, PymodbusWritesCommands) {
-  RunningServer server;
+  config::Modbus cfg;
+  cfg.writes_enabled = true;  // off by default
+  RunningServer server(cfg);
   const std::string port = std::to_string(server.port());
   EXPECT_TRUE(peer("write " + port + " 1 100 2")["exception"].IsNull());
   EXPECT_TRUE(peer("write " + port + " 1 101 1")["exception"].IsNull());
@@ -217,7 +221,9 @@ TEST(ModbusPeers, MbpollReadsIntegersAndFloatsInBothWordOrders) {
 }
 
 TEST(ModbusPeers, MbpollWritesATargetSelection) {
-  RunningServer server;
+  config::Modbus cfg;
+  cfg.writes_enabled = true;  // off by default
+  RunningServer server(cfg);
   int status = 0;
   const std::string out = run_command(
       "mbpoll -m tcp -p " + std::to_string(server.port()) + " -0 -1 -a 1 -t 4 -r 100 127.0.0.1 3 2>&1", status);
@@ -281,6 +287,7 @@ TEST(ModbusPeers, MbpollReadsOverRtu) {
   cfg.unit_id = 7;
   cfg.rtu.device = cable.end(0);
   cfg.rtu.baud = 19200;
+  cfg.writes_enabled = true;  // off by default; a write is part of the test
   RunningServer server(cfg);
   const std::string line = "mbpoll -m rtu -b 19200 -P none -a 7 -0 -1 -o 2 ";
   int status = 0;

@@ -1,4 +1,5 @@
 # The smallest valid configuration: the broken files below are this one with one or two faults.
+# Every section must be there (an empty one as `name: {}`, taking every default).
 survey:
   tunnel: {azimuth_deg: 270.13, grade_deg: 0.02, cross_fall_deg: 0.25}
   targets:
@@ -8,3 +9,12 @@ lidar:
     - name: centre
       port: 2368
       source_address: 127.0.0.1
+target: {}
+ins: {}
+body: {}
+perception: {}
+fusion: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}

@@ -8,3 +8,12 @@ lidar:
       port: 2368
       source_address: 127.0.0.1
       profil: vlp16
+target: {}
+ins: {}
+body: {}
+perception: {}
+fusion: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}

@@ -9,3 +9,11 @@ lidar:
       source_address: 127.0.0.1
 fusion:
   gate_chi: 7.81
+target: {}
+ins: {}
+body: {}
+perception: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}

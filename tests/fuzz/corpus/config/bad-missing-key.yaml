@@ -9,3 +9,12 @@ lidar:
     - name: centre
       port: 2368
       source_address: 127.0.0.1
+target: {}
+ins: {}
+body: {}
+perception: {}
+fusion: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}

@@ -9,3 +9,11 @@ lidar:
       source_address: 127.0.0.1
 ins:
   baud: 300
+target: {}
+body: {}
+perception: {}
+fusion: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}

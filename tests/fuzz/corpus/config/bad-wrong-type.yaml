@@ -7,3 +7,12 @@ lidar:
     - name: centre
       port: twenty
       source_address: 127.0.0.1
+target: {}
+ins: {}
+body: {}
+perception: {}
+fusion: {}
+outputs: {}
+logging: {}
+realtime: {}
+status: {}
