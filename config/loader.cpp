@@ -561,6 +561,7 @@ class SectionLister final : public Visitor {
   void text(const char*, std::string&, const TextSpec&) override {}
   void choice(const char*, int&, const std::vector<std::string>&, const char*) override {}
   void numbers(const char*, std::vector<double>&, const ListSpec&) override {}
+  void texts(const char*, std::vector<std::string>&, size_t, const char*) override {}
   void map(const char* key, const std::function<void(Visitor&)>&, bool, const char*) override {
     sections.emplace_back(key);
   }

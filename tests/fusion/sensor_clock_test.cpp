@@ -61,7 +61,9 @@ TEST(SensorClock, TheGpsWeekRolloverIsNoStep) {
     double t_dev = SensorClock::kGpsWeekS + k * kPeriodS;
     if (t_dev >= SensorClock::kGpsWeekS) t_dev -= SensorClock::kGpsWeekS;
     const double t = clock.host_time_s(2e6 + k * kPeriodS, t_dev);
-    if (k > -100) EXPECT_NEAR(t - prev, kPeriodS, 1e-6) << k;
+    if (k > -100) {
+      EXPECT_NEAR(t - prev, kPeriodS, 1e-6) << k;
+    }
     prev = t;
   }
   EXPECT_EQ(clock.resets(), 0u);

@@ -326,6 +326,7 @@ TEST(ModbusServer, OneAddressHoldsAtMostItsLimitAndAListedOneReplacesItsOldest) 
 
 TEST(ModbusServer, WithWritersSetOnlyTheyMayWrite) {
   config::Modbus cfg;
+  cfg.writes_enabled = true;
   cfg.writers = {"127.0.0.9"};
   RunningServer server(cfg);
   const Bytes select_2 = mbap(5, 1, {0x06, 0x00, 0x64, 0x00, 0x02});

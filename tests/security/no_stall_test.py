@@ -181,6 +181,8 @@ def main():
     configs = write_configs(args.config, work, base, base)
     text = open(configs["daemon"]).read()
     text = substitute(text, r"^(\s+readers:) \[\]", r"\g<1> [127.0.0.1]")
+    # Writes are off by default; the flood below must be accepted writes, the heaviest to log.
+    text = substitute(text, r"^(\s+writes_enabled:) false", r"\g<1> true")
     open(configs["daemon"], "w").write(text)
     port = base + 3
     sock = os.path.join(work, "status.sock")
