@@ -27,6 +27,7 @@
 #include "fusion/delayed_fix_filter.hpp"
 #include "fusion/frames.hpp"
 #include "fusion/gravity_tilt.hpp"
+#include "fusion/ins_plausibility.hpp"
 #include "fusion/ins_sample.hpp"
 #include "fusion/ins_smoother.hpp"
 #include "fusion/ins_track.hpp"
@@ -80,6 +81,9 @@ struct LocalizerCounters {
   uint64_t lidar_only_fixes = 0;  ///< fixes published alone while the INS was silent
   uint64_t reanchors = 0;         ///< lockouts ended by re-anchoring to agreeing refused fixes
   uint64_t ins_jumps = 0;         ///< steps of the INS position (re-alignments) taken up by the filter
+  /// INS samples refused as implausible, by fusion::InsRefusal (index kNone unused).
+  std::array<uint64_t, kInsRefusalCount> ins_refused{};
+  uint64_t ins_steps_accepted = 0;  ///< persistent INS steps confirmed by the fixes and taken up
   double noise_scale = 1;         ///< process-noise variance scale now (1: as configured)
   std::array<uint64_t, 8> no_fix_reason{};  ///< by perception::NoFixReason
 };
@@ -112,6 +116,9 @@ class Localizer {
   /// The newest published pose (nullopt before the first).
   const std::optional<FusedPose>& latest_pose() const { return latest_; }
 
+  /// Why the newest refused INS sample was refused (reason kNone before any).
+  const InsVerdict& last_ins_refusal() const { return last_ins_refusal_; }
+
   /// Fusion's counters, with those of the inline perception stage.
   LocalizerCounters counters() const;
   FilterMode mode() const { return params_.mode; }
@@ -137,6 +144,11 @@ class Localizer {
   /// Full mode: a refused fix joins the lockout buffer; true when the filter was re-anchored to it.
   bool try_reanchor(double t_fix_s, const Eigen::Vector3d& z_m, const Eigen::Matrix3d& R_m2,
                     const Eigen::Vector3d& los_T_m);
+  /// An open chain of refused INS samples waits for the fixes: this one, against the chain's level,
+  /// is evidence; enough agreeing evidence for a persistent chain accepts it.
+  void weigh_ins_step(const perception::TargetFix& fix);
+  /// The step was confirmed: the filter takes it up at this (accepted) sample.
+  void take_up_ins_step(const InsState& st);
   void publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
                const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m);
   FusedPose make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
@@ -167,6 +179,19 @@ class Localizer {
   };
   std::array<RefusedFix, 16> refused_{};
   size_t refused_count_ = 0;
+  /// The mean of the newest `need` refused fixes inside `window_s` before `t_s`, when they agree with
+  /// each other (chi-square); false when too few or they disagree.
+  static bool agreeing_mean(const std::array<RefusedFix, 16>& fixes, size_t count, double t_s, double window_s,
+                            size_t need, Eigen::Vector3d& mean_m, Eigen::Matrix3d& mean_cov_m2);
+  // INS plausibility (fusion/ins_plausibility.hpp): refused samples never reach the filter.
+  InsPlausibility plausibility_;
+  InsVerdict last_ins_refusal_;
+  InsTrack step_track_;  ///< the samples of an open chain of refused samples, in T
+  /// Fixes against the chain's level, as corrections the filter would have to make, newest last.
+  std::array<RefusedFix, 16> step_evidence_{};
+  size_t step_evidence_count_ = 0;
+  bool step_confirmed_ = false;  ///< the chain was accepted: the next sample takes it up
+  Eigen::Matrix3d step_spread_m2_ = Eigen::Matrix3d::Zero();
   /// Gate refusals since the last accepted fix: two in a row and the estimate disagrees with what
   /// the LiDAR sees, so the pose is not published as valid (an INS jump, a drift, a look-alike).
   int refusal_streak_ = 0;

@@ -8,9 +8,10 @@ find_package(GTest REQUIRED)
 # `tools/test --quick` runs unit and live; tools/test runs all three.
 set(RHPOS_LIVE_TESTS daemon_e2e_test daemon_signals_test daemon_pipeline_alloc_test daemon_pipeline_threads_test
     modbus_peers_test modbus_server_test lidar_udp_receiver_test ins_serial_reader_test daemon_status_test
-    daemon_realtime_test simulator_run_test)
+    daemon_realtime_test simulator_run_test security_ins_plausibility_test)
 set(RHPOS_SLOW_TESTS fusion_table1_test perception_scenario_test faults_lidar_test faults_ins_io_test
-    faults_ins_loss_test soak_short_test outputs_vcan_qemu package_install_test random_sweep_test)
+    faults_ins_loss_test soak_short_test outputs_vcan_qemu package_install_test random_sweep_test
+    ins_plausibility_replay_test)
 # rhpos_tier(NAME): adds the test's tier label (call it in the folder that added the test).
 function(rhpos_tier name)
   if(name IN_LIST RHPOS_SLOW_TESTS)
@@ -41,7 +42,7 @@ function(rhpos_add_test name)
   rhpos_tier(${name})
 endfunction()
 
-foreach(sub config fusion perception lidar ins outputs simulator tools daemon systemd faults packaging)
+foreach(sub config fusion perception lidar ins outputs simulator tools daemon systemd faults security packaging)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()
