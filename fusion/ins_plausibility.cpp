@@ -147,7 +147,13 @@ InsVerdict InsPlausibility::step_check(const Kept& k, const Kept& prev) const {
 
 InsPlausibility::Kept InsPlausibility::integrated(Kept k) const {
   if (!have_accepted_ || !k.has_velocity || !accepted_.has_velocity) return k;
-  k.integral_m = accepted_.integral_m + 0.5 * (k.v_mps + accepted_.v_mps) * dt_between(k, accepted_);
+  // On the INS's own clock where it has one: position and velocity are both of its timeline, and
+  // the host's may run apart from it (samples delayed, a source slower than real time).
+  double dt = dt_between(k, accepted_);
+  if (k.device_s > 0 && accepted_.device_s > 0 && k.device_s - accepted_.device_s > 0 &&
+      k.device_s - accepted_.device_s < 1.0)
+    dt = k.device_s - accepted_.device_s;
+  k.integral_m = accepted_.integral_m + 0.5 * (k.v_mps + accepted_.v_mps) * dt;
   return k;
 }
 
