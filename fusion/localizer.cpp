@@ -218,7 +218,15 @@ void fill_recent_poses(const InsTrack& track, MotionPrior& m) {
 
 MotionPrior Localizer::prior() const {
   MotionPrior m;
-  const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
+  const InsTrack* source = params_.mode == FilterMode::kStrapdown ? &nav_track_ : &ins_track_;
+  // While the INS's samples are refused the accepted track stops; perception would soon run
+  // without motion and find no fix to confirm or refute the INS with. The refused chain's motion
+  // still describes the body's (it is consistent sample to sample), carried on from the accepted
+  // track's end.
+  if (params_.mode != FilterMode::kStrapdown && plausibility_.disputed() && step_prior_track_.latest() &&
+      (!source->latest() || step_prior_track_.latest()->t_s > source->latest()->t_s))
+    source = &step_prior_track_;
+  const InsTrack& track = *source;
   const InsState* last = track.latest();
   if (!last) return m;
   m.valid = true;
@@ -305,9 +313,14 @@ void Localizer::on_ins(const InsSample& sample) {
     if (verdict.opened_chain) {
       // A new chain: the evidence gathered for an earlier one does not apply to it.
       step_track_.clear();
+      step_prior_track_.clear();
       step_evidence_count_ = 0;
+      open_step_prior(*st);
     }
-    if (verdict.opened_chain || verdict.continued_chain) step_track_.push(*st);
+    if (verdict.opened_chain || verdict.continued_chain) {
+      step_track_.push(*st);
+      step_prior_track_.push(step_prior_state(*st));
+    }
     // Strapdown mode only seeds its solution from the INS (the fixes correct it): a persistent step
     // is taken as it is.
     if (params_.mode == FilterMode::kStrapdown && plausibility_.step_persistent()) {
@@ -318,6 +331,7 @@ void Localizer::on_ins(const InsSample& sample) {
   }
   if (!step_track_.empty()) {
     step_track_.clear();  // the chain ended on the accepted track: a spike, dropped
+    step_prior_track_.clear();
     step_evidence_count_ = 0;
   }
   if (step_confirmed_) take_up_ins_step(*st);
@@ -367,6 +381,26 @@ void Localizer::on_ins(const InsSample& sample) {
       break;
     }
   }
+}
+
+void Localizer::open_step_prior(const InsState& first) {
+  // The body did not jump with the INS: where the accepted track, carried on by its last velocity,
+  // puts it at the chain's first sample. Nothing accepted yet: the chain as it is.
+  step_prior_q_T_T_ = Eigen::Quaterniond::Identity();
+  step_prior_first_p_m_ = first.p_T_B_m;
+  step_prior_base_p_m_ = first.p_T_B_m;
+  if (const InsState* last = ins_track_.latest()) {
+    step_prior_base_p_m_ = last->p_T_B_m + last->v_T_mps * (first.t_s - last->t_s);
+    step_prior_q_T_T_ = (last->q_T_B * first.q_T_B.conjugate()).normalized();
+  }
+}
+
+InsState Localizer::step_prior_state(const InsState& s) const {
+  InsState out = s;
+  out.q_T_B = (step_prior_q_T_T_ * s.q_T_B).normalized();
+  out.p_T_B_m = step_prior_base_p_m_ + step_prior_q_T_T_ * (s.p_T_B_m - step_prior_first_p_m_);
+  out.v_T_mps = step_prior_q_T_T_ * s.v_T_mps;
+  return out;
 }
 
 void Localizer::take_up_ins_step(const InsState& st) {
@@ -422,6 +456,7 @@ void Localizer::weigh_ins_step(const perception::TargetFix& fix) {
   step_confirmed_ = true;
   step_spread_m2_ = (mean.squaredNorm() + mean_cov.trace()) * Eigen::Matrix3d::Identity();
   step_track_.clear();
+  step_prior_track_.clear();
   step_evidence_count_ = 0;
 }
 

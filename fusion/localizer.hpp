@@ -187,6 +187,13 @@ class Localizer {
   InsPlausibility plausibility_;
   InsVerdict last_ins_refusal_;
   InsTrack step_track_;  ///< the samples of an open chain of refused samples, in T
+  /// The same samples moved onto the accepted track (the body's motion as the chain says, from
+  /// where the accepted track ended): perception's prior while the chain is open.
+  InsTrack step_prior_track_;
+  Eigen::Quaterniond step_prior_q_T_T_ = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d step_prior_first_p_m_ = Eigen::Vector3d::Zero(), step_prior_base_p_m_ = Eigen::Vector3d::Zero();
+  void open_step_prior(const InsState& first);
+  InsState step_prior_state(const InsState& s) const;
   /// Fixes against the chain's level, as corrections the filter would have to make, newest last.
   std::array<RefusedFix, 16> step_evidence_{};
   size_t step_evidence_count_ = 0;
