@@ -93,6 +93,7 @@ ins:
     step_confirm_s: 0.3           # refused samples consistent with each other this long: a persistent step
     max_step_m: 1.0               # a persistent step is taken up only when the fixes move the estimate at most this
     max_step_attitude_deg: 2.0    # ... and its attitude step is at most this
+    step_timeout_s: 10.0          # unconfirmed this long (no fixes): taken up as an INS jump, if within the two above
 
 body:
   reference_point_m: [0.0, -4.8, -0.9]   # published point: the tail "second origin" of the paper's tests

@@ -254,6 +254,8 @@ void describe_config(Visitor& v, Config& c) {
                {0.01, 100, "m", "a persistent step is taken up only when the fixes move the estimate at most this"});
       p.number("max_step_attitude_deg", q.max_step_attitude_deg,
                {0, 30, "deg", "a persistent step is taken up only when the attitude stepped at most this"});
+      p.number("step_timeout_s", q.step_timeout_s,
+               {1, 3600, "s", "an unconfirmed persistent step within the bounds above is taken up after this"});
     }, false, "INS samples checked against physical limits and the accepted track before fusion");
   }, false, "the strapdown INS on its serial line");
   v.map("body", [&](Visitor& b) {

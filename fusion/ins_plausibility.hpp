@@ -56,6 +56,8 @@ class InsPlausibility {
   bool step_persistent() const {
     return chain_count_ > 0 && chain_last_.t_s - chain_start_s_ >= params_.step_confirm_s;
   }
+  /// How long the open chain has lasted (0 without one).
+  double chain_age_s() const { return chain_count_ > 0 ? chain_last_.t_s - chain_start_s_ : 0.0; }
   /// The chain's attitude step from the accepted track (deg, largest of heading, pitch, roll).
   double chain_attitude_step_deg() const { return chain_attitude_step_deg_; }
   /// The persistent step was confirmed: the chain becomes the accepted track.

@@ -20,6 +20,10 @@ struct InsPlausibilityParams {
   double step_confirm_s = 0.3;           ///< a chain this old is a persistent step (the fixes decide)
   double max_step_m = 1.0;               ///< a persistent step is taken up only when the fixes move the estimate at most this
   double max_step_attitude_deg = 2.0;    ///< ... and the attitude stepped at most this
+  /// A chain the fixes have not confirmed (they stopped, or cannot see the target) ends after this:
+  /// a step within max_step_m and max_step_attitude_deg is taken up as an INS jump (not valid until
+  /// a fix after it is accepted); a larger one stays refused (the INS is treated as lost).
+  double step_timeout_s = 10.0;
 };
 
 enum class InsRefusal : uint8_t {

@@ -326,6 +326,8 @@ void Localizer::on_ins(const InsSample& sample) {
     if (params_.mode == FilterMode::kStrapdown && plausibility_.step_persistent()) {
       plausibility_.accept_chain();
       ++counters_.ins_steps_accepted;
+    } else if (params_.mode != FilterMode::kStrapdown) {
+      end_unconfirmed_step();
     }
     return;
   }
@@ -381,6 +383,28 @@ void Localizer::on_ins(const InsSample& sample) {
       break;
     }
   }
+}
+
+void Localizer::end_unconfirmed_step() {
+  const InsPlausibilityParams& pp = plausibility_.params();
+  if (!(plausibility_.chain_age_s() >= pp.step_timeout_s)) return;
+  // Without fixes nothing confirms the chain, and refusing it for good would leave the filter
+  // without its INS until the INS came back to a level it may never return to. A step a
+  // re-alignment can make is taken up as an INS jump: the filter's position is widened by the
+  // step and the pose is not valid until a fix after it passes the gate, so the LiDAR still has
+  // the last word. A larger one (or an attitude step one sphere cannot check) is not a
+  // re-alignment: the chain stays refused, as a lost INS.
+  const Eigen::Vector3d step_m = step_prior_first_p_m_ - step_prior_base_p_m_;
+  if (!(step_m.norm() <= pp.max_step_m) || !(plausibility_.chain_attitude_step_deg() <= pp.max_step_attitude_deg))
+    return;
+  plausibility_.accept_chain();
+  ++counters_.ins_steps_accepted;
+  ++counters_.ins_steps_unconfirmed;
+  step_confirmed_ = true;
+  step_spread_m2_ = step_m.squaredNorm() * Eigen::Matrix3d::Identity();
+  step_track_.clear();
+  step_prior_track_.clear();
+  step_evidence_count_ = 0;
 }
 
 void Localizer::open_step_prior(const InsState& first) {

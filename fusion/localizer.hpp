@@ -84,6 +84,8 @@ struct LocalizerCounters {
   /// INS samples refused as implausible, by fusion::InsRefusal (index kNone unused).
   std::array<uint64_t, kInsRefusalCount> ins_refused{};
   uint64_t ins_steps_accepted = 0;  ///< persistent INS steps confirmed by the fixes and taken up
+  /// ... of them, taken up unconfirmed after ins.plausibility.step_timeout_s (the fixes stopped)
+  uint64_t ins_steps_unconfirmed = 0;
   double noise_scale = 1;         ///< process-noise variance scale now (1: as configured)
   std::array<uint64_t, 8> no_fix_reason{};  ///< by perception::NoFixReason
 };
@@ -193,6 +195,8 @@ class Localizer {
   Eigen::Quaterniond step_prior_q_T_T_ = Eigen::Quaterniond::Identity();
   Eigen::Vector3d step_prior_first_p_m_ = Eigen::Vector3d::Zero(), step_prior_base_p_m_ = Eigen::Vector3d::Zero();
   void open_step_prior(const InsState& first);
+  /// An open chain older than step_timeout_s: taken up unconfirmed when it is a re-alignment's size.
+  void end_unconfirmed_step();
   InsState step_prior_state(const InsState& s) const;
   /// Fixes against the chain's level, as corrections the filter would have to make, newest last.
   std::array<RefusedFix, 16> step_evidence_{};
