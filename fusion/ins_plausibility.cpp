@@ -91,6 +91,20 @@ double InsPlausibility::span_s(double t_s, double device_s, double t0_s, double 
   return std::max(dt, 0.0);
 }
 
+double InsPlausibility::deviation(const Kept& k, const Kept& ref) const {
+  // Where `ref` with its own velocity says the INS is now: the steps allowed grow with time, this
+  // does not (a step stays a step however long ago it began).
+  const double dt = dt_between(k, ref);
+  Eigen::Vector3d expected_m = ref.p_m;
+  if (ref.has_velocity) expected_m += ref.v_mps * dt;
+  double d = (k.p_m - expected_m).norm() / params_.position_noise_m;
+  if (k.has_velocity && ref.has_velocity) d = std::max(d, (k.v_mps - ref.v_mps).norm() / params_.velocity_noise_mps);
+  for (const double a : {angle_diff_deg(k.heading_deg, ref.heading_deg), angle_diff_deg(k.pitch_deg, ref.pitch_deg),
+                         angle_diff_deg(k.roll_deg, ref.roll_deg)})
+    d = std::max(d, std::abs(a) / params_.attitude_noise_deg);
+  return d;
+}
+
 InsVerdict InsPlausibility::step_check(const Kept& k, const Kept& prev) const {
   const InsPlausibilityParams& p = params_;
   const double dt = dt_between(k, prev);
@@ -272,10 +286,23 @@ InsVerdict InsPlausibility::check(const InsSample& s) {
     return out;
   };
   if (chain_count_ > 0) {
+    // A sample may pass against both: the chain's last sample and the accepted track, when the
+    // allowance from either has grown with the time since (a stalled line after a small spike, or a
+    // step the old track's allowance has caught up with). It belongs to the one it is nearer to, in
+    // units of the noise allowances: a spike's chain must not swallow the real track coming back,
+    // and a persistent step must not slide back onto the old track because time has passed.
+    const bool on_chain = step_check(k, chain_last_).accepted();
+    InsVerdict back = step_check(k, accepted_);
+    if (back.accepted()) back = window_check(k);
+    if (back.accepted() && (!on_chain || deviation(k, accepted_) <= deviation(k, chain_last_))) {
+      chain_count_ = 0;  // back on the accepted track: what was refused was a spike
+      push_accepted(k);
+      return back;
+    }
     // Consistent with the chain's last sample: the INS holds its new level; it stays refused until
     // the caller has the fixes confirm it, however long (its distance from the accepted track is
     // not a motion the machine made).
-    if (step_check(k, chain_last_).accepted()) {
+    if (on_chain) {
       ++chain_count_;
       chain_last_ = k;
       v = step_check(k, accepted_);
@@ -287,12 +314,7 @@ InsVerdict InsPlausibility::check(const InsSample& s) {
       v.continued_chain = true;
       return v;
     }
-    v = step_check(k, accepted_);
-    if (v.accepted()) v = window_check(k);
-    if (!v.accepted()) return open_chain(v);
-    chain_count_ = 0;  // back on the accepted track: what was refused was a spike
-    push_accepted(k);
-    return v;
+    return open_chain(back);
   }
   v = step_check(k, accepted_);
   if (v.accepted()) v = window_check(k);

@@ -82,6 +82,9 @@ class InsPlausibility {
   static double span_s(double t_s, double device_s, double t0_s, double device0_s);
   static double dt_between(const Kept& k, const Kept& prev) { return span_s(k.t_s, k.device_s, prev.t_s, prev.device_s); }
   InsVerdict step_check(const Kept& k, const Kept& prev) const;
+  /// How far `k` is from `ref` carried on by its velocity, in noise allowances (largest of
+  /// position, velocity and attitude).
+  double deviation(const Kept& k, const Kept& ref) const;
   InsVerdict window_check(const Kept& k) const;
   /// `k` with its velocity integral continued from the last accepted sample.
   Kept integrated(Kept k) const;

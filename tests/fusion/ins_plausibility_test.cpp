@@ -99,6 +99,31 @@ TEST_P(AbsurdSample, IsRefusedNamedAndTheNextSampleIsAcceptedAgain) {
   feed_ordinary(p, s, 200);
 }
 
+TEST_P(AbsurdSample, ASpikeAfterWhichTheLineStallsIsStillASpike) {
+  const AbsurdCase& c = GetParam();
+  InsPlausibility p;
+  Stream s;
+  feed_ordinary(p, s, 300);
+  // As an injected sentence comes: a copy of the last real one (the same device time), spoiled, 1 ms
+  // after it; then the line stalls 120 ms (a loaded host) and the held samples arrive bunched. The
+  // stall widens the allowance from the spike (60 deg/s x 0.12 s is 7 degrees): the real samples must
+  // still be taken as the accepted track coming back, not as the spike's chain continuing.
+  InsSample real = s.next();
+  ASSERT_TRUE(p.check(real).accepted());
+  InsSample bad = real;
+  bad.t_s += 0.001;
+  c.spoil(bad);
+  EXPECT_FALSE(p.check(bad).accepted());
+  const double resume_s = bad.t_s + 0.12;
+  for (int j = 0; j < 30; ++j) {
+    InsSample next = s.next();
+    next.t_s = std::max(next.t_s, resume_s + 0.001 * j);
+    const InsVerdict v = p.check(next);
+    EXPECT_TRUE(v.accepted()) << "sample " << j << " after the spike: " << describe(v);
+  }
+  EXPECT_FALSE(p.disputed());
+}
+
 INSTANTIATE_TEST_SUITE_P(
     Kinds, AbsurdSample,
     ::testing::Values(
