@@ -8,9 +8,17 @@ one sample. Checks: no sample is refused before the first injection (the live st
 jitter is ordinary motion); every read of the Modbus pose block that says fused valid is within 5 cm
 of truth (and the poses stay valid: a spike is dropped, not a reason to withdraw validity); the
 status JSON counts each refusal under its reason; the log names the field and the limit.
+
+Each read is compared with truth at the time of the pose it holds, not at the time it was read: the
+block holds the newest pose, which on a loaded host is a few hundred milliseconds old by the time
+the read returns (the relay, the daemon's threads), and at this run's speed (8.5 m in about 20 s)
+0.2 s is 7 cm. The pose's time comes from its sequence number (Modbus heartbeat), mapped to the
+daemon's clock (CLOCK_MONOTONIC, Python's time.monotonic()) by the poses of the status JSON sampled
+alongside.
 """
 
 import argparse
+import bisect
 import logging
 import os
 import re
@@ -58,6 +66,38 @@ KINDS = [
     ("latitude +0.001 degree", 6, lambda v: v + 0.001, "position_step", "latitude"),
     ("roll +5 degree in one sample", 5, lambda v: v + 5.0, "attitude_step", "roll"),
 ]
+
+
+class PoseClock(threading.Thread):
+    """Samples the status JSON's pose (sequence, time on the daemon's clock) every 0.2 s."""
+
+    def __init__(self, sock_path):
+        super().__init__(daemon=True)
+        self.sock_path = sock_path
+        self.samples = []  # (sequence, t_s, t_read)
+        self.stop = False
+
+    def run(self):
+        while not self.stop:
+            time.sleep(0.2)
+            j = status_json(self.sock_path)
+            t_read = time.monotonic()
+            if j is None or not j.get("pose") or not j["pose"].get("count"):
+                continue
+            p = j["pose"]
+            if not self.samples or p["sequence"] > self.samples[-1][0]:
+                self.samples.append((p["sequence"], p["t_s"], t_read))
+
+    def time_of(self, sequence):
+        """The daemon-clock time of pose `sequence`, interpolated between the sampled ones (None outside)."""
+        seqs = [s[0] for s in self.samples]
+        i = bisect.bisect_left(seqs, sequence)
+        if i < len(seqs) and seqs[i] == sequence:
+            return self.samples[i][1]
+        if i <= 0 or i >= len(seqs):
+            return None
+        (s0, t0, _), (s1, t1, _) = self.samples[i - 1], self.samples[i]
+        return t0 + (sequence - s0) * (t1 - t0) / (s1 - s0)
 
 
 class Injector:
@@ -127,6 +167,8 @@ def main():
     monitor = Monitor(base + 3, t0)
     monitor.start()
     status_sock = os.path.join(work, "status.sock")
+    pose_clock = PoseClock(status_sock)
+    pose_clock.start()
 
     def sleep_until(t):
         while time.monotonic() - t0 < t and daemon.poll() is None and sim.poll() is None:
@@ -161,8 +203,10 @@ def main():
 
     sim_out = sim.communicate()[0]
     monitor.stop = True
+    pose_clock.stop = True
     relay.stop = True
     monitor.join(timeout=5)
+    pose_clock.join(timeout=5)
     alive = daemon.poll() is None
     daemon.send_signal(signal.SIGTERM)
     try:
@@ -181,19 +225,51 @@ def main():
     times = [r[0] for r in rows]
     reads = monitor.between(FIRST_INJECTION_S - 1, last_s)
     valid = [r for r in reads if r[1] & FUSED_VALID]
-    errors = []
+    lags = sorted(s[2] - s[1] for s in pose_clock.samples)
+    if lags:
+        print(f"pose age when read from the status JSON: median {lags[len(lags) // 2] * 1000:.0f} ms, "
+              f"largest {lags[-1] * 1000:.0f} ms ({len(lags)} samples)", flush=True)
+
+    def distance(r, t):
+        p = truth_at(rows, times, t)
+        return None if p is None else ((r[4] - p[0]) ** 2 + (r[5] - p[1]) ** 2 + (r[6] - p[2]) ** 2) ** 0.5
+
+    errors, read_time_worst_m = [], 0.0
     for r in valid:
-        p = truth_at(rows, times, r[0])
-        if p is not None:
-            errors.append((((r[4] - p[0]) ** 2 + (r[5] - p[1]) ** 2 + (r[6] - p[2]) ** 2) ** 0.5, r))
+        t_pose = pose_clock.time_of(r[2])
+        e = distance(r, t_pose - t0) if t_pose is not None else None
+        if e is not None:
+            errors.append((e, r))
+        e_read = distance(r, r[0])
+        if e_read is not None:
+            read_time_worst_m = max(read_time_worst_m, e_read)
+    print(f"largest distance from truth at the read's time instead of the pose's: {read_time_worst_m * 100:.1f} cm "
+          "(not checked: the pose is older than the read)", flush=True)
+    check(len(errors) >= len(valid) * 0.9, f"{len(errors)} of {len(valid)} valid reads placed in time by their sequence")
     worst = max(errors, key=lambda e: e[0]) if errors else (float("inf"), None)
     for e, r in errors:
         if e > LIMIT_M / 2:
             print(f"  read at {r[0]:.2f} s: status 0x{r[1]:02x}, {e * 100:.1f} cm from truth, std {r[3] * 100:.2f} cm, "
                   f"fix age {r[7]:.2f} s", flush=True)
+    if errors:
+        sigmas = max(e / max(r[3], 1e-6) for e, r in errors)
+        print(f"largest distance of a valid read in its largest axis std: {sigmas:.2f}", flush=True)
     check(errors and worst[0] <= LIMIT_M,
           f"{len(errors)} fused-valid reads during the injections, all within {worst[0] * 100:.1f} cm of truth "
           f"(limit {LIMIT_M * 100:.0f} cm; largest std {max((e[1][3] for e in errors), default=0) * 100:.2f} cm)")
+    # Where validity was withdrawn, and why (status bits), for a failure's diagnosis.
+    spans, start = [], None
+    for r in reads:
+        if not (r[1] & FUSED_VALID):
+            start = start or r
+            last = r
+        elif start:
+            spans.append((start, last))
+            start = None
+    if start:
+        spans.append((start, last))
+    for a, b in spans:
+        print(f"  not valid from {a[0]:.2f} s to {b[0]:.2f} s (status 0x{a[1]:02x} .. 0x{b[1]:02x})", flush=True)
     share = len(valid) / len(reads) if reads else 0
     check(share >= 0.8, f"fused valid in {share * 100:.0f} % of {len(reads)} reads: a spike is dropped, the pose "
           "stays valid")
