@@ -191,7 +191,7 @@ def main():
     check(len(injector.sent) == len(KINDS), f"{len(injector.sent)} of {len(KINDS)} sentences injected")
     if after is not None:
         refused = after["ins"]["refused"]
-        print(f"status after: ins {after['ins']}", flush=True)
+        print(f"status after: ins {after['ins']}, fixes {after['fixes']}", flush=True)
         expected = {}
         for kind in KINDS:
             expected[kind[3]] = expected.get(kind[3], 0) + 1
@@ -258,18 +258,17 @@ def main():
           f"{len(errors)} fused-valid reads during the injections, all within {worst[0] * 100:.1f} cm of truth "
           f"(limit {LIMIT_M * 100:.0f} cm; largest std {max((e[1][3] for e in errors), default=0) * 100:.2f} cm)")
     # Where validity was withdrawn, and why (status bits), for a failure's diagnosis.
-    spans, start = [], None
-    for r in reads:
-        if not (r[1] & FUSED_VALID):
-            start = start or r
-            last = r
-        elif start:
-            spans.append((start, last))
-            start = None
-    if start:
-        spans.append((start, last))
-    for a, b in spans:
-        print(f"  not valid from {a[0]:.2f} s to {b[0]:.2f} s (status 0x{a[1]:02x} .. 0x{b[1]:02x})", flush=True)
+    spans, span = [], []
+    for r in reads + [None]:
+        if r is not None and not (r[1] & FUSED_VALID):
+            span.append(r)
+        elif span:
+            spans.append(span)
+            span = []
+    for s in spans:
+        print(f"  not valid from {s[0][0]:.2f} s to {s[-1][0]:.2f} s (status 0x{s[0][1]:02x} .. 0x{s[-1][1]:02x}, "
+              f"largest std {max(r[3] for r in s) * 100:.2f} cm, fix age up to {max(r[7] for r in s):.2f} s)",
+              flush=True)
     share = len(valid) / len(reads) if reads else 0
     check(share >= 0.8, f"fused valid in {share * 100:.0f} % of {len(reads)} reads: a spike is dropped, the pose "
           "stays valid")
