@@ -11,6 +11,7 @@ systemd notify socket of this test's own (WATCHDOG_USEC set, so the daemon sends
   - the first half of the file, then SIGHUP: refused (the missing sections named), the running
     configuration kept: Modbus on the same port, `rhpos status` on the same socket, the heartbeat
     going, the refusal in the log and in the status (reload.refused, reload.last);
+  - a key given twice, a key without a value: each refused, named in the log;
   - a 100 MiB file: refused by its size, the watchdog never held back;
   - another Modbus port without allow_reload_of_endpoints: refused, Modbus stays where it was;
     the same file with allow_reload_of_endpoints: true moves it.
@@ -230,6 +231,22 @@ def main():
         beating(2, "after the half file")
         open(configs["daemon"], "w").write(good)
 
+        # A key given twice (the first used to win) and a key without a value (it used to read as
+        # its default: `writes_enabled:` was true).
+        for name, text, pattern in (
+                ("a duplicate key", re.sub(r"(\n  mode: full[^\n]*)", r"\1\n  mode: paper", good, count=1),
+                 r"key 'mode' a second time"),
+                ("a key without a value", re.sub(r"(\n\s+writes_enabled:) false", r"\1", good, count=1),
+                 r"writes_enabled: found the key without a value")):
+            refused = log_count(r"reload refused")
+            check(text != good, f"{name}: the test made its file")
+            open(configs["daemon"], "w").write(text)
+            daemon.send_signal(signal.SIGHUP)
+            check(wait_for(lambda: log_count(r"reload refused") > refused) and log_count(pattern) >= 1,
+                  f"{name}: the reload is refused, the log names it")
+            check(listening(base + 3) and status_answers(args.rhpos, sock), f"{name}: the running configuration is kept")
+            open(configs["daemon"], "w").write(good)
+
         # 100 MiB.
         with open(configs["daemon"], "w") as f:
             f.write(good)
@@ -250,7 +267,7 @@ def main():
               f"the watchdog kept going: {len(dogs)} WATCHDOG=1 since the SIGHUP, longest gap "
               f"{max(gaps) if gaps else float('nan'):.2f} s (WatchdogSec {WATCHDOG_SEC_S:.0f} s)")
         st = status_json(sock)
-        check(st is not None and st["reload"]["refused"] == 2, f"counted: {st and st['reload']}")
+        check(st is not None and st["reload"]["refused"] == 4, f"counted: {st and st['reload']}")
 
         # Another Modbus port: an endpoint.
         new_port = free_ports(1)
@@ -265,7 +282,7 @@ def main():
         check(listening(base + 3) and not listening(new_port), "Modbus stays on its port")
         beating(2, "after the refused port change")
         st = status_json(sock)
-        check(st is not None and st["reload"]["refused"] == 3 and "outputs.modbus.port" in st["reload"]["last"],
+        check(st is not None and st["reload"]["refused"] == 5 and "outputs.modbus.port" in st["reload"]["last"],
               f"counted, with the reason: {st and st['reload']['last'][:100]}")
         monitor.stop = True
         monitor.join(timeout=5)
@@ -275,7 +292,7 @@ def main():
         check(wait_for(lambda: listening(new_port)) and not listening(base + 3),
               "with allow_reload_of_endpoints: true the same change is applied")
         st = status_json(sock)
-        check(st is not None and st["reload"]["accepted"] == 1 and st["reload"]["refused"] == 3,
+        check(st is not None and st["reload"]["accepted"] == 1 and st["reload"]["refused"] == 5,
               f"and counted as accepted: {st and st['reload']}")
 
         alive = daemon.poll() is None
