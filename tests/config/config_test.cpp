@@ -557,7 +557,6 @@ TEST(ConfigStrict, RunningOutOfMemoryWhileLoadingIsAnErrorNotAnAbort) {
   ASSERT_EQ(waitpid(pid, &status, 0), pid);
   ASSERT_TRUE(WIFEXITED(status)) << "the child ended by signal " << WTERMSIG(status);
   EXPECT_EQ(WEXITSTATUS(status), 0) << "1: another error, 2: loaded (the cap too high), 3: no cap set";
-}
 
 TEST(Config, InsPlausibilityLimitsAreReadAndRangeChecked) {
   const auto rig_r = load_config_file(rig());
