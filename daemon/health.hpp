@@ -2,12 +2,10 @@
 /// The daemon's health: a snapshot of every counter, turned into the one-line summary (log,
 /// systemd STATUS=, `rhpos status`) and into JSON (`rhpos status --json`).
 
-#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
 
-#include "fusion/ins_plausibility_params.hpp"
 #include "fusion/pose.hpp"
 
 namespace rhpos::daemon {
@@ -34,9 +32,6 @@ struct Health {
   uint64_t ins_samples = 0;
   uint64_t ins_errors = 0;      ///< bad checksums, malformed sentences, device errors
   bool ins_lost = false;
-  /// Samples refused as implausible, by fusion::InsRefusal (docs/faults.md, INS plausibility).
-  std::array<uint64_t, fusion::kInsRefusalCount> ins_refused{};
-  uint64_t ins_steps_accepted = 0;  ///< persistent INS steps confirmed by the fixes and taken up
   double fix_rate_hz = 0;
   uint64_t fixes = 0;
   uint64_t fixes_rejected = 0;
