@@ -133,6 +133,10 @@ void SerialReader::handle_bytes(std::string_view bytes, double t_s) {
     std::string line;
   };
   thread_local std::vector<Out> out;
+  // Room for a whole read of the shortest real sentences (4096 bytes, 32 bytes a line) from the
+  // start: a backlog delivered after a stall then needs no allocation on this thread.
+  constexpr size_t kLinesPerRead = 128;
+  if (out.capacity() < kLinesPerRead) out.reserve(kLinesPerRead);
   out.clear();
   counters_.bytes += bytes.size();
   framer_.feed(bytes, [&](std::string_view line, LineFlaw flaw) {
