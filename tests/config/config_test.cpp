@@ -526,6 +526,9 @@ TEST(ConfigStrict, EndpointChangesAreNamedAndTheAllowKeyIsRead) {
 TEST(ConfigStrict, RunningOutOfMemoryWhileLoadingIsAnErrorNotAnAbort) {
   // In a child whose address space is capped just above what it uses, loading a large (valid-size)
   // file must fail with the loader's message; an abort or a crash ends the child by a signal.
+  // Under an emulator (the arm64 tests under qemu-user) the cap applies to the emulator's own
+  // address space, not the program's: the child cannot run out where the test expects.
+  if (std::getenv("RHPOS_UNDER_EMULATOR")) GTEST_SKIP() << "address-space cap not meaningful under an emulator";
   std::string text = minimal() + "# ";
   text.resize(InputLimits::kMaxBytes - 2, 'x');
   text += "\n";
