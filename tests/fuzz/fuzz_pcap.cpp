@@ -13,13 +13,16 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (!f) return 0;
   std::fwrite(data, 1, size, f);
   std::fclose(f);
-  rhpos::lidar::PcapReader reader;
-  std::string error;
-  if (reader.open(path, error)) {
-    rhpos::lidar::PcapDatagram d;
-    size_t bytes = 0;
-    while (reader.next(d)) bytes += d.payload.size();
-    (void)bytes;
+  {
+    rhpos::lidar::PcapReader reader;
+    std::string error;
+    if (reader.open(path, error)) {
+      rhpos::lidar::PcapDatagram d;
+      size_t bytes = 0;
+      while (reader.next(d)) bytes += d.payload.size();
+      (void)bytes;
+    }
   }
+  std::remove(path.c_str());  // no file left behind by a run
   return 0;
 }

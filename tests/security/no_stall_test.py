@@ -18,6 +18,7 @@ import argparse
 import logging
 import os
 import re
+import shutil
 import signal
 import socket
 import struct
@@ -300,9 +301,10 @@ def main():
           "the held-back messages of the write flood are summarised (\"N more suppressed\")")
     check("watchdog withheld" not in log_text, "no \"watchdog withheld\" in the whole run, its start included")
     check("stopped cleanly" in log_text, "rhposd logged its clean stop")
-    print(f"log: {log_path}", flush=True)
     if failures:
+        print(f"work folder kept: {work} (log: {log_path})", flush=True)
         sys.exit(f"{len(failures)} check(s) failed")
+    shutil.rmtree(work, ignore_errors=True)  # nothing left behind by a passing run
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 // documented range (docs/random-worlds.md), the configuration is a valid commissioning configuration,
 // 2-unit, no-$GTIMU and NMEA worlds occur and run, a blinded unit sees nothing of the target, and the
 // vibration's amplitude follows from its peak acceleration.
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -65,7 +67,20 @@ void run_world(const World& w, uint64_t seed, const fs::path& dir, SimulationSet
   ASSERT_TRUE(simulate_run(w.scenario, setup, opt, summary, error)) << error;
 }
 
-fs::path temp(const std::string& name) { return fs::temp_directory_path() / ("rhpos_random_" + name); }
+/// This process's temporary folders: named by its pid (parallel runs never meet), all removed
+/// when the tests end, passed or failed.
+std::string temp_prefix() { return "rhpos_random_" + std::to_string(::getpid()) + "_"; }
+fs::path temp(const std::string& name) { return fs::temp_directory_path() / (temp_prefix() + name); }
+class RemoveTemporaryFolders : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(fs::temp_directory_path(), ec))
+      if (e.path().filename().string().rfind(temp_prefix(), 0) == 0) fs::remove_all(e.path(), ec);
+  }
+};
+[[maybe_unused]] ::testing::Environment* const kRemoveTemporaryFolders =
+    ::testing::AddGlobalTestEnvironment(new RemoveTemporaryFolders);
 
 TEST(RandomWorld, SameSeedSameWorldAndFiles) {
   const World a = draw(11, 0.4), b = draw(11, 0.4);

@@ -70,7 +70,20 @@ void simulate(const std::string& scenario, double duration_s, uint64_t seed, con
   run.dir = dir;
 }
 
-fs::path temp(const std::string& name) { return fs::temp_directory_path() / ("rhpos_sim_" + name); }
+/// This process's temporary folders: named by its pid (parallel runs never meet), all removed
+/// when the tests end, passed or failed.
+std::string temp_prefix() { return "rhpos_sim_" + std::to_string(::getpid()) + "_"; }
+fs::path temp(const std::string& name) { return fs::temp_directory_path() / (temp_prefix() + name); }
+class RemoveTemporaryFolders : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(fs::temp_directory_path(), ec))
+      if (e.path().filename().string().rfind(temp_prefix(), 0) == 0) fs::remove_all(e.path(), ec);
+  }
+};
+[[maybe_unused]] ::testing::Environment* const kRemoveTemporaryFolders =
+    ::testing::AddGlobalTestEnvironment(new RemoveTemporaryFolders);
 
 TEST(SimulatedRun, WritesTheRecordedRunFolder) {
   SimRun run;
