@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "fusion/filter_params.hpp"
+#include "fusion/ins_plausibility_params.hpp"
 #include "perception/target_params.hpp"
 
 namespace rhpos::config {
@@ -87,6 +88,7 @@ struct Ins {
   bool use_imu = false;           ///< read $GTIMU for the strapdown mode
   InsTransport transport = InsTransport::kSerial;  ///< modbus_tcp: poll registers at expected_rate_hz
   InsModbusTcp modbus_tcp;
+  fusion::InsPlausibilityParams plausibility;  ///< samples refused before fusion (docs/faults.md, Security)
 };
 
 struct Body {

@@ -87,6 +87,21 @@ ins:
     port: 502                     # Modbus TCP port
     unit_id: 1                    # Modbus unit id of the INS
     response_timeout_s: 0.2       # a poll without reply fails after this
+  plausibility:                   # samples no roadheader motion explains are refused (docs/faults.md, Security)
+    enabled: true                 # false: every well-formed sample is fed to fusion
+    max_speed_mps: 1.0            # reported speed above this: refused
+    max_acceleration_mps2: 15.0   # velocity change per second above this (vibration included): refused
+    max_angular_rate_dps: 60.0    # heading, pitch or roll change per second above this: refused
+    position_noise_m: 0.05        # position step allowed beyond max_speed_mps x dt (rounding, jitter)
+    velocity_noise_mps: 0.05      # velocity step allowed beyond max_acceleration_mps2 x dt
+    attitude_noise_deg: 0.5       # attitude step allowed beyond max_angular_rate_dps x dt
+    consistency_window_s: 1.0     # position change against the integrated velocity over this (0: off)
+    max_velocity_mismatch_m: 0.1  # ... differing by more than this: refused
+    step_confirm_s: 0.3           # refused samples consistent with each other this long: a persistent step
+    max_step_m: 1.0               # a persistent step is taken up only when the fixes move the estimate at most this
+    max_step_attitude_deg: 2.0    # ... and its attitude step is at most this
+    step_timeout_s: 10.0          # unconfirmed this long (no fixes): taken up as an INS jump, if within the two above
+    restart_after_silence_s: 1.0  # after an INS silence this long, a sample off the old track starts a new one (INS jump)
 
 body:
   reference_point_m: [0.0, -4.8, -0.9]   # published point: the tail "second origin" of the paper's tests
@@ -147,6 +162,7 @@ fusion:
   zupt_speed_mps: 0.005           # strapdown: below this the machine stands still
   zupt_sigma_mps: 0.002           # strapdown: zero-velocity update std
   imu_device_time: true           # strapdown/tilt: integrate $GTIMU over its own time stamps, never receive jitter
+  ins_device_time: true           # $GPFPD stamped with its own time (mapped to the host clock), not on receipt
   handover_relax_mps: 0.01        # a target re-anchored at a handover returns to its survey this fast
 
 outputs:

@@ -161,6 +161,7 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("ins_timeout_s", f.ins_timeout_s, {0.01, 60, "s", "no INS sample this long: INS lost"});
   v.number("gyro_noise_dps_per_sqrt_hz", f.gyro_noise_dps_per_sqrt_hz, {0, 10, "deg/s/sqrt(Hz)", "strapdown gyro white noise"});
   v.boolean("imu_device_time", f.imu_device_time, "integrate $GTIMU over the device's own time stamps (mapped to the host clock), not over receive times, so serial receive jitter never enters a step");
+  v.boolean("ins_device_time", f.ins_device_time, "stamp $GPFPD samples with the device's own time (mapped to the host clock), not their receive time, so a backlog read at once after a stall keeps its real spacing");
   v.number("accel_noise_mps2_per_sqrt_hz", f.accel_noise_mps2_per_sqrt_hz, {0, 10, "m/s^2/sqrt(Hz)", "strapdown accelerometer white noise"});
   v.number("gyro_bias_sigma_dps", f.gyro_bias_sigma_dps, {0, 10, "deg/s", "strapdown initial gyro bias std"});
   v.number("accel_bias_walk_mps2_per_sqrt_s", f.accel_bias_walk_mps2_per_sqrt_s, {0, 1, "m/s^2/sqrt(s)", "strapdown accelerometer bias instability"});
@@ -250,6 +251,35 @@ void describe_config(Visitor& v, Config& c) {
       int_field(m, "unit_id", s.modbus_tcp.unit_id, {1, 247, "Modbus unit id of the INS", false, kUnitIdWhy});
       m.number("response_timeout_s", s.modbus_tcp.response_timeout_s, {0.01, 10, "s", "a poll without reply fails after this"});
     }, false, "the INS over Modbus TCP, polled at expected_rate_hz (transport modbus_tcp)");
+    i.map("plausibility", [&](Visitor& p) {
+      auto& q = s.plausibility;
+      p.boolean("enabled", q.enabled, "refuse INS samples no roadheader motion explains (docs/faults.md)");
+      p.number("max_speed_mps", q.max_speed_mps, {0.01, 20, "m/s", "reported speed above this: refused"});
+      p.number("max_acceleration_mps2", q.max_acceleration_mps2,
+               {0.1, 200, "m/s^2", "velocity change per second above this (vibration included): refused"});
+      p.number("max_angular_rate_dps", q.max_angular_rate_dps,
+               {1, 1000, "deg/s", "heading, pitch or roll change per second above this: refused"});
+      p.number("position_noise_m", q.position_noise_m,
+               {0.001, 10, "m", "position step allowed beyond max_speed_mps x dt (rounding, jitter)"});
+      p.number("velocity_noise_mps", q.velocity_noise_mps,
+               {0.001, 10, "m/s", "velocity step allowed beyond max_acceleration_mps2 x dt"});
+      p.number("attitude_noise_deg", q.attitude_noise_deg,
+               {0.001, 30, "deg", "attitude step allowed beyond max_angular_rate_dps x dt"});
+      p.number("consistency_window_s", q.consistency_window_s,
+               {0, 10, "s", "position change compared with the integrated velocity over this; 0: off"});
+      p.number("max_velocity_mismatch_m", q.max_velocity_mismatch_m,
+               {0.005, 10, "m", "position and integrated velocity differing by more than this: refused"});
+      p.number("step_confirm_s", q.step_confirm_s,
+               {0.05, 10, "s", "refused samples consistent with each other this long: a persistent step"});
+      p.number("max_step_m", q.max_step_m,
+               {0.01, 100, "m", "a persistent step is taken up only when the fixes move the estimate at most this"});
+      p.number("max_step_attitude_deg", q.max_step_attitude_deg,
+               {0, 30, "deg", "a persistent step is taken up only when the attitude stepped at most this"});
+      p.number("step_timeout_s", q.step_timeout_s,
+               {1, 3600, "s", "an unconfirmed persistent step within the bounds above is taken up after this"});
+      p.number("restart_after_silence_s", q.restart_after_silence_s,
+               {0.05, 3600, "s", "after an INS silence this long, a sample off the accepted track starts a new one (an INS jump)"});
+    }, false, "INS samples checked against physical limits and the accepted track before fusion");
   }, true, "the strapdown INS on its serial line");
   v.map("body", [&](Visitor& b) {
     vec3_field(b, "reference_point_m", c.body.reference_point_m, -50, 50, "published point in the body frame");

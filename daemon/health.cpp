@@ -69,6 +69,10 @@ std::string format_health_line(const Health& h) {
   }
   appendf(line, " | INS %.1f Hz %llu err", h.ins_rate_hz, static_cast<unsigned long long>(h.ins_errors));
   if (h.ins_lost) line += " LOST";
+  uint64_t refused = 0;
+  for (const uint64_t n : h.ins_refused) refused += n;
+  if (refused) appendf(line, " %llu implausible", static_cast<unsigned long long>(refused));
+  if (h.ins_steps_accepted) appendf(line, " %llu steps", static_cast<unsigned long long>(h.ins_steps_accepted));
   appendf(line, " | fixes %.1f/s", h.fix_rate_hz);
   if (h.last_fix_age_s < 0)
     line += ", none yet";
@@ -116,7 +120,19 @@ std::string format_health_json(const Health& h) {
   }
   j += "],\"ins\":{\"rate_hz\":" + json_number(h.ins_rate_hz) + ",\"samples\":" + std::to_string(h.ins_samples) +
        ",\"errors\":" + std::to_string(h.ins_errors) + ",\"dropped\":" + std::to_string(h.ins_dropped) +
-       ",\"lost\":" + (h.ins_lost ? "true" : "false") + "}";
+       ",\"lost\":" + (h.ins_lost ? "true" : "false");
+  // Every reason, zero or not, so a monitor can read a fixed set of keys.
+  j += ",\"refused\":{";
+  uint64_t refused = 0;
+  for (size_t i = 1; i < fusion::kInsRefusalCount; ++i) {
+    refused += h.ins_refused[i];
+    j += std::string(i > 1 ? "," : "") + "\"" + fusion::ins_refusal_name(static_cast<fusion::InsRefusal>(i)) +
+         "\":" + std::to_string(h.ins_refused[i]);
+  }
+  j += ",\"total\":" + std::to_string(refused) + "},\"steps_accepted\":" + std::to_string(h.ins_steps_accepted) +
+       ",\"out_of_order\":" + std::to_string(h.ins_out_of_order) + ",\"restarts\":" + std::to_string(h.ins_restarts) +
+       ",\"clock_resets\":" + std::to_string(h.ins_clock_resets) +
+       ",\"time_outliers\":" + std::to_string(h.ins_time_outliers) + "}";
   j += ",\"fixes\":{\"rate_hz\":" + json_number(h.fix_rate_hz) + ",\"count\":" + std::to_string(h.fixes) +
        ",\"rejected\":" + std::to_string(h.fixes_rejected) + ",\"dropped\":" + std::to_string(h.fixes_dropped) +
        ",\"last_fix_age_s\":" + (h.last_fix_age_s < 0 ? std::string("null") : json_number(h.last_fix_age_s)) + "}";

@@ -2,10 +2,12 @@
 /// The daemon's health: a snapshot of every counter, turned into the one-line summary (log,
 /// systemd STATUS=, `rhpos status`) and into JSON (`rhpos status --json`).
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
 
+#include "fusion/ins_plausibility_params.hpp"
 #include "fusion/pose.hpp"
 
 namespace rhpos::daemon {
@@ -32,6 +34,13 @@ struct Health {
   uint64_t ins_samples = 0;
   uint64_t ins_errors = 0;      ///< bad checksums, malformed sentences, device errors
   bool ins_lost = false;
+  /// Samples refused as implausible, by fusion::InsRefusal (docs/faults.md, INS plausibility).
+  std::array<uint64_t, fusion::kInsRefusalCount> ins_refused{};
+  uint64_t ins_steps_accepted = 0;  ///< persistent INS steps confirmed by the fixes and taken up
+  uint64_t ins_out_of_order = 0;    ///< samples not newer than the last on the device's clock: dropped
+  uint64_t ins_restarts = 0;        ///< new tracks after a silence, taken up as INS jumps
+  uint64_t ins_clock_resets = 0;    ///< the device clock re-seeded against the host's
+  uint64_t ins_time_outliers = 0;   ///< lone device times not believed (stamped on receipt)
   double fix_rate_hz = 0;
   uint64_t fixes = 0;
   uint64_t fixes_rejected = 0;

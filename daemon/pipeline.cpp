@@ -140,6 +140,7 @@ struct Pipeline::Impl {
         sequence_base(first_sequence),
         perception(c),
         localizer(c),
+        ins_refusal_limit(c.logging.repeat_interval_s),
         command_limit(c.logging.repeat_interval_s, logging::kPeerLogBurst),
         command_drop_limit(c.logging.repeat_interval_s, logging::kPeerLogBurst) {
     fix_queue.for_each_slot([](FixMessage& m) {
@@ -195,6 +196,13 @@ struct Pipeline::Impl {
   LatencyHistogram latency;
   std::atomic<uint64_t> fixes{0}, fixes_rejected{0}, poses{0};
   std::atomic<double> last_fix_t_s{-1};
+  /// INS samples refused as implausible, by fusion::InsRefusal, and persistent steps taken up.
+  std::array<std::atomic<uint64_t>, fusion::kInsRefusalCount> ins_refused{};
+  std::atomic<uint64_t> ins_steps_accepted{0};
+  /// INS samples older than the newest (device time), new tracks after a silence, clock re-seeds,
+  /// and lone device times not believed.
+  std::atomic<uint64_t> ins_out_of_order{0}, ins_restarts{0}, ins_clock_resets{0}, ins_time_outliers{0};
+  logging::RateLimit ins_refusal_limit;
   Heartbeat fusion_beat;
   // A controller (or anyone who may write) decides how often these are logged.
   logging::RateLimit command_limit, command_drop_limit;
@@ -224,6 +232,8 @@ struct Pipeline::Impl {
   void ins_thread();
   void perception_thread();
   void fusion_thread();
+  /// The localizer's INS refusal counters into the health atomics, and the rate-limited log line.
+  void note_ins_refusals();
   void modbus_thread();
   void can_thread();
   bool pose_for_output(fusion::FusedPose& out) const {
@@ -323,6 +333,37 @@ void Pipeline::Impl::perception_thread() {
   alloc_probe::count_this_thread(alloc_probe::kNone);
 }
 
+void Pipeline::Impl::note_ins_refusals() {
+  const fusion::LocalizerCounters c = localizer.counters();
+  uint64_t total = 0, before = 0;
+  for (size_t i = 0; i < fusion::kInsRefusalCount; ++i) {
+    total += c.ins_refused[i];
+    before += ins_refused[i].load(std::memory_order_relaxed);
+    ins_refused[i].store(c.ins_refused[i], std::memory_order_relaxed);
+  }
+  ins_out_of_order.store(c.ins_out_of_order, std::memory_order_relaxed);
+  ins_clock_resets.store(c.ins_clock_resets + c.imu_clock_resets, std::memory_order_relaxed);
+  ins_time_outliers.store(c.ins_time_outliers, std::memory_order_relaxed);
+  if (c.ins_restarts != ins_restarts.load(std::memory_order_relaxed)) {
+    ins_restarts.store(c.ins_restarts, std::memory_order_relaxed);
+    log->warn("INS: after a silence its samples started a new track ({} so far), taken up as an INS jump; valid "
+              "again after the next fix",
+              c.ins_restarts);
+  }
+  if (c.ins_steps_accepted != ins_steps_accepted.load(std::memory_order_relaxed)) {
+    ins_steps_accepted.store(c.ins_steps_accepted, std::memory_order_relaxed);
+    log->warn("INS: a persistent step confirmed by the LiDAR fixes was taken up ({} so far); valid again after the "
+              "next fix",
+              c.ins_steps_accepted);
+  }
+  // Only a refusal logs (the error path may allocate; the data path does not).
+  if (total == before) return;
+  uint64_t held = 0;
+  if (ins_refusal_limit.allow(held))
+    log->warn("{} ({} more refused since the last message, {} in all)", fusion::describe(localizer.last_ins_refusal()),
+              held, total);
+}
+
 void Pipeline::Impl::fusion_thread() {
   note_realtime(apply_thread_realtime(config.realtime.fusion, "rhpos-fusion"), "fusion");
   std::vector<fusion::FusedPose> poses_out;
@@ -364,10 +405,12 @@ void Pipeline::Impl::fusion_thread() {
     // Samples first: a fix describes a time half a revolution before its last packet, which the
     // samples already here cover; the filter applies it at its own time either way.
     while (const InsMessage* msg = ins_queue.peek()) {
-      if (msg->imu)
+      if (msg->imu) {
         localizer.on_imu(msg->imu_sample);
-      else
+      } else {
         localizer.on_ins(msg->nav);
+        note_ins_refusals();
+      }
       ins_queue.pop();
       worked = true;
     }
@@ -625,6 +668,12 @@ Health Pipeline::health() const {
   h.fixes = m.fixes.load();
   h.fixes_dropped = m.fixes_lost.load();
   h.fixes_rejected = m.fixes_rejected.load();
+  for (size_t i = 0; i < fusion::kInsRefusalCount; ++i) h.ins_refused[i] = m.ins_refused[i].load();
+  h.ins_steps_accepted = m.ins_steps_accepted.load();
+  h.ins_out_of_order = m.ins_out_of_order.load();
+  h.ins_restarts = m.ins_restarts.load();
+  h.ins_clock_resets = m.ins_clock_resets.load();
+  h.ins_time_outliers = m.ins_time_outliers.load();
   h.poses = m.poses.load();
   h.pose = m.latest.load();
   const double last_fix = m.last_fix_t_s.load();

@@ -50,6 +50,9 @@ struct FilterParams {
   /// Strapdown and tilt: $GTIMU integrated over the device's time stamps mapped to the host clock
   /// (fusion/sensor_clock.hpp); false: over receive times (the earlier form, kept to compare).
   bool imu_device_time = true;
+  /// Navigation samples ($GPFPD) stamped with their device time mapped to the host clock, so a
+  /// backlog read at once after a stall keeps its real spacing; false: stamped on receipt.
+  bool ins_device_time = true;
   // Target handover.
   double handover_relax_mps = 0.01;        ///< a re-anchored target moves back to its survey this fast
 };

@@ -18,6 +18,9 @@ constexpr double kZuptIntervalS = 0.1;
 constexpr double kAnchorMaxStdM = 0.1;
 /// An attitude-only sentence is paired with positions this long after it.
 constexpr double kMaxAttitudeAgeS = 0.2;
+// The position spread added beyond the jump itself when the INS starts a new track after a
+// silence: the machine may have moved meanwhile.
+constexpr double kRestartSpreadM = 0.1;
 /// A fix may wait this long for the navigation solution to reach its time.
 constexpr double kMaxDeferS = 0.25;
 constexpr size_t kDeferredFixPoints = 4096;
@@ -71,6 +74,7 @@ Localizer::Localizer(const config::Config& config)
   }
   R_I_B_ = rotation_from_ypr(ypr(config.ins.extrinsics.rotation_deg));
   lever_B_m_ = vec3(config.ins.extrinsics.position_m);
+  plausibility_ = InsPlausibility(config.ins.plausibility);
   ins_smoother_ = InsPositionSmoother(params_.ins_position_smoothing_s, lever_B_m_);
   ins_smoother_.set_jump_threshold(params_.ins_jump_m);
   ref_B_m_ = vec3(config.body.reference_point_m);
@@ -116,7 +120,9 @@ uint32_t Localizer::status_bits(double t_s) const {
   if (!any_fix_) st |= kStatusInitialising;
   if (any_fix_ && !fresh) st |= kStatusDeadReckoning;
   // Fixes arrive but are refused, or the INS jumped: the estimate may be off, whichever is wrong.
-  const bool disputed = refusal_streak_ >= kMaxRefusalStreak || ins_jump_pending_;
+  // Or the INS disagrees with its own accepted track (refused samples not yet back on it).
+  const bool disputed = refusal_streak_ >= kMaxRefusalStreak || ins_jump_pending_ || plausibility_.disputed() ||
+                        step_confirmed_;
   if (fresh && nav_ok && !disputed) st |= kStatusFusedValid;
   if (!(fresh && nav_ok) || disputed) st |= kStatusDegraded;
   if (t_s - last_reanchor_s_ <= params_.reanchor_flag_s) st |= kStatusReanchored;
@@ -224,7 +230,15 @@ void fill_recent_poses(const InsTrack& track, MotionPrior& m) {
 
 MotionPrior Localizer::prior() const {
   MotionPrior m;
-  const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
+  const InsTrack* source = params_.mode == FilterMode::kStrapdown ? &nav_track_ : &ins_track_;
+  // While the INS's samples are refused the accepted track stops; perception would soon run
+  // without motion and find no fix to confirm or refute the INS with. The refused chain's motion
+  // still describes the body's (it is consistent sample to sample), carried on from the accepted
+  // track's end.
+  if (params_.mode != FilterMode::kStrapdown && plausibility_.disputed() && step_prior_track_.latest() &&
+      (!source->latest() || step_prior_track_.latest()->t_s > source->latest()->t_s))
+    source = &step_prior_track_;
+  const InsTrack& track = *source;
   const InsState* last = track.latest();
   if (!last) return m;
   m.valid = true;
@@ -277,8 +291,17 @@ LocalizerCounters Localizer::counters() const {
   return c;
 }
 
-void Localizer::on_ins(const InsSample& sample) {
+void Localizer::on_ins(const InsSample& received) {
   ++counters_.ins_samples;
+  // On the device's own time: lines held up in the serial path and read at once keep their real
+  // spacing, and the plausibility limits (motion per time) measure the time the motion took.
+  InsSample sample = received;
+  if (params_.ins_device_time) {
+    const uint64_t resets_before = ins_clock_.resets(), outliers_before = ins_clock_.outliers();
+    sample.t_s = ins_clock_.host_time_s(received.t_s, received.gps_time_s);
+    counters_.ins_clock_resets += ins_clock_.resets() - resets_before;
+    counters_.ins_time_outliers += ins_clock_.outliers() - outliers_before;
+  }
   if (!(sample.t_s > last_ins_s_)) {
     ++counters_.ins_out_of_order;
     return;
@@ -303,6 +326,51 @@ void Localizer::on_ins(const InsSample& sample) {
     ++counters_.ins_unusable;
     return;
   }
+  // A well-formed sample can still describe a motion no roadheader makes: refused, counted, not fed.
+  const InsVerdict verdict = plausibility_.check(merged);
+  if (!verdict.accepted()) {
+    ++counters_.ins_refused[static_cast<size_t>(verdict.reason)];
+    last_ins_refusal_ = verdict;
+    if (verdict.opened_chain) {
+      // A new chain: the evidence gathered for an earlier one does not apply to it.
+      step_track_.clear();
+      step_prior_track_.clear();
+      step_evidence_count_ = 0;
+      open_step_prior(*st);
+    }
+    if (verdict.opened_chain || verdict.continued_chain) {
+      step_track_.push(*st);
+      step_prior_track_.push(step_prior_state(*st));
+    }
+    // Strapdown mode only seeds its solution from the INS (the fixes correct it): a persistent step
+    // is taken as it is.
+    if (params_.mode == FilterMode::kStrapdown && plausibility_.step_persistent()) {
+      plausibility_.accept_chain();
+      ++counters_.ins_steps_accepted;
+    } else if (params_.mode != FilterMode::kStrapdown) {
+      end_unconfirmed_step();
+    }
+    return;
+  }
+  if (verdict.restarted) {
+    // A new track after a silence: whatever the old one said no longer describes the INS's error.
+    // Taken up as an INS jump of the distance between the two, so a fix from after it must pass
+    // the gate before the pose is valid again.
+    ++counters_.ins_restarts;
+    step_track_.clear();
+    step_prior_track_.clear();
+    step_evidence_count_ = 0;
+    const InsState* last = ins_track_.latest();
+    const double jump_m = last ? (st->p_T_B_m - last->p_T_B_m).norm() : 0.0;
+    step_spread_m2_ = (jump_m * jump_m + kRestartSpreadM * kRestartSpreadM) * Eigen::Matrix3d::Identity();
+    step_confirmed_ = true;
+  }
+  if (!step_track_.empty()) {
+    step_track_.clear();  // the chain ended on the accepted track: a spike, dropped
+    step_prior_track_.clear();
+    step_evidence_count_ = 0;
+  }
+  if (step_confirmed_) take_up_ins_step(*st);
   if (params_.mode == FilterMode::kFull) {
     *st = ins_smoother_.smooth(*st, merged.has_velocity);
     if (const Eigen::Vector3d& jump = ins_smoother_.jumped(); jump.squaredNorm() > 0 && full_.started()) {
@@ -351,14 +419,114 @@ void Localizer::on_ins(const InsSample& sample) {
   }
 }
 
+void Localizer::end_unconfirmed_step() {
+  const InsPlausibilityParams& pp = plausibility_.params();
+  if (!(plausibility_.chain_age_s() >= pp.step_timeout_s)) return;
+  // Without fixes nothing confirms the chain, and refusing it for good would leave the filter
+  // without its INS until the INS came back to a level it may never return to. A step a
+  // re-alignment can make is taken up as an INS jump: the filter's position is widened by the
+  // step and the pose is not valid until a fix after it passes the gate, so the LiDAR still has
+  // the last word. A larger one (or an attitude step one sphere cannot check) is not a
+  // re-alignment: the chain stays refused, as a lost INS.
+  const Eigen::Vector3d step_m = step_prior_first_p_m_ - step_prior_base_p_m_;
+  if (!(step_m.norm() <= pp.max_step_m) || !(plausibility_.chain_attitude_step_deg() <= pp.max_step_attitude_deg))
+    return;
+  plausibility_.accept_chain();
+  ++counters_.ins_steps_accepted;
+  ++counters_.ins_steps_unconfirmed;
+  step_confirmed_ = true;
+  step_spread_m2_ = step_m.squaredNorm() * Eigen::Matrix3d::Identity();
+  step_track_.clear();
+  step_prior_track_.clear();
+  step_evidence_count_ = 0;
+}
+
+void Localizer::open_step_prior(const InsState& first) {
+  // The body did not jump with the INS: where the accepted track, carried on by its last velocity,
+  // puts it at the chain's first sample. Nothing accepted yet: the chain as it is.
+  step_prior_q_T_T_ = Eigen::Quaterniond::Identity();
+  step_prior_first_p_m_ = first.p_T_B_m;
+  step_prior_base_p_m_ = first.p_T_B_m;
+  if (const InsState* last = ins_track_.latest()) {
+    step_prior_base_p_m_ = last->p_T_B_m + last->v_T_mps * (first.t_s - last->t_s);
+    step_prior_q_T_T_ = (last->q_T_B * first.q_T_B.conjugate()).normalized();
+  }
+}
+
+InsState Localizer::step_prior_state(const InsState& s) const {
+  InsState out = s;
+  out.q_T_B = (step_prior_q_T_T_ * s.q_T_B).normalized();
+  out.p_T_B_m = step_prior_base_p_m_ + step_prior_q_T_T_ * (s.p_T_B_m - step_prior_first_p_m_);
+  out.v_T_mps = step_prior_q_T_T_ * s.v_T_mps;
+  return out;
+}
+
+void Localizer::take_up_ins_step(const InsState& st) {
+  step_confirmed_ = false;
+  // The INS's error changed by the step. What it held before no longer describes it: the smoother
+  // and the track start on the new level, the filter's position error is widened by the step the
+  // fixes measured, and the pose is not valid until a fix from after it has been taken (the
+  // INS-jump path).
+  ins_smoother_.reset();
+  ins_track_.clear();
+  if (params_.mode == FilterMode::kFull && full_.started()) {
+    full_.advance_to(st.t_s);
+    full_.widen_position(step_spread_m2_);
+  }
+  ins_jump_pending_ = true;
+  ins_jump_t_s_ = st.t_s;
+}
+
+void Localizer::weigh_ins_step(const perception::TargetFix& fix) {
+  const InsPlausibilityParams& pp = plausibility_.params();
+  // One sphere fixes a position, not an attitude: a step of the attitude beyond what the filter's
+  // attitude error takes up is never confirmed (the INS stays refused, fixes go out LiDAR-only).
+  if (!(plausibility_.chain_attitude_step_deg() <= pp.max_step_attitude_deg)) return;
+  const std::optional<InsState> level = step_track_.at(fix.t_s, kMaxInsExtrapolationS);
+  if (!level) return;
+  const Eigen::Matrix3d R_T_B = level->q_T_B.toRotationMatrix();
+  const Eigen::Vector3d p_lidar_B = lidar_fix_p_T_B(R_T_B, fix.c_B_m, targets_.position_T_m(targets_.active()));
+  Eigen::Vector3d held = Eigen::Vector3d::Zero();
+  if (params_.mode == FilterMode::kFull) held = full_.now().position_error_m();
+  if (params_.mode == FilterMode::kPaper) held = paper_.position_error_m();
+  RefusedFix f;
+  f.t_s = fix.t_s;
+  f.R_m2 = fix_covariance_T(fix, R_T_B, params_.fix_attitude_sigma_deg * kDegToRad, 0.0);
+  // The change of correction the new level needs: zero when the machine really moved as the INS
+  // says, the offset when the INS took a new error.
+  f.innovation_m = p_lidar_B - level->p_T_B_m - held;
+  if (step_evidence_count_ == step_evidence_.size()) {
+    std::rotate(step_evidence_.begin(), step_evidence_.begin() + 1, step_evidence_.end());
+    --step_evidence_count_;
+  }
+  step_evidence_[step_evidence_count_++] = f;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d mean_cov = Eigen::Matrix3d::Zero();
+  const size_t need = static_cast<size_t>(std::max(2, params_.reanchor_fixes));
+  if (!agreeing_mean(step_evidence_, step_evidence_count_, fix.t_s, std::max(params_.reanchor_after_s, 0.5), need,
+                     mean, mean_cov))
+    return;
+  // The fixes agree from the start of the chain, but a spike of a few samples is not a step: the
+  // chain must also have lasted step_confirm_s.
+  if (!(mean.norm() <= pp.max_step_m) || !plausibility_.step_persistent()) return;
+  plausibility_.accept_chain();
+  ++counters_.ins_steps_accepted;
+  step_confirmed_ = true;
+  step_spread_m2_ = (mean.squaredNorm() + mean_cov.trace()) * Eigen::Matrix3d::Identity();
+  step_track_.clear();
+  step_prior_track_.clear();
+  step_evidence_count_ = 0;
+}
+
 void Localizer::on_imu(const ImuSample& sample) {
   ++counters_.imu_samples;
   // Integrate over the device's own sample times: receive jitter times vibration would otherwise
   // become velocity error (fusion/sensor_clock.hpp).
-  const uint64_t resets_before = imu_clock_.resets();
+  const uint64_t resets_before = imu_clock_.resets(), outliers_before = imu_clock_.outliers();
   const double t_s =
       params_.imu_device_time ? imu_clock_.host_time_s(sample.t_s, sample.gps_time_s) : sample.t_s;
   counters_.imu_clock_resets += imu_clock_.resets() - resets_before;
+  counters_.ins_time_outliers += imu_clock_.outliers() - outliers_before;
   if (!(t_s > last_imu_s_)) {
     ++counters_.imu_out_of_order;
     return;
@@ -452,6 +620,7 @@ bool Localizer::motion_contradicts_ins(double t_s, int target_id, const Eigen::V
 }
 
 void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
+  if (plausibility_.disputed() && params_.mode != FilterMode::kStrapdown) weigh_ins_step(fix);
   // A fix of a time the navigation solution has not reached waits for the next samples.
   if (params_.mode != FilterMode::kPaper) {
     const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
@@ -652,6 +821,33 @@ double Localizer::correlated_fraction(double t_s) const {
   return L / (L + moved_m);
 }
 
+bool Localizer::agreeing_mean(const std::array<RefusedFix, 16>& fixes, size_t count, double t_s, double window_s,
+                              size_t need, Eigen::Vector3d& mean, Eigen::Matrix3d& mean_cov) {
+  if (count < need) return false;
+  Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d weighted = Eigen::Vector3d::Zero();
+  size_t used = 0;
+  for (size_t i = count; i-- > 0 && used < need;) {
+    const RefusedFix& r = fixes[i];
+    if (t_s - r.t_s > window_s) break;
+    const Eigen::Matrix3d W = r.R_m2.inverse();
+    info += W;
+    weighted += W * r.innovation_m;
+    ++used;
+  }
+  if (used < need) return false;
+  mean_cov = info.inverse();
+  mean = mean_cov * weighted;
+  if (!mean.allFinite()) return false;
+  // Chi-square 3 dof, 99.9 %: a look-alike among them, or a target still moving, breaks it.
+  constexpr double kAgreementChi2 = 16.27;
+  for (size_t i = count - used; i < count; ++i) {
+    const Eigen::Vector3d d = fixes[i].innovation_m - mean;
+    if (d.dot((fixes[i].R_m2 - mean_cov).ldlt().solve(d)) > kAgreementChi2) return false;
+  }
+  return true;
+}
+
 bool Localizer::try_reanchor(double t_fix_s, const Eigen::Vector3d& z, const Eigen::Matrix3d& R,
                              const Eigen::Vector3d& los) {
   if (!(params_.reanchor_after_s > 0)) return false;
@@ -670,28 +866,11 @@ bool Localizer::try_reanchor(double t_fix_s, const Eigen::Vector3d& z, const Eig
   // The newest refused fixes, within the lockout's last stretch, must agree with each other.
   const size_t need = static_cast<size_t>(std::max(2, params_.reanchor_fixes));
   if (refused_count_ < need) return false;
-  const double window_s = std::max(params_.reanchor_after_s, 0.5);
-  Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d weighted = Eigen::Vector3d::Zero();
-  size_t used = 0;
-  for (size_t i = refused_count_; i-- > 0 && used < need;) {
-    const RefusedFix& r = refused_[i];
-    if (t_fix_s - r.t_s > window_s) break;
-    const Eigen::Matrix3d W = r.R_m2.inverse();
-    info += W;
-    weighted += W * r.innovation_m;
-    ++used;
-  }
-  if (used < need) return false;
-  const Eigen::Matrix3d mean_cov = info.inverse();
-  const Eigen::Vector3d mean = mean_cov * weighted;
-  if (!mean.allFinite() || mean.norm() > params_.reanchor_max_m) return false;
-  // Chi-square 3 dof, 99.9 %: a look-alike among them, or a target still moving, breaks it.
-  constexpr double kAgreementChi2 = 16.27;
-  for (size_t i = refused_count_ - used; i < refused_count_; ++i) {
-    const Eigen::Vector3d d = refused_[i].innovation_m - mean;
-    if (d.dot((refused_[i].R_m2 - mean_cov).ldlt().solve(d)) > kAgreementChi2) return false;
-  }
+  Eigen::Vector3d mean;
+  Eigen::Matrix3d mean_cov;
+  if (!agreeing_mean(refused_, refused_count_, t_fix_s, std::max(params_.reanchor_after_s, 0.5), need, mean, mean_cov))
+    return false;
+  if (mean.norm() > params_.reanchor_max_m) return false;
   const Eigen::Matrix3d spread = (mean.squaredNorm() + mean_cov.trace()) * Eigen::Matrix3d::Identity();
   const double lockout_s = t_fix_s - last_fix_applied_s_;
   const DelayedFixResult r = full_.reanchor(t_fix_s, z, R, spread, lockout_s, los);

@@ -27,6 +27,7 @@
 #include "fusion/delayed_fix_filter.hpp"
 #include "fusion/frames.hpp"
 #include "fusion/gravity_tilt.hpp"
+#include "fusion/ins_plausibility.hpp"
 #include "fusion/ins_sample.hpp"
 #include "fusion/sensor_clock.hpp"
 #include "fusion/ins_smoother.hpp"
@@ -75,6 +76,8 @@ struct LocalizerCounters {
   uint64_t ins_samples = 0, ins_unusable = 0, ins_out_of_order = 0;
   uint64_t imu_samples = 0, imu_out_of_order = 0;
   uint64_t imu_clock_resets = 0;  ///< steps of the INS device clock against the host's (re-seeded)
+  uint64_t ins_clock_resets = 0;  ///< the same, seen on the navigation sentences
+  uint64_t ins_time_outliers = 0; ///< INS samples whose device time alone disagreed (stamped on receipt)
   uint64_t revolutions = 0, revolutions_bad_unit = 0, frames = 0, frames_without_prior = 0;
   uint64_t fixes_found = 0, fixes_accepted = 0, fixes_rejected = 0, fixes_too_old = 0, fixes_without_ins = 0;
   uint64_t fixes_inconsistent = 0;  ///< valid extractions the target tracker refused
@@ -83,6 +86,14 @@ struct LocalizerCounters {
   uint64_t lidar_only_fixes = 0;  ///< fixes published alone while the INS was silent
   uint64_t reanchors = 0;         ///< lockouts ended by re-anchoring to agreeing refused fixes
   uint64_t ins_jumps = 0;         ///< steps of the INS position (re-alignments) taken up by the filter
+  /// INS samples refused as implausible, by fusion::InsRefusal (index kNone unused).
+  std::array<uint64_t, kInsRefusalCount> ins_refused{};
+  uint64_t ins_steps_accepted = 0;  ///< persistent INS steps confirmed by the fixes and taken up
+  /// ... of them, taken up unconfirmed after ins.plausibility.step_timeout_s (the fixes stopped)
+  uint64_t ins_steps_unconfirmed = 0;
+  /// New INS tracks started after a silence (ins.plausibility.restart_after_silence_s), taken up as
+  /// INS jumps.
+  uint64_t ins_restarts = 0;
   double noise_scale = 1;         ///< process-noise variance scale now (1: as configured)
   std::array<uint64_t, 8> no_fix_reason{};  ///< by perception::NoFixReason
 };
@@ -115,6 +126,9 @@ class Localizer {
   /// The newest published pose (nullopt before the first).
   const std::optional<FusedPose>& latest_pose() const { return latest_; }
 
+  /// Why the newest refused INS sample was refused (reason kNone before any).
+  const InsVerdict& last_ins_refusal() const { return last_ins_refusal_; }
+
   /// Fusion's counters, with those of the inline perception stage.
   LocalizerCounters counters() const;
   FilterMode mode() const { return params_.mode; }
@@ -140,6 +154,11 @@ class Localizer {
   /// Full mode: a refused fix joins the lockout buffer; true when the filter was re-anchored to it.
   bool try_reanchor(double t_fix_s, const Eigen::Vector3d& z_m, const Eigen::Matrix3d& R_m2,
                     const Eigen::Vector3d& los_T_m);
+  /// An open chain of refused INS samples waits for the fixes: this one, against the chain's level,
+  /// is evidence; enough agreeing evidence for a persistent chain accepts it.
+  void weigh_ins_step(const perception::TargetFix& fix);
+  /// The step was confirmed: the filter takes it up at this (accepted) sample.
+  void take_up_ins_step(const InsState& st);
   void publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
                const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m);
   FusedPose make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
@@ -170,6 +189,28 @@ class Localizer {
   };
   std::array<RefusedFix, 16> refused_{};
   size_t refused_count_ = 0;
+  /// The mean of the newest `need` refused fixes inside `window_s` before `t_s`, when they agree with
+  /// each other (chi-square); false when too few or they disagree.
+  static bool agreeing_mean(const std::array<RefusedFix, 16>& fixes, size_t count, double t_s, double window_s,
+                            size_t need, Eigen::Vector3d& mean_m, Eigen::Matrix3d& mean_cov_m2);
+  // INS plausibility (fusion/ins_plausibility.hpp): refused samples never reach the filter.
+  InsPlausibility plausibility_;
+  InsVerdict last_ins_refusal_;
+  InsTrack step_track_;  ///< the samples of an open chain of refused samples, in T
+  /// The same samples moved onto the accepted track (the body's motion as the chain says, from
+  /// where the accepted track ended): perception's prior while the chain is open.
+  InsTrack step_prior_track_;
+  Eigen::Quaterniond step_prior_q_T_T_ = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d step_prior_first_p_m_ = Eigen::Vector3d::Zero(), step_prior_base_p_m_ = Eigen::Vector3d::Zero();
+  void open_step_prior(const InsState& first);
+  /// An open chain older than step_timeout_s: taken up unconfirmed when it is a re-alignment's size.
+  void end_unconfirmed_step();
+  InsState step_prior_state(const InsState& s) const;
+  /// Fixes against the chain's level, as corrections the filter would have to make, newest last.
+  std::array<RefusedFix, 16> step_evidence_{};
+  size_t step_evidence_count_ = 0;
+  bool step_confirmed_ = false;  ///< the chain was accepted: the next sample takes it up
+  Eigen::Matrix3d step_spread_m2_ = Eigen::Matrix3d::Zero();
   /// Gate refusals since the last accepted fix: two in a row and the estimate disagrees with what
   /// the LiDAR sees, so the pose is not published as valid (an INS jump, a drift, a look-alike).
   int refusal_streak_ = 0;
@@ -198,6 +239,7 @@ class Localizer {
   StrapdownFilter strapdown_;
   double last_ins_s_ = -1e300, last_usable_ins_s_ = -1e300, last_imu_s_ = -1e300;
   SensorClock imu_clock_;  ///< $GTIMU device time onto the host clock
+  SensorClock ins_clock_;  ///< $GPFPD device time onto the host clock
   double last_fix_applied_s_ = -1e300;  ///< time the last accepted fix described
   double last_paper_fix_arrival_s_ = -1e300;
   double last_zupt_s_ = -1e300;

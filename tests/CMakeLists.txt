@@ -9,12 +9,20 @@ find_package(GTest REQUIRED)
 set(RHPOS_LIVE_TESTS daemon_e2e_test daemon_signals_test daemon_pipeline_alloc_test daemon_pipeline_threads_test
     modbus_peers_test modbus_server_test lidar_udp_receiver_test ins_serial_reader_test daemon_status_test
     daemon_realtime_test simulator_run_test security_no_stall_test security_lidar_sources_test
-    security_config_reload_test)
+    security_config_reload_test security_ins_plausibility_test)
 set(RHPOS_SLOW_TESTS fusion_table1_test perception_scenario_test faults_lidar_test faults_ins_io_test
     faults_ins_loss_test soak_short_test outputs_vcan_qemu package_install_test random_sweep_test
-    fusion_imu_time_test)
+    fusion_imu_time_test ins_plausibility_replay_test)
+# Unit-tier tests left out of the arm64 run under qemu-user (tools/package --test-arm64): whole
+# simulated runs and the programs run as child processes, minutes under the emulator; the arm64
+# run keeps the parsers, codecs, filters, perception and queues.
+set(RHPOS_ARM64_SKIP_TESTS replay_evaluation_test replay_sweep_test simulator_random_test cli_help_test
+    cli_run_test)
 # rhpos_tier(NAME): adds the test's tier label (call it in the folder that added the test).
 function(rhpos_tier name)
+  if(name IN_LIST RHPOS_ARM64_SKIP_TESTS)
+    set_property(TEST ${name} APPEND PROPERTY LABELS arm64-skip)
+  endif()
   if(name IN_LIST RHPOS_SLOW_TESTS)
     set_property(TEST ${name} APPEND PROPERTY LABELS slow)
   elseif(name IN_LIST RHPOS_LIVE_TESTS)

@@ -561,3 +561,23 @@ TEST(ConfigStrict, RunningOutOfMemoryWhileLoadingIsAnErrorNotAnAbort) {
   ASSERT_TRUE(WIFEXITED(status)) << "the child ended by signal " << WTERMSIG(status);
   EXPECT_EQ(WEXITSTATUS(status), 0) << "1: another error, 2: loaded (the cap too high), 3: no cap set";
 }
+
+TEST(Config, InsPlausibilityLimitsAreReadAndRangeChecked) {
+  const auto rig_r = load_config_file(rig());
+  ASSERT_TRUE(rig_r.ok());
+  EXPECT_TRUE(rig_r.config.ins.plausibility.enabled);
+  EXPECT_DOUBLE_EQ(rig_r.config.ins.plausibility.max_speed_mps, 1.0);
+  EXPECT_DOUBLE_EQ(rig_r.config.ins.plausibility.max_angular_rate_dps, 60.0);
+  const auto set = load_config_text(minimal({"ins"}) +
+                                        "ins:\n  plausibility:\n    max_speed_mps: 0.5\n    step_confirm_s: 1.5\n",
+                                    "set");
+  ASSERT_TRUE(set.ok()) << format_errors(set.errors, "set");
+  EXPECT_DOUBLE_EQ(set.config.ins.plausibility.max_speed_mps, 0.5);
+  EXPECT_DOUBLE_EQ(set.config.ins.plausibility.step_confirm_s, 1.5);
+  EXPECT_DOUBLE_EQ(set.config.ins.plausibility.max_acceleration_mps2, 15.0);  // the default stays
+  const auto bad = load_config_text(minimal({"ins"}) + "ins:\n  plausibility:\n    max_speed_mps: 0\n", "bad");
+  ASSERT_EQ(bad.errors.size(), 1u) << format_errors(bad.errors, "bad");
+  EXPECT_EQ(format_error(bad.errors[0], "bad"),
+            "bad:" + std::to_string(lines(minimal({"ins"})) + 3) +
+                ": ins.plausibility.max_speed_mps: found '0', expected a number in 0.01..20 m/s");
+}

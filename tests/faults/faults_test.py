@@ -130,8 +130,9 @@ class PtyRelay(threading.Thread):
     """Reads the simulator's INS pty and writes into a pty of its own whose link the daemon opens.
 
     Modes: pass, silent (sentences swallowed), garbage_mixed (random bytes between sentences),
-    garbage_only (random bytes instead of the sentences), unplugged (the pty is closed and its link
-    removed; plug() makes a new one).
+    garbage_only (random bytes instead of the sentences), edit (each whole line, newline included,
+    through `self.edit`, which returns the bytes to send in its place), unplugged (the pty is closed
+    and its link removed; plug() makes a new one).
     """
 
     def __init__(self, sim_link, link):
@@ -144,6 +145,7 @@ class PtyRelay(threading.Thread):
         self.master = self.slave = None
         self.rng = random.Random(7)
         self.pending = b""
+        self.edit = lambda line: line
         self.stop = False
         self.plug()
 
@@ -187,7 +189,7 @@ class PtyRelay(threading.Thread):
             except OSError:
                 return  # the simulator ended
             mode = self.mode
-            if mode != "garbage_mixed" and self.pending:
+            if mode not in ("garbage_mixed", "edit") and self.pending:
                 self.write(self.pending)
                 self.pending = b""
             if mode == "pass":
@@ -197,6 +199,10 @@ class PtyRelay(threading.Thread):
                 lines = (self.pending + data).split(b"\n")
                 self.pending = lines.pop()
                 self.write(b"".join(self.garbage(40) + line + b"\n" for line in lines))
+            elif mode == "edit":
+                lines = (self.pending + data).split(b"\n")
+                self.pending = lines.pop()
+                self.write(b"".join(self.edit(line + b"\n") for line in lines))
             elif mode == "garbage_only":
                 self.write(self.garbage(len(data)))
 

@@ -3,6 +3,7 @@ rhpos_add_test(position_eskf_test SOURCES position_eskf_test.cpp LIBS rhpos_fusi
 rhpos_add_test(ins_error_eskf_test SOURCES ins_error_eskf_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(localizer_test SOURCES localizer_test.cpp LIBS rhpos_fusion rhpos_perception)
 rhpos_add_test(sensor_clock_test SOURCES sensor_clock_test.cpp LIBS rhpos_fusion)
+rhpos_add_test(ins_plausibility_test SOURCES ins_plausibility_test.cpp LIBS rhpos_fusion)
 
 if(RHPOS_BENCHMARKS)
   find_package(benchmark QUIET)
@@ -23,6 +24,11 @@ endif()
 if(TARGET rhpos_replay AND TARGET rhpos_simulator)
   rhpos_add_test(replay_evaluation_test SOURCES evaluation_test.cpp LIBS rhpos_replay rhpos_simulator)
   rhpos_add_test(replay_sweep_test SOURCES sweep_test.cpp LIBS rhpos_replay rhpos_simulator)
+endif()
+# INS plausibility through the replay: absurd sentences injected into a simulated s-curve's ins.log.
+if(TARGET rhpos_replay AND TARGET rhpos_simulator)
+  rhpos_add_test(ins_plausibility_replay_test SOURCES ins_plausibility_replay_test.cpp
+                 LIBS rhpos_replay rhpos_simulator rhpos_ins)
 endif()
 if(TARGET rhpos_replay)
   rhpos_add_test(random_sweep_test SOURCES random_sweep_test.cpp LIBS rhpos_replay rhpos_simulator)

@@ -484,7 +484,8 @@ struct JumpRun {
 };
 JumpRun run_with_jump(Localizer& loc, const config::Config& c, const Truth& truth, double duration_s,
                       double jump_at_s, const Eigen::Vector3d& jump_T_m, const Eigen::Vector3d& fix_target_T,
-                      double fixes_from_s, double ramp_s = 0) {
+                      double fixes_from_s, double ramp_s = 0, double lasts_s = 1e9, double no_fixes_from_s = 1e9,
+                      double no_fixes_to_s = 1e9) {
   std::mt19937_64 rng(7);
   std::normal_distribution<double> n(0.0, 1.0);
   JumpRun out;
@@ -494,13 +495,16 @@ JumpRun run_with_jump(Localizer& loc, const config::Config& c, const Truth& trut
     const double t = k * 0.01;
     // The step is spread over ramp_s: faster than any drift the filter allows for, slower than
     // the smoother's jump detection (a step between two samples).
-    const double u = ramp_s > 0 ? std::clamp((t - jump_at_s) / ramp_s, 0.0, 1.0) : (t >= jump_at_s ? 1.0 : 0.0);
+    double u = ramp_s > 0 ? std::clamp((t - jump_at_s) / ramp_s, 0.0, 1.0) : (t >= jump_at_s ? 1.0 : 0.0);
+    if (t >= jump_at_s + lasts_s - 1e-9) u = 0;  // a spike: the INS back on its track
     const Eigen::Vector3d err = Eigen::Vector3d(0.05, -0.03, 0.0) + u * jump_T_m;
     loc.on_ins(ins_sample(loc, c, truth, t, err));
     while (next_fix_t <= t) {
       const Eigen::Vector3d noise(0.02 * n(rng), 0.02 * n(rng), 0.02 * n(rng));
       const Eigen::Vector3d target = next_fix_t >= fixes_from_s ? fix_target_T : Eigen::Vector3d::Zero();
-      pending.push_back({next_fix_t + 0.05, target_fix(truth, next_fix_t, target, noise, 0.02)});
+      // The target out of sight (or the LiDARs down) for a while: no fixes.
+      if (next_fix_t < no_fixes_from_s || next_fix_t >= no_fixes_to_s)
+        pending.push_back({next_fix_t + 0.05, target_fix(truth, next_fix_t, target, noise, 0.02)});
       next_fix_t += 0.1;
     }
     while (!pending.empty() && pending.front().first <= t + 1e-12) {
@@ -517,6 +521,9 @@ TEST(Localizer, ALockoutEndsByReanchoringToAgreeingFixes) {
   config::Config c = base_config();
   c.fusion.adaptive_noise = false;          // the re-anchor alone
   c.fusion.ins_position_smoothing_s = 0;    // the INS's run below reaches the filter as it is
+  // The run is faster than the plausibility check lets through (1.25 m/s, against its own
+  // velocity): off, so the gate's lockout is what is tested.
+  c.ins.plausibility.enabled = false;
   const Truth truth;
   Localizer loc(c);
   // The INS runs 25 cm sideways within 0.2 s from 10 s, faster than any drift the filter allows
@@ -567,7 +574,9 @@ TEST(Localizer, ALookAlikeBeyondTheReanchorLimitIsNeverTaken) {
 }
 
 TEST(Localizer, AnInsJumpWidensTheFilterAndWithdrawsValidityUntilTheNextFix) {
-  const config::Config c = base_config();
+  config::Config c = base_config();
+  // The INS believed as it is (no plausibility check): the smoother's jump path alone.
+  c.ins.plausibility.enabled = false;
   const Truth truth;
   Localizer loc(c);
   // A 25 cm step between two INS samples (a re-alignment): the fixes decide at once.
@@ -586,6 +595,98 @@ TEST(Localizer, AnInsJumpWidensTheFilterAndWithdrawsValidityUntilTheNextFix) {
     }
   }
   EXPECT_TRUE(invalid_after_jump);
+}
+
+TEST(Localizer, AnInsStepIsRefusedUntilTheFixesConfirmItThenTakenUp) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(c);
+  // The same 25 cm re-alignment with the plausibility check on: the samples at the new level are
+  // refused (a chain) until step_confirm_s has passed and the fixes against the new level agree.
+  const JumpRun r = run_with_jump(loc, c, truth, 14.0, 10.0, Eigen::Vector3d(0.25, 0.0, 0.0), Eigen::Vector3d::Zero(), 0);
+  const LocalizerCounters k = loc.counters();
+  EXPECT_EQ(k.ins_steps_accepted, 1u);
+  EXPECT_EQ(k.ins_refused[static_cast<size_t>(InsRefusal::kPositionStep)], 1u);
+  EXPECT_GT(k.ins_refused[static_cast<size_t>(InsRefusal::kUnconfirmedStep)], 25u);  // at least step_confirm_s
+  EXPECT_EQ(k.reanchors, 0u);
+  double first_valid_after = -1;
+  bool invalid_after_step = false;
+  for (const auto& p : r.poses) {
+    const double err = (xyz(p) - ref_truth(c, truth, p.t_s)).norm();
+    if (p.t_s >= 10.0 && !(p.status & kStatusFusedValid)) invalid_after_step = true;
+    if (p.t_s >= 10.0 && (p.status & kStatusFusedValid) && first_valid_after < 0) first_valid_after = p.t_s;
+    // Valid only where the machine is: never the INS's new level before the fixes said so.
+    if (p.status & kStatusFusedValid) {
+      EXPECT_LT(err, 0.05) << p.t_s;
+    }
+  }
+  EXPECT_TRUE(invalid_after_step);
+  EXPECT_GT(first_valid_after, 10.0 + c.ins.plausibility.step_confirm_s);
+  EXPECT_LT(first_valid_after, 11.5);  // bounded: the fixes at 10 Hz confirm within a second
+  for (const auto& p : r.poses)
+    if (p.t_s > 12.0) {
+      EXPECT_TRUE(p.status & kStatusFusedValid) << p.t_s;
+    }
+}
+
+TEST(Localizer, AnUnconfirmedInsStepEndsAfterTheTimeoutAndWaitsForAFix) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(c);
+  // The same 25 cm step while the fixes are gone from 9.5 s to 25 s: nothing can confirm it. The
+  // chain must not stay open for good: after step_timeout_s it is taken up as an INS jump, and the
+  // pose is valid again only after a fix from when they return.
+  constexpr double kStepS = 10.0, kFixesBackS = 25.0;
+  ASSERT_LT(kStepS + c.ins.plausibility.step_timeout_s, kFixesBackS);
+  const JumpRun r = run_with_jump(loc, c, truth, 30.0, kStepS, Eigen::Vector3d(0.25, 0.0, 0.0),
+                                  Eigen::Vector3d::Zero(), 0, 0, 1e9, 9.5, kFixesBackS);
+  const LocalizerCounters k = loc.counters();
+  EXPECT_EQ(k.ins_steps_accepted, 1u);
+  EXPECT_EQ(k.ins_steps_unconfirmed, 1u);
+  // Refused for the timeout (100 Hz samples), then accepted again.
+  const double refused_s = 0.01 * k.ins_refused[static_cast<size_t>(InsRefusal::kUnconfirmedStep)];
+  EXPECT_GT(refused_s, c.ins.plausibility.step_timeout_s - 0.1);
+  EXPECT_LT(refused_s, c.ins.plausibility.step_timeout_s + 0.1);
+  double first_valid_after = -1, worst_m = 0, worst_sigmas = 0;
+  for (const auto& p : r.poses) {
+    if (p.t_s >= kStepS && (p.status & kStatusFusedValid) && first_valid_after < 0) first_valid_after = p.t_s;
+    if (!(p.status & kStatusFusedValid)) continue;
+    // The first valid pose rests on one fix (2 cm per axis here) against a filter widened by the
+    // step: the promise is its std, three of them, and about 5 cm.
+    const double err_m = (xyz(p) - ref_truth(c, truth, p.t_s)).norm();
+    const double std_m = std::sqrt(p.std_x_m * p.std_x_m + p.std_y_m * p.std_y_m + p.std_z_m * p.std_z_m);
+    worst_m = std::max(worst_m, err_m);
+    worst_sigmas = std::max(worst_sigmas, err_m / std_m);
+    EXPECT_LT(err_m, std::min(3 * std_m, 0.06)) << p.t_s;
+  }
+  std::printf("unconfirmed step: valid again at %.2f s, largest error of a valid pose %.4f m (%.2f std)\n",
+              first_valid_after, worst_m, worst_sigmas);
+  EXPECT_GT(first_valid_after, kFixesBackS);
+  EXPECT_LT(first_valid_after, kFixesBackS + 1.5);
+  for (const auto& p : r.poses)
+    if (p.t_s > kFixesBackS + 2.0) {
+      EXPECT_TRUE(p.status & kStatusFusedValid) << p.t_s;
+    }
+}
+
+TEST(Localizer, AnIsolatedInsSpikeIsDroppedAndTheValidPoseDoesNotMove) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(c);
+  // A 25 cm step lasting one sample: refused, the next sample is back on the track.
+  const JumpRun r =
+      run_with_jump(loc, c, truth, 14.0, 10.0, Eigen::Vector3d(0.25, 0.0, 0.0), Eigen::Vector3d::Zero(), 0, 0, 0.01);
+  EXPECT_EQ(loc.counters().ins_refused[static_cast<size_t>(InsRefusal::kPositionStep)], 1u);
+  EXPECT_EQ(loc.counters().ins_steps_accepted, 0u);
+  EXPECT_EQ(loc.counters().ins_jumps, 0u);
+  for (const auto& p : r.poses) {
+    if (p.t_s > 5.0) {
+      EXPECT_TRUE(p.status & kStatusFusedValid) << p.t_s;
+    }
+    if (p.status & kStatusFusedValid) {
+      EXPECT_LT((xyz(p) - ref_truth(c, truth, p.t_s)).norm(), 0.05) << p.t_s;
+    }
+  }
 }
 
 TEST(Localizer, ConsistentFixesLeaveTheNoiseScaleAtItsPrior) {

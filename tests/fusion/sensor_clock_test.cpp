@@ -72,10 +72,43 @@ TEST(SensorClock, TheGpsWeekRolloverIsNoStep) {
 TEST(SensorClock, AClockStepReseedsAndIsCounted) {
   SensorClock clock;
   for (int k = 0; k < 100; ++k) clock.host_time_s(100 + k * kPeriodS, 50 + k * kPeriodS);
-  // The device clock set 10 s back (a re-synchronisation): the mapping follows the host at once.
-  const double t = clock.host_time_s(100 + 100 * kPeriodS, 40 + 100 * kPeriodS);
-  EXPECT_NEAR(t, 100 + 100 * kPeriodS, 1e-9);
+  // The device clock set 10 s back (a re-synchronisation): stamped on receipt at once, and the
+  // second sample that agrees re-seeds the mapping.
+  EXPECT_NEAR(clock.host_time_s(100 + 100 * kPeriodS, 40 + 100 * kPeriodS), 100 + 100 * kPeriodS, 1e-9);
+  EXPECT_EQ(clock.resets(), 0u);
+  EXPECT_EQ(clock.outliers(), 1u);
+  EXPECT_NEAR(clock.host_time_s(100 + 101 * kPeriodS, 40 + 101 * kPeriodS), 100 + 101 * kPeriodS, 1e-9);
   EXPECT_EQ(clock.resets(), 1u);
+  EXPECT_NEAR(clock.host_time_s(100 + 102 * kPeriodS, 40 + 102 * kPeriodS), 100 + 102 * kPeriodS, 1e-9);
+}
+
+TEST(SensorClock, OneForgedTimeStampMovesNothing) {
+  // Forged or corrupt device times, 0.3 s ahead (within reset_s: it would be a new least delay),
+  // 0.3 s behind, and 5 s ahead, each alone between good samples.
+  for (const double lie_s : {0.3, -0.3, 5.0}) {
+    SensorClock clock;
+    const double latency_s = 0.004;
+    int k = 0;
+    auto good = [&] { const double t_dev = 200 + k * kPeriodS; ++k; return clock.host_time_s(t_dev + 1000 + latency_s, t_dev); };
+    for (; k < 2000;) good();
+    const double before_s = clock.offset_s();
+    const double t_dev = 200 + k * kPeriodS, t_host = t_dev + 1000 + latency_s;
+    ++k;
+    // Never stamped after it was read, whatever the sentence says.
+    EXPECT_LE(clock.host_time_s(t_host, t_dev + lie_s), t_host + SensorClock::kMaxLeadS) << lie_s;
+    // At most kMaxSingleDropS of the lie enters the mapping, and the envelope rises back from it
+    // at the drift allowance (1 ms in 5 s).
+    double worst_s = 0, last_s = 0;
+    for (int n = 0; n < 4000; ++n) {
+      const double expect_s = 200 + k * kPeriodS + 1000 + latency_s;
+      last_s = std::abs(good() - expect_s);
+      worst_s = std::max(worst_s, last_s);
+    }
+    EXPECT_LT(worst_s, SensorClock::kMaxSingleDropS + 1e-5) << lie_s;
+    EXPECT_LT(last_s, 1e-5) << lie_s;
+    EXPECT_NEAR(clock.offset_s(), before_s, 1e-5) << lie_s;
+    EXPECT_EQ(clock.resets(), 0u) << lie_s;
+  }
 }
 
 TEST(SensorClock, UnstampedSamplesKeepTheirReceiveTime) {

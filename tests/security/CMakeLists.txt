@@ -20,3 +20,10 @@ add_test(NAME security_config_reload_test
 # Serial: the simulator must keep real time (as daemon_e2e_test).
 set_tests_properties(security_config_reload_test PROPERTIES TIMEOUT 240 LABELS "security" RUN_SERIAL TRUE)
 rhpos_tier(security_config_reload_test)
+# Trust boundaries on the running daemon: simulator live -> INS relay injecting well-formed absurd
+# sentences -> rhposd -> pymodbus (Debian python3-pymodbus, so the system python).
+add_test(NAME security_ins_plausibility_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/ins_plausibility_test.py --rhposd $<TARGET_FILE:rhposd>
+                 --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml)
+set_tests_properties(security_ins_plausibility_test PROPERTIES TIMEOUT 180 RUN_SERIAL ON)
+rhpos_tier(security_ins_plausibility_test)

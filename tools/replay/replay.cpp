@@ -273,7 +273,13 @@ std::string summary_json(const ReplaySummary& s) {
     << "  \"fixes_too_old\": " << c.fixes_too_old << ",\n  \"fixes_without_ins\": " << c.fixes_without_ins << ",\n"
     << "  \"ins_samples\": " << c.ins_samples << ",\n  \"ins_unusable\": " << c.ins_unusable << ",\n"
     << "  \"imu_samples\": " << c.imu_samples << ",\n  \"zero_velocity_updates\": " << c.zero_velocity_updates << ",\n"
-    << "  \"handovers\": " << c.handovers << ",\n  \"no_fix_reason\": [";
+    << "  \"handovers\": " << c.handovers << ",\n  \"ins_refused\": {";
+  for (size_t i = 1; i < fusion::kInsRefusalCount; ++i)
+    o << (i > 1 ? ", " : "") << "\"" << fusion::ins_refusal_name(static_cast<fusion::InsRefusal>(i))
+      << "\": " << c.ins_refused[i];
+  o << "},\n  \"ins_steps_accepted\": " << c.ins_steps_accepted << ",\n  \"ins_restarts\": " << c.ins_restarts
+    << ",\n  \"ins_clock_resets\": " << c.ins_clock_resets << ",\n  \"ins_time_outliers\": " << c.ins_time_outliers
+    << ",\n  \"no_fix_reason\": [";
   for (size_t i = 0; i < c.no_fix_reason.size(); ++i) o << (i ? ", " : "") << c.no_fix_reason[i];
   o << "]\n}\n";
   return o.str();

@@ -64,6 +64,10 @@ int run(const cli::Parsed& args) {
               static_cast<unsigned long long>(s.ins_bad), static_cast<unsigned long long>(s.lidar_datagrams),
               static_cast<unsigned long long>(s.lidar_bad_packets), static_cast<unsigned long long>(c.handovers),
               static_cast<unsigned long long>(c.zero_velocity_updates));
+  uint64_t refused = 0;
+  for (const uint64_t n : c.ins_refused) refused += n;
+  std::printf("  INS samples refused as implausible %llu, persistent INS steps taken up %llu\n",
+              static_cast<unsigned long long>(refused), static_cast<unsigned long long>(c.ins_steps_accepted));
   for (const auto& f : s.files) cli::print_wrote(f);
   return tool::kExitOk;
 }
