@@ -14,10 +14,14 @@ set(RHPOS_SLOW_TESTS fusion_table1_test perception_scenario_test faults_lidar_te
     faults_ins_loss_test soak_short_test outputs_vcan_qemu package_install_test random_sweep_test
     fusion_imu_time_test ins_plausibility_replay_test)
 # Unit-tier tests left out of the arm64 run under qemu-user (tools/package --test-arm64): whole
-# simulated runs and the programs run as child processes, minutes under the emulator; the arm64
-# run keeps the parsers, codecs, filters, perception and queues.
+# simulated runs (minutes under the emulator), the programs run as child processes (no binfmt
+# handler here: exit 126), and the tests that start threads: Debian 12's qemu-user 7.2 on this
+# build machine never returns from the first thread creation (a two-line std::thread program
+# hangs). The arm64 run keeps the parsers, codecs, filters, perception, configuration and plots;
+# tests that start one thread among others skip that one when RHPOS_UNDER_EMULATOR is set.
 set(RHPOS_ARM64_SKIP_TESTS replay_evaluation_test replay_sweep_test simulator_random_test cli_help_test
-    cli_run_test)
+    cli_run_test lidar_decode_cli_test ins_sirius_modbus_test daemon_spsc_queue_test daemon_seqlock_test
+    daemon_alloc_queue_test)
 # rhpos_tier(NAME): adds the test's tier label (call it in the folder that added the test).
 function(rhpos_tier name)
   if(name IN_LIST RHPOS_ARM64_SKIP_TESTS)
@@ -45,6 +49,9 @@ function(rhpos_add_test name)
     RHPOS_BINARY_DIR="${PROJECT_BINARY_DIR}")
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES TIMEOUT 600)
+  if(CMAKE_CROSSCOMPILING)
+    set_tests_properties(${name} PROPERTIES ENVIRONMENT RHPOS_UNDER_EMULATOR=1)
+  endif()
   if(T_LABELS)
     set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}")
   endif()

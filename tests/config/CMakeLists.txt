@@ -1,6 +1,3 @@
 rhpos_add_test(config_test SOURCES config_test.cpp LIBS rhpos_config)
-if(CMAKE_CROSSCOMPILING)
-  set_tests_properties(config_test PROPERTIES ENVIRONMENT RHPOS_UNDER_EMULATOR=1)
-endif()
 rhpos_add_test(config_net_address_test SOURCES net_address_test.cpp LIBS rhpos_config)
 rhpos_add_test(logging_rate_limit_test SOURCES rate_limit_test.cpp LIBS rhpos_config)

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <cstdlib>
 #include <thread>
 
 #include "drivers/can/frame_codec.hpp"
@@ -160,6 +161,8 @@ TEST(CanPublisher, AliveCounterPerCycleAndWraps) {
 }
 
 TEST(CanPublisher, RunSendsCyclesUntilStopped) {
+  if (std::getenv("RHPOS_UNDER_EMULATOR"))
+    GTEST_SKIP() << "starts a thread: the build machine's qemu-user hangs at thread creation (tests/CMakeLists.txt)";
   VectorSink sink;
   config::Can cfg;
   cfg.rate_hz = 200;
