@@ -136,6 +136,8 @@ std::string format_health_json(const Health& h) {
   j += ",\"fixes\":{\"rate_hz\":" + json_number(h.fix_rate_hz) + ",\"count\":" + std::to_string(h.fixes) +
        ",\"rejected\":" + std::to_string(h.fixes_rejected) + ",\"dropped\":" + std::to_string(h.fixes_dropped) +
        ",\"last_fix_age_s\":" + (h.last_fix_age_s < 0 ? std::string("null") : json_number(h.last_fix_age_s)) + "}";
+  j += ",\"controller\":{\"selected_target\":" + std::to_string(h.selected_target) +
+       ",\"reinitialisations\":" + std::to_string(h.reinitialisations) + "}";
   const auto& p = h.pose;
   j += ",\"filter_mode\":" + json_string(filter_mode_name(p.status, h.poses));
   j += ",\"pose\":{\"count\":" + std::to_string(h.poses) + ",\"rate_hz\":" + json_number(h.pose_rate_hz) +

@@ -41,6 +41,8 @@ struct Health {
   uint64_t ins_restarts = 0;        ///< new tracks after a silence, taken up as INS jumps
   uint64_t ins_clock_resets = 0;    ///< the device clock re-seeded against the host's
   uint64_t ins_time_outliers = 0;   ///< lone device times not believed (stamped on receipt)
+  int selected_target = 0;          ///< the controller's target (Modbus 100), 0: automatic
+  uint64_t reinitialisations = 0;   ///< filter restarts the controller requested (Modbus 101)
   double fix_rate_hz = 0;
   uint64_t fixes = 0;
   uint64_t fixes_rejected = 0;

@@ -202,6 +202,9 @@ struct Pipeline::Impl {
   /// INS samples older than the newest (device time), new tracks after a silence, clock re-seeds,
   /// and lone device times not believed.
   std::atomic<uint64_t> ins_out_of_order{0}, ins_restarts{0}, ins_clock_resets{0}, ins_time_outliers{0};
+  /// The controller's commands as acted on: its target (0: automatic) and its restarts.
+  std::atomic<int> selected_target{0};
+  std::atomic<uint64_t> reinitialisations{0};
   logging::RateLimit ins_refusal_limit;
   Heartbeat fusion_beat;
   // A controller (or anyone who may write) decides how often these are logged.
@@ -430,12 +433,30 @@ void Pipeline::Impl::fusion_thread() {
       prior.store(to_words(localizer.prior()));
     }
     while (commands.try_pop(command)) {
-      if (command.kind == modbus::Command::Kind::kSelectTarget)
-        logging::limited(*log, spdlog::level::info, command_limit, "Modbus commands taken",
-                         "Modbus: target {} selected by the controller", command.target_id);
-      else
-        logging::limited(*log, spdlog::level::info, command_limit, "Modbus commands taken",
-                         "Modbus: re-initialisation requested by the controller");
+      worked = true;
+      if (command.kind == modbus::Command::Kind::kSelectTarget) {
+        // Validated against the survey by the register map; checked again here, where it acts.
+        if (localizer.select_target(command.target_id)) {
+          selected_target.store(command.target_id, std::memory_order_relaxed);
+          if (command.target_id == 0)
+            logging::limited(*log, spdlog::level::info, command_limit, "Modbus commands taken",
+                             "Modbus: the controller returned the target choice to automatic");
+          else
+            logging::limited(*log, spdlog::level::info, command_limit, "Modbus commands taken",
+                             "Modbus: target {} selected by the controller; fixes of other targets are refused",
+                             command.target_id);
+        } else {
+          logging::limited(*log, spdlog::level::warn, command_limit, "Modbus commands taken",
+                           "Modbus: target {} selected by the controller is not in survey.targets; the choice "
+                           "stays as it was",
+                           command.target_id);
+        }
+      } else {
+        localizer.reinitialise();
+        reinitialisations.fetch_add(1, std::memory_order_relaxed);
+        logging::limited(*log, spdlog::level::warn, command_limit, "Modbus commands taken",
+                         "Modbus: the controller re-initialised the filter; initialising until the next fix");
+      }
     }
     poses_out.clear();
     fixes_out.clear();
@@ -674,6 +695,8 @@ Health Pipeline::health() const {
   h.ins_restarts = m.ins_restarts.load();
   h.ins_clock_resets = m.ins_clock_resets.load();
   h.ins_time_outliers = m.ins_time_outliers.load();
+  h.selected_target = m.selected_target.load();
+  h.reinitialisations = m.reinitialisations.load();
   h.poses = m.poses.load();
   h.pose = m.latest.load();
   const double last_fix = m.last_fix_t_s.load();

@@ -18,7 +18,8 @@
 namespace rhpos::fusion {
 
 /// kLidarOnly: the INS was silent, the fix was published alone (the filter did not take it).
-enum class FixOutcome : uint8_t { kAccepted, kRejectedGate, kTooOld, kInFuture, kBadCovariance, kLidarOnly };
+/// kNotSelected: the fix is of another target than the one the controller selected.
+enum class FixOutcome : uint8_t { kAccepted, kRejectedGate, kTooOld, kInFuture, kBadCovariance, kLidarOnly, kNotSelected };
 
 struct DelayedFixResult {
   FixOutcome outcome = FixOutcome::kTooOld;

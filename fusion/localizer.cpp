@@ -243,9 +243,15 @@ MotionPrior Localizer::prior() const {
   if (!last) return m;
   m.valid = true;
   m.located = any_fix_;
-  m.target_T_m = targets_.position_T_m(targets_.active());
-  // Every surveyed target, active first (the stage predicts and gates around each in view).
-  for (size_t i = 0; i < targets_.size() && m.target_count < MotionPrior::kMaxTargets; ++i) {
+  m.target_T_m = targets_.position_T_m(selected_index_ >= 0 ? selected_index_ : targets_.active());
+  // Every surveyed target, active first (the stage predicts and gates around each in view); only
+  // the one the controller selected, when it has.
+  if (selected_index_ >= 0) {
+    m.targets_T_m[0] = m.target_T_m;
+    m.target_index[0] = selected_index_;
+    m.target_count = 1;
+  }
+  for (size_t i = 0; selected_index_ < 0 && i < targets_.size() && m.target_count < MotionPrior::kMaxTargets; ++i) {
     const int k = i == 0 ? targets_.active() : static_cast<int>(i) - (static_cast<int>(i) <= targets_.active() ? 1 : 0);
     m.targets_T_m[m.target_count] = targets_.position_T_m(k);
     m.target_index[m.target_count] = k;
@@ -690,6 +696,14 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   }
   const Eigen::Vector3d centre_T = est_B + R_T_B * fix.c_B_m;
   const int k = targets_.nearest(centre_T);
+  if (selected_index_ >= 0 && k != selected_index_) {
+    // The controller chose another target: this fix is not one to steer by.
+    rec.target_id = targets_.id(k);
+    rec.outcome = FixOutcome::kNotSelected;
+    ++counters_.fixes_not_selected;
+    fixes_.push_back(rec);
+    return;
+  }
   const bool anchor = any_fix_ && est_std_m < kAnchorMaxStdM;
   if (targets_.select(k, anchor ? &centre_T : nullptr)) ++counters_.handovers;
   rec.target_id = targets_.active_id();
@@ -922,6 +936,48 @@ void Localizer::take_fixes(std::vector<FixRecord>& out) {
 void Localizer::take_ins(std::vector<InsRecord>& out) {
   out.insert(out.end(), ins_.begin(), ins_.end());
   ins_.clear();
+}
+
+bool Localizer::select_target(int target_id) {
+  if (target_id == 0) {
+    selected_index_ = -1;
+    return true;
+  }
+  for (size_t i = 0; i < targets_.size(); ++i)
+    if (targets_.id(static_cast<int>(i)) == target_id) {
+      selected_index_ = static_cast<int>(i);
+      return true;
+    }
+  return false;
+}
+
+int Localizer::selected_target_id() const {
+  return selected_index_ < 0 ? 0 : targets_.id(selected_index_);
+}
+
+void Localizer::reinitialise() {
+  // What describes the machine's state starts over; what describes the outputs (counters, the
+  // sequence the controller watches, poses not yet taken) and the device clocks goes on.
+  LocalizerCounters counters = counters_;
+  const uint64_t sequence = sequence_;
+  std::vector<FusedPose> poses = std::move(poses_);
+  std::vector<FixRecord> fixes = std::move(fixes_);
+  std::vector<InsRecord> ins = std::move(ins_);
+  const SensorClock imu_clock = imu_clock_, ins_clock = ins_clock_;
+  const double last_ins_s = last_ins_s_, last_imu_s = last_imu_s_;
+  const int selected = selected_index_;
+  *this = Localizer(config_);
+  ++counters.reinitialisations;
+  counters_ = counters;
+  sequence_ = sequence;
+  poses_ = std::move(poses);
+  fixes_ = std::move(fixes);
+  ins_ = std::move(ins);
+  imu_clock_ = imu_clock;
+  ins_clock_ = ins_clock;
+  last_ins_s_ = last_ins_s;
+  last_imu_s_ = last_imu_s;
+  selected_index_ = selected;
 }
 
 }  // namespace rhpos::fusion

@@ -85,6 +85,8 @@ struct LocalizerCounters {
   uint64_t zero_velocity_updates = 0, handovers = 0, poses = 0;
   uint64_t lidar_only_fixes = 0;  ///< fixes published alone while the INS was silent
   uint64_t reanchors = 0;         ///< lockouts ended by re-anchoring to agreeing refused fixes
+  uint64_t fixes_not_selected = 0;  ///< fixes of another target than the controller selected
+  uint64_t reinitialisations = 0;   ///< restarts requested by the controller
   uint64_t ins_jumps = 0;         ///< steps of the INS position (re-alignments) taken up by the filter
   /// INS samples refused as implausible, by fusion::InsRefusal (index kNone unused).
   std::array<uint64_t, kInsRefusalCount> ins_refused{};
@@ -111,6 +113,16 @@ class Localizer {
   void on_revolution(perception::Revolution&& revolution);
   /// A fix found elsewhere (perception run by another thread): `t_now_s` is when it reaches fusion.
   void on_fix(const perception::TargetFix& fix, double t_now_s) { process_fix(fix, t_now_s); }
+  /// The controller's choice of target (Modbus register 100): a surveyed id, from now on the only
+  /// one whose fixes are taken (others are refused as not selected, and perception predicts it
+  /// first); 0 returns to the automatic choice. False, and nothing changes, for an id not surveyed.
+  bool select_target(int target_id);
+  /// The controller's request to start over (Modbus register 101): the filters, tracks, perception
+  /// prior and target anchors begin again as at start-up (initialising until a fix); the counters,
+  /// the pose sequence and a selected target are kept.
+  void reinitialise();
+  /// The selected target's id, or 0 for automatic.
+  int selected_target_id() const;
 
   /// The estimate perception needs, as of the newest sample.
   MotionPrior prior() const;
@@ -167,6 +179,7 @@ class Localizer {
   Eigen::Vector3d ref_point(const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B) const;
 
   config::Config config_;
+  int selected_index_ = -1;  ///< the controller's target (index into targets_), -1: automatic
   FilterParams params_;
   TunnelFrame tunnel_;
   Eigen::Matrix3d R_I_B_ = Eigen::Matrix3d::Identity();

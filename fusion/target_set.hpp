@@ -27,6 +27,8 @@ class TargetSet {
   int nearest(const Eigen::Vector3d& centre_T_m) const;
   int active() const { return active_; }
   int active_id() const { return targets_.empty() ? 0 : targets_[static_cast<size_t>(active_)].id; }
+  /// The surveyed id of target `index`.
+  int id(int index) const { return targets_[static_cast<size_t>(index)].id; }
 
   /// Makes target `index` the active one. When it changes and `estimated_centre_T_m` is given
   /// (body estimate + R_T_B c_B), the target is anchored there. Returns true on a change.

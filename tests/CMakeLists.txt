@@ -21,7 +21,7 @@ set(RHPOS_SLOW_TESTS fusion_table1_test perception_scenario_test faults_lidar_te
 # tests that start one thread among others skip that one when RHPOS_UNDER_EMULATOR is set.
 set(RHPOS_ARM64_SKIP_TESTS replay_evaluation_test replay_sweep_test simulator_random_test cli_help_test
     cli_run_test lidar_decode_cli_test ins_sirius_modbus_test daemon_spsc_queue_test daemon_seqlock_test
-    daemon_alloc_queue_test)
+    daemon_alloc_queue_test fuzz_modbus_request_replay)
 # rhpos_tier(NAME): adds the test's tier label (call it in the folder that added the test).
 function(rhpos_tier name)
   if(name IN_LIST RHPOS_ARM64_SKIP_TESTS)

@@ -66,6 +66,8 @@ def write_config(rig_path, work, base):
     text = substitute(text, r'^(\s+pcap_path:) ""', rf"\g<1> {work}/can.pcap")
     text = substitute(text, r"^(\s+socket_path:) \S+", rf"\g<1> {work}/status.sock")
     text = substitute(text, r"^(\s+log_period_s:) \S+", r"\g<1> 5.0")
+    # The controller's commands (registers 100, 101) are written during the run.
+    text = substitute(text, r"^(\s+writes_enabled:) false", r"\g<1> true")
     # SCHED_FIFO for the input threads (granted to root, or under systemd with LimitRTPRIO; else logged
     # and ignored): the INS is stamped at read time, so a reader starved by a busy machine would
     # shift the INS against the LiDAR, whose stamps come from the kernel.
@@ -160,7 +162,8 @@ def main():
     _children.append(daemon)
 
     client = ModbusTcpClient("127.0.0.1", port=base + 3, timeout=1)
-    reads, status_json = [], None
+    reads, status_json, status_after = [], None, None
+    commands = {}  # register -> time written
     while sim.poll() is None:
         time.sleep(READ_PERIOD_S)
         if daemon.poll() is not None:
@@ -178,6 +181,19 @@ def main():
             out = subprocess.run([args.rhpos, "status", "--json", "--socket", os.path.join(work, "status.sock")],
                                  capture_output=True, text=True)
             status_json = json.loads(out.stdout) if out.returncode == 0 else {"error": out.stderr}
+        # The controller selects target 1 at 12 s and re-initialises the filter at 13 s.
+        for reg, value, at_s in ((100, 1, 12.0), (101, 1, 13.0)):
+            if reg not in commands and t_read - start_mono > at_s:
+                try:
+                    w = client.write_register(reg, value, slave=1)
+                    if w is not None and not w.isError():
+                        commands[reg] = t_read - start_mono
+                except ModbusException:
+                    pass
+        if status_after is None and 101 in commands and t_read - start_mono > commands[101] + 3:
+            out = subprocess.run([args.rhpos, "status", "--json", "--socket", os.path.join(work, "status.sock")],
+                                 capture_output=True, text=True)
+            status_after = json.loads(out.stdout) if out.returncode == 0 else {"error": out.stderr}
     client.close()
     sim_out = sim.communicate()[0]
 
@@ -226,6 +242,17 @@ def main():
 
     check(status_json is not None and len(status_json.get("units", [])) == 3 and
           all(u["packets"] > 0 for u in status_json["units"]), f"rhpos status --json: {status_json}")
+
+    check(set(commands) == {100, 101}, f"the controller's writes accepted: {sorted(commands)}")
+    ctl = (status_after or {}).get("controller", {})
+    check(ctl.get("selected_target") == 1 and ctl.get("reinitialisations") == 1,
+          f"the commands acted on: status controller {ctl}")
+    check(re.search(r"target 1 selected by the controller", log_text) is not None and
+          re.search(r"controller re-initialised the filter", log_text) is not None,
+          "the commands are logged where they act")
+    if 101 in commands:
+        back = [r for r in reads if r[0] - start_mono > commands[101] + 1.0 and r[4] & STATUS_FUSED_VALID]
+        check(bool(back), f"fused valid again after the re-initialisation ({len(back)} valid reads after it)")
 
     if failures:
         print("--- simulator ---\n" + sim_out[-3000:])

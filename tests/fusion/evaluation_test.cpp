@@ -260,5 +260,57 @@ TEST_F(Evaluation, AReplayWithoutFramesCsvIsAUserError) {
   EXPECT_NE(error.find("frames.csv"), std::string::npos) << error;
 }
 
+TEST_F(Evaluation, TheControllersCommandsInTheRunAreReplayed) {
+  // commands.csv beside ins.log (docs/formats.md): the controller selects target 1 after 1 s and
+  // re-initialises the filter after 2 s; replay applies them where rhposd's ESKF thread would.
+  const fs::path r = dir() / "commands-run";
+  fs::remove_all(r);
+  fs::copy(run(), r, fs::copy_options::recursive);
+  std::ifstream ins(r / "ins.log");
+  std::string first;
+  std::getline(ins, first);
+  const double t0 = std::stod(first.substr(0, first.find(' ')));
+  {
+    std::ofstream c(r / "commands.csv");
+    c << "t,command,value\n" << std::fixed << t0 + 1.0 << ",select_target,1\n" << t0 + 2.0 << ",reinitialise,1\n"
+      << t0 + 2.5 << ",select_target,9\n";
+  }
+  replay::ReplayOptions ro;
+  ro.run_dir = r.string();
+  ro.out_dir = (dir() / "commands-replay").string();
+  replay::ReplaySummary rs;
+  std::string error;
+  ASSERT_TRUE(replay::run_replay(ro, rs, error)) << error;
+  EXPECT_EQ(rs.commands, 2u);
+  EXPECT_EQ(rs.commands_refused, 1u);  // 9 is not surveyed
+  EXPECT_EQ(rs.counters.reinitialisations, 1u);
+  // Initialising again right after the restart, valid before it and again later.
+  std::ifstream poses(dir() / "commands-replay" / "poses.csv");
+  std::string line;
+  std::getline(poses, line);
+  const size_t status = column(line, "status");
+  bool valid_before = false, initialising_after = false, valid_after = false;
+  while (std::getline(poses, line)) {
+    const auto f = fields(line);
+    const double t = std::stod(f[0]) - t0;
+    const unsigned st = static_cast<unsigned>(std::stoul(f[status]));
+    if (t < 2.0 && (st & fusion::kStatusFusedValid)) valid_before = true;
+    if (t > 2.0 && t < 2.1 && (st & fusion::kStatusInitialising)) initialising_after = true;
+    if (t > 3.0 && (st & fusion::kStatusFusedValid)) valid_after = true;
+  }
+  EXPECT_TRUE(valid_before);
+  EXPECT_TRUE(initialising_after);
+  EXPECT_TRUE(valid_after);
+
+  // A row the controller could not have written is refused with its line.
+  {
+    std::ofstream c(r / "commands.csv", std::ios::trunc);
+    c << "t,command,value\n" << std::fixed << t0 + 1.0 << ",reinitialise,2\n";
+  }
+  EXPECT_FALSE(replay::run_replay(ro, rs, error));
+  EXPECT_NE(error.find("commands.csv:2: "), std::string::npos) << error;
+  EXPECT_NE(error.find("expected"), std::string::npos) << error;
+}
+
 }  // namespace
 }  // namespace rhpos

@@ -275,6 +275,97 @@ TEST(Localizer, HandoverToASecondTargetMakesNoJump) {
   EXPECT_NEAR(final_err.x(), 0.03, 0.01);
 }
 
+TEST(Localizer, TheControllersTargetIsTheOnlyOneTakenUntilItReturnsTheChoice) {
+  // Two targets both in view (fixes of each alternate); the controller selects target 2, then
+  // returns the choice to automatic. An id not surveyed changes nothing.
+  config::Config c = base_config();
+  const Localizer probe(c);
+  const Eigen::Vector3d second(0.0, 20.0, 0.0);
+  const Eigen::Vector3d lla = probe.tunnel().lla_from_p_T(second);
+  c.survey.targets.push_back({2, lla.x(), lla.y(), lla.z()});
+  Localizer loc(c);
+  Truth truth;
+  std::vector<FixRecord> fixes;
+  auto drive = [&](int k0, int k1) {
+    for (int k = k0; k < k1; ++k) {
+      const double t = k * 0.01;
+      loc.on_ins(ins_sample(loc, c, truth, t, Eigen::Vector3d(0.04, 0.02, -0.01)));
+      if (k % 10 == 5)
+        loc.on_fix(target_fix(truth, t - 0.04, (k / 10) % 2 ? second : Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+                              0.005),
+                   t);
+    }
+    fixes.clear();
+    loc.take_fixes(fixes);
+  };
+  drive(0, 500);
+  EXPECT_EQ(loc.selected_target_id(), 0);
+  EXPECT_FALSE(loc.select_target(7));
+  EXPECT_EQ(loc.selected_target_id(), 0);
+  ASSERT_TRUE(loc.select_target(2));
+  EXPECT_EQ(loc.selected_target_id(), 2);
+  const MotionPrior m = loc.prior();
+  EXPECT_EQ(m.target_count, 1u);
+  EXPECT_EQ(m.target_index[0], 1);
+  drive(500, 1000);
+  size_t taken = 0, refused = 0;
+  for (const FixRecord& f : fixes) {
+    if (f.outcome == FixOutcome::kAccepted) {
+      ++taken;
+      EXPECT_EQ(f.target_id, 2);
+    }
+    if (f.outcome == FixOutcome::kNotSelected) {
+      ++refused;
+      EXPECT_EQ(f.target_id, 1);
+    }
+  }
+  EXPECT_GE(taken, 20u);
+  EXPECT_GE(refused, 20u);
+  EXPECT_EQ(loc.counters().fixes_not_selected, refused);
+  ASSERT_TRUE(loc.select_target(0));
+  drive(1000, 1500);
+  size_t of_first = 0;
+  for (const FixRecord& f : fixes) of_first += f.outcome == FixOutcome::kAccepted && f.target_id == 1;
+  EXPECT_GE(of_first, 20u);
+  EXPECT_EQ(loc.counters().fixes_not_selected, refused);
+}
+
+TEST(Localizer, AReinitialisationStartsTheFilterOverAndKeepsTheSequence) {
+  config::Config c = base_config();
+  Localizer loc(c);
+  Truth truth;
+  std::vector<FusedPose> poses = run(loc, c, truth, 10.0, 0.05, 3);
+  ASSERT_FALSE(poses.empty());
+  ASSERT_TRUE(poses.back().status & kStatusFusedValid);
+  const uint64_t sequence = poses.back().sequence;
+  const uint64_t accepted = loc.counters().fixes_accepted;
+  loc.reinitialise();
+  EXPECT_EQ(loc.counters().reinitialisations, 1u);
+  EXPECT_EQ(loc.counters().fixes_accepted, accepted);
+  // The next INS sample: initialising, not valid, a newer sequence; valid again after fixes.
+  loc.on_ins(ins_sample(loc, c, truth, 10.01, Eigen::Vector3d(0.07, -0.02, 0.0)));
+  std::vector<FusedPose> after;
+  loc.take_poses(after);
+  ASSERT_FALSE(after.empty());
+  EXPECT_GT(after.front().sequence, sequence);
+  EXPECT_TRUE(after.front().status & kStatusInitialising);
+  EXPECT_FALSE(after.front().status & kStatusFusedValid);
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (int k = 1002; k <= 1500; ++k) {
+    const double t = k * 0.01;
+    loc.on_ins(ins_sample(loc, c, truth, t, Eigen::Vector3d(0.07, -0.02, 0.0)));
+    if (k % 10 == 5)
+      loc.on_fix(target_fix(truth, t - 0.05, Eigen::Vector3d::Zero(),
+                            Eigen::Vector3d(0.02 * n(rng), 0.02 * n(rng), 0.02 * n(rng)), 0.02),
+                 t);
+    loc.take_poses(after);
+  }
+  EXPECT_TRUE(after.back().status & kStatusFusedValid);
+  EXPECT_LT((xyz(after.back()) - ref_truth(c, truth, after.back().t_s)).norm(), 0.05);
+  for (size_t i = 1; i < after.size(); ++i) EXPECT_GT(after[i].sequence, after[i - 1].sequence);
+}
+
 TEST(Localizer, TheSurveyErrorMakesTheFixChainItselfJumpAtHandover) {
   // Why the test above means something: the same survey error seen by the fix chain alone (no
   // filter) makes the two targets' fixes differ by 3.6 cm, where the fused output moved < 1 cm.

@@ -1,6 +1,8 @@
 #include "tools/replay/replay.hpp"
 
+#include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <filesystem>
 #include <memory>
 #include <sstream>
@@ -71,6 +73,66 @@ const char* perception_name(perception::PerceptionMode m) {
   return m == perception::PerceptionMode::kPaper ? "paper" : "refined";
 }
 
+/// One row of the run's optional commands.csv: what the cutting controller wrote (Modbus 100, 101).
+struct CommandEvent {
+  double t_s = 0;
+  bool reinitialise = false;
+  int target_id = 0;  ///< select_target: a surveyed id, 0 automatic
+};
+
+/// commands.csv (`t,command,value`; docs/formats.md), read as the untrusted file it is: at most
+/// 1 MiB and 10 000 rows, times increasing, every row named in the error that refuses it.
+bool read_commands(const std::filesystem::path& file, std::vector<CommandEvent>& out, std::string& error) {
+  std::error_code ec;
+  if (!std::filesystem::exists(file, ec)) return true;  // optional
+  constexpr uintmax_t kMaxBytes = 1 << 20;
+  constexpr size_t kMaxRows = 10000;
+  const uintmax_t size = std::filesystem::file_size(file, ec);
+  if (ec || size > kMaxBytes) {
+    error = file.string() + ": " + (ec ? ec.message() : std::to_string(size) + " bytes, expected at most 1 MiB");
+    return false;
+  }
+  std::ifstream in(file);
+  std::string line;
+  if (!std::getline(in, line) || line.rfind("t,command,value", 0) != 0) {
+    error = file.string() + ":1: found '" + line.substr(0, 60) + "', expected the header 't,command,value'";
+    return false;
+  }
+  for (int n = 2; std::getline(in, line); ++n) {
+    if (line.empty()) continue;
+    const auto where = [&] { return file.string() + ":" + std::to_string(n) + ": "; };
+    if (out.size() == kMaxRows) {
+      error = where() + "more than 10000 commands";
+      return false;
+    }
+    char name[32] = {0};
+    double t = 0;
+    int value = 0, used = 0;
+    if (std::sscanf(line.c_str(), "%lf,%31[a-z_],%d%n", &t, name, &value, &used) != 3 ||
+        used != static_cast<int>(line.size()) || !std::isfinite(t)) {
+      error = where() + "found '" + line.substr(0, 60) + "', expected '<seconds>,select_target|reinitialise,<integer>'";
+      return false;
+    }
+    CommandEvent c;
+    c.t_s = t;
+    if (std::string(name) == "select_target" && value >= 0 && value <= 65535) {
+      c.target_id = value;
+    } else if (std::string(name) == "reinitialise" && value == 1) {
+      c.reinitialise = true;
+    } else {
+      error = where() + "found '" + std::string(name) + "," + std::to_string(value) +
+              "', expected select_target with a target id (0: automatic) or reinitialise,1";
+      return false;
+    }
+    if (!out.empty() && t < out.back().t_s) {
+      error = where() + "time " + std::to_string(t) + " before the previous row's; expected increasing times";
+      return false;
+    }
+    out.push_back(c);
+  }
+  return true;
+}
+
 const char* outcome_name(fusion::FixOutcome o) {
   switch (o) {
     case fusion::FixOutcome::kAccepted: return "accepted";
@@ -79,6 +141,7 @@ const char* outcome_name(fusion::FixOutcome o) {
     case fusion::FixOutcome::kLidarOnly: return "lidar_only";
     case fusion::FixOutcome::kInFuture: return "in_future";
     case fusion::FixOutcome::kBadCovariance: return "bad_covariance";
+    case fusion::FixOutcome::kNotSelected: return "not_selected";
   }
   return "?";
 }
@@ -152,6 +215,8 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
                                    std::pair{ins_f.get(), "ins.csv"}, std::pair{frames_f.get(), "frames.csv"}})
     std::fprintf(file, "%s\n", csv_header(replay_file(name)).c_str());
 
+  std::vector<CommandEvent> commands;
+  if (!read_commands(run / "commands.csv", commands, error)) return false;
   fusion::Localizer loc(cfg);
   std::vector<fusion::FusedPose> poses;
   std::vector<fusion::FixRecord> fixes;
@@ -193,10 +258,25 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
     ins_records.clear();
   };
 
+  // The controller's commands act where rhposd's ESKF thread takes them: between two inputs.
+  size_t next_command = 0;
+  auto apply_commands_until = [&](double t_s) {
+    for (; next_command < commands.size() && commands[next_command].t_s <= t_s; ++next_command) {
+      const CommandEvent& c = commands[next_command];
+      if (c.reinitialise) {
+        loc.reinitialise();
+      } else if (!loc.select_target(c.target_id)) {
+        ++s.commands_refused;
+        continue;
+      }
+      ++s.commands;
+    }
+  };
   size_t next_ins = 0;
   auto feed_ins_until = [&](double t_s) {
     for (; next_ins < ins.size() && ins[next_ins].t_s <= t_s; ++next_ins) {
       const InsEvent& e = ins[next_ins];
+      apply_commands_until(e.t_s);
       if (e.imu)
         loc.on_imu(e.raw);
       else
@@ -214,6 +294,7 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
     ++s.lidar_datagrams;
     const double t = pcap.last_time_s();
     feed_ins_until(t);
+    apply_commands_until(t);
     if (o.on_progress && t - run_start_s >= next_progress_s) {
       o.on_progress(t - run_start_s, run_length_s);
       next_progress_s = t - run_start_s + 1.0;
@@ -278,6 +359,8 @@ std::string summary_json(const ReplaySummary& s) {
     o << (i > 1 ? ", " : "") << "\"" << fusion::ins_refusal_name(static_cast<fusion::InsRefusal>(i))
       << "\": " << c.ins_refused[i];
   o << "},\n  \"ins_steps_accepted\": " << c.ins_steps_accepted << ",\n  \"ins_restarts\": " << c.ins_restarts
+    << ",\n  \"commands\": " << s.commands << ",\n  \"commands_refused\": " << s.commands_refused
+    << ",\n  \"fixes_not_selected\": " << c.fixes_not_selected << ",\n  \"reinitialisations\": " << c.reinitialisations
     << ",\n  \"ins_clock_resets\": " << c.ins_clock_resets << ",\n  \"ins_time_outliers\": " << c.ins_time_outliers
     << ",\n  \"no_fix_reason\": [";
   for (size_t i = 0; i < c.no_fix_reason.size(); ++i) o << (i ? ", " : "") << c.no_fix_reason[i];
