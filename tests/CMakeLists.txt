@@ -58,7 +58,7 @@ function(rhpos_add_test name)
   rhpos_tier(${name})
 endfunction()
 
-foreach(sub config fusion perception lidar ins outputs simulator tools daemon systemd faults security packaging)
+foreach(sub config fusion perception lidar ins outputs simulator tools daemon systemd faults security packaging layers)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()
