@@ -24,6 +24,26 @@ double angle_diff_deg(double a, double b) {
   return d;
 }
 
+/// Each of heading, pitch and roll against `limit_deg` of change; the first beyond it fills `v`
+/// (reason, field, value, step, limit) and returns true.
+bool attitude_check(double heading_deg, double pitch_deg, double roll_deg, double heading0_deg, double pitch0_deg,
+                    double roll0_deg, double limit_deg, InsVerdict& v) {
+  const struct {
+    const char* name;
+    double now, before;
+  } axes[] = {{"heading", heading_deg, heading0_deg}, {"pitch", pitch_deg, pitch0_deg}, {"roll", roll_deg, roll0_deg}};
+  for (const auto& a : axes) {
+    const double d = std::abs(angle_diff_deg(a.now, a.before));
+    if (!(d <= limit_deg)) {
+      v.reason = InsRefusal::kAttitudeStep;
+      v.field = a.name, v.value = a.now, v.value_unit = "deg";
+      v.measured = d, v.limit = limit_deg, v.unit = "deg";
+      return true;
+    }
+  }
+  return false;
+}
+
 }  // namespace
 
 std::string describe(const InsVerdict& v) {
@@ -140,22 +160,8 @@ InsVerdict InsPlausibility::step_check(const Kept& k, const Kept& prev) const {
       return v;
     }
   }
-  const double turn_limit_deg = p.max_angular_rate_dps * dt + p.attitude_noise_deg;
-  const struct {
-    const char* name;
-    double now, before;
-  } axes[] = {{"heading", k.heading_deg, prev.heading_deg},
-              {"pitch", k.pitch_deg, prev.pitch_deg},
-              {"roll", k.roll_deg, prev.roll_deg}};
-  for (const auto& a : axes) {
-    const double d = std::abs(angle_diff_deg(a.now, a.before));
-    if (!(d <= turn_limit_deg)) {
-      v.reason = InsRefusal::kAttitudeStep;
-      v.field = a.name, v.value = a.now, v.value_unit = "deg";
-      v.measured = d, v.limit = turn_limit_deg, v.unit = "deg";
-      return v;
-    }
-  }
+  attitude_check(k.heading_deg, k.pitch_deg, k.roll_deg, prev.heading_deg, prev.pitch_deg, prev.roll_deg,
+                 p.max_angular_rate_dps * dt + p.attitude_noise_deg, v);
   return v;
 }
 
@@ -201,22 +207,9 @@ InsVerdict InsPlausibility::window_check(const Kept& k) const {
       v.measured = moved_m, v.limit = reach_m, v.unit = "m";
       return v;
     }
-    const double turn_limit_deg = params_.max_angular_rate_dps * span + params_.attitude_noise_deg;
-    const struct {
-      const char* name;
-      double now, before;
-    } axes[] = {{"heading", k.heading_deg, e.heading_deg},
-                {"pitch", k.pitch_deg, e.pitch_deg},
-                {"roll", k.roll_deg, e.roll_deg}};
-    for (const auto& a : axes) {
-      const double d = std::abs(angle_diff_deg(a.now, a.before));
-      if (!(d <= turn_limit_deg)) {
-        v.reason = InsRefusal::kAttitudeStep;
-        v.field = a.name, v.value = a.now, v.value_unit = "deg";
-        v.measured = d, v.limit = turn_limit_deg, v.unit = "deg";
-        return v;
-      }
-    }
+    if (attitude_check(k.heading_deg, k.pitch_deg, k.roll_deg, e.heading_deg, e.pitch_deg, e.roll_deg,
+                       params_.max_angular_rate_dps * span + params_.attitude_noise_deg, v))
+      return v;
   }
   v.dt_s = k.t_s - old->t_s;
   if (!k.has_velocity || !(old->t_s > integral_since_s_)) return v;

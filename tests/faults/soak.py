@@ -12,7 +12,6 @@ stops cleanly. The s-curve is stretched (drive_s) over the soak so the machine m
 import argparse
 import os
 import re
-import signal
 import subprocess
 import sys
 import tempfile
@@ -21,6 +20,7 @@ import logging
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from faults_test import Monitor, free_ports, status_json, write_configs  # noqa: E402
+from live import Checks, finish, stop, wait_for_path  # noqa: E402
 
 SAMPLE_S = 5.0
 WARMUP_S = 20.0
@@ -69,12 +69,7 @@ def main():
     ap.add_argument("--minutes", type=float, default=1.25)
     args = ap.parse_args()
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-    failures = []
-
-    def check(ok, message):
-        print(("ok:   " if ok else "FAIL: ") + message, flush=True)
-        if not ok:
-            failures.append(message)
+    check = Checks()
 
     duration_s = args.minutes * 60
     work = tempfile.mkdtemp(prefix="rhpos-soak-")
@@ -94,11 +89,9 @@ def main():
                             pty, "--duration", "%g" % duration_s, "--set", "drive_s=%g" % max(30, duration_s - 10),
                             "--set", "lookalike=0"],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 30
-    while not os.path.lexists(pty) and time.monotonic() < deadline and sim.poll() is None:
-        time.sleep(0.002)
+    made = wait_for_path(pty, sim, 30)
     t0 = time.monotonic()
-    if not os.path.lexists(pty):
+    if not made:
         print(sim.communicate()[0])
         sys.exit("FAIL: the simulator made no pseudo-terminal")
     monitor = Monitor(base + 3, t0)
@@ -121,12 +114,7 @@ def main():
     monitor.stop = True
     monitor.join(timeout=5)
     alive = daemon.poll() is None
-    daemon.send_signal(signal.SIGTERM)
-    try:
-        rc = daemon.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        daemon.kill()
-        rc = None
+    rc = stop(daemon, 10)
     daemon_log.close()
     log_text = open(os.path.join(work, "rhposd.log")).read()
 
@@ -167,12 +155,7 @@ def main():
     if m:
         print(f"INS sentences not taken by the pty (simulator side): {m.group(1)}")
 
-    if failures:
-        print("--- simulator ---\n" + sim_out[-2000:])
-        print("--- rhposd log (tail) ---\n" + log_text[-4000:])
-        print(f"work folder kept: {work}")
-        sys.exit(1)
-    subprocess.run(["rm", "-rf", work])
+    finish(check, work, sim_out, log_text)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "faults"))
 from faults_test import Monitor, free_ports, status_json, write_configs  # noqa: E402
+from live import Checks, stop  # noqa: E402
 
 WATCHDOG_USEC = 2000000   # the daemon sends WATCHDOG=1 every quarter of this
 WATCHDOG_SEC_S = 5.0      # WatchdogSec of the unit: a longer silence and systemd kills the daemon
@@ -110,15 +111,6 @@ def feed_fifo(path, text, timeout_s=15.0):
     return False
 
 
-def stop(daemon):
-    daemon.send_signal(signal.SIGTERM)
-    try:
-        return daemon.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        daemon.kill()
-        return None
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--rhposd", required=True)
@@ -126,12 +118,7 @@ def main():
     ap.add_argument("--config", required=True)
     args = ap.parse_args()
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-    failures = []
-
-    def check(ok, message):
-        print(("ok:   " if ok else "FAIL: ") + message, flush=True)
-        if not ok:
-            failures.append(message)
+    check = Checks()
 
     work = tempfile.mkdtemp(prefix="rhpos-security-")
     logs = []
@@ -305,13 +292,13 @@ def main():
             if p.poll() is None:
                 p.kill()
                 p.wait()
-        if failures:
+        if check.failures:
             for path in logs:
                 if os.path.exists(path):
                     print(f"--- {os.path.basename(os.path.dirname(path))}/{os.path.basename(path)} (tail) ---")
                     print(open(path).read()[-4000:])
         subprocess.run(["rm", "-rf", work])
-    sys.exit(1 if failures else 0)
+    sys.exit(1 if check.failures else 0)
 
 
 if __name__ == "__main__":

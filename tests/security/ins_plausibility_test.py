@@ -22,7 +22,6 @@ import bisect
 import logging
 import os
 import re
-import signal
 import subprocess
 import sys
 import tempfile
@@ -32,6 +31,7 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "faults"))
 from faults_test import (FUSED_VALID, Monitor, PtyRelay, free_ports, load_truth, status_json,  # noqa: E402
                          truth_at, write_configs)
+from live import Checks, finish, stop, wait_for_path  # noqa: E402
 
 FIRST_INJECTION_S = 16.0
 INJECTION_PERIOD_S = 3.0
@@ -133,12 +133,7 @@ def main():
     ap.add_argument("--no-inject", action="store_true", help="the same run without injections (a baseline)")
     args = ap.parse_args()
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-    failures = []
-
-    def check(ok, message):
-        print(("ok:   " if ok else "FAIL: ") + message, flush=True)
-        if not ok:
-            failures.append(message)
+    check = Checks()
 
     work = tempfile.mkdtemp(prefix="rhpos-ins-plausibility-")
     base = free_ports(4)
@@ -151,11 +146,9 @@ def main():
                             sim_pty, "--duration", str(duration_s), "--out", run_dir,
                             "--set", "drive_s=%g" % (duration_s - 8), "--set", "lookalike=0"],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 30
-    while not os.path.lexists(sim_pty) and time.monotonic() < deadline and sim.poll() is None:
-        time.sleep(0.002)
+    made = wait_for_path(sim_pty, sim)
     t0 = time.monotonic()
-    if not os.path.lexists(sim_pty):
+    if not made:
         print(sim.communicate()[0])
         sys.exit("FAIL: the simulator made no pseudo-terminal")
     relay = PtyRelay(sim_pty, pty)
@@ -210,12 +203,7 @@ def main():
     monitor.join(timeout=5)
     pose_clock.join(timeout=5)
     alive = daemon.poll() is None
-    daemon.send_signal(signal.SIGTERM)
-    try:
-        rc = daemon.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        daemon.kill()
-        rc = None
+    rc = stop(daemon)
     daemon_log.close()
     log_text = open(os.path.join(work, "rhposd.log")).read()
     check(alive and rc == 0, f"rhposd up to the end, exit {rc} after SIGTERM")
@@ -275,13 +263,7 @@ def main():
     check(share >= 0.8, f"fused valid in {share * 100:.0f} % of {len(reads)} reads: a spike is dropped, the pose "
           "stays valid")
 
-    if failures:
-        print("--- simulator ---\n" + sim_out[-2000:])
-        print("--- rhposd log (tail) ---\n" + log_text[-6000:])
-        print(f"work folder kept: {work}")
-        sys.exit(1)
-    print("--- rhposd log (tail) ---\n" + log_text[-1500:])
-    subprocess.run(["rm", "-rf", work])
+    finish(check, work, sim_out, log_text)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,6 @@ import errno
 import logging
 import os
 import select
-import signal
 import socket
 import struct
 import subprocess
@@ -29,6 +28,7 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "faults"))
 from faults_test import (DEVICE_TIME_OFFSET, FUSED_VALID, FIX_FRESH, HOUR_US, INS_OK, PACKET_BYTES, Monitor,  # noqa: E402
                          UdpForwarder, free_ports, load_truth, status_json, truth_at, write_configs)
+from live import Checks, finish, stop, wait_for_path  # noqa: E402
 
 SPOOFED_UNIT = 1
 SPOOF_CLOCK_AHEAD_US = 200000
@@ -110,12 +110,7 @@ def main():
     ap.add_argument("--config", required=True)
     args = ap.parse_args()
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-    failures = []
-
-    def check(ok, message):
-        print(("ok:   " if ok else "FAIL: ") + message, flush=True)
-        if not ok:
-            failures.append(message)
+    check = Checks()
 
     work = tempfile.mkdtemp(prefix="rhpos-sources-")
     daemon_base = free_ports(4)
@@ -131,11 +126,9 @@ def main():
                             "--duration", str(DURATION_S), "--out", run_dir, "--set", "drive_s=%g" % (DURATION_S - 5),
                             "--set", "lookalike=0"],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 30
-    while not os.path.lexists(pty) and time.monotonic() < deadline and sim.poll() is None:
-        time.sleep(0.002)
+    made = wait_for_path(pty, sim, 30)
     t0 = time.monotonic()
-    if not os.path.lexists(pty):
+    if not made:
         print(sim.communicate()[0])
         sys.exit("FAIL: the simulator made no pseudo-terminal")
     daemon_log = open(os.path.join(work, "rhposd.log"), "w")
@@ -228,12 +221,7 @@ def main():
     monitor.stop = True
     monitor.join(timeout=5)
     alive = daemon.poll() is None
-    daemon.send_signal(signal.SIGTERM)
-    try:
-        rc = daemon.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        daemon.kill()
-        rc = None
+    rc = stop(daemon, 10)
     daemon_log.close()
     sim_out = sim.communicate(timeout=30)[0]
     log_text = open(os.path.join(work, "rhposd.log")).read()
@@ -272,13 +260,7 @@ def main():
               f"{what}: {len(errors)} fused-valid poses, median {median * 100:.1f} cm (before: {base_median * 100:.1f} cm; "
               f"published std up to {std * 100:.1f} cm), worst {worst * 100:.1f} cm from truth (limit {TRUTH_LIMIT_M * 100:.0f} cm)")
 
-    if failures:
-        print("--- simulator ---\n" + sim_out[-2000:])
-        print("--- rhposd log (tail) ---\n" + log_text[-6000:])
-        print(f"work folder kept: {work}")
-        sys.exit(1)
-    print("--- rhposd log (tail) ---\n" + log_text[-1500:])
-    subprocess.run(["rm", "-rf", work])
+    finish(check, work, sim_out, log_text)
 
 
 if __name__ == "__main__":

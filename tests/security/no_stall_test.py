@@ -30,6 +30,7 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "faults"))
 from faults_test import Monitor, free_ports, status_json, substitute, write_configs  # noqa: E402
+from live import Checks  # noqa: E402
 
 from pymodbus.client import ModbusTcpClient  # noqa: E402
 from pymodbus.exceptions import ModbusException  # noqa: E402
@@ -170,12 +171,7 @@ def main():
     ap.add_argument("--config", required=True)
     args = ap.parse_args()
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-    failures = []
-
-    def check(ok, message):
-        print(("ok:   " if ok else "FAIL: ") + message, flush=True)
-        if not ok:
-            failures.append(message)
+    check = Checks()
 
     work = tempfile.mkdtemp(prefix="rhpos-nostall-")
     base = free_ports(4)
@@ -301,9 +297,9 @@ def main():
           "the held-back messages of the write flood are summarised (\"N more suppressed\")")
     check("watchdog withheld" not in log_text, "no \"watchdog withheld\" in the whole run, its start included")
     check("stopped cleanly" in log_text, "rhposd logged its clean stop")
-    if failures:
+    if check.failures:
         print(f"work folder kept: {work} (log: {log_path})", flush=True)
-        sys.exit(f"{len(failures)} check(s) failed")
+        sys.exit(f"{len(check.failures)} check(s) failed")
     shutil.rmtree(work, ignore_errors=True)  # nothing left behind by a passing run
 
 
