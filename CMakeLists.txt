@@ -102,7 +102,9 @@ endif()
 # code (the same files build clean without ASan), so under ASan the
 # warning stays a warning in the files that use <regex>.
 if(RHPOS_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  foreach(regex_user "rhpos_replay|tools/replay/evaluation.cpp" "systemd_unit_test|tests/systemd/unit_test.cpp")
+  foreach(regex_user "rhpos_replay|tools/replay/evaluation.cpp" "systemd_unit_test|tests/systemd/unit_test.cpp"
+                     "plot_test|tests/simulator/plot_test.cpp" "cli_help_test|tests/tools/help_test.cpp"
+                     "cli_run_test|tests/tools/run_test.cpp")
     string(REPLACE "|" ";" regex_user "${regex_user}")
     list(GET regex_user 0 regex_target)
     list(GET regex_user 1 regex_source)
