@@ -529,6 +529,11 @@ TEST(ConfigStrict, RunningOutOfMemoryWhileLoadingIsAnErrorNotAnAbort) {
   // Under an emulator (the arm64 tests under qemu-user) the cap applies to the emulator's own
   // address space, not the program's: the child cannot run out where the test expects.
   if (std::getenv("RHPOS_UNDER_EMULATOR")) GTEST_SKIP() << "address-space cap not meaningful under an emulator";
+  // AddressSanitizer's allocator serves from its own reserved arenas and reports a failed
+  // allocation itself: the cap cannot show the loader's own handling there.
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "address-space cap not meaningful under AddressSanitizer";
+#endif
   std::string text = minimal() + "# ";
   text.resize(InputLimits::kMaxBytes - 2, 'x');
   text += "\n";
