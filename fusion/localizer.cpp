@@ -294,6 +294,10 @@ LocalizerCounters Localizer::counters() const {
   c.fixes_inconsistent = p.fixes_inconsistent;
   c.no_fix_reason = p.no_fix_reason;
   c.noise_scale = noise_.scale();
+  // The clocks keep their own counts (and survive a re-initialisation).
+  c.imu_clock_resets = imu_clock_.resets();
+  c.ins_clock_resets = ins_clock_.resets();
+  c.ins_time_outliers = imu_clock_.outliers() + ins_clock_.outliers();
   return c;
 }
 
@@ -302,12 +306,7 @@ void Localizer::on_ins(const InsSample& received) {
   // On the device's own time: lines held up in the serial path and read at once keep their real
   // spacing, and the plausibility limits (motion per time) measure the time the motion took.
   InsSample sample = received;
-  if (params_.ins_device_time) {
-    const uint64_t resets_before = ins_clock_.resets(), outliers_before = ins_clock_.outliers();
-    sample.t_s = ins_clock_.host_time_s(received.t_s, received.gps_time_s);
-    counters_.ins_clock_resets += ins_clock_.resets() - resets_before;
-    counters_.ins_time_outliers += ins_clock_.outliers() - outliers_before;
-  }
+  if (params_.ins_device_time) sample.t_s = ins_clock_.host_time_s(received.t_s, received.gps_time_s);
   if (!(sample.t_s > last_ins_s_)) {
     ++counters_.ins_out_of_order;
     return;
@@ -528,11 +527,8 @@ void Localizer::on_imu(const ImuSample& sample) {
   ++counters_.imu_samples;
   // Integrate over the device's own sample times: receive jitter times vibration would otherwise
   // become velocity error (fusion/sensor_clock.hpp).
-  const uint64_t resets_before = imu_clock_.resets(), outliers_before = imu_clock_.outliers();
   const double t_s =
       params_.imu_device_time ? imu_clock_.host_time_s(sample.t_s, sample.gps_time_s) : sample.t_s;
-  counters_.imu_clock_resets += imu_clock_.resets() - resets_before;
-  counters_.ins_time_outliers += imu_clock_.outliers() - outliers_before;
   if (!(t_s > last_imu_s_)) {
     ++counters_.imu_out_of_order;
     return;
