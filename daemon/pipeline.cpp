@@ -7,6 +7,7 @@
 #include <cmath>
 #include <thread>
 
+#include "config/localizer_params.hpp"
 #include "config/logging.hpp"
 #include "daemon/alloc_probe.hpp"
 #include "daemon/spsc_queue.hpp"
@@ -19,6 +20,7 @@
 #include "drivers/lidar/udp_receiver.hpp"
 #include "drivers/modbus/server.hpp"
 #include "fusion/localizer.hpp"
+#include "fusion/publication.hpp"
 
 namespace rhpos::daemon {
 namespace {
@@ -138,8 +140,8 @@ struct Pipeline::Impl {
   Impl(const config::Config& c, uint64_t first_sequence)
       : config(c),
         sequence_base(first_sequence),
-        perception(c),
-        localizer(c),
+        perception(config::perception_stage_params(c)),
+        localizer(config::localizer_params(c)),
         ins_refusal_limit(c.logging.repeat_interval_s),
         command_limit(c.logging.repeat_interval_s, logging::kPeerLogBurst),
         command_drop_limit(c.logging.repeat_interval_s, logging::kPeerLogBurst) {
@@ -377,30 +379,16 @@ void Pipeline::Impl::fusion_thread() {
   ins_out.reserve(1024);
   modbus::Command command;
   uint64_t warm = 0;
-  // Poses come from INS samples, and right after each fix. When the INS falls silent, fixes are
-  // published alone (flagged LiDAR-only, not fused valid); when nothing comes at all, the outputs
-  // must not keep showing the last pose as it was: past the INS timeout it is republished at the
-  // INS rate, flagged degraded and no longer valid, so the heartbeat keeps advancing and the status
-  // tells the truth.
-  const int64_t ins_silence_ns = static_cast<int64_t>(config.ins.timeout_s * 1e9);
-  const int64_t stale_period_ns = static_cast<int64_t>(1e9 / config.ins.expected_rate_hz);
-  uint64_t published = sequence_base;  ///< output sequence: every stored pose, fresh or stale (the heartbeat)
-  fusion::FusedPose last_pose;
-  bool have_pose = false;
-  int64_t last_fresh_ns = 0, last_publish_ns = 0;
-  auto store = [&](const fusion::FusedPose& p, int64_t now_ns) {
-    last_pose = p;
-    // Two senders on a unit's port: its fixes cannot be trusted, whatever the filter thinks of them.
+  // When and what goes out: fusion/publication.hpp (the policy `rhpos replay` runs too).
+  fusion::Publication publication(
+      fusion::PublicationParams{.ins_timeout_s = config.ins.timeout_s, .ins_rate_hz = config.ins.expected_rate_hz},
+      sequence_base);
+  // Two senders on a unit's port: its fixes cannot be trusted, whatever the filter thinks of them.
+  auto lidar_in_dispute = [&](int64_t now_ns) {
     const double now_s = static_cast<double>(now_ns) * 1e-9;
     for (const auto& d : decoders)
-      if (d->sender_conflict(now_s)) {
-        last_pose.status = (last_pose.status & ~fusion::kStatusFusedValid) | fusion::kStatusDegraded;
-        break;
-      }
-    last_pose.sequence = ++published;
-    have_pose = true;
-    latest.store(last_pose);
-    last_publish_ns = now_ns;
+      if (d->sender_conflict(now_s)) return true;
+    return false;
   };
   while (!stop.load(std::memory_order_relaxed)) {
     fusion_beat.beat();
@@ -425,9 +413,10 @@ void Pipeline::Impl::fusion_thread() {
       worked = true;
       // The fix goes out now, on the newest sample, not at the next one (while the INS talks).
       const int64_t now_ns = monotonic_ns();
-      if (now_ns - last_fresh_ns <= ins_silence_ns)
+      if (publication.wants_fix_pose(now_ns))
         if (const std::optional<fusion::FusedPose> p = localizer.pose_now()) {
-          store(*p, now_ns);
+          publication.on_fix_pose(*p, now_ns, lidar_in_dispute(now_ns));
+          latest.store(publication.published());
           latency.record(monotonic_ns() - rx_ns);
         }
       prior.store(to_words(localizer.prior()));
@@ -474,22 +463,17 @@ void Pipeline::Impl::fusion_thread() {
     }
     const int64_t now_ns = monotonic_ns();
     if (!poses_out.empty()) {
-      store(poses_out.back(), now_ns);
-      last_fresh_ns = now_ns;
+      publication.on_new_pose(poses_out.back(), now_ns, lidar_in_dispute(now_ns));
+      latest.store(publication.published());
       poses.fetch_add(poses_out.size(), std::memory_order_relaxed);
       if (++warm == kWarmupFrames * 20) alloc_probe::count_this_thread(alloc_probe::kFusion);
-    } else if (have_pose && now_ns - last_fresh_ns > ins_silence_ns && now_ns - last_publish_ns >= stale_period_ns) {
-      fusion::FusedPose stale = last_pose;
-      stale.status &= ~(fusion::kStatusFusedValid | fusion::kStatusInsOk | fusion::kStatusLidarFixFresh |
-                        fusion::kStatusLidarOnly);
-      stale.status |= fusion::kStatusDegraded;
-      if (stale.fix_age_s >= 0) stale.fix_age_s += static_cast<double>(now_ns - last_fresh_ns) * 1e-9;
-      stale.sequence = ++published;
-      latest.store(stale);
-      last_publish_ns = now_ns;
+    } else if (publication.on_idle(now_ns)) {
+      latest.store(publication.published());
     }
     // Nothing queued: sleep until a producer rings, or one INS period (the stale-pose clock).
-    if (!worked) fusion_wake.wait(have_pose ? std::max(1, static_cast<int>(stale_period_ns / 1000000)) : kPollMs);
+    if (!worked)
+      fusion_wake.wait(publication.any() ? std::max(1, static_cast<int>(publication.stale_period_ns() / 1000000))
+                                         : kPollMs);
   }
   alloc_probe::count_this_thread(alloc_probe::kNone);
 }

@@ -10,6 +10,7 @@ add_library(rhpos_fusion STATIC
   localizer.cpp
   perception_stage.cpp
   position_eskf.cpp
+  publication.cpp
   strapdown.cpp
   target_set.cpp)
 set_target_properties(rhpos_fusion PROPERTIES LINKER_LANGUAGE CXX)

@@ -45,23 +45,22 @@ constexpr double kMotionCheckSigmas = 5.0;
 /// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
 constexpr double kGravityCalibrationS = 1.0;
 
-YprDeg ypr(const config::RotationDeg& r) { return {r.yaw, r.pitch, r.roll}; }
+YprDeg ypr(const Mounting& m) { return {m.yaw_deg, m.pitch_deg, m.roll_deg}; }
 
 /// B relative to T in the eq. 2 convention: angles of R_B_T.
 YprDeg attitude_of(const Eigen::Quaterniond& q_T_B) { return ypr_from_rotation(q_T_B.toRotationMatrix().transpose()); }
 
 }  // namespace
 
-Localizer::Localizer(const config::Config& config)
-    : config_(config), params_(config.fusion), stage_(config), full_(config.fusion),
-      noise_(config.fusion.adaptive_noise, config.fusion.noise_scale_min, config.fusion.noise_scale_max),
-      paper_(config.fusion), strapdown_(config.fusion, Eigen::Matrix3d::Identity(), 0, 0) {
-  const auto& s = config.survey;
-  const config::SurveyedTarget origin = s.targets.empty() ? config::SurveyedTarget{} : s.targets.front();
+Localizer::Localizer(const LocalizerParams& given)
+    : given_(given), params_(given.filter), stage_(given.perception), full_(given.filter),
+      noise_(given.filter.adaptive_noise, given.filter.noise_scale_min, given.filter.noise_scale_max),
+      paper_(given.filter), strapdown_(given.filter, Eigen::Matrix3d::Identity(), 0, 0) {
+  const SurveyedTargetLla origin = given.targets.empty() ? SurveyedTargetLla{} : given.targets.front();
   tunnel_ = TunnelFrame::from_survey(origin.latitude_deg, origin.longitude_deg, origin.altitude_m,
-                                     s.tunnel.azimuth_deg, s.tunnel.grade_deg, s.tunnel.cross_fall_deg);
+                                     given.tunnel_azimuth_deg, given.tunnel_grade_deg, given.tunnel_cross_fall_deg);
   std::vector<SurveyedTargetT> targets;
-  for (const auto& t : s.targets)
+  for (const auto& t : given.targets)
     targets.push_back({t.id, tunnel_.p_T_from_lla(t.latitude_deg, t.longitude_deg, t.altitude_m)});
   if (targets.empty()) targets.push_back({0, Eigen::Vector3d::Zero()});
   targets_ = TargetSet(std::move(targets), params_.handover_relax_mps);
@@ -72,12 +71,12 @@ Localizer::Localizer(const config::Config& config)
     d.fix.point_unit.reserve(kDeferredFixPoints);
     d.fix.detail.reserve(256);
   }
-  R_I_B_ = rotation_from_ypr(ypr(config.ins.extrinsics.rotation_deg));
-  lever_B_m_ = vec3(config.ins.extrinsics.position_m);
-  plausibility_ = InsPlausibility(config.ins.plausibility);
+  R_I_B_ = rotation_from_ypr(ypr(given.ins));
+  lever_B_m_ = vec3(given.ins.position_m);
+  plausibility_ = InsPlausibility(given.ins_plausibility);
   ins_smoother_ = InsPositionSmoother(params_.ins_position_smoothing_s, lever_B_m_);
   ins_smoother_.set_jump_threshold(params_.ins_jump_m);
-  ref_B_m_ = vec3(config.body.reference_point_m);
+  ref_B_m_ = vec3(given.reference_point_B_m);
   strapdown_ = StrapdownFilter(params_, tunnel_.R_T_N, origin.latitude_deg, origin.altitude_m);
   tilt_ = GravityTilt(tunnel_.R_T_N * Eigen::Vector3d(0, 0, -normal_gravity_mps2(origin.latitude_deg, origin.altitude_m)),
                       R_I_B_, params_.tilt_sigma_mps2);
@@ -653,7 +652,7 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   rec.points = static_cast<int>(fix.points_B.size());
   rec.c_B_m = fix.c_B_m;
   rec.fix_std_B_m = fix.cov_B_m2.diagonal().cwiseMax(0.0).cwiseSqrt();
-  rec.crlb_m = perception::known_radius_crlb_m(fix.points_B, fix.c_B_m, config_.perception.range_noise_m);
+  rec.crlb_m = perception::known_radius_crlb_m(fix.points_B, fix.c_B_m, given_.perception.perception.range_noise_m);
 
   // Attitude and INS at the fix time (paper mode: the latest sample, as the paper does).
   std::optional<InsState> ins;
@@ -962,7 +961,7 @@ void Localizer::reinitialise() {
   const SensorClock imu_clock = imu_clock_, ins_clock = ins_clock_;
   const double last_ins_s = last_ins_s_, last_imu_s = last_imu_s_;
   const int selected = selected_index_;
-  *this = Localizer(config_);
+  *this = Localizer(given_);
   ++counters.reinitialisations;
   counters_ = counters;
   sequence_ = sequence;

@@ -23,7 +23,6 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
-#include "config/config.hpp"
 #include "fusion/delayed_fix_filter.hpp"
 #include "fusion/frames.hpp"
 #include "fusion/gravity_tilt.hpp"
@@ -32,6 +31,7 @@
 #include "fusion/sensor_clock.hpp"
 #include "fusion/ins_smoother.hpp"
 #include "fusion/ins_track.hpp"
+#include "fusion/localizer_params.hpp"
 #include "fusion/noise_adapter.hpp"
 #include "fusion/perception_stage.hpp"
 #include "fusion/pose.hpp"
@@ -102,8 +102,8 @@ struct LocalizerCounters {
 
 class Localizer {
  public:
-  /// `config` must have passed validation (at least one surveyed target).
-  explicit Localizer(const config::Config& config);
+  /// From a validated configuration: config::localizer_params() (at least one surveyed target).
+  explicit Localizer(const LocalizerParams& params);
 
   /// A navigation sample. In paper and full mode it publishes a pose.
   void on_ins(const InsSample& sample);
@@ -178,7 +178,7 @@ class Localizer {
   uint32_t status_bits(double t_s) const;
   Eigen::Vector3d ref_point(const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B) const;
 
-  config::Config config_;
+  LocalizerParams given_;  ///< as constructed: reinitialise() starts from these
   int selected_index_ = -1;  ///< the controller's target (index into targets_), -1: automatic
   FilterParams params_;
   TunnelFrame tunnel_;

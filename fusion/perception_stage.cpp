@@ -42,14 +42,12 @@ InsState MotionPrior::at(double t_s) const {
   return s;
 }
 
-PerceptionStage::PerceptionStage(const config::Config& config)
-    : target_(config.target), params_(config.perception),
-      trackers_(MotionPrior::kMaxTargets, perception::TargetTracker(config.perception)) {
-  units_.resize(config.lidar.units.size());
-  for (const auto& u : config.lidar.units) {
-    const auto& r = u.extrinsics.rotation_deg;
-    T_B_L_.push_back(T_B_S_from_extrinsics(vec3(u.extrinsics.position_m), {r.yaw, r.pitch, r.roll}));
-  }
+PerceptionStage::PerceptionStage(const PerceptionStageParams& params)
+    : target_(params.target), params_(params.perception),
+      trackers_(MotionPrior::kMaxTargets, perception::TargetTracker(params.perception)) {
+  units_.resize(params.units.size());
+  for (const auto& u : params.units)
+    T_B_L_.push_back(T_B_S_from_extrinsics(vec3(u.position_m), {u.yaw_deg, u.pitch_deg, u.roll_deg}));
   scans_.reserve(units_.size());
 }
 

@@ -12,8 +12,8 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
-#include "config/config.hpp"
 #include "fusion/ins_track.hpp"
+#include "fusion/localizer_params.hpp"
 #include "perception/scan.hpp"
 #include "perception/target_extraction.hpp"
 #include "perception/target_fix.hpp"
@@ -56,7 +56,7 @@ struct PerceptionCounters {
 
 class PerceptionStage {
  public:
-  explicit PerceptionStage(const config::Config& config);
+  explicit PerceptionStage(const PerceptionStageParams& params);
 
   /// Takes a complete revolution of one unit (swapped in: the caller gets an old buffer back to
   /// reuse). Returns the fix of the frame it completes, or nullptr (no frame, or no fix; the

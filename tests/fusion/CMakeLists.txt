@@ -1,7 +1,7 @@
 rhpos_add_test(frames_test SOURCES frames_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(position_eskf_test SOURCES position_eskf_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(ins_error_eskf_test SOURCES ins_error_eskf_test.cpp LIBS rhpos_fusion)
-rhpos_add_test(localizer_test SOURCES localizer_test.cpp LIBS rhpos_fusion rhpos_perception)
+rhpos_add_test(localizer_test SOURCES localizer_test.cpp LIBS rhpos_config rhpos_fusion rhpos_perception)
 rhpos_add_test(sensor_clock_test SOURCES sensor_clock_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(ins_plausibility_test SOURCES ins_plausibility_test.cpp LIBS rhpos_fusion)
 
@@ -33,3 +33,4 @@ endif()
 if(TARGET rhpos_replay)
   rhpos_add_test(random_sweep_test SOURCES random_sweep_test.cpp LIBS rhpos_replay rhpos_simulator)
 endif()
+rhpos_add_test(fusion_publication_test SOURCES publication_test.cpp LIBS rhpos_fusion)

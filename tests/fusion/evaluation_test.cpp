@@ -2,6 +2,7 @@
 // copies of the replay folder edited by hand (one fix moved, one valid pose moved by 20 cm, one
 // frame's result changed) change exactly the figures they should.
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -310,6 +311,64 @@ TEST_F(Evaluation, TheControllersCommandsInTheRunAreReplayed) {
   EXPECT_FALSE(replay::run_replay(ro, rs, error));
   EXPECT_NE(error.find("commands.csv:2: "), std::string::npos) << error;
   EXPECT_NE(error.find("expected"), std::string::npos) << error;
+}
+
+TEST_F(Evaluation, OutputsCsvShowsWhatTheOutputsCarriedThroughAnInsSilence) {
+  // The INS falls silent for 1 s of the run (its log lines cut out): outputs.csv, the daemon's
+  // publication policy on the recorded receive times, keeps the heartbeat going with the last pose,
+  // degraded and never valid once past ins.timeout_s, then the LiDAR-only poses of the fixes; and
+  // while the INS talks it carries the fix poses (one per fix) besides the INS-rate poses.
+  const fs::path r = dir() / "ins-silence-run";
+  fs::remove_all(r);
+  fs::copy(run(), r, fs::copy_options::recursive);
+  std::vector<std::string> ins = read_lines(r / "ins.log");
+  const double t0 = std::stod(ins.front().substr(0, ins.front().find(' ')));
+  std::vector<std::string> kept;
+  for (const auto& l : ins) {
+    const double t = std::stod(l.substr(0, l.find(' '))) - t0;
+    if (t < 2.0 || t >= 3.0) kept.push_back(l);
+  }
+  ASSERT_LT(kept.size(), ins.size());
+  write_lines(r / "ins.log", kept);
+  replay::ReplayOptions ro;
+  ro.run_dir = r.string();
+  ro.out_dir = (dir() / "ins-silence-replay").string();
+  replay::ReplaySummary rs;
+  std::string error;
+  ASSERT_TRUE(replay::run_replay(ro, rs, error)) << error;
+  const auto rig = config::load_config_file((r / "config.yaml").string());
+  ASSERT_TRUE(rig.ok());
+  const double timeout_s = rig.config.ins.timeout_s;
+  const std::vector<std::string> out = read_lines(fs::path(ro.out_dir) / "outputs.csv");
+  ASSERT_GT(out.size(), 2u);
+  const size_t t_out = column(out[0], "t_out"), seq = column(out[0], "sequence"), t_pose = column(out[0], "t"),
+               status = column(out[0], "status");
+  EXPECT_EQ(out.size() - 1, rs.outputs);
+  uint64_t last_seq = 0;
+  size_t stale = 0, valid_late = 0;
+  double max_gap_s = 0, last_t_out = -1;
+  for (size_t i = 1; i < out.size(); ++i) {
+    const auto f = fields(out[i]);
+    const uint64_t sq = std::stoull(f[seq]);
+    EXPECT_EQ(sq, last_seq + 1) << "the sequence is the heartbeat: no gap, no repeat (row " << i << ")";
+    last_seq = sq;
+    const double to = std::stod(f[t_out]) - t0, age_s = std::stod(f[t_out]) - std::stod(f[t_pose]);
+    const unsigned st = static_cast<unsigned>(std::stoul(f[status]));
+    if (last_t_out >= 0 && to > 0.5) max_gap_s = std::max(max_gap_s, to - last_t_out);
+    last_t_out = to;
+    if (age_s > timeout_s + 1e-6 && (st & fusion::kStatusFusedValid)) ++valid_late;
+    if (to > 2.0 && to < 3.0 && (st & fusion::kStatusDegraded) && !(st & fusion::kStatusLidarOnly)) {
+      ++stale;
+      EXPECT_EQ(st & (fusion::kStatusFusedValid | fusion::kStatusInsOk | fusion::kStatusLidarFixFresh), 0u) << out[i];
+    }
+  }
+  EXPECT_EQ(valid_late, 0u) << "a pose older than the INS timeout went out valid";
+  // Past the timeout and until the first LiDAR-only pose (the next fix), the last pose goes out
+  // stale at the INS rate.
+  EXPECT_GE(stale, 3u) << "the last pose republished as stale while the INS is silent";
+  EXPECT_LE(max_gap_s, 1.0 / rig.config.ins.expected_rate_hz + timeout_s + 1e-6) << "the heartbeat stopped";
+  // One fix pose per fix handed while the INS talked, on top of one output per new pose.
+  EXPECT_GT(rs.outputs, rs.poses);
 }
 
 }  // namespace

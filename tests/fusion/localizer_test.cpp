@@ -2,6 +2,7 @@
 // truth: time alignment through the whole chain, gating, dead reckoning, target handover without
 // a jump, and the strapdown mode holding still with zero-velocity updates.
 #include "fusion/localizer.hpp"
+#include "config/localizer_params.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -114,7 +115,7 @@ std::vector<FusedPose> run(Localizer& loc, const config::Config& c, const Truth&
 TEST(Localizer, FusedPoseFollowsTheTruthAtTheInsRate) {
   const config::Config c = base_config();
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   const std::vector<FusedPose> poses = run(loc, c, truth, 30.0, 0.06, 1);
   ASSERT_EQ(poses.size(), 3001u);  // one pose per INS sample
   double sq = 0;
@@ -143,7 +144,7 @@ TEST(Localizer, FixDelayedBy100msGivesTheSameEstimateAsOnTime) {
   // The innovation-driven noise scale sees the innovations in arrival order: off, for exactness.
   c.fusion.adaptive_noise = false;
   const Truth truth;
-  Localizer on_time(c), late(c);
+  Localizer on_time(config::localizer_params(c)), late(config::localizer_params(c));
   // The same fixes (same seed): on time they reach fusion at the first INS sample after their time.
   // Fixes stop before the end so that both have applied all of them.
   const std::vector<FusedPose> a = run(on_time, c, truth, 20.0, 0.0, 3, 19.5);
@@ -158,7 +159,7 @@ TEST(Localizer, FixDelayedBy100msGivesTheSameEstimateAsOnTime) {
 TEST(Localizer, OutlierFixIsRejectedAndCounted) {
   const config::Config c = base_config();
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   run(loc, c, truth, 10.0, 0.05, 4);
   const uint64_t rejected_before = loc.counters().fixes_rejected;
   const FusedPose before = *loc.latest_pose();
@@ -181,7 +182,7 @@ TEST(Localizer, AFixMovingOtherwiseThanTheInsIsRefused) {
   // The innovation gate wide open: the motion check alone must refuse the fix.
   c.fusion.gate_chi2 = 1e6;
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   run(loc, c, truth, 10.0, 0.05, 7);
   EXPECT_EQ(loc.counters().fixes_rejected_motion, 0u);
   const uint64_t rejected_before = loc.counters().fixes_rejected;
@@ -201,7 +202,7 @@ TEST(Localizer, AFixMovingOtherwiseThanTheInsIsRefused) {
   EXPECT_LT((xyz(*loc.latest_pose()) - xyz(before)).norm(), 0.01);  // the estimate did not follow it
 
   // The same offset 2 s after the last accepted fix: beyond the check's interval, the (open) gate decides.
-  Localizer late(c);
+  Localizer late(config::localizer_params(c));
   run(late, c, truth, 10.0, 0.05, 7, 8.0);
   perception::TargetFix late_fix = target_fix(truth, 9.99, Eigen::Vector3d::Zero(), Eigen::Vector3d(0.25, 0.15, 0.05), 0.01);
   late.on_fix(late_fix, 10.0);
@@ -215,7 +216,7 @@ TEST(Localizer, AFixMovingOtherwiseThanTheInsIsRefused) {
 TEST(Localizer, DeadReckoningWhenFixesStop) {
   const config::Config c = base_config();
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   const std::vector<FusedPose> poses = run(loc, c, truth, 20.0, 0.05, 5, 10.0);
   const FusedPose* fused = nullptr;
   for (const FusedPose& p : poses)
@@ -234,12 +235,12 @@ TEST(Localizer, DeadReckoningWhenFixesStop) {
 TEST(Localizer, HandoverToASecondTargetMakesNoJump) {
   config::Config c = base_config();
   // A second target surveyed 20 m further along the tunnel, its survey 3 cm off in X and 2 cm in Z.
-  const Localizer probe(c);
+  const Localizer probe(config::localizer_params(c));
   const Eigen::Vector3d true_second(0.0, 20.0, 0.0);
   const Eigen::Vector3d surveyed_second = true_second + Eigen::Vector3d(0.03, 0.0, -0.02);
   const Eigen::Vector3d lla = probe.tunnel().lla_from_p_T(surveyed_second);
   c.survey.targets.push_back({2, lla.x(), lla.y(), lla.z()});
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   Truth truth;
   truth.speed_mps = 0.5;
   truth.y0_m = 4.0;
@@ -279,11 +280,11 @@ TEST(Localizer, TheControllersTargetIsTheOnlyOneTakenUntilItReturnsTheChoice) {
   // Two targets both in view (fixes of each alternate); the controller selects target 2, then
   // returns the choice to automatic. An id not surveyed changes nothing.
   config::Config c = base_config();
-  const Localizer probe(c);
+  const Localizer probe(config::localizer_params(c));
   const Eigen::Vector3d second(0.0, 20.0, 0.0);
   const Eigen::Vector3d lla = probe.tunnel().lla_from_p_T(second);
   c.survey.targets.push_back({2, lla.x(), lla.y(), lla.z()});
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   Truth truth;
   std::vector<FixRecord> fixes;
   auto drive = [&](int k0, int k1) {
@@ -332,7 +333,7 @@ TEST(Localizer, TheControllersTargetIsTheOnlyOneTakenUntilItReturnsTheChoice) {
 
 TEST(Localizer, AReinitialisationStartsTheFilterOverAndKeepsTheSequence) {
   config::Config c = base_config();
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   Truth truth;
   std::vector<FusedPose> poses = run(loc, c, truth, 10.0, 0.05, 3);
   ASSERT_FALSE(poses.empty());
@@ -381,7 +382,7 @@ TEST(Localizer, PaperModeHoldsTheCorrectionBetweenFixes) {
   config::Config c = base_config();
   c.fusion.mode = FilterMode::kPaper;
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   const std::vector<FusedPose> poses = run(loc, c, truth, 20.0, 0.05, 6);
   ASSERT_EQ(poses.size(), 2001u);
   double sq = 0;
@@ -402,7 +403,7 @@ TEST(Localizer, StrapdownHoldsPositionWithZeroVelocityUpdates) {
   auto run_still = [&](double zupt_speed_mps) {
     config::Config cc = c;
     cc.fusion.zupt_speed_mps = zupt_speed_mps;
-    Localizer loc(cc);
+    Localizer loc(config::localizer_params(cc));
     Truth truth;
     truth.speed_mps = 0;
     const TunnelFrame& tf = loc.tunnel();
@@ -462,7 +463,7 @@ namespace {
 TEST(Localizer, NmeaPositionAndAttitudeSentencesArePaired) {
   config::Config c = base_config();
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   std::mt19937_64 rng(11);
   std::normal_distribution<double> n(0.0, 1.0);
   const double sigma = 0.005;
@@ -514,7 +515,7 @@ TEST(Localizer, NmeaPositionAndAttitudeSentencesArePaired) {
 TEST(Localizer, LidarOnlyWhileTheInsIsSilent) {
   const config::Config c = base_config();
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   std::mt19937_64 rng(7);
   std::normal_distribution<double> n(0.0, 1.0);
   const double sigma = 0.005, gap_from_s = 10.0, gap_to_s = 15.0;
@@ -616,7 +617,7 @@ TEST(Localizer, ALockoutEndsByReanchoringToAgreeingFixes) {
   // velocity): off, so the gate's lockout is what is tested.
   c.ins.plausibility.enabled = false;
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   // The INS runs 25 cm sideways within 0.2 s from 10 s, faster than any drift the filter allows
   // for: the fixes are refused by the gate until the re-anchor.
   const JumpRun r =
@@ -653,7 +654,7 @@ TEST(Localizer, ALockoutEndsByReanchoringToAgreeingFixes) {
 TEST(Localizer, ALookAlikeBeyondTheReanchorLimitIsNeverTaken) {
   const config::Config c = base_config();
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   // From 10 s on the only sphere found is a look-alike 0.8 m from the target, steady as a rock.
   const JumpRun r = run_with_jump(loc, c, truth, 25.0, 1e9, Eigen::Vector3d::Zero(), Eigen::Vector3d(0.8, 0.0, 0.0), 10.0);
   EXPECT_EQ(loc.counters().reanchors, 0u);
@@ -669,7 +670,7 @@ TEST(Localizer, AnInsJumpWidensTheFilterAndWithdrawsValidityUntilTheNextFix) {
   // The INS believed as it is (no plausibility check): the smoother's jump path alone.
   c.ins.plausibility.enabled = false;
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   // A 25 cm step between two INS samples (a re-alignment): the fixes decide at once.
   const JumpRun r = run_with_jump(loc, c, truth, 14.0, 10.0, Eigen::Vector3d(0.25, 0.0, 0.0), Eigen::Vector3d::Zero(), 0);
   EXPECT_EQ(loc.counters().ins_jumps, 1u);
@@ -691,7 +692,7 @@ TEST(Localizer, AnInsJumpWidensTheFilterAndWithdrawsValidityUntilTheNextFix) {
 TEST(Localizer, AnInsStepIsRefusedUntilTheFixesConfirmItThenTakenUp) {
   const config::Config c = base_config();
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   // The same 25 cm re-alignment with the plausibility check on: the samples at the new level are
   // refused (a chain) until step_confirm_s has passed and the fixes against the new level agree.
   const JumpRun r = run_with_jump(loc, c, truth, 14.0, 10.0, Eigen::Vector3d(0.25, 0.0, 0.0), Eigen::Vector3d::Zero(), 0);
@@ -723,7 +724,7 @@ TEST(Localizer, AnInsStepIsRefusedUntilTheFixesConfirmItThenTakenUp) {
 TEST(Localizer, AnUnconfirmedInsStepEndsAfterTheTimeoutAndWaitsForAFix) {
   const config::Config c = base_config();
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   // The same 25 cm step while the fixes are gone from 9.5 s to 25 s: nothing can confirm it. The
   // chain must not stay open for good: after step_timeout_s it is taken up as an INS jump, and the
   // pose is valid again only after a fix from when they return.
@@ -763,7 +764,7 @@ TEST(Localizer, AnUnconfirmedInsStepEndsAfterTheTimeoutAndWaitsForAFix) {
 TEST(Localizer, AnIsolatedInsSpikeIsDroppedAndTheValidPoseDoesNotMove) {
   const config::Config c = base_config();
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   // A 25 cm step lasting one sample: refused, the next sample is back on the track.
   const JumpRun r =
       run_with_jump(loc, c, truth, 14.0, 10.0, Eigen::Vector3d(0.25, 0.0, 0.0), Eigen::Vector3d::Zero(), 0, 0, 0.01);
@@ -783,7 +784,7 @@ TEST(Localizer, AnIsolatedInsSpikeIsDroppedAndTheValidPoseDoesNotMove) {
 TEST(Localizer, ConsistentFixesLeaveTheNoiseScaleAtItsPrior) {
   const config::Config c = base_config();
   const Truth truth;
-  Localizer loc(c);
+  Localizer loc(config::localizer_params(c));
   std::vector<FixRecord> fixes;
   run(loc, c, truth, 30.0, 0.05, 3, 1e9, &fixes);
   double sum = 0;

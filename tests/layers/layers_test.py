@@ -22,16 +22,12 @@ ALLOWED = {
     "perception": ["perception/"],
     "fusion": ["fusion/", "perception/"],
     "config": ["config/", "fusion/filter_params.hpp", "fusion/ins_plausibility_params.hpp",
-               "perception/target_params.hpp"],
+               "fusion/localizer_params.hpp", "perception/target_params.hpp"],
     "drivers": ["drivers/", "config/", "fusion/", "perception/scan.hpp", "perception/target_fix.hpp"],
     "daemon": ["daemon/", "drivers/", "config/", "fusion/", "perception/", "tools/cli/"],
 }
-# Known exceptions, each to be removed as the localizer takes plain parameter structs (issue
-# "One pipeline"): a new one fails the test.
-EXCEPTIONS = {
-    ("fusion/localizer.hpp", "config/config.hpp"),
-    ("fusion/perception_stage.hpp", "config/config.hpp"),
-}
+# Known exceptions to the table, each a debt with its reason: none today, and a new one fails the test.
+EXCEPTIONS = set()
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"')
 # A library never links one above it.
 FORBIDDEN_LINKS = {

@@ -6,10 +6,13 @@
 #include <filesystem>
 #include <memory>
 #include <sstream>
+#include <string_view>
 #include <utility>
 #include <vector>
 
 #include "config/loader.hpp"
+#include "config/localizer_params.hpp"
+#include "fusion/publication.hpp"
 #include "drivers/ins/capture.hpp"
 #include "drivers/lidar/pcap_source.hpp"
 #include "tools/replay/replay_files.hpp"
@@ -211,22 +214,64 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   if (!ins_f) return false;
   File frames_f = open_out(out / "frames.csv", error);
   if (!frames_f) return false;
-  for (const auto& [file, name] : {std::pair{poses_f.get(), "poses.csv"}, std::pair{fixes_f.get(), "fixes.csv"},
-                                   std::pair{ins_f.get(), "ins.csv"}, std::pair{frames_f.get(), "frames.csv"}})
+  File outputs_f = open_out(out / "outputs.csv", error);
+  if (!outputs_f) return false;
+  for (const auto& [file, name] : {std::pair{poses_f.get(), "poses.csv"}, std::pair{outputs_f.get(), "outputs.csv"},
+                                   std::pair{fixes_f.get(), "fixes.csv"}, std::pair{ins_f.get(), "ins.csv"},
+                                   std::pair{frames_f.get(), "frames.csv"}})
     std::fprintf(file, "%s\n", csv_header(replay_file(name)).c_str());
 
   std::vector<CommandEvent> commands;
   if (!read_commands(run / "commands.csv", commands, error)) return false;
-  fusion::Localizer loc(cfg);
+  fusion::Localizer loc(config::localizer_params(cfg));
   std::vector<fusion::FusedPose> poses;
   std::vector<fusion::FixRecord> fixes;
   std::vector<fusion::InsRecord> ins_records;
   double last_pose_t = -1;
   bool any = false;
-  auto drain = [&](double t_event_s) {
+  // What the outputs carried: the daemon's publication policy, on the recording's receive times.
+  fusion::Publication publication(
+      fusion::PublicationParams{.ins_timeout_s = cfg.ins.timeout_s, .ins_rate_hz = cfg.ins.expected_rate_hz});
+  auto to_ns = [](double t_s) { return static_cast<int64_t>(std::llround(t_s * 1e9)); };
+  auto write_output = [&](int64_t t_out_ns) {
+    const fusion::FusedPose& p = publication.published();
+    std::fprintf(outputs_f.get(), "%.6f,%llu,%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.6f,%.6f,%.6f,%u,%d,%.4f\n",
+                 static_cast<double>(t_out_ns) * 1e-9, static_cast<unsigned long long>(p.sequence), p.t_s, p.x_m,
+                 p.y_m, p.z_m, p.yaw_deg, p.pitch_deg, p.roll_deg, p.std_x_m, p.std_y_m, p.std_z_m, p.status,
+                 p.target_id, p.fix_age_s);
+    ++s.outputs;
+  };
+  auto lidar_in_dispute = [&](double t_s) {
+    for (size_t i = 0; i < pcap.unit_count(); ++i)
+      if (pcap.unit(i).sender_conflict(t_s)) return true;
+    return false;
+  };
+  // Nothing came between two inputs: the stale copies rhposd would have put out meanwhile.
+  auto publish_stale_until = [&](double t_s) {
+    const int64_t t_ns = to_ns(t_s);
+    for (int64_t due = publication.next_stale_ns(); due < t_ns; due = publication.next_stale_ns()) {
+      publication.on_idle(due);
+      write_output(due);
+    }
+  };
+  // fix_handed: the input was a frame whose fix perception handed to fusion; the pose goes out at
+  // once, as on rhposd's ESKF thread after each fix it takes (applied now or deferred to its time).
+  auto drain = [&](double t_event_s, bool fix_handed = false) {
     loc.take_poses(poses);
     loc.take_fixes(fixes);
     loc.take_ins(ins_records);
+    const int64_t t_ns = to_ns(t_event_s);
+    if (fix_handed && publication.wants_fix_pose(t_ns))
+      if (const std::optional<fusion::FusedPose> p = loc.pose_now()) {
+        publication.on_fix_pose(*p, t_ns, lidar_in_dispute(t_event_s));
+        write_output(t_ns);
+      }
+    if (!poses.empty()) {
+      publication.on_new_pose(poses.back(), t_ns, lidar_in_dispute(t_event_s));
+      write_output(t_ns);
+    } else if (publication.on_idle(t_ns)) {
+      write_output(t_ns);
+    }
     for (const auto& p : poses) {
       std::fprintf(poses_f.get(), "%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.6f,%.6f,%.6f,%u\n", p.t_s, p.x_m, p.y_m, p.z_m,
                    p.yaw_deg, p.pitch_deg, p.roll_deg, p.std_x_m, p.std_y_m, p.std_z_m, p.status);
@@ -276,6 +321,7 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   auto feed_ins_until = [&](double t_s) {
     for (; next_ins < ins.size() && ins[next_ins].t_s <= t_s; ++next_ins) {
       const InsEvent& e = ins[next_ins];
+      publish_stale_until(e.t_s);
       apply_commands_until(e.t_s);
       if (e.imu)
         loc.on_imu(e.raw);
@@ -294,6 +340,7 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
     ++s.lidar_datagrams;
     const double t = pcap.last_time_s();
     feed_ins_until(t);
+    publish_stale_until(t);
     apply_commands_until(t);
     if (o.on_progress && t - run_start_s >= next_progress_s) {
       o.on_progress(t - run_start_s, run_length_s);
@@ -306,11 +353,14 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
       const fusion::LocalizerCounters before = loc.counters();
       loc.on_revolution(std::move(r));
       const fusion::LocalizerCounters after = loc.counters();
+      bool fix_handed = false;
       if (after.frames != before.frames) {
-        std::fprintf(frames_f.get(), "%.6f,%s\n", t_trigger_s, frame_result(before, after));
+        const char* result = frame_result(before, after);
+        std::fprintf(frames_f.get(), "%.6f,%s\n", t_trigger_s, result);
+        fix_handed = std::string_view(result) == "fix";
         ++s.frames;
       }
-      drain(t);
+      drain(t, fix_handed);
     }
     done.clear();
   }
@@ -325,7 +375,7 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   if (!sum) return false;
   const std::string js = summary_json(s);
   std::fputs(js.c_str(), sum.get());
-  for (File* f : {&poses_f, &fixes_f, &ins_f, &frames_f, &sum}) {
+  for (File* f : {&poses_f, &outputs_f, &fixes_f, &ins_f, &frames_f, &sum}) {
     if (std::fclose(f->release()) != 0) {
       error = "writing " + out.string() + " failed (disk full?)";
       return false;
@@ -341,7 +391,7 @@ std::string summary_json(const ReplaySummary& s) {
   std::ostringstream o;
   o.precision(9);
   o << "{\n  \"mode\": \"" << s.mode << "\",\n  \"perception\": \"" << s.perception << "\",\n"
-    << "  \"poses\": " << s.poses << ",\n  \"fixes\": " << s.fixes << ",\n"
+    << "  \"poses\": " << s.poses << ",\n  \"outputs\": " << s.outputs << ",\n  \"fixes\": " << s.fixes << ",\n"
     << "  \"first_t_s\": " << s.first_t_s << ",\n  \"last_t_s\": " << s.last_t_s << ",\n"
     << "  \"output_rate_hz\": " << (s.last_t_s > s.first_t_s ? (s.poses - 1) / (s.last_t_s - s.first_t_s) : 0.0) << ",\n"
     << "  \"max_pose_age_s\": " << s.max_pose_age_s << ",\n  \"max_pose_interval_s\": " << s.max_pose_interval_s << ",\n"

@@ -29,6 +29,7 @@ struct ReplaySummary {
   uint64_t ins_lines = 0, ins_used = 0, ins_bad = 0;
   uint64_t lidar_datagrams = 0, lidar_bad_packets = 0;
   uint64_t poses = 0, fixes = 0, frames = 0;
+  uint64_t outputs = 0;  ///< outputs.csv rows: what the Modbus and CAN outputs carried
   uint64_t commands = 0, commands_refused = 0;  ///< commands.csv rows applied, and ids not surveyed
   double first_t_s = 0, last_t_s = 0;
   double max_pose_age_s = 0;     ///< publication time minus the time the pose describes
@@ -41,6 +42,8 @@ struct ReplaySummary {
 /// tools/replay/replay_files.hpp):
 /// - poses.csv  `t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status`: every published pose (status bits
 ///   of fusion/pose.hpp);
+/// - outputs.csv `t_out,sequence,t,x,...,status,target_id,fix_age`: what the Modbus and CAN outputs
+///   carried, by the daemon's publication policy (fusion/publication.hpp) on the recorded receive times;
 /// - fixes.csv  `t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status,nis,target_id,range_m,method,rings,
 ///   points,t_applied,c_x,c_y,c_z,fix_std_x,fix_std_y,fix_std_z,crlb_m`: every fix perception handed to
 ///   fusion (fusion::FixRecord): the LiDAR-only reference point in T with the std fusion used (std_*),

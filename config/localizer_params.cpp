@@ -1,0 +1,40 @@
+#include "config/localizer_params.hpp"
+
+namespace rhpos::config {
+
+namespace {
+
+fusion::Mounting mounting(const Extrinsics& e) {
+  return {.position_m = e.position_m,
+          .yaw_deg = e.rotation_deg.yaw,
+          .pitch_deg = e.rotation_deg.pitch,
+          .roll_deg = e.rotation_deg.roll};
+}
+
+}  // namespace
+
+fusion::PerceptionStageParams perception_stage_params(const Config& config) {
+  fusion::PerceptionStageParams p;
+  p.target = config.target;
+  p.perception = config.perception;
+  for (const auto& u : config.lidar.units) p.units.push_back(mounting(u.extrinsics));
+  return p;
+}
+
+fusion::LocalizerParams localizer_params(const Config& config) {
+  fusion::LocalizerParams p;
+  p.filter = config.fusion;
+  p.ins_plausibility = config.ins.plausibility;
+  p.ins = mounting(config.ins.extrinsics);
+  p.reference_point_B_m = config.body.reference_point_m;
+  p.tunnel_azimuth_deg = config.survey.tunnel.azimuth_deg;
+  p.tunnel_grade_deg = config.survey.tunnel.grade_deg;
+  p.tunnel_cross_fall_deg = config.survey.tunnel.cross_fall_deg;
+  for (const auto& t : config.survey.targets)
+    p.targets.push_back(
+        {.id = t.id, .latitude_deg = t.latitude_deg, .longitude_deg = t.longitude_deg, .altitude_m = t.altitude_m});
+  p.perception = perception_stage_params(config);
+  return p;
+}
+
+}  // namespace rhpos::config

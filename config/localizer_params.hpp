@@ -1,0 +1,13 @@
+#pragma once
+/// The edge between the configuration file and the pipeline: the one place the localizer's and the
+/// perception stage's parameter structs are filled from a validated Config.
+
+#include "config/config.hpp"
+#include "fusion/localizer_params.hpp"
+
+namespace rhpos::config {
+
+fusion::LocalizerParams localizer_params(const Config& config);
+fusion::PerceptionStageParams perception_stage_params(const Config& config);
+
+}  // namespace rhpos::config

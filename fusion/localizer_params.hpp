@@ -1,0 +1,43 @@
+#pragma once
+/// What the localizer and its perception stage are given: plain parameter structs. rhposd and the
+/// tools fill them from the configuration once, at the edge (config/localizer_params.hpp); tests
+/// may fill them directly.
+
+#include <array>
+#include <vector>
+
+#include "fusion/filter_params.hpp"
+#include "fusion/ins_plausibility_params.hpp"
+#include "perception/target_params.hpp"
+
+namespace rhpos::fusion {
+
+/// A sensor's mounting on the body: its origin in B and the eq. 2 angles of R_S_B (frames.md).
+struct Mounting {
+  std::array<double, 3> position_m = {0, 0, 0};
+  double yaw_deg = 0, pitch_deg = 0, roll_deg = 0;
+};
+
+struct PerceptionStageParams {
+  perception::TargetModel target;
+  perception::TargetParams perception;
+  std::vector<Mounting> units;  ///< each LiDAR unit's mounting, by unit index
+};
+
+/// A surveyed target: the WGS-84 centre of its sphere.
+struct SurveyedTargetLla {
+  int id = 0;
+  double latitude_deg = 0, longitude_deg = 0, altitude_m = 0;
+};
+
+struct LocalizerParams {
+  FilterParams filter;
+  InsPlausibilityParams ins_plausibility;
+  Mounting ins;                                       ///< the INS's mounting on the body
+  std::array<double, 3> reference_point_B_m = {0, 0, 0};  ///< the published point, in B
+  double tunnel_azimuth_deg = 0, tunnel_grade_deg = 0, tunnel_cross_fall_deg = 0;
+  std::vector<SurveyedTargetLla> targets;  ///< at least one; the first one's centre is the tunnel origin
+  PerceptionStageParams perception;
+};
+
+}  // namespace rhpos::fusion

@@ -1,0 +1,50 @@
+#include "fusion/publication.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace rhpos::fusion {
+
+Publication::Publication(const PublicationParams& params, uint64_t sequence_base)
+    : ins_silence_ns_(static_cast<int64_t>(std::llround(params.ins_timeout_s * 1e9))),
+      stale_period_ns_(std::max<int64_t>(1, static_cast<int64_t>(std::llround(1e9 / params.ins_rate_hz)))),
+      sequence_(sequence_base) {}
+
+void Publication::publish(const FusedPose& pose, int64_t now_ns, bool lidar_in_dispute) {
+  last_ = pose;
+  if (lidar_in_dispute) last_.status = (last_.status & ~kStatusFusedValid) | kStatusDegraded;
+  last_.sequence = ++sequence_;
+  published_ = last_;
+  any_ = true;
+  last_publish_ns_ = now_ns;
+}
+
+void Publication::on_fix_pose(const FusedPose& pose, int64_t now_ns, bool lidar_in_dispute) {
+  publish(pose, now_ns, lidar_in_dispute);
+}
+
+void Publication::on_new_pose(const FusedPose& newest, int64_t now_ns, bool lidar_in_dispute) {
+  publish(newest, now_ns, lidar_in_dispute);
+  last_fresh_ns_ = now_ns;
+}
+
+int64_t Publication::next_stale_ns() const {
+  if (!any_) return std::numeric_limits<int64_t>::max();
+  // Strictly past the silence, and one period after the last publication.
+  return std::max(last_fresh_ns_ + ins_silence_ns_ + 1, last_publish_ns_ + stale_period_ns_);
+}
+
+bool Publication::on_idle(int64_t now_ns) {
+  if (!any_ || now_ns < next_stale_ns()) return false;
+  FusedPose stale = last_;
+  stale.status &= ~(kStatusFusedValid | kStatusInsOk | kStatusLidarFixFresh | kStatusLidarOnly);
+  stale.status |= kStatusDegraded;
+  if (stale.fix_age_s >= 0) stale.fix_age_s += static_cast<double>(now_ns - last_fresh_ns_) * 1e-9;
+  stale.sequence = ++sequence_;
+  published_ = stale;
+  last_publish_ns_ = now_ns;
+  return true;
+}
+
+}  // namespace rhpos::fusion

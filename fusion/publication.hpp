@@ -1,0 +1,63 @@
+#pragma once
+/// What goes out to the Modbus and CAN outputs, and when: the publication policy, in one place.
+/// rhposd's ESKF thread runs it on CLOCK_MONOTONIC; `rhpos replay` runs it on the recorded receive
+/// times, so a replay shows what the outputs carried.
+///
+/// - Every pose the inputs produce is published (the newest of a batch), and right after a fix the
+///   newest pose goes out at once, not at the next INS sample, while the INS talks.
+/// - When nothing comes at all, the outputs must not keep showing the last pose as it was: past the
+///   INS timeout it is republished at the INS rate, flagged degraded and no longer valid or fresh,
+///   its fix age growing, so the heartbeat (the sequence) keeps advancing and the status tells the
+///   truth.
+/// - A pose published while the LiDAR input is in dispute (two senders on one unit's port) is never
+///   fused valid, whatever the filter thinks of its fixes.
+
+#include <cstdint>
+
+#include "fusion/pose.hpp"
+
+namespace rhpos::fusion {
+
+struct PublicationParams {
+  double ins_timeout_s = 0.05;  ///< ins.timeout_s: past this without a new pose, republish as stale
+  double ins_rate_hz = 200;     ///< ins.expected_rate_hz: the stale republication rate
+};
+
+class Publication {
+ public:
+  /// `sequence_base`: the first pose published gets sequence_base + 1 (the heartbeat carries on
+  /// across a restart of the pipeline).
+  explicit Publication(const PublicationParams& params, uint64_t sequence_base = 0);
+
+  /// Whether a pose right after a fix goes out now: only while the INS talks (when it is silent the
+  /// localizer's own LiDAR-only poses are published instead).
+  bool wants_fix_pose(int64_t now_ns) const { return now_ns - last_fresh_ns_ <= ins_silence_ns_; }
+  /// Publishes the pose read right after a fix (see wants_fix_pose).
+  void on_fix_pose(const FusedPose& pose, int64_t now_ns, bool lidar_in_dispute);
+  /// Publishes the newest of the poses the inputs produced since the last call.
+  void on_new_pose(const FusedPose& newest, int64_t now_ns, bool lidar_in_dispute);
+  /// Nothing new: republishes the last pose as stale when one is due. True when it did.
+  bool on_idle(int64_t now_ns);
+  /// When on_idle publishes next if nothing comes (INT64_MAX before the first pose).
+  int64_t next_stale_ns() const;
+
+  bool any() const { return any_; }
+  /// The pose last published, with its sequence: what the outputs carry now.
+  const FusedPose& published() const { return published_; }
+  uint64_t sequence() const { return sequence_; }
+  int64_t stale_period_ns() const { return stale_period_ns_; }
+
+ private:
+  void publish(const FusedPose& pose, int64_t now_ns, bool lidar_in_dispute);
+
+  int64_t ins_silence_ns_;
+  int64_t stale_period_ns_;
+  uint64_t sequence_;
+  FusedPose last_;       ///< the last pose the inputs gave, as published (before any stale copy)
+  FusedPose published_;  ///< what went out last: last_ or a stale copy of it
+  bool any_ = false;
+  int64_t last_fresh_ns_ = INT64_MIN / 2;  ///< when the inputs last produced a pose
+  int64_t last_publish_ns_ = 0;
+};
+
+}  // namespace rhpos::fusion
