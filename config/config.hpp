@@ -156,6 +156,16 @@ struct Status {
   double log_period_s = 10.0;
 };
 
+/// rhposd's black box (daemon/black_box.hpp): its inputs, the controller's commands and what it
+/// published, as recorded-run folders that `rhpos replay` reads, in a bounded ring on disk.
+struct Recording {
+  bool enabled = false;
+  std::string directory = "/var/lib/rhpos/blackbox";
+  double segment_s = 300;        ///< a new run folder this often
+  double max_total_mib = 2048;   ///< the ring: the oldest folders go to keep all of them within this
+  double min_free_mib = 512;     ///< never fill the file system below this much free space
+};
+
 struct Config {
   Survey survey;
   perception::TargetModel target;
@@ -168,6 +178,7 @@ struct Config {
   Logging logging;
   Realtime realtime;
   Status status;
+  Recording recording;
   /// Only a file saying so may move the daemon's endpoints on a reload (schema.hpp endpoint_changes).
   bool allow_reload_of_endpoints = false;
 };

@@ -210,6 +210,16 @@ status:
   socket_path: /run/rhposd/status.sock   # unix socket read by `rhpos status`
   log_period_s: 10.0              # health line period in the log
 
+# The black box: every input (LiDAR datagrams, INS sentences, with receive times), the controller's
+# commands and every published pose, as run folders `rhpos replay` reads (docs/formats.md). Three
+# units take about 3 MiB/s, so 2048 MiB keeps about the last 11 minutes.
+recording:
+  enabled: false
+  directory: /var/lib/rhpos/blackbox   # the package's state folder (systemd StateDirectory)
+  segment_s: 300                  # a new run folder this often [10..86400 s]
+  max_total_mib: 2048             # the oldest folders go to keep all within this [32..1048576 MiB]
+  min_free_mib: 512               # recording pauses rather than leave less free [0..1048576 MiB]
+
 # A reload (SIGHUP, `systemctl reload rhposd`) that would move an endpoint (Modbus address, port,
 # RTU device or writes_enabled, the CAN interface, the status socket, the INS device or address, a
 # LiDAR unit's bind address or port) is refused unless the new file says true here. Set it for the

@@ -562,8 +562,8 @@ class SectionLister final : public Visitor {
   void choice(const char*, int&, const std::vector<std::string>&, const char*) override {}
   void numbers(const char*, std::vector<double>&, const ListSpec&) override {}
   void texts(const char*, std::vector<std::string>&, size_t, const char*) override {}
-  void map(const char* key, const std::function<void(Visitor&)>&, bool, const char*) override {
-    sections.emplace_back(key);
+  void map(const char* key, const std::function<void(Visitor&)>&, bool required, const char*) override {
+    if (required) sections.emplace_back(key);  // an optional section (recording) may be left out
   }
   void list(const char*, size_t&, const std::function<void(size_t)>&, const std::function<void(size_t, Visitor&)>&,
             const ListCount&, const char*) override {}

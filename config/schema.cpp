@@ -304,6 +304,16 @@ void describe_config(Visitor& v, Config& c) {
     s.text("socket_path", c.status.socket_path, {"unix socket that `rhpos status` reads (1..107 bytes)"});
     s.number("log_period_s", c.status.log_period_s, {0.5, 3600, "s", "health line period in the log"});
   }, true, "health reporting");
+  v.map("recording", [&](Visitor& r) {
+    r.boolean("enabled", c.recording.enabled,
+              "the black box: record the inputs, the controller's commands and the published poses as run folders");
+    r.text("directory", c.recording.directory, {"folder of the black box's run folders (created)"});
+    r.number("segment_s", c.recording.segment_s, {10, 86400, "s", "a new run folder this often"});
+    r.number("max_total_mib", c.recording.max_total_mib,
+             {32, 1048576, "MiB", "the oldest run folders are deleted to keep all of them within this"});
+    r.number("min_free_mib", c.recording.min_free_mib,
+             {0, 1048576, "MiB", "recording pauses rather than leave less free space than this"});
+  }, false, "the black box (off unless enabled)");
   v.boolean("allow_reload_of_endpoints", c.allow_reload_of_endpoints,
             "a reload (SIGHUP) may change listen addresses, ports, devices and Modbus writes; true for one reload, then back to false");
 }
@@ -344,6 +354,9 @@ void validate_config(const Config& c, std::vector<ConfigError>& errors) {
                                                    : "a path of " + std::to_string(c.status.socket_path.size()) + " bytes",
                       "1.." + std::to_string(kMaxSocketPathBytes) +
                           " bytes (a unix socket address holds at most that: sun_path)"});
+  if (c.recording.enabled && (c.recording.directory.empty() || c.recording.directory.front() != '/'))
+    errors.push_back({"recording.directory", 0, "'" + c.recording.directory + "'",
+                      "an absolute path (the daemon's working folder is not its own)"});
   if (c.outputs.can.interface.size() >= IFNAMSIZ)
     errors.push_back({"outputs.can.interface", 0,
                       "a name of " + std::to_string(c.outputs.can.interface.size()) + " characters",
@@ -457,6 +470,8 @@ std::vector<std::string> endpoint_changes(const Config& running, const Config& n
   flag("outputs.can.enabled", running.outputs.can.enabled, next.outputs.can.enabled);
   text("outputs.can.interface", running.outputs.can.interface, next.outputs.can.interface);
   text("status.socket_path", running.status.socket_path, next.status.socket_path);
+  flag("recording.enabled", running.recording.enabled, next.recording.enabled);
+  text("recording.directory", running.recording.directory, next.recording.directory);
   auto transport = [](InsTransport t) { return std::string(t == InsTransport::kSerial ? "serial" : "modbus_tcp"); };
   text("ins.transport", transport(running.ins.transport), transport(next.ins.transport));
   text("ins.device", running.ins.device, next.ins.device);

@@ -94,6 +94,13 @@ std::string format_health_line(const Health& h) {
             static_cast<unsigned long long>(h.can_errors));
   else
     line += " | can off";
+  if (h.recording.enabled) {
+    if (!h.recording.folder.empty())
+      appendf(line, " | rec %.0f MiB", static_cast<double>(h.recording.bytes_total) / (1024.0 * 1024.0));
+    else
+      line += h.recording.paused ? " | rec PAUSED (disk)" : " | rec OFF (error)";
+    if (h.recording.dropped) appendf(line, " %llu dropped", static_cast<unsigned long long>(h.recording.dropped));
+  }
   if (h.reloads_accepted || h.reloads_refused)
     appendf(line, " | reloads %llu ok %llu refused", static_cast<unsigned long long>(h.reloads_accepted),
             static_cast<unsigned long long>(h.reloads_refused));
@@ -154,6 +161,16 @@ std::string format_health_json(const Health& h) {
        ",\"evicted\":" + std::to_string(h.modbus_evicted) + "}";
   j += ",\"can\":{\"enabled\":" + std::string(h.can_enabled ? "true" : "false") +
        ",\"frames\":" + std::to_string(h.can_frames) + ",\"errors\":" + std::to_string(h.can_errors) + "}";
+  const auto& r = h.recording;
+  j += ",\"recording\":{\"enabled\":" + std::string(r.enabled ? "true" : "false") +
+       ",\"folder\":" + (r.folder.empty() ? std::string("null") : json_string(r.folder)) +
+       ",\"paused\":" + (r.paused ? "true" : "false") +
+       ",\"error\":" + (r.error.empty() ? std::string("null") : json_string(r.error)) +
+       ",\"bytes_total\":" + std::to_string(r.bytes_total) + ",\"folders\":" + std::to_string(r.folders) +
+       ",\"folders_deleted\":" + std::to_string(r.folders_deleted) + ",\"dropped\":" + std::to_string(r.dropped) +
+       ",\"write_errors\":" + std::to_string(r.write_errors) + ",\"datagrams\":" + std::to_string(r.datagrams) +
+       ",\"sentences\":" + std::to_string(r.sentences) + ",\"commands\":" + std::to_string(r.commands) +
+       ",\"outputs\":" + std::to_string(r.outputs) + "}";
   j += ",\"data_path_allocations\":" + std::to_string(h.data_path_allocations);
   j += ",\"realtime\":" + json_string(h.realtime);
   j += ",\"reload\":{\"accepted\":" + std::to_string(h.reloads_accepted) +

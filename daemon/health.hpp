@@ -27,6 +27,16 @@ struct UnitHealth {
   bool profile_mismatch = false;    ///< the recent packets do not fit the unit's timing profile
 };
 
+/// The black box (daemon/black_box.hpp).
+struct RecordingHealth {
+  bool enabled = false;  ///< recording.enabled
+  std::string folder;    ///< the run folder being written, "" when none (paused, failed, off)
+  std::string error;     ///< the last reason it could not record, "" when none
+  bool paused = false;   ///< no room on the disk (recording.min_free_mib)
+  uint64_t bytes_total = 0, folders = 0, folders_deleted = 0, dropped = 0, write_errors = 0;
+  uint64_t datagrams = 0, sentences = 0, commands = 0, outputs = 0;
+};
+
 struct Health {
   double uptime_s = 0;
   std::vector<UnitHealth> units;
@@ -66,6 +76,7 @@ struct Health {
   uint64_t reloads_accepted = 0;  ///< SIGHUPs whose file was applied (or found unchanged)
   uint64_t reloads_refused = 0;   ///< SIGHUPs refused: the running configuration kept
   std::string last_reload = "none";  ///< "accepted: ..." or "refused: ..." (why), "none" before any
+  RecordingHealth recording;
 };
 
 /// "fused", "dead-reckoning", "lidar-only", "initialising", "degraded" or "no pose".

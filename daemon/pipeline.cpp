@@ -10,6 +10,7 @@
 #include "config/localizer_params.hpp"
 #include "config/logging.hpp"
 #include "daemon/alloc_probe.hpp"
+#include "daemon/black_box.hpp"
 #include "daemon/spsc_queue.hpp"
 #include "drivers/can/pcap_sink.hpp"
 #include "drivers/can/publisher.hpp"
@@ -140,7 +141,8 @@ struct Pipeline::Impl {
   Impl(const config::Config& c, uint64_t first_sequence)
       : config(c),
         sequence_base(first_sequence),
-        perception(config::perception_stage_params(c)),
+        perception_params(config::perception_stage_params(c)),
+        perception(perception_params),
         localizer(config::localizer_params(c)),
         ins_refusal_limit(c.logging.repeat_interval_s),
         command_limit(c.logging.repeat_interval_s, logging::kPeerLogBurst),
@@ -183,7 +185,11 @@ struct Pipeline::Impl {
   Heartbeat ins_beat;
 
   // Perception thread: revolutions -> fixes, with the prior the fusion thread last published.
+  fusion::PerceptionStageParams perception_params;
   fusion::PerceptionStage perception;
+  /// Bumped by the fusion thread at a controller's re-initialisation: the perception thread then
+  /// starts its stage over (tracks and all) before its next frame, as the localizer's own does.
+  std::atomic<uint64_t> perception_generation{0};
   Seqlock<PriorWords> prior;
   SpscQueue<FixMessage, kFixSlots> fix_queue;
   Wakeup perception_wake;  ///< a revolution is queued
@@ -221,6 +227,11 @@ struct Pipeline::Impl {
   Heartbeat can_beat;
   uint64_t can_last_cycles = 0;
 
+  // The black box (recording.enabled): fed by the data threads, written by its own thread.
+  std::unique_ptr<BlackBox> black_box;
+  std::string black_box_error;  ///< why recording.enabled could not be honoured ("" when it is)
+  Wakeup recorder_wake;         ///< rung at stop only
+
   std::vector<std::thread> threads;
   std::vector<NamedHeartbeat> beats;
   std::atomic<int> rt_requested{0}, rt_granted{0};
@@ -237,6 +248,7 @@ struct Pipeline::Impl {
   void ins_thread();
   void perception_thread();
   void fusion_thread();
+  void recorder_thread();
   /// The localizer's INS refusal counters into the health atomics, and the rate-limited log line.
   void note_ins_refusals();
   void modbus_thread();
@@ -282,6 +294,7 @@ void Pipeline::Impl::lidar_thread() {
         if (got <= 0) break;
         for (int i = 0; i < got; ++i) {
           rx_ns = to_ns(receivers[unit]->receive_time_s(i));
+          if (black_box) black_box->on_datagram(unit, receivers[unit]->receive_time_s(i), receivers[unit]->payload(i));
           decoders[unit]->push(receivers[unit]->payload(i), receivers[unit]->receive_time_s(i), sink);
         }
         if (got < lidar::UdpReceiver::kBatch) break;
@@ -301,8 +314,13 @@ void Pipeline::Impl::perception_thread() {
   std::vector<bool> held(revolutions.size(), false);
   for (auto& f : current) f.revolution.points.reserve(kRevolutionPointsReserve);
   uint64_t processed = 0;
+  uint64_t generation = 0;
   while (!stop.load(std::memory_order_relaxed)) {
     perception_beat.beat();
+    if (const uint64_t g = perception_generation.load(std::memory_order_acquire); g != generation) {
+      generation = g;
+      perception = fusion::PerceptionStage(perception_params);
+    }
     for (size_t u = 0; u < revolutions.size(); ++u) {
       uint64_t skipped = 0;
       if (!held[u] && revolutions[u]->pop_newest_swap(current[u], skipped)) held[u] = true;
@@ -390,6 +408,10 @@ void Pipeline::Impl::fusion_thread() {
       if (d->sender_conflict(now_s)) return true;
     return false;
   };
+  auto publish = [&](int64_t now_ns) {
+    latest.store(publication.published());
+    if (black_box) black_box->on_output(static_cast<double>(now_ns) * 1e-9, publication.published());
+  };
   while (!stop.load(std::memory_order_relaxed)) {
     fusion_beat.beat();
     bool worked = false;
@@ -416,13 +438,17 @@ void Pipeline::Impl::fusion_thread() {
       if (publication.wants_fix_pose(now_ns))
         if (const std::optional<fusion::FusedPose> p = localizer.pose_now()) {
           publication.on_fix_pose(*p, now_ns, lidar_in_dispute(now_ns));
-          latest.store(publication.published());
+          publish(now_ns);
           latency.record(monotonic_ns() - rx_ns);
         }
       prior.store(to_words(localizer.prior()));
     }
     while (commands.try_pop(command)) {
       worked = true;
+      // Recorded as taken, before it acts: replay applies it at the same point (commands.csv).
+      if (black_box)
+        black_box->on_command(static_cast<double>(monotonic_ns()) * 1e-9,
+                              command.kind != modbus::Command::Kind::kSelectTarget, command.target_id);
       if (command.kind == modbus::Command::Kind::kSelectTarget) {
         // Validated against the survey by the register map; checked again here, where it acts.
         if (localizer.select_target(command.target_id)) {
@@ -442,6 +468,8 @@ void Pipeline::Impl::fusion_thread() {
         }
       } else {
         localizer.reinitialise();
+        perception_generation.fetch_add(1, std::memory_order_release);
+        perception_wake.signal();
         reinitialisations.fetch_add(1, std::memory_order_relaxed);
         logging::limited(*log, spdlog::level::warn, command_limit, "Modbus commands taken",
                          "Modbus: the controller re-initialised the filter; initialising until the next fix");
@@ -464,11 +492,11 @@ void Pipeline::Impl::fusion_thread() {
     const int64_t now_ns = monotonic_ns();
     if (!poses_out.empty()) {
       publication.on_new_pose(poses_out.back(), now_ns, lidar_in_dispute(now_ns));
-      latest.store(publication.published());
+      publish(now_ns);
       poses.fetch_add(poses_out.size(), std::memory_order_relaxed);
       if (++warm == kWarmupFrames * 20) alloc_probe::count_this_thread(alloc_probe::kFusion);
     } else if (publication.on_idle(now_ns)) {
-      latest.store(publication.published());
+      publish(now_ns);
     }
     // Nothing queued: sleep until a producer rings, or one INS period (the stale-pose clock).
     if (!worked)
@@ -476,6 +504,17 @@ void Pipeline::Impl::fusion_thread() {
                                          : kPollMs);
   }
   alloc_probe::count_this_thread(alloc_probe::kNone);
+}
+
+void Pipeline::Impl::recorder_thread() {
+  // Wakes on a timer, not on each input: the disk is written in batches, and the data threads never
+  // ring for it. The queues hold well over a second of every input.
+  constexpr int kRecorderPeriodMs = 50;
+  while (!stop.load(std::memory_order_relaxed)) {
+    black_box->drain(static_cast<double>(monotonic_ns()) * 1e-9);
+    recorder_wake.wait(kRecorderPeriodMs);
+  }
+  black_box->close(static_cast<double>(monotonic_ns()) * 1e-9);
 }
 
 void Pipeline::Impl::ins_thread() {
@@ -507,6 +546,14 @@ Pipeline::~Pipeline() { stop(); }
 bool Pipeline::start(std::string& error) {
   auto& m = *impl_;
   error.clear();
+  if (m.config.recording.enabled) {
+    // Positioning does not depend on the black box: one that cannot record is reported, not fatal.
+    m.black_box = std::make_unique<BlackBox>(m.config, logging::get("blackbox"));
+    if (!m.black_box->open(m.black_box_error)) {
+      m.log->error("black box: {}; rhposd runs without recording", m.black_box_error);
+      m.black_box.reset();
+    }
+  }
   for (size_t i = 0; i < m.receivers.size(); ++i) {
     const auto& u = m.config.lidar.units[i];
     std::string e;
@@ -537,6 +584,8 @@ bool Pipeline::start(std::string& error) {
       m.fusion_wake.signal();
     };
     handlers.on_turn = [&m] { m.ins_beat.beat(); };
+    if (m.black_box)
+      handlers.on_sentence = [&m](const ins::Decoded& d, std::string_view line) { m.black_box->on_sentence(d.t_s, line); };
     if (m.config.ins.transport == config::InsTransport::kModbusTcp) {
       ins::SiriusModbusReader::Handlers mh;
       mh.on_nav = handlers.on_nav;
@@ -615,6 +664,8 @@ bool Pipeline::start(std::string& error) {
   m.threads.emplace_back([&m] { m.fusion_thread(); });
   if (m.modbus_server) m.threads.emplace_back([&m] { m.modbus_thread(); });
   if (m.can_publisher) m.threads.emplace_back([&m] { m.can_thread(); });
+  // Not in the watchdog's beats: a slow disk must never get the positioning restarted.
+  if (m.black_box) m.threads.emplace_back([&m] { m.recorder_thread(); });
   running_ = true;
   return true;
 }
@@ -626,6 +677,7 @@ void Pipeline::stop() {
   m.wake.signal();
   m.perception_wake.signal();
   m.fusion_wake.signal();
+  m.recorder_wake.signal();
   if (m.modbus_server) m.modbus_server->stop();
   if (m.can_publisher) m.can_publisher->stop();
   for (auto& t : m.threads) t.join();
@@ -683,6 +735,23 @@ Health Pipeline::health() const {
   h.reinitialisations = m.reinitialisations.load();
   h.poses = m.poses.load();
   h.pose = m.latest.load();
+  h.recording.enabled = m.config.recording.enabled;
+  h.recording.error = m.black_box_error;
+  if (m.black_box) {
+    const BlackBoxCounters c = m.black_box->counters();
+    h.recording.folder = c.folder;
+    if (h.recording.error.empty()) h.recording.error = c.last_error;
+    h.recording.paused = c.paused;
+    h.recording.bytes_total = c.bytes_total;
+    h.recording.folders = c.folders;
+    h.recording.folders_deleted = c.folders_deleted;
+    h.recording.dropped = c.dropped;
+    h.recording.write_errors = c.write_errors;
+    h.recording.datagrams = c.datagrams;
+    h.recording.sentences = c.sentences;
+    h.recording.commands = c.commands;
+    h.recording.outputs = c.outputs;
+  }
   const double last_fix = m.last_fix_t_s.load();
   h.last_fix_age_s = last_fix < 0 ? -1 : std::max(0.0, static_cast<double>(monotonic_ns()) * 1e-9 - last_fix);
   if (m.modbus_server) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 namespace rhpos::fusion {
@@ -45,6 +46,12 @@ bool Publication::on_idle(int64_t now_ns) {
   published_ = stale;
   last_publish_ns_ = now_ns;
   return true;
+}
+
+int format_output_row(char* buf, size_t size, double t_out_s, const FusedPose& p) {
+  return std::snprintf(buf, size, "%.6f,%llu,%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.6f,%.6f,%.6f,%u,%d,%.4f", t_out_s,
+                       static_cast<unsigned long long>(p.sequence), p.t_s, p.x_m, p.y_m, p.z_m, p.yaw_deg,
+                       p.pitch_deg, p.roll_deg, p.std_x_m, p.std_y_m, p.std_z_m, p.status, p.target_id, p.fix_age_s);
 }
 
 }  // namespace rhpos::fusion

@@ -12,6 +12,7 @@
 /// - A pose published while the LiDAR input is in dispute (two senders on one unit's port) is never
 ///   fused valid, whatever the filter thinks of its fixes.
 
+#include <cstddef>
 #include <cstdint>
 
 #include "fusion/pose.hpp"
@@ -59,5 +60,11 @@ class Publication {
   int64_t last_fresh_ns_ = INT64_MIN / 2;  ///< when the inputs last produced a pose
   int64_t last_publish_ns_ = 0;
 };
+
+/// outputs.csv, as rhposd's black box and `rhpos replay` write it: the header and one row (no
+/// newline; returns what snprintf returns).
+inline constexpr const char* kOutputsCsvHeader =
+    "t_out,sequence,t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status,target_id,fix_age";
+int format_output_row(char* buf, size_t size, double t_out_s, const FusedPose& pose);
 
 }  // namespace rhpos::fusion

@@ -9,6 +9,8 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+
+#include "drivers/ins/sentence.hpp"
 #include <ctime>
 #include <optional>
 #include <thread>
@@ -133,22 +135,30 @@ void SerialReader::handle_bytes(std::string_view bytes, double t_s) {
     std::string line;
   };
   thread_local std::vector<Out> out;
+  size_t used = 0;
   // Room for a whole read of the shortest real sentences (4096 bytes, 32 bytes a line) from the
-  // start: a backlog delivered after a stall then needs no allocation on this thread.
+  // start: a backlog delivered after a stall then needs no allocation on this thread. The slots are
+  // reused, not cleared, so a line copied for on_sentence (the black box) reuses its buffer too.
   constexpr size_t kLinesPerRead = 128;
-  if (out.capacity() < kLinesPerRead) out.reserve(kLinesPerRead);
-  out.clear();
+  if (out.size() < kLinesPerRead) {
+    out.resize(kLinesPerRead);
+    for (Out& o : out) o.line.reserve(kMaxSentenceBytes + 1);
+  }
   counters_.bytes += bytes.size();
   framer_.feed(bytes, [&](std::string_view line, LineFlaw flaw) {
     const size_t after = bytes.size() - 1 - framer_.feed_offset();  // bytes that arrived after this line
     const double stamp = std::max(t_s - static_cast<double>(after) * byte_time_s_, last_stamp_s_ + 1e-6);
     last_stamp_s_ = stamp;
     const Decoded& d = decoder_.decode(line, stamp, flaw);
-    out.push_back({d, handlers_.on_sentence ? std::string(line) : std::string()});
+    if (used == out.size()) out.emplace_back();
+    Out& o = out[used++];
+    o.d = d;
+    if (handlers_.on_sentence) o.line.assign(line);
   });
   counters_.garbage_bytes = framer_.garbage_bytes();
   publish_counters();
-  for (const Out& o : out) {
+  for (size_t i = 0; i < used; ++i) {
+    const Out& o = out[i];
     const Decoded& d = o.d;
     if (d.outcome == Outcome::kBadChecksum || d.outcome == Outcome::kMalformed) {
       uint64_t held = 0;

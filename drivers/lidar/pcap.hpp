@@ -19,6 +19,14 @@ namespace rhpos::lidar {
 
 /// "a.b.c.d" to a host-order address (192.168.1.200 -> 0xC0A801C8); false if malformed.
 bool parse_ipv4(const std::string& text, uint32_t& out);
+
+/// What a recording (rhpos record, rhposd's black box) writes as a datagram's addresses: the
+/// receiver keeps no sender, so the unit is told by destination port alone (formats.md).
+constexpr uint32_t kRecordedSourceIp = 0xC0A801C8;  // 192.168.1.200
+constexpr uint16_t kRecordedSourcePort = 2368;
+constexpr uint32_t kRecordedDestinationIp = 0x7F000001;  // 127.0.0.1
+/// Bytes a UDP datagram of `payload` bytes takes in the file (record header, Ethernet, IPv4, UDP).
+constexpr uint64_t pcap_record_bytes(size_t payload) { return 16 + 14 + 20 + 8 + payload; }
 std::string format_ipv4(uint32_t address);
 
 /// One UDP datagram of a capture. `payload` points into the reader's buffer: valid until next().

@@ -35,3 +35,6 @@ add_test(NAME daemon_signals_test
                  --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml)
 set_tests_properties(daemon_signals_test PROPERTIES TIMEOUT 120 LABELS "daemon;tsan")
 rhpos_tier(daemon_signals_test)
+
+# The black box on its own, single-threaded: the folders it writes, the ring's bounds, a full disk.
+rhpos_add_test(daemon_black_box_test SOURCES black_box_test.cpp LIBS rhpos_daemon LABELS daemon)

@@ -6,7 +6,9 @@ pseudo-terminal in real time; rhposd runs against them exactly as against hardwa
 pymodbus client reads the pose registers every 0.2 s and `rhpos status --json` is asked once. Checks:
 every fused-valid pose read matches truth.csv within 5 cm (3-D), the pose is valid throughout once
 the filter has its first fix, the Modbus heartbeat advances, the CAN frames reach the test sink (a
-pcap), and SIGTERM stops the daemon cleanly (exit 0).
+pcap), and SIGTERM stops the daemon cleanly (exit 0). The daemon's black box records the run;
+`rhpos replay` of its folder must give what the outputs carried (outputs.csv against outputs.csv) and
+apply the controller's two commands from its commands.csv.
 """
 
 import argparse
@@ -73,10 +75,46 @@ def write_config(rig_path, work, base):
     # shift the INS against the LiDAR, whose stamps come from the kernel.
     for thread, priority in (("lidar", 30), ("ins", 30), ("perception", 20)):
         text = substitute(text, rf"^(\s+{thread}:) {{priority: 0,", rf"\g<1> {{priority: {priority},")
+    # The black box records the run: replayed afterwards, it must show what the outputs carried.
+    text = substitute(text, r"^(recording:\n\s+enabled:) false", r"\g<1> true")
+    text = substitute(text, r"^(\s+directory:) /var/lib/rhpos/blackbox", rf"\g<1> {work}/blackbox")
+    text = substitute(text, r"^(\s+segment_s:) 300", r"\g<1> 3600")
+    text = substitute(text, r"^(\s+min_free_mib:) 512", r"\g<1> 0")
     path = os.path.join(work, "rig.yaml")
     with open(path, "w") as f:
         f.write(text)
     return path
+
+
+def read_csv(path):
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+        return [dict(zip(header, line.strip().split(","))) for line in f if line.strip()]
+
+
+def compare_outputs(live_rows, replay_rows):
+    """The live and replayed outputs.csv, pose by pose: for each INS sample time t the last pose that
+    went out describing it (after any fix applied at it). Returns (matched, same status, max 3-D
+    difference m, max difference of the valid poses' std m)."""
+    def last_by_t(rows):
+        # INS sample times 10 ms apart, stamped through the device clock: equal to 0.1 ms (the
+        # recording keeps receive times to the microsecond).
+        out = {}
+        for r in rows:
+            out[round(float(r["t"]), 4)] = r
+        return out
+    live, rep = last_by_t(live_rows), last_by_t(replay_rows)
+    common = sorted(set(live) & set(rep))
+    same_status, max_d, max_std = 0, 0.0, 0.0
+    for t in common:
+        a, b = live[t], rep[t]
+        d = sum((float(a[k]) - float(b[k])) ** 2 for k in ("x", "y", "z")) ** 0.5
+        max_d = max(max_d, d)
+        if a["status"] == b["status"]:
+            same_status += 1
+        if int(a["status"]) & STATUS_FUSED_VALID and int(b["status"]) & STATUS_FUSED_VALID:
+            max_std = max(max_std, max(abs(float(a[k]) - float(b[k])) for k in ("std_x", "std_y", "std_z")))
+    return len(common), same_status, max_d, max_std
 
 
 def f32(regs, i):
@@ -253,6 +291,44 @@ def main():
     if 101 in commands:
         back = [r for r in reads if r[0] - start_mono > commands[101] + 1.0 and r[4] & STATUS_FUSED_VALID]
         check(bool(back), f"fused valid again after the re-initialisation ({len(back)} valid reads after it)")
+
+    # The black box: one run folder with every input, the two commands and every published pose;
+    # `rhpos replay` of it gives what the outputs carried.
+    box = os.path.join(work, "blackbox")
+    folders = sorted(d for d in os.listdir(box) if d.startswith("rhposd-")) if os.path.isdir(box) else []
+    check(len(folders) == 1, f"the black box wrote one run folder: {folders}")
+    rec = (status_json or {}).get("recording", {})
+    check(rec.get("enabled") is True and rec.get("folder") and rec.get("dropped") == 0 and rec.get("datagrams", 0) > 0,
+          f"rhpos status --json shows the black box recording, nothing dropped: {rec}")
+    if folders:
+        folder = os.path.join(box, folders[0])
+        files = sorted(os.listdir(folder))
+        check(files == sorted(["lidar.pcap", "ins.log", "commands.csv", "outputs.csv", "config.yaml", "manifest.yaml"]),
+              f"the run folder's files: {files}")
+        manifest = open(os.path.join(folder, "manifest.yaml")).read()
+        check("complete: true" in manifest, "the manifest says the folder is complete (SIGTERM closed it)")
+        cmds = read_csv(os.path.join(folder, "commands.csv"))
+        check([(c["command"], c["value"]) for c in cmds] == [("select_target", "1"), ("reinitialise", "1")],
+              f"commands.csv holds the controller's two commands: {cmds}")
+        replay_dir = os.path.join(work, "replay")
+        out = subprocess.run([args.rhpos, "replay", folder, "--out", replay_dir, "--quiet"], capture_output=True,
+                             text=True)
+        check(out.returncode == 0, f"rhpos replay of the black box folder: {out.stderr.strip()[-500:]}")
+        summary = json.load(open(os.path.join(replay_dir, "summary.json"))) if out.returncode == 0 else {}
+        check(summary.get("commands") == 2, f"replay applied both commands: {summary.get('commands')}")
+        live_rows = read_csv(os.path.join(folder, "outputs.csv"))
+        replay_rows = read_csv(os.path.join(replay_dir, "outputs.csv")) if out.returncode == 0 else []
+        matched, same, max_d, max_std = compare_outputs(live_rows, replay_rows)
+        share = matched / max(1, len({round(float(r["t"]), 4) for r in live_rows}))
+        print(f"replay against the live outputs: {len(live_rows)} live rows, {len(replay_rows)} replayed, "
+              f"{matched} pose times in both ({share * 100:.1f} %), status equal in {same} "
+              f"({same / max(1, matched) * 100:.2f} %), largest position difference {max_d * 1000:.2f} mm, "
+              f"largest std difference of valid poses {max_std * 1000:.2f} mm")
+        check(share >= 0.99, f"replay describes the same pose times as the live outputs ({share * 100:.1f} %)")
+        # Measured: every status equal, positions within 0.03 mm; the margin is for a loaded machine,
+        # where a fix can reach the live filter one INS sample later than the recording says.
+        check(same >= 0.99 * matched and max_d <= 0.002,
+              f"replay equals the live outputs: status in {same}/{matched}, positions within {max_d * 1000:.2f} mm")
 
     if failures:
         print("--- simulator ---\n" + sim_out[-3000:])

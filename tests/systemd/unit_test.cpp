@@ -72,7 +72,7 @@ TEST_F(Unit, CarriesTheDirectivesTheDaemonReliesOn) {
                            "AmbientCapabilities=CAP_NET_BIND_SERVICE CAP_SYS_NICE CAP_IPC_LOCK", "User=rhpos",
                            "SupplementaryGroups=dialout",
                            "RestrictAddressFamilies=AF_INET AF_INET6 AF_UNIX AF_CAN AF_NETLINK",
-                           "DeviceAllow=/dev/ttyUSB0 rw", "RuntimeDirectory=rhposd",
+                           "DeviceAllow=/dev/ttyUSB0 rw", "RuntimeDirectory=rhposd", "StateDirectory=rhpos",
                            "ExecReload=/bin/kill -HUP \\$MAINPID"})
     EXPECT_TRUE(has(line)) << "missing: " << line;
   EXPECT_FALSE(has("RestrictRealtime=(yes|true|1)")) << "SCHED_FIFO threads need real-time scheduling";

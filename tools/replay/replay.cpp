@@ -234,11 +234,9 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
       fusion::PublicationParams{.ins_timeout_s = cfg.ins.timeout_s, .ins_rate_hz = cfg.ins.expected_rate_hz});
   auto to_ns = [](double t_s) { return static_cast<int64_t>(std::llround(t_s * 1e9)); };
   auto write_output = [&](int64_t t_out_ns) {
-    const fusion::FusedPose& p = publication.published();
-    std::fprintf(outputs_f.get(), "%.6f,%llu,%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.6f,%.6f,%.6f,%u,%d,%.4f\n",
-                 static_cast<double>(t_out_ns) * 1e-9, static_cast<unsigned long long>(p.sequence), p.t_s, p.x_m,
-                 p.y_m, p.z_m, p.yaw_deg, p.pitch_deg, p.roll_deg, p.std_x_m, p.std_y_m, p.std_z_m, p.status,
-                 p.target_id, p.fix_age_s);
+    char row[512];
+    fusion::format_output_row(row, sizeof row, static_cast<double>(t_out_ns) * 1e-9, publication.published());
+    std::fprintf(outputs_f.get(), "%s\n", row);
     ++s.outputs;
   };
   auto lidar_in_dispute = [&](double t_s) {

@@ -36,11 +36,6 @@ namespace {
 
 using namespace rhpos;
 
-/// The sender's address is not kept by the receiver; the pcap shows this one, the unit is told by
-/// destination port (formats.md).
-constexpr uint32_t kSourceIp = 0xC0A801C8;  // 192.168.1.200
-constexpr uint16_t kSourcePort = 2368;
-
 rhpos::cli::Spec spec() {
   rhpos::cli::Spec s;
   s.summary = "records the live LiDAR packets and INS sentences as a recorded-run folder";
@@ -160,7 +155,8 @@ int run(const rhpos::cli::Parsed& args) {
       for (int got; (got = receivers[u]->receive_batch()) > 0;) {
         for (int i = 0; i < got; ++i) {
           const auto p = receivers[u]->payload(i);
-          if (!pcap.write_udp(receivers[u]->receive_time_s(i), kSourceIp, 0x7F000001, kSourcePort,
+          if (!pcap.write_udp(receivers[u]->receive_time_s(i), lidar::kRecordedSourceIp, lidar::kRecordedDestinationIp,
+                              lidar::kRecordedSourcePort,
                               static_cast<uint16_t>(cfg.lidar.units[u].port), p.data(), p.size()))
             write_failed = true;
           ++packets[u];
