@@ -1,4 +1,5 @@
 #include "config/logging.hpp"
+#include "config/clock.hpp"
 
 #include <spdlog/sinks/stdout_color_sinks.h>
 
@@ -46,7 +47,7 @@ bool RateLimit::allow(int64_t now_ns, uint64_t& suppressed) {
   return false;
 }
 
-bool RateLimit::allow(uint64_t& suppressed) { return allow(monotonic_ns(), suppressed); }
+bool RateLimit::allow(uint64_t& suppressed) { return allow(clock::monotonic_ns(), suppressed); }
 
 uint64_t RateLimit::take_expired(int64_t now_ns) {
   if (held_.load(std::memory_order_relaxed) == 0) return 0;
@@ -54,11 +55,6 @@ uint64_t RateLimit::take_expired(int64_t now_ns) {
   return held_.exchange(0, std::memory_order_relaxed);
 }
 
-int64_t monotonic_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
-}
 
 void flush_suppressed(spdlog::logger& log, spdlog::level::level_enum level, RateLimit& limit, const char* kind,
                       int64_t now_ns, bool all) {

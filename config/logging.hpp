@@ -8,6 +8,8 @@
 #include <memory>
 #include <string>
 
+#include "config/clock.hpp"
+
 namespace rhpos::logging {
 
 /// Sets the level of every current and future component logger ("info", "debug", ...).
@@ -50,8 +52,6 @@ class RateLimit {
 /// Messages of one kind per interval that a peer-triggered log call lets through (RateLimit burst).
 constexpr uint32_t kPeerLogBurst = 5;
 
-/// CLOCK_MONOTONIC in ns.
-int64_t monotonic_ns();
 
 /// Logs through `limit`: a held-back message is dropped; the first one let through after some were
 /// held back is preceded by the summary line "<kind>: N more suppressed".

@@ -15,6 +15,7 @@
 #include "drivers/ins/ins_log.hpp"
 #include "fusion/publication.hpp"
 #include "rhpos_version.hpp"
+#include "config/clock.hpp"
 
 namespace rhpos::daemon {
 
@@ -69,12 +70,6 @@ std::vector<OwnFolder> own_folders(const fs::path& dir) {
   return out;
 }
 
-double unix_now_s() {
-  timespec ts{};
-  clock_gettime(CLOCK_REALTIME, &ts);
-  return static_cast<double>(ts.tv_sec) + ts.tv_nsec * 1e-9;
-}
-
 }  // namespace
 
 uint64_t BlackBox::Disk::free_bytes(const fs::path& dir) const {
@@ -114,9 +109,7 @@ bool BlackBox::open(std::string& error) {
   }
   bytes_total_.store(closed_bytes_);
   // The first folder now, before the data threads start: the first input is recorded too.
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  begin_folder(static_cast<double>(ts.tv_sec) + ts.tv_nsec * 1e-9);
+  begin_folder(clock::monotonic_s());
   return true;
 }
 
@@ -211,7 +204,7 @@ bool BlackBox::begin_folder(double now_s) {
     return false;
   }
   if (paused_.exchange(false)) log_->info("black box: room again, recording resumes");
-  folder_start_unix_s_ = unix_now_s();
+  folder_start_unix_s_ = clock::unix_s();
   const std::time_t wall = static_cast<std::time_t>(folder_start_unix_s_);
   std::tm utc{};
   gmtime_r(&wall, &utc);

@@ -15,6 +15,7 @@
 #include "daemon/pipeline.hpp"
 #include "daemon/signals.hpp"
 #include "daemon/status_socket.hpp"
+#include "config/clock.hpp"
 
 namespace rhpos::daemon {
 namespace {
@@ -105,7 +106,7 @@ int Daemon::run() {
             pipeline_->realtime_summary(), config_.status.socket_path);
 
   RateSampler rates;
-  const int64_t start_ns = monotonic_ns();
+  const int64_t start_ns = clock::monotonic_ns();
   int64_t next_sample_ns = start_ns + 1'000'000'000;
   int64_t next_log_ns = start_ns + static_cast<int64_t>(config_.status.log_period_s * 1e9);
   const int64_t watchdog_period_ns =
@@ -147,11 +148,11 @@ int Daemon::run() {
   bool stop = false;
   while (!stop) {
     pollfd fds[2] = {{signals.fd(), POLLIN, 0}, {reloader.fd(), POLLIN, 0}};
-    const int64_t now0 = monotonic_ns();
+    const int64_t now0 = clock::monotonic_ns();
     int64_t wait_ns = std::min<int64_t>(next_sample_ns - now0, kMainLoopPollMs * 1'000'000);
     if (watchdog_period_ns) wait_ns = std::min(wait_ns, next_watchdog_ns - now0);
     poll(fds, 2, static_cast<int>(std::max<int64_t>(0, wait_ns / 1'000'000)));
-    const int64_t now = monotonic_ns();
+    const int64_t now = clock::monotonic_ns();
 
     if (fds[1].revents & POLLIN) {
       if (auto loaded = reloader.take()) {
@@ -217,11 +218,11 @@ int Daemon::run() {
     }
   }
   notifier.stopping();
-  const int64_t stop_begin = monotonic_ns();
+  const int64_t stop_begin = clock::monotonic_ns();
   Health final_health = snapshot(stop_begin);
   rates.carry(final_health);
   pipeline_->stop();
-  log->info("stopped cleanly in {:.0f} ms; {}", static_cast<double>(monotonic_ns() - stop_begin) * 1e-6,
+  log->info("stopped cleanly in {:.0f} ms; {}", static_cast<double>(clock::monotonic_ns() - stop_begin) * 1e-6,
             format_health_line(final_health));
   pipeline_.reset();
   return 0;

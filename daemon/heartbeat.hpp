@@ -5,23 +5,18 @@
 
 #include <atomic>
 #include <cstdint>
-#include <ctime>
 #include <string>
 #include <vector>
 
-namespace rhpos::daemon {
+#include "config/clock.hpp"
 
-inline int64_t monotonic_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
-}
+namespace rhpos::daemon {
 
 class Heartbeat {
  public:
-  void beat(int64_t now_ns = monotonic_ns()) { last_ns_.store(now_ns, std::memory_order_relaxed); }
+  void beat(int64_t now_ns = clock::monotonic_ns()) { last_ns_.store(now_ns, std::memory_order_relaxed); }
   /// Seconds since the last beat; infinite before the first.
-  double age_s(int64_t now_ns = monotonic_ns()) const {
+  double age_s(int64_t now_ns = clock::monotonic_ns()) const {
     const int64_t last = last_ns_.load(std::memory_order_relaxed);
     return last == 0 ? 1e300 : static_cast<double>(now_ns - last) * 1e-9;
   }
@@ -37,7 +32,7 @@ struct NamedHeartbeat {
 
 /// Empty when every heartbeat is younger than `max_age_s`, else the names of the stale ones.
 inline std::string stale_heartbeats(const std::vector<NamedHeartbeat>& beats, double max_age_s,
-                                    int64_t now_ns = monotonic_ns()) {
+                                    int64_t now_ns = clock::monotonic_ns()) {
   std::string stale;
   for (const auto& b : beats) {
     if (b.heartbeat->age_s(now_ns) <= max_age_s) continue;

@@ -1,4 +1,5 @@
 #include "daemon/notify.hpp"
+#include "config/clock.hpp"
 
 #include <systemd/sd-daemon.h>
 #include <time.h>
@@ -25,9 +26,7 @@ void Notifier::stopping() { send("STOPPING=1"); }
 
 void Notifier::reloading() {
   // Since systemd 253 Type=notify-reload wants MONOTONIC_USEC with RELOADING=1; older ones ignore it.
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  const uint64_t usec = static_cast<uint64_t>(ts.tv_sec) * 1000000 + static_cast<uint64_t>(ts.tv_nsec) / 1000;
+  const uint64_t usec = static_cast<uint64_t>(clock::monotonic_ns()) / 1000;
   send("RELOADING=1\nMONOTONIC_USEC=" + std::to_string(usec));
 }
 

@@ -22,6 +22,7 @@
 #include "drivers/modbus/server.hpp"
 #include "fusion/localizer.hpp"
 #include "fusion/publication.hpp"
+#include "config/clock.hpp"
 
 namespace rhpos::daemon {
 namespace {
@@ -300,7 +301,7 @@ void Pipeline::Impl::lidar_thread() {
         if (got < lidar::UdpReceiver::kBatch) break;
       }
     }
-    const double now_s = lidar::monotonic_now_s();
+    const double now_s = clock::monotonic_s();
     for (auto& d : decoders) d->check_quiet(now_s);
   }
   alloc_probe::count_this_thread(alloc_probe::kNone);
@@ -434,12 +435,12 @@ void Pipeline::Impl::fusion_thread() {
       fix_queue.pop();
       worked = true;
       // The fix goes out now, on the newest sample, not at the next one (while the INS talks).
-      const int64_t now_ns = monotonic_ns();
+      const int64_t now_ns = clock::monotonic_ns();
       if (publication.wants_fix_pose(now_ns))
         if (const std::optional<fusion::FusedPose> p = localizer.pose_now()) {
           publication.on_fix_pose(*p, now_ns, lidar_in_dispute(now_ns));
           publish(now_ns);
-          latency.record(monotonic_ns() - rx_ns);
+          latency.record(clock::monotonic_ns() - rx_ns);
         }
       prior.store(to_words(localizer.prior()));
     }
@@ -447,7 +448,7 @@ void Pipeline::Impl::fusion_thread() {
       worked = true;
       // Recorded as taken, before it acts: replay applies it at the same point (commands.csv).
       if (black_box)
-        black_box->on_command(static_cast<double>(monotonic_ns()) * 1e-9,
+        black_box->on_command(static_cast<double>(clock::monotonic_ns()) * 1e-9,
                               command.kind != modbus::Command::Kind::kSelectTarget, command.target_id);
       if (command.kind == modbus::Command::Kind::kSelectTarget) {
         // Validated against the survey by the register map; checked again here, where it acts.
@@ -489,7 +490,7 @@ void Pipeline::Impl::fusion_thread() {
         fixes_rejected.fetch_add(1, std::memory_order_relaxed);
       }
     }
-    const int64_t now_ns = monotonic_ns();
+    const int64_t now_ns = clock::monotonic_ns();
     if (!poses_out.empty()) {
       publication.on_new_pose(poses_out.back(), now_ns, lidar_in_dispute(now_ns));
       publish(now_ns);
@@ -511,10 +512,10 @@ void Pipeline::Impl::recorder_thread() {
   // ring for it. The queues hold well over a second of every input.
   constexpr int kRecorderPeriodMs = 50;
   while (!stop.load(std::memory_order_relaxed)) {
-    black_box->drain(static_cast<double>(monotonic_ns()) * 1e-9);
+    black_box->drain(static_cast<double>(clock::monotonic_ns()) * 1e-9);
     recorder_wake.wait(kRecorderPeriodMs);
   }
-  black_box->close(static_cast<double>(monotonic_ns()) * 1e-9);
+  black_box->close(static_cast<double>(clock::monotonic_ns()) * 1e-9);
 }
 
 void Pipeline::Impl::ins_thread() {
@@ -566,7 +567,7 @@ bool Pipeline::start(std::string& error) {
     uint64_t* nav_count = &m.ins_nav_seen;
     handlers.on_nav = [&m, nav_count](const fusion::InsSample& s) {
       InsMessage msg;
-      msg.read_ns = monotonic_ns();
+      msg.read_ns = clock::monotonic_ns();
       msg.nav = s;
       m.ins_queue.try_push(msg);
       m.fusion_wake.signal();
@@ -577,7 +578,7 @@ bool Pipeline::start(std::string& error) {
     };
     handlers.on_imu = [&m](const fusion::ImuSample& s) {
       InsMessage msg;
-      msg.read_ns = monotonic_ns();
+      msg.read_ns = clock::monotonic_ns();
       msg.imu = true;
       msg.imu_sample = s;
       m.ins_queue.try_push(msg);
@@ -655,7 +656,7 @@ bool Pipeline::start(std::string& error) {
   // Started counts as a beat: before this the watchdog check saw "never" for the threads that beat
   // only once running (and CAN's only after the first probe, a second later) and withheld the
   // watchdog at every start. A thread that never turns is still stale kHeartbeatMaxAgeS later.
-  const int64_t started_ns = monotonic_ns();
+  const int64_t started_ns = clock::monotonic_ns();
   for (Heartbeat* b : {&m.lidar_beat, &m.ins_beat, &m.perception_beat, &m.fusion_beat, &m.modbus_beat, &m.can_beat})
     b->beat(started_ns);
   m.threads.emplace_back([&m] { m.lidar_thread(); });
@@ -703,7 +704,7 @@ Health Pipeline::health() const {
     u.foreign_packets = rc.foreign;
     if (rc.foreign) u.last_foreign_sender = lidar::format_ipv4(rc.last_foreign_address, rc.last_foreign_port);
     u.sender_conflicts = c[lidar::Counter::kSenderConflicts];
-    u.sender_conflict = m.decoders[i]->sender_conflict(lidar::monotonic_now_s());
+    u.sender_conflict = m.decoders[i]->sender_conflict(clock::monotonic_s());
     u.profile_mismatch = m.decoders[i]->profile_check().mismatch();
     u.revolutions = c[lidar::Counter::kRevolutions];
     u.revolutions_dropped = m.revolutions[i]->dropped_oldest() + m.revolutions[i]->refused();
@@ -720,7 +721,7 @@ Health Pipeline::health() const {
     h.ins_errors = c.failures + c.bad_values;
   }
   const int64_t last_ins = m.last_ins_rx_ns.load();
-  h.ins_lost = last_ins == 0 || static_cast<double>(monotonic_ns() - last_ins) * 1e-9 > m.config.ins.timeout_s;
+  h.ins_lost = last_ins == 0 || static_cast<double>(clock::monotonic_ns() - last_ins) * 1e-9 > m.config.ins.timeout_s;
   h.ins_dropped = m.ins_queue.refused();
   h.fixes = m.fixes.load();
   h.fixes_dropped = m.fixes_lost.load();
@@ -753,7 +754,7 @@ Health Pipeline::health() const {
     h.recording.outputs = c.outputs;
   }
   const double last_fix = m.last_fix_t_s.load();
-  h.last_fix_age_s = last_fix < 0 ? -1 : std::max(0.0, static_cast<double>(monotonic_ns()) * 1e-9 - last_fix);
+  h.last_fix_age_s = last_fix < 0 ? -1 : std::max(0.0, static_cast<double>(clock::monotonic_ns()) * 1e-9 - last_fix);
   if (m.modbus_server) {
     const auto c = m.modbus_server->counters();
     h.modbus_enabled = true;

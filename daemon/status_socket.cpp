@@ -1,4 +1,5 @@
 #include "daemon/status_socket.hpp"
+#include "config/clock.hpp"
 
 #include <fcntl.h>
 #include <poll.h>
@@ -37,12 +38,6 @@ void write_all(int fd, const std::string& data) {
     if (n <= 0) return;
     done += static_cast<size_t>(n);
   }
-}
-
-int64_t now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
 std::string parent_of(const std::string& path) {
@@ -168,13 +163,13 @@ void StatusSocket::serve() {
     fds.push_back({wake_fd_, POLLIN, 0});
     fds.push_back({fd_, POLLIN, 0});
     for (const auto& c : clients) fds.push_back({c.fd, POLLIN, 0});
-    int64_t now = now_ns();
+    int64_t now = clock::monotonic_ns();
     int timeout_ms = 1000;
     for (const auto& c : clients)
       timeout_ms = std::min<int64_t>(timeout_ms, std::max<int64_t>(0, (c.deadline_ns - now) / 1'000'000 + 1));
     if (poll(fds.data(), fds.size(), timeout_ms) < 0 && errno != EINTR) break;
     if (stop_.load(std::memory_order_relaxed)) break;
-    now = now_ns();
+    now = clock::monotonic_ns();
     for (size_t i = 0; i < clients.size(); ++i) {
       Client& c = clients[i];
       if (fds[2 + i].revents & (POLLIN | POLLHUP | POLLERR)) {

@@ -10,15 +10,10 @@
 
 #include "config/logging.hpp"
 #include "drivers/can/frame_codec.hpp"
+#include "config/clock.hpp"
 
 namespace rhpos::can {
 namespace {
-
-int64_t clock_ns(clockid_t id) {
-  timespec ts{};
-  clock_gettime(id, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 }  // namespace
 
@@ -45,7 +40,7 @@ int Publisher::publish(const fusion::FusedPose& pose, int64_t t_unix_ns) {
     }
   }
   bump(cycles_);
-  describe_sinks(clock_ns(CLOCK_MONOTONIC));
+  describe_sinks(clock::monotonic_ns());
   return sent;
 }
 
@@ -61,10 +56,10 @@ void Publisher::describe_sinks(int64_t now_ns) {
 
 void Publisher::run() {
   const int64_t period_ns = static_cast<int64_t>(std::llround(1e9 / std::max(cfg_.rate_hz, 0.1)));
-  int64_t next = clock_ns(CLOCK_MONOTONIC);
+  int64_t next = clock::monotonic_ns();
   fusion::FusedPose pose;
   while (!stopping_.load(std::memory_order_relaxed)) {
-    const int64_t now = clock_ns(CLOCK_MONOTONIC);
+    const int64_t now = clock::monotonic_ns();
     if (now < next) {
       const int64_t wait_ns = std::min<int64_t>(next - now, 50'000'000);
       const timespec ts{static_cast<time_t>(wait_ns / 1'000'000'000), static_cast<long>(wait_ns % 1'000'000'000)};
@@ -78,7 +73,7 @@ void Publisher::run() {
       next = now + period_ns;
     }
     if (pose_source_ && pose_source_(pose)) {
-      publish(pose, clock_ns(CLOCK_REALTIME));
+      publish(pose, clock::unix_ns());
     } else {
       bump(cycles_without_pose_);
       describe_sinks(now);

@@ -13,18 +13,13 @@
 #include <cstring>
 
 #include "config/logging.hpp"
+#include "config/clock.hpp"
 
 namespace rhpos::can {
 namespace {
 
 constexpr int64_t kBackoffMinNs = 100'000'000;
 constexpr int64_t kBackoffMaxNs = 5'000'000'000;
-
-int64_t mono_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 }  // namespace
 
@@ -45,7 +40,7 @@ bool SocketCanSink::open(std::string& error) {
     status_.last_error = error;
     ++status_.open_failures;
     close_socket();
-    next_open_ns_ = mono_ns() + backoff_ns_;
+    next_open_ns_ = clock::monotonic_ns() + backoff_ns_;
     backoff_ns_ = std::min(backoff_ns_ * 2, kBackoffMaxNs);
     return false;
   };
@@ -89,7 +84,7 @@ void SocketCanSink::fail(int err, const char* what, bool count_errno) {
     logging::get("can")->warn("CAN interface {}: {}; closing, reopening in {} ms ({} more held back)", interface_,
                               status_.last_error, backoff_ns_ / 1'000'000, held);
   close_socket();
-  next_open_ns_ = mono_ns() + backoff_ns_;
+  next_open_ns_ = clock::monotonic_ns() + backoff_ns_;
   backoff_ns_ = std::min(backoff_ns_ * 2, kBackoffMaxNs);
 }
 
@@ -113,7 +108,7 @@ void SocketCanSink::read_error_frames() {
 bool SocketCanSink::send(const Frame& frame, int64_t /*t_unix_ns*/) {
   if (sock_ < 0) {
     std::string error;
-    if (mono_ns() < next_open_ns_ || !open(error)) {
+    if (clock::monotonic_ns() < next_open_ns_ || !open(error)) {
       ++status_.frames_dropped;
       return false;
     }

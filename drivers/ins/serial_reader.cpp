@@ -11,6 +11,7 @@
 #include <cstring>
 
 #include "drivers/ins/sentence.hpp"
+#include "config/clock.hpp"
 #include <ctime>
 #include <optional>
 #include <thread>
@@ -36,12 +37,6 @@ std::optional<speed_t> speed_constant(int baud) {
 }
 
 }  // namespace
-
-double monotonic_now_s() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) * 1e-9;
-}
 
 SerialReaderOptions SerialReaderOptions::from_config(const config::Ins& ins, double log_interval_s) {
   SerialReaderOptions o;
@@ -115,7 +110,7 @@ void SerialReader::lose_device(const std::string& why) {
   ++counters_.device_lost;
   counters_.connected = false;
   framer_.finish([&](std::string_view line, LineFlaw flaw) {
-    last_stamp_s_ = std::max(monotonic_now_s(), last_stamp_s_ + 1e-6);
+    last_stamp_s_ = std::max(clock::monotonic_s(), last_stamp_s_ + 1e-6);
     lost_lines.emplace_back(std::string(line), decoder_.decode(line, last_stamp_s_, flaw));
   });
   publish_counters();
@@ -175,10 +170,10 @@ void SerialReader::handle_bytes(std::string_view bytes, double t_s) {
 }
 
 void SerialReader::wait(double seconds, const std::atomic<bool>& stop) {
-  const double until = monotonic_now_s() + seconds;
+  const double until = clock::monotonic_s() + seconds;
   while (!stop.load(std::memory_order_relaxed)) {
     if (handlers_.on_turn) handlers_.on_turn();
-    const double left = until - monotonic_now_s();
+    const double left = until - clock::monotonic_s();
     if (left <= 0) return;
     std::this_thread::sleep_for(std::chrono::duration<double>(std::min(left, options_.poll_timeout_s)));
   }
@@ -234,7 +229,7 @@ void SerialReader::run(const std::atomic<bool>& stop) {
     }
     // Drain what is there; a hang-up shows as read() 0 or an error once the data is gone.
     const ssize_t got = ::read(fd_, buf.data(), buf.size());
-    const double t_s = monotonic_now_s();
+    const double t_s = clock::monotonic_s();
     if (got > 0) {
       handle_bytes(std::string_view(buf.data(), static_cast<size_t>(got)), t_s);
       backoff_s = options_.reopen_min_s;

@@ -30,8 +30,6 @@
 
 namespace rhpos::ins {
 
-/// The daemon clock: CLOCK_MONOTONIC in seconds.
-double monotonic_now_s();
 
 struct SerialReaderOptions {
   std::string device = "/dev/ttyUSB0";

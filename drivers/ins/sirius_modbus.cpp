@@ -11,6 +11,7 @@
 #include <cstring>
 
 #include "drivers/ins/serial_reader.hpp"
+#include "config/clock.hpp"
 
 namespace rhpos::ins {
 namespace {
@@ -150,7 +151,7 @@ bool SiriusModbusClient::poll(fusion::InsSample& nav, fusion::ImuSample& imu, st
   }
   SiriusRegisters regs{};
   const int n = modbus_read_input_registers(ctx_, kSiriusFirstRegister, kSiriusRegisterCount, regs.data());
-  const double t_s = monotonic_now_s();
+  const double t_s = clock::monotonic_s();
   if (n != kSiriusRegisterCount) {
     error = "reading input registers " + std::to_string(kSiriusFirstRegister) + "-" +
             std::to_string(kSiriusFirstRegister + kSiriusRegisterCount - 1) + " from " + options_.address + ":" +
@@ -184,7 +185,7 @@ SiriusModbusCounters SiriusModbusReader::counters() const {
 void SiriusModbusReader::run(const std::atomic<bool>& stop) {
   constexpr double kBackoffMin_s = 0.1, kBackoffMax_s = 5.0;
   double backoff_s = kBackoffMin_s;
-  double next_s = monotonic_now_s();
+  double next_s = clock::monotonic_s();
   bool was_ok = false;
   while (!stop.load(std::memory_order_relaxed)) {
     if (handlers_.on_turn) handlers_.on_turn();
@@ -203,7 +204,7 @@ void SiriusModbusReader::run(const std::atomic<bool>& stop) {
       if (handlers_.on_imu) handlers_.on_imu(imu);
       backoff_s = kBackoffMin_s;
       next_s += period_s_;
-      const double now = monotonic_now_s();
+      const double now = clock::monotonic_s();
       if (next_s < now) next_s = now;  // fell behind: do not try to catch up with a burst
       wait_s = next_s - now;
     } else {
@@ -213,13 +214,13 @@ void SiriusModbusReader::run(const std::atomic<bool>& stop) {
                    held ? " (" + std::to_string(held) + " more failures since the last message)" : "");
       wait_s = backoff_s;
       backoff_s = std::min(backoff_s * 2, kBackoffMax_s);
-      next_s = monotonic_now_s() + wait_s;
+      next_s = clock::monotonic_s() + wait_s;
     }
     was_ok = ok;
-    const double until = monotonic_now_s() + wait_s;
+    const double until = clock::monotonic_s() + wait_s;
     while (!stop.load(std::memory_order_relaxed)) {
       if (handlers_.on_turn) handlers_.on_turn();
-      const double left = until - monotonic_now_s();
+      const double left = until - clock::monotonic_s();
       if (left <= 0) break;
       std::this_thread::sleep_for(std::chrono::duration<double>(std::min(left, 0.05)));
     }

@@ -1,4 +1,5 @@
 #include "drivers/lidar/udp_receiver.hpp"
+#include "config/clock.hpp"
 
 #include <arpa/inet.h>
 #include <fcntl.h>
@@ -18,12 +19,6 @@ enum : size_t { kDatagrams, kBatches, kTruncated, kErrors, kStamps, kDrops, kFor
 
 double to_s(const timespec& t) { return static_cast<double>(t.tv_sec) + static_cast<double>(t.tv_nsec) * 1e-9; }
 }  // namespace
-
-double monotonic_now_s() {
-  timespec t{};
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return to_s(t);
-}
 
 std::string format_ipv4(uint32_t address, uint16_t port) {
   char buf[32];
@@ -119,11 +114,8 @@ int UdpReceiver::receive_batch() {
     return 0;
   }
   // Kernel stamps are CLOCK_REALTIME: shift them by the current realtime-monotonic difference.
-  timespec real{}, mono{};
-  clock_gettime(CLOCK_REALTIME, &real);
-  clock_gettime(CLOCK_MONOTONIC, &mono);
-  const double now_mono = to_s(mono);
-  const double real_to_mono = now_mono - to_s(real);
+  const double now_mono = clock::monotonic_s();
+  const double real_to_mono = now_mono - clock::unix_s();
   int kept = 0;
   for (int i = 0; i < n; ++i) {
     msghdr& h = headers_[i].msg_hdr;
@@ -255,7 +247,7 @@ int LidarInput::poll_once(int timeout_ms, const RevolutionSink& sink) {
   int total = 0;
   for (size_t i = 0; i < n; ++i)
     if (fds[i].revents & POLLIN) total += static_cast<int>(receivers_[i]->drain(*decoders_[i], sink));
-  const double now = monotonic_now_s();
+  const double now = clock::monotonic_s();
   for (auto& d : decoders_) d->check_quiet(now);
   return total;
 }

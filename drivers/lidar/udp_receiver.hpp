@@ -27,8 +27,6 @@
 
 namespace rhpos::lidar {
 
-/// CLOCK_MONOTONIC now, s: the daemon clock of every receive time.
-double monotonic_now_s();
 
 struct ReceiveCounters {
   uint64_t datagrams = 0;

@@ -16,6 +16,7 @@
 #include <cstring>
 
 #include "config/logging.hpp"
+#include "config/clock.hpp"
 
 namespace rhpos::modbus {
 namespace {
@@ -24,12 +25,6 @@ constexpr int kPollPeriodMs = 50;
 constexpr size_t kMaxTcpAdu = 260;  // MBAP 7 + PDU 253
 constexpr size_t kMaxRtuAdu = 256;
 constexpr int kExceptionGatewayTarget = 0x0B;
-
-int64_t now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 uint16_t be16(const uint8_t* p) { return static_cast<uint16_t>((p[0] << 8) | p[1]); }
 
@@ -178,7 +173,7 @@ void Server::run() {
   while (!stopping_.load(std::memory_order_relaxed)) {
     if (on_turn_) on_turn_();
     fds.clear();
-    const int64_t before = now_ns();
+    const int64_t before = clock::monotonic_ns();
     if (rtu_ && rtu_fd_ < 0 && before >= rtu_reopen_ns_) reopen_rtu(before);
     fds.push_back({wake_fd_, POLLIN, 0});
     // Out of descriptors, the listener would stay readable and spin the loop: leave it out a while.
@@ -196,7 +191,7 @@ void Server::run() {
       return;
     }
     if (stopping_.load(std::memory_order_relaxed)) break;
-    const int64_t now = now_ns();
+    const int64_t now = clock::monotonic_ns();
 
     // Clients first (indexes match fds), then new connections are appended.
     std::vector<size_t> to_close;
@@ -238,7 +233,7 @@ void Server::run() {
       if (ev & (POLLERR | POLLHUP | POLLNVAL)) {
         rtu_lost("the line hung up or failed (adapter unplugged?)");
       } else {
-        process_rtu(now_ns());
+        process_rtu(clock::monotonic_ns());
       }
     }
     if (now >= next_flush_ns_) {
@@ -246,7 +241,7 @@ void Server::run() {
       flush_log_summaries(now);
     }
   }
-  flush_log_summaries(now_ns(), true);  // a reload replaces this server: its counts would be lost
+  flush_log_summaries(clock::monotonic_ns(), true);  // a reload replaces this server: its counts would be lost
   // Drain the wake-up so a later run() after another open would not return at once.
   uint64_t v;
   [[maybe_unused]] ssize_t n = ::read(wake_fd_, &v, sizeof v);
@@ -425,7 +420,7 @@ void Server::rtu_lost(const char* why) {
   modbus_close(rtu_);
   rtu_fd_ = -1;
   rtu_buffer_.clear();
-  rtu_reopen_ns_ = now_ns() + 1'000'000'000;
+  rtu_reopen_ns_ = clock::monotonic_ns() + 1'000'000'000;
 }
 
 void Server::reopen_rtu(int64_t now) {

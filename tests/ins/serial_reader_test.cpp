@@ -18,6 +18,7 @@
 #include "drivers/ins/gpfpd.hpp"
 #include "drivers/ins/nmea.hpp"
 #include "drivers/ins/serial_reader.hpp"
+#include "config/clock.hpp"
 
 namespace rhpos::ins {
 namespace {
@@ -131,7 +132,7 @@ TEST_F(SerialReaderTest, DecodesThroughAPtyDespiteGarbageAndBadSentences) {
   start(true);
   ASSERT_TRUE(eventually([&] { return reader_->counters().opens == 1; }));
 
-  const double t_before = monotonic_now_s();
+  const double t_before = clock::monotonic_s();
   std::string stream = "\x13\x80garbage";
   for (int i = 0; i < 50; ++i) stream += format_gpfpd(sample(i), 2345) + "\r\n";
   stream += "$GPFPD,2345,100000.250,270.5";                      // truncated by the next '$'
@@ -152,7 +153,7 @@ TEST_F(SerialReaderTest, DecodesThroughAPtyDespiteGarbageAndBadSentences) {
   }
   ASSERT_TRUE(eventually([&] { return reader_->counters().sentences.total.sentences >= 58; }))
       << reader_->counters().sentences.total.sentences;
-  const double t_after = monotonic_now_s();
+  const double t_after = clock::monotonic_s();
 
   const SerialReaderCounters c = reader_->counters();
   EXPECT_EQ(c.sentences.total.sentences, 58u);

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "tests/lidar/synthetic_stream.hpp"
+#include "config/clock.hpp"
 
 using namespace rhpos;
 using namespace rhpos::lidar;
@@ -91,7 +92,7 @@ TEST(UdpReceiver, ReceivesBatchesWithMonotonicStamps) {
   UnitDecoder dec(vlp16_unit(rx.local_port()), 0);
   SyntheticStream stream{timing_profile(config::LidarProfile::kVlp16)};
   Sender tx;
-  const double before = monotonic_now_s();
+  const double before = clock::monotonic_s();
   for (int i = 0; i < 100; ++i) {
     double t = 0;
     ASSERT_TRUE(tx.send(rx.local_port(), stream.next(t)));
@@ -106,7 +107,7 @@ TEST(UdpReceiver, ReceivesBatchesWithMonotonicStamps) {
     got += rx.drain(dec, [&](perception::Revolution& r) { revs.push_back(r); });
     if (got < 101) wait_readable(rx.fd(), 100);
   }
-  const double after = monotonic_now_s();
+  const double after = clock::monotonic_s();
   EXPECT_EQ(got, 101u);  // the oversized one is counted, not handed on
   const auto c = rx.counters();
   EXPECT_EQ(c.datagrams, 101u);
@@ -160,13 +161,13 @@ TEST(LidarInput, PollsEveryUnitAndReportsAQuietOne) {
     ASSERT_TRUE(tx.send(static_cast<uint16_t>(port_a), stream.next(t)));
   }
   int received = 0;
-  const double start = monotonic_now_s();
+  const double start = clock::monotonic_s();
   // Unit b never sends: after 0.2 s of silence it is reported quiet; unit a is not (it sent lately).
-  while (monotonic_now_s() - start < 0.35) {
+  while (clock::monotonic_s() - start < 0.35) {
     const int n = input.poll_once(50, {});
     ASSERT_GE(n, 0);
     received += n;
-    if (received == 20 && monotonic_now_s() - start < 0.1) {
+    if (received == 20 && clock::monotonic_s() - start < 0.1) {
       // keep a alive while b's silence grows
       double t = 0;
       ASSERT_TRUE(tx.send(static_cast<uint16_t>(port_a), stream.next(t)));

@@ -25,6 +25,7 @@
 #include "daemon/heartbeat.hpp"
 #include "daemon/pipeline.hpp"
 #include "tools/rhpos/command.hpp"
+#include "config/clock.hpp"
 
 namespace {
 
@@ -137,17 +138,17 @@ int run(const rhpos::cli::Parsed& args) {
               scenario.c_str(), units, want);
   std::fflush(stdout);
   // Warm-up: the filter converges and buffers grow; then the measurement window starts.
-  const int64_t warm_until = daemon::monotonic_ns() + 5'000'000'000;
+  const int64_t warm_until = clock::monotonic_ns() + 5'000'000'000;
   int status = 0;
   bool sim_done = false;
-  while (daemon::monotonic_ns() < warm_until && !(sim_done = waitpid(sim, &status, WNOHANG) == sim))
+  while (clock::monotonic_ns() < warm_until && !(sim_done = waitpid(sim, &status, WNOHANG) == sim))
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   // The window starts empty (a record racing with the reset may be lost: one of a thousand).
   pipeline.reset_latency();
   const uint64_t n0 = 0;
   const daemon::Health h0 = pipeline.health();
   const double cpu0 = cpu_seconds();
-  const int64_t t0 = daemon::monotonic_ns();
+  const int64_t t0 = clock::monotonic_ns();
   rhpos::cli::Progress progress("bench-latency", static_cast<double>(want), "frames measured", args.has("quiet"));
   while (!sim_done && pipeline.latency().count() - n0 < static_cast<uint64_t>(want)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -155,7 +156,7 @@ int run(const rhpos::cli::Parsed& args) {
     sim_done = waitpid(sim, &status, WNOHANG) == sim;
   }
   progress.finish();
-  const double wall_s = static_cast<double>(daemon::monotonic_ns() - t0) * 1e-9;
+  const double wall_s = static_cast<double>(clock::monotonic_ns() - t0) * 1e-9;
   const double cpu_s = cpu_seconds() - cpu0;
   const daemon::Health h1 = pipeline.health();
   pipeline.stop();

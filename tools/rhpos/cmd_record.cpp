@@ -31,6 +31,7 @@
 #include "tools/rhpos/command.hpp"
 
 #include "rhpos_version.hpp"
+#include "config/clock.hpp"
 
 namespace {
 
@@ -131,9 +132,8 @@ int run(const rhpos::cli::Parsed& args) {
   }
   std::thread ins_thread([&] { reader.run(stop); });
 
-  timespec wall{};
-  clock_gettime(CLOCK_REALTIME, &wall);
-  const double t0 = lidar::monotonic_now_s();
+  const double wall_s = clock::unix_s();
+  const double t0 = clock::monotonic_s();
   std::printf("recording %zu LiDAR unit(s) and the INS on %s into %s; Ctrl-C ends it\n", receivers.size(),
               cfg.ins.device.c_str(), out.c_str());
   std::fflush(stdout);
@@ -148,8 +148,8 @@ int run(const rhpos::cli::Parsed& args) {
     if (fds.back().revents & POLLIN) {
       if (signals.next() != 0) stop.store(true);
     }
-    if (duration_s > 0 && lidar::monotonic_now_s() - t0 >= duration_s) stop.store(true);
-    progress.update(lidar::monotonic_now_s() - t0);
+    if (duration_s > 0 && clock::monotonic_s() - t0 >= duration_s) stop.store(true);
+    progress.update(clock::monotonic_s() - t0);
     for (size_t u = 0; u < receivers.size(); ++u) {
       if (!(fds[u].revents & POLLIN)) continue;
       for (int got; (got = receivers[u]->receive_batch()) > 0;) {
@@ -167,7 +167,7 @@ int run(const rhpos::cli::Parsed& args) {
   }
   ins_thread.join();
   progress.finish();
-  const double t1 = lidar::monotonic_now_s();
+  const double t1 = clock::monotonic_s();
   const bool pcap_ok = pcap.close() && !write_failed;
   const bool log_ok = std::fclose(ins_log) == 0;
 
@@ -176,7 +176,7 @@ int run(const rhpos::cli::Parsed& args) {
     << "tool: rhpos record\n"
     << "version: " << RHPOS_VERSION << "\n"
     << "config: \"" << config_path << "\"\n"
-    << "started_unix_s: " << wall.tv_sec << "\n";
+    << "started_unix_s: " << static_cast<long long>(wall_s) << "\n";
   char buf[64];
   std::snprintf(buf, sizeof(buf), "%.6f", t0);
   m << "started_monotonic_s: " << buf << "\n";
