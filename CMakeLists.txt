@@ -57,6 +57,8 @@ add_dependencies(rhpos_version rhpos_version_header)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
+# One JSON reader and writer for every summary (Debian nlohmann-json3-dev, header-only).
+find_package(nlohmann_json 3.11 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)

@@ -4,6 +4,8 @@
 #include <cstdarg>
 #include <cstdio>
 
+#include "config/json.hpp"
+
 namespace rhpos::daemon {
 namespace {
 
@@ -14,30 +16,6 @@ __attribute__((format(printf, 2, 3))) void appendf(std::string& out, const char*
   std::vsnprintf(buf, sizeof(buf), format, args);
   va_end(args);
   out += buf;
-}
-
-std::string json_number(double x) {
-  if (!std::isfinite(x)) return "null";
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%.6g", x);
-  return buf;
-}
-
-std::string json_string(const std::string& s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof(buf), "\\u%04x", c);
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
 }
 
 }  // namespace
@@ -108,74 +86,97 @@ std::string format_health_line(const Health& h) {
 }
 
 std::string format_health_json(const Health& h) {
-  std::string j = "{";
-  j += "\"uptime_s\":" + json_number(h.uptime_s);
-  j += ",\"units\":[";
-  for (size_t i = 0; i < h.units.size(); ++i) {
-    const auto& u = h.units[i];
-    if (i) j += ",";
-    j += "{\"name\":" + json_string(u.name) + ",\"packets_per_s\":" + json_number(u.packets_per_s) +
-         ",\"packets\":" + std::to_string(u.packets) + ",\"errors\":" + std::to_string(u.errors) +
-         ",\"revolutions\":" + std::to_string(u.revolutions) +
-         ",\"revolutions_dropped\":" + std::to_string(u.revolutions_dropped) +
-         ",\"quiet\":" + (u.quiet ? "true" : "false") +
-         ",\"foreign_packets\":" + std::to_string(u.foreign_packets) +
-         ",\"last_foreign_sender\":" + (u.last_foreign_sender.empty() ? "null" : json_string(u.last_foreign_sender)) +
-         ",\"sender_conflicts\":" + std::to_string(u.sender_conflicts) +
-         ",\"sender_conflict\":" + (u.sender_conflict ? "true" : "false") +
-         ",\"profile_mismatch\":" + (u.profile_mismatch ? "true" : "false") + "}";
-  }
-  j += "],\"ins\":{\"rate_hz\":" + json_number(h.ins_rate_hz) + ",\"samples\":" + std::to_string(h.ins_samples) +
-       ",\"errors\":" + std::to_string(h.ins_errors) + ",\"dropped\":" + std::to_string(h.ins_dropped) +
-       ",\"lost\":" + (h.ins_lost ? "true" : "false");
+  using json::Value;
+  Value units = Value::array();
+  for (const auto& u : h.units)
+    units.push_back({{"name", u.name},
+                     {"packets_per_s", json::number(u.packets_per_s)},
+                     {"packets", u.packets},
+                     {"errors", u.errors},
+                     {"revolutions", u.revolutions},
+                     {"revolutions_dropped", u.revolutions_dropped},
+                     {"quiet", u.quiet},
+                     {"foreign_packets", u.foreign_packets},
+                     {"last_foreign_sender", u.last_foreign_sender.empty() ? Value() : Value(u.last_foreign_sender)},
+                     {"sender_conflicts", u.sender_conflicts},
+                     {"sender_conflict", u.sender_conflict},
+                     {"profile_mismatch", u.profile_mismatch}});
   // Every reason, zero or not, so a monitor can read a fixed set of keys.
-  j += ",\"refused\":{";
-  uint64_t refused = 0;
+  Value refused = Value::object();
+  uint64_t refused_total = 0;
   for (size_t i = 1; i < fusion::kInsRefusalCount; ++i) {
-    refused += h.ins_refused[i];
-    j += std::string(i > 1 ? "," : "") + "\"" + fusion::ins_refusal_name(static_cast<fusion::InsRefusal>(i)) +
-         "\":" + std::to_string(h.ins_refused[i]);
+    refused_total += h.ins_refused[i];
+    refused[fusion::ins_refusal_name(static_cast<fusion::InsRefusal>(i))] = h.ins_refused[i];
   }
-  j += ",\"total\":" + std::to_string(refused) + "},\"steps_accepted\":" + std::to_string(h.ins_steps_accepted) +
-       ",\"out_of_order\":" + std::to_string(h.ins_out_of_order) + ",\"restarts\":" + std::to_string(h.ins_restarts) +
-       ",\"clock_resets\":" + std::to_string(h.ins_clock_resets) +
-       ",\"time_outliers\":" + std::to_string(h.ins_time_outliers) + "}";
-  j += ",\"fixes\":{\"rate_hz\":" + json_number(h.fix_rate_hz) + ",\"count\":" + std::to_string(h.fixes) +
-       ",\"rejected\":" + std::to_string(h.fixes_rejected) + ",\"dropped\":" + std::to_string(h.fixes_dropped) +
-       ",\"last_fix_age_s\":" + (h.last_fix_age_s < 0 ? std::string("null") : json_number(h.last_fix_age_s)) + "}";
-  j += ",\"controller\":{\"selected_target\":" + std::to_string(h.selected_target) +
-       ",\"reinitialisations\":" + std::to_string(h.reinitialisations) + "}";
+  refused["total"] = refused_total;
   const auto& p = h.pose;
-  j += ",\"filter_mode\":" + json_string(filter_mode_name(p.status, h.poses));
-  j += ",\"pose\":{\"count\":" + std::to_string(h.poses) + ",\"rate_hz\":" + json_number(h.pose_rate_hz) +
-       ",\"t_s\":" + json_number(p.t_s) + ",\"x_m\":" + json_number(p.x_m) + ",\"y_m\":" + json_number(p.y_m) +
-       ",\"z_m\":" + json_number(p.z_m) + ",\"yaw_deg\":" + json_number(p.yaw_deg) +
-       ",\"pitch_deg\":" + json_number(p.pitch_deg) + ",\"roll_deg\":" + json_number(p.roll_deg) +
-       ",\"std_x_m\":" + json_number(p.std_x_m) + ",\"std_y_m\":" + json_number(p.std_y_m) +
-       ",\"std_z_m\":" + json_number(p.std_z_m) + ",\"status\":" + std::to_string(p.status) +
-       ",\"target_id\":" + std::to_string(p.target_id) + ",\"fix_age_s\":" + json_number(p.fix_age_s) +
-       ",\"sequence\":" + std::to_string(p.sequence) + "}";
-  j += ",\"modbus\":{\"enabled\":" + std::string(h.modbus_enabled ? "true" : "false") +
-       ",\"requests\":" + std::to_string(h.modbus_requests) + ",\"clients\":" + std::to_string(h.modbus_clients) +
-       ",\"errors\":" + std::to_string(h.modbus_errors) + ",\"refused\":" + std::to_string(h.modbus_refused) +
-       ",\"evicted\":" + std::to_string(h.modbus_evicted) + "}";
-  j += ",\"can\":{\"enabled\":" + std::string(h.can_enabled ? "true" : "false") +
-       ",\"frames\":" + std::to_string(h.can_frames) + ",\"errors\":" + std::to_string(h.can_errors) + "}";
   const auto& r = h.recording;
-  j += ",\"recording\":{\"enabled\":" + std::string(r.enabled ? "true" : "false") +
-       ",\"folder\":" + (r.folder.empty() ? std::string("null") : json_string(r.folder)) +
-       ",\"paused\":" + (r.paused ? "true" : "false") +
-       ",\"error\":" + (r.error.empty() ? std::string("null") : json_string(r.error)) +
-       ",\"bytes_total\":" + std::to_string(r.bytes_total) + ",\"folders\":" + std::to_string(r.folders) +
-       ",\"folders_deleted\":" + std::to_string(r.folders_deleted) + ",\"dropped\":" + std::to_string(r.dropped) +
-       ",\"write_errors\":" + std::to_string(r.write_errors) + ",\"datagrams\":" + std::to_string(r.datagrams) +
-       ",\"sentences\":" + std::to_string(r.sentences) + ",\"commands\":" + std::to_string(r.commands) +
-       ",\"outputs\":" + std::to_string(r.outputs) + "}";
-  j += ",\"data_path_allocations\":" + std::to_string(h.data_path_allocations);
-  j += ",\"realtime\":" + json_string(h.realtime);
-  j += ",\"reload\":{\"accepted\":" + std::to_string(h.reloads_accepted) +
-       ",\"refused\":" + std::to_string(h.reloads_refused) + ",\"last\":" + json_string(h.last_reload) + "}";
-  return j + "}";
+  const Value j = {
+      {"uptime_s", json::number(h.uptime_s)},
+      {"units", units},
+      {"ins",
+       {{"rate_hz", json::number(h.ins_rate_hz)},
+        {"samples", h.ins_samples},
+        {"errors", h.ins_errors},
+        {"dropped", h.ins_dropped},
+        {"lost", h.ins_lost},
+        {"refused", refused},
+        {"steps_accepted", h.ins_steps_accepted},
+        {"out_of_order", h.ins_out_of_order},
+        {"restarts", h.ins_restarts},
+        {"clock_resets", h.ins_clock_resets},
+        {"time_outliers", h.ins_time_outliers}}},
+      {"fixes",
+       {{"rate_hz", json::number(h.fix_rate_hz)},
+        {"count", h.fixes},
+        {"rejected", h.fixes_rejected},
+        {"dropped", h.fixes_dropped},
+        {"last_fix_age_s", h.last_fix_age_s < 0 ? Value() : json::number(h.last_fix_age_s)}}},
+      {"controller", {{"selected_target", h.selected_target}, {"reinitialisations", h.reinitialisations}}},
+      {"filter_mode", filter_mode_name(p.status, h.poses)},
+      {"pose",
+       {{"count", h.poses},
+        {"rate_hz", json::number(h.pose_rate_hz)},
+        {"t_s", json::number(p.t_s)},
+        {"x_m", json::number(p.x_m)},
+        {"y_m", json::number(p.y_m)},
+        {"z_m", json::number(p.z_m)},
+        {"yaw_deg", json::number(p.yaw_deg)},
+        {"pitch_deg", json::number(p.pitch_deg)},
+        {"roll_deg", json::number(p.roll_deg)},
+        {"std_x_m", json::number(p.std_x_m)},
+        {"std_y_m", json::number(p.std_y_m)},
+        {"std_z_m", json::number(p.std_z_m)},
+        {"status", p.status},
+        {"target_id", p.target_id},
+        {"fix_age_s", json::number(p.fix_age_s)},
+        {"sequence", p.sequence}}},
+      {"modbus",
+       {{"enabled", h.modbus_enabled},
+        {"requests", h.modbus_requests},
+        {"clients", h.modbus_clients},
+        {"errors", h.modbus_errors},
+        {"refused", h.modbus_refused},
+        {"evicted", h.modbus_evicted}}},
+      {"can", {{"enabled", h.can_enabled}, {"frames", h.can_frames}, {"errors", h.can_errors}}},
+      {"recording",
+       {{"enabled", r.enabled},
+        {"folder", r.folder.empty() ? Value() : Value(r.folder)},
+        {"paused", r.paused},
+        {"error", r.error.empty() ? Value() : Value(r.error)},
+        {"bytes_total", r.bytes_total},
+        {"folders", r.folders},
+        {"folders_deleted", r.folders_deleted},
+        {"dropped", r.dropped},
+        {"write_errors", r.write_errors},
+        {"datagrams", r.datagrams},
+        {"sentences", r.sentences},
+        {"commands", r.commands},
+        {"outputs", r.outputs}}},
+      {"data_path_allocations", h.data_path_allocations},
+      {"realtime", h.realtime},
+      {"reload", {{"accepted", h.reloads_accepted}, {"refused", h.reloads_refused}, {"last", h.last_reload}}}};
+  return json::dump(j);
 }
 
 }  // namespace rhpos::daemon

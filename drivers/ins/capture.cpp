@@ -1,3 +1,4 @@
+#include "config/json.hpp"
 #include "drivers/ins/capture.hpp"
 
 #include <cmath>
@@ -33,33 +34,9 @@ void cell(std::string& out, bool present, double v, int decimals) {
   out += buf;
 }
 
-void json_counts(std::string& out, const SentenceCounts& c) {
-  char buf[256];
-  std::snprintf(buf, sizeof buf,
-                "\"sentences\": %llu, \"used\": %llu, \"no_fix\": %llu, \"skipped\": %llu, \"bad_checksum\": %llu, "
-                "\"malformed\": %llu",
-                static_cast<unsigned long long>(c.sentences), static_cast<unsigned long long>(c.used),
-                static_cast<unsigned long long>(c.no_fix), static_cast<unsigned long long>(c.skipped),
-                static_cast<unsigned long long>(c.bad_checksum), static_cast<unsigned long long>(c.malformed));
-  out += buf;
-}
-
-std::string json_string(std::string_view s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  out += '"';
-  return out;
+json::Value counts(const SentenceCounts& c) {
+  return {{"sentences", c.sentences}, {"used", c.used},           {"no_fix", c.no_fix},
+          {"skipped", c.skipped},     {"bad_checksum", c.bad_checksum}, {"malformed", c.malformed}};
 }
 
 }  // namespace
@@ -190,24 +167,14 @@ std::string capture_csv_row(const Decoded& d, bool timed) {
 }
 
 std::string capture_summary_json(const CaptureSummary& s) {
-  std::string out = "{\n  \"format\": ";
-  out += s.format == CaptureFormat::kInsLog ? "\"ins.log\"" : "\"raw\"";
-  out += ",\n  ";
-  json_counts(out, s.counters.total);
-  out += ",\n  \"comment_lines\": " + std::to_string(s.comment_lines);
-  out += ",\n  \"garbage_bytes\": " + std::to_string(s.garbage_bytes);
-  out += ",\n  \"types\": {";
-  bool first = true;
-  for (const auto& [name, counts] : s.counters.by_type) {
-    out += first ? "\n    " : ",\n    ";
-    first = false;
-    out += json_string(name) + ": {";
-    json_counts(out, counts);
-    out += "}";
-  }
-  out += first ? "}" : "\n  }";
-  out += "\n}\n";
-  return out;
+  json::Value j = {{"format", s.format == CaptureFormat::kInsLog ? "ins.log" : "raw"}};
+  j.update(counts(s.counters.total));
+  j["comment_lines"] = s.comment_lines;
+  j["garbage_bytes"] = s.garbage_bytes;
+  json::Value types = json::Value::object();
+  for (const auto& [name, c] : s.counters.by_type) types[name] = counts(c);
+  j["types"] = types;
+  return json::dump(j, 2) + "\n";
 }
 
 }  // namespace rhpos::ins

@@ -1,36 +1,14 @@
 #include "drivers/lidar/capture_decode.hpp"
 
 #include <cmath>
+#include <cstdio>
 
+#include "config/json.hpp"
 #include "drivers/lidar/pcap_source.hpp"
 
 namespace rhpos::lidar {
 
 namespace {
-std::string json_string(const std::string& s) {
-  std::string out = "\"";
-  for (const char ch : s) {
-    const auto c = static_cast<unsigned char>(ch);
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += ch;
-    } else if (c < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      out += buf;
-    } else {
-      out += ch;
-    }
-  }
-  return out + "\"";
-}
-std::string json_number(double v, int decimals) {
-  if (!std::isfinite(v)) return "null";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
-  return buf;
-}
-
 /// Ports carrying data-sized payloads, for a capture decoded without a port given.
 std::vector<int> data_ports(const std::string& path) {
   PcapReader r;
@@ -123,63 +101,65 @@ CaptureDecodeResult decode_capture(const std::string& path, const CaptureDecodeO
 }
 
 std::string capture_summary_json(const CaptureDecodeResult& r) {
+  using json::Value;
   bool mismatch = false;
   for (const auto& u : r.units) mismatch = mismatch || u.profile.mismatch();
-  std::string j = "{\n";
-  j += "  \"data_packets\": " + std::to_string(r.data_packets) + ",\n";
-  j += "  \"skipped_packets\": " + std::to_string(r.skipped_packets) + ",\n";
-  j += "  \"bad_packets\": " + std::to_string(r.bad_packets) + ",\n";
-  j += "  \"dropped_packets\": " + std::to_string(r.dropped_packets) + ",\n";
-  j += "  \"revolutions\": " + std::to_string(r.revolutions) + ",\n";
-  j += "  \"points\": " + std::to_string(r.points) + ",\n";
-  j += "  \"first_azimuth_deg\": " + (r.first_azimuth_deg < 0 ? std::string("null") : json_number(r.first_azimuth_deg, 2)) + ",\n";
-  j += "  \"profile_mismatch\": " + std::string(mismatch ? "true" : "false") + ",\n";
-  j += "  \"findings\": [";
-  for (size_t i = 0; i < r.findings.size(); ++i) j += (i ? ", " : "") + json_string(r.findings[i]);
-  j += "],\n";
-  j += "  \"pcap\": {\"frames\": " + std::to_string(r.reader.frames) +
-       ", \"udp_datagrams\": " + std::to_string(r.reader.udp_datagrams) +
-       ", \"non_udp_frames\": " + std::to_string(r.reader.skipped_non_udp) +
-       ", \"short_frames\": " + std::to_string(r.reader.short_frames) +
-       ", \"truncated\": " + std::to_string(r.reader.truncated) + "},\n";
-  j += "  \"other_ports\": {";
-  bool first = true;
-  for (const auto& [port, n] : r.unrouted_by_port) {
-    j += (first ? "" : ", ") + json_string(std::to_string(port)) + ": " + std::to_string(n);
-    first = false;
-  }
-  j += "},\n  \"units\": [";
+  auto azimuth = [](double deg) { return deg < 0 ? Value() : json::rounded(deg, 2); };
+  Value other_ports = Value::object();
+  for (const auto& [port, n] : r.unrouted_by_port) other_ports[std::to_string(port)] = n;
+  Value units = Value::array();
   for (size_t i = 0; i < r.units.size(); ++i) {
     const auto& u = r.units[i];
-    j += std::string(i ? "," : "") + "\n    {\"unit\": " + std::to_string(i) + ", \"name\": " + json_string(u.name) +
-         ", \"port\": " + std::to_string(u.port) + ",\n     \"counters\": {";
+    Value counters = Value::object();
     for (size_t c = 0; c < u.counters.value.size(); ++c)
-      j += std::string(c ? ", " : "") + json_string(counter_name(static_cast<Counter>(c))) + ": " +
-           std::to_string(u.counters.value[c]);
-    j += "},\n     \"first_azimuth_deg\": " +
-         (u.first_azimuth_deg < 0 ? std::string("null") : json_number(u.first_azimuth_deg, 2)) +
-         ", \"first_device_time_us\": " + std::to_string(u.first_device_time_us) +
-         ", \"trailing_points\": " + std::to_string(u.trailing_points) +
-         ", \"quiet\": " + (u.quiet ? "true" : "false") + ",\n     \"profile\": {\"name\": " +
-         json_string(u.profile.profile) + ", \"evaluated\": " + (u.profile.evaluated ? "true" : "false") +
-         ", \"packet_interval_us\": " + json_number(u.profile.packet_interval_us, 1) +
-         ", \"expected_packet_interval_us\": " + json_number(u.profile.expected_packet_interval_us, 1) +
-         ", \"block_step_deg\": " + json_number(u.profile.block_step_deg, 4) +
-         ", \"expected_block_step_deg\": " + json_number(u.profile.expected_block_step_deg, 4) +
-         ", \"interval_mismatch\": " + (u.profile.interval_mismatch ? "true" : "false") +
-         ", \"step_mismatch\": " + (u.profile.step_mismatch ? "true" : "false") +
-         ", \"finding\": " + json_string(u.profile.finding()) + "}}";
+      counters[counter_name(static_cast<Counter>(c))] = u.counters.value[c];
+    units.push_back({{"unit", i},
+                     {"name", u.name},
+                     {"port", u.port},
+                     {"counters", counters},
+                     {"first_azimuth_deg", azimuth(u.first_azimuth_deg)},
+                     {"first_device_time_us", u.first_device_time_us},
+                     {"trailing_points", u.trailing_points},
+                     {"quiet", u.quiet},
+                     {"profile",
+                      {{"name", u.profile.profile},
+                       {"evaluated", u.profile.evaluated},
+                       {"packet_interval_us", json::rounded(u.profile.packet_interval_us, 1)},
+                       {"expected_packet_interval_us", json::rounded(u.profile.expected_packet_interval_us, 1)},
+                       {"block_step_deg", json::rounded(u.profile.block_step_deg, 4)},
+                       {"expected_block_step_deg", json::rounded(u.profile.expected_block_step_deg, 4)},
+                       {"interval_mismatch", u.profile.interval_mismatch},
+                       {"step_mismatch", u.profile.step_mismatch},
+                       {"finding", u.profile.finding()}}}});
   }
-  j += "\n  ]\n}\n";
-  return j;
+  const Value j = {{"data_packets", r.data_packets},
+                   {"skipped_packets", r.skipped_packets},
+                   {"bad_packets", r.bad_packets},
+                   {"dropped_packets", r.dropped_packets},
+                   {"revolutions", r.revolutions},
+                   {"points", r.points},
+                   {"first_azimuth_deg", azimuth(r.first_azimuth_deg)},
+                   {"profile_mismatch", mismatch},
+                   {"findings", r.findings},
+                   {"pcap",
+                    {{"frames", r.reader.frames},
+                     {"udp_datagrams", r.reader.udp_datagrams},
+                     {"non_udp_frames", r.reader.skipped_non_udp},
+                     {"short_frames", r.reader.short_frames},
+                     {"truncated", r.reader.truncated}}},
+                   {"other_ports", other_ports},
+                   {"units", units}};
+  return json::dump(j, 2) + "\n";
 }
 
 std::string capture_summary_text(const CaptureDecodeResult& r) {
+  char azimuth[32];
+  std::snprintf(azimuth, sizeof azimuth, "%.2f deg", r.first_azimuth_deg);
   std::string s = std::to_string(r.data_packets) + " data packets, " + std::to_string(r.skipped_packets) +
                   " skipped, " + std::to_string(r.bad_packets) + " bad, " + std::to_string(r.dropped_packets) +
                   " dropped; " + std::to_string(r.revolutions) + " revolutions; " + std::to_string(r.points) +
                   " points; first azimuth " +
-                  (r.first_azimuth_deg < 0 ? std::string("none") : json_number(r.first_azimuth_deg, 2) + " deg") +
+                  (r.first_azimuth_deg < 0 ? std::string("none") : std::string(azimuth)) +
                   "\n";
   for (const auto& f : r.findings) s += "finding: " + f + "\n";
   return s;

@@ -2,6 +2,7 @@
 // tests/data/lidar (provenance in its README).
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cstdio>
@@ -163,7 +164,7 @@ TEST(RealCapture, Hdl32OnA16LineProfileIsFlagged) {
     EXPECT_NEAR(c.block_step_deg, 0.19, 0.01);
     ASSERT_FALSE(r.findings.empty());
     EXPECT_NE(r.findings[0].find("does not match"), std::string::npos);
-    EXPECT_NE(capture_summary_json(r).find("\"profile_mismatch\": true"), std::string::npos);
+    EXPECT_TRUE(nlohmann::json::parse(capture_summary_json(r)).at("profile_mismatch").get<bool>());
   }
   // The golden summary of the vlp16 reading.
   const auto r = decode_to(kReal + "velodyne_hdl32.pcap", config::LidarProfile::kVlp16, "");

@@ -4,10 +4,10 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <regex>
 #include <sstream>
 
 #ifdef RHPOS_HAVE_PLOT
+#include "config/json.hpp"
 #include "tools/plot/plot.hpp"
 #endif
 
@@ -30,23 +30,6 @@ TrackFigures figures(const TimedPath& est, const TimedPath& truth) {
   f.hausdorff_xyz_m = mean_hausdorff_m(est.p_m, truth_span, Plane::kXYZ);
   f.ate = absolute_trajectory_error(est, truth);
   return f;
-}
-
-/// A number member of a flat JSON object, found by name (the replay's own summary.json).
-bool json_number(const std::string& text, const std::string& key, double& out) {
-  const std::regex re("\"" + key + "\"\\s*:\\s*(-?[0-9.eE+-]+)");
-  std::smatch m;
-  if (!std::regex_search(text, m, re)) return false;
-  out = std::strtod(m[1].str().c_str(), nullptr);
-  return true;
-}
-
-bool json_text(const std::string& text, const std::string& key, std::string& out) {
-  const std::regex re("\"" + key + "\"\\s*:\\s*\"([^\"]*)\"");
-  std::smatch m;
-  if (!std::regex_search(text, m, re)) return false;
-  out = m[1].str();
-  return true;
 }
 
 std::string cm(double m) {
@@ -136,49 +119,40 @@ bool evaluate_trajectories(const std::string& run_dir, const std::string& replay
   out.ins_path = std::move(ins);
   out.fused_path = std::move(poses);
 
+  // The replay's own summary.json, read as the untrusted file it is: a value missing or of
+  // another type leaves the figure at its default.
   std::ifstream sj((rep / "summary.json").string());
   if (sj) {
-    std::stringstream ss;
-    ss << sj.rdbuf();
-    const std::string text = ss.str();
-    double v = 0;
-    if (json_number(text, "fixes_rejected", v)) out.fixes_rejected = static_cast<long>(v);
-    if (json_number(text, "fixes_accepted", v)) out.fixes_accepted = static_cast<long>(v);
-    if (json_number(text, "max_pose_age_s", v)) out.max_pose_age_s = v;
-    json_text(text, "mode", out.mode);
-    json_text(text, "perception", out.perception);
+    const json::Value j = json::Value::parse(sj, nullptr, false);
+    if (j.is_object()) {
+      out.fixes_rejected = j.value("fixes_rejected", 0L);
+      out.fixes_accepted = j.value("fixes_accepted", 0L);
+      if (j.contains("max_pose_age_s") && j["max_pose_age_s"].is_number()) out.max_pose_age_s = j["max_pose_age_s"];
+      out.mode = j.value("mode", std::string());
+      out.perception = j.value("perception", std::string());
+    }
   }
   return true;
 }
 
-std::string trajectory_json_members(const TrajectoryEvaluation& e) {
-  std::ostringstream o;
-  o.precision(6);
-  auto track = [&](const char* name, const TrackFigures& f, bool last) {
-    o << "    \"" << name << "\": {\"yx\": " << f.hausdorff_yx_m * 100 << ", \"yz\": " << f.hausdorff_yz_m * 100
-      << ", \"xyz\": " << f.hausdorff_xyz_m * 100 << "}" << (last ? "\n" : ",\n");
+json::Value trajectory_json(const TrajectoryEvaluation& e) {
+  auto cm = [](double m) { return json::number(m * 100); };
+  auto track = [&](const TrackFigures& f) {
+    return json::Value{{"yx", cm(f.hausdorff_yx_m)}, {"yz", cm(f.hausdorff_yz_m)}, {"xyz", cm(f.hausdorff_xyz_m)}};
   };
-  o << "  \"mean_hausdorff_cm\": {\n";
-  track("lidar", e.lidar, false);
-  track("ins", e.ins, false);
-  track("fused", e.fused, true);
-  o << "  },\n";
-  o << "  \"ate_rmse_cm\": {\"lidar\": " << e.lidar.ate.rmse_m * 100 << ", \"ins\": " << e.ins.ate.rmse_m * 100
-    << ", \"fused\": " << e.fused.ate.rmse_m * 100 << "},\n";
-  o << "  \"max_error_cm\": {\"lidar\": " << e.lidar.ate.max_m * 100 << ", \"ins\": " << e.ins.ate.max_m * 100
-    << ", \"fused\": " << e.fused.ate.max_m * 100 << "},\n";
-  o << "  \"samples\": {\"lidar\": " << e.lidar.points << ", \"ins\": " << e.ins.points << ", \"fused\": "
-    << e.fused.points << "},\n";
   const double ratio = e.lidar.hausdorff_xyz_m > 0 ? e.fused.hausdorff_xyz_m / e.lidar.hausdorff_xyz_m : 0;
-  o << "  \"fused_over_lidar_xyz\": " << ratio << ",\n";
-  o << "  \"output_rate_hz\": " << e.output_rate_hz << ",\n";
-  o << "  \"max_pose_interval_s\": " << e.max_pose_interval_s << ",\n";
-  o << "  \"max_pose_age_s\": " << e.max_pose_age_s << ",\n";
-  o << "  \"fixes_accepted\": " << e.fixes_accepted << ",\n";
-  o << "  \"fixes_rejected\": " << e.fixes_rejected << ",\n";
-  o << "  \"fusion_mode\": \"" << e.mode << "\",\n";
-  o << "  \"perception_mode\": \"" << e.perception << "\"";
-  return o.str();
+  return {{"mean_hausdorff_cm", {{"lidar", track(e.lidar)}, {"ins", track(e.ins)}, {"fused", track(e.fused)}}},
+          {"ate_rmse_cm", {{"lidar", cm(e.lidar.ate.rmse_m)}, {"ins", cm(e.ins.ate.rmse_m)}, {"fused", cm(e.fused.ate.rmse_m)}}},
+          {"max_error_cm", {{"lidar", cm(e.lidar.ate.max_m)}, {"ins", cm(e.ins.ate.max_m)}, {"fused", cm(e.fused.ate.max_m)}}},
+          {"samples", {{"lidar", e.lidar.points}, {"ins", e.ins.points}, {"fused", e.fused.points}}},
+          {"fused_over_lidar_xyz", json::number(ratio)},
+          {"output_rate_hz", json::number(e.output_rate_hz)},
+          {"max_pose_interval_s", json::number(e.max_pose_interval_s)},
+          {"max_pose_age_s", json::number(e.max_pose_age_s)},
+          {"fixes_accepted", e.fixes_accepted},
+          {"fixes_rejected", e.fixes_rejected},
+          {"fusion_mode", e.mode},
+          {"perception_mode", e.perception}};
 }
 
 bool write_fig5_plot(const TrajectoryEvaluation& e, const std::string& path, std::string& error) {

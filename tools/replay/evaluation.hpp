@@ -37,6 +37,7 @@
 #include <Eigen/Core>
 
 #include "tools/replay/trajectory_metrics.hpp"
+#include "config/json.hpp"
 
 namespace rhpos::replay {
 
@@ -66,7 +67,7 @@ bool evaluate_trajectories(const std::string& run_dir, const std::string& replay
 
 /// The trajectory part of the evaluation JSON: mean_hausdorff_cm, ate_rmse_cm, max_error_cm,
 /// output_rate_hz, fixes_rejected and a few more, as members (no surrounding braces).
-std::string trajectory_json_members(const TrajectoryEvaluation& e);
+json::Value trajectory_json(const TrajectoryEvaluation& e);
 
 /// A plot like the paper's Fig. 5: true path, LiDAR fixes and fused output in the Y-X and Y-Z views,
 /// then the fused error (pose minus the truth at its time) on X, Y and Z against time inside the

@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 
 #include "config/loader.hpp"
+#include "config/json.hpp"
 #include "fusion/pose.hpp"
 #include "tools/replay/evaluation.hpp"
 #include "tools/replay/replay.hpp"
@@ -165,15 +166,26 @@ std::string num(double v, int decimals = 4) {
   return b;
 }
 
-std::string axis_json(const AxisRms& a) {
-  return "{\"x\": " + num(a.x) + ", \"y\": " + num(a.y) + ", \"z\": " + num(a.z) + "}";
+json::Value rounded(double v, int decimals = 4) { return json::rounded(v, decimals); }
+
+json::Value axis_json(const AxisRms& a) { return {{"x", rounded(a.x)}, {"y", rounded(a.y)}, {"z", rounded(a.z)}}; }
+
+json::Value group_json(const FixGroup& g, bool by_rings) {
+  json::Value o = by_rings ? json::Value{{"rings", g.rings}} : json::Value{{"range_m", rounded(g.range_m, 1)}};
+  o.update(json::Value{{"fixes", g.fixes},
+                       {"median", rounded(g.median_cm)},
+                       {"p95", rounded(g.p95_cm)},
+                       {"crlb_median", rounded(g.crlb_median_cm)},
+                       {"ratio_median", rounded(g.ratio_median)},
+                       {"error_over_std_rms", axis_json(g.error_over_std)}});
+  return o;
 }
 
-std::string group_json(const FixGroup& g, bool by_rings) {
-  std::string o = by_rings ? "{\"rings\": \"" + g.rings + "\"" : "{\"range_m\": " + num(g.range_m, 1);
-  o += ", \"fixes\": " + std::to_string(g.fixes) + ", \"median\": " + num(g.median_cm) + ", \"p95\": " +
-       num(g.p95_cm) + ", \"crlb_median\": " + num(g.crlb_median_cm) + ", \"ratio_median\": " + num(g.ratio_median) +
-       ", \"error_over_std_rms\": " + axis_json(g.error_over_std) + "}";
+/// One group's error/std by axis, for fix_error_over_std_rms.
+json::Value group_ratio_json(const FixGroup& g, bool by_rings) {
+  json::Value o = by_rings ? json::Value{{"rings", g.rings}} : json::Value{{"range_m", rounded(g.range_m, 1)}};
+  o.update(json::Value{{"fixes", g.fixes}});
+  o.update(axis_json(g.error_over_std));
   return o;
 }
 
@@ -374,52 +386,52 @@ bool evaluate_replay(const std::string& run_dir, const std::string& replay_dir, 
 
 std::string evaluation_json(const Evaluation& e) {
   const FixFigures& F = e.fixes;
-  std::string o = "{\n" + trajectory_json_members(e.trajectory) + ",\n";
-  o += "  \"perception\": {\"" + F.mode + "\": {\"fix_error_cm\": {\"median\": " + num(F.median_cm) +
-       ", \"p95\": " + num(F.p95_cm) + ", \"by_distance\": [";
-  for (size_t i = 0; i < F.by_distance.size(); ++i) o += (i ? ", " : "") + group_json(F.by_distance[i], false);
-  o += "], \"by_rings\": [";
-  for (size_t i = 0; i < F.by_rings.size(); ++i) o += (i ? ", " : "") + group_json(F.by_rings[i], true);
-  o += "]},\n    \"crlb_ratio_median\": " + num(F.crlb_ratio_median) + ", \"detection_rate\": " +
-       num(F.detection_rate, 6) + ", \"false_fixes\": " + std::to_string(F.false_fixes) +
-       ", \"fixes_off_target\": " + std::to_string(F.fixes_off_target) +
-       ", \"fixes_while_hidden\": " + std::to_string(F.fixes_while_hidden) + ", \"frames\": " +
-       std::to_string(F.frames) + ", \"eligible_frames\": " + std::to_string(F.eligible_frames) +
-       ", \"detected\": " + std::to_string(F.detected) + ", \"fixes\": " + std::to_string(F.fixes) +
-       ", \"fixes_scored\": " + std::to_string(F.fixes_scored) + ", \"frame_results\": {";
-  size_t k = 0;
-  for (const auto& [name, n] : F.frame_results) o += (k++ ? ", \"" : "\"") + name + "\": " + std::to_string(n);
-  o += "}, \"missed_results\": {";
-  k = 0;
-  for (const auto& [name, n] : F.missed_results) o += (k++ ? ", \"" : "\"") + name + "\": " + std::to_string(n);
-  o += "}}},\n";
-  o += "  \"fix_error_over_std_rms\": {\"x\": " + num(F.error_over_std.x) + ", \"y\": " + num(F.error_over_std.y) +
-       ", \"z\": " + num(F.error_over_std.z) + ", \"fixes\": " + std::to_string(F.error_over_std.samples) +
-       ", \"by_distance\": [";
-  for (size_t i = 0; i < F.by_distance.size(); ++i) {
-    const FixGroup& g = F.by_distance[i];
-    o += (i ? ", " : "") + std::string("{\"range_m\": ") + num(g.range_m, 1) + ", \"fixes\": " +
-         std::to_string(g.fixes) + ", \"x\": " + num(g.error_over_std.x) + ", \"y\": " + num(g.error_over_std.y) +
-         ", \"z\": " + num(g.error_over_std.z) + "}";
+  json::Value by_distance = json::Value::array(), by_rings = json::Value::array();
+  json::Value ratio_by_distance = json::Value::array(), ratio_by_rings = json::Value::array();
+  for (const FixGroup& g : F.by_distance) {
+    by_distance.push_back(group_json(g, false));
+    ratio_by_distance.push_back(group_ratio_json(g, false));
   }
-  o += "], \"by_rings\": [";
-  for (size_t i = 0; i < F.by_rings.size(); ++i) {
-    const FixGroup& g = F.by_rings[i];
-    o += (i ? ", " : "") + std::string("{\"rings\": \"") + g.rings + "\", \"fixes\": " + std::to_string(g.fixes) +
-         ", \"x\": " + num(g.error_over_std.x) + ", \"y\": " + num(g.error_over_std.y) +
-         ", \"z\": " + num(g.error_over_std.z) + "}";
+  for (const FixGroup& g : F.by_rings) {
+    by_rings.push_back(group_json(g, true));
+    ratio_by_rings.push_back(group_ratio_json(g, true));
   }
-  o += "]},\n";
-  o += "  \"good_fixes_refused\": " + num(F.good_fixes_refused) + ",\n  \"good_fixes\": " +
-       std::to_string(F.good_fixes) + ",\n  \"good_fixes_refused_count\": " +
-       std::to_string(F.good_fixes_refused_count) + ",\n";
+  json::Value frame_results = json::Value::object(), missed_results = json::Value::object();
+  for (const auto& [name, n] : F.frame_results) frame_results[name] = n;
+  for (const auto& [name, n] : F.missed_results) missed_results[name] = n;
+  json::Value perception = {
+      {"fix_error_cm",
+       {{"median", rounded(F.median_cm)}, {"p95", rounded(F.p95_cm)}, {"by_distance", by_distance}, {"by_rings", by_rings}}},
+      {"crlb_ratio_median", rounded(F.crlb_ratio_median)},
+      {"detection_rate", rounded(F.detection_rate, 6)},
+      {"false_fixes", F.false_fixes},
+      {"fixes_off_target", F.fixes_off_target},
+      {"fixes_while_hidden", F.fixes_while_hidden},
+      {"frames", F.frames},
+      {"eligible_frames", F.eligible_frames},
+      {"detected", F.detected},
+      {"fixes", F.fixes},
+      {"fixes_scored", F.fixes_scored},
+      {"frame_results", frame_results},
+      {"missed_results", missed_results}};
+  json::Value ratio = axis_json(F.error_over_std);
+  ratio["fixes"] = F.error_over_std.samples;
+  ratio["by_distance"] = ratio_by_distance;
+  ratio["by_rings"] = ratio_by_rings;
   const ValidPoseFigures& P = e.valid_pose;
-  o += "  \"valid_pose\": {\"poses\": " + std::to_string(P.poses) + ", \"max_error_cm\": " +
-       num(100 * P.max_error_m) + ", \"over_3sigma_fraction\": " + num(P.over_3sigma_fraction, 6) +
-       ", \"error_over_std_rms\": " + axis_json(P.error_over_std) + "},\n";
-  o += "  \"availability\": " + num(P.availability, 6) + ",\n  \"availability_poses\": " +
-       std::to_string(P.availability_poses) + "\n}\n";
-  return o;
+  json::Value j = trajectory_json(e.trajectory);
+  j["perception"] = json::Value{{F.mode, perception}};
+  j["fix_error_over_std_rms"] = ratio;
+  j["good_fixes_refused"] = rounded(F.good_fixes_refused);
+  j["good_fixes"] = F.good_fixes;
+  j["good_fixes_refused_count"] = F.good_fixes_refused_count;
+  j["valid_pose"] = {{"poses", P.poses},
+                     {"max_error_cm", rounded(100 * P.max_error_m)},
+                     {"over_3sigma_fraction", rounded(P.over_3sigma_fraction, 6)},
+                     {"error_over_std_rms", axis_json(P.error_over_std)}};
+  j["availability"] = rounded(P.availability, 6);
+  j["availability_poses"] = P.availability_poses;
+  return json::dump(j, 2) + "\n";
 }
 
 std::string fix_report_md(const Evaluation& e) {

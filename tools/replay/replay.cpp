@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "config/json.hpp"
 #include "config/loader.hpp"
 #include "config/localizer_params.hpp"
 #include "fusion/publication.hpp"
@@ -386,34 +387,51 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
 
 std::string summary_json(const ReplaySummary& s) {
   const auto& c = s.counters;
-  std::ostringstream o;
-  o.precision(9);
-  o << "{\n  \"mode\": \"" << s.mode << "\",\n  \"perception\": \"" << s.perception << "\",\n"
-    << "  \"poses\": " << s.poses << ",\n  \"outputs\": " << s.outputs << ",\n  \"fixes\": " << s.fixes << ",\n"
-    << "  \"first_t_s\": " << s.first_t_s << ",\n  \"last_t_s\": " << s.last_t_s << ",\n"
-    << "  \"output_rate_hz\": " << (s.last_t_s > s.first_t_s ? (s.poses - 1) / (s.last_t_s - s.first_t_s) : 0.0) << ",\n"
-    << "  \"max_pose_age_s\": " << s.max_pose_age_s << ",\n  \"max_pose_interval_s\": " << s.max_pose_interval_s << ",\n"
-    << "  \"ins_lines\": " << s.ins_lines << ",\n  \"ins_used\": " << s.ins_used << ",\n  \"ins_bad\": " << s.ins_bad
-    << ",\n  \"lidar_datagrams\": " << s.lidar_datagrams << ",\n  \"lidar_bad_packets\": " << s.lidar_bad_packets << ",\n"
-    << "  \"revolutions\": " << c.revolutions << ",\n  \"frames\": " << c.frames << ",\n"
-    << "  \"fixes_found\": " << c.fixes_found << ",\n  \"fixes_accepted\": " << c.fixes_accepted << ",\n"
-    << "  \"fixes_rejected\": " << c.fixes_rejected << ",\n"
-    << "  \"fixes_rejected_motion\": " << c.fixes_rejected_motion << ",\n  \"fixes_inconsistent\": " << c.fixes_inconsistent << ",\n"
-    << "  \"fixes_too_old\": " << c.fixes_too_old << ",\n  \"fixes_without_ins\": " << c.fixes_without_ins << ",\n"
-    << "  \"ins_samples\": " << c.ins_samples << ",\n  \"ins_unusable\": " << c.ins_unusable << ",\n"
-    << "  \"imu_samples\": " << c.imu_samples << ",\n  \"zero_velocity_updates\": " << c.zero_velocity_updates << ",\n"
-    << "  \"handovers\": " << c.handovers << ",\n  \"ins_refused\": {";
+  json::Value refused = json::Value::object();
   for (size_t i = 1; i < fusion::kInsRefusalCount; ++i)
-    o << (i > 1 ? ", " : "") << "\"" << fusion::ins_refusal_name(static_cast<fusion::InsRefusal>(i))
-      << "\": " << c.ins_refused[i];
-  o << "},\n  \"ins_steps_accepted\": " << c.ins_steps_accepted << ",\n  \"ins_restarts\": " << c.ins_restarts
-    << ",\n  \"commands\": " << s.commands << ",\n  \"commands_refused\": " << s.commands_refused
-    << ",\n  \"fixes_not_selected\": " << c.fixes_not_selected << ",\n  \"reinitialisations\": " << c.reinitialisations
-    << ",\n  \"ins_clock_resets\": " << c.ins_clock_resets << ",\n  \"ins_time_outliers\": " << c.ins_time_outliers
-    << ",\n  \"no_fix_reason\": [";
-  for (size_t i = 0; i < c.no_fix_reason.size(); ++i) o << (i ? ", " : "") << c.no_fix_reason[i];
-  o << "]\n}\n";
-  return o.str();
+    refused[fusion::ins_refusal_name(static_cast<fusion::InsRefusal>(i))] = c.ins_refused[i];
+  const json::Value j = {
+      {"mode", s.mode},
+      {"perception", s.perception},
+      {"poses", s.poses},
+      {"outputs", s.outputs},
+      {"fixes", s.fixes},
+      {"first_t_s", json::number(s.first_t_s)},
+      {"last_t_s", json::number(s.last_t_s)},
+      {"output_rate_hz",
+       json::number(s.last_t_s > s.first_t_s ? static_cast<double>(s.poses - 1) / (s.last_t_s - s.first_t_s) : 0.0)},
+      {"max_pose_age_s", json::number(s.max_pose_age_s)},
+      {"max_pose_interval_s", json::number(s.max_pose_interval_s)},
+      {"ins_lines", s.ins_lines},
+      {"ins_used", s.ins_used},
+      {"ins_bad", s.ins_bad},
+      {"lidar_datagrams", s.lidar_datagrams},
+      {"lidar_bad_packets", s.lidar_bad_packets},
+      {"revolutions", c.revolutions},
+      {"frames", c.frames},
+      {"fixes_found", c.fixes_found},
+      {"fixes_accepted", c.fixes_accepted},
+      {"fixes_rejected", c.fixes_rejected},
+      {"fixes_rejected_motion", c.fixes_rejected_motion},
+      {"fixes_inconsistent", c.fixes_inconsistent},
+      {"fixes_too_old", c.fixes_too_old},
+      {"fixes_without_ins", c.fixes_without_ins},
+      {"ins_samples", c.ins_samples},
+      {"ins_unusable", c.ins_unusable},
+      {"imu_samples", c.imu_samples},
+      {"zero_velocity_updates", c.zero_velocity_updates},
+      {"handovers", c.handovers},
+      {"ins_refused", refused},
+      {"ins_steps_accepted", c.ins_steps_accepted},
+      {"ins_restarts", c.ins_restarts},
+      {"commands", s.commands},
+      {"commands_refused", s.commands_refused},
+      {"fixes_not_selected", c.fixes_not_selected},
+      {"reinitialisations", c.reinitialisations},
+      {"ins_clock_resets", c.ins_clock_resets},
+      {"ins_time_outliers", c.ins_time_outliers},
+      {"no_fix_reason", c.no_fix_reason}};
+  return json::dump(j, 2) + "\n";
 }
 
 }  // namespace rhpos::replay

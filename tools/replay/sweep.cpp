@@ -10,6 +10,7 @@
 #include <sstream>
 #include <unistd.h>
 
+#include "config/json.hpp"
 #include "config/loader.hpp"
 #include "tools/replay/replay.hpp"
 #include "tools/simulator/run.hpp"
@@ -192,20 +193,22 @@ bool run_sweep(const SweepOptions& o, SweepResult& out, std::string& error) {
 }
 
 std::string sweep_json(const SweepResult& r) {
-  std::string o = "{\n  \"scenario\": \"" + r.scenario + "\",\n  \"seconds\": " + num(r.seconds, 3) +
-                  ",\n  \"worlds\": " + std::to_string(r.worlds.size()) + ",\n  \"failed\": " +
-                  std::to_string(r.failed) + ",\n  \"seeds\": [";
-  for (size_t i = 0; i < r.worlds.size(); ++i) o += (i ? ", " : "") + std::to_string(r.worlds[i].seed);
-  o += "],\n  \"figures\": {";
-  for (size_t i = 0; i < r.figures.size(); ++i) {
-    const SweepFigure& f = r.figures[i];
-    o += (i ? ",\n    \"" : "\n    \"") + f.name + "\": {\"median\": " + num(f.median, 6) + ", \"p90\": " +
-         num(f.p90, 6) + ", \"worst\": " + num(f.worst, 6) + ", \"worst_seed\": " + std::to_string(f.worst_seed) +
-         ", \"worst_is\": \"" + (f.worst_is_max ? "max" : "min") + "\", \"worlds\": " + std::to_string(f.worlds) +
-         "}";
-  }
-  o += "\n  }\n}\n";
-  return o;
+  json::Value seeds = json::Value::array(), figures = json::Value::object();
+  for (const auto& w : r.worlds) seeds.push_back(w.seed);
+  for (const SweepFigure& f : r.figures)
+    figures[f.name] = {{"median", json::rounded(f.median, 6)},
+                       {"p90", json::rounded(f.p90, 6)},
+                       {"worst", json::rounded(f.worst, 6)},
+                       {"worst_seed", f.worst_seed},
+                       {"worst_is", f.worst_is_max ? "max" : "min"},
+                       {"worlds", f.worlds}};
+  const json::Value j = {{"scenario", r.scenario},
+                         {"seconds", json::rounded(r.seconds, 3)},
+                         {"worlds", r.worlds.size()},
+                         {"failed", r.failed},
+                         {"seeds", seeds},
+                         {"figures", figures}};
+  return json::dump(j, 2) + "\n";
 }
 
 std::string sweep_worlds_csv(const SweepResult& r) {
