@@ -29,6 +29,12 @@ import logging
 from pymodbus.client import ModbusTcpClient
 from pymodbus.exceptions import ModbusException
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "faults"))
+from live import RegisterMap, write_rig  # noqa: E402
+
+REGISTERS = RegisterMap()
+SELECT, REINIT = REGISTERS.address("select_target"), REGISTERS.address("reinitialise")
+
 DURATION_S = 20
 READ_PERIOD_S = 0.2
 TOLERANCE_M = 0.05
@@ -51,39 +57,30 @@ def free_port_base():
     raise RuntimeError("no free port range found")
 
 
-def substitute(text, pattern, replacement):
-    new, n = re.subn(pattern, replacement, text, count=1, flags=re.M)
-    if n != 1:
-        raise RuntimeError(f"the rig configuration has no line matching {pattern!r}")
-    return new
-
-
 def write_config(rig_path, work, base):
-    text = open(rig_path).read()
-    for k, port in enumerate((2368, 3368, 4368)):
-        text = substitute(text, rf"^(\s+port:) {port}\b", rf"\g<1> {base + k}")
-    text = substitute(text, r"^(\s+device:) /dev/ttyUSB0", rf"\g<1> {work}/ins.pty")
-    text = substitute(text, r"(# TCP listen address\n\s+port:) 502\b", rf"\g<1> {base + 3}")
-    text = substitute(text, r"^(\s+interface:) can0", r'\g<1> ""')
-    text = substitute(text, r'^(\s+pcap_path:) ""', rf"\g<1> {work}/can.pcap")
-    text = substitute(text, r"^(\s+socket_path:) \S+", rf"\g<1> {work}/status.sock")
-    text = substitute(text, r"^(\s+log_period_s:) \S+", r"\g<1> 5.0")
-    # The controller's commands (registers 100, 101) are written during the run.
-    text = substitute(text, r"^(\s+writes_enabled:) false", r"\g<1> true")
-    # SCHED_FIFO for the input threads (granted to root, or under systemd with LimitRTPRIO; else logged
-    # and ignored): the INS is stamped at read time, so a reader starved by a busy machine would
-    # shift the INS against the LiDAR, whose stamps come from the kernel.
-    for thread, priority in (("lidar", 30), ("ins", 30), ("perception", 20)):
-        text = substitute(text, rf"^(\s+{thread}:) {{priority: 0,", rf"\g<1> {{priority: {priority},")
-    # The black box records the run: replayed afterwards, it must show what the outputs carried.
-    text = substitute(text, r"^(recording:\n\s+enabled:) false", r"\g<1> true")
-    text = substitute(text, r"^(\s+directory:) /var/lib/rhpos/blackbox", rf"\g<1> {work}/blackbox")
-    text = substitute(text, r"^(\s+segment_s:) 300", r"\g<1> 3600")
-    text = substitute(text, r"^(\s+min_free_mib:) 512", r"\g<1> 0")
-    path = os.path.join(work, "rig.yaml")
-    with open(path, "w") as f:
-        f.write(text)
-    return path
+    changes = {f"lidar.units[{k}].port": base + k for k in range(3)}
+    changes.update({
+        "ins.device": f"{work}/ins.pty",
+        "outputs.modbus.port": base + 3,
+        "outputs.can.interface": "",
+        "outputs.can.pcap_path": f"{work}/can.pcap",
+        "status.socket_path": f"{work}/status.sock",
+        "status.log_period_s": 5.0,
+        # The controller's commands (registers 100, 101) are written during the run.
+        "outputs.modbus.writes_enabled": True,
+        # SCHED_FIFO for the input threads (granted to root, or under systemd with LimitRTPRIO; else
+        # logged and ignored): the INS is stamped at read time, so a reader starved by a busy machine
+        # would shift the INS against the LiDAR, whose stamps come from the kernel.
+        "realtime.lidar.priority": 30,
+        "realtime.ins.priority": 30,
+        "realtime.perception.priority": 20,
+        # The black box records the run: replayed afterwards, it must show what the outputs carried.
+        "recording.enabled": True,
+        "recording.directory": f"{work}/blackbox",
+        "recording.segment_s": 3600,
+        "recording.min_free_mib": 0,
+    })
+    return write_rig(rig_path, os.path.join(work, "rig.yaml"), changes)
 
 
 def read_csv(path):
@@ -115,14 +112,6 @@ def compare_outputs(live_rows, replay_rows):
         if int(a["status"]) & STATUS_FUSED_VALID and int(b["status"]) & STATUS_FUSED_VALID:
             max_std = max(max_std, max(abs(float(a[k]) - float(b[k])) for k in ("std_x", "std_y", "std_z")))
     return len(common), same_status, max_d, max_std
-
-
-def f32(regs, i):
-    return struct.unpack(">f", struct.pack(">HH", regs[i], regs[i + 1]))[0]
-
-
-def u32(regs, i):
-    return (regs[i] << 16) | regs[i + 1]
 
 
 def load_truth(path):
@@ -207,20 +196,22 @@ def main():
         if daemon.poll() is not None:
             break
         try:
-            rr = client.read_holding_registers(0, 66, slave=1)
+            r = REGISTERS.read(client)
         except ModbusException:
             continue  # not listening yet, or a reconnect
         t_read = time.monotonic()
-        if rr is None or rr.isError():
+        if r is None:
             continue
-        r = rr.registers
-        reads.append((t_read, f32(r, 32), f32(r, 34), f32(r, 36), r[15], u32(r, 18), f32(r, 60)))
+        reads.append((t_read, REGISTERS.value(r, "x_m"), REGISTERS.value(r, "y_m"), REGISTERS.value(r, "z_m"),
+                      int(REGISTERS.value(r, "status")), REGISTERS.value(r, "heartbeat"),
+                      REGISTERS.value(r, "test_float")))
         if status_json is None and t_read - start_mono > DURATION_S / 2:
             out = subprocess.run([args.rhpos, "status", "--json", "--socket", os.path.join(work, "status.sock")],
                                  capture_output=True, text=True)
             status_json = json.loads(out.stdout) if out.returncode == 0 else {"error": out.stderr}
         # The controller selects target 1 at 12 s and re-initialises the filter at 13 s.
-        for reg, value, at_s in ((100, 1, 12.0), (101, 1, 13.0)):
+        for reg, value, at_s in ((REGISTERS.address("select_target"), 1, 12.0),
+                                 (REGISTERS.address("reinitialise"), 1, 13.0)):
             if reg not in commands and t_read - start_mono > at_s:
                 try:
                     w = client.write_register(reg, value, slave=1)
@@ -228,7 +219,7 @@ def main():
                         commands[reg] = t_read - start_mono
                 except ModbusException:
                     pass
-        if status_after is None and 101 in commands and t_read - start_mono > commands[101] + 3:
+        if status_after is None and REINIT in commands and t_read - start_mono > commands[REINIT] + 3:
             out = subprocess.run([args.rhpos, "status", "--json", "--socket", os.path.join(work, "status.sock")],
                                  capture_output=True, text=True)
             status_after = json.loads(out.stdout) if out.returncode == 0 else {"error": out.stderr}
@@ -281,15 +272,15 @@ def main():
     check(status_json is not None and len(status_json.get("units", [])) == 3 and
           all(u["packets"] > 0 for u in status_json["units"]), f"rhpos status --json: {status_json}")
 
-    check(set(commands) == {100, 101}, f"the controller's writes accepted: {sorted(commands)}")
+    check(set(commands) == {SELECT, REINIT}, f"the controller's writes accepted: {sorted(commands)}")
     ctl = (status_after or {}).get("controller", {})
     check(ctl.get("selected_target") == 1 and ctl.get("reinitialisations") == 1,
           f"the commands acted on: status controller {ctl}")
     check(re.search(r"target 1 selected by the controller", log_text) is not None and
           re.search(r"controller re-initialised the filter", log_text) is not None,
           "the commands are logged where they act")
-    if 101 in commands:
-        back = [r for r in reads if r[0] - start_mono > commands[101] + 1.0 and r[4] & STATUS_FUSED_VALID]
+    if REINIT in commands:
+        back = [r for r in reads if r[0] - start_mono > commands[REINIT] + 1.0 and r[4] & STATUS_FUSED_VALID]
         check(bool(back), f"fused valid again after the re-initialisation ({len(back)} valid reads after it)")
 
     # The black box: one run folder with every input, the two commands and every published pose;

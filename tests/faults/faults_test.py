@@ -31,6 +31,9 @@ import logging
 from pymodbus.client import ModbusTcpClient
 from pymodbus.exceptions import ModbusException
 
+from live import RegisterMap, rig_value, write_rig
+
+REGISTERS = RegisterMap()
 FUSED_VALID, FIX_FRESH, INS_OK, DEGRADED, DEAD_RECKONING, LIDAR_ONLY, INITIALISING = (1 << k for k in range(7))
 PACKET_BYTES, DEVICE_TIME_OFFSET = 1206, 1200
 HOUR_US = 3600 * 1000000
@@ -58,31 +61,22 @@ def free_ports(count):
     raise RuntimeError("no free port range found")
 
 
-def substitute(text, pattern, replacement):
-    new, n = re.subn(pattern, replacement, text, count=1, flags=re.M)
-    if n != 1:
-        raise RuntimeError(f"the rig configuration has no line matching {pattern!r}")
-    return new
-
-
 def write_configs(rig_path, work, sim_base, daemon_base):
     """The simulator's copy sends to sim_base+k; the daemon's listens on daemon_base+k (the forwarder between)."""
-    rig = open(rig_path).read()
     paths = {}
     for who, base, device in (("sim", sim_base, "sim-ins.pty"), ("daemon", daemon_base, "ins.pty")):
-        text = rig
-        for k, port in enumerate((2368, 3368, 4368)):
-            text = substitute(text, rf"^(\s+port:) {port}\b", rf"\g<1> {base + k}")
-        text = substitute(text, r"^(\s+device:) /dev/ttyUSB0", rf"\g<1> {work}/{device}")
-        text = substitute(text, r"(# TCP listen address\n\s+port:) 502\b", rf"\g<1> {daemon_base + 3}")
-        text = substitute(text, r"^(\s+interface:) can0", r'\g<1> ""')
-        text = substitute(text, r"^(\s+socket_path:) \S+", rf"\g<1> {work}/status.sock")
-        text = substitute(text, r"^(\s+log_period_s:) \S+", r"\g<1> 5.0")
-        for thread, priority in (("lidar", 30), ("ins", 30), ("perception", 20)):
-            text = substitute(text, rf"^(\s+{thread}:) {{priority: 0,", rf"\g<1> {{priority: {priority},")
-        paths[who] = os.path.join(work, f"{who}.yaml")
-        with open(paths[who], "w") as f:
-            f.write(text)
+        changes = {f"lidar.units[{k}].port": base + k for k in range(len(rig_value(rig_path, "lidar.units")))}
+        changes.update({
+            "ins.device": f"{work}/{device}",
+            "outputs.modbus.port": daemon_base + 3,
+            "outputs.can.interface": "",
+            "status.socket_path": f"{work}/status.sock",
+            "status.log_period_s": 5.0,
+            "realtime.lidar.priority": 30,
+            "realtime.ins.priority": 30,
+            "realtime.perception.priority": 20,
+        })
+        paths[who] = write_rig(rig_path, os.path.join(work, f"{who}.yaml"), changes)
     return paths
 
 
@@ -218,20 +212,19 @@ class Monitor(threading.Thread):
 
     def run(self):
         client = ModbusTcpClient("127.0.0.1", port=self.port, timeout=1)
+        m = REGISTERS
         while not self.stop:
             time.sleep(READ_PERIOD_S)
             try:
-                rr = client.read_holding_registers(0, 66, slave=1)
+                r = m.read(client)
             except ModbusException:
                 client.close()
                 continue
-            if rr is None or rr.isError():
+            if r is None:
                 continue
-            r = rr.registers
-            f = [struct.unpack(">f", struct.pack(">HH", r[i], r[i + 1]))[0] for i in range(32, 58, 2)]
-            std = max(f[9], f[10], f[11])
-            self.reads.append((time.monotonic() - self.t0, r[15] & 0xFF, (r[18] << 16) | r[19], std,
-                               f[0], f[1], f[2], f[12]))
+            std = max(m.value(r, "std_x_m"), m.value(r, "std_y_m"), m.value(r, "std_z_m"))
+            self.reads.append((time.monotonic() - self.t0, int(m.value(r, "status")) & 0xFF, m.value(r, "heartbeat"),
+                               std, m.value(r, "x_m"), m.value(r, "y_m"), m.value(r, "z_m"), m.value(r, "fix_age_s")))
         client.close()
 
     def between(self, t_a, t_b):

@@ -31,6 +31,7 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "faults"))
 from faults_test import Monitor, free_ports, status_json, write_configs  # noqa: E402
+from live import write_rig  # noqa: E402
 from live import Checks, stop  # noqa: E402
 
 WATCHDOG_USEC = 2000000   # the daemon sends WATCHDOG=1 every quarter of this
@@ -258,7 +259,8 @@ def main():
 
         # Another Modbus port: an endpoint.
         new_port = free_ports(1)
-        moved = re.sub(r"(# TCP listen address\n\s+port:) \d+", rf"\g<1> {new_port}", good, count=1)
+        moved = open(write_rig(configs["daemon"], os.path.join(work, "moved.yaml"),
+                               {"outputs.modbus.port": new_port})).read()
         refused = log_count(r"reload refused")
         open(configs["daemon"], "w").write(moved)
         daemon.send_signal(signal.SIGHUP)

@@ -29,8 +29,8 @@ import threading
 import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "faults"))
-from faults_test import Monitor, free_ports, status_json, substitute, write_configs  # noqa: E402
-from live import Checks  # noqa: E402
+from faults_test import Monitor, free_ports, status_json, write_configs  # noqa: E402
+from live import Checks, write_rig  # noqa: E402
 
 from pymodbus.client import ModbusTcpClient  # noqa: E402
 from pymodbus.exceptions import ModbusException  # noqa: E402
@@ -176,11 +176,9 @@ def main():
     work = tempfile.mkdtemp(prefix="rhpos-nostall-")
     base = free_ports(4)
     configs = write_configs(args.config, work, base, base)
-    text = open(configs["daemon"]).read()
-    text = substitute(text, r"^(\s+readers:) \[\]", r"\g<1> [127.0.0.1]")
     # Writes are off by default; the flood below must be accepted writes, the heaviest to log.
-    text = substitute(text, r"^(\s+writes_enabled:) false", r"\g<1> true")
-    open(configs["daemon"], "w").write(text)
+    write_rig(configs["daemon"], configs["daemon"],
+              {"outputs.modbus.readers": ["127.0.0.1"], "outputs.modbus.writes_enabled": True})
     port = base + 3
     sock = os.path.join(work, "status.sock")
     notify = NotifyListener(os.path.join(work, "notify.sock"))
@@ -252,7 +250,7 @@ def main():
 
         # Reload that restarts the pipeline: the heartbeat continues.
         before = max(r[2] for r in monitor.reads)
-        open(configs["daemon"], "w").write(substitute(text, r"^(\s+max_clients_per_address:) 4\b", r"\g<1> 5"))
+        write_rig(configs["daemon"], configs["daemon"], {"outputs.modbus.max_clients_per_address": 5})
         t_r = time.monotonic()
         daemon.send_signal(signal.SIGHUP)
         deadline = time.monotonic() + 10
