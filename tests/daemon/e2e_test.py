@@ -6,9 +6,11 @@ pseudo-terminal in real time; rhposd runs against them exactly as against hardwa
 pymodbus client reads the pose registers every 0.2 s and `rhpos status --json` is asked once. Checks:
 every fused-valid pose read matches truth.csv within 5 cm (3-D), the pose is valid throughout once
 the filter has its first fix, the Modbus heartbeat advances, the CAN frames reach the test sink (a
-pcap), and SIGTERM stops the daemon cleanly (exit 0). The daemon's black box records the run;
-`rhpos replay` of its folder must give what the outputs carried (outputs.csv against outputs.csv) and
-apply the controller's two commands from its commands.csv.
+pcap), and SIGTERM stops the daemon cleanly (exit 0). The controller's commands on the running
+daemon: select a target, re-initialise, a target not surveyed (refused, 03), a write from an address
+not in outputs.modbus.writers (refused, 02), back to automatic. The daemon's black box records the
+run; `rhpos replay` of its folder must give what the outputs carried (outputs.csv against
+outputs.csv) and apply the three accepted commands from its commands.csv.
 """
 
 import argparse
@@ -66,8 +68,10 @@ def write_config(rig_path, work, base):
         "outputs.can.pcap_path": f"{work}/can.pcap",
         "status.socket_path": f"{work}/status.sock",
         "status.log_period_s": 5.0,
-        # The controller's commands (registers 100, 101) are written during the run.
+        # The controller's commands (registers 100, 101) are written during the run, from the one
+        # address allowed to write.
         "outputs.modbus.writes_enabled": True,
+        "outputs.modbus.writers": ["127.0.0.1"],
         # SCHED_FIFO for the input threads (granted to root, or under systemd with LimitRTPRIO; else
         # logged and ignored): the INS is stamped at read time, so a reader starved by a busy machine
         # would shift the INS against the LiDAR, whose stamps come from the kernel.
@@ -189,8 +193,8 @@ def main():
     _children.append(daemon)
 
     client = ModbusTcpClient("127.0.0.1", port=base + 3, timeout=1)
-    reads, status_json, status_after = [], None, None
-    commands = {}  # register -> time written
+    reads, status_json, status_after, status_final = [], None, None, None
+    commands = {}  # what -> (time written, exception code or 0)
     while sim.poll() is None:
         time.sleep(READ_PERIOD_S)
         if daemon.poll() is not None:
@@ -209,20 +213,34 @@ def main():
             out = subprocess.run([args.rhpos, "status", "--json", "--socket", os.path.join(work, "status.sock")],
                                  capture_output=True, text=True)
             status_json = json.loads(out.stdout) if out.returncode == 0 else {"error": out.stderr}
-        # The controller selects target 1 at 12 s and re-initialises the filter at 13 s.
-        for reg, value, at_s in ((REGISTERS.address("select_target"), 1, 12.0),
-                                 (REGISTERS.address("reinitialise"), 1, 13.0)):
-            if reg not in commands and t_read - start_mono > at_s:
-                try:
-                    w = client.write_register(reg, value, slave=1)
-                    if w is not None and not w.isError():
-                        commands[reg] = t_read - start_mono
-                except ModbusException:
-                    pass
-        if status_after is None and REINIT in commands and t_read - start_mono > commands[REINIT] + 3:
+        # The controller selects target 1 at 12 s and re-initialises the filter at 13 s; at 14 s it
+        # writes a target that is not surveyed (refused: exception 03), at 15 s a client from another
+        # address (not in outputs.modbus.writers) tries a write (refused: exception 02), and at 16.5 s
+        # the controller returns the choice to automatic (0).
+        for key, reg, value, at_s, source in (("select", SELECT, 1, 12.0, None), ("reinit", REINIT, 1, 13.0, None),
+                                              ("bad_value", SELECT, 9, 14.0, None),
+                                              ("bad_writer", SELECT, 1, 15.0, "127.0.0.2"),
+                                              ("automatic", SELECT, 0, 16.5, None)):
+            if key in commands or t_read - start_mono <= at_s:
+                continue
+            try:
+                peer = client if source is None else ModbusTcpClient("127.0.0.1", port=base + 3, timeout=1,
+                                                                      source_address=(source, 0))
+                w = peer.write_register(reg, value, slave=1)
+                if peer is not client:
+                    peer.close()
+                if w is not None:
+                    commands[key] = (t_read - start_mono, getattr(w, "exception_code", 0) if w.isError() else 0)
+            except ModbusException:
+                pass
+        if status_after is None and "reinit" in commands and t_read - start_mono > commands["reinit"][0] + 2.5:
             out = subprocess.run([args.rhpos, "status", "--json", "--socket", os.path.join(work, "status.sock")],
                                  capture_output=True, text=True)
             status_after = json.loads(out.stdout) if out.returncode == 0 else {"error": out.stderr}
+        if status_final is None and "automatic" in commands and t_read - start_mono > commands["automatic"][0] + 0.5:
+            out = subprocess.run([args.rhpos, "status", "--json", "--socket", os.path.join(work, "status.sock")],
+                                 capture_output=True, text=True)
+            status_final = json.loads(out.stdout) if out.returncode == 0 else {"error": out.stderr}
     client.close()
     sim_out = sim.communicate()[0]
 
@@ -272,15 +290,21 @@ def main():
     check(status_json is not None and len(status_json.get("units", [])) == 3 and
           all(u["packets"] > 0 for u in status_json["units"]), f"rhpos status --json: {status_json}")
 
-    check(set(commands) == {SELECT, REINIT}, f"the controller's writes accepted: {sorted(commands)}")
+    codes = {k: v[1] for k, v in commands.items()}
+    check(codes == {"select": 0, "reinit": 0, "bad_value": 3, "bad_writer": 2, "automatic": 0},
+          f"the controller's writes accepted, the bad value refused (03), the other writer refused (02): {codes}")
     ctl = (status_after or {}).get("controller", {})
     check(ctl.get("selected_target") == 1 and ctl.get("reinitialisations") == 1,
           f"the commands acted on: status controller {ctl}")
+    ctl = (status_final or {}).get("controller", {})
+    check(ctl.get("selected_target") == 0 and ctl.get("reinitialisations") == 1,
+          f"back to automatic: status controller {ctl}")
     check(re.search(r"target 1 selected by the controller", log_text) is not None and
-          re.search(r"controller re-initialised the filter", log_text) is not None,
+          re.search(r"controller re-initialised the filter", log_text) is not None and
+          re.search(r"returned the target choice to automatic", log_text) is not None,
           "the commands are logged where they act")
-    if REINIT in commands:
-        back = [r for r in reads if r[0] - start_mono > commands[REINIT] + 1.0 and r[4] & STATUS_FUSED_VALID]
+    if "reinit" in commands:
+        back = [r for r in reads if r[0] - start_mono > commands["reinit"][0] + 1.0 and r[4] & STATUS_FUSED_VALID]
         check(bool(back), f"fused valid again after the re-initialisation ({len(back)} valid reads after it)")
 
     # The black box: one run folder with every input, the two commands and every published pose;
@@ -299,14 +323,15 @@ def main():
         manifest = open(os.path.join(folder, "manifest.yaml")).read()
         check("complete: true" in manifest, "the manifest says the folder is complete (SIGTERM closed it)")
         cmds = read_csv(os.path.join(folder, "commands.csv"))
-        check([(c["command"], c["value"]) for c in cmds] == [("select_target", "1"), ("reinitialise", "1")],
-              f"commands.csv holds the controller's two commands: {cmds}")
+        check([(c["command"], c["value"]) for c in cmds] == [("select_target", "1"), ("reinitialise", "1"),
+                                                             ("select_target", "0")],
+              f"commands.csv holds the controller's three accepted commands: {cmds}")
         replay_dir = os.path.join(work, "replay")
         out = subprocess.run([args.rhpos, "replay", folder, "--out", replay_dir, "--quiet"], capture_output=True,
                              text=True)
         check(out.returncode == 0, f"rhpos replay of the black box folder: {out.stderr.strip()[-500:]}")
         summary = json.load(open(os.path.join(replay_dir, "summary.json"))) if out.returncode == 0 else {}
-        check(summary.get("commands") == 2, f"replay applied both commands: {summary.get('commands')}")
+        check(summary.get("commands") == 3, f"replay applied the three commands: {summary.get('commands')}")
         live_rows = read_csv(os.path.join(folder, "outputs.csv"))
         replay_rows = read_csv(os.path.join(replay_dir, "outputs.csv")) if out.returncode == 0 else []
         matched, same, max_d, max_std = compare_outputs(live_rows, replay_rows)

@@ -2,47 +2,51 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <initializer_list>
 #include <stdexcept>
+#include <utility>
 
 namespace rhpos::replay {
+
+namespace {
+
+/// A pose's columns (poses.csv, outputs.csv), between `before` and `after`.
+std::vector<Column> pose_columns(std::vector<Column> before, std::vector<Column> after = {},
+                                 const char* status_meaning =
+                                     "status bits: 0 fused valid, 1 fix fresh, 2 INS ok, 3 degraded, 4 dead reckoning, "
+                                     "5 LiDAR only, 6 initialising, 7 re-anchored") {
+  std::vector<Column> c = std::move(before);
+  for (const Column& p : std::initializer_list<Column>{{"t", "s", "time the pose describes"},
+                                                       {"x", "m", "reference point in T"},
+                                                       {"y", "m", "reference point in T"},
+                                                       {"z", "m", "reference point in T"},
+                                                       {"yaw", "deg", "attitude of B in T"},
+                                                       {"pitch", "deg", "attitude of B in T"},
+                                                       {"roll", "deg", "attitude of B in T"},
+                                                       {"std_x", "m", "standard deviation of x"},
+                                                       {"std_y", "m", "standard deviation of y"},
+                                                       {"std_z", "m", "standard deviation of z"},
+                                                       {"status", "-", status_meaning}})
+    c.push_back(p);
+  c.insert(c.end(), after.begin(), after.end());
+  return c;
+}
+
+}  // namespace
 
 const std::vector<ReplayFile>& replay_files() {
   // Times are the host clock of the recording (CLOCK_MONOTONIC, as lidar.pcap and ins.log); positions
   // are of the machine's reference point in the tunnel frame T, attitudes of B relative to T
   // (frames.md).
   static const std::vector<ReplayFile> files = {
-      {"poses.csv",
-       "every pose fusion published, at the INS rate",
-       {{"t", "s", "time the pose describes"},
-        {"x", "m", "reference point in T"},
-        {"y", "m", "reference point in T"},
-        {"z", "m", "reference point in T"},
-        {"yaw", "deg", "attitude of B in T"},
-        {"pitch", "deg", "attitude of B in T"},
-        {"roll", "deg", "attitude of B in T"},
-        {"std_x", "m", "standard deviation of x"},
-        {"std_y", "m", "standard deviation of y"},
-        {"std_z", "m", "standard deviation of z"},
-        {"status", "-",
-         "status bits: 0 fused valid, 1 fix fresh, 2 INS ok, 3 degraded, 4 dead reckoning, 5 LiDAR only, "
-         "6 initialising, 7 re-anchored"}}},
+      {"poses.csv", "every pose fusion published, at the INS rate", pose_columns({})},
       {"outputs.csv",
        "what the Modbus and CAN outputs carried: every pose the publication policy put out, stale copies included",
-       {{"t_out", "s", "when it went out: the receive time of the input that made it, or of the stale tick"},
-        {"sequence", "-", "the output sequence (Modbus heartbeat, CAN sequence)"},
-        {"t", "s", "time the pose describes"},
-        {"x", "m", "reference point in T"},
-        {"y", "m", "reference point in T"},
-        {"z", "m", "reference point in T"},
-        {"yaw", "deg", "attitude of B in T"},
-        {"pitch", "deg", "attitude of B in T"},
-        {"roll", "deg", "attitude of B in T"},
-        {"std_x", "m", "standard deviation of x"},
-        {"std_y", "m", "standard deviation of y"},
-        {"std_z", "m", "standard deviation of z"},
-        {"status", "-", "status bits, as poses.csv; a stale copy is degraded and never valid"},
-        {"target_id", "-", "the surveyed target the pose refers to"},
-        {"fix_age", "s", "age of the last applied fix at t_out, -1 when none"}}},
+       pose_columns({{"t_out", "s", "when it went out: the receive time of the input that made it, or of the stale tick"},
+                     {"sequence", "-", "the output sequence (Modbus heartbeat, CAN sequence)"}},
+                    {{"target_id", "-", "the surveyed target the pose refers to"},
+                     {"fix_age", "s", "age of the last applied fix at t_out, -1 when none"}},
+                    "status bits, as poses.csv; a stale copy is degraded and never valid")},
       {"fixes.csv",
        "every LiDAR fix perception handed to fusion, with its outcome",
        {{"t", "s", "time the fix describes"},
