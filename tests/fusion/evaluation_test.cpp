@@ -11,11 +11,7 @@
 
 #include <gtest/gtest.h>
 
-#include "config/loader.hpp"
-#include "tools/replay/evaluation.hpp"
-#include "tools/replay/replay.hpp"
-#include "tools/simulator/run.hpp"
-#include "tools/simulator/scenario.hpp"
+#include "tests/support/simulated_run.hpp"
 
 namespace rhpos {
 namespace {
@@ -58,22 +54,10 @@ size_t column(const std::string& header, const std::string& name) {
 class Evaluation : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    const auto rig = config::load_config_file(std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml");
-    ASSERT_TRUE(rig.ok()) << config::format_errors(rig.errors, "rig");
-    sim::Scenario sc;
-    std::string error;
-    ASSERT_TRUE(sim::make_scenario("s-curve", sc, error)) << error;
-    ASSERT_TRUE(sc.params.set("duration_s", "4", error)) << error;
-    sim::SimulationSetup setup;
-    ASSERT_TRUE(sim::build_setup(sc, rig.config, 3, setup, error)) << error;
     dir() = fs::temp_directory_path() / ("rhpos_evaluation_" + std::to_string(::getpid()));
     fs::remove_all(dir());
-    sim::RunOptions opt;
-    opt.out_dir = run().string();
-    opt.seed = 3;
-    opt.rig_source = "ebz200s-paper-rig.yaml";
-    sim::RunSummary summary;
-    ASSERT_TRUE(sim::simulate_run(sc, setup, opt, summary, error)) << error;
+    std::string error;
+    ASSERT_TRUE(test::simulate_on_paper_rig("s-curve", {"duration_s=4"}, 3, run().string(), error)) << error;
     replay::ReplayOptions ro;
     ro.run_dir = run().string();
     ro.out_dir = rep().string();

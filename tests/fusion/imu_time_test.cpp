@@ -11,11 +11,7 @@
 
 #include <gtest/gtest.h>
 
-#include "config/loader.hpp"
-#include "tools/replay/evaluation.hpp"
-#include "tools/replay/replay.hpp"
-#include "tools/simulator/run.hpp"
-#include "tools/simulator/scenario.hpp"
+#include "tests/support/simulated_run.hpp"
 
 namespace rhpos {
 namespace {
@@ -25,26 +21,17 @@ namespace fs = std::filesystem;
 class ImuTime : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    const auto rig = config::load_config_file(std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml");
-    ASSERT_TRUE(rig.ok()) << config::format_errors(rig.errors, "rig");
-    ASSERT_TRUE(rig.config.ins.use_imu) << "the rig must send $GTIMU";
-    sim::Scenario sc;
+    config::Config rig;
     std::string error;
-    ASSERT_TRUE(sim::make_scenario("cutting", sc, error)) << error;
-    // A roadheader cutting: 5 m/s^2 of body vibration at 13 Hz; the serial line's receive jitter.
-    for (const char* a : {"vibration_accel_mps2=5", "vibration_hz=13", "ins_receive_jitter_s=0.001", "person=0",
-                          "duration_s=40"})
-      ASSERT_TRUE(sc.params.set_assignment(a, error)) << error;
-    sim::SimulationSetup setup;
-    ASSERT_TRUE(sim::build_setup(sc, rig.config, 3, setup, error)) << error;
+    ASSERT_TRUE(test::paper_rig(rig, error)) << error;
+    ASSERT_TRUE(rig.ins.use_imu) << "the rig must send $GTIMU";
     dir() = (fs::temp_directory_path() / ("rhpos_imu_time_" + std::to_string(::getpid()))).string();
     fs::remove_all(dir());
-    sim::RunOptions opt;
-    opt.out_dir = dir() + "/run";
-    opt.seed = 3;
-    opt.rig_source = "ebz200s-paper-rig.yaml";
-    sim::RunSummary summary;
-    ASSERT_TRUE(sim::simulate_run(sc, setup, opt, summary, error)) << error;
+    // A roadheader cutting: 5 m/s^2 of body vibration at 13 Hz; the serial line's receive jitter.
+    ASSERT_TRUE(test::simulate_on_paper_rig(
+        "cutting", {"vibration_accel_mps2=5", "vibration_hz=13", "ins_receive_jitter_s=0.001", "person=0", "duration_s=40"},
+        3, dir() + "/run", error))
+        << error;
     // The same recording with the earlier form configured.
     fs::copy(dir() + "/run", dir() + "/run-receive-time", fs::copy_options::recursive);
     std::ifstream in(dir() + "/run/config.yaml");
@@ -60,15 +47,11 @@ class ImuTime : public ::testing::Test {
     return d;
   }
   static replay::TrajectoryEvaluation strapdown(const std::string& run) {
-    replay::ReplayOptions o;
-    o.run_dir = dir() + "/" + run;
-    o.out_dir = dir() + "/" + run + "-replay";
-    o.mode = fusion::FilterMode::kStrapdown;
-    replay::ReplaySummary summary;
-    std::string error;
-    EXPECT_TRUE(replay::run_replay(o, summary, error)) << error;
     replay::TrajectoryEvaluation e;
-    EXPECT_TRUE(replay::evaluate_trajectories(o.run_dir, o.out_dir, e, error)) << error;
+    std::string error;
+    EXPECT_TRUE(test::replay_and_evaluate(dir() + "/" + run, dir() + "/" + run + "-replay",
+                                          fusion::FilterMode::kStrapdown, e, error))
+        << error;
     return e;
   }
 };

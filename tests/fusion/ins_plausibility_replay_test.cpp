@@ -20,9 +20,7 @@
 #include "drivers/ins/gpfpd.hpp"
 #include "drivers/ins/sentence.hpp"
 #include "fusion/pose.hpp"
-#include "tools/replay/replay.hpp"
-#include "tools/simulator/run.hpp"
-#include "tools/simulator/scenario.hpp"
+#include "tests/support/simulated_run.hpp"
 
 namespace rhpos {
 namespace {
@@ -35,20 +33,10 @@ fs::path work_dir() {
 }
 
 config::Config rig() {
-  const auto r = config::load_config_file(std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml");
-  EXPECT_TRUE(r.ok()) << config::format_errors(r.errors, "rig");
-  return r.config;
-}
-
-bool simulate(sim::Scenario& sc, const config::Config& cfg, uint64_t seed, const fs::path& out, std::string& error) {
-  sim::SimulationSetup setup;
-  if (!sim::build_setup(sc, cfg, seed, setup, error)) return false;
-  sim::RunOptions opt;
-  opt.out_dir = out.string();
-  opt.seed = seed;
-  opt.rig_source = "ebz200s-paper-rig.yaml";
-  sim::RunSummary summary;
-  return sim::simulate_run(sc, setup, opt, summary, error);
+  config::Config c;
+  std::string error;
+  EXPECT_TRUE(test::paper_rig(c, error)) << error;
+  return c;
 }
 
 struct Pose {
@@ -170,7 +158,7 @@ class InsPlausibilityReplay : public ::testing::Test {
     sim::Scenario sc;
     std::string error;
     ASSERT_TRUE(sim::make_scenario("s-curve", sc, error)) << error;
-    ASSERT_TRUE(simulate(sc, rig(), 1, work_dir() / "s-curve", error)) << error;
+    ASSERT_TRUE(test::simulate(sc, rig(), 1, (work_dir() / "s-curve").string(), error)) << error;
     clean() = run_replay(work_dir() / "s-curve", work_dir() / "s-curve-replay");
   }
   static void TearDownTestSuite() { fs::remove_all(work_dir()); }
@@ -196,7 +184,7 @@ TEST_F(InsPlausibilityReplay, ARandomWorldRefusesNoSample) {
   config::Config cfg;
   std::string error;
   ASSERT_TRUE(sim::make_random_scenario(7, 20, rig(), sc, cfg, error)) << error;
-  ASSERT_TRUE(simulate(sc, cfg, 7, work_dir() / "random", error)) << error;
+  ASSERT_TRUE(test::simulate(sc, cfg, 7, (work_dir() / "random").string(), error)) << error;
   const replay::ReplaySummary s = run_replay(work_dir() / "random", work_dir() / "random-replay");
   EXPECT_GT(s.counters.ins_samples, 500u);
   EXPECT_EQ(refused_total(s), 0u);

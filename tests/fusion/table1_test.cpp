@@ -9,11 +9,7 @@
 
 #include <gtest/gtest.h>
 
-#include "config/loader.hpp"
-#include "tools/replay/evaluation.hpp"
-#include "tools/replay/replay.hpp"
-#include "tools/simulator/run.hpp"
-#include "tools/simulator/scenario.hpp"
+#include "tests/support/simulated_run.hpp"
 
 namespace rhpos {
 namespace {
@@ -23,21 +19,10 @@ namespace fs = std::filesystem;
 class Table1 : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    const auto rig = config::load_config_file(std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml");
-    ASSERT_TRUE(rig.ok()) << config::format_errors(rig.errors, "rig");
-    sim::Scenario sc;
-    std::string error;
-    ASSERT_TRUE(sim::make_scenario("s-curve", sc, error)) << error;
-    sim::SimulationSetup setup;
-    ASSERT_TRUE(sim::build_setup(sc, rig.config, 1, setup, error)) << error;
     run_dir() = (fs::temp_directory_path() / ("rhpos_table1_" + std::to_string(::getpid()))).string();
     fs::remove_all(run_dir());
-    sim::RunOptions opt;
-    opt.out_dir = run_dir() + "/run";
-    opt.seed = 1;
-    opt.rig_source = "ebz200s-paper-rig.yaml";
-    sim::RunSummary summary;
-    ASSERT_TRUE(sim::simulate_run(sc, setup, opt, summary, error)) << error;
+    std::string error;
+    ASSERT_TRUE(test::simulate_on_paper_rig("s-curve", {}, 1, run_dir() + "/run", error)) << error;
   }
   static void TearDownTestSuite() { fs::remove_all(run_dir()); }
   static std::string& run_dir() {
@@ -46,15 +31,10 @@ class Table1 : public ::testing::Test {
   }
 
   static replay::TrajectoryEvaluation replay_and_evaluate(fusion::FilterMode mode) {
-    replay::ReplayOptions o;
-    o.run_dir = run_dir() + "/run";
-    o.out_dir = run_dir() + "/" + replay::mode_name(mode);
-    o.mode = mode;
-    replay::ReplaySummary summary;
-    std::string error;
-    EXPECT_TRUE(replay::run_replay(o, summary, error)) << error;
     replay::TrajectoryEvaluation e;
-    EXPECT_TRUE(replay::evaluate_trajectories(o.run_dir, o.out_dir, e, error)) << error;
+    std::string error;
+    EXPECT_TRUE(test::replay_and_evaluate(run_dir() + "/run", run_dir() + "/" + replay::mode_name(mode), mode, e, error))
+        << error;
     return e;
   }
 };

@@ -10,11 +10,7 @@
 
 #include <gtest/gtest.h>
 
-#include "config/loader.hpp"
-#include "tools/replay/evaluation.hpp"
-#include "tools/replay/replay.hpp"
-#include "tools/simulator/run.hpp"
-#include "tools/simulator/scenario.hpp"
+#include "tests/support/simulated_run.hpp"
 
 namespace rhpos {
 namespace {
@@ -33,27 +29,17 @@ struct Both {
 };
 
 Both simulate_replay_evaluate(const Case& c) {
-  const auto rig = config::load_config_file(std::string(RHPOS_SOURCE_DIR) + "/config/ebz200s-paper-rig.yaml");
-  EXPECT_TRUE(rig.ok()) << config::format_errors(rig.errors, "rig");
-  sim::Scenario sc;
-  std::string error;
-  EXPECT_TRUE(sim::make_scenario(c.scenario, sc, error)) << error;
-  EXPECT_TRUE(sc.params.set("duration_s", std::to_string(c.duration_s), error)) << error;
-  for (const auto& s : c.sets) EXPECT_TRUE(sc.params.set_assignment(s, error)) << error;
-  sim::SimulationSetup setup;
-  EXPECT_TRUE(sim::build_setup(sc, rig.config, 7, setup, error)) << error;
   const fs::path dir = fs::temp_directory_path() / ("rhpos_perception_" + c.scenario + "_" + std::to_string(::getpid()));
   fs::remove_all(dir);
-  sim::RunOptions opt;
-  opt.out_dir = (dir / "run").string();
-  opt.seed = 7;
-  opt.rig_source = "ebz200s-paper-rig.yaml";
-  sim::RunSummary summary;
-  EXPECT_TRUE(sim::simulate_run(sc, setup, opt, summary, error)) << error;
+  std::vector<std::string> sets = {"duration_s=" + std::to_string(c.duration_s)};
+  sets.insert(sets.end(), c.sets.begin(), c.sets.end());
+  std::string error;
+  const std::string run_dir = (dir / "run").string();
+  EXPECT_TRUE(test::simulate_on_paper_rig(c.scenario, sets, 7, run_dir, error)) << error;
   Both out;
   for (PerceptionMode m : {PerceptionMode::kPaper, PerceptionMode::kRefined}) {
     replay::ReplayOptions ro;
-    ro.run_dir = opt.out_dir;
+    ro.run_dir = run_dir;
     ro.out_dir = (dir / replay::perception_name(m)).string();
     ro.perception = m;
     replay::ReplaySummary rs;
