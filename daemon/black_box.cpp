@@ -84,7 +84,7 @@ BlackBox::BlackBox(const config::Config& config, std::shared_ptr<spdlog::logger>
       lines_(std::make_unique<SpscQueue<Line, 1024>>()), events_(std::make_unique<SpscQueue<Event, 2048>>()) {}
 
 BlackBox::~BlackBox() {
-  if (accepting_.load() || ins_log_) end_folder(0, false);
+  if (open_) end_folder(0, false);
 }
 
 bool BlackBox::open(std::string& error) {
@@ -200,6 +200,7 @@ bool BlackBox::begin_folder(double now_s) {
                  "free beside a new folder, and no run folder of its own is left to delete; inputs are not "
                  "recorded until there is room",
                  dir_.string(), cfg_.min_free_mib);
+    accepting_.store(false);
     retry_at_s_ = now_s + kRetryAfterErrorS;
     return false;
   }
@@ -250,6 +251,7 @@ bool BlackBox::begin_folder(double now_s) {
     std::lock_guard<std::mutex> lock(text_mutex_);
     folder_name_ = folder_.string();
   }
+  open_ = true;
   accepting_.store(true);
   log_->info("black box: recording into {}", folder_.string());
   return true;
@@ -274,7 +276,7 @@ void BlackBox::write_manifest(double now_s, bool complete) {
 }
 
 void BlackBox::end_folder(double now_s, bool complete) {
-  accepting_.store(false);
+  open_ = false;
   bool ok = pcap_.close();
   for (std::FILE** f : {&ins_log_, &commands_, &outputs_})
     if (*f) {
@@ -300,13 +302,14 @@ void BlackBox::fail(const std::string& why, double now_s) {
     last_error_ = why;
   }
   end_folder(now_s, false);
+  accepting_.store(false);
   retry_at_s_ = now_s + kRetryAfterErrorS;
 }
 
 void BlackBox::drain(double now_s) {
-  if (!accepting_.load()) {
+  if (!open_) {
     if (now_s >= retry_at_s_) begin_folder(now_s);
-    if (!accepting_.load()) {
+    if (!open_) {
       // Nothing is written meanwhile: what was queued before the folder ended goes, counted.
       uint64_t n = 0;
       while (datagrams_->peek()) datagrams_->pop(), ++n;
@@ -320,10 +323,10 @@ void BlackBox::drain(double now_s) {
   // batch, and the rest goes into the next one.
   for (;;) {
     const bool full = write_queued(now_s);
-    if (!accepting_.load()) return;  // a write failed: the folder ended
-    const bool too_old = now_s - folder_start_s_ >= cfg_.segment_s;
+    if (!open_) return;  // a write failed: the folder ended
+    const bool too_old = !closing_ && now_s - folder_start_s_ >= cfg_.segment_s;
     bool low_space = false;
-    if (now_s - last_space_check_s_ >= kSpaceCheckPeriodS) {
+    if (!closing_ && now_s - last_space_check_s_ >= kSpaceCheckPeriodS) {
       last_space_check_s_ = now_s;
       low_space = disk_->free_bytes(dir_) < static_cast<uint64_t>(cfg_.min_free_mib * kMiB);
     }
@@ -388,8 +391,10 @@ bool BlackBox::write_queued(double now_s) {
 }
 
 void BlackBox::close(double now_s) {
-  if (!accepting_.load()) return;
+  if (!open_) return;
+  closing_ = true;  // what is queued goes into this folder (or, past its budget, the next)
   drain(now_s);
+  accepting_.store(false);
   end_folder(now_s, true);
   retry_at_s_ = 1e300;
 }

@@ -127,10 +127,14 @@ class BlackBox {
   std::unique_ptr<SpscQueue<Datagram, 4096>> datagrams_;  ///< about 1.7 s of three units
   std::unique_ptr<SpscQueue<Line, 1024>> lines_;
   std::unique_ptr<SpscQueue<Event, 2048>> events_;
-  std::atomic<bool> accepting_{false};  ///< a folder is open: producers queue, else they drop
+  /// Producers queue while true, else drop (and count): off while paused or after a write error,
+  /// on across the end of one folder and the start of the next, so nothing is lost between them.
+  std::atomic<bool> accepting_{false};
   std::atomic<uint64_t> dropped_{0};
 
   // Writer thread only.
+  bool open_ = false;     ///< a folder is being written
+  bool closing_ = false;  ///< close(): no new folder for its age or the disk
   lidar::PcapWriter pcap_;
   std::FILE* ins_log_ = nullptr;
   std::FILE* commands_ = nullptr;

@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include "config/clock.hpp"
 #include "config/logging.hpp"
 #include "drivers/ins/ins_log.hpp"
 #include "drivers/lidar/pcap.hpp"
@@ -149,6 +150,29 @@ TEST_F(BlackBoxTest, TheRingStaysWithinItsBoundAndSparesWhatItDidNotMake) {
   const auto f = folders();
   ASSERT_GE(f.size(), 2u);
   EXPECT_EQ(f.back().filename().string().substr(0, 13), "rhposd-" + std::to_string(c.folders).insert(0, 6 - std::to_string(c.folders).size(), '0'));
+}
+
+TEST_F(BlackBoxTest, ANewFolderEverySegmentLosesNothingBetweenThem) {
+  BlackBox box(config_, logging::get("test"));
+  std::string error;
+  ASSERT_TRUE(box.open(error)) << error;
+  const double t0 = clock::monotonic_s();
+  int pushed = 0;
+  for (int minute = 0; minute < 3; ++minute) {
+    for (int i = 0; i < 100; ++i, ++pushed) box.on_datagram(0, t0 + minute * 61.0 + i * 0.01, payload_);
+    box.drain(t0 + minute * 61.0 + 1.0);  // segment_s 60: the folder ends here after the first minute
+  }
+  box.close(t0 + 200);
+  const BlackBoxCounters c = box.counters();
+  EXPECT_EQ(c.folders, 3u);
+  EXPECT_EQ(c.dropped, 0u);
+  uint64_t in_files = 0;
+  for (const auto& f : folders()) {
+    lidar::PcapReader pcap;
+    ASSERT_TRUE(pcap.open((f / "lidar.pcap").string(), error)) << error;
+    for (lidar::PcapDatagram d; pcap.next(d);) ++in_files;
+  }
+  EXPECT_EQ(in_files, static_cast<uint64_t>(pushed));
 }
 
 TEST_F(BlackBoxTest, NoRoomOnTheDiskPausesRecordingAndItResumes) {
