@@ -1,9 +1,7 @@
 #include "config/logging.hpp"
-#include "config/clock.hpp"
 
 #include <spdlog/sinks/stdout_color_sinks.h>
 
-#include <ctime>
 #include <mutex>
 
 namespace rhpos::logging {

@@ -399,8 +399,9 @@ void BlackBox::close(double now_s) {
   retry_at_s_ = 1e300;
 }
 
-BlackBoxCounters BlackBox::counters() const {
-  BlackBoxCounters c;
+RecordingHealth BlackBox::counters() const {
+  RecordingHealth c;
+  c.enabled = true;
   c.datagrams = datagrams_written_.load(std::memory_order_relaxed);
   c.sentences = sentences_written_.load(std::memory_order_relaxed);
   c.commands = commands_written_.load(std::memory_order_relaxed);
@@ -413,7 +414,7 @@ BlackBoxCounters BlackBox::counters() const {
   c.paused = paused_.load(std::memory_order_relaxed);
   std::lock_guard<std::mutex> lock(text_mutex_);
   c.folder = folder_name_;
-  c.last_error = last_error_;
+  c.error = last_error_;
   return c;
 }
 

@@ -22,6 +22,7 @@
 #include <string_view>
 
 #include "config/config.hpp"
+#include "daemon/health.hpp"
 #include "daemon/spsc_queue.hpp"
 #include "drivers/lidar/pcap.hpp"
 #include "fusion/pose.hpp"
@@ -31,18 +32,6 @@ class logger;
 }
 
 namespace rhpos::daemon {
-
-struct BlackBoxCounters {
-  uint64_t datagrams = 0, sentences = 0, commands = 0, outputs = 0;  ///< written
-  uint64_t dropped = 0;          ///< refused by a full queue, or while paused or failed
-  uint64_t folders = 0;          ///< run folders begun
-  uint64_t folders_deleted = 0;  ///< the oldest, deleted to keep the ring within its bounds
-  uint64_t write_errors = 0;
-  uint64_t bytes_total = 0;      ///< all the black box's folders on disk now
-  bool paused = false;           ///< no room (min_free_mib) and nothing of its own left to delete
-  std::string folder;            ///< the folder being written ("" when none)
-  std::string last_error;        ///< "" when none
-};
 
 class BlackBox {
  public:
@@ -73,9 +62,10 @@ class BlackBox {
   /// Writer thread: drains and ends the current folder (its manifest says complete).
   void close(double now_s);
 
-  BlackBoxCounters counters() const;
+  /// Its counters, as the status shows them (`enabled` set; `error` the last write error).
+  RecordingHealth counters() const;
 
-  /// Bytes of one file system's free space and of a folder's files; overridable by tests.
+  /// The free bytes of the file system holding a folder; a test puts a fuller disk in its place.
   struct Disk {
     virtual ~Disk() = default;
     virtual uint64_t free_bytes(const std::filesystem::path& dir) const;

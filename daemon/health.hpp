@@ -32,9 +32,13 @@ struct RecordingHealth {
   bool enabled = false;  ///< recording.enabled
   std::string folder;    ///< the run folder being written, "" when none (paused, failed, off)
   std::string error;     ///< the last reason it could not record, "" when none
-  bool paused = false;   ///< no room on the disk (recording.min_free_mib)
-  uint64_t bytes_total = 0, folders = 0, folders_deleted = 0, dropped = 0, write_errors = 0;
-  uint64_t datagrams = 0, sentences = 0, commands = 0, outputs = 0;
+  bool paused = false;   ///< no room on the disk (recording.min_free_mib), nothing of its own left to delete
+  uint64_t bytes_total = 0;      ///< all its folders on disk now
+  uint64_t folders = 0;          ///< run folders begun
+  uint64_t folders_deleted = 0;  ///< the oldest, deleted to keep the ring within its bounds
+  uint64_t dropped = 0;          ///< inputs refused by a full queue, or while paused or failed
+  uint64_t write_errors = 0;
+  uint64_t datagrams = 0, sentences = 0, commands = 0, outputs = 0;  ///< written
 };
 
 struct Health {

@@ -1,10 +1,10 @@
 #include "daemon/notify.hpp"
-#include "config/clock.hpp"
 
 #include <systemd/sd-daemon.h>
-#include <time.h>
 
 #include <cstdlib>
+
+#include "config/clock.hpp"
 
 namespace rhpos::daemon {
 

@@ -448,8 +448,8 @@ void Pipeline::Impl::fusion_thread() {
       worked = true;
       // Recorded as taken, before it acts: replay applies it at the same point (commands.csv).
       if (black_box)
-        black_box->on_command(static_cast<double>(clock::monotonic_ns()) * 1e-9,
-                              command.kind != modbus::Command::Kind::kSelectTarget, command.target_id);
+        black_box->on_command(clock::monotonic_s(), command.kind != modbus::Command::Kind::kSelectTarget,
+                              command.target_id);
       if (command.kind == modbus::Command::Kind::kSelectTarget) {
         // Validated against the survey by the register map; checked again here, where it acts.
         if (localizer.select_target(command.target_id)) {
@@ -512,10 +512,10 @@ void Pipeline::Impl::recorder_thread() {
   // ring for it. The queues hold well over a second of every input.
   constexpr int kRecorderPeriodMs = 50;
   while (!stop.load(std::memory_order_relaxed)) {
-    black_box->drain(static_cast<double>(clock::monotonic_ns()) * 1e-9);
+    black_box->drain(clock::monotonic_s());
     recorder_wake.wait(kRecorderPeriodMs);
   }
-  black_box->close(static_cast<double>(clock::monotonic_ns()) * 1e-9);
+  black_box->close(clock::monotonic_s());
 }
 
 void Pipeline::Impl::ins_thread() {
@@ -736,23 +736,9 @@ Health Pipeline::health() const {
   h.reinitialisations = m.reinitialisations.load();
   h.poses = m.poses.load();
   h.pose = m.latest.load();
+  if (m.black_box) h.recording = m.black_box->counters();
   h.recording.enabled = m.config.recording.enabled;
-  h.recording.error = m.black_box_error;
-  if (m.black_box) {
-    const BlackBoxCounters c = m.black_box->counters();
-    h.recording.folder = c.folder;
-    if (h.recording.error.empty()) h.recording.error = c.last_error;
-    h.recording.paused = c.paused;
-    h.recording.bytes_total = c.bytes_total;
-    h.recording.folders = c.folders;
-    h.recording.folders_deleted = c.folders_deleted;
-    h.recording.dropped = c.dropped;
-    h.recording.write_errors = c.write_errors;
-    h.recording.datagrams = c.datagrams;
-    h.recording.sentences = c.sentences;
-    h.recording.commands = c.commands;
-    h.recording.outputs = c.outputs;
-  }
+  if (!m.black_box_error.empty()) h.recording.error = m.black_box_error;
   const double last_fix = m.last_fix_t_s.load();
   h.last_fix_age_s = last_fix < 0 ? -1 : std::max(0.0, static_cast<double>(clock::monotonic_ns()) * 1e-9 - last_fix);
   if (m.modbus_server) {

@@ -1,5 +1,4 @@
 #include "daemon/status_socket.hpp"
-#include "config/clock.hpp"
 
 #include <fcntl.h>
 #include <poll.h>
@@ -12,8 +11,9 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
-#include <ctime>
 #include <vector>
+
+#include "config/clock.hpp"
 
 namespace rhpos::daemon {
 namespace {

@@ -9,13 +9,13 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
-
-#include "drivers/ins/sentence.hpp"
-#include "config/clock.hpp"
 #include <ctime>
 #include <optional>
 #include <thread>
 #include <vector>
+
+#include "config/clock.hpp"
+#include "drivers/ins/sentence.hpp"
 
 namespace rhpos::ins {
 namespace {

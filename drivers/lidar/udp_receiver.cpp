@@ -1,5 +1,4 @@
 #include "drivers/lidar/udp_receiver.hpp"
-#include "config/clock.hpp"
 
 #include <arpa/inet.h>
 #include <fcntl.h>
@@ -11,6 +10,8 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
+
+#include "config/clock.hpp"
 
 namespace rhpos::lidar {
 

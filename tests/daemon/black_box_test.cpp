@@ -5,6 +5,7 @@
 
 #include <unistd.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -115,7 +116,7 @@ TEST_F(BlackBoxTest, AFolderHoldsEveryInputTheCommandsAndTheOutputs) {
   const std::string m((std::istreambuf_iterator<char>(manifest)), std::istreambuf_iterator<char>());
   EXPECT_NE(m.find("complete: true"), std::string::npos) << m;
   EXPECT_NE(m.find("lidar_datagrams: 30"), std::string::npos) << m;
-  const BlackBoxCounters c = box.counters();
+  const RecordingHealth c = box.counters();
   EXPECT_EQ(c.datagrams, 30u);
   EXPECT_EQ(c.sentences, 1u);
   EXPECT_EQ(c.commands, 2u);
@@ -141,7 +142,7 @@ TEST_F(BlackBoxTest, TheRingStaysWithinItsBoundAndSparesWhatItDidNotMake) {
   box.close(t);
   EXPECT_LE(max_seen, limit) << "the black box's folders exceeded recording.max_total_mib";
   EXPECT_LE(bytes_under(dir_ / "box"), limit);
-  const BlackBoxCounters c = box.counters();
+  const RecordingHealth c = box.counters();
   EXPECT_GT(c.folders_deleted, 0u);
   EXPECT_EQ(c.dropped, 0u);
   EXPECT_EQ(c.datagrams, 22u * 4000u);
@@ -149,7 +150,9 @@ TEST_F(BlackBoxTest, TheRingStaysWithinItsBoundAndSparesWhatItDidNotMake) {
   // The newest folders are the ones kept.
   const auto f = folders();
   ASSERT_GE(f.size(), 2u);
-  EXPECT_EQ(f.back().filename().string().substr(0, 13), "rhposd-" + std::to_string(c.folders).insert(0, 6 - std::to_string(c.folders).size(), '0'));
+  char newest[16];
+  std::snprintf(newest, sizeof newest, "rhposd-%06llu", static_cast<unsigned long long>(c.folders));
+  EXPECT_EQ(f.back().filename().string().substr(0, 13), newest);
 }
 
 TEST_F(BlackBoxTest, ANewFolderEverySegmentLosesNothingBetweenThem) {
@@ -163,7 +166,7 @@ TEST_F(BlackBoxTest, ANewFolderEverySegmentLosesNothingBetweenThem) {
     box.drain(t0 + minute * 61.0 + 1.0);  // segment_s 60: the folder ends here after the first minute
   }
   box.close(t0 + 200);
-  const BlackBoxCounters c = box.counters();
+  const RecordingHealth c = box.counters();
   EXPECT_EQ(c.folders, 3u);
   EXPECT_EQ(c.dropped, 0u);
   uint64_t in_files = 0;
@@ -192,7 +195,7 @@ TEST_F(BlackBoxTest, NoRoomOnTheDiskPausesRecordingAndItResumes) {
   box.drain(2.5);
   box.on_datagram(0, 3.0, payload_);
   box.drain(3.0);
-  BlackBoxCounters c = box.counters();
+  RecordingHealth c = box.counters();
   EXPECT_TRUE(c.paused);
   EXPECT_TRUE(c.folder.empty());
   EXPECT_GE(c.dropped, 1u) << "inputs while paused are counted";
@@ -225,7 +228,7 @@ TEST_F(BlackBoxTest, AnOversizedInputIsDroppedAndCounted) {
   box.on_sentence(1.0, std::string(BlackBox::kLineBytes + 1, 'x'));
   box.on_datagram(7, 1.0, payload_);  // no such unit
   box.drain(1.0);
-  const BlackBoxCounters c = box.counters();
+  const RecordingHealth c = box.counters();
   EXPECT_EQ(c.dropped, 3u);
   EXPECT_EQ(c.datagrams, 0u);
   EXPECT_EQ(c.sentences, 0u);
