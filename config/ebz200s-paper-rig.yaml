@@ -154,6 +154,7 @@ fusion:
   history_s: 1.0                  # INS samples and states kept for delayed fixes
   fix_timeout_s: 1.0              # no fix this long: dead reckoning, flagged
   ins_timeout_s: 0.5              # no INS sample this long: INS lost, flagged
+  valid_max_pose_age_s: 0.05      # a pose goes out fused valid only while its INS sample is at most this old
   gyro_noise_dps_per_sqrt_hz: 0.001       # strapdown: gyro white noise
   accel_noise_mps2_per_sqrt_hz: 0.0005    # strapdown: accelerometer white noise
   gyro_bias_sigma_dps: 0.002      # strapdown: initial gyro bias std

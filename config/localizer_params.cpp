@@ -37,4 +37,10 @@ fusion::LocalizerParams localizer_params(const Config& config) {
   return p;
 }
 
+fusion::PublicationParams publication_params(const Config& config) {
+  return {.ins_timeout_s = config.ins.timeout_s,
+          .ins_rate_hz = config.ins.expected_rate_hz,
+          .valid_max_age_s = config.fusion.valid_max_pose_age_s};
+}
+
 }  // namespace rhpos::config

@@ -9,5 +9,6 @@ namespace rhpos::config {
 
 fusion::LocalizerParams localizer_params(const Config& config);
 fusion::PerceptionStageParams perception_stage_params(const Config& config);
+fusion::PublicationParams publication_params(const Config& config);
 
 }  // namespace rhpos::config

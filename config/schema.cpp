@@ -157,6 +157,7 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("reanchor_flag_s", f.reanchor_flag_s, {0, 600, "s", "the pose carries the re-anchored bit this long after one"});
   v.number("history_s", f.history_s, {0.05, 10, "s", "history kept for delayed fixes"});
   v.number("valid_max_std_m", f.valid_max_std_m, {0, 100, "m", "the pose is fused valid only while the std of every axis is at most this: the accuracy the cutting controller acts on (0: no limit)"});
+  v.number("valid_max_pose_age_s", f.valid_max_pose_age_s, {0.005, 10, "s", "a pose is published fused valid only while the moment it describes (its INS sample) is at most this old: the controller has no pose time, and a machine moving 0.2 m/s is 1 cm elsewhere after 0.05 s"});
   v.number("fix_timeout_s", f.fix_timeout_s, {0.05, 600, "s", "no fix this long: dead reckoning"});
   v.number("ins_timeout_s", f.ins_timeout_s, {0.01, 60, "s", "no INS sample this long: INS lost"});
   v.number("gyro_noise_dps_per_sqrt_hz", f.gyro_noise_dps_per_sqrt_hz, {0, 10, "deg/s/sqrt(Hz)", "strapdown gyro white noise"});

@@ -136,6 +136,7 @@ std::string format_health_json(const Health& h) {
       {"filter_mode", filter_mode_name(p.status, h.poses)},
       {"pose",
        {{"count", h.poses},
+        {"aged", h.poses_aged},
         {"rate_hz", json::number(h.pose_rate_hz)},
         {"t_s", json::number(p.t_s)},
         {"x_m", json::number(p.x_m)},

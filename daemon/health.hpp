@@ -62,6 +62,7 @@ struct Health {
   uint64_t fixes_rejected = 0;
   double last_fix_age_s = -1;   ///< -1: no fix yet
   uint64_t poses = 0;
+  uint64_t poses_aged = 0;      ///< published not valid: the moment they described was past fusion.valid_max_pose_age_s
   double pose_rate_hz = 0;
   fusion::FusedPose pose;
   uint64_t modbus_requests = 0;

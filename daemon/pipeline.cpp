@@ -203,7 +203,7 @@ struct Pipeline::Impl {
   Wakeup fusion_wake;  ///< an INS sample or a fix is queued
   Seqlock<fusion::FusedPose> latest;
   LatencyHistogram latency;
-  std::atomic<uint64_t> fixes{0}, fixes_rejected{0}, poses{0};
+  std::atomic<uint64_t> fixes{0}, fixes_rejected{0}, poses{0}, poses_aged{0};
   std::atomic<double> last_fix_t_s{-1};
   /// INS samples refused as implausible, by fusion::InsRefusal, and persistent steps taken up.
   std::array<std::atomic<uint64_t>, fusion::kInsRefusalCount> ins_refused{};
@@ -400,8 +400,7 @@ void Pipeline::Impl::fusion_thread() {
   uint64_t warm = 0;
   // When and what goes out: fusion/publication.hpp (the policy `rhpos replay` runs too).
   fusion::Publication publication(
-      fusion::PublicationParams{.ins_timeout_s = config.ins.timeout_s, .ins_rate_hz = config.ins.expected_rate_hz},
-      sequence_base);
+config::publication_params(config), sequence_base);
   // Two senders on a unit's port: its fixes cannot be trusted, whatever the filter thinks of them.
   auto lidar_in_dispute = [&](int64_t now_ns) {
     const double now_s = static_cast<double>(now_ns) * 1e-9;
@@ -411,6 +410,7 @@ void Pipeline::Impl::fusion_thread() {
   };
   auto publish = [&](int64_t now_ns) {
     latest.store(publication.published());
+    poses_aged.store(publication.aged(), std::memory_order_relaxed);
     if (black_box) black_box->on_output(static_cast<double>(now_ns) * 1e-9, publication.published());
   };
   while (!stop.load(std::memory_order_relaxed)) {
@@ -735,6 +735,7 @@ Health Pipeline::health() const {
   h.selected_target = m.selected_target.load();
   h.reinitialisations = m.reinitialisations.load();
   h.poses = m.poses.load();
+  h.poses_aged = m.poses_aged.load();
   h.pose = m.latest.load();
   if (m.black_box) h.recording = m.black_box->counters();
   h.recording.enabled = m.config.recording.enabled;

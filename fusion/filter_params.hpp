@@ -39,6 +39,7 @@ struct FilterParams {
   double fix_timeout_s = 1.0;              ///< no fix for this long: dead reckoning
   double valid_max_std_m = 0.05;           ///< fused valid only while every axis's std is at most this (0: no limit)
   double ins_timeout_s = 0.5;              ///< no INS sample for this long: INS lost
+  double valid_max_pose_age_s = 0.05;      ///< fused valid only while the pose describes a moment at most this old
   // Strapdown mode (raw IMU).
   double gyro_noise_dps_per_sqrt_hz = 0.001;
   double accel_noise_mps2_per_sqrt_hz = 0.0005;

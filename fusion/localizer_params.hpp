@@ -30,6 +30,13 @@ struct SurveyedTargetLla {
   double latitude_deg = 0, longitude_deg = 0, altitude_m = 0;
 };
 
+/// What goes out and when (fusion/publication.hpp).
+struct PublicationParams {
+  double ins_timeout_s = 0.05;  ///< ins.timeout_s: past this without a new pose, republish as stale
+  double ins_rate_hz = 200;     ///< ins.expected_rate_hz: the stale republication rate
+  double valid_max_age_s = 0.05;  ///< fusion.valid_max_pose_age_s: older poses go out not valid
+};
+
 struct LocalizerParams {
   FilterParams filter;
   InsPlausibilityParams ins_plausibility;

@@ -9,12 +9,19 @@ namespace rhpos::fusion {
 
 Publication::Publication(const PublicationParams& params, uint64_t sequence_base)
     : ins_silence_ns_(static_cast<int64_t>(std::llround(params.ins_timeout_s * 1e9))),
+      valid_max_age_s_(params.valid_max_age_s),
       stale_period_ns_(std::max<int64_t>(1, static_cast<int64_t>(std::llround(1e9 / params.ins_rate_hz)))),
       sequence_(sequence_base) {}
 
 void Publication::publish(const FusedPose& pose, int64_t now_ns, bool lidar_in_dispute) {
   last_ = pose;
   if (lidar_in_dispute) last_.status = (last_.status & ~kStatusFusedValid) | kStatusDegraded;
+  const double age_s = static_cast<double>(now_ns) * 1e-9 - pose.t_s;
+  if ((last_.status & kStatusFusedValid) && age_s > valid_max_age_s_) {
+    // Nor are the INS's samples arriving as they should, or the pose would not be this old.
+    last_.status = (last_.status & ~(kStatusFusedValid | kStatusInsOk)) | kStatusDegraded;
+    ++aged_;
+  }
   last_.sequence = ++sequence_;
   published_ = last_;
   any_ = true;

@@ -11,18 +11,17 @@
 ///   truth.
 /// - A pose published while the LiDAR input is in dispute (two senders on one unit's port) is never
 ///   fused valid, whatever the filter thinks of its fixes.
+/// - Nor is a pose that describes a moment older than `valid_max_age_s` when it goes out: a fix read
+///   while the INS is late is applied to the last INS sample, and the controller, which has no pose
+///   time, would take that old position for the present one.
 
 #include <cstddef>
 #include <cstdint>
 
+#include "fusion/localizer_params.hpp"
 #include "fusion/pose.hpp"
 
 namespace rhpos::fusion {
-
-struct PublicationParams {
-  double ins_timeout_s = 0.05;  ///< ins.timeout_s: past this without a new pose, republish as stale
-  double ins_rate_hz = 200;     ///< ins.expected_rate_hz: the stale republication rate
-};
 
 class Publication {
  public:
@@ -47,11 +46,14 @@ class Publication {
   const FusedPose& published() const { return published_; }
   uint64_t sequence() const { return sequence_; }
   int64_t stale_period_ns() const { return stale_period_ns_; }
+  /// Poses that went out not valid, though the filter called them valid, because they were too old.
+  uint64_t aged() const { return aged_; }
 
  private:
   void publish(const FusedPose& pose, int64_t now_ns, bool lidar_in_dispute);
 
   int64_t ins_silence_ns_;
+  double valid_max_age_s_;
   int64_t stale_period_ns_;
   uint64_t sequence_;
   FusedPose last_;       ///< the last pose the inputs gave, as published (before any stale copy)
@@ -59,6 +61,7 @@ class Publication {
   bool any_ = false;
   int64_t last_fresh_ns_ = INT64_MIN / 2;  ///< when the inputs last produced a pose
   int64_t last_publish_ns_ = 0;
+  uint64_t aged_ = 0;
 };
 
 /// outputs.csv, as rhposd's black box and `rhpos replay` write it: the header and one row (no

@@ -299,9 +299,10 @@ TEST_F(Evaluation, TheControllersCommandsInTheRunAreReplayed) {
 
 TEST_F(Evaluation, OutputsCsvShowsWhatTheOutputsCarriedThroughAnInsSilence) {
   // The INS falls silent for 1 s of the run (its log lines cut out): outputs.csv, the daemon's
-  // publication policy on the recorded receive times, keeps the heartbeat going with the last pose,
-  // degraded and never valid once past ins.timeout_s, then the LiDAR-only poses of the fixes; and
-  // while the INS talks it carries the fix poses (one per fix) besides the INS-rate poses.
+  // publication policy on the recorded receive times, carries the fix poses on the last INS sample
+  // (not valid: they describe an old moment), keeps the heartbeat going with the last pose, degraded
+  // and never valid once past ins.timeout_s, then the LiDAR-only poses of the fixes; and while the
+  // INS talks it carries the fix poses (one per fix) besides the INS-rate poses.
   const fs::path r = dir() / "ins-silence-run";
   fs::remove_all(r);
   fs::copy(run(), r, fs::copy_options::recursive);
@@ -322,14 +323,15 @@ TEST_F(Evaluation, OutputsCsvShowsWhatTheOutputsCarriedThroughAnInsSilence) {
   ASSERT_TRUE(replay::run_replay(ro, rs, error)) << error;
   const auto rig = config::load_config_file((r / "config.yaml").string());
   ASSERT_TRUE(rig.ok());
-  const double timeout_s = rig.config.ins.timeout_s;
+  const double timeout_s = rig.config.ins.timeout_s, max_age_s = rig.config.fusion.valid_max_pose_age_s;
+  ASSERT_LT(max_age_s, timeout_s) << "the rig this test needs: fixes published during the silence";
   const std::vector<std::string> out = read_lines(fs::path(ro.out_dir) / "outputs.csv");
   ASSERT_GT(out.size(), 2u);
   const size_t t_out = column(out[0], "t_out"), seq = column(out[0], "sequence"), t_pose = column(out[0], "t"),
                status = column(out[0], "status");
   EXPECT_EQ(out.size() - 1, rs.outputs);
   uint64_t last_seq = 0;
-  size_t stale = 0, valid_late = 0;
+  size_t stale = 0, aged = 0, valid_late = 0;
   double max_gap_s = 0, last_t_out = -1;
   for (size_t i = 1; i < out.size(); ++i) {
     const auto f = fields(out[i]);
@@ -340,13 +342,18 @@ TEST_F(Evaluation, OutputsCsvShowsWhatTheOutputsCarriedThroughAnInsSilence) {
     const unsigned st = static_cast<unsigned>(std::stoul(f[status]));
     if (last_t_out >= 0 && to > 0.5) max_gap_s = std::max(max_gap_s, to - last_t_out);
     last_t_out = to;
-    if (age_s > timeout_s + 1e-6 && (st & fusion::kStatusFusedValid)) ++valid_late;
+    if (age_s > max_age_s + 1e-6 && (st & fusion::kStatusFusedValid)) ++valid_late;
     if (to > 2.0 && to < 3.0 && (st & fusion::kStatusDegraded) && !(st & fusion::kStatusLidarOnly)) {
-      ++stale;
-      EXPECT_EQ(st & (fusion::kStatusFusedValid | fusion::kStatusInsOk | fusion::kStatusLidarFixFresh), 0u) << out[i];
+      EXPECT_EQ(st & (fusion::kStatusFusedValid | fusion::kStatusInsOk), 0u) << out[i];
+      if (st & fusion::kStatusLidarFixFresh)
+        ++aged;  // a fix pose on the last INS sample
+      else
+        ++stale;
     }
   }
-  EXPECT_EQ(valid_late, 0u) << "a pose older than the INS timeout went out valid";
+  EXPECT_EQ(valid_late, 0u) << "a pose older than fusion.valid_max_pose_age_s went out valid";
+  EXPECT_GE(aged, 3u) << "fixes within the INS timeout go out, not valid";
+  EXPECT_EQ(aged, rs.outputs_aged) << "the replay counts them";
   // Past the timeout and until the first LiDAR-only pose (the next fix), the last pose goes out
   // stale at the INS rate.
   EXPECT_GE(stale, 3u) << "the last pose republished as stale while the INS is silent";

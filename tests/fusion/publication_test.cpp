@@ -82,4 +82,27 @@ TEST(Publication, APoseInDisputeIsNeverValid) {
   EXPECT_NE(pub.published().status & kStatusFusedValid, 0u) << "the dispute over, the filter's word stands";
 }
 
+TEST(Publication, APoseDescribingAnOldMomentIsNeverValid) {
+  // The paper rig's INS timeout (0.5 s): a fix read 0.3 s into an INS silence is applied to the last
+  // sample, so the pose it gives describes the machine 0.3 s ago. The controller has no pose time.
+  Publication pub({.ins_timeout_s = 0.5, .ins_rate_hz = 100, .valid_max_age_s = 0.05}, 0);
+  pub.on_new_pose(valid_pose(1.0), 1000 * kMs, false);
+  EXPECT_NE(pub.published().status & kStatusFusedValid, 0u) << "a pose that goes out as it is made";
+  ASSERT_TRUE(pub.wants_fix_pose(1300 * kMs));
+  pub.on_fix_pose(valid_pose(1.0), 1300 * kMs, false);
+  EXPECT_EQ(pub.published().status & kStatusFusedValid, 0u) << "0.3 s old: not valid";
+  EXPECT_EQ(pub.published().status & kStatusInsOk, 0u) << "nor are the INS samples arriving as they should";
+  EXPECT_NE(pub.published().status & kStatusDegraded, 0u);
+  EXPECT_EQ(pub.aged(), 1u);
+  pub.on_fix_pose(valid_pose(1.251), 1300 * kMs, false);
+  EXPECT_NE(pub.published().status & kStatusFusedValid, 0u) << "49 ms old: valid";
+  pub.on_new_pose(valid_pose(1.2489), 1300 * kMs, false);
+  EXPECT_EQ(pub.published().status & kStatusFusedValid, 0u) << "51.1 ms old";
+  EXPECT_EQ(pub.aged(), 2u);
+  FusedPose not_valid = valid_pose(1.0);
+  not_valid.status = kStatusDegraded | kStatusInsOk;
+  pub.on_new_pose(not_valid, 1400 * kMs, false);
+  EXPECT_EQ(pub.aged(), 2u) << "only poses the filter called valid are counted";
+}
+
 }  // namespace

@@ -231,14 +231,14 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   double last_pose_t = -1;
   bool any = false;
   // What the outputs carried: the daemon's publication policy, on the recording's receive times.
-  fusion::Publication publication(
-      fusion::PublicationParams{.ins_timeout_s = cfg.ins.timeout_s, .ins_rate_hz = cfg.ins.expected_rate_hz});
+  fusion::Publication publication(config::publication_params(cfg));
   auto to_ns = [](double t_s) { return static_cast<int64_t>(std::llround(t_s * 1e9)); };
   auto write_output = [&](int64_t t_out_ns) {
     char row[512];
     fusion::format_output_row(row, sizeof row, static_cast<double>(t_out_ns) * 1e-9, publication.published());
     std::fprintf(outputs_f.get(), "%s\n", row);
     ++s.outputs;
+    s.outputs_aged = publication.aged();
   };
   auto lidar_in_dispute = [&](double t_s) {
     for (size_t i = 0; i < pcap.unit_count(); ++i)
@@ -395,6 +395,7 @@ std::string summary_json(const ReplaySummary& s) {
       {"perception", s.perception},
       {"poses", s.poses},
       {"outputs", s.outputs},
+      {"outputs_aged", s.outputs_aged},
       {"fixes", s.fixes},
       {"first_t_s", json::number(s.first_t_s)},
       {"last_t_s", json::number(s.last_t_s)},
