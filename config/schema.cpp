@@ -302,7 +302,7 @@ void describe_config(Visitor& v, Config& c) {
     thread_rt(r, "can", c.realtime.can);
   }, true, "real-time scheduling (needs CAP_SYS_NICE; runs without, and logs it)");
   v.map("status", [&](Visitor& s) {
-    s.text("socket_path", c.status.socket_path, {"unix socket that `rhpos status` reads (1..107 bytes)"});
+    s.text("socket_path", c.status.socket_path, {"unix socket that `rhpos status` reads (1..107 bytes, its folder at most 90)"});
     s.number("log_period_s", c.status.log_period_s, {0.5, 3600, "s", "health line period in the log"});
   }, true, "health reporting");
   v.map("recording", [&](Visitor& r) {
@@ -343,18 +343,28 @@ void check_address(const std::string& path, const std::string& address, std::vec
 
 }  // namespace
 
+size_t status_socket_bind_bytes(std::string_view socket_path) {
+  const size_t slash = socket_path.rfind('/');
+  const size_t folder = slash == std::string_view::npos ? 1 : std::max<size_t>(slash, 1);  // "." or "/"
+  return std::max(socket_path.size(), folder + 1 + kStatusSocketPrivateDir.size() + 2);
+}
+
 void validate_config(const Config& c, std::vector<ConfigError>& errors) {
   // Values the daemon would otherwise find wrong only when it opens them, in the field.
   for (size_t i = 0; i < c.lidar.units.size(); ++i)
     check_address("lidar.units[" + std::to_string(i) + "].bind_address", c.lidar.units[i].bind_address, errors);
   check_address("outputs.modbus.address", c.outputs.modbus.address, errors);
   check_address("ins.modbus_tcp.address", c.ins.modbus_tcp.address, errors);
-  if (c.status.socket_path.empty() || c.status.socket_path.size() > kMaxSocketPathBytes)
+  const std::string& socket_path = c.status.socket_path;
+  if (socket_path.empty() || status_socket_bind_bytes(socket_path) > kMaxSocketPathBytes)
     errors.push_back({"status.socket_path", 0,
-                      c.status.socket_path.empty() ? std::string("an empty path")
-                                                   : "a path of " + std::to_string(c.status.socket_path.size()) + " bytes",
+                      socket_path.empty() ? std::string("an empty path")
+                                          : "a path of " + std::to_string(socket_path.size()) + " bytes, bound first at " +
+                                                std::to_string(status_socket_bind_bytes(socket_path)) + " bytes",
                       "1.." + std::to_string(kMaxSocketPathBytes) +
-                          " bytes (a unix socket address holds at most that: sun_path)"});
+                          " bytes (a unix socket address holds at most that: sun_path), its folder at most " +
+                          std::to_string(kMaxSocketPathBytes - kStatusSocketPrivateDir.size() - 3) +
+                          " (it is bound in a private folder beside it first, then renamed into place)"});
   if (c.recording.enabled && (c.recording.directory.empty() || c.recording.directory.front() != '/'))
     errors.push_back({"recording.directory", 0, "'" + c.recording.directory + "'",
                       "an absolute path (the daemon's working folder is not its own)"});

@@ -6,6 +6,7 @@
 #include <functional>
 #include <limits>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "config/config.hpp"
@@ -81,6 +82,11 @@ void validate_config(const Config& config, std::vector<ConfigError>& errors);
 
 /// sun_path of a unix socket holds 108 bytes with the terminating NUL.
 constexpr size_t kMaxSocketPathBytes = 107;
+/// The status socket is bound first as "<its folder>/<this, made unique>/s" (daemon/status_socket.cpp,
+/// so it is never chmod-ed through a swapped name), and that path must fit sun_path as well.
+constexpr std::string_view kStatusSocketPrivateDir = ".rhposd-XXXXXX";
+/// The longer of the status socket's path and the path it is first bound at.
+size_t status_socket_bind_bytes(std::string_view socket_path);
 
 /// What a reload from `running` to `next` would change among the endpoints (listen addresses and
 /// ports, the status socket, the CAN interface, the INS device or address, the LiDAR units' bind

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "config/clock.hpp"
+#include "config/schema.hpp"
 
 namespace rhpos::daemon {
 namespace {
@@ -68,7 +69,7 @@ StatusSocket::StatusSocket(const std::string& path, double log_interval_s)
   // So the socket is bound in a directory of our own (mode 0700: no one else can enter it or put a
   // name in it), made 0666 there, and renamed into place: rename() replaces the final name itself
   // and never follows a symlink.
-  std::string dir = parent_of(path) + "/.rhposd-status-XXXXXX";
+  std::string dir = parent_of(path) + "/" + std::string(config::kStatusSocketPrivateDir);
   if (!mkdtemp(dir.data())) {
     error_ = "cannot create a private directory beside status socket " + path + ": " + std::strerror(errno);
     return;

@@ -453,8 +453,15 @@ TEST(ConfigStrict, TheStatusSocketPathFitsSunPath) {
   ASSERT_EQ(r.errors.size(), 1u) << joined(r);
   EXPECT_EQ(format_error(r.errors[0], "s"),
             "s:" + std::to_string(lines(base) + 1) +
-                ": status.socket_path: found a path of 108 bytes, expected 1..107 bytes (a unix socket address "
-                "holds at most that: sun_path)");
+                ": status.socket_path: found a path of 108 bytes, bound first at 108 bytes, expected 1..107 bytes "
+                "(a unix socket address holds at most that: sun_path), its folder at most 90 (it is bound in a "
+                "private folder beside it first, then renamed into place)");
+  // A short name in a long folder: the path fits, the private folder it is bound in first does not.
+  const auto deep = load_config_text(
+      base + "status: {socket_path: /run/rhposd/" + std::string(85, 'd') + "/s.sock}\n", "s");
+  ASSERT_EQ(deep.errors.size(), 1u) << joined(deep);
+  EXPECT_NE(deep.errors[0].found.find("a path of 104 bytes, bound first at 114 bytes"), std::string::npos)
+      << joined(deep);
   const auto tooLong = load_config_text(base + "status: {socket_path: /" + std::string(199, 'p') + "}\n", "s");
   EXPECT_EQ(tooLong.errors.size(), 1u) << joined(tooLong);
   EXPECT_EQ(load_config_text(base + "status: {socket_path: \"\"}\n", "s").errors.size(), 1u);

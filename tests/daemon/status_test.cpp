@@ -16,6 +16,7 @@
 #include "daemon/heartbeat.hpp"
 #include "daemon/notify.hpp"
 #include "daemon/status_socket.hpp"
+#include "config/schema.hpp"
 
 namespace rhpos::daemon {
 namespace {
@@ -201,6 +202,31 @@ TEST(StatusSocket, ANameThatIsNotASocketIsNeverReplacedNorFollowed) {
   EXPECT_TRUE(S_ISLNK(st.st_mode));
   unlink(path.c_str());
   unlink(target.c_str());
+}
+
+TEST(StatusSocket, EveryPathTheConfigurationAcceptsCanBeBound) {
+  // The longest folder --check accepts, and the longest name in it: the private folder the socket is
+  // bound in first still fits sun_path.
+  std::string folder = testing::TempDir() + "rhpos-long-";
+  const size_t longest_folder = config::kMaxSocketPathBytes - config::kStatusSocketPrivateDir.size() - 3;
+  ASSERT_LT(folder.size(), longest_folder);
+  folder += std::string(longest_folder - folder.size(), 'f');
+  std::filesystem::remove_all(folder);
+  ASSERT_TRUE(std::filesystem::create_directory(folder));
+  const std::string path = folder + "/" + std::string(config::kMaxSocketPathBytes - folder.size() - 1, 's');
+  ASSERT_EQ(path.size(), config::kMaxSocketPathBytes);
+  EXPECT_EQ(config::status_socket_bind_bytes(path), config::kMaxSocketPathBytes) << "accepted by the check";
+  {
+    StatusSocket server(path);
+    ASSERT_GE(server.fd(), 0) << server.error();
+    server.publish("the line", "{}");
+    std::string reply, error;
+    ASSERT_TRUE(query_status(path, "text", reply, error)) << error;
+    EXPECT_EQ(reply, "the line");
+  }
+  EXPECT_GT(config::status_socket_bind_bytes(folder + "f/s"), config::kMaxSocketPathBytes)
+      << "a folder one byte longer is refused by the check, though the path itself fits";
+  std::filesystem::remove_all(folder);
 }
 
 TEST(StatusSocket, NoDaemonGivesAClearError) {

@@ -10,7 +10,7 @@ rhpos_tier(security_no_stall_test)
 add_test(NAME security_lidar_sources_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/lidar_sources_test.py --rhposd $<TARGET_FILE:rhposd>
                  --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml)
-set_tests_properties(security_lidar_sources_test PROPERTIES TIMEOUT 300 RUN_SERIAL ON)
+set_tests_properties(security_lidar_sources_test PROPERTIES TIMEOUT 300 LABELS security RUN_SERIAL ON)
 rhpos_tier(security_lidar_sources_test)
 # The configuration as a trust boundary, on the running daemon: half-written, oversized and
 # endpoint-moving reloads refused, SIGHUP at start-up (tests/faults' helpers: the system python).
@@ -25,5 +25,5 @@ rhpos_tier(security_config_reload_test)
 add_test(NAME security_ins_plausibility_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/ins_plausibility_test.py --rhposd $<TARGET_FILE:rhposd>
                  --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml)
-set_tests_properties(security_ins_plausibility_test PROPERTIES TIMEOUT 180 RUN_SERIAL ON)
+set_tests_properties(security_ins_plausibility_test PROPERTIES TIMEOUT 180 LABELS security RUN_SERIAL ON)
 rhpos_tier(security_ins_plausibility_test)
