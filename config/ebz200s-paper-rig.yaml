@@ -221,8 +221,9 @@ recording:
   max_total_mib: 2048             # the oldest folders go to keep all within this [32..1048576 MiB]
   min_free_mib: 512               # recording pauses rather than leave less free [0..1048576 MiB]
 
-# A reload (SIGHUP, `systemctl reload rhposd`) that would move an endpoint (Modbus address, port,
-# RTU device or writes_enabled, the CAN interface, the status socket, the INS device or address, a
-# LiDAR unit's bind address or port) is refused unless the new file says true here. Set it for the
-# one reload that moves them, then set it back.
+# A reload (SIGHUP, `systemctl reload rhposd`) that would move an endpoint or change who may talk
+# to the daemon (Modbus address, port, RTU device, writes_enabled, readers or writers, the CAN
+# interface, the status socket, the black box, the INS device or address, a LiDAR unit's bind
+# address, port or source) is refused unless the new file says true here. Set it for the one
+# reload that moves them, then set it back.
 allow_reload_of_endpoints: false

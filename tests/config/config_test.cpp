@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -522,6 +523,20 @@ TEST(ConfigStrict, EndpointChangesAreNamedAndTheAllowKeyIsRead) {
   c.ins.device = "/dev/rhpos-ins";
   c.lidar.units.pop_back();
   EXPECT_EQ(endpoint_changes(a.config, c).size(), 3u);
+  // Who may talk to the daemon, and where it writes, are endpoints too.
+  Config d = a.config;
+  d.outputs.modbus.writers.push_back("10.0.0.99");
+  d.outputs.modbus.readers.push_back("10.0.0.98");
+  d.lidar.units[0].source_address = "10.0.0.97";
+  d.lidar.units[1].source_port = 4000;
+  d.recording.enabled = !a.config.recording.enabled;
+  d.recording.directory = "/srv/elsewhere";
+  const auto who = endpoint_changes(a.config, d);
+  ASSERT_EQ(who.size(), 6u);
+  for (const char* key : {"outputs.modbus.readers: ", "outputs.modbus.writers: ", "lidar.units[0].source_address: '",
+                          "lidar.units[1].source_port: ", "recording.enabled: ", "recording.directory: '"})
+    EXPECT_TRUE(std::any_of(who.begin(), who.end(), [&](const std::string& c) { return c.rfind(key, 0) == 0; }))
+        << key << " not named";
   // The key that allows them: off by default, read from the file, printed by --check.
   EXPECT_FALSE(a.config.allow_reload_of_endpoints);
   const auto allowed = load_config_text(minimal() + "allow_reload_of_endpoints: true\n", "e");
