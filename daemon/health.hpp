@@ -56,10 +56,12 @@ struct Health {
   uint64_t ins_clock_resets = 0;    ///< the device clock re-seeded against the host's
   uint64_t ins_time_outliers = 0;   ///< lone device times not believed (stamped on receipt)
   int selected_target = 0;          ///< the controller's target (Modbus 100), 0: automatic
-  uint64_t reinitialisations = 0;   ///< filter restarts the controller requested (Modbus 101)
+  uint64_t reinitialisations = 0;
+  uint64_t fixes_superseded = 0;    ///< fixes of revolutions received before a re-initialisation, dropped   ///< filter restarts the controller requested (Modbus 101)
   double fix_rate_hz = 0;
   uint64_t fixes = 0;
   uint64_t fixes_rejected = 0;
+  uint64_t fixes_rejected_motion = 0;  ///< of them, full mode: motion since the last accepted fix contradicts the INS's
   double last_fix_age_s = -1;   ///< -1: no fix yet
   uint64_t poses = 0;
   uint64_t poses_aged = 0;      ///< published not valid: the moment they described was past fusion.valid_max_pose_age_s

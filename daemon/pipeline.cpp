@@ -148,6 +148,7 @@ struct Pipeline::Impl {
         ins_refusal_limit(c.logging.repeat_interval_s),
         command_limit(c.logging.repeat_interval_s, logging::kPeerLogBurst),
         command_drop_limit(c.logging.repeat_interval_s, logging::kPeerLogBurst) {
+    fusion_counters.store(counted);  // "no fix yet" before the fusion thread's first pass
     fix_queue.for_each_slot([](FixMessage& m) {
       m.fix.points_B.reserve(kFixPointsReserve);
       m.fix.point_unit.reserve(kFixPointsReserve);
@@ -191,6 +192,9 @@ struct Pipeline::Impl {
   /// Bumped by the fusion thread at a controller's re-initialisation: the perception thread then
   /// starts its stage over (tracks and all) before its next frame, as the localizer's own does.
   std::atomic<uint64_t> perception_generation{0};
+  /// When the fusion thread took that re-initialisation (CLOCK_MONOTONIC): revolutions received
+  /// before it still belong to the old stage, as in replay, where the command falls between inputs.
+  std::atomic<int64_t> perception_restart_rx_ns{0};
   Seqlock<PriorWords> prior;
   SpscQueue<FixMessage, kFixSlots> fix_queue;
   Wakeup perception_wake;  ///< a revolution is queued
@@ -203,17 +207,19 @@ struct Pipeline::Impl {
   Wakeup fusion_wake;  ///< an INS sample or a fix is queued
   Seqlock<fusion::FusedPose> latest;
   LatencyHistogram latency;
-  std::atomic<uint64_t> fixes{0}, fixes_rejected{0}, poses{0}, poses_aged{0};
-  std::atomic<double> last_fix_t_s{-1};
-  /// INS samples refused as implausible, by fusion::InsRefusal, and persistent steps taken up.
-  std::array<std::atomic<uint64_t>, fusion::kInsRefusalCount> ins_refused{};
-  std::atomic<uint64_t> ins_steps_accepted{0};
-  /// INS samples older than the newest (device time), new tracks after a silence, clock re-seeds,
-  /// and lone device times not believed.
-  std::atomic<uint64_t> ins_out_of_order{0}, ins_restarts{0}, ins_clock_resets{0}, ins_time_outliers{0};
-  /// The controller's commands as acted on: its target (0: automatic) and its restarts.
-  std::atomic<int> selected_target{0};
-  std::atomic<uint64_t> reinitialisations{0};
+  /// What the fusion thread counts, as one snapshot: it writes `counted` (its own copy) and
+  /// publishes it whole once per pass; the status reads the snapshot, never a half-updated set.
+  struct FusionCounters {
+    fusion::LocalizerCounters localizer;
+    uint64_t fixes = 0, fixes_rejected = 0;  ///< fix records taken: accepted, and every other outcome
+    uint64_t poses = 0, poses_aged = 0;      ///< poses taken from the localizer; published not valid for age
+    uint64_t fixes_superseded = 0;           ///< fixes of revolutions received before a re-initialisation: dropped
+    double last_fix_t_s = -1;                ///< the newest accepted fix's time (-1: none yet)
+    int selected_target = 0;                 ///< the controller's choice as acted on (0: automatic)
+  };
+  FusionCounters counted;  ///< fusion thread only
+  fusion::LocalizerCounters ins_logged;  ///< fusion thread only: the INS counters as last logged
+  Seqlock<FusionCounters> fusion_counters;
   logging::RateLimit ins_refusal_limit;
   Heartbeat fusion_beat;
   // A controller (or anyone who may write) decides how often these are logged.
@@ -316,11 +322,14 @@ void Pipeline::Impl::perception_thread() {
   for (auto& f : current) f.revolution.points.reserve(kRevolutionPointsReserve);
   uint64_t processed = 0;
   uint64_t generation = 0;
+  bool restart_pending = false;
+  int64_t restart_rx_ns = 0;
   while (!stop.load(std::memory_order_relaxed)) {
     perception_beat.beat();
     if (const uint64_t g = perception_generation.load(std::memory_order_acquire); g != generation) {
       generation = g;
-      perception = fusion::PerceptionStage(perception_params);
+      restart_pending = true;
+      restart_rx_ns = perception_restart_rx_ns.load(std::memory_order_relaxed);
     }
     for (size_t u = 0; u < revolutions.size(); ++u) {
       uint64_t skipped = 0;
@@ -335,6 +344,11 @@ void Pipeline::Impl::perception_thread() {
       continue;
     }
     held[next] = false;
+    // The stage starts over with the first revolution received after the re-initialisation.
+    if (restart_pending && current[next].last_packet_rx_ns >= restart_rx_ns) {
+      restart_pending = false;
+      perception = fusion::PerceptionStage(perception_params);
+    }
     const fusion::MotionPrior motion = from_words(prior.load());
     const perception::TargetFix* fix = perception.on_revolution(current[next].revolution, motion);
     frames.fetch_add(1, std::memory_order_relaxed);
@@ -359,27 +373,21 @@ void Pipeline::Impl::perception_thread() {
 
 void Pipeline::Impl::note_ins_refusals() {
   const fusion::LocalizerCounters c = localizer.counters();
+  const fusion::LocalizerCounters& was = ins_logged;
   uint64_t total = 0, before = 0;
   for (size_t i = 0; i < fusion::kInsRefusalCount; ++i) {
     total += c.ins_refused[i];
-    before += ins_refused[i].load(std::memory_order_relaxed);
-    ins_refused[i].store(c.ins_refused[i], std::memory_order_relaxed);
+    before += was.ins_refused[i];
   }
-  ins_out_of_order.store(c.ins_out_of_order, std::memory_order_relaxed);
-  ins_clock_resets.store(c.ins_clock_resets + c.imu_clock_resets, std::memory_order_relaxed);
-  ins_time_outliers.store(c.ins_time_outliers, std::memory_order_relaxed);
-  if (c.ins_restarts != ins_restarts.load(std::memory_order_relaxed)) {
-    ins_restarts.store(c.ins_restarts, std::memory_order_relaxed);
+  if (c.ins_restarts != was.ins_restarts)
     log->warn("INS: after a silence its samples started a new track ({} so far), taken up as an INS jump; valid "
               "again after the next fix",
               c.ins_restarts);
-  }
-  if (c.ins_steps_accepted != ins_steps_accepted.load(std::memory_order_relaxed)) {
-    ins_steps_accepted.store(c.ins_steps_accepted, std::memory_order_relaxed);
+  if (c.ins_steps_accepted != was.ins_steps_accepted)
     log->warn("INS: a persistent step confirmed by the LiDAR fixes was taken up ({} so far); valid again after the "
               "next fix",
               c.ins_steps_accepted);
-  }
+  ins_logged = c;
   // Only a refusal logs (the error path may allocate; the data path does not).
   if (total == before) return;
   uint64_t held = 0;
@@ -398,6 +406,7 @@ void Pipeline::Impl::fusion_thread() {
   ins_out.reserve(1024);
   modbus::Command command;
   uint64_t warm = 0;
+  int64_t reinitialised_rx_ns = INT64_MIN;  // the last re-initialisation the controller asked for
   // When and what goes out: fusion/publication.hpp (the policy `rhpos replay` runs too).
   fusion::Publication publication(
 config::publication_params(config), sequence_base);
@@ -410,7 +419,7 @@ config::publication_params(config), sequence_base);
   };
   auto publish = [&](int64_t now_ns) {
     latest.store(publication.published());
-    poses_aged.store(publication.aged(), std::memory_order_relaxed);
+    counted.poses_aged = publication.aged();
     if (black_box) black_box->on_output(static_cast<double>(now_ns) * 1e-9, publication.published());
   };
   while (!stop.load(std::memory_order_relaxed)) {
@@ -430,8 +439,16 @@ config::publication_params(config), sequence_base);
     }
     if (worked) prior.store(to_words(localizer.prior()));
     while (const FixMessage* m = fix_queue.peek()) {
-      localizer.on_fix(m->fix, m->t_trigger_s);
       const int64_t rx_ns = m->last_packet_rx_ns;
+      if (rx_ns < reinitialised_rx_ns) {
+        // Its revolution came before the controller's re-initialisation: replay gives it to the old
+        // filter, which the re-initialisation then forgets.
+        fix_queue.pop();
+        ++counted.fixes_superseded;
+        worked = true;
+        continue;
+      }
+      localizer.on_fix(m->fix, m->t_trigger_s);
       fix_queue.pop();
       worked = true;
       // The fix goes out now, on the newest sample, not at the next one (while the INS talks).
@@ -446,14 +463,15 @@ config::publication_params(config), sequence_base);
     }
     while (commands.try_pop(command)) {
       worked = true;
+      const int64_t taken_ns = clock::monotonic_ns();
       // Recorded as taken, before it acts: replay applies it at the same point (commands.csv).
       if (black_box)
-        black_box->on_command(clock::monotonic_s(), command.kind != modbus::Command::Kind::kSelectTarget,
-                              command.target_id);
+        black_box->on_command(static_cast<double>(taken_ns) * 1e-9,
+                              command.kind != modbus::Command::Kind::kSelectTarget, command.target_id);
       if (command.kind == modbus::Command::Kind::kSelectTarget) {
         // Validated against the survey by the register map; checked again here, where it acts.
         if (localizer.select_target(command.target_id)) {
-          selected_target.store(command.target_id, std::memory_order_relaxed);
+          counted.selected_target = command.target_id;
           if (command.target_id == 0)
             logging::limited(*log, spdlog::level::info, command_limit, "Modbus commands taken",
                              "Modbus: the controller returned the target choice to automatic");
@@ -469,9 +487,11 @@ config::publication_params(config), sequence_base);
         }
       } else {
         localizer.reinitialise();
+        reinitialised_rx_ns = taken_ns;
+        perception_restart_rx_ns.store(taken_ns, std::memory_order_relaxed);
         perception_generation.fetch_add(1, std::memory_order_release);
+        prior.store(to_words(localizer.prior()));  // the survey's prediction, as replay's stage reads it
         perception_wake.signal();
-        reinitialisations.fetch_add(1, std::memory_order_relaxed);
         logging::limited(*log, spdlog::level::warn, command_limit, "Modbus commands taken",
                          "Modbus: the controller re-initialised the filter; initialising until the next fix");
       }
@@ -484,20 +504,24 @@ config::publication_params(config), sequence_base);
     localizer.take_ins(ins_out);
     for (const auto& f : fixes_out) {
       if (f.outcome == fusion::FixOutcome::kAccepted) {
-        fixes.fetch_add(1, std::memory_order_relaxed);
-        last_fix_t_s.store(f.t_s, std::memory_order_relaxed);
+        ++counted.fixes;
+        counted.last_fix_t_s = f.t_s;
       } else {
-        fixes_rejected.fetch_add(1, std::memory_order_relaxed);
+        ++counted.fixes_rejected;
       }
     }
     const int64_t now_ns = clock::monotonic_ns();
     if (!poses_out.empty()) {
       publication.on_new_pose(poses_out.back(), now_ns, lidar_in_dispute(now_ns));
       publish(now_ns);
-      poses.fetch_add(poses_out.size(), std::memory_order_relaxed);
+      counted.poses += poses_out.size();
       if (++warm == kWarmupFrames * 20) alloc_probe::count_this_thread(alloc_probe::kFusion);
     } else if (publication.on_idle(now_ns)) {
       publish(now_ns);
+    }
+    if (worked) {
+      counted.localizer = localizer.counters();
+      fusion_counters.store(counted);
     }
     // Nothing queued: sleep until a producer rings, or one INS period (the stale-pose clock).
     if (!worked)
@@ -723,24 +747,27 @@ Health Pipeline::health() const {
   const int64_t last_ins = m.last_ins_rx_ns.load();
   h.ins_lost = last_ins == 0 || static_cast<double>(clock::monotonic_ns() - last_ins) * 1e-9 > m.config.ins.timeout_s;
   h.ins_dropped = m.ins_queue.refused();
-  h.fixes = m.fixes.load();
+  const Impl::FusionCounters f = m.fusion_counters.load();
+  h.fixes = f.fixes;
   h.fixes_dropped = m.fixes_lost.load();
-  h.fixes_rejected = m.fixes_rejected.load();
-  for (size_t i = 0; i < fusion::kInsRefusalCount; ++i) h.ins_refused[i] = m.ins_refused[i].load();
-  h.ins_steps_accepted = m.ins_steps_accepted.load();
-  h.ins_out_of_order = m.ins_out_of_order.load();
-  h.ins_restarts = m.ins_restarts.load();
-  h.ins_clock_resets = m.ins_clock_resets.load();
-  h.ins_time_outliers = m.ins_time_outliers.load();
-  h.selected_target = m.selected_target.load();
-  h.reinitialisations = m.reinitialisations.load();
-  h.poses = m.poses.load();
-  h.poses_aged = m.poses_aged.load();
+  h.fixes_rejected = f.fixes_rejected;
+  h.fixes_rejected_motion = f.localizer.fixes_rejected_motion;
+  h.ins_refused = f.localizer.ins_refused;
+  h.ins_steps_accepted = f.localizer.ins_steps_accepted;
+  h.ins_out_of_order = f.localizer.ins_out_of_order;
+  h.ins_restarts = f.localizer.ins_restarts;
+  h.ins_clock_resets = f.localizer.ins_clock_resets + f.localizer.imu_clock_resets;
+  h.ins_time_outliers = f.localizer.ins_time_outliers;
+  h.selected_target = f.selected_target;
+  h.reinitialisations = f.localizer.reinitialisations;
+  h.fixes_superseded = f.fixes_superseded;
+  h.poses = f.poses;
+  h.poses_aged = f.poses_aged;
   h.pose = m.latest.load();
   if (m.black_box) h.recording = m.black_box->counters();
   h.recording.enabled = m.config.recording.enabled;
   if (!m.black_box_error.empty()) h.recording.error = m.black_box_error;
-  const double last_fix = m.last_fix_t_s.load();
+  const double last_fix = f.last_fix_t_s;
   h.last_fix_age_s = last_fix < 0 ? -1 : std::max(0.0, static_cast<double>(clock::monotonic_ns()) * 1e-9 - last_fix);
   if (m.modbus_server) {
     const auto c = m.modbus_server->counters();

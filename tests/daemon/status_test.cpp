@@ -63,6 +63,9 @@ TEST(Health, FilterModeFollowsTheStatusBits) {
 TEST(Health, JsonCarriesTheCounters) {
   auto h = sample_health();
   h.units[0].name = "a\"b";
+  h.fixes_rejected = 5;
+  h.fixes_rejected_motion = 3;
+  h.poses_aged = 7;
   const std::string j = format_health_json(h);
   EXPECT_EQ(j.front(), '{');
   EXPECT_EQ(j.back(), '}');
@@ -71,6 +74,8 @@ TEST(Health, JsonCarriesTheCounters) {
   EXPECT_NE(j.find("\"filter_mode\":\"fused\""), std::string::npos) << j;
   EXPECT_NE(j.find("\"last_fix_age_s\":0.042"), std::string::npos) << j;
   EXPECT_NE(j.find("\"foreign_packets\":0,\"last_foreign_sender\":null"), std::string::npos) << j;
+  EXPECT_NE(j.find("\"rejected\":5,\"rejected_motion\":3"), std::string::npos) << j;
+  EXPECT_NE(j.find("\"count\":1000,\"aged\":7"), std::string::npos) << j;
 }
 
 TEST(Health, ForeignSendersAndSenderConflictsAreShown) {
