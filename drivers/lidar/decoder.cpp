@@ -96,6 +96,7 @@ UnitDecoder::UnitDecoder(const config::LidarUnit& unit, int unit_index, double l
       azimuth_offset_cdeg_(unit.azimuth_offset_deg * 100.0),
       distance_offset_m_(unit.distance_offset_m) {
   for (auto& l : limits_) l = std::make_unique<logging::RateLimit>(log_repeat_interval_s);
+  profile_limit_ = std::make_unique<logging::RateLimit>(log_repeat_interval_s, logging::kPeerLogBurst);
   if (!unit_.elevation_deg.empty() && unit_.elevation_deg.size() != kLasers)
     log_->error("lidar {}: elevation_deg has {} values, expected 16 (one per laser id) or none; using the "
                 "standard table",
@@ -179,9 +180,11 @@ void UnitDecoder::update_profile_check() {
   if (c.mismatch() == reported_mismatch_.load(std::memory_order_relaxed)) return;
   reported_mismatch_.store(c.mismatch(), std::memory_order_relaxed);
   if (c.mismatch())
-    log_->error("lidar {}: {}", unit_.name, c.finding());
+    logging::limited(*log_, spdlog::level::err, *profile_limit_, "LiDAR profile verdicts", "lidar {}: {}", unit_.name,
+                     c.finding());
   else
-    log_->info("lidar {}: timing matches the {} profile again", unit_.name, profile_.name);
+    logging::limited(*log_, spdlog::level::info, *profile_limit_, "LiDAR profile verdicts",
+                     "lidar {}: timing matches the {} profile again", unit_.name, profile_.name);
 }
 
 void UnitDecoder::add_interval(double interval_us) {

@@ -170,6 +170,7 @@ class UnitDecoder {
   const TimingProfile& profile_;
   std::shared_ptr<spdlog::logger> log_;
   std::array<std::unique_ptr<logging::RateLimit>, static_cast<size_t>(Counter::kCount)> limits_;
+  std::unique_ptr<logging::RateLimit> profile_limit_;  ///< a sender can flip the verdict every 64 packets
   std::array<std::atomic<uint64_t>, static_cast<size_t>(Counter::kCount)> counters_{};
 
   // Per-laser geometry and per-record timing, fixed at construction.

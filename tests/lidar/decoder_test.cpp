@@ -609,6 +609,35 @@ TEST(Decoder, OneClockStepBackIsNoSenderConflict) {
   EXPECT_FALSE(dec.sender_conflict(t));
 }
 
+TEST(Decoder, AFlippingProfileVerdictIsLoggedAtMostABurstPerInterval) {
+  // A sender alternating two units' timing flips the verdict every window: the log must not follow.
+  auto ring = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(1000);
+  auto log = logging::get("lidar");
+  log->sinks().push_back(ring);
+  UnitDecoder dec(vlp16_unit(), 0, /*log_repeat_interval_s=*/60.0);
+  SyntheticStream wrong{TimingProfile{"hdl32", 23.04, 1.152}};
+  auto right = vlp16_stream(0);
+  double t = 0;
+  int flips = 0;
+  bool was_mismatch = false;
+  for (int round = 0; round < 20; ++round) {
+    SyntheticStream& s = round % 2 == 0 ? wrong : right;
+    SyntheticStream& other = round % 2 == 0 ? right : wrong;
+    s.device_us = other.device_us;
+    s.host_s = other.host_s;
+    for (int i = 0; i < 2 * static_cast<int>(kProfileWindowPackets); ++i) push_next(dec, s, {}, &t);
+    if (dec.profile_check().mismatch() != was_mismatch) ++flips;
+    was_mismatch = dec.profile_check().mismatch();
+  }
+  log->sinks().pop_back();
+  int lines = 0;
+  for (const auto& line : ring->last_formatted())
+    if (line.find("lidar test: timing") != std::string::npos) ++lines;
+  EXPECT_GE(flips, 10) << "the verdict followed the packets";
+  EXPECT_LE(lines, static_cast<int>(logging::kPeerLogBurst)) << "at most a burst of verdict lines per interval";
+  EXPECT_GE(lines, 2) << "the first changes are logged";
+}
+
 TEST(Decoder, ProfileMismatchClearsWhenThePacketsFitAgain) {
   UnitDecoder dec(vlp16_unit(), 0);
   // A 32-laser unit's timing on the port: a mismatch.
