@@ -492,11 +492,27 @@ def main():
             else:
                 truth_checks.append((t_b, t_limit, 0.10, "after the occlusion"))
         elif name == "time_jump":
+            before = status_json(status_sock)
             forwarder.time_shift_us = 7 * 1000000  # every unit's device clock 7 s ahead, then back
             sleep_until(t_a + FAULT_S / 2)
             forwarder.time_shift_us = -2 * 1000000 + HOUR_US  # and 2 s behind
             sleep_until(t_b)
             forwarder.time_shift_us = 0
+            time.sleep(0.3)
+            jumped = status_json(status_sock)
+            # One datagram larger than any unit sends, from the unit's own source: an error of that unit.
+            for dest in forwarder.dest:
+                forwarder.tx.sendto(bytes(3000), dest)
+            time.sleep(0.3)
+            after = status_json(status_sock)
+            if before and jumped and after:
+                e0, e1, e2 = ([u["errors"] for u in s["units"]] for s in (before, jumped, after))
+                check(all(b >= a + 2 for a, b in zip(e0, e1)),
+                      f"device clock jumps: counted as errors of every unit in the status ({e0} -> {e1})")
+                check(all(c >= b + 1 for b, c in zip(e1, e2)),
+                      f"an oversize datagram: counted as an error of every unit in the status ({e1} -> {e2})")
+            else:
+                check(False, "time jump: the status socket answered")
         elif name == "flood":
             sent_before = forwarder.forwarded
             forwarder.copies = 10
