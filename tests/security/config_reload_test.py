@@ -12,6 +12,7 @@ systemd notify socket of this test's own (WATCHDOG_USEC set, so the daemon sends
     configuration kept: Modbus on the same port, `rhpos status` on the same socket, the heartbeat
     going, the refusal in the log and in the status (reload.refused, reload.last);
   - a key given twice, a key without a value: each refused, named in the log;
+  - 10^6 and 400 000 list entries: refused by the size and by the list bound;
   - a 100 MiB file: refused by its size, the watchdog never held back;
   - another Modbus port without allow_reload_of_endpoints: refused, Modbus stays where it was;
     the same file with allow_reload_of_endpoints: true moves it.
@@ -235,6 +236,21 @@ def main():
             check(listening(base + 3) and status_answers(args.rhpos, sock), f"{name}: the running configuration is kept")
             open(configs["daemon"], "w").write(good)
 
+        # Lists: 10^6 entries (2 MB: refused by the size) and 400 000 within 1 MiB (refused by the list
+        # bound while parsing, before any node tree is built).
+        for name, n, pattern in (("10^6 list entries", 1000000, r"expected at most 1048576 bytes"),
+                                 ("400 000 list entries", 400000, r"a list of more than 256 entries")):
+            text = re.sub(r"\n  reference_point_m:\n(  - [^\n]*\n)+", "\n  reference_point_m: [" + "0," * n + "0]\n",
+                          good, count=1)
+            check(text != good, f"{name}: the test made its file")
+            refused = log_count(r"reload refused")
+            open(configs["daemon"], "w").write(text)
+            daemon.send_signal(signal.SIGHUP)
+            check(wait_for(lambda: log_count(r"reload refused") > refused) and log_count(pattern) >= 1,
+                  f"{name}: the reload is refused, the log names it")
+            check(listening(base + 3) and status_answers(args.rhpos, sock), f"{name}: the running configuration is kept")
+            open(configs["daemon"], "w").write(good)
+
         # 100 MiB.
         with open(configs["daemon"], "w") as f:
             f.write(good)
@@ -255,7 +271,7 @@ def main():
               f"the watchdog kept going: {len(dogs)} WATCHDOG=1 since the SIGHUP, longest gap "
               f"{max(gaps) if gaps else float('nan'):.2f} s (WatchdogSec {WATCHDOG_SEC_S:.0f} s)")
         st = status_json(sock)
-        check(st is not None and st["reload"]["refused"] == 4, f"counted: {st and st['reload']}")
+        check(st is not None and st["reload"]["refused"] == 6, f"counted: {st and st['reload']}")
 
         # Another Modbus port: an endpoint.
         new_port = free_ports(1)
@@ -271,7 +287,7 @@ def main():
         check(listening(base + 3) and not listening(new_port), "Modbus stays on its port")
         beating(2, "after the refused port change")
         st = status_json(sock)
-        check(st is not None and st["reload"]["refused"] == 5 and "outputs.modbus.port" in st["reload"]["last"],
+        check(st is not None and st["reload"]["refused"] == 7 and "outputs.modbus.port" in st["reload"]["last"],
               f"counted, with the reason: {st and st['reload']['last'][:100]}")
         monitor.stop = True
         monitor.join(timeout=5)
@@ -281,7 +297,7 @@ def main():
         check(wait_for(lambda: listening(new_port)) and not listening(base + 3),
               "with allow_reload_of_endpoints: true the same change is applied")
         st = status_json(sock)
-        check(st is not None and st["reload"]["accepted"] == 1 and st["reload"]["refused"] == 5,
+        check(st is not None and st["reload"]["accepted"] == 1 and st["reload"]["refused"] == 7,
               f"and counted as accepted: {st and st['reload']}")
 
         alive = daemon.poll() is None
