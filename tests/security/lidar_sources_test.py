@@ -11,7 +11,15 @@ units' configured source). While the machine drives the S:
   and come back to fused valid;
 - a second socket trying to bind a unit's port (with SO_REUSEADDR and SO_REUSEPORT, as a thief
   would) must fail while the unit keeps being received.
+
+Every pose the daemon published fused valid while a spoofer sent (its black box's outputs.csv: the
+pose, its time and its std, exactly as the outputs carried them) lies within its own std of the
+truth at the pose's time: at most 4 std per axis, plus 5 mm for placing the truth in time. Believed,
+the spoofer would move the pose 20 cm, some 40 std.
 """
+
+import csv
+import glob
 
 import argparse
 import errno
@@ -28,7 +36,7 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "faults"))
 from faults_test import (DEVICE_TIME_OFFSET, FUSED_VALID, FIX_FRESH, HOUR_US, INS_OK, PACKET_BYTES, Monitor,  # noqa: E402
                          UdpForwarder, free_ports, load_truth, status_json, truth_at, write_configs)
-from live import Checks, finish, stop, wait_for_path  # noqa: E402
+from live import Checks, finish, stop, wait_for_path, write_rig  # noqa: E402
 
 SPOOFED_UNIT = 1
 SPOOF_CLOCK_AHEAD_US = 200000
@@ -42,6 +50,8 @@ DURATION_S = FORGED[1] + HOLD_OFF_S + RECOVERY_LIMIT_S + 3
 # and the 5 cm validity limit bound how far a valid pose may be from the truth at the read's time.
 TRUTH_LIMIT_M = 0.10
 SPOOF_SHIFT_M = 0.20         # what the spoofer would move the pose by (at least), were it believed
+VALID_STD_LIMIT = 4.0        # a published valid pose: within this many of its std of truth, per axis ...
+TRUTH_TIME_ALLOWANCE_M = 0.005  # ... plus this, for the truth placed in time by the simulator's start
 
 
 def spoofed(data):
@@ -118,6 +128,8 @@ def main():
     while abs(daemon_base - sim_base) < 10:
         sim_base = free_ports(3)
     configs = write_configs(args.config, work, sim_base, daemon_base)
+    blackbox = os.path.join(work, "blackbox")
+    write_rig(configs["daemon"], configs["daemon"], {"recording.enabled": True, "recording.directory": blackbox})
     pty = os.path.join(work, "ins.pty")
     run_dir = os.path.join(work, "run")
     forwarder = SpoofingForwarder(sim_base, daemon_base)
@@ -259,6 +271,34 @@ def main():
         check(errors and worst <= TRUTH_LIMIT_M and worst < SPOOF_SHIFT_M and median <= base_median + std,
               f"{what}: {len(errors)} fused-valid poses, median {median * 100:.1f} cm (before: {base_median * 100:.1f} cm; "
               f"published std up to {std * 100:.1f} cm), worst {worst * 100:.1f} cm from truth (limit {TRUTH_LIMIT_M * 100:.0f} cm)")
+
+    # What the outputs carried (the black box), against truth at each pose's own time.
+    outputs = sorted(glob.glob(os.path.join(blackbox, "*", "outputs.csv")))
+    check(len(outputs) == 1, f"the black box wrote one run folder: {outputs}")
+    published = []
+    for path in outputs:
+        with open(path) as f:
+            published += list(csv.DictReader(f))
+    for t_a, t_b, what in ((FOREIGN[0], FOREIGN[1] + 2, "foreign sender"), (FORGED[0], t_end + RECOVERY_LIMIT_S, "forged source")):
+        n, worst, worst_row = 0, 0.0, None
+        for row in published:
+            t_out = float(row["t_out"]) - t0
+            if not (t_a <= t_out <= t_b) or not int(row["status"]) & FUSED_VALID:
+                continue
+            p = truth_at(rows, times, float(row["t"]) - t0)
+            if p is None:
+                continue
+            n += 1
+            for axis, truth in zip("xyz", p):
+                err = abs(float(row[axis]) - truth)
+                sigmas = max(0.0, err - TRUTH_TIME_ALLOWANCE_M) / max(float(row["std_" + axis]), 1e-6)
+                if sigmas > worst:
+                    worst, worst_row = sigmas, (axis, err, float(row["std_" + axis]), t_out)
+        detail = (f"worst {worst_row[0]} {worst_row[1] * 100:.2f} cm with std {worst_row[2] * 100:.2f} cm at "
+                  f"{worst_row[3]:.2f} s" if worst_row else "")
+        check(n > 20 and worst <= VALID_STD_LIMIT,
+              f"{what}: {n} poses published fused valid, each within its std of truth: largest "
+              f"{worst:.2f} std beyond {TRUTH_TIME_ALLOWANCE_M * 1000:.0f} mm (limit {VALID_STD_LIMIT:.0f}); {detail}")
 
     finish(check, work, sim_out, log_text)
 
