@@ -96,7 +96,8 @@ void describe_unit(Visitor& v, LidarUnit& u) {
 }
 
 void describe_perception(Visitor& v, perception::TargetParams& p) {
-  enum_field(v, "mode", p.mode, {"paper", "refined"}, "paper: docs/method.md steps 1-5; refined: ours");
+  enum_field(v, "mode", p.mode, {perception::kPerceptionModeNames.begin(), perception::kPerceptionModeNames.end()},
+             "paper: docs/method.md steps 1-5; refined: ours");
   v.number("wall_gate_m", p.wall_gate_m, {0, 2, "m", "drop points this close to walls, roof, floor"});
   v.number("min_range_m", p.min_range_m, {0, 10, "m", "closer returns are dropped"});
   v.number("max_range_m", p.max_range_m, {1, 200, "m", "farther returns are dropped"});
@@ -131,7 +132,8 @@ void describe_perception(Visitor& v, perception::TargetParams& p) {
 }
 
 void describe_fusion(Visitor& v, fusion::FilterParams& f) {
-  enum_field(v, "mode", f.mode, {"paper", "full", "strapdown"}, "paper: 12-state at the LiDAR rate; full: ours; strapdown: raw IMU");
+  enum_field(v, "mode", f.mode, {fusion::kFilterModeNames.begin(), fusion::kFilterModeNames.end()},
+             "paper: 12-state at the LiDAR rate; full: ours; strapdown: raw IMU");
   v.number("accel_correlation_time_s", f.accel_correlation_time_s, {0.1, 1e6, "s", "T_c of the Gauss-Markov acceleration error"});
   v.number("accel_error_sigma_mps2", f.accel_error_sigma_mps2, {0, 10, "m/s^2", "driving noise of the acceleration error"});
   v.number("accel_bias_sigma_mps2", f.accel_bias_sigma_mps2, {0, 10, "m/s^2", "initial std of the constant bias"});

@@ -1,11 +1,15 @@
 #pragma once
 /// Tunables of the error-state filter (method.md step 7 and the refinements).
 
+#include <array>
 #include <cstdint>
 
 namespace rhpos::fusion {
 
 enum class FilterMode : uint8_t { kPaper, kFull, kStrapdown };
+/// The names the configuration, the command line and the replay's summary use, in the enum's order.
+inline constexpr std::array<const char*, 3> kFilterModeNames = {"paper", "full", "strapdown"};
+inline const char* name(FilterMode m) { return kFilterModeNames[static_cast<size_t>(m)]; }
 
 struct FilterParams {
   FilterMode mode = FilterMode::kFull;

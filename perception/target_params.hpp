@@ -8,6 +8,9 @@
 namespace rhpos::perception {
 
 enum class PerceptionMode : uint8_t { kPaper, kRefined };
+/// The names the configuration, the command line and the replay's summary use, in the enum's order.
+inline constexpr std::array<const char*, 2> kPerceptionModeNames = {"paper", "refined"};
+inline const char* name(PerceptionMode m) { return kPerceptionModeNames[static_cast<size_t>(m)]; }
 
 struct TargetModel {
   double radius_m = 0.15;  ///< the paper's 30 cm diameter sphere

@@ -33,7 +33,7 @@ class Table1 : public ::testing::Test {
   static replay::TrajectoryEvaluation replay_and_evaluate(fusion::FilterMode mode) {
     replay::TrajectoryEvaluation e;
     std::string error;
-    EXPECT_TRUE(test::replay_and_evaluate(run_dir() + "/run", run_dir() + "/" + replay::mode_name(mode), mode, e, error))
+    EXPECT_TRUE(test::replay_and_evaluate(run_dir() + "/run", run_dir() + "/" + fusion::name(mode), mode, e, error))
         << error;
     return e;
   }

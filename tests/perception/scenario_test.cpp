@@ -40,7 +40,7 @@ Both simulate_replay_evaluate(const Case& c) {
   for (PerceptionMode m : {PerceptionMode::kPaper, PerceptionMode::kRefined}) {
     replay::ReplayOptions ro;
     ro.run_dir = run_dir;
-    ro.out_dir = (dir / replay::perception_name(m)).string();
+    ro.out_dir = (dir / perception::name(m)).string();
     ro.perception = m;
     replay::ReplaySummary rs;
     EXPECT_TRUE(replay::run_replay(ro, rs, error)) << error;

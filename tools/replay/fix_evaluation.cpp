@@ -228,7 +228,7 @@ bool evaluate_replay(const std::string& run_dir, const std::string& replay_dir, 
   std::vector<RevolutionLabel> labels;
   if (!label_revolutions(cfg, (run / "lidar.pcap").string(), truth, opt.truth_surface_m, labels, error)) return false;
   FixFigures& F = out.fixes;
-  F.mode = out.trajectory.perception.empty() ? perception_name(cfg.perception.mode) : out.trajectory.perception;
+  F.mode = out.trajectory.perception.empty() ? perception::name(cfg.perception.mode) : out.trajectory.perception;
   struct Frame {
     double t_s;
     std::string result;

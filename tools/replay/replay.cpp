@@ -64,18 +64,6 @@ const char* frame_result(const fusion::LocalizerCounters& before, const fusion::
   return "no_scans";
 }
 
-const char* mode_name(fusion::FilterMode m) {
-  switch (m) {
-    case fusion::FilterMode::kPaper: return "paper";
-    case fusion::FilterMode::kFull: return "full";
-    case fusion::FilterMode::kStrapdown: return "strapdown";
-  }
-  return "?";
-}
-
-const char* perception_name(perception::PerceptionMode m) {
-  return m == perception::PerceptionMode::kPaper ? "paper" : "refined";
-}
 
 /// One row of the run's optional commands.csv: what the cutting controller wrote (Modbus 100, 101).
 struct CommandEvent {
@@ -171,8 +159,8 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
     error = (run / "config.yaml").string() + ": survey.targets is empty (expected at least the tunnel origin target)";
     return false;
   }
-  s.mode = mode_name(cfg.fusion.mode);
-  s.perception = perception_name(cfg.perception.mode);
+  s.mode = fusion::name(cfg.fusion.mode);
+  s.perception = perception::name(cfg.perception.mode);
 
   // INS: the whole log decoded up front (a few MB at most), in receive-time order.
   std::vector<InsEvent> ins;

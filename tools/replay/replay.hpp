@@ -63,8 +63,6 @@ bool run_replay(const ReplayOptions& options, ReplaySummary& summary, std::strin
 /// The summary as JSON (what summary.json holds).
 std::string summary_json(const ReplaySummary& s);
 
-const char* mode_name(fusion::FilterMode m);
-const char* perception_name(perception::PerceptionMode m);
 const char* outcome_name(fusion::FixOutcome o);
 /// frames.csv's result of a frame, from the localizer's counters before and after it.
 const char* frame_result(const fusion::LocalizerCounters& before, const fusion::LocalizerCounters& after);

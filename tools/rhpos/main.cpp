@@ -27,26 +27,23 @@ std::vector<cli::Option> pipeline_mode_options() {
 
 bool parse_pipeline_modes(const cli::Parsed& args, const char* command, std::optional<fusion::FilterMode>& mode,
                           std::optional<perception::PerceptionMode>& perception_mode) {
-  if (args.has("mode")) {
-    const std::string m = args.get("mode");
-    if (m == "paper") mode = fusion::FilterMode::kPaper;
-    else if (m == "full") mode = fusion::FilterMode::kFull;
-    else if (m == "strapdown") mode = fusion::FilterMode::kStrapdown;
-    else {
-      std::fprintf(stderr, "rhpos %s: --mode '%s' unknown, expected paper, full or strapdown\n", command, m.c_str());
-      return false;
-    }
-  }
-  if (args.has("perception")) {
-    const std::string m = args.get("perception");
-    if (m == "paper") perception_mode = perception::PerceptionMode::kPaper;
-    else if (m == "refined") perception_mode = perception::PerceptionMode::kRefined;
-    else {
-      std::fprintf(stderr, "rhpos %s: --perception '%s' unknown, expected paper or refined\n", command, m.c_str());
-      return false;
-    }
-  }
-  return true;
+  // An option's value by the enum's own name table; an unknown one names what is accepted.
+  auto parse = [&](const char* option, const auto& names, auto& out) {
+    if (!args.has(option)) return true;
+    const std::string value = args.get(option);
+    for (size_t i = 0; i < names.size(); ++i)
+      if (value == names[i]) {
+        out = static_cast<typename std::decay_t<decltype(out)>::value_type>(i);
+        return true;
+      }
+    std::string expected;
+    for (size_t i = 0; i < names.size(); ++i)
+      expected += std::string(i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + names[i];
+    std::fprintf(stderr, "rhpos %s: --%s '%s' unknown, expected %s\n", command, option, value.c_str(), expected.c_str());
+    return false;
+  };
+  return parse("mode", fusion::kFilterModeNames, mode) &&
+         parse("perception", perception::kPerceptionModeNames, perception_mode);
 }
 
 }  // namespace rhpos::tool
