@@ -36,33 +36,36 @@ const char* to_string(NoFixReason r) {
   return "?";
 }
 
-ExtractionWorkspace::ExtractionWorkspace() : hist_x_(16.0, 0.02), hist_z_(16.0, 0.02) {
+ExtractionWorkspace::ExtractionWorkspace() {
   // Room for a full search of a three-unit frame up front (about 10 MB): the tracking pass alone
   // would leave the buffers small, and the first full search after it would grow them on the data
   // path. A 16-line unit gives ~1,800 returns per ring and revolution, twice with dual returns.
   constexpr size_t kRingPoints = 4096, kGatedPoints = 3 * 32768, kCandidatePoints = 16384;
-  rings_.resize(64);
-  for (auto& r : rings_) r.reserve(kRingPoints);
-  labels_.reserve(kRingPoints);
-  stack_.reserve(kRingPoints);
-  reach_.reserve(kRingPoints);
-  offsets_.reserve(kCandidatePoints);
-  members_.reserve(kCandidatePoints);
-  arc_points_.reserve(kRingPoints);
-  arc_plane_.reserve(kRingPoints);
-  cand_p_.reserve(kCandidatePoints);
-  cand_origin_.reserve(kCandidatePoints);
-  cand_t_.reserve(kCandidatePoints);
-  cand_unit_.reserve(kCandidatePoints);
-  cand_ring_.reserve(kCandidatePoints);
-  arcs_.reserve(kRingPoints);
-  subset_.reserve(kCandidatePoints);
-  subset_p_.reserve(kCandidatePoints);
-  labels3_.reserve(kCandidatePoints);
-  gated_B_.reserve(kGatedPoints);
-  gated_t_.reserve(kGatedPoints);
-  gated_unit_.reserve(kGatedPoints);
-  gated_ring_.reserve(kGatedPoints);
+  ring_scratch.rings.resize(64);
+  for (auto& r : ring_scratch.rings) r.reserve(kRingPoints);
+  ring_scratch.labels.reserve(kRingPoints);
+  ring_scratch.stack.reserve(kRingPoints);
+  ring_scratch.reach.reserve(kRingPoints);
+  ring_scratch.offsets.reserve(kRingPoints);
+  ring_scratch.members.reserve(kRingPoints);
+  ring_scratch.arc_point_index.reserve(kRingPoints);
+  ring_scratch.arc_points.reserve(kRingPoints);
+  ring_scratch.arc_plane.reserve(kRingPoints);
+  candidates.p_B.reserve(kCandidatePoints);
+  candidates.origin_B.reserve(kCandidatePoints);
+  candidates.t_s.reserve(kCandidatePoints);
+  candidates.unit.reserve(kCandidatePoints);
+  candidates.ring.reserve(kCandidatePoints);
+  candidates.arcs.reserve(kRingPoints);
+  cluster_scratch.subset.reserve(kCandidatePoints);
+  cluster_scratch.subset_p_B.reserve(kCandidatePoints);
+  cluster_scratch.labels.reserve(kCandidatePoints);
+  cluster_scratch.offsets.reserve(kCandidatePoints);
+  cluster_scratch.members.reserve(kCandidatePoints);
+  gated.p_B.reserve(kGatedPoints);
+  gated.t_s.reserve(kGatedPoints);
+  gated.unit.reserve(kGatedPoints);
+  gated.ring.reserve(kGatedPoints);
 }
 
 namespace {
@@ -230,26 +233,26 @@ struct Extractor {
     const Eigen::Matrix3f R_T_L = (f.R_T_B * scan.T_B_L.linear()).cast<float>();
     const Eigen::Matrix3f R_B_L = scan.T_B_L.linear().cast<float>();
     const Eigen::Vector3f t_B_L = scan.T_B_L.translation().cast<float>();
-    w.hist_x_.clear();
-    w.hist_z_.clear();
+    w.ring_scratch.hist_x.clear();
+    w.ring_scratch.hist_z.clear();
     const auto min_r = static_cast<float>(p.min_range_m), max_r = static_cast<float>(p.max_range_m);
     const float nan = std::numeric_limits<float>::quiet_NaN();
     // The surfaces are found on every second point: they hold thousands, and the gate pass is the cost.
     for (size_t i = 0; i < n; i += 2) {
       const LidarPoint& q = pts[i];
       if (!(q.range_m >= min_r && q.range_m <= max_r)) continue;
-      w.hist_x_.add(R_T_L(0, 0) * q.x_m + R_T_L(0, 1) * q.y_m + R_T_L(0, 2) * q.z_m);
-      w.hist_z_.add(R_T_L(2, 0) * q.x_m + R_T_L(2, 1) * q.y_m + R_T_L(2, 2) * q.z_m);
+      w.ring_scratch.hist_x.add(R_T_L(0, 0) * q.x_m + R_T_L(0, 1) * q.y_m + R_T_L(0, 2) * q.z_m);
+      w.ring_scratch.hist_z.add(R_T_L(2, 0) * q.x_m + R_T_L(2, 1) * q.y_m + R_T_L(2, 2) * q.z_m);
     }
     TunnelSurfaces s;
-    outermost_surfaces(w.hist_x_, kWallMinOffset_m, kWallPeakOverBackground, kWallMinPoints, s.left_x_m, s.right_x_m);
-    outermost_surfaces(w.hist_z_, kWallMinOffset_m, kWallPeakOverBackground, kWallMinPoints, s.floor_z_m, s.roof_z_m);
+    outermost_surfaces(w.ring_scratch.hist_x, kWallMinOffset_m, kWallPeakOverBackground, kWallMinPoints, s.left_x_m, s.right_x_m);
+    outermost_surfaces(w.ring_scratch.hist_z, kWallMinOffset_m, kWallPeakOverBackground, kWallMinPoints, s.floor_z_m, s.roof_z_m);
     if (unit_index < kMaxUnits) w.stats.surfaces[static_cast<size_t>(unit_index)] = s;
     const auto lo_x = static_cast<float>(s.left_x_m + p.wall_gate_m), hi_x = static_cast<float>(s.right_x_m - p.wall_gate_m);
     const auto lo_z = static_cast<float>(s.floor_z_m + p.wall_gate_m), hi_z = static_cast<float>(s.roof_z_m - p.wall_gate_m);
 
-    for (auto& r : w.rings_) r.clear();
-    auto& elevation = w.ring_elevation_[static_cast<size_t>(unit_index) % kMaxUnits];
+    for (auto& r : w.ring_scratch.rings) r.clear();
+    auto& elevation = w.ring_elevation_rad[static_cast<size_t>(unit_index) % kMaxUnits];
     elevation.fill(nan);
     for (size_t i = 0; i < n; ++i) {
       const LidarPoint& q = pts[i];
@@ -274,50 +277,50 @@ struct Extractor {
       if (refined) {
         const Eigen::Vector3f pb = R_B_L * pl + t_B_L;
         if (p.body_mask_count > 0 && in_body(pb)) continue;
-        w.gated_B_.push_back(pb.cast<double>());
-        w.gated_t_.push_back(q.t_s);
-        w.gated_unit_.push_back(static_cast<uint8_t>(unit_index));
-        w.gated_ring_.push_back(q.ring);
+        w.gated.p_B.push_back(pb.cast<double>());
+        w.gated.t_s.push_back(q.t_s);
+        w.gated.unit.push_back(static_cast<uint8_t>(unit_index));
+        w.gated.ring.push_back(q.ring);
       }
       ++w.stats.gated_points;
-      if (q.ring >= w.rings_.size()) w.rings_.resize(q.ring + 1u);
+      if (q.ring >= w.ring_scratch.rings.size()) w.ring_scratch.rings.resize(q.ring + 1u);
       float az = std::atan2(q.x_m, q.y_m);
       if (std::isnan(az_first)) az_first = az - 0.05f;  // margin: later rings may fire a hair earlier
       az -= az_first;
       if (az < 0) az += 6.2831853f;
-      w.rings_[q.ring].push_back({q.x_m, q.y_m, q.z_m, std::hypot(q.x_m, q.y_m), az, static_cast<uint32_t>(i)});
+      w.ring_scratch.rings[q.ring].push_back({q.x_m, q.y_m, q.z_m, std::hypot(q.x_m, q.y_m), az, static_cast<uint32_t>(i)});
     }
 
     const Eigen::Vector3d origin_B = scan.T_B_L.translation();
     // Neighbours along a ring differ in range by sqrt(2) sigma: with 3 cm of range noise a fixed
     // 8 cm radius splits a far target's arc into pieces too short to keep.
     const double ring_eps_m = std::max(p.ring_eps_m, kRingEpsNoiseSigmas * std::sqrt(2.0) * p.range_noise_m);
-    for (size_t ring = 0; ring < w.rings_.size(); ++ring) {
-      const auto& rp = w.rings_[ring];
+    for (size_t ring = 0; ring < w.ring_scratch.rings.size(); ++ring) {
+      const auto& rp = w.ring_scratch.rings[ring];
       if (static_cast<int>(rp.size()) < p.ring_min_points) continue;
-      const int k = dbscan_ring(rp, ring_eps_m, p.ring_min_points, w.labels_, w.stack_, w.reach_);
-      group_by_label(w.labels_, k, w.offsets_, w.members_);
+      const int k = dbscan_ring(rp, ring_eps_m, p.ring_min_points, w.ring_scratch.labels, w.ring_scratch.stack, w.ring_scratch.reach);
+      group_by_label(w.ring_scratch.labels, k, w.ring_scratch.offsets, w.ring_scratch.members);
       for (int c = 0; c < k; ++c) {
-        w.arc_points_.clear();
-        w.cluster_.clear();
-        for (uint32_t m = w.offsets_[static_cast<size_t>(c)]; m < w.offsets_[static_cast<size_t>(c) + 1]; ++m) {
-          const RingPoint& q = rp[w.members_[m]];
-          w.arc_points_.emplace_back(q.x_m, q.y_m, q.z_m);
-          w.cluster_.push_back(q.index);
+        w.ring_scratch.arc_points.clear();
+        w.ring_scratch.arc_point_index.clear();
+        for (uint32_t m = w.ring_scratch.offsets[static_cast<size_t>(c)]; m < w.ring_scratch.offsets[static_cast<size_t>(c) + 1]; ++m) {
+          const RingPoint& q = rp[w.ring_scratch.members[m]];
+          w.ring_scratch.arc_points.emplace_back(q.x_m, q.y_m, q.z_m);
+          w.ring_scratch.arc_point_index.push_back(q.index);
         }
-        if (static_cast<int>(w.arc_points_.size()) < p.ring_min_points) continue;
-        const PlaneFit plane = fit_plane(w.arc_points_);
+        if (static_cast<int>(w.ring_scratch.arc_points.size()) < p.ring_min_points) continue;
+        const PlaneFit plane = fit_plane(w.ring_scratch.arc_points);
         if (!plane.ok) continue;
-        w.arc_plane_.clear();
+        w.ring_scratch.arc_plane.clear();
         double u_min = std::numeric_limits<double>::infinity(), u_max = -u_min;
-        for (const auto& a : w.arc_points_) {
+        for (const auto& a : w.ring_scratch.arc_points) {
           const Eigen::Vector3d d = a - plane.centroid;
           const double u = d.dot(plane.u);
           u_min = std::min(u_min, u);
           u_max = std::max(u_max, u);
-          w.arc_plane_.emplace_back(u, d.dot(plane.v));
+          w.ring_scratch.arc_plane.emplace_back(u, d.dot(plane.v));
         }
-        const CircleFit2 circle = fit_circle_algebraic(w.arc_plane_);
+        const CircleFit2 circle = fit_circle_algebraic(w.ring_scratch.arc_plane);
         if (!circle.ok) continue;
         if (circle.radius_m > p.ring_max_circle_radius_m || circle.radius_m < p.ring_min_circle_radius_m) {
           // Near the prediction a short arc is kept when its curvature cannot be measured: the
@@ -327,14 +330,14 @@ struct Extractor {
           const double half_chord_m = 0.5 * (u_max - u_min);
           const double r_max = p.ring_max_circle_radius_m;
           const double sagitta_m = half_chord_m < r_max ? r_max - std::sqrt(r_max * r_max - half_chord_m * half_chord_m) : r_max;
-          const double sagitta_noise_m = kSagittaNoiseSigmas * p.range_noise_m / std::sqrt(static_cast<double>(w.arc_points_.size()));
+          const double sagitta_noise_m = kSagittaNoiseSigmas * p.range_noise_m / std::sqrt(static_cast<double>(w.ring_scratch.arc_points.size()));
           if (!(refined && ball && sagitta_m < sagitta_noise_m)) continue;
         }
         if (refined && u_max - u_min > 2.0 * tm.radius_m + kArcExtentMargin_m) continue;
         ExtractionWorkspace::Arc arc;
-        arc.begin = static_cast<uint32_t>(w.cand_p_.size());
-        arc.count = static_cast<uint32_t>(w.cluster_.size());
-        for (uint32_t idx : w.cluster_) {
+        arc.begin = static_cast<uint32_t>(w.candidates.p_B.size());
+        arc.count = static_cast<uint32_t>(w.ring_scratch.arc_point_index.size());
+        for (uint32_t idx : w.ring_scratch.arc_point_index) {
           const LidarPoint& q = pts[idx];
           Eigen::Vector3d pb = scan.T_B_L * Eigen::Vector3d(q.x_m, q.y_m, q.z_m);
           Eigen::Vector3d ob = origin_B;
@@ -343,14 +346,14 @@ struct Extractor {
             ob = to_reference(ob, q.t_s);
           }
           arc.centroid_B += pb;
-          w.cand_p_.push_back(pb);
-          w.cand_origin_.push_back(ob);
-          w.cand_t_.push_back(q.t_s);
-          w.cand_unit_.push_back(static_cast<uint8_t>(unit_index));
-          w.cand_ring_.push_back(q.ring);
+          w.candidates.p_B.push_back(pb);
+          w.candidates.origin_B.push_back(ob);
+          w.candidates.t_s.push_back(q.t_s);
+          w.candidates.unit.push_back(static_cast<uint8_t>(unit_index));
+          w.candidates.ring.push_back(q.ring);
         }
         arc.centroid_B /= static_cast<double>(arc.count);
-        w.arcs_.push_back(arc);
+        w.candidates.arcs.push_back(arc);
         ++w.stats.ring_arcs;
       }
     }
@@ -365,10 +368,10 @@ struct Extractor {
     const Eigen::Vector3d up_B = f.R_T_B.row(2).transpose();
     int count = 0;
     const double near2 = (r_out + 0.3) * (r_out + 0.3);  // motion over a frame moves points less than this
-    for (size_t k = 0; k < w.gated_B_.size(); ++k) {
-      Eigen::Vector3d d = w.gated_B_[k] - c;
+    for (size_t k = 0; k < w.gated.p_B.size(); ++k) {
+      Eigen::Vector3d d = w.gated.p_B[k] - c;
       if (d.squaredNorm() >= near2) continue;
-      if (compensate) d = to_reference(w.gated_B_[k], w.gated_t_[k]) - c;
+      if (compensate) d = to_reference(w.gated.p_B[k], w.gated.t_s[k]) - c;
       const double d2 = d.squaredNorm();
       if (d2 <= in2 || d2 >= out2) continue;
       const double h = d.dot(up_B);
@@ -382,7 +385,7 @@ struct Extractor {
   /// inlier on it; one such ring, and one more per four expected, are tolerated (dust, a ring end).
   int missing_rings(const Eigen::Vector3d& c_B) const {
     std::array<uint64_t, kMaxUnits> hit{};
-    for (uint32_t i : w.inliers_) hit[w.cand_unit_[i] % kMaxUnits] |= uint64_t{1} << (w.cand_ring_[i] % 64);
+    for (uint32_t i : w.cluster_scratch.inliers) hit[w.candidates.unit[i] % kMaxUnits] |= uint64_t{1} << (w.candidates.ring[i] % 64);
     int expected = 0, missing = 0;
     const double inner = tm.radius_m - kExpectedRingInset_m;
     for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u) {
@@ -399,7 +402,7 @@ struct Extractor {
       }
       const double rho = std::hypot(c_L.x(), c_L.y());
       if (rho < 1e-6) continue;
-      const auto& elevation = w.ring_elevation_[u];
+      const auto& elevation = w.ring_elevation_rad[u];
       for (size_t r = 0; r < elevation.size(); ++r) {
         if (std::isnan(elevation[r])) continue;
         const double e = elevation[r];
@@ -416,18 +419,18 @@ struct Extractor {
   /// Distinct (unit, ring) pairs among the points listed.
   int ring_count(const std::vector<uint32_t>& idx) const {
     std::array<uint64_t, kMaxUnits> mask{};
-    for (uint32_t i : idx) mask[w.cand_unit_[i] % kMaxUnits] |= uint64_t{1} << (w.cand_ring_[i] % 64);
+    for (uint32_t i : idx) mask[w.candidates.unit[i] % kMaxUnits] |= uint64_t{1} << (w.candidates.ring[i] % 64);
     int n = 0;
     for (uint64_t m : mask) n += std::popcount(m);
     return n;
   }
 
   void gather(const std::vector<uint32_t>& idx) {
-    w.fit_p_.clear();
-    w.fit_origin_.clear();
+    w.fit.p_B.clear();
+    w.fit.origin_B.clear();
     for (uint32_t i : idx) {
-      w.fit_p_.push_back(w.cand_p_[i]);
-      w.fit_origin_.push_back(w.cand_origin_[i]);
+      w.fit.p_B.push_back(w.candidates.p_B[i]);
+      w.fit.origin_B.push_back(w.candidates.origin_B[i]);
     }
   }
 
@@ -436,18 +439,18 @@ struct Extractor {
                       std::vector<uint32_t>& to) const {
     to.clear();
     for (uint32_t i : from)
-      if (std::abs((w.cand_p_[i] - c).norm() - tm.radius_m) < band_m) to.push_back(i);
+      if (std::abs((w.candidates.p_B[i] - c).norm() - tm.radius_m) < band_m) to.push_back(i);
   }
 
   Candidate evaluate_paper(const std::vector<uint32_t>& cluster) {
     Candidate cand;
     gather(cluster);
-    const SphereFit alg = fit_sphere_algebraic(w.fit_p_);
+    const SphereFit alg = fit_sphere_algebraic(w.fit.p_B);
     if (!alg.ok) {
       reject(NoFixReason::kFitFailed, "algebraic sphere fit degenerate");
       return cand;
     }
-    if (paper_sphere_statistic_m(w.fit_p_, alg) > p.sphere_j_m) {
+    if (paper_sphere_statistic_m(w.fit.p_B, alg) > p.sphere_j_m) {
       reject(NoFixReason::kNoSphere, "eq. 7 statistic above J");
       return cand;
     }
@@ -456,7 +459,7 @@ struct Extractor {
       return cand;
     }
     double sum_e2 = 0;
-    for (const auto& q : w.fit_p_) {
+    for (const auto& q : w.fit.p_B) {
       const double e = (q - alg.centre_m).norm() - alg.radius_m;
       sum_e2 += e * e;
     }
@@ -464,10 +467,10 @@ struct Extractor {
     cand.c = alg.centre_m;
     cand.radius_m = alg.radius_m;
     cand.free_radius_m = alg.radius_m;
-    cand.rms_m = std::sqrt(sum_e2 / static_cast<double>(w.fit_p_.size()));
+    cand.rms_m = std::sqrt(sum_e2 / static_cast<double>(w.fit.p_B.size()));
     cand.method = FixMethod::kPaperAlgebraic;
     cand.inliers = static_cast<int>(cluster.size());
-    w.inliers_ = cluster;
+    w.cluster_scratch.inliers = cluster;
     return cand;
   }
 
@@ -479,12 +482,12 @@ struct Extractor {
   GeometricFit fixed_fit(const std::vector<uint32_t>& idx) {
     gather(idx);
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), origin = Eigen::Vector3d::Zero();
-    for (size_t i = 0; i < w.fit_p_.size(); ++i) {
-      centroid += w.fit_p_[i];
-      origin += w.fit_origin_[i];
+    for (size_t i = 0; i < w.fit.p_B.size(); ++i) {
+      centroid += w.fit.p_B[i];
+      origin += w.fit.origin_B[i];
     }
-    centroid /= static_cast<double>(w.fit_p_.size());
-    origin /= static_cast<double>(w.fit_p_.size());
+    centroid /= static_cast<double>(w.fit.p_B.size());
+    origin /= static_cast<double>(w.fit.p_B.size());
     const Eigen::Vector3d view = (centroid - origin).normalized();
     GeometricFit best;
     bool best_behind = false;
@@ -497,12 +500,12 @@ struct Extractor {
         best_behind = behind;
       }
     };
-    consider(fit_sphere_fixed_radius(w.fit_p_, {}, centroid + 0.7 * tm.radius_m * view, tm.radius_m));
-    const SphereFit alg = fit_sphere_algebraic(w.fit_p_);
+    consider(fit_sphere_fixed_radius(w.fit.p_B, {}, centroid + 0.7 * tm.radius_m * view, tm.radius_m));
+    const SphereFit alg = fit_sphere_algebraic(w.fit.p_B);
     if (alg.ok && std::abs(alg.radius_m - tm.radius_m) < tm.radius_m && (alg.centre_m - centroid).dot(view) > 0)
-      consider(fit_sphere_fixed_radius(w.fit_p_, {}, alg.centre_m, tm.radius_m));
+      consider(fit_sphere_fixed_radius(w.fit.p_B, {}, alg.centre_m, tm.radius_m));
     // Undamped Gauss-Newton can step through a flat cap: start once more from a full radius behind it.
-    if (!best_behind) consider(fit_sphere_fixed_radius(w.fit_p_, {}, centroid + tm.radius_m * view, tm.radius_m));
+    if (!best_behind) consider(fit_sphere_fixed_radius(w.fit.p_B, {}, centroid + tm.radius_m * view, tm.radius_m));
     return best;
   }
 
@@ -511,14 +514,14 @@ struct Extractor {
   double weighted_chi2_per_dof(const Eigen::Vector3d& c) const {
     const double s2 = p.range_noise_m * p.range_noise_m;
     double chi2 = 0;
-    for (size_t k = 0; k < w.fit_p_.size(); ++k) {
-      const Eigen::Vector3d dv = w.fit_p_[k] - c;
+    for (size_t k = 0; k < w.fit.p_B.size(); ++k) {
+      const Eigen::Vector3d dv = w.fit.p_B[k] - c;
       const double dist = dv.norm();
       const double e = dist - tm.radius_m;
-      const double cosi = dv.dot((w.fit_p_[k] - w.fit_origin_[k]).normalized()) / dist;
+      const double cosi = dv.dot((w.fit.p_B[k] - w.fit.origin_B[k]).normalized()) / dist;
       chi2 += e * e / (s2 * std::max(kMinIncidenceCos2, cosi * cosi));
     }
-    return chi2 / std::max(1.0, static_cast<double>(w.fit_p_.size()) - 3.0);
+    return chi2 / std::max(1.0, static_cast<double>(w.fit.p_B.size()) - 3.0);
   }
 
   /// The centre must not lie in front of the points as seen from the units (a convex cap faces
@@ -530,8 +533,8 @@ struct Extractor {
   bool faces_units(const GeometricFit& fit, const std::vector<uint32_t>& idx) const {
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), origin = Eigen::Vector3d::Zero();
     for (uint32_t i : idx) {
-      centroid += w.cand_p_[i];
-      origin += w.cand_origin_[i];
+      centroid += w.candidates.p_B[i];
+      origin += w.candidates.origin_B[i];
     }
     const double n = static_cast<double>(idx.size());
     centroid /= n;
@@ -552,37 +555,37 @@ struct Extractor {
     }
     cand.method = FixMethod::kFixedRadius;
     const double band = std::max(p.ransac_inlier_m, kOutlierSigmas * sigma);
-    select_inliers(cluster, fit.centre_m, kOutlierSigmas * sigma, w.inliers_);
-    const size_t outliers = cluster.size() - w.inliers_.size();
+    select_inliers(cluster, fit.centre_m, kOutlierSigmas * sigma, w.cluster_scratch.inliers);
+    const size_t outliers = cluster.size() - w.cluster_scratch.inliers.size();
     if (outliers > std::max<size_t>(1, cluster.size() / 50)) {
       // Wire, dust or a neighbouring surface in the cluster: known-radius MSAC, then refit.
       gather(cluster);
       SampleGenerator rng;
       rng.state ^= cluster.size() * 0x9E3779B97F4A7C15ull;
-      const MsacResult ms = msac_sphere_known_radius(w.fit_p_, w.fit_origin_, tm.radius_m, p.ransac_inlier_m,
+      const MsacResult ms = msac_sphere_known_radius(w.fit.p_B, w.fit.origin_B, tm.radius_m, p.ransac_inlier_m,
                                                      p.ransac_iterations, rng);
       if (ms.ok) {
         Eigen::Vector3d c = ms.centre_m;
         for (int pass = 0; pass < 2; ++pass) {
-          select_inliers(cluster, c, band, w.inliers_);
-          if (static_cast<int>(w.inliers_.size()) < p.cluster_min_points) break;
-          gather(w.inliers_);
-          const GeometricFit g = fit_sphere_fixed_radius(w.fit_p_, {}, c, tm.radius_m);
+          select_inliers(cluster, c, band, w.cluster_scratch.inliers);
+          if (static_cast<int>(w.cluster_scratch.inliers.size()) < p.cluster_min_points) break;
+          gather(w.cluster_scratch.inliers);
+          const GeometricFit g = fit_sphere_fixed_radius(w.fit.p_B, {}, c, tm.radius_m);
           if (!g.ok) break;
           c = g.centre_m;
           fit = g;
         }
         cand.method = FixMethod::kFixedRadiusMsac;
       }
-      select_inliers(cluster, fit.centre_m, kOutlierSigmas * sigma, w.inliers_);
+      select_inliers(cluster, fit.centre_m, kOutlierSigmas * sigma, w.cluster_scratch.inliers);
     }
-    if (static_cast<int>(w.inliers_.size()) < p.cluster_min_points ||
-        w.inliers_.size() * 2 < cluster.size()) {
+    if (static_cast<int>(w.cluster_scratch.inliers.size()) < p.cluster_min_points ||
+        w.cluster_scratch.inliers.size() * 2 < cluster.size()) {
       reject(NoFixReason::kLookAlike, "most of the cluster is off any sphere of the target's radius");
       return cand;
     }
-    gather(w.inliers_);
-    fit = fit_sphere_fixed_radius(w.fit_p_, {}, fit.centre_m, tm.radius_m);
+    gather(w.cluster_scratch.inliers);
+    fit = fit_sphere_fixed_radius(w.fit.p_B, {}, fit.centre_m, tm.radius_m);
     if (!fit.ok) {
       reject(NoFixReason::kFitFailed, "fixed-radius refit did not converge");
       return cand;
@@ -593,20 +596,20 @@ struct Extractor {
     }
     const double chi2_per_dof = weighted_chi2_per_dof(fit.centre_m);
     cand.chi2_per_dof = chi2_per_dof;
-    if (chi2_per_dof > 1.0 + kChi2Sigmas * std::sqrt(2.0 / std::max(1.0, w.fit_p_.size() - 3.0))) {
+    if (chi2_per_dof > 1.0 + kChi2Sigmas * std::sqrt(2.0 / std::max(1.0, w.fit.p_B.size() - 3.0))) {
       reject(NoFixReason::kLookAlike, "residuals larger than the range noise explains");
       return cand;
     }
-    if (!faces_units(fit, w.inliers_)) {
+    if (!faces_units(fit, w.cluster_scratch.inliers)) {
       reject(NoFixReason::kLookAlike, "concave cap: the centre is in front of the points");
       return cand;
     }
-    if (ring_count(w.inliers_) < p.min_rings) {
+    if (ring_count(w.cluster_scratch.inliers) < p.min_rings) {
       reject(NoFixReason::kNoSphere, "fewer rings on the candidate than min_rings");
       return cand;
     }
     // Free radius where the points determine it: a clearly different radius is another object.
-    const GeometricFit free = fit_sphere_free_radius(w.fit_p_, fit.centre_m, tm.radius_m);
+    const GeometricFit free = fit_sphere_free_radius(w.fit.p_B, fit.centre_m, tm.radius_m);
     if (free.ok) {
       const double sigma_r = sigma * std::sqrt(std::max(0.0, free.normal_inverse(3, 3)));
       if (sigma_r < tm.radius_m) {
@@ -624,7 +627,7 @@ struct Extractor {
       return cand;
     }
     const int shell = shell_points(fit.centre_m);
-    if (shell > 2 + static_cast<int>(p.max_shell_fraction * static_cast<double>(w.inliers_.size()))) {
+    if (shell > 2 + static_cast<int>(p.max_shell_fraction * static_cast<double>(w.cluster_scratch.inliers.size()))) {
       reject(NoFixReason::kLookAlike, "surfaces around the candidate: part of a larger object");
       return cand;
     }
@@ -632,44 +635,44 @@ struct Extractor {
     cand.c = fit.centre_m;
     cand.radius_m = tm.radius_m;
     cand.rms_m = fit.rms_residual_m;
-    cand.inliers = static_cast<int>(w.inliers_.size());
+    cand.inliers = static_cast<int>(w.cluster_scratch.inliers.size());
     return cand;
   }
 
   /// Step 4 over the candidates of the arcs listed (all, or those near the prediction).
   bool search(bool near_prediction) {
-    w.subset_.clear();
-    w.subset_p_.clear();
-    for (const auto& arc : w.arcs_) {
+    w.cluster_scratch.subset.clear();
+    w.cluster_scratch.subset_p_B.clear();
+    for (const auto& arc : w.candidates.arcs) {
       if (near_prediction && (arc.centroid_B - *f.predicted_c_B_m).norm() > p.tracking_gate_m + tm.radius_m)
         continue;
       for (uint32_t i = arc.begin; i < arc.begin + arc.count; ++i) {
-        w.subset_.push_back(i);
-        w.subset_p_.push_back(w.cand_p_[i]);
+        w.cluster_scratch.subset.push_back(i);
+        w.cluster_scratch.subset_p_B.push_back(w.candidates.p_B[i]);
       }
     }
-    if (w.subset_.empty()) return false;
-    w.stats.candidate_points = static_cast<int>(w.subset_.size());
-    const int k = dbscan_3d(w.subset_p_, p.cluster_eps_m, p.cluster_min_points, w.labels3_, w.grid_);
+    if (w.cluster_scratch.subset.empty()) return false;
+    w.stats.candidate_points = static_cast<int>(w.cluster_scratch.subset.size());
+    const int k = dbscan_3d(w.cluster_scratch.subset_p_B, p.cluster_eps_m, p.cluster_min_points, w.cluster_scratch.labels, w.cluster_scratch.grid);
     w.stats.clusters = k;
     Candidate best;
     double best_score = std::numeric_limits<double>::infinity();
-    group_by_label(w.labels3_, k, w.offsets_, w.members_);
+    group_by_label(w.cluster_scratch.labels, k, w.cluster_scratch.offsets, w.cluster_scratch.members);
     for (int c = 0; c < k; ++c) {
-      w.cluster_.clear();
-      for (uint32_t m = w.offsets_[static_cast<size_t>(c)]; m < w.offsets_[static_cast<size_t>(c) + 1]; ++m)
-        w.cluster_.push_back(w.subset_[w.members_[m]]);
-      if (static_cast<int>(w.cluster_.size()) < p.cluster_min_points) {
+      w.cluster_scratch.cluster.clear();
+      for (uint32_t m = w.cluster_scratch.offsets[static_cast<size_t>(c)]; m < w.cluster_scratch.offsets[static_cast<size_t>(c) + 1]; ++m)
+        w.cluster_scratch.cluster.push_back(w.cluster_scratch.subset[w.cluster_scratch.members[m]]);
+      if (static_cast<int>(w.cluster_scratch.cluster.size()) < p.cluster_min_points) {
         reject(NoFixReason::kNoCluster, "clusters smaller than cluster_min_points");
         continue;
       }
       ++out.candidates;
       last_why = nullptr;
-      const Candidate cand = refined ? evaluate_refined(w.cluster_) : evaluate_paper(w.cluster_);
+      const Candidate cand = refined ? evaluate_refined(w.cluster_scratch.cluster) : evaluate_paper(w.cluster_scratch.cluster);
       if (f.predicted_c_B_m && last_why) {
         Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-        for (uint32_t i : w.cluster_) centroid += w.cand_p_[i];
-        const double d = (centroid / static_cast<double>(w.cluster_.size()) - *f.predicted_c_B_m).norm();
+        for (uint32_t i : w.cluster_scratch.cluster) centroid += w.candidates.p_B[i];
+        const double d = (centroid / static_cast<double>(w.cluster_scratch.cluster.size()) - *f.predicted_c_B_m).norm();
         if (d < near_distance) {
           near_distance = d;
           near_reason = last_reason;
@@ -688,7 +691,7 @@ struct Extractor {
       if (score < best_score) {
         best_score = score;
         best = cand;
-        w.best_inliers_ = w.inliers_;
+        w.cluster_scratch.best_inliers = w.cluster_scratch.inliers;
       }
     }
     if (!best.ok) return false;
@@ -704,49 +707,49 @@ struct Extractor {
     const double r_lo = tm.radius_m - band, r_hi = tm.radius_m + band;
     const double near2 = (r_hi + 0.3) * (r_hi + 0.3);
     size_t found = 0;
-    for (size_t k = 0; k < w.gated_B_.size(); ++k) {
-      if ((w.gated_B_[k] - c).squaredNorm() >= near2) continue;
-      const Eigen::Vector3d q = compensate ? to_reference(w.gated_B_[k], w.gated_t_[k]) : w.gated_B_[k];
+    for (size_t k = 0; k < w.gated.p_B.size(); ++k) {
+      if ((w.gated.p_B[k] - c).squaredNorm() >= near2) continue;
+      const Eigen::Vector3d q = compensate ? to_reference(w.gated.p_B[k], w.gated.t_s[k]) : w.gated.p_B[k];
       const double d = (q - c).norm();
       if (d > r_lo && d < r_hi) ++found;
     }
     if (found <= out.points_B.size()) return;
     out.points_B.clear();
     out.point_unit.clear();
-    w.fit_origin_.clear();
-    w.fit_ring_.clear();
-    for (size_t k = 0; k < w.gated_B_.size(); ++k) {
-      if ((w.gated_B_[k] - c).squaredNorm() >= near2) continue;
-      const Eigen::Vector3d q = compensate ? to_reference(w.gated_B_[k], w.gated_t_[k]) : w.gated_B_[k];
+    w.fit.origin_B.clear();
+    w.fit.ring.clear();
+    for (size_t k = 0; k < w.gated.p_B.size(); ++k) {
+      if ((w.gated.p_B[k] - c).squaredNorm() >= near2) continue;
+      const Eigen::Vector3d q = compensate ? to_reference(w.gated.p_B[k], w.gated.t_s[k]) : w.gated.p_B[k];
       const double d = (q - c).norm();
       if (!(d > r_lo && d < r_hi)) continue;
-      const size_t u = w.gated_unit_[k];
+      const size_t u = w.gated.unit[k];
       const Eigen::Vector3d o0 = f.units[u].T_B_L.translation();
-      const Eigen::Vector3d o = compensate ? to_reference(o0, w.gated_t_[k]) : o0;
+      const Eigen::Vector3d o = compensate ? to_reference(o0, w.gated.t_s[k]) : o0;
       if ((q - c).dot(o - c) <= 0) continue;  // the far side cannot be seen: not a return of the sphere
       out.points_B.push_back(q);
       out.point_unit.push_back(static_cast<uint8_t>(u));
-      w.fit_origin_.push_back(o);
-      w.fit_ring_.push_back(w.gated_ring_[k]);
+      w.fit.origin_B.push_back(o);
+      w.fit.ring.push_back(w.gated.ring[k]);
     }
   }
 
   /// Motion compensation, the final weighted fit, the covariance and the output record.
   void finish(const Candidate& cand) {
-    const auto& idx = w.best_inliers_;
+    const auto& idx = w.cluster_scratch.best_inliers;
     double t0 = 0;
-    for (uint32_t i : idx) t0 += w.cand_t_[i];
+    for (uint32_t i : idx) t0 += w.candidates.t_s[i];
     t0 /= static_cast<double>(idx.size());
     if (compensate) t0 = t_ref;  // the points were brought there
     out.points_B.clear();
     out.point_unit.clear();
-    w.fit_origin_.clear();
-    w.fit_ring_.clear();
+    w.fit.origin_B.clear();
+    w.fit.ring.clear();
     for (uint32_t i : idx) {
-      out.points_B.push_back(w.cand_p_[i]);
-      out.point_unit.push_back(w.cand_unit_[i]);
-      w.fit_origin_.push_back(w.cand_origin_[i]);
-      w.fit_ring_.push_back(w.cand_ring_[i]);
+      out.points_B.push_back(w.candidates.p_B[i]);
+      out.point_unit.push_back(w.candidates.unit[i]);
+      w.fit.origin_B.push_back(w.candidates.origin_B[i]);
+      w.fit.ring.push_back(w.candidates.ring[i]);
     }
     if (refined) harvest(cand.c);
     const double sigma = p.range_noise_m;
@@ -757,13 +760,13 @@ struct Extractor {
     if (refined) {
       // Two passes: the weights depend on the normals at the centre.
       for (int pass = 0; pass < 2; ++pass) {
-        w.fit_w_.resize(out.points_B.size());
+        w.fit.weight.resize(out.points_B.size());
         for (size_t k = 0; k < out.points_B.size(); ++k) {
           const Eigen::Vector3d n = (out.points_B[k] - c).normalized();
-          const Eigen::Vector3d d = (out.points_B[k] - w.fit_origin_[k]).normalized();
-          w.fit_w_[k] = 1.0 / std::max(kMinIncidenceCos2Fit, n.dot(d) * n.dot(d));
+          const Eigen::Vector3d d = (out.points_B[k] - w.fit.origin_B[k]).normalized();
+          w.fit.weight[k] = 1.0 / std::max(kMinIncidenceCos2Fit, n.dot(d) * n.dot(d));
         }
-        const GeometricFit g = fit_sphere_fixed_radius(out.points_B, w.fit_w_, c, tm.radius_m);
+        const GeometricFit g = fit_sphere_fixed_radius(out.points_B, w.fit.weight, c, tm.radius_m);
         if (!g.ok) break;
         c = g.centre_m;
         rms = g.rms_residual_m;
@@ -772,8 +775,8 @@ struct Extractor {
         const Eigen::Vector3d dv = out.points_B[k] - c;
         const Eigen::Vector3d n = dv.normalized();
         const double e = dv.norm() - tm.radius_m;
-        info.noalias() += w.fit_w_[k] * n * n.transpose();
-        chi2 += w.fit_w_[k] * e * e / (sigma * sigma);
+        info.noalias() += w.fit.weight[k] * n * n.transpose();
+        chi2 += w.fit.weight[k] * e * e / (sigma * sigma);
       }
     } else {
       for (const auto& q : out.points_B) {
@@ -801,7 +804,7 @@ struct Extractor {
     for (size_t k = 0; k < out.points_B.size(); ++k) {
       const size_t u = out.point_unit[k] % kMaxUnits;
       ++out.units[u].points;
-      mask[u] |= uint64_t{1} << (w.fit_ring_[k] % 64);
+      mask[u] |= uint64_t{1} << (w.fit.ring[k] % 64);
     }
     out.rings_total = 0;
     for (size_t u = 0; u < kMaxUnits; ++u) {
@@ -855,7 +858,7 @@ struct Extractor {
       gate_all_units();
       ball = false;
       out.t_s = t_ref;
-      if (!w.arcs_.empty() && search(true)) {
+      if (!w.candidates.arcs.empty() && search(true)) {
         out.from_tracking_gate = true;
         return;
       }
@@ -867,7 +870,7 @@ struct Extractor {
            w.stats.input_points == 0 ? "no points" : "every point was gated out");
       return;
     }
-    if (w.arcs_.empty()) {
+    if (w.candidates.arcs.empty()) {
       fail(NoFixReason::kNoRingArcs, "no ring arc with the target's curvature");
       return;
     }
@@ -884,16 +887,16 @@ struct Extractor {
   /// Steps 1-3 over every unit of the frame, from an empty candidate set.
   void gate_all_units() {
     w.stats = {};
-    w.cand_p_.clear();
-    w.cand_origin_.clear();
-    w.cand_t_.clear();
-    w.cand_unit_.clear();
-    w.cand_ring_.clear();
-    w.arcs_.clear();
-    w.gated_B_.clear();
-    w.gated_t_.clear();
-    w.gated_unit_.clear();
-    w.gated_ring_.clear();
+    w.candidates.p_B.clear();
+    w.candidates.origin_B.clear();
+    w.candidates.t_s.clear();
+    w.candidates.unit.clear();
+    w.candidates.ring.clear();
+    w.candidates.arcs.clear();
+    w.gated.p_B.clear();
+    w.gated.t_s.clear();
+    w.gated.unit.clear();
+    w.gated.ring.clear();
     for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u)
       if (f.units[u].revolution != nullptr) process_unit(static_cast<int>(u), f.units[u]);
   }

@@ -3,6 +3,7 @@
 /// `extract_target` is a pure function of its inputs; the workspace only holds reused buffers so a
 /// steady stream of frames allocates nothing once the buffers have grown.
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -25,44 +26,67 @@ struct ExtractionStats {
   std::array<TunnelSurfaces, kMaxUnits> surfaces{};
 };
 
-class ExtractionWorkspace {
- public:
+/// The buffers extract_target's stages hand each other, sized up front for a three-unit frame.
+/// Only `stats` is meant for the caller: the rest is scratch, overwritten by the next frame.
+struct ExtractionWorkspace {
   ExtractionWorkspace();
+
   ExtractionStats stats;
 
- private:
-  friend struct Extractor;
+  /// A ring arc with the target's curvature; its points are candidates [begin, begin + count).
   struct Arc {
     uint32_t begin = 0, count = 0;
     Eigen::Vector3d centroid_B = Eigen::Vector3d::Zero();
   };
-  AxisHistogram hist_x_, hist_z_;
-  std::vector<std::vector<RingPoint>> rings_;
-  std::vector<int32_t> labels_;
-  std::vector<uint32_t> stack_;
-  std::vector<float> reach_;
-  std::vector<uint32_t> offsets_, members_;
-  std::vector<Eigen::Vector3d> arc_points_;
-  std::vector<Eigen::Vector2d> arc_plane_;
-  // Candidate points: survivors of the per-ring filter, body frame.
-  std::vector<Eigen::Vector3d> cand_p_, cand_origin_;
-  std::vector<double> cand_t_;
-  std::vector<uint8_t> cand_unit_, cand_ring_;
-  std::vector<Arc> arcs_;
-  std::vector<uint32_t> subset_;
-  std::vector<Eigen::Vector3d> subset_p_;
-  std::vector<int32_t> labels3_;
-  GridScratch grid_;
-  std::vector<Eigen::Vector3d> gated_B_;  ///< every gated point, for the surroundings test
-  std::vector<double> gated_t_;           ///< its time
-  std::vector<uint8_t> gated_unit_, gated_ring_;
-  std::vector<uint8_t> fit_ring_;
+  /// The flat candidate buffer: points of the ring arcs, body frame (at the frame time when
+  /// motion-compensated), with the origin of the unit that saw each.
+  struct Candidates {
+    std::vector<Eigen::Vector3d> p_B, origin_B;
+    std::vector<double> t_s;
+    std::vector<uint8_t> unit, ring;
+    std::vector<Arc> arcs;
+  };
+  /// Every gated point, body frame at its own time (refined mode: the surroundings test, the harvest).
+  struct GatedPoints {
+    std::vector<Eigen::Vector3d> p_B;
+    std::vector<double> t_s;
+    std::vector<uint8_t> unit, ring;
+  };
+  /// Steps 1-2 of one unit: the wall histograms, the points by ring and the ring DBSCAN.
+  struct RingScratch {
+    AxisHistogram hist_x{16.0, 0.02}, hist_z{16.0, 0.02};  ///< unit-origin tunnel X and Z
+    std::vector<std::vector<RingPoint>> rings;
+    std::vector<int32_t> labels;
+    std::vector<uint32_t> stack;
+    std::vector<float> reach;
+    std::vector<uint32_t> offsets, members;
+    std::vector<uint32_t> arc_point_index;  ///< the arc's points, as indices into the revolution
+    std::vector<Eigen::Vector3d> arc_points;
+    std::vector<Eigen::Vector2d> arc_plane;
+  };
+  /// Step 4: the 3-D DBSCAN over a subset of the candidates and the clusters' candidate indices.
+  struct ClusterScratch {
+    std::vector<uint32_t> subset;
+    std::vector<Eigen::Vector3d> subset_p_B;
+    std::vector<int32_t> labels;
+    GridScratch grid;
+    std::vector<uint32_t> offsets, members;
+    std::vector<uint32_t> cluster, inliers, best_inliers;
+  };
+  /// The points of the fit being made; the final fit adds their weights and rings.
+  struct FitPoints {
+    std::vector<Eigen::Vector3d> p_B, origin_B;
+    std::vector<double> weight;
+    std::vector<uint8_t> ring;
+  };
+
+  Candidates candidates;
+  GatedPoints gated;
   /// Elevation of each (unit, ring) seen in the frame, radians; NaN when the ring has no point.
-  std::array<std::array<float, 64>, kMaxUnits> ring_elevation_{};
-  // Per-cluster fit scratch.
-  std::vector<uint32_t> cluster_, inliers_, best_inliers_;
-  std::vector<Eigen::Vector3d> fit_p_, fit_origin_;
-  std::vector<double> fit_w_;
+  std::array<std::array<float, 64>, kMaxUnits> ring_elevation_rad{};
+  RingScratch ring_scratch;
+  ClusterScratch cluster_scratch;
+  FitPoints fit;
 };
 
 /// Finds the target in one frame. Mode and tunables come from `params`; `target.radius_m` is the
