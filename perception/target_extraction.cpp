@@ -4,6 +4,7 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <span>
 
 #include <Eigen/Geometry>
 #include <Eigen/LU>
@@ -109,6 +110,14 @@ constexpr double kRingEpsNoiseSigmas = 2.5;
 // A ring arc's curvature is measurable when the sagitta to tell apart exceeds this many of its noise.
 constexpr double kSagittaNoiseSigmas = 2.0;
 
+using Arc = ExtractionWorkspace::Arc;
+using Candidates = ExtractionWorkspace::Candidates;
+using GatedPoints = ExtractionWorkspace::GatedPoints;
+using RingScratch = ExtractionWorkspace::RingScratch;
+using ClusterScratch = ExtractionWorkspace::ClusterScratch;
+using FitPoints = ExtractionWorkspace::FitPoints;
+using RingElevations = std::array<std::array<float, 64>, kMaxUnits>;
+
 struct Candidate {
   bool ok = false;
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
@@ -121,6 +130,342 @@ struct Candidate {
   int inliers = 0;
 };
 
+// --- Motion compensation --------------------------------------------------------------------
+
+/// The frame time and how a point seen at another time is brought to it (target_fix.hpp).
+struct Deskew {
+  bool active = false;  ///< refined mode with a motion: candidate points are brought to t_ref
+  double t_ref_s = 0;   ///< the frame time: end of the latest revolution
+  const BodyMotion* motion = nullptr;
+  bool through_trajectory = false;  ///< the trajectory covers t_ref: de-skew through its poses
+  Eigen::Isometry3d T_T_B_ref = Eigen::Isometry3d::Identity(), T_B_T_ref = Eigen::Isometry3d::Identity();
+};
+
+/// The body pose at t from the trajectory (T_T_B), when t lies inside its span (plus a little
+/// extrapolation past its newest sample, at the constant motion).
+bool trajectory_pose(std::span<const PoseSample> trajectory, double t_s, Eigen::Isometry3d& T_T_B) {
+  if (trajectory.size() < 2 || t_s < trajectory.front().t_s - kTrajectorySlack_s ||
+      t_s > trajectory.back().t_s + kTrajectorySlack_s)
+    return false;
+  auto pose_of = [](const PoseSample& s) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = Eigen::Quaterniond(s.q_T_B_wxyz[0], s.q_T_B_wxyz[1], s.q_T_B_wxyz[2], s.q_T_B_wxyz[3])
+                     .normalized()
+                     .toRotationMatrix();
+    T.translation() = Eigen::Vector3d(s.p_T_m[0], s.p_T_m[1], s.p_T_m[2]);
+    return T;
+  };
+  const auto after = std::upper_bound(trajectory.begin() + 1, trajectory.end() - 1, t_s,
+                                      [](double t, const PoseSample& s) { return t < s.t_s; });
+  const size_t hi = static_cast<size_t>(after - trajectory.begin());
+  const PoseSample& a = trajectory[hi - 1];
+  const PoseSample& b = trajectory[hi];
+  const double span_s = b.t_s - a.t_s;
+  if (!(span_s > 0)) return false;
+  const double u = (t_s - a.t_s) / span_s;  // outside [0, 1]: linear extrapolation of the end pair
+  const Eigen::Quaterniond qa(a.q_T_B_wxyz[0], a.q_T_B_wxyz[1], a.q_T_B_wxyz[2], a.q_T_B_wxyz[3]);
+  const Eigen::Quaterniond qb(b.q_T_B_wxyz[0], b.q_T_B_wxyz[1], b.q_T_B_wxyz[2], b.q_T_B_wxyz[3]);
+  const Eigen::AngleAxisd d(qa.normalized().conjugate() * qb.normalized());
+  T_T_B = pose_of(a);
+  T_T_B.linear() = T_T_B.linear() * Eigen::AngleAxisd(d.angle() * u, d.axis()).toRotationMatrix();
+  T_T_B.translation() += u * (Eigen::Vector3d(b.p_T_m[0], b.p_T_m[1], b.p_T_m[2]) - T_T_B.translation());
+  return true;
+}
+
+/// The frame time is the end of the latest revolution; compensation only in refined mode.
+Deskew make_deskew(const TargetFrame& frame, const TargetParams& params, bool refined) {
+  Deskew d;
+  for (size_t u = 0; u < frame.units.size() && u < static_cast<size_t>(kMaxUnits); ++u)
+    if (frame.units[u].revolution != nullptr) d.t_ref_s = std::max(d.t_ref_s, frame.units[u].revolution->t_end_s);
+  if (frame.motion) d.motion = &*frame.motion;
+  d.active = refined && params.motion_compensation && frame.motion.has_value();
+  d.through_trajectory = d.active && params.trajectory_deskew &&
+                         trajectory_pose(d.motion->trajectory, d.t_ref_s, d.T_T_B_ref);
+  if (d.through_trajectory) d.T_B_T_ref = d.T_T_B_ref.inverse();
+  return d;
+}
+
+/// p_B(t_ref) from p_B(t): through the trajectory when it covers t, else the constant motion,
+/// p_B(t_ref) = exp([w] dt) p_B(t) + v dt with dt = t - t_ref (target_fix.hpp).
+Eigen::Vector3d to_reference(const Deskew& d, const Eigen::Vector3d& p_B, double t_s) {
+  Eigen::Isometry3d T_T_B;
+  if (d.through_trajectory && trajectory_pose(d.motion->trajectory, t_s, T_T_B)) return d.T_B_T_ref * (T_T_B * p_B);
+  const double dt_s = t_s - d.t_ref_s;
+  const Eigen::Vector3d rot = d.motion->angular_rate_B_radps * dt_s;
+  const double angle_rad = rot.norm();
+  const Eigen::Vector3d q = angle_rad > 1e-12 ? Eigen::AngleAxisd(angle_rad, rot / angle_rad) * p_B : p_B;
+  return q + d.motion->velocity_B_mps * dt_s;
+}
+
+/// The inverse: where a point given at t_ref was in the body frame at t.
+Eigen::Vector3d from_reference(const Deskew& d, const Eigen::Vector3d& p_ref_B, double t_s) {
+  Eigen::Isometry3d T_T_B;
+  if (d.through_trajectory && trajectory_pose(d.motion->trajectory, t_s, T_T_B))
+    return T_T_B.inverse() * (d.T_T_B_ref * p_ref_B);
+  const double dt_s = t_s - d.t_ref_s;
+  const Eigen::Vector3d rot = d.motion->angular_rate_B_radps * dt_s;
+  const double angle_rad = rot.norm();
+  const Eigen::Vector3d q = p_ref_B - d.motion->velocity_B_mps * dt_s;
+  return angle_rad > 1e-12 ? Eigen::AngleAxisd(-angle_rad, rot / angle_rad) * q : q;
+}
+
+/// What every stage of one frame reads and none changes.
+struct FrameSetup {
+  const TargetFrame& frame;
+  const TargetParams& params;
+  double radius_m;
+  bool refined;
+  Deskew deskew;
+};
+
+/// The tracking pass looks only at the points within this of the predicted centre.
+struct TrackingBall {
+  bool active = false;
+  Eigen::Vector3f centre_B_m = Eigen::Vector3f::Zero();
+  float radius2_m2 = 0;
+};
+
+TrackingBall tracking_ball(const Eigen::Vector3d& predicted_c_B_m, const TargetParams& params, double radius_m) {
+  TrackingBall ball;
+  ball.active = true;
+  ball.centre_B_m = predicted_c_B_m.cast<float>();
+  const double r_m = params.tracking_gate_m + 3.0 * radius_m + params.isolation_shell_m + kTrackingBallMargin_m;
+  ball.radius2_m2 = static_cast<float>(r_m * r_m);
+  return ball;
+}
+
+// --- Steps 1-3: range gate, ring arcs, candidates ---------------------------------------------
+
+/// The range gate's axes: a unit point in unit-origin tunnel axes (R_T_L applied, no translation).
+float tunnel_x_m(const Eigen::Matrix3f& R_T_L, const LidarPoint& q) {
+  return R_T_L(0, 0) * q.x_m + R_T_L(0, 1) * q.y_m + R_T_L(0, 2) * q.z_m;
+}
+float tunnel_z_m(const Eigen::Matrix3f& R_T_L, const LidarPoint& q) {
+  return R_T_L(2, 0) * q.x_m + R_T_L(2, 1) * q.y_m + R_T_L(2, 2) * q.z_m;
+}
+
+bool in_range(const LidarPoint& q, float min_range_m, float max_range_m) {
+  return q.range_m >= min_range_m && q.range_m <= max_range_m;
+}
+
+bool in_body(const Eigen::Vector3f& q, const TargetParams& params) {
+  for (int b = 0; b < params.body_mask_count; ++b) {
+    const auto& box = params.body_mask[static_cast<size_t>(b)];
+    if (q.x() >= box.min_m[0] && q.x() <= box.max_m[0] && q.y() >= box.min_m[1] && q.y() <= box.max_m[1] &&
+        q.z() >= box.min_m[2] && q.z() <= box.max_m[2])
+      return true;
+  }
+  return false;
+}
+
+/// Walls, roof and floor of one unit's revolution. Every second point suffices: the surfaces hold
+/// thousands, and the gate pass is the cost.
+TunnelSurfaces locate_surfaces(std::span<const LidarPoint> points, const Eigen::Matrix3f& R_T_L, float min_range_m,
+                               float max_range_m, AxisHistogram& hist_x, AxisHistogram& hist_z) {
+  hist_x.clear();
+  hist_z.clear();
+  for (size_t i = 0; i < points.size(); i += 2) {
+    const LidarPoint& q = points[i];
+    if (!in_range(q, min_range_m, max_range_m)) continue;
+    hist_x.add(tunnel_x_m(R_T_L, q));
+    hist_z.add(tunnel_z_m(R_T_L, q));
+  }
+  TunnelSurfaces s;
+  outermost_surfaces(hist_x, kWallMinOffset_m, kWallPeakOverBackground, kWallMinPoints, s.left_x_m, s.right_x_m);
+  outermost_surfaces(hist_z, kWallMinOffset_m, kWallPeakOverBackground, kWallMinPoints, s.floor_z_m, s.roof_z_m);
+  return s;
+}
+
+/// The elevation of each ring from its first return (the missing-rings test casts these rays);
+/// stops once the first 16 rings are known.
+void record_ring_elevations(std::span<const LidarPoint> points, std::array<float, 64>& elevation_rad) {
+  elevation_rad.fill(std::numeric_limits<float>::quiet_NaN());
+  for (size_t i = 0; i < points.size(); ++i) {
+    const LidarPoint& q = points[i];
+    if (q.ring < elevation_rad.size() && std::isnan(elevation_rad[q.ring]) && q.range_m > 0)
+      elevation_rad[q.ring] = std::atan2(q.z_m, std::hypot(q.x_m, q.y_m));
+    if (i > 64 && i % 64 == 0) {
+      bool all = true;
+      for (size_t r = 0; r < 16; ++r) all = all && !std::isnan(elevation_rad[r]);
+      if (all) break;
+    }
+  }
+}
+
+/// Step 1 for one unit: the points inside the range gate, the walls' gate (and the tracking ball),
+/// into `rings` in azimuth order. Refined mode drops the body mask's points and keeps every gated
+/// point in `gated`. Returns the number gated.
+int gate_unit(int unit_index, const UnitScan& scan, const TargetFrame& frame, const TargetParams& params, bool refined,
+              const TrackingBall& ball, std::vector<std::vector<RingPoint>>& rings, GatedPoints& gated,
+              TunnelSurfaces& surfaces, AxisHistogram& hist_x, AxisHistogram& hist_z) {
+  const auto& points = scan.revolution->points;
+  const Eigen::Matrix3f R_T_L = (frame.R_T_B * scan.T_B_L.linear()).cast<float>();
+  const Eigen::Matrix3f R_B_L = scan.T_B_L.linear().cast<float>();
+  const Eigen::Vector3f t_B_L = scan.T_B_L.translation().cast<float>();
+  const auto min_range_m = static_cast<float>(params.min_range_m), max_range_m = static_cast<float>(params.max_range_m);
+  surfaces = locate_surfaces(points, R_T_L, min_range_m, max_range_m, hist_x, hist_z);
+  const auto lo_x_m = static_cast<float>(surfaces.left_x_m + params.wall_gate_m);
+  const auto hi_x_m = static_cast<float>(surfaces.right_x_m - params.wall_gate_m);
+  const auto lo_z_m = static_cast<float>(surfaces.floor_z_m + params.wall_gate_m);
+  const auto hi_z_m = static_cast<float>(surfaces.roof_z_m - params.wall_gate_m);
+
+  for (auto& r : rings) r.clear();
+  int gated_count = 0;
+  float az_first_rad = std::numeric_limits<float>::quiet_NaN();
+  for (size_t i = 0; i < points.size(); ++i) {
+    const LidarPoint& q = points[i];
+    if (!in_range(q, min_range_m, max_range_m)) continue;
+    if (ball.active &&
+        (R_B_L * Eigen::Vector3f(q.x_m, q.y_m, q.z_m) + t_B_L - ball.centre_B_m).squaredNorm() > ball.radius2_m2)
+      continue;
+    const float x_m = tunnel_x_m(R_T_L, q);
+    if (!(x_m > lo_x_m && x_m < hi_x_m)) continue;
+    const float z_m = tunnel_z_m(R_T_L, q);
+    if (!(z_m > lo_z_m && z_m < hi_z_m)) continue;
+    const Eigen::Vector3f p_L(q.x_m, q.y_m, q.z_m);
+    if (refined) {
+      const Eigen::Vector3f p_B = R_B_L * p_L + t_B_L;
+      if (params.body_mask_count > 0 && in_body(p_B, params)) continue;
+      gated.p_B.push_back(p_B.cast<double>());
+      gated.t_s.push_back(q.t_s);
+      gated.unit.push_back(static_cast<uint8_t>(unit_index));
+      gated.ring.push_back(q.ring);
+    }
+    ++gated_count;
+    if (q.ring >= rings.size()) rings.resize(q.ring + 1u);
+    float az_rad = std::atan2(q.x_m, q.y_m);
+    if (std::isnan(az_first_rad)) az_first_rad = az_rad - 0.05f;  // margin: later rings may fire a hair earlier
+    az_rad -= az_first_rad;
+    if (az_rad < 0) az_rad += 6.2831853f;
+    rings[q.ring].push_back({q.x_m, q.y_m, q.z_m, std::hypot(q.x_m, q.y_m), az_rad, static_cast<uint32_t>(i)});
+  }
+  return gated_count;
+}
+
+/// Step 2's curvature filter: a circle through the arc no flatter than ring_max_circle_radius_m
+/// and no tighter than ring_min_circle_radius_m. Near the prediction a short arc is kept when its
+/// curvature cannot be measured: the sagitta of a circle of ring_max_circle_radius_m over the
+/// arc's chord is below the noise of the arc's sagitta (a far target's ring of a few points).
+/// Walls, ducts and cables give long arcs, refused by arc_longer_than_target.
+bool arc_curvature_fits(const CircleFit2& circle, double chord_m, size_t arc_points, const TargetParams& params,
+                        bool keep_unmeasurable) {
+  if (!(circle.radius_m > params.ring_max_circle_radius_m || circle.radius_m < params.ring_min_circle_radius_m))
+    return true;
+  const double half_chord_m = 0.5 * chord_m;
+  const double r_max = params.ring_max_circle_radius_m;
+  const double sagitta_m =
+      half_chord_m < r_max ? r_max - std::sqrt(r_max * r_max - half_chord_m * half_chord_m) : r_max;
+  const double sagitta_noise_m =
+      kSagittaNoiseSigmas * params.range_noise_m / std::sqrt(static_cast<double>(arc_points));
+  return keep_unmeasurable && sagitta_m < sagitta_noise_m;
+}
+
+bool arc_longer_than_target(double chord_m, double radius_m) {
+  return chord_m > 2.0 * radius_m + kArcExtentMargin_m;
+}
+
+/// Step 3: the arc's points to the body frame (at the frame time when compensating), appended to
+/// the candidate buffer as one more arc.
+void append_arc(int unit_index, const UnitScan& scan, std::span<const uint32_t> point_index, const Deskew& deskew,
+                Candidates& candidates) {
+  const auto& points = scan.revolution->points;
+  const Eigen::Vector3d origin_B = scan.T_B_L.translation();
+  Arc arc;
+  arc.begin = static_cast<uint32_t>(candidates.p_B.size());
+  arc.count = static_cast<uint32_t>(point_index.size());
+  for (uint32_t idx : point_index) {
+    const LidarPoint& q = points[idx];
+    Eigen::Vector3d p_B = scan.T_B_L * Eigen::Vector3d(q.x_m, q.y_m, q.z_m);
+    Eigen::Vector3d o_B = origin_B;
+    if (deskew.active) {
+      p_B = to_reference(deskew, p_B, q.t_s);
+      o_B = to_reference(deskew, o_B, q.t_s);
+    }
+    arc.centroid_B += p_B;
+    candidates.p_B.push_back(p_B);
+    candidates.origin_B.push_back(o_B);
+    candidates.t_s.push_back(q.t_s);
+    candidates.unit.push_back(static_cast<uint8_t>(unit_index));
+    candidates.ring.push_back(q.ring);
+  }
+  arc.centroid_B /= static_cast<double>(arc.count);
+  candidates.arcs.push_back(arc);
+}
+
+/// Step 2 for one unit: DBSCAN along each ring, a plane and a circle through each cluster, and the
+/// arcs with the target's curvature and extent to the candidates. Returns the arcs kept.
+int extract_ring_arcs(int unit_index, const UnitScan& scan, const FrameSetup& setup, bool tracking_pass,
+                      RingScratch& s, Candidates& candidates) {
+  const TargetParams& params = setup.params;
+  // Neighbours along a ring differ in range by sqrt(2) sigma: with 3 cm of range noise a fixed
+  // 8 cm radius splits a far target's arc into pieces too short to keep.
+  const double ring_eps_m = std::max(params.ring_eps_m, kRingEpsNoiseSigmas * std::sqrt(2.0) * params.range_noise_m);
+  const bool keep_unmeasurable = setup.refined && tracking_pass;
+  int arcs = 0;
+  for (size_t ring = 0; ring < s.rings.size(); ++ring) {
+    const auto& ring_points = s.rings[ring];
+    if (static_cast<int>(ring_points.size()) < params.ring_min_points) continue;
+    const int clusters = dbscan_ring(ring_points, ring_eps_m, params.ring_min_points, s.labels, s.stack, s.reach);
+    group_by_label(s.labels, clusters, s.offsets, s.members);
+    for (int c = 0; c < clusters; ++c) {
+      s.arc_points.clear();
+      s.arc_point_index.clear();
+      for (uint32_t m = s.offsets[static_cast<size_t>(c)]; m < s.offsets[static_cast<size_t>(c) + 1]; ++m) {
+        const RingPoint& q = ring_points[s.members[m]];
+        s.arc_points.emplace_back(q.x_m, q.y_m, q.z_m);
+        s.arc_point_index.push_back(q.index);
+      }
+      if (static_cast<int>(s.arc_points.size()) < params.ring_min_points) continue;
+      const PlaneFit plane = fit_plane(s.arc_points);
+      if (!plane.ok) continue;
+      s.arc_plane.clear();
+      double u_min = std::numeric_limits<double>::infinity(), u_max = -u_min;
+      for (const auto& a : s.arc_points) {
+        const Eigen::Vector3d d = a - plane.centroid;
+        const double u = d.dot(plane.u);
+        u_min = std::min(u_min, u);
+        u_max = std::max(u_max, u);
+        s.arc_plane.emplace_back(u, d.dot(plane.v));
+      }
+      const CircleFit2 circle = fit_circle_algebraic(s.arc_plane);
+      if (!circle.ok) continue;
+      const double chord_m = u_max - u_min;
+      if (!arc_curvature_fits(circle, chord_m, s.arc_points.size(), params, keep_unmeasurable)) continue;
+      if (setup.refined && arc_longer_than_target(chord_m, setup.radius_m)) continue;
+      append_arc(unit_index, scan, s.arc_point_index, setup.deskew, candidates);
+      ++arcs;
+    }
+  }
+  return arcs;
+}
+
+/// Steps 1-3 over every unit of the frame, from an empty candidate buffer.
+void gate_frame(const FrameSetup& setup, const TrackingBall& ball, ExtractionWorkspace& w) {
+  const TargetFrame& frame = setup.frame;
+  w.stats = {};
+  auto& cands = w.candidates;
+  cands.p_B.clear();
+  cands.origin_B.clear();
+  cands.t_s.clear();
+  cands.unit.clear();
+  cands.ring.clear();
+  cands.arcs.clear();
+  w.gated.p_B.clear();
+  w.gated.t_s.clear();
+  w.gated.unit.clear();
+  w.gated.ring.clear();
+  for (size_t u = 0; u < frame.units.size() && u < static_cast<size_t>(kMaxUnits); ++u) {
+    const UnitScan& scan = frame.units[u];
+    if (scan.revolution == nullptr) continue;
+    const int unit_index = static_cast<int>(u);
+    w.stats.input_points += static_cast<int>(scan.revolution->points.size());
+    record_ring_elevations(scan.revolution->points, w.ring_elevation_rad[u % kMaxUnits]);
+    w.stats.gated_points += gate_unit(unit_index, scan, frame, setup.params, setup.refined, ball, w.ring_scratch.rings,
+                                      w.gated, w.stats.surfaces[u], w.ring_scratch.hist_x, w.ring_scratch.hist_z);
+    w.stats.ring_arcs += extract_ring_arcs(unit_index, scan, setup, ball.active, w.ring_scratch, w.candidates);
+  }
+}
+
 }  // namespace
 
 struct Extractor {
@@ -132,73 +477,7 @@ struct Extractor {
   bool refined = p.mode == PerceptionMode::kRefined;
   NoFixReason furthest = NoFixReason::kNoPoints;
   const char* rejection = nullptr;
-  bool compensate = false;  ///< bring candidate points to t_ref with the body motion
-  bool ball = false;        ///< tracking pass: only points near the predicted centre
-  Eigen::Vector3f ball_c_B = Eigen::Vector3f::Zero();
-  float ball_r2 = 0;
-  double t_ref = 0;         ///< the frame time: end of the latest revolution
-  bool have_ref_pose = false;  ///< the trajectory covers t_ref: de-skew through it
-  Eigen::Isometry3d ref_pose = Eigen::Isometry3d::Identity(), ref_pose_inv = Eigen::Isometry3d::Identity();
-
-  /// The body pose at t from the trajectory (T_T_B), when t lies inside its span (plus a little
-  /// extrapolation past its newest sample, at the constant motion).
-  bool trajectory_pose(double t_s, Eigen::Isometry3d& T_T_B) const {
-    const auto& tr = f.motion->trajectory;
-    if (tr.size() < 2 || t_s < tr.front().t_s - kTrajectorySlack_s || t_s > tr.back().t_s + kTrajectorySlack_s)
-      return false;
-    auto pose_of = [](const PoseSample& s) {
-      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-      T.linear() = Eigen::Quaterniond(s.q_T_B_wxyz[0], s.q_T_B_wxyz[1], s.q_T_B_wxyz[2], s.q_T_B_wxyz[3])
-                       .normalized()
-                       .toRotationMatrix();
-      T.translation() = Eigen::Vector3d(s.p_T_m[0], s.p_T_m[1], s.p_T_m[2]);
-      return T;
-    };
-    const auto after = std::upper_bound(tr.begin() + 1, tr.end() - 1, t_s,
-                                        [](double t, const PoseSample& s) { return t < s.t_s; });
-    const size_t hi = static_cast<size_t>(after - tr.begin());
-    const PoseSample& a = tr[hi - 1];
-    const PoseSample& b = tr[hi];
-    const double span = b.t_s - a.t_s;
-    if (!(span > 0)) return false;
-    const double u = (t_s - a.t_s) / span;  // outside [0, 1]: linear extrapolation of the end pair
-    const Eigen::Quaterniond qa(a.q_T_B_wxyz[0], a.q_T_B_wxyz[1], a.q_T_B_wxyz[2], a.q_T_B_wxyz[3]);
-    const Eigen::Quaterniond qb(b.q_T_B_wxyz[0], b.q_T_B_wxyz[1], b.q_T_B_wxyz[2], b.q_T_B_wxyz[3]);
-    const Eigen::AngleAxisd d(qa.normalized().conjugate() * qb.normalized());
-    T_T_B = pose_of(a);
-    T_T_B.linear() = T_T_B.linear() * Eigen::AngleAxisd(d.angle() * u, d.axis()).toRotationMatrix();
-    T_T_B.translation() += u * (Eigen::Vector3d(b.p_T_m[0], b.p_T_m[1], b.p_T_m[2]) - T_T_B.translation());
-    return true;
-  }
-
-  /// p_B(t_ref) from p_B(t): through the trajectory when it covers t, else the constant motion,
-  /// p_B(t_ref) = exp([w] dt) p_B(t) + v dt with dt = t - t_ref (target_fix.hpp).
-  Eigen::Vector3d to_reference(const Eigen::Vector3d& p_B, double t_s) const {
-    Eigen::Isometry3d T_T_B;
-    if (have_ref_pose && trajectory_pose(t_s, T_T_B)) return ref_pose_inv * (T_T_B * p_B);
-    const double dt = t_s - t_ref;
-    const Eigen::Vector3d rot = f.motion->angular_rate_B_radps * dt;
-    const double angle = rot.norm();
-    const Eigen::Vector3d q = angle > 1e-12 ? Eigen::AngleAxisd(angle, rot / angle) * p_B : p_B;
-    return q + f.motion->velocity_B_mps * dt;
-  }
-
-  /// The inverse: where a point given at t_ref was in the body frame at t.
-  Eigen::Vector3d from_reference(const Eigen::Vector3d& p_ref_B, double t_s) const {
-    Eigen::Isometry3d T_T_B;
-    if (have_ref_pose && trajectory_pose(t_s, T_T_B)) return T_T_B.inverse() * (ref_pose * p_ref_B);
-    const double dt = t_s - t_ref;
-    const Eigen::Vector3d rot = f.motion->angular_rate_B_radps * dt;
-    const double angle = rot.norm();
-    const Eigen::Vector3d q = p_ref_B - f.motion->velocity_B_mps * dt;
-    return angle > 1e-12 ? Eigen::AngleAxisd(-angle, rot / angle) * q : q;
-  }
-
-  /// The pose at t_ref, once per frame (the trajectory's interpolation at the frame time).
-  void set_reference_pose() {
-    have_ref_pose = compensate && p.trajectory_deskew && trajectory_pose(t_ref, ref_pose);
-    if (have_ref_pose) ref_pose_inv = ref_pose.inverse();
-  }
+  Deskew deskew{};  ///< the frame time and the body motion, set in run()
 
   NoFixReason last_reason = NoFixReason::kNone;
   const char* last_why = nullptr;
@@ -214,151 +493,6 @@ struct Extractor {
     last_why = why;
   }
 
-  bool in_body(const Eigen::Vector3f& q) const {
-    for (int b = 0; b < p.body_mask_count; ++b) {
-      const auto& box = p.body_mask[static_cast<size_t>(b)];
-      if (q.x() >= box.min_m[0] && q.x() <= box.max_m[0] && q.y() >= box.min_m[1] && q.y() <= box.max_m[1] &&
-          q.z() >= box.min_m[2] && q.z() <= box.max_m[2])
-        return true;
-    }
-    return false;
-  }
-
-  /// Step 1 and step 2 for one unit: gate, bucket by ring, DBSCAN, plane + circle curvature filter,
-  /// survivors to the body frame (step 3).
-  void process_unit(int unit_index, const UnitScan& scan) {
-    const auto& pts = scan.revolution->points;
-    const size_t n = pts.size();
-    w.stats.input_points += static_cast<int>(n);
-    const Eigen::Matrix3f R_T_L = (f.R_T_B * scan.T_B_L.linear()).cast<float>();
-    const Eigen::Matrix3f R_B_L = scan.T_B_L.linear().cast<float>();
-    const Eigen::Vector3f t_B_L = scan.T_B_L.translation().cast<float>();
-    w.ring_scratch.hist_x.clear();
-    w.ring_scratch.hist_z.clear();
-    const auto min_r = static_cast<float>(p.min_range_m), max_r = static_cast<float>(p.max_range_m);
-    const float nan = std::numeric_limits<float>::quiet_NaN();
-    // The surfaces are found on every second point: they hold thousands, and the gate pass is the cost.
-    for (size_t i = 0; i < n; i += 2) {
-      const LidarPoint& q = pts[i];
-      if (!(q.range_m >= min_r && q.range_m <= max_r)) continue;
-      w.ring_scratch.hist_x.add(R_T_L(0, 0) * q.x_m + R_T_L(0, 1) * q.y_m + R_T_L(0, 2) * q.z_m);
-      w.ring_scratch.hist_z.add(R_T_L(2, 0) * q.x_m + R_T_L(2, 1) * q.y_m + R_T_L(2, 2) * q.z_m);
-    }
-    TunnelSurfaces s;
-    outermost_surfaces(w.ring_scratch.hist_x, kWallMinOffset_m, kWallPeakOverBackground, kWallMinPoints, s.left_x_m, s.right_x_m);
-    outermost_surfaces(w.ring_scratch.hist_z, kWallMinOffset_m, kWallPeakOverBackground, kWallMinPoints, s.floor_z_m, s.roof_z_m);
-    if (unit_index < kMaxUnits) w.stats.surfaces[static_cast<size_t>(unit_index)] = s;
-    const auto lo_x = static_cast<float>(s.left_x_m + p.wall_gate_m), hi_x = static_cast<float>(s.right_x_m - p.wall_gate_m);
-    const auto lo_z = static_cast<float>(s.floor_z_m + p.wall_gate_m), hi_z = static_cast<float>(s.roof_z_m - p.wall_gate_m);
-
-    for (auto& r : w.ring_scratch.rings) r.clear();
-    auto& elevation = w.ring_elevation_rad[static_cast<size_t>(unit_index) % kMaxUnits];
-    elevation.fill(nan);
-    for (size_t i = 0; i < n; ++i) {
-      const LidarPoint& q = pts[i];
-      if (q.ring < elevation.size() && std::isnan(elevation[q.ring]) && q.range_m > 0)
-        elevation[q.ring] = std::atan2(q.z_m, std::hypot(q.x_m, q.y_m));
-      if (i > 64 && i % 64 == 0) {
-        bool all = true;
-        for (size_t r = 0; r < 16; ++r) all = all && !std::isnan(elevation[r]);
-        if (all) break;
-      }
-    }
-    float az_first = nan;
-    for (size_t i = 0; i < n; ++i) {
-      const LidarPoint& q = pts[i];
-      if (!(q.range_m >= min_r && q.range_m <= max_r)) continue;
-      if (ball && (R_B_L * Eigen::Vector3f(q.x_m, q.y_m, q.z_m) + t_B_L - ball_c_B).squaredNorm() > ball_r2) continue;
-      const float x = R_T_L(0, 0) * q.x_m + R_T_L(0, 1) * q.y_m + R_T_L(0, 2) * q.z_m;
-      if (!(x > lo_x && x < hi_x)) continue;
-      const float z = R_T_L(2, 0) * q.x_m + R_T_L(2, 1) * q.y_m + R_T_L(2, 2) * q.z_m;
-      if (!(z > lo_z && z < hi_z)) continue;
-      const Eigen::Vector3f pl(q.x_m, q.y_m, q.z_m);
-      if (refined) {
-        const Eigen::Vector3f pb = R_B_L * pl + t_B_L;
-        if (p.body_mask_count > 0 && in_body(pb)) continue;
-        w.gated.p_B.push_back(pb.cast<double>());
-        w.gated.t_s.push_back(q.t_s);
-        w.gated.unit.push_back(static_cast<uint8_t>(unit_index));
-        w.gated.ring.push_back(q.ring);
-      }
-      ++w.stats.gated_points;
-      if (q.ring >= w.ring_scratch.rings.size()) w.ring_scratch.rings.resize(q.ring + 1u);
-      float az = std::atan2(q.x_m, q.y_m);
-      if (std::isnan(az_first)) az_first = az - 0.05f;  // margin: later rings may fire a hair earlier
-      az -= az_first;
-      if (az < 0) az += 6.2831853f;
-      w.ring_scratch.rings[q.ring].push_back({q.x_m, q.y_m, q.z_m, std::hypot(q.x_m, q.y_m), az, static_cast<uint32_t>(i)});
-    }
-
-    const Eigen::Vector3d origin_B = scan.T_B_L.translation();
-    // Neighbours along a ring differ in range by sqrt(2) sigma: with 3 cm of range noise a fixed
-    // 8 cm radius splits a far target's arc into pieces too short to keep.
-    const double ring_eps_m = std::max(p.ring_eps_m, kRingEpsNoiseSigmas * std::sqrt(2.0) * p.range_noise_m);
-    for (size_t ring = 0; ring < w.ring_scratch.rings.size(); ++ring) {
-      const auto& rp = w.ring_scratch.rings[ring];
-      if (static_cast<int>(rp.size()) < p.ring_min_points) continue;
-      const int k = dbscan_ring(rp, ring_eps_m, p.ring_min_points, w.ring_scratch.labels, w.ring_scratch.stack, w.ring_scratch.reach);
-      group_by_label(w.ring_scratch.labels, k, w.ring_scratch.offsets, w.ring_scratch.members);
-      for (int c = 0; c < k; ++c) {
-        w.ring_scratch.arc_points.clear();
-        w.ring_scratch.arc_point_index.clear();
-        for (uint32_t m = w.ring_scratch.offsets[static_cast<size_t>(c)]; m < w.ring_scratch.offsets[static_cast<size_t>(c) + 1]; ++m) {
-          const RingPoint& q = rp[w.ring_scratch.members[m]];
-          w.ring_scratch.arc_points.emplace_back(q.x_m, q.y_m, q.z_m);
-          w.ring_scratch.arc_point_index.push_back(q.index);
-        }
-        if (static_cast<int>(w.ring_scratch.arc_points.size()) < p.ring_min_points) continue;
-        const PlaneFit plane = fit_plane(w.ring_scratch.arc_points);
-        if (!plane.ok) continue;
-        w.ring_scratch.arc_plane.clear();
-        double u_min = std::numeric_limits<double>::infinity(), u_max = -u_min;
-        for (const auto& a : w.ring_scratch.arc_points) {
-          const Eigen::Vector3d d = a - plane.centroid;
-          const double u = d.dot(plane.u);
-          u_min = std::min(u_min, u);
-          u_max = std::max(u_max, u);
-          w.ring_scratch.arc_plane.emplace_back(u, d.dot(plane.v));
-        }
-        const CircleFit2 circle = fit_circle_algebraic(w.ring_scratch.arc_plane);
-        if (!circle.ok) continue;
-        if (circle.radius_m > p.ring_max_circle_radius_m || circle.radius_m < p.ring_min_circle_radius_m) {
-          // Near the prediction a short arc is kept when its curvature cannot be measured: the
-          // sagitta of a circle of ring_max_circle_radius_m over the arc's chord is below the
-          // noise of the arc's sagitta (a far target's ring of a few points). Walls, ducts and
-          // cables give long arcs, refused by the extent test below.
-          const double half_chord_m = 0.5 * (u_max - u_min);
-          const double r_max = p.ring_max_circle_radius_m;
-          const double sagitta_m = half_chord_m < r_max ? r_max - std::sqrt(r_max * r_max - half_chord_m * half_chord_m) : r_max;
-          const double sagitta_noise_m = kSagittaNoiseSigmas * p.range_noise_m / std::sqrt(static_cast<double>(w.ring_scratch.arc_points.size()));
-          if (!(refined && ball && sagitta_m < sagitta_noise_m)) continue;
-        }
-        if (refined && u_max - u_min > 2.0 * tm.radius_m + kArcExtentMargin_m) continue;
-        ExtractionWorkspace::Arc arc;
-        arc.begin = static_cast<uint32_t>(w.candidates.p_B.size());
-        arc.count = static_cast<uint32_t>(w.ring_scratch.arc_point_index.size());
-        for (uint32_t idx : w.ring_scratch.arc_point_index) {
-          const LidarPoint& q = pts[idx];
-          Eigen::Vector3d pb = scan.T_B_L * Eigen::Vector3d(q.x_m, q.y_m, q.z_m);
-          Eigen::Vector3d ob = origin_B;
-          if (compensate) {
-            pb = to_reference(pb, q.t_s);
-            ob = to_reference(ob, q.t_s);
-          }
-          arc.centroid_B += pb;
-          w.candidates.p_B.push_back(pb);
-          w.candidates.origin_B.push_back(ob);
-          w.candidates.t_s.push_back(q.t_s);
-          w.candidates.unit.push_back(static_cast<uint8_t>(unit_index));
-          w.candidates.ring.push_back(q.ring);
-        }
-        arc.centroid_B /= static_cast<double>(arc.count);
-        w.candidates.arcs.push_back(arc);
-        ++w.stats.ring_arcs;
-      }
-    }
-  }
-
   /// Number of gated points in the shell between the target surface and isolation_shell_m beyond
   /// it, leaving out the wire's column above the centre.
   int shell_points(const Eigen::Vector3d& c) const {
@@ -371,7 +505,7 @@ struct Extractor {
     for (size_t k = 0; k < w.gated.p_B.size(); ++k) {
       Eigen::Vector3d d = w.gated.p_B[k] - c;
       if (d.squaredNorm() >= near2) continue;
-      if (compensate) d = to_reference(w.gated.p_B[k], w.gated.t_s[k]) - c;
+      if (deskew.active) d = to_reference(deskew, w.gated.p_B[k], w.gated.t_s[k]) - c;
       const double d2 = d.squaredNorm();
       if (d2 <= in2 || d2 >= out2) continue;
       const double h = d.dot(up_B);
@@ -393,12 +527,12 @@ struct Extractor {
       // The centre where this unit saw it: at the time its sweep passed the target's azimuth.
       const Revolution& rev = *f.units[u].revolution;
       Eigen::Vector3d c_L = f.units[u].T_B_L.inverse() * c_B;
-      if (compensate && !rev.points.empty()) {
+      if (deskew.active && !rev.points.empty()) {
         const LidarPoint& first = rev.points.front();
         double turn = (std::atan2(c_L.x(), c_L.y()) - std::atan2(first.x_m, first.y_m)) / (2 * M_PI);
         turn -= std::floor(turn);
         const double t_seen = rev.t_start_s + turn * (rev.t_end_s - rev.t_start_s);
-        c_L = f.units[u].T_B_L.inverse() * from_reference(c_B, t_seen);
+        c_L = f.units[u].T_B_L.inverse() * from_reference(deskew, c_B, t_seen);
       }
       const double rho = std::hypot(c_L.x(), c_L.y());
       if (rho < 1e-6) continue;
@@ -709,7 +843,7 @@ struct Extractor {
     size_t found = 0;
     for (size_t k = 0; k < w.gated.p_B.size(); ++k) {
       if ((w.gated.p_B[k] - c).squaredNorm() >= near2) continue;
-      const Eigen::Vector3d q = compensate ? to_reference(w.gated.p_B[k], w.gated.t_s[k]) : w.gated.p_B[k];
+      const Eigen::Vector3d q = deskew.active ? to_reference(deskew, w.gated.p_B[k], w.gated.t_s[k]) : w.gated.p_B[k];
       const double d = (q - c).norm();
       if (d > r_lo && d < r_hi) ++found;
     }
@@ -720,12 +854,12 @@ struct Extractor {
     w.fit.ring.clear();
     for (size_t k = 0; k < w.gated.p_B.size(); ++k) {
       if ((w.gated.p_B[k] - c).squaredNorm() >= near2) continue;
-      const Eigen::Vector3d q = compensate ? to_reference(w.gated.p_B[k], w.gated.t_s[k]) : w.gated.p_B[k];
+      const Eigen::Vector3d q = deskew.active ? to_reference(deskew, w.gated.p_B[k], w.gated.t_s[k]) : w.gated.p_B[k];
       const double d = (q - c).norm();
       if (!(d > r_lo && d < r_hi)) continue;
       const size_t u = w.gated.unit[k];
       const Eigen::Vector3d o0 = f.units[u].T_B_L.translation();
-      const Eigen::Vector3d o = compensate ? to_reference(o0, w.gated.t_s[k]) : o0;
+      const Eigen::Vector3d o = deskew.active ? to_reference(deskew, o0, w.gated.t_s[k]) : o0;
       if ((q - c).dot(o - c) <= 0) continue;  // the far side cannot be seen: not a return of the sphere
       out.points_B.push_back(q);
       out.point_unit.push_back(static_cast<uint8_t>(u));
@@ -740,7 +874,7 @@ struct Extractor {
     double t0 = 0;
     for (uint32_t i : idx) t0 += w.candidates.t_s[i];
     t0 /= static_cast<double>(idx.size());
-    if (compensate) t0 = t_ref;  // the points were brought there
+    if (deskew.active) t0 = deskew.t_ref_s;  // the points were brought there
     out.points_B.clear();
     out.point_unit.clear();
     w.fit.origin_B.clear();
@@ -843,28 +977,20 @@ struct Extractor {
     out.unit_count = static_cast<int>(std::min<size_t>(f.units.size(), kMaxUnits));
     out.points_B.clear();
     out.point_unit.clear();
-    for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u)
-      if (f.units[u].revolution != nullptr) t_ref = std::max(t_ref, f.units[u].revolution->t_end_s);
-    compensate = refined && p.motion_compensation && f.motion.has_value();
-    set_reference_pose();
+    deskew = make_deskew(f, p, refined);
     // Tracking: a first pass over the points near the prediction only (a few thousand of the
     // frame's ~86,000), which finds the target in almost every frame; the full search follows
     // only when it does not.
     if (refined && p.tracking && f.predicted_c_B_m) {
-      ball = true;
-      ball_c_B = f.predicted_c_B_m->cast<float>();
-      const double r = p.tracking_gate_m + 3.0 * tm.radius_m + p.isolation_shell_m + kTrackingBallMargin_m;
-      ball_r2 = static_cast<float>(r * r);
-      gate_all_units();
-      ball = false;
-      out.t_s = t_ref;
+      gate_frame(FrameSetup{f, p, tm.radius_m, refined, deskew}, tracking_ball(*f.predicted_c_B_m, p, tm.radius_m), w);
+      out.t_s = deskew.t_ref_s;
       if (!w.candidates.arcs.empty() && search(true)) {
         out.from_tracking_gate = true;
         return;
       }
     }
-    gate_all_units();
-    out.t_s = t_ref;
+    gate_frame(FrameSetup{f, p, tm.radius_m, refined, deskew}, TrackingBall{}, w);
+    out.t_s = deskew.t_ref_s;
     if (w.stats.gated_points == 0) {
       fail(w.stats.input_points == 0 ? NoFixReason::kNoPoints : NoFixReason::kNoRingArcs,
            w.stats.input_points == 0 ? "no points" : "every point was gated out");
@@ -882,23 +1008,6 @@ struct Extractor {
     }
     fail(furthest == NoFixReason::kNoRingArcs ? NoFixReason::kNoCluster : furthest,
          rejection ? rejection : "no candidate");
-  }
-
-  /// Steps 1-3 over every unit of the frame, from an empty candidate set.
-  void gate_all_units() {
-    w.stats = {};
-    w.candidates.p_B.clear();
-    w.candidates.origin_B.clear();
-    w.candidates.t_s.clear();
-    w.candidates.unit.clear();
-    w.candidates.ring.clear();
-    w.candidates.arcs.clear();
-    w.gated.p_B.clear();
-    w.gated.t_s.clear();
-    w.gated.unit.clear();
-    w.gated.ring.clear();
-    for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u)
-      if (f.units[u].revolution != nullptr) process_unit(static_cast<int>(u), f.units[u]);
   }
 
   void fail(NoFixReason r, const char* why) {
