@@ -109,6 +109,9 @@ constexpr double kConvexSigmas = 3.0;
 constexpr double kRingEpsNoiseSigmas = 2.5;
 // A ring arc's curvature is measurable when the sagitta to tell apart exceeds this many of its noise.
 constexpr double kSagittaNoiseSigmas = 2.0;
+// Points this far beyond a search shell can be left out before de-skewing them: motion over a
+// frame moves a point less than this.
+constexpr double kDeskewMargin_m = 0.3;
 
 using Arc = ExtractionWorkspace::Arc;
 using Candidates = ExtractionWorkspace::Candidates;
@@ -118,9 +121,18 @@ using ClusterScratch = ExtractionWorkspace::ClusterScratch;
 using FitPoints = ExtractionWorkspace::FitPoints;
 using RingElevations = std::array<std::array<float, 64>, kMaxUnits>;
 
+/// A stage's refusal: how far the frame got (NoFixReason is in pipeline order) and the detail for
+/// the log. The default, kNone, lets the candidate through.
+struct Rejection {
+  NoFixReason reason = NoFixReason::kNone;
+  const char* why = nullptr;
+  explicit operator bool() const { return reason != NoFixReason::kNone; }
+};
+
+/// A sphere that passed its mode's tests.
 struct Candidate {
   bool ok = false;
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  Eigen::Vector3d centre_B_m = Eigen::Vector3d::Zero();
   double radius_m = 0;
   double free_radius_m = 0;
   double free_radius_sigma_m = 0;
@@ -466,6 +478,321 @@ void gate_frame(const FrameSetup& setup, const TrackingBall& ball, ExtractionWor
   }
 }
 
+// --- Step 4: the sphere tests of one cluster -------------------------------------------------
+
+/// The candidates listed, into the fit buffer.
+void gather(std::span<const uint32_t> idx, const Candidates& cands, FitPoints& fit) {
+  fit.p_B.clear();
+  fit.origin_B.clear();
+  for (uint32_t i : idx) {
+    fit.p_B.push_back(cands.p_B[i]);
+    fit.origin_B.push_back(cands.origin_B[i]);
+  }
+}
+
+/// The candidates of `from` within `band_m` of the surface of the sphere at c.
+void select_inliers(std::span<const uint32_t> from, const Candidates& cands, const Eigen::Vector3d& c,
+                    double radius_m, double band_m, std::vector<uint32_t>& to) {
+  to.clear();
+  for (uint32_t i : from)
+    if (std::abs((cands.p_B[i] - c).norm() - radius_m) < band_m) to.push_back(i);
+}
+
+/// Distinct (unit, ring) pairs among the candidates listed.
+int ring_count(std::span<const uint32_t> idx, const Candidates& cands) {
+  std::array<uint64_t, kMaxUnits> mask{};
+  for (uint32_t i : idx) mask[cands.unit[i] % kMaxUnits] |= uint64_t{1} << (cands.ring[i] % 64);
+  int n = 0;
+  for (uint64_t m : mask) n += std::popcount(m);
+  return n;
+}
+
+/// The fixed-radius fit of the candidates in `idx` from the better of several initialisers: the
+/// algebraic centre (when it is a plausible sphere) and the cap's centroid pushed back along the
+/// view. A shallow cap of two noisy rings fits its mirror image, a centre in front of the points,
+/// about as well as the true one; the units see the near side of a sphere, so a solution behind
+/// the cap is preferred whenever one converges (concave_cap would refuse the mirror).
+GeometricFit best_fixed_radius_fit(std::span<const uint32_t> idx, const Candidates& cands, double radius_m,
+                                   FitPoints& fit) {
+  gather(idx, cands, fit);
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), origin = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < fit.p_B.size(); ++i) {
+    centroid += fit.p_B[i];
+    origin += fit.origin_B[i];
+  }
+  centroid /= static_cast<double>(fit.p_B.size());
+  origin /= static_cast<double>(fit.p_B.size());
+  const Eigen::Vector3d view = (centroid - origin).normalized();
+  GeometricFit best;
+  bool best_behind = false;
+  auto consider = [&](const GeometricFit& g) {
+    if (!g.ok) return;
+    const bool behind = (g.centre_m - centroid).dot(view) > kConvexDepthFraction * radius_m;
+    if (!best.ok || (behind && !best_behind) || (behind == best_behind && g.rms_residual_m < best.rms_residual_m)) {
+      best = g;
+      best_behind = behind;
+    }
+  };
+  consider(fit_sphere_fixed_radius(fit.p_B, {}, centroid + 0.7 * radius_m * view, radius_m));
+  const SphereFit alg = fit_sphere_algebraic(fit.p_B);
+  if (alg.ok && std::abs(alg.radius_m - radius_m) < radius_m && (alg.centre_m - centroid).dot(view) > 0)
+    consider(fit_sphere_fixed_radius(fit.p_B, {}, alg.centre_m, radius_m));
+  // Undamped Gauss-Newton can step through a flat cap: start once more from a full radius behind it.
+  if (!best_behind) consider(fit_sphere_fixed_radius(fit.p_B, {}, centroid + radius_m * view, radius_m));
+  return best;
+}
+
+/// Wire, dust or a neighbouring surface in the cluster: known-radius MSAC, then two fixed-radius
+/// refits on its inliers, each replacing `fit` when it converges. True when MSAC found a centre.
+bool refit_through_msac(std::span<const uint32_t> cluster, const Candidates& cands, const TargetParams& params,
+                        double radius_m, FitPoints& fit_points, std::vector<uint32_t>& inliers, GeometricFit& fit) {
+  const double band_m = std::max(params.ransac_inlier_m, kOutlierSigmas * params.range_noise_m);
+  gather(cluster, cands, fit_points);
+  SampleGenerator rng;
+  rng.state ^= cluster.size() * 0x9E3779B97F4A7C15ull;
+  const MsacResult ms = msac_sphere_known_radius(fit_points.p_B, fit_points.origin_B, radius_m,
+                                                 params.ransac_inlier_m, params.ransac_iterations, rng);
+  if (!ms.ok) return false;
+  Eigen::Vector3d c = ms.centre_m;
+  for (int pass = 0; pass < 2; ++pass) {
+    select_inliers(cluster, cands, c, radius_m, band_m, inliers);
+    if (static_cast<int>(inliers.size()) < params.cluster_min_points) break;
+    gather(inliers, cands, fit_points);
+    const GeometricFit g = fit_sphere_fixed_radius(fit_points.p_B, {}, c, radius_m);
+    if (!g.ok) break;
+    c = g.centre_m;
+    fit = g;
+  }
+  return true;
+}
+
+/// sum e^2 / (sigma^2 (n.d)^2) per degree of freedom over the fit points: about 1 for a sphere of
+/// the target's radius, more for a shape that only resembles one.
+double weighted_chi2_per_dof(const FitPoints& fit, const Eigen::Vector3d& c, double radius_m, double range_noise_m) {
+  const double s2 = range_noise_m * range_noise_m;
+  double chi2 = 0;
+  for (size_t k = 0; k < fit.p_B.size(); ++k) {
+    const Eigen::Vector3d dv = fit.p_B[k] - c;
+    const double dist_m = dv.norm();
+    const double e_m = dist_m - radius_m;
+    const double cos_incidence = dv.dot((fit.p_B[k] - fit.origin_B[k]).normalized()) / dist_m;
+    chi2 += e_m * e_m / (s2 * std::max(kMinIncidenceCos2, cos_incidence * cos_incidence));
+  }
+  return chi2 / std::max(1.0, static_cast<double>(fit.p_B.size()) - 3.0);
+}
+
+/// The free-radius estimate where the points determine it.
+struct FreeRadius {
+  bool ok = false;
+  double radius_m = 0, sigma_m = 0;
+};
+
+FreeRadius free_radius_estimate(const FitPoints& fit, const Eigen::Vector3d& c, double radius_m, double range_noise_m) {
+  const GeometricFit free = fit_sphere_free_radius(fit.p_B, c, radius_m);
+  if (!free.ok) return {};
+  return {true, free.radius_m, range_noise_m * std::sqrt(std::max(0.0, free.normal_inverse(3, 3)))};
+}
+
+// The look-alike tests. Each returns the refusal, or kNone for a cluster that passes.
+
+Rejection paper_statistic_above_j(std::span<const Eigen::Vector3d> points, const SphereFit& alg,
+                                  const TargetParams& params) {
+  if (paper_sphere_statistic_m(points, alg) > params.sphere_j_m)
+    return {NoFixReason::kNoSphere, "eq. 7 statistic above J"};
+  return {};
+}
+
+Rejection paper_radius_outside_tolerance(const SphereFit& alg, double radius_m, const TargetParams& params) {
+  if (std::abs(alg.radius_m - radius_m) > params.radius_tolerance_m)
+    return {NoFixReason::kNoSphere, "fitted radius outside the tolerance"};
+  return {};
+}
+
+Rejection mostly_off_sphere(size_t inliers, size_t cluster_points, const TargetParams& params) {
+  if (static_cast<int>(inliers) < params.cluster_min_points || inliers * 2 < cluster_points)
+    return {NoFixReason::kLookAlike, "most of the cluster is off any sphere of the target's radius"};
+  return {};
+}
+
+Rejection rms_too_large(const GeometricFit& fit, const TargetParams& params) {
+  if (fit.rms_residual_m > params.max_rms_residual_m)
+    return {NoFixReason::kLookAlike, "rms residual above max_rms_residual_m"};
+  return {};
+}
+
+Rejection residuals_beyond_noise(double chi2_per_dof, size_t points) {
+  if (chi2_per_dof > 1.0 + kChi2Sigmas * std::sqrt(2.0 / std::max(1.0, static_cast<double>(points) - 3.0)))
+    return {NoFixReason::kLookAlike, "residuals larger than the range noise explains"};
+  return {};
+}
+
+/// The centre must not lie in front of the points as seen from the units (a convex cap faces
+/// them; a concave surface such as a corner or the inside of a duct fits a centre in front). The
+/// depth of the centre behind the cap's centroid is about 0.8 sqrt(R^2 - h^2) for a ring crossing
+/// at height h, so two rings straddling the outline of a far target put it near zero: only a
+/// centre in front by more than the noise of that depth (the fit's along the view and the
+/// centroid's) marks a concave cap.
+Rejection concave_cap(const GeometricFit& fit, std::span<const uint32_t> idx, const Candidates& cands,
+                      double range_noise_m) {
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), origin = Eigen::Vector3d::Zero();
+  for (uint32_t i : idx) {
+    centroid += cands.p_B[i];
+    origin += cands.origin_B[i];
+  }
+  const double n = static_cast<double>(idx.size());
+  centroid /= n;
+  origin /= n;
+  const Eigen::Vector3d view = (centroid - origin).normalized();
+  const double s2 = range_noise_m * range_noise_m;
+  const double var_depth_m2 = s2 * view.dot(fit.normal_inverse.topLeftCorner<3, 3>() * view) + s2 / n;
+  if ((fit.centre_m - centroid).dot(view) > -kConvexSigmas * std::sqrt(std::max(0.0, var_depth_m2))) return {};
+  return {NoFixReason::kLookAlike, "concave cap: the centre is in front of the points"};
+}
+
+Rejection too_few_rings(std::span<const uint32_t> idx, const Candidates& cands, const TargetParams& params) {
+  if (ring_count(idx, cands) < params.min_rings)
+    return {NoFixReason::kNoSphere, "fewer rings on the candidate than min_rings"};
+  return {};
+}
+
+/// A clearly different radius is another object.
+Rejection free_radius_differs(const FreeRadius& free, double radius_m, const TargetParams& params) {
+  if (free.ok && std::abs(free.radius_m - radius_m) > std::max(params.radius_tolerance_m, 3.0 * free.sigma_m))
+    return {NoFixReason::kLookAlike, "free-radius estimate far from the target's radius"};
+  return {};
+}
+
+/// Rings of the frame whose ray toward the centre passes well inside the sphere but that put no
+/// inlier on it; one such ring, and one more per four expected, are tolerated (dust, a ring end).
+Rejection rings_missing(const Eigen::Vector3d& c_B, std::span<const uint32_t> inliers, const Candidates& cands,
+                        const RingElevations& elevations, const FrameSetup& setup) {
+  const TargetFrame& frame = setup.frame;
+  std::array<uint64_t, kMaxUnits> hit{};
+  for (uint32_t i : inliers) hit[cands.unit[i] % kMaxUnits] |= uint64_t{1} << (cands.ring[i] % 64);
+  int expected = 0, missing = 0;
+  const double inner_m = setup.radius_m - kExpectedRingInset_m;
+  for (size_t u = 0; u < frame.units.size() && u < static_cast<size_t>(kMaxUnits); ++u) {
+    if (frame.units[u].revolution == nullptr) continue;
+    // The centre where this unit saw it: at the time its sweep passed the target's azimuth.
+    const Revolution& rev = *frame.units[u].revolution;
+    Eigen::Vector3d c_L = frame.units[u].T_B_L.inverse() * c_B;
+    if (setup.deskew.active && !rev.points.empty()) {
+      const LidarPoint& first = rev.points.front();
+      double turn = (std::atan2(c_L.x(), c_L.y()) - std::atan2(first.x_m, first.y_m)) / (2 * M_PI);
+      turn -= std::floor(turn);
+      const double t_seen_s = rev.t_start_s + turn * (rev.t_end_s - rev.t_start_s);
+      c_L = frame.units[u].T_B_L.inverse() * from_reference(setup.deskew, c_B, t_seen_s);
+    }
+    const double rho_m = std::hypot(c_L.x(), c_L.y());
+    if (rho_m < 1e-6) continue;
+    const auto& elevation_rad = elevations[u];
+    for (size_t r = 0; r < elevation_rad.size(); ++r) {
+      if (std::isnan(elevation_rad[r])) continue;
+      const double e = elevation_rad[r];
+      const Eigen::Vector3d d(std::cos(e) * c_L.x() / rho_m, std::cos(e) * c_L.y() / rho_m, std::sin(e));
+      const double along_m = c_L.dot(d);
+      if (along_m <= 0 || (c_L - along_m * d).norm() >= inner_m) continue;
+      ++expected;
+      if (!(hit[u] >> r & 1u)) ++missing;
+    }
+  }
+  if (missing > 1 + expected / 4)
+    return {NoFixReason::kLookAlike, "rings that must cross the sphere do not: a cap, a hidden target or an edge"};
+  return {};
+}
+
+/// Gated points in the shell between the target surface and isolation_shell_m beyond it, leaving
+/// out the wire's column above the centre: a hung target has nothing there.
+Rejection surfaces_around(const Eigen::Vector3d& c, size_t inliers, const GatedPoints& gated, const FrameSetup& setup) {
+  const TargetParams& params = setup.params;
+  const double r_in_m = setup.radius_m + kOutlierSigmas * params.range_noise_m + 0.02;
+  const double r_out_m = setup.radius_m + params.isolation_shell_m;
+  const double in2 = r_in_m * r_in_m, out2 = r_out_m * r_out_m;
+  const Eigen::Vector3d up_B = setup.frame.R_T_B.row(2).transpose();
+  int count = 0;
+  const double near2 = (r_out_m + kDeskewMargin_m) * (r_out_m + kDeskewMargin_m);
+  for (size_t k = 0; k < gated.p_B.size(); ++k) {
+    Eigen::Vector3d d = gated.p_B[k] - c;
+    if (d.squaredNorm() >= near2) continue;
+    if (setup.deskew.active) d = to_reference(setup.deskew, gated.p_B[k], gated.t_s[k]) - c;
+    const double d2 = d.squaredNorm();
+    if (d2 <= in2 || d2 >= out2) continue;
+    const double h_m = d.dot(up_B);
+    if (h_m > 0 && d2 - h_m * h_m < kWireColumn_m * kWireColumn_m) continue;
+    ++count;
+  }
+  if (count > 2 + static_cast<int>(params.max_shell_fraction * static_cast<double>(inliers)))
+    return {NoFixReason::kLookAlike, "surfaces around the candidate: part of a larger object"};
+  return {};
+}
+
+/// Method.md step 4: the free-radius algebraic sphere, eq. 7 and the radius tolerance. The
+/// inliers are the whole cluster.
+Rejection evaluate_paper(std::span<const uint32_t> cluster, const FrameSetup& setup, const Candidates& cands,
+                         FitPoints& fit, std::vector<uint32_t>& inliers, Candidate& cand) {
+  gather(cluster, cands, fit);
+  const SphereFit alg = fit_sphere_algebraic(fit.p_B);
+  if (!alg.ok) return {NoFixReason::kFitFailed, "algebraic sphere fit degenerate"};
+  if (const Rejection r = paper_statistic_above_j(fit.p_B, alg, setup.params)) return r;
+  if (const Rejection r = paper_radius_outside_tolerance(alg, setup.radius_m, setup.params)) return r;
+  double sum_e2 = 0;
+  for (const auto& q : fit.p_B) {
+    const double e_m = (q - alg.centre_m).norm() - alg.radius_m;
+    sum_e2 += e_m * e_m;
+  }
+  cand.ok = true;
+  cand.centre_B_m = alg.centre_m;
+  cand.radius_m = alg.radius_m;
+  cand.free_radius_m = alg.radius_m;
+  cand.rms_m = std::sqrt(sum_e2 / static_cast<double>(fit.p_B.size()));
+  cand.method = FixMethod::kPaperAlgebraic;
+  cand.inliers = static_cast<int>(cluster.size());
+  inliers.assign(cluster.begin(), cluster.end());
+  return {};
+}
+
+/// The fixed-radius fit (through MSAC when the cluster carries outliers) and the look-alike tests.
+Rejection evaluate_refined(std::span<const uint32_t> cluster, const FrameSetup& setup, const Candidates& cands,
+                           const GatedPoints& gated, const RingElevations& elevations, FitPoints& fit_points,
+                           std::vector<uint32_t>& inliers, Candidate& cand) {
+  const TargetParams& params = setup.params;
+  const double radius_m = setup.radius_m;
+  const double sigma_m = params.range_noise_m;
+  GeometricFit fit = best_fixed_radius_fit(cluster, cands, radius_m, fit_points);
+  if (!fit.ok) return {NoFixReason::kFitFailed, "fixed-radius fit did not converge"};
+  cand.method = FixMethod::kFixedRadius;
+  select_inliers(cluster, cands, fit.centre_m, radius_m, kOutlierSigmas * sigma_m, inliers);
+  const size_t outliers = cluster.size() - inliers.size();
+  if (outliers > std::max<size_t>(1, cluster.size() / 50)) {
+    if (refit_through_msac(cluster, cands, params, radius_m, fit_points, inliers, fit))
+      cand.method = FixMethod::kFixedRadiusMsac;
+    select_inliers(cluster, cands, fit.centre_m, radius_m, kOutlierSigmas * sigma_m, inliers);
+  }
+  if (const Rejection r = mostly_off_sphere(inliers.size(), cluster.size(), params)) return r;
+  gather(inliers, cands, fit_points);
+  fit = fit_sphere_fixed_radius(fit_points.p_B, {}, fit.centre_m, radius_m);
+  if (!fit.ok) return {NoFixReason::kFitFailed, "fixed-radius refit did not converge"};
+  if (const Rejection r = rms_too_large(fit, params)) return r;
+  cand.chi2_per_dof = weighted_chi2_per_dof(fit_points, fit.centre_m, radius_m, sigma_m);
+  if (const Rejection r = residuals_beyond_noise(cand.chi2_per_dof, fit_points.p_B.size())) return r;
+  if (const Rejection r = concave_cap(fit, inliers, cands, sigma_m)) return r;
+  if (const Rejection r = too_few_rings(inliers, cands, params)) return r;
+  const FreeRadius free = free_radius_estimate(fit_points, fit.centre_m, radius_m, sigma_m);
+  if (free.ok && free.sigma_m < radius_m) {
+    cand.free_radius_m = free.radius_m;
+    cand.free_radius_sigma_m = free.sigma_m;
+  }
+  if (const Rejection r = free_radius_differs(free, radius_m, params)) return r;
+  if (const Rejection r = rings_missing(fit.centre_m, inliers, cands, elevations, setup)) return r;
+  if (const Rejection r = surfaces_around(fit.centre_m, inliers.size(), gated, setup)) return r;
+  cand.ok = true;
+  cand.centre_B_m = fit.centre_m;
+  cand.radius_m = radius_m;
+  cand.rms_m = fit.rms_residual_m;
+  cand.inliers = static_cast<int>(inliers.size());
+  return {};
+}
+
 }  // namespace
 
 struct Extractor {
@@ -491,286 +818,6 @@ struct Extractor {
     if (r == furthest) rejection = why;
     last_reason = r;
     last_why = why;
-  }
-
-  /// Number of gated points in the shell between the target surface and isolation_shell_m beyond
-  /// it, leaving out the wire's column above the centre.
-  int shell_points(const Eigen::Vector3d& c) const {
-    const double r_in = tm.radius_m + kOutlierSigmas * p.range_noise_m + 0.02;
-    const double r_out = tm.radius_m + p.isolation_shell_m;
-    const double in2 = r_in * r_in, out2 = r_out * r_out;
-    const Eigen::Vector3d up_B = f.R_T_B.row(2).transpose();
-    int count = 0;
-    const double near2 = (r_out + 0.3) * (r_out + 0.3);  // motion over a frame moves points less than this
-    for (size_t k = 0; k < w.gated.p_B.size(); ++k) {
-      Eigen::Vector3d d = w.gated.p_B[k] - c;
-      if (d.squaredNorm() >= near2) continue;
-      if (deskew.active) d = to_reference(deskew, w.gated.p_B[k], w.gated.t_s[k]) - c;
-      const double d2 = d.squaredNorm();
-      if (d2 <= in2 || d2 >= out2) continue;
-      const double h = d.dot(up_B);
-      if (h > 0 && d2 - h * h < kWireColumn_m * kWireColumn_m) continue;
-      ++count;
-    }
-    return count;
-  }
-
-  /// Rings of the frame whose ray toward the centre passes well inside the sphere but that put no
-  /// inlier on it; one such ring, and one more per four expected, are tolerated (dust, a ring end).
-  int missing_rings(const Eigen::Vector3d& c_B) const {
-    std::array<uint64_t, kMaxUnits> hit{};
-    for (uint32_t i : w.cluster_scratch.inliers) hit[w.candidates.unit[i] % kMaxUnits] |= uint64_t{1} << (w.candidates.ring[i] % 64);
-    int expected = 0, missing = 0;
-    const double inner = tm.radius_m - kExpectedRingInset_m;
-    for (size_t u = 0; u < f.units.size() && u < static_cast<size_t>(kMaxUnits); ++u) {
-      if (f.units[u].revolution == nullptr) continue;
-      // The centre where this unit saw it: at the time its sweep passed the target's azimuth.
-      const Revolution& rev = *f.units[u].revolution;
-      Eigen::Vector3d c_L = f.units[u].T_B_L.inverse() * c_B;
-      if (deskew.active && !rev.points.empty()) {
-        const LidarPoint& first = rev.points.front();
-        double turn = (std::atan2(c_L.x(), c_L.y()) - std::atan2(first.x_m, first.y_m)) / (2 * M_PI);
-        turn -= std::floor(turn);
-        const double t_seen = rev.t_start_s + turn * (rev.t_end_s - rev.t_start_s);
-        c_L = f.units[u].T_B_L.inverse() * from_reference(deskew, c_B, t_seen);
-      }
-      const double rho = std::hypot(c_L.x(), c_L.y());
-      if (rho < 1e-6) continue;
-      const auto& elevation = w.ring_elevation_rad[u];
-      for (size_t r = 0; r < elevation.size(); ++r) {
-        if (std::isnan(elevation[r])) continue;
-        const double e = elevation[r];
-        const Eigen::Vector3d d(std::cos(e) * c_L.x() / rho, std::cos(e) * c_L.y() / rho, std::sin(e));
-        const double along = c_L.dot(d);
-        if (along <= 0 || (c_L - along * d).norm() >= inner) continue;
-        ++expected;
-        if (!(hit[u] >> r & 1u)) ++missing;
-      }
-    }
-    return missing > 1 + expected / 4 ? missing : 0;
-  }
-
-  /// Distinct (unit, ring) pairs among the points listed.
-  int ring_count(const std::vector<uint32_t>& idx) const {
-    std::array<uint64_t, kMaxUnits> mask{};
-    for (uint32_t i : idx) mask[w.candidates.unit[i] % kMaxUnits] |= uint64_t{1} << (w.candidates.ring[i] % 64);
-    int n = 0;
-    for (uint64_t m : mask) n += std::popcount(m);
-    return n;
-  }
-
-  void gather(const std::vector<uint32_t>& idx) {
-    w.fit.p_B.clear();
-    w.fit.origin_B.clear();
-    for (uint32_t i : idx) {
-      w.fit.p_B.push_back(w.candidates.p_B[i]);
-      w.fit.origin_B.push_back(w.candidates.origin_B[i]);
-    }
-  }
-
-  /// Residuals at c; keeps the points within `band_m` of the surface.
-  void select_inliers(const std::vector<uint32_t>& from, const Eigen::Vector3d& c, double band_m,
-                      std::vector<uint32_t>& to) const {
-    to.clear();
-    for (uint32_t i : from)
-      if (std::abs((w.candidates.p_B[i] - c).norm() - tm.radius_m) < band_m) to.push_back(i);
-  }
-
-  Candidate evaluate_paper(const std::vector<uint32_t>& cluster) {
-    Candidate cand;
-    gather(cluster);
-    const SphereFit alg = fit_sphere_algebraic(w.fit.p_B);
-    if (!alg.ok) {
-      reject(NoFixReason::kFitFailed, "algebraic sphere fit degenerate");
-      return cand;
-    }
-    if (paper_sphere_statistic_m(w.fit.p_B, alg) > p.sphere_j_m) {
-      reject(NoFixReason::kNoSphere, "eq. 7 statistic above J");
-      return cand;
-    }
-    if (std::abs(alg.radius_m - tm.radius_m) > p.radius_tolerance_m) {
-      reject(NoFixReason::kNoSphere, "fitted radius outside the tolerance");
-      return cand;
-    }
-    double sum_e2 = 0;
-    for (const auto& q : w.fit.p_B) {
-      const double e = (q - alg.centre_m).norm() - alg.radius_m;
-      sum_e2 += e * e;
-    }
-    cand.ok = true;
-    cand.c = alg.centre_m;
-    cand.radius_m = alg.radius_m;
-    cand.free_radius_m = alg.radius_m;
-    cand.rms_m = std::sqrt(sum_e2 / static_cast<double>(w.fit.p_B.size()));
-    cand.method = FixMethod::kPaperAlgebraic;
-    cand.inliers = static_cast<int>(cluster.size());
-    w.cluster_scratch.inliers = cluster;
-    return cand;
-  }
-
-  /// The fixed-radius fit of the points in `idx` from the better of several initialisers: the
-  /// algebraic centre (when it is a plausible sphere) and the cap's centroid pushed back along the
-  /// view. A shallow cap of two noisy rings fits its mirror image, a centre in front of the points,
-  /// about as well as the true one; the units see the near side of a sphere, so a solution behind
-  /// the cap is preferred whenever one converges (the concave-cap test would refuse the mirror).
-  GeometricFit fixed_fit(const std::vector<uint32_t>& idx) {
-    gather(idx);
-    Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), origin = Eigen::Vector3d::Zero();
-    for (size_t i = 0; i < w.fit.p_B.size(); ++i) {
-      centroid += w.fit.p_B[i];
-      origin += w.fit.origin_B[i];
-    }
-    centroid /= static_cast<double>(w.fit.p_B.size());
-    origin /= static_cast<double>(w.fit.p_B.size());
-    const Eigen::Vector3d view = (centroid - origin).normalized();
-    GeometricFit best;
-    bool best_behind = false;
-    auto consider = [&](const GeometricFit& g) {
-      if (!g.ok) return;
-      const bool behind = (g.centre_m - centroid).dot(view) > kConvexDepthFraction * tm.radius_m;
-      if (!best.ok || (behind && !best_behind) ||
-          (behind == best_behind && g.rms_residual_m < best.rms_residual_m)) {
-        best = g;
-        best_behind = behind;
-      }
-    };
-    consider(fit_sphere_fixed_radius(w.fit.p_B, {}, centroid + 0.7 * tm.radius_m * view, tm.radius_m));
-    const SphereFit alg = fit_sphere_algebraic(w.fit.p_B);
-    if (alg.ok && std::abs(alg.radius_m - tm.radius_m) < tm.radius_m && (alg.centre_m - centroid).dot(view) > 0)
-      consider(fit_sphere_fixed_radius(w.fit.p_B, {}, alg.centre_m, tm.radius_m));
-    // Undamped Gauss-Newton can step through a flat cap: start once more from a full radius behind it.
-    if (!best_behind) consider(fit_sphere_fixed_radius(w.fit.p_B, {}, centroid + tm.radius_m * view, tm.radius_m));
-    return best;
-  }
-
-  /// sum e^2 / (sigma^2 (n.d)^2) per degree of freedom over the gathered points: about 1 for a
-  /// sphere of the target's radius, more for a shape that only resembles one.
-  double weighted_chi2_per_dof(const Eigen::Vector3d& c) const {
-    const double s2 = p.range_noise_m * p.range_noise_m;
-    double chi2 = 0;
-    for (size_t k = 0; k < w.fit.p_B.size(); ++k) {
-      const Eigen::Vector3d dv = w.fit.p_B[k] - c;
-      const double dist = dv.norm();
-      const double e = dist - tm.radius_m;
-      const double cosi = dv.dot((w.fit.p_B[k] - w.fit.origin_B[k]).normalized()) / dist;
-      chi2 += e * e / (s2 * std::max(kMinIncidenceCos2, cosi * cosi));
-    }
-    return chi2 / std::max(1.0, static_cast<double>(w.fit.p_B.size()) - 3.0);
-  }
-
-  /// The centre must not lie in front of the points as seen from the units (a convex cap faces
-  /// them; a concave surface such as a corner or the inside of a duct fits a centre in front). The
-  /// depth of the centre behind the cap's centroid is about 0.8 sqrt(R^2 - h^2) for a ring crossing
-  /// at height h, so two rings straddling the outline of a far target put it near zero: only a
-  /// centre in front by more than the noise of that depth (the fit's along the view and the
-  /// centroid's) marks a concave cap.
-  bool faces_units(const GeometricFit& fit, const std::vector<uint32_t>& idx) const {
-    Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), origin = Eigen::Vector3d::Zero();
-    for (uint32_t i : idx) {
-      centroid += w.candidates.p_B[i];
-      origin += w.candidates.origin_B[i];
-    }
-    const double n = static_cast<double>(idx.size());
-    centroid /= n;
-    origin /= n;
-    const Eigen::Vector3d view = (centroid - origin).normalized();
-    const double s2 = p.range_noise_m * p.range_noise_m;
-    const double var_depth_m2 = s2 * view.dot(fit.normal_inverse.topLeftCorner<3, 3>() * view) + s2 / n;
-    return (fit.centre_m - centroid).dot(view) > -kConvexSigmas * std::sqrt(std::max(0.0, var_depth_m2));
-  }
-
-  Candidate evaluate_refined(const std::vector<uint32_t>& cluster) {
-    Candidate cand;
-    const double sigma = p.range_noise_m;
-    GeometricFit fit = fixed_fit(cluster);
-    if (!fit.ok) {
-      reject(NoFixReason::kFitFailed, "fixed-radius fit did not converge");
-      return cand;
-    }
-    cand.method = FixMethod::kFixedRadius;
-    const double band = std::max(p.ransac_inlier_m, kOutlierSigmas * sigma);
-    select_inliers(cluster, fit.centre_m, kOutlierSigmas * sigma, w.cluster_scratch.inliers);
-    const size_t outliers = cluster.size() - w.cluster_scratch.inliers.size();
-    if (outliers > std::max<size_t>(1, cluster.size() / 50)) {
-      // Wire, dust or a neighbouring surface in the cluster: known-radius MSAC, then refit.
-      gather(cluster);
-      SampleGenerator rng;
-      rng.state ^= cluster.size() * 0x9E3779B97F4A7C15ull;
-      const MsacResult ms = msac_sphere_known_radius(w.fit.p_B, w.fit.origin_B, tm.radius_m, p.ransac_inlier_m,
-                                                     p.ransac_iterations, rng);
-      if (ms.ok) {
-        Eigen::Vector3d c = ms.centre_m;
-        for (int pass = 0; pass < 2; ++pass) {
-          select_inliers(cluster, c, band, w.cluster_scratch.inliers);
-          if (static_cast<int>(w.cluster_scratch.inliers.size()) < p.cluster_min_points) break;
-          gather(w.cluster_scratch.inliers);
-          const GeometricFit g = fit_sphere_fixed_radius(w.fit.p_B, {}, c, tm.radius_m);
-          if (!g.ok) break;
-          c = g.centre_m;
-          fit = g;
-        }
-        cand.method = FixMethod::kFixedRadiusMsac;
-      }
-      select_inliers(cluster, fit.centre_m, kOutlierSigmas * sigma, w.cluster_scratch.inliers);
-    }
-    if (static_cast<int>(w.cluster_scratch.inliers.size()) < p.cluster_min_points ||
-        w.cluster_scratch.inliers.size() * 2 < cluster.size()) {
-      reject(NoFixReason::kLookAlike, "most of the cluster is off any sphere of the target's radius");
-      return cand;
-    }
-    gather(w.cluster_scratch.inliers);
-    fit = fit_sphere_fixed_radius(w.fit.p_B, {}, fit.centre_m, tm.radius_m);
-    if (!fit.ok) {
-      reject(NoFixReason::kFitFailed, "fixed-radius refit did not converge");
-      return cand;
-    }
-    if (fit.rms_residual_m > p.max_rms_residual_m) {
-      reject(NoFixReason::kLookAlike, "rms residual above max_rms_residual_m");
-      return cand;
-    }
-    const double chi2_per_dof = weighted_chi2_per_dof(fit.centre_m);
-    cand.chi2_per_dof = chi2_per_dof;
-    if (chi2_per_dof > 1.0 + kChi2Sigmas * std::sqrt(2.0 / std::max(1.0, w.fit.p_B.size() - 3.0))) {
-      reject(NoFixReason::kLookAlike, "residuals larger than the range noise explains");
-      return cand;
-    }
-    if (!faces_units(fit, w.cluster_scratch.inliers)) {
-      reject(NoFixReason::kLookAlike, "concave cap: the centre is in front of the points");
-      return cand;
-    }
-    if (ring_count(w.cluster_scratch.inliers) < p.min_rings) {
-      reject(NoFixReason::kNoSphere, "fewer rings on the candidate than min_rings");
-      return cand;
-    }
-    // Free radius where the points determine it: a clearly different radius is another object.
-    const GeometricFit free = fit_sphere_free_radius(w.fit.p_B, fit.centre_m, tm.radius_m);
-    if (free.ok) {
-      const double sigma_r = sigma * std::sqrt(std::max(0.0, free.normal_inverse(3, 3)));
-      if (sigma_r < tm.radius_m) {
-        cand.free_radius_m = free.radius_m;
-        cand.free_radius_sigma_m = sigma_r;
-      }
-      if (std::abs(free.radius_m - tm.radius_m) > std::max(p.radius_tolerance_m, 3.0 * sigma_r)) {
-        reject(NoFixReason::kLookAlike, "free-radius estimate far from the target's radius");
-        return cand;
-      }
-    }
-    const int missing = missing_rings(fit.centre_m);
-    if (missing > 0) {
-      reject(NoFixReason::kLookAlike, "rings that must cross the sphere do not: a cap, a hidden target or an edge");
-      return cand;
-    }
-    const int shell = shell_points(fit.centre_m);
-    if (shell > 2 + static_cast<int>(p.max_shell_fraction * static_cast<double>(w.cluster_scratch.inliers.size()))) {
-      reject(NoFixReason::kLookAlike, "surfaces around the candidate: part of a larger object");
-      return cand;
-    }
-    cand.ok = true;
-    cand.c = fit.centre_m;
-    cand.radius_m = tm.radius_m;
-    cand.rms_m = fit.rms_residual_m;
-    cand.inliers = static_cast<int>(w.cluster_scratch.inliers.size());
-    return cand;
   }
 
   /// Step 4 over the candidates of the arcs listed (all, or those near the prediction).
@@ -802,7 +849,13 @@ struct Extractor {
       }
       ++out.candidates;
       last_why = nullptr;
-      const Candidate cand = refined ? evaluate_refined(w.cluster_scratch.cluster) : evaluate_paper(w.cluster_scratch.cluster);
+      const FrameSetup setup{f, p, tm.radius_m, refined, deskew};
+      Candidate cand;
+      const Rejection refused =
+          refined ? evaluate_refined(w.cluster_scratch.cluster, setup, w.candidates, w.gated, w.ring_elevation_rad, w.fit,
+                                     w.cluster_scratch.inliers, cand)
+                  : evaluate_paper(w.cluster_scratch.cluster, setup, w.candidates, w.fit, w.cluster_scratch.inliers, cand);
+      if (refused) reject(refused.reason, refused.why);
       if (f.predicted_c_B_m && last_why) {
         Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
         for (uint32_t i : w.cluster_scratch.cluster) centroid += w.candidates.p_B[i];
@@ -814,13 +867,13 @@ struct Extractor {
         }
       }
       if (!cand.ok) continue;
-      if (refined && f.predicted_c_B_m && (cand.c - *f.predicted_c_B_m).norm() > f.prediction_gate_m) {
+      if (refined && f.predicted_c_B_m && (cand.centre_B_m - *f.predicted_c_B_m).norm() > f.prediction_gate_m) {
         reject(NoFixReason::kInconsistent, "sphere found outside the prediction gate");
         continue;
       }
       double score;
       if (!refined) score = std::abs(cand.radius_m - tm.radius_m);  // the paper's radius-closest choice
-      else if (f.predicted_c_B_m) score = (cand.c - *f.predicted_c_B_m).norm();
+      else if (f.predicted_c_B_m) score = (cand.centre_B_m - *f.predicted_c_B_m).norm();
       else score = -cand.inliers;
       if (score < best_score) {
         best_score = score;
@@ -885,9 +938,9 @@ struct Extractor {
       w.fit.origin_B.push_back(w.candidates.origin_B[i]);
       w.fit.ring.push_back(w.candidates.ring[i]);
     }
-    if (refined) harvest(cand.c);
+    if (refined) harvest(cand.centre_B_m);
     const double sigma = p.range_noise_m;
-    Eigen::Vector3d c = cand.c;
+    Eigen::Vector3d c = cand.centre_B_m;
     double rms = cand.rms_m;
     Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
     double chi2 = 0;
