@@ -85,7 +85,8 @@ constexpr double kMinIncidenceCos2Fit = 0.067;
 // The wire rises from the top of the sphere; its returns are not clutter.
 constexpr double kWireColumn_m = 0.08;
 constexpr double kOutlierSigmas = 3.0;
-// Fixes on this few scan lines have their vertical variance widened by this factor (finish()).
+// Fixes on this few scan lines have their vertical variance widened by this factor
+// (widen_few_ring_vertical).
 constexpr int kFewRings = 2;
 constexpr double kFewRingsVerticalVarianceFactor = 4.0;
 constexpr double kFewRingsMinVerticalStdPerRadius = 0.25;
@@ -128,6 +129,21 @@ struct Rejection {
   const char* why = nullptr;
   explicit operator bool() const { return reason != NoFixReason::kNone; }
 };
+
+/// The refusals of one frame, both passes: the furthest stage reached (with the latest detail
+/// given there) and, with a prediction, the refusal of the cluster nearest to it, which is the one
+/// worth reporting when the target was there but refused.
+struct RejectionLog {
+  NoFixReason furthest = NoFixReason::kNoPoints;
+  const char* furthest_why = nullptr;
+  double nearest_distance_m = std::numeric_limits<double>::infinity();
+  Rejection nearest;
+};
+
+void record(RejectionLog& log, const Rejection& r) {
+  if (r.reason > log.furthest) log.furthest = r.reason;
+  if (r.reason == log.furthest) log.furthest_why = r.why;
+}
 
 /// A sphere that passed its mode's tests.
 struct Candidate {
@@ -793,289 +809,363 @@ Rejection evaluate_refined(std::span<const uint32_t> cluster, const FrameSetup& 
   return {};
 }
 
-}  // namespace
+// --- Step 4: clusters and the choice among them ----------------------------------------------
 
-struct Extractor {
-  const TargetFrame& f;
-  const TargetModel& tm;
-  const TargetParams& p;
-  ExtractionWorkspace& w;
-  TargetFix& out;
-  bool refined = p.mode == PerceptionMode::kRefined;
-  NoFixReason furthest = NoFixReason::kNoPoints;
-  const char* rejection = nullptr;
-  Deskew deskew{};  ///< the frame time and the body motion, set in run()
+/// The paper keeps the radius closest to the target's; refined mode the sphere nearest the
+/// prediction, else the one with the most inliers. Lower is better.
+double candidate_score(const Candidate& cand, const FrameSetup& setup) {
+  if (!setup.refined) return std::abs(cand.radius_m - setup.radius_m);
+  if (setup.frame.predicted_c_B_m) return (cand.centre_B_m - *setup.frame.predicted_c_B_m).norm();
+  return -cand.inliers;
+}
 
-  NoFixReason last_reason = NoFixReason::kNone;
-  const char* last_why = nullptr;
-  // With a prediction, the rejection of the cluster nearest to it is the one worth reporting.
-  double near_distance = std::numeric_limits<double>::infinity();
-  NoFixReason near_reason = NoFixReason::kNone;
-  const char* near_why = nullptr;
+Rejection outside_prediction_gate(const Candidate& cand, const TargetFrame& frame) {
+  if (frame.predicted_c_B_m && (cand.centre_B_m - *frame.predicted_c_B_m).norm() > frame.prediction_gate_m)
+    return {NoFixReason::kInconsistent, "sphere found outside the prediction gate"};
+  return {};
+}
 
-  void reject(NoFixReason r, const char* why) {
-    if (static_cast<int>(r) > static_cast<int>(furthest)) furthest = r;
-    if (r == furthest) rejection = why;
-    last_reason = r;
-    last_why = why;
+/// With a prediction, a refused cluster nearer to it than any before gives the refusal to report.
+void note_if_nearest(const Rejection& r, std::span<const uint32_t> cluster, const Candidates& cands,
+                     const Eigen::Vector3d& predicted_c_B_m, RejectionLog& log) {
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (uint32_t i : cluster) centroid += cands.p_B[i];
+  const double d_m = (centroid / static_cast<double>(cluster.size()) - predicted_c_B_m).norm();
+  if (d_m < log.nearest_distance_m) {
+    log.nearest_distance_m = d_m;
+    log.nearest = r;
   }
+}
 
-  /// Step 4 over the candidates of the arcs listed (all, or those near the prediction).
-  bool search(bool near_prediction) {
-    w.cluster_scratch.subset.clear();
-    w.cluster_scratch.subset_p_B.clear();
-    for (const auto& arc : w.candidates.arcs) {
-      if (near_prediction && (arc.centroid_B - *f.predicted_c_B_m).norm() > p.tracking_gate_m + tm.radius_m)
+/// Step 4 over the candidates of the arcs listed (all, or those near the prediction): the 3-D
+/// DBSCAN, each cluster through its mode's tests, and the best survivor, whose inliers are left in
+/// best_inliers. `considered` counts the clusters tested.
+bool find_sphere(const FrameSetup& setup, bool near_prediction, ExtractionWorkspace& w, RejectionLog& log,
+                 int& considered, Candidate& best) {
+  const TargetFrame& frame = setup.frame;
+  const TargetParams& params = setup.params;
+  const Candidates& cands = w.candidates;
+  ClusterScratch& s = w.cluster_scratch;
+  s.subset.clear();
+  s.subset_p_B.clear();
+  for (const auto& arc : cands.arcs) {
+    if (near_prediction && (arc.centroid_B - *frame.predicted_c_B_m).norm() > params.tracking_gate_m + setup.radius_m)
+      continue;
+    for (uint32_t i = arc.begin; i < arc.begin + arc.count; ++i) {
+      s.subset.push_back(i);
+      s.subset_p_B.push_back(cands.p_B[i]);
+    }
+  }
+  if (s.subset.empty()) return false;
+  w.stats.candidate_points = static_cast<int>(s.subset.size());
+  const int clusters = dbscan_3d(s.subset_p_B, params.cluster_eps_m, params.cluster_min_points, s.labels, s.grid);
+  w.stats.clusters = clusters;
+  double best_score = std::numeric_limits<double>::infinity();
+  group_by_label(s.labels, clusters, s.offsets, s.members);
+  for (int c = 0; c < clusters; ++c) {
+    s.cluster.clear();
+    for (uint32_t m = s.offsets[static_cast<size_t>(c)]; m < s.offsets[static_cast<size_t>(c) + 1]; ++m)
+      s.cluster.push_back(s.subset[s.members[m]]);
+    if (static_cast<int>(s.cluster.size()) < params.cluster_min_points) {
+      record(log, {NoFixReason::kNoCluster, "clusters smaller than cluster_min_points"});
+      continue;
+    }
+    ++considered;
+    Candidate cand;
+    const Rejection refused =
+        setup.refined ? evaluate_refined(s.cluster, setup, cands, w.gated, w.ring_elevation_rad, w.fit, s.inliers, cand)
+                      : evaluate_paper(s.cluster, setup, cands, w.fit, s.inliers, cand);
+    if (refused) {
+      record(log, refused);
+      if (frame.predicted_c_B_m) note_if_nearest(refused, s.cluster, cands, *frame.predicted_c_B_m, log);
+      continue;
+    }
+    if (setup.refined) {
+      if (const Rejection r = outside_prediction_gate(cand, frame)) {
+        record(log, r);
         continue;
-      for (uint32_t i = arc.begin; i < arc.begin + arc.count; ++i) {
-        w.cluster_scratch.subset.push_back(i);
-        w.cluster_scratch.subset_p_B.push_back(w.candidates.p_B[i]);
       }
     }
-    if (w.cluster_scratch.subset.empty()) return false;
-    w.stats.candidate_points = static_cast<int>(w.cluster_scratch.subset.size());
-    const int k = dbscan_3d(w.cluster_scratch.subset_p_B, p.cluster_eps_m, p.cluster_min_points, w.cluster_scratch.labels, w.cluster_scratch.grid);
-    w.stats.clusters = k;
+    const double score = candidate_score(cand, setup);
+    if (score < best_score) {
+      best_score = score;
+      best = cand;
+      s.best_inliers = s.inliers;
+    }
+  }
+  return best.ok;
+}
+
+// --- The fix record ----------------------------------------------------------------------------
+
+/// The chosen sphere's inliers as the fix's points; their origins and rings for the final fit.
+void take_inliers(std::span<const uint32_t> idx, const Candidates& cands, TargetFix& out, FitPoints& fit) {
+  out.points_B.clear();
+  out.point_unit.clear();
+  fit.origin_B.clear();
+  fit.ring.clear();
+  for (uint32_t i : idx) {
+    out.points_B.push_back(cands.p_B[i]);
+    out.point_unit.push_back(cands.unit[i]);
+    fit.origin_B.push_back(cands.origin_B[i]);
+    fit.ring.push_back(cands.ring[i]);
+  }
+}
+
+/// Every gated point on the chosen sphere (within 3 sigma of its surface, on the side the unit
+/// sees), not only those of ring arcs that passed the curvature filter: short arcs near the
+/// outline carry the most information about the centre. Replaces the fix's points when it is more.
+void harvest_sphere_points(const Eigen::Vector3d& c, const FrameSetup& setup, const GatedPoints& gated,
+                           TargetFix& out, FitPoints& fit) {
+  const Deskew& deskew = setup.deskew;
+  const double band_m = kOutlierSigmas * setup.params.range_noise_m;
+  const double r_lo_m = setup.radius_m - band_m, r_hi_m = setup.radius_m + band_m;
+  const double near2 = (r_hi_m + kDeskewMargin_m) * (r_hi_m + kDeskewMargin_m);
+  size_t found = 0;
+  for (size_t k = 0; k < gated.p_B.size(); ++k) {
+    if ((gated.p_B[k] - c).squaredNorm() >= near2) continue;
+    const Eigen::Vector3d q = deskew.active ? to_reference(deskew, gated.p_B[k], gated.t_s[k]) : gated.p_B[k];
+    const double d_m = (q - c).norm();
+    if (d_m > r_lo_m && d_m < r_hi_m) ++found;
+  }
+  if (found <= out.points_B.size()) return;
+  out.points_B.clear();
+  out.point_unit.clear();
+  fit.origin_B.clear();
+  fit.ring.clear();
+  for (size_t k = 0; k < gated.p_B.size(); ++k) {
+    if ((gated.p_B[k] - c).squaredNorm() >= near2) continue;
+    const Eigen::Vector3d q = deskew.active ? to_reference(deskew, gated.p_B[k], gated.t_s[k]) : gated.p_B[k];
+    const double d_m = (q - c).norm();
+    if (!(d_m > r_lo_m && d_m < r_hi_m)) continue;
+    const size_t u = gated.unit[k];
+    const Eigen::Vector3d o0 = setup.frame.units[u].T_B_L.translation();
+    const Eigen::Vector3d o = deskew.active ? to_reference(deskew, o0, gated.t_s[k]) : o0;
+    if ((q - c).dot(o - c) <= 0) continue;  // the far side cannot be seen: not a return of the sphere
+    out.points_B.push_back(q);
+    out.point_unit.push_back(static_cast<uint8_t>(u));
+    fit.origin_B.push_back(o);
+    fit.ring.push_back(gated.ring[k]);
+  }
+}
+
+/// Refined mode's final fit: fixed radius, each point weighted by its incidence. Two passes, as
+/// the weights depend on the normals at the centre; the weights stay in fit.weight.
+void weighted_final_fit(std::span<const Eigen::Vector3d> points, double radius_m, FitPoints& fit, Eigen::Vector3d& c,
+                        double& rms_m) {
+  for (int pass = 0; pass < 2; ++pass) {
+    fit.weight.resize(points.size());
+    for (size_t k = 0; k < points.size(); ++k) {
+      const Eigen::Vector3d n = (points[k] - c).normalized();
+      const Eigen::Vector3d d = (points[k] - fit.origin_B[k]).normalized();
+      fit.weight[k] = 1.0 / std::max(kMinIncidenceCos2Fit, n.dot(d) * n.dot(d));
+    }
+    const GeometricFit g = fit_sphere_fixed_radius(points, fit.weight, c, radius_m);
+    if (!g.ok) break;
+    c = g.centre_m;
+    rms_m = g.rms_residual_m;
+  }
+}
+
+/// sigma^2 (sum w n n^T)^-1 from the centre's information, widened by chi^2/dof when the
+/// residuals exceed the range noise; the identity when the points do not determine the centre.
+Eigen::Matrix3d centre_covariance(const Eigen::Matrix3d& info, double chi2, size_t points, double sigma_m) {
+  const double dof = std::max(1.0, static_cast<double>(points) - 3.0);
+  const double inflation = std::max(1.0, chi2 / dof);
+  Eigen::FullPivLU<Eigen::Matrix3d> lu(info);
+  return lu.isInvertible() ? Eigen::Matrix3d(sigma_m * sigma_m * inflation * lu.inverse())
+                           : Eigen::Matrix3d(Eigen::Matrix3d::Identity());
+}
+
+/// The covariance of a weighted fixed-radius fit (refined mode).
+Eigen::Matrix3d weighted_fit_covariance(std::span<const Eigen::Vector3d> points, std::span<const double> weights,
+                                        const Eigen::Vector3d& c, double radius_m, double sigma_m) {
+  Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
+  double chi2 = 0;
+  for (size_t k = 0; k < points.size(); ++k) {
+    const Eigen::Vector3d dv = points[k] - c;
+    const Eigen::Vector3d n = dv.normalized();
+    const double e_m = dv.norm() - radius_m;
+    info.noalias() += weights[k] * n * n.transpose();
+    chi2 += weights[k] * e_m * e_m / (sigma_m * sigma_m);
+  }
+  return centre_covariance(info, chi2, points.size(), sigma_m);
+}
+
+/// The covariance the paper's method implies: unit weights, the range noise as the residual.
+Eigen::Matrix3d unweighted_fit_covariance(std::span<const Eigen::Vector3d> points, const Eigen::Vector3d& c,
+                                          double sigma_m) {
+  Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
+  for (const auto& q : points) {
+    const Eigen::Vector3d n = (q - c).normalized();
+    info.noalias() += n * n.transpose();
+  }
+  return centre_covariance(info, 0, points.size(), sigma_m);
+}
+
+/// Points and distinct rings per unit among the fix's points.
+void count_unit_usage(std::span<const uint8_t> point_ring, TargetFix& out) {
+  std::array<uint64_t, kMaxUnits> mask{};
+  for (size_t k = 0; k < out.points_B.size(); ++k) {
+    const size_t u = out.point_unit[k] % kMaxUnits;
+    ++out.units[u].points;
+    mask[u] |= uint64_t{1} << (point_ring[k] % 64);
+  }
+  out.rings_total = 0;
+  for (size_t u = 0; u < kMaxUnits; ++u) {
+    out.units[u].rings = std::popcount(mask[u]);
+    out.rings_total += out.units[u].rings;
+  }
+}
+
+/// Two scan lines on a cap fix the centre across them well, but along the vertical only through
+/// the lines' small chord differences, where the linearised covariance is optimistic: over the
+/// sweep of random worlds the vertical error of such fixes is about twice its Gauss-Newton std
+/// (three or more lines: about one). Refined mode widens that direction accordingly.
+/// Two lines also fit a centre on the other side of them nearly as well (the chords match a
+/// centre above the lines or below them): at 12 m a fix 10-14 cm off with a 2 cm std was
+/// seen, so the vertical std of such a fix is at least a quarter of the radius (half the radius
+/// made the S-curve's pose invalid a quarter of the time for fixes that were right).
+void widen_few_ring_vertical(const Eigen::Matrix3d& R_T_B, double radius_m, TargetFix& out) {
+  if (out.rings_total > kFewRings || !out.cov_B_m2.allFinite()) return;
+  const Eigen::Vector3d up_B = R_T_B.row(2).transpose();
+  const double var_up_m2 = up_B.dot(out.cov_B_m2 * up_B);
+  const double min_std_m = kFewRingsMinVerticalStdPerRadius * radius_m;
+  const double wanted_m2 = std::max(kFewRingsVerticalVarianceFactor * var_up_m2, min_std_m * min_std_m);
+  out.cov_B_m2 += (wanted_m2 - var_up_m2) * up_B * up_B.transpose();
+}
+
+/// The chosen sphere to the output record: the final fit (refined: harvested points, weighted),
+/// its covariance and the points used.
+void write_fix(const Candidate& cand, const FrameSetup& setup, ExtractionWorkspace& w, TargetFix& out) {
+  const auto& idx = w.cluster_scratch.best_inliers;
+  const Candidates& cands = w.candidates;
+  double t_s = 0;
+  for (uint32_t i : idx) t_s += cands.t_s[i];
+  t_s /= static_cast<double>(idx.size());
+  if (setup.deskew.active) t_s = setup.deskew.t_ref_s;  // the points were brought there
+  take_inliers(idx, cands, out, w.fit);
+  if (setup.refined) harvest_sphere_points(cand.centre_B_m, setup, w.gated, out, w.fit);
+  const double sigma_m = setup.params.range_noise_m;
+  Eigen::Vector3d c = cand.centre_B_m;
+  double rms_m = cand.rms_m;
+  if (setup.refined) {
+    weighted_final_fit(out.points_B, setup.radius_m, w.fit, c, rms_m);
+    out.cov_B_m2 = weighted_fit_covariance(out.points_B, w.fit.weight, c, setup.radius_m, sigma_m);
+  } else {
+    out.cov_B_m2 = unweighted_fit_covariance(out.points_B, c, sigma_m);
+  }
+  out.valid = true;
+  out.t_s = t_s;
+  out.c_B_m = c;
+  out.radius_m = cand.radius_m;
+  out.free_radius_m = cand.free_radius_m;
+  out.free_radius_sigma_m = cand.free_radius_sigma_m;
+  out.chi2_per_dof = cand.chi2_per_dof;
+  out.rms_residual_m = rms_m;
+  out.method = cand.method;
+  out.reason = NoFixReason::kNone;
+  out.detail.clear();
+  count_unit_usage(w.fit.ring, out);
+  if (setup.refined) widen_few_ring_vertical(setup.frame.R_T_B, setup.radius_m, out);
+}
+
+void clear_fix(const TargetFrame& frame, TargetFix& out) {
+  out.valid = false;
+  out.t_s = 0;
+  out.method = FixMethod::kNone;
+  out.reason = NoFixReason::kNone;
+  out.detail.clear();
+  out.from_tracking_gate = false;
+  out.radius_m = out.free_radius_m = out.free_radius_sigma_m = out.rms_residual_m = out.chi2_per_dof = 0;
+  out.cov_B_m2.setIdentity();
+  out.candidates = 0;
+  out.rings_total = 0;
+  out.units.fill({});
+  out.unit_count = static_cast<int>(std::min<size_t>(frame.units.size(), kMaxUnits));
+  out.points_B.clear();
+  out.point_unit.clear();
+}
+
+void fail(const Rejection& r, TargetFix& out) {
+  out.valid = false;
+  out.reason = r.reason;
+  out.detail = r.why;
+  out.points_B.clear();
+  out.point_unit.clear();
+}
+
+/// Before step 4: a frame with nothing gated, or no ring arc, has nothing to cluster.
+Rejection nothing_to_cluster(const ExtractionStats& stats, const Candidates& cands) {
+  if (stats.gated_points == 0)
+    return stats.input_points == 0 ? Rejection{NoFixReason::kNoPoints, "no points"}
+                                   : Rejection{NoFixReason::kNoRingArcs, "every point was gated out"};
+  if (cands.arcs.empty()) return {NoFixReason::kNoRingArcs, "no ring arc with the target's curvature"};
+  return {};
+}
+
+/// Steps 1-4 over the whole frame; on no fix, the refusal that says most: the one of the cluster
+/// nearest a prediction, else the furthest stage reached.
+void search_whole_frame(const FrameSetup& setup, ExtractionWorkspace& w, RejectionLog& log, TargetFix& out) {
+  gate_frame(setup, TrackingBall{}, w);
+  out.t_s = setup.deskew.t_ref_s;
+  if (const Rejection r = nothing_to_cluster(w.stats, w.candidates)) {
+    fail(r, out);
+    return;
+  }
+  log.furthest = std::max(log.furthest, NoFixReason::kNoRingArcs);
+  Candidate best;
+  if (find_sphere(setup, false, w, log, out.candidates, best)) {
+    write_fix(best, setup, w, out);
+    return;
+  }
+  if (log.nearest && log.nearest_distance_m < setup.params.tracking_gate_m + setup.radius_m) {
+    fail(log.nearest, out);
+    return;
+  }
+  fail({log.furthest == NoFixReason::kNoRingArcs ? NoFixReason::kNoCluster : log.furthest,
+        log.furthest_why ? log.furthest_why : "no candidate"},
+       out);
+}
+
+/// Method.md as the paper has it: one search of the whole frame, no motion compensation.
+void extract_paper(const TargetFrame& frame, const TargetModel& target, const TargetParams& params,
+                   ExtractionWorkspace& w, TargetFix& out) {
+  clear_fix(frame, out);
+  const FrameSetup setup{frame, params, target.radius_m, false, make_deskew(frame, params, false)};
+  RejectionLog log;
+  search_whole_frame(setup, w, log, out);
+}
+
+/// The refinements: de-skewed points, and with a prediction a first pass over the points near it
+/// only (a few thousand of the frame's ~86,000), which finds the target in almost every frame;
+/// the whole frame is searched only when it does not.
+void extract_refined(const TargetFrame& frame, const TargetModel& target, const TargetParams& params,
+                     ExtractionWorkspace& w, TargetFix& out) {
+  clear_fix(frame, out);
+  const FrameSetup setup{frame, params, target.radius_m, true, make_deskew(frame, params, true)};
+  RejectionLog log;
+  if (params.tracking && frame.predicted_c_B_m) {
+    gate_frame(setup, tracking_ball(*frame.predicted_c_B_m, params, target.radius_m), w);
+    out.t_s = setup.deskew.t_ref_s;
     Candidate best;
-    double best_score = std::numeric_limits<double>::infinity();
-    group_by_label(w.cluster_scratch.labels, k, w.cluster_scratch.offsets, w.cluster_scratch.members);
-    for (int c = 0; c < k; ++c) {
-      w.cluster_scratch.cluster.clear();
-      for (uint32_t m = w.cluster_scratch.offsets[static_cast<size_t>(c)]; m < w.cluster_scratch.offsets[static_cast<size_t>(c) + 1]; ++m)
-        w.cluster_scratch.cluster.push_back(w.cluster_scratch.subset[w.cluster_scratch.members[m]]);
-      if (static_cast<int>(w.cluster_scratch.cluster.size()) < p.cluster_min_points) {
-        reject(NoFixReason::kNoCluster, "clusters smaller than cluster_min_points");
-        continue;
-      }
-      ++out.candidates;
-      last_why = nullptr;
-      const FrameSetup setup{f, p, tm.radius_m, refined, deskew};
-      Candidate cand;
-      const Rejection refused =
-          refined ? evaluate_refined(w.cluster_scratch.cluster, setup, w.candidates, w.gated, w.ring_elevation_rad, w.fit,
-                                     w.cluster_scratch.inliers, cand)
-                  : evaluate_paper(w.cluster_scratch.cluster, setup, w.candidates, w.fit, w.cluster_scratch.inliers, cand);
-      if (refused) reject(refused.reason, refused.why);
-      if (f.predicted_c_B_m && last_why) {
-        Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-        for (uint32_t i : w.cluster_scratch.cluster) centroid += w.candidates.p_B[i];
-        const double d = (centroid / static_cast<double>(w.cluster_scratch.cluster.size()) - *f.predicted_c_B_m).norm();
-        if (d < near_distance) {
-          near_distance = d;
-          near_reason = last_reason;
-          near_why = last_why;
-        }
-      }
-      if (!cand.ok) continue;
-      if (refined && f.predicted_c_B_m && (cand.centre_B_m - *f.predicted_c_B_m).norm() > f.prediction_gate_m) {
-        reject(NoFixReason::kInconsistent, "sphere found outside the prediction gate");
-        continue;
-      }
-      double score;
-      if (!refined) score = std::abs(cand.radius_m - tm.radius_m);  // the paper's radius-closest choice
-      else if (f.predicted_c_B_m) score = (cand.centre_B_m - *f.predicted_c_B_m).norm();
-      else score = -cand.inliers;
-      if (score < best_score) {
-        best_score = score;
-        best = cand;
-        w.cluster_scratch.best_inliers = w.cluster_scratch.inliers;
-      }
-    }
-    if (!best.ok) return false;
-    finish(best);
-    return true;
-  }
-
-  /// Every gated point on the chosen sphere (within 3 sigma of its surface, on the side the unit
-  /// sees), not only those of ring arcs that passed the curvature filter: short arcs near the
-  /// outline carry the most information about the centre. Replaces the fit set when it is larger.
-  void harvest(const Eigen::Vector3d& c) {
-    const double band = kOutlierSigmas * p.range_noise_m;
-    const double r_lo = tm.radius_m - band, r_hi = tm.radius_m + band;
-    const double near2 = (r_hi + 0.3) * (r_hi + 0.3);
-    size_t found = 0;
-    for (size_t k = 0; k < w.gated.p_B.size(); ++k) {
-      if ((w.gated.p_B[k] - c).squaredNorm() >= near2) continue;
-      const Eigen::Vector3d q = deskew.active ? to_reference(deskew, w.gated.p_B[k], w.gated.t_s[k]) : w.gated.p_B[k];
-      const double d = (q - c).norm();
-      if (d > r_lo && d < r_hi) ++found;
-    }
-    if (found <= out.points_B.size()) return;
-    out.points_B.clear();
-    out.point_unit.clear();
-    w.fit.origin_B.clear();
-    w.fit.ring.clear();
-    for (size_t k = 0; k < w.gated.p_B.size(); ++k) {
-      if ((w.gated.p_B[k] - c).squaredNorm() >= near2) continue;
-      const Eigen::Vector3d q = deskew.active ? to_reference(deskew, w.gated.p_B[k], w.gated.t_s[k]) : w.gated.p_B[k];
-      const double d = (q - c).norm();
-      if (!(d > r_lo && d < r_hi)) continue;
-      const size_t u = w.gated.unit[k];
-      const Eigen::Vector3d o0 = f.units[u].T_B_L.translation();
-      const Eigen::Vector3d o = deskew.active ? to_reference(deskew, o0, w.gated.t_s[k]) : o0;
-      if ((q - c).dot(o - c) <= 0) continue;  // the far side cannot be seen: not a return of the sphere
-      out.points_B.push_back(q);
-      out.point_unit.push_back(static_cast<uint8_t>(u));
-      w.fit.origin_B.push_back(o);
-      w.fit.ring.push_back(w.gated.ring[k]);
-    }
-  }
-
-  /// Motion compensation, the final weighted fit, the covariance and the output record.
-  void finish(const Candidate& cand) {
-    const auto& idx = w.cluster_scratch.best_inliers;
-    double t0 = 0;
-    for (uint32_t i : idx) t0 += w.candidates.t_s[i];
-    t0 /= static_cast<double>(idx.size());
-    if (deskew.active) t0 = deskew.t_ref_s;  // the points were brought there
-    out.points_B.clear();
-    out.point_unit.clear();
-    w.fit.origin_B.clear();
-    w.fit.ring.clear();
-    for (uint32_t i : idx) {
-      out.points_B.push_back(w.candidates.p_B[i]);
-      out.point_unit.push_back(w.candidates.unit[i]);
-      w.fit.origin_B.push_back(w.candidates.origin_B[i]);
-      w.fit.ring.push_back(w.candidates.ring[i]);
-    }
-    if (refined) harvest(cand.centre_B_m);
-    const double sigma = p.range_noise_m;
-    Eigen::Vector3d c = cand.centre_B_m;
-    double rms = cand.rms_m;
-    Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
-    double chi2 = 0;
-    if (refined) {
-      // Two passes: the weights depend on the normals at the centre.
-      for (int pass = 0; pass < 2; ++pass) {
-        w.fit.weight.resize(out.points_B.size());
-        for (size_t k = 0; k < out.points_B.size(); ++k) {
-          const Eigen::Vector3d n = (out.points_B[k] - c).normalized();
-          const Eigen::Vector3d d = (out.points_B[k] - w.fit.origin_B[k]).normalized();
-          w.fit.weight[k] = 1.0 / std::max(kMinIncidenceCos2Fit, n.dot(d) * n.dot(d));
-        }
-        const GeometricFit g = fit_sphere_fixed_radius(out.points_B, w.fit.weight, c, tm.radius_m);
-        if (!g.ok) break;
-        c = g.centre_m;
-        rms = g.rms_residual_m;
-      }
-      for (size_t k = 0; k < out.points_B.size(); ++k) {
-        const Eigen::Vector3d dv = out.points_B[k] - c;
-        const Eigen::Vector3d n = dv.normalized();
-        const double e = dv.norm() - tm.radius_m;
-        info.noalias() += w.fit.weight[k] * n * n.transpose();
-        chi2 += w.fit.weight[k] * e * e / (sigma * sigma);
-      }
-    } else {
-      for (const auto& q : out.points_B) {
-        const Eigen::Vector3d n = (q - c).normalized();
-        info.noalias() += n * n.transpose();
-      }
-    }
-    const double dof = std::max(1.0, static_cast<double>(out.points_B.size()) - 3.0);
-    const double inflation = std::max(1.0, chi2 / dof);
-    Eigen::FullPivLU<Eigen::Matrix3d> lu(info);
-    out.cov_B_m2 = lu.isInvertible() ? Eigen::Matrix3d(sigma * sigma * inflation * lu.inverse())
-                                     : Eigen::Matrix3d(Eigen::Matrix3d::Identity());
-    out.valid = true;
-    out.t_s = t0;
-    out.c_B_m = c;
-    out.radius_m = cand.radius_m;
-    out.free_radius_m = cand.free_radius_m;
-    out.free_radius_sigma_m = cand.free_radius_sigma_m;
-    out.chi2_per_dof = cand.chi2_per_dof;
-    out.rms_residual_m = rms;
-    out.method = cand.method;
-    out.reason = NoFixReason::kNone;
-    out.detail.clear();
-    std::array<uint64_t, kMaxUnits> mask{};
-    for (size_t k = 0; k < out.points_B.size(); ++k) {
-      const size_t u = out.point_unit[k] % kMaxUnits;
-      ++out.units[u].points;
-      mask[u] |= uint64_t{1} << (w.fit.ring[k] % 64);
-    }
-    out.rings_total = 0;
-    for (size_t u = 0; u < kMaxUnits; ++u) {
-      out.units[u].rings = std::popcount(mask[u]);
-      out.rings_total += out.units[u].rings;
-    }
-    // Two scan lines on a cap fix the centre across them well, but along the vertical only through
-    // the lines' small chord differences, where the linearised covariance is optimistic: over the
-    // sweep of random worlds the vertical error of such fixes is about twice its Gauss-Newton std
-    // (three or more lines: about one). Refined mode widens that direction accordingly.
-    // Two lines also fit a centre on the other side of them nearly as well (the chords match a
-    // centre above the lines or below them): at 12 m a fix 10-14 cm off with a 2 cm std was
-    // seen, so the vertical std of such a fix is at least a quarter of the radius (half the radius
-    // made the S-curve's pose invalid a quarter of the time for fixes that were right).
-    if (refined && out.rings_total <= kFewRings && out.cov_B_m2.allFinite()) {
-      const Eigen::Vector3d up_B = f.R_T_B.row(2).transpose();
-      const double var_up = up_B.dot(out.cov_B_m2 * up_B);
-      const double half_radius = kFewRingsMinVerticalStdPerRadius * tm.radius_m;
-      const double wanted = std::max(kFewRingsVerticalVarianceFactor * var_up, half_radius * half_radius);
-      out.cov_B_m2 += (wanted - var_up) * up_B * up_B.transpose();
-    }
-  }
-
-  void run() {
-    out.valid = false;
-    out.t_s = 0;
-    out.method = FixMethod::kNone;
-    out.reason = NoFixReason::kNone;
-    out.detail.clear();
-    out.from_tracking_gate = false;
-    out.radius_m = out.free_radius_m = out.free_radius_sigma_m = out.rms_residual_m = out.chi2_per_dof = 0;
-    out.cov_B_m2.setIdentity();
-    out.candidates = 0;
-    out.rings_total = 0;
-    out.units.fill({});
-    out.unit_count = static_cast<int>(std::min<size_t>(f.units.size(), kMaxUnits));
-    out.points_B.clear();
-    out.point_unit.clear();
-    deskew = make_deskew(f, p, refined);
-    // Tracking: a first pass over the points near the prediction only (a few thousand of the
-    // frame's ~86,000), which finds the target in almost every frame; the full search follows
-    // only when it does not.
-    if (refined && p.tracking && f.predicted_c_B_m) {
-      gate_frame(FrameSetup{f, p, tm.radius_m, refined, deskew}, tracking_ball(*f.predicted_c_B_m, p, tm.radius_m), w);
-      out.t_s = deskew.t_ref_s;
-      if (!w.candidates.arcs.empty() && search(true)) {
-        out.from_tracking_gate = true;
-        return;
-      }
-    }
-    gate_frame(FrameSetup{f, p, tm.radius_m, refined, deskew}, TrackingBall{}, w);
-    out.t_s = deskew.t_ref_s;
-    if (w.stats.gated_points == 0) {
-      fail(w.stats.input_points == 0 ? NoFixReason::kNoPoints : NoFixReason::kNoRingArcs,
-           w.stats.input_points == 0 ? "no points" : "every point was gated out");
+    if (!w.candidates.arcs.empty() && find_sphere(setup, true, w, log, out.candidates, best)) {
+      write_fix(best, setup, w, out);
+      out.from_tracking_gate = true;
       return;
     }
-    if (w.candidates.arcs.empty()) {
-      fail(NoFixReason::kNoRingArcs, "no ring arc with the target's curvature");
-      return;
-    }
-    furthest = std::max(furthest, NoFixReason::kNoRingArcs);
-    if (search(false)) return;
-    if (near_why && near_distance < p.tracking_gate_m + tm.radius_m) {
-      fail(near_reason, near_why);
-      return;
-    }
-    fail(furthest == NoFixReason::kNoRingArcs ? NoFixReason::kNoCluster : furthest,
-         rejection ? rejection : "no candidate");
   }
+  search_whole_frame(setup, w, log, out);
+}
 
-  void fail(NoFixReason r, const char* why) {
-    out.valid = false;
-    out.reason = r;
-    out.detail = why;
-    out.points_B.clear();
-    out.point_unit.clear();
-  }
-};
+}  // namespace
 
 void extract_target(const TargetFrame& frame, const TargetModel& target, const TargetParams& params,
                     ExtractionWorkspace& workspace, TargetFix& out) {
-  Extractor e{frame, target, params, workspace, out};
-  e.run();
+  if (params.mode == PerceptionMode::kRefined)
+    extract_refined(frame, target, params, workspace, out);
+  else
+    extract_paper(frame, target, params, workspace, out);
 }
 
 }  // namespace rhpos::perception
