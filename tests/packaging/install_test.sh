@@ -80,12 +80,17 @@ plot_bytes=$(stat -c %s "$work/root/tmp/plot-run/inspect.png" 2>/dev/null || ech
 [[ $plot_bytes -gt 10000 ]] || fail "rhpos inspect wrote no plot (inspect.png: $plot_bytes bytes)"
 echo "plots: inspect.png $plot_bytes bytes, text in $font"
 
-# Remove: the programs go, the (edited) conffile and the user stay.
+# Remove: the programs go, the (edited) conffile, the user and the black box's recordings stay.
+# (systemd makes /var/lib/rhpos, the unit's StateDirectory, when the service starts; it does not
+# run here, so the folder is made as it would have.)
+mkdir -p "$work/root/var/lib/rhpos/blackbox/rhposd-000001-20261221T120000Z"
+echo "recorded" > "$work/root/var/lib/rhpos/blackbox/rhposd-000001-20261221T120000Z/manifest.yaml"
 echo "# commissioned" >> "$work/root$config"
 in_root dpkg -r rhpos > "$work/dpkg-r.log" 2>&1 || { cat "$work/dpkg-r.log"; fail "dpkg -r failed"; }
 [[ ! -e "$work/root$rhposd" ]] || fail "$rhposd left after remove"
 [[ ! -e "$work/root$unit_dir/rhposd.service" ]] || fail "the unit left after remove"
 grep -q "# commissioned" "$work/root$config" || fail "remove did not keep the edited conffile"
+[[ -e "$work/root/var/lib/rhpos/blackbox" ]] || fail "remove did not keep the black box's recordings"
 
 # Purge: nothing left.
 in_root dpkg -P rhpos > "$work/dpkg-P.log" 2>&1 || { cat "$work/dpkg-P.log"; fail "dpkg -P failed"; }
