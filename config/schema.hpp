@@ -70,8 +70,10 @@ class Visitor {
 
 /// Walks every field of `config` (reading or writing, depending on the visitor).
 void describe_config(Visitor& v, Config& config);
-/// The serial line an INS needs: a sample is $GPFPD + $GTIMU (215 bytes) or GGA + PASHR (165 bytes),
-/// sent 8N1 (10 bits a byte) with 15 % of the line kept free. The simulator applies the same rule.
+/// The serial line an INS needs: its bytes sent 8N1 (10 bits a byte) with 15 % of the line kept
+/// free. The check assumes the device sends all it can: $GPFPD + $GTIMU (215 bytes a sample, $GTIMU
+/// whether or not ins.use_imu reads it) or GGA + PASHR (165 bytes). The simulator raises a run's baud
+/// by the same rule, so the config.yaml it writes passes --check.
 double ins_bytes_per_sample(InsProtocol protocol);
 double min_ins_baud(InsProtocol protocol, double rate_hz);
 double max_ins_rate_hz(InsProtocol protocol, int baud);

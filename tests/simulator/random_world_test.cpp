@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "config/loader.hpp"
+#include "config/schema.hpp"
 #include "tools/simulator/inspect.hpp"
 #include "tools/simulator/run.hpp"
 #include "tools/simulator/scenario.hpp"
@@ -320,6 +321,26 @@ TEST(RandomWorld, TwoUnitNoImuAndNmeaWorldsRun) {
     EXPECT_NE(manifest.find("scenario: random"), std::string::npos);
     for (const auto& q : w.scenario.params.all())
       EXPECT_NE(manifest.find("\n  " + q.key + ": "), std::string::npos) << q.key << " missing from the manifest";
+  }
+}
+
+TEST(Scenario, ARunsBaudIsRaisedByTheConfigurationsOwnRule) {
+  // 200 Hz on 115200 baud without $GTIMU: the simulator raises the baud, and the run's config.yaml
+  // must pass --check (one rule for both, which assumes $GTIMU may be on the line).
+  for (const bool use_imu : {false, true}) {
+    Scenario sc;
+    std::string error;
+    ASSERT_TRUE(make_scenario("s-curve", sc, error)) << error;
+    ASSERT_TRUE(sc.params.set_assignment("ins_rate_hz=200", error)) << error;
+    ASSERT_TRUE(sc.params.set_assignment("duration_s=1", error)) << error;
+    config::Config rig = paper_rig();
+    rig.ins.baud = 115200;
+    rig.ins.use_imu = use_imu;
+    SimulationSetup setup;
+    ASSERT_TRUE(build_setup(sc, rig, 1, setup, error)) << error;
+    EXPECT_GE(setup.config.ins.baud, config::min_ins_baud(config::InsProtocol::kGpfpd, 200)) << "use_imu " << use_imu;
+    const auto loaded = config::load_config_text(config::dump_config(setup.config), "run.yaml");
+    EXPECT_TRUE(loaded.ok()) << "use_imu " << use_imu << ": " << config::format_errors(loaded.errors, "run.yaml");
   }
 }
 

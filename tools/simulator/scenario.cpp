@@ -8,6 +8,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "config/schema.hpp"
 #include "tools/simulator/random.hpp"
 #include "tools/simulator/random_world.hpp"
 
@@ -274,9 +275,10 @@ FloorPose floor_pose_at_distance(double distance_m, double x_m, double yaw_deg, 
 
 namespace {
 
-int required_baud(double bytes_per_s, int configured) {
+/// The configuration's own rule (config::min_ins_baud), so the run's config.yaml passes --check.
+int required_baud(config::InsProtocol protocol, double rate_hz, int configured) {
   static const int standard[] = {9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600};
-  const double needed = bytes_per_s * 10.0 / 0.85;  // 8N1, 15 % headroom
+  const double needed = config::min_ins_baud(protocol, rate_hz);
   if (configured >= needed) return configured;
   for (int b : standard)
     if (b >= needed) return b;
@@ -401,9 +403,7 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
     out.notes.push_back("survey.targets: added target " + std::to_string(t2.id) + " at T (" +
                         std::to_string(p.get("target2_x_m")) + ", " + std::to_string(p.get("target2_y_m")) + ", 0)");
   }
-  const bool nmea = out.config.ins.protocol == config::InsProtocol::kNmea;
-  const double bytes_per_sample = nmea ? 165 : out.config.ins.use_imu ? 215 : 120;  // $GTIMU only with use_imu
-  const int baud = required_baud(bytes_per_sample * p.get("ins_rate_hz"), out.config.ins.baud);
+  const int baud = required_baud(out.config.ins.protocol, p.get("ins_rate_hz"), out.config.ins.baud);
   if (baud != out.config.ins.baud) {
     out.notes.push_back("ins.baud: " + std::to_string(out.config.ins.baud) + " cannot carry " +
                         std::to_string(static_cast<int>(p.get("ins_rate_hz"))) + " Hz of sentences; the run uses " +
