@@ -30,6 +30,7 @@
 ///   fixes.csv) within 0.3 s before them (`availability_poses`), the fraction flagged fused valid.
 /// - `fused_over_lidar_xyz`: fused / LiDAR-only 3-D mean Hausdorff; `ate_rmse_cm.fused`.
 
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -87,6 +88,8 @@ struct EvaluationOptions {
   double good_fix_sigmas = 3.0;         ///< ... and within this many std on every axis
   double pose_sigmas = 3.0;             ///< valid_pose.over_3sigma_fraction threshold
   double availability_window_s = 0.3;   ///< a fix found this recently makes a pose expected valid
+  /// Optional: told how far into the run (seconds of truth.csv, of its length) the scoring is.
+  std::function<void(double done_s, double total_s)> on_progress;
 };
 
 /// RMS of error / std per axis over `samples`.

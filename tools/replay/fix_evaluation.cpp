@@ -226,7 +226,13 @@ bool evaluate_replay(const std::string& run_dir, const std::string& replay_dir, 
 
   // Truth labels of every revolution, then per frame.
   std::vector<RevolutionLabel> labels;
-  if (!label_revolutions(cfg, (run / "lidar.pcap").string(), truth, opt.truth_surface_m, labels, error)) return false;
+  std::function<void(double)> on_revolution;
+  if (opt.on_progress)
+    on_revolution = [&](double t_end_s) {
+      opt.on_progress(std::max(0.0, t_end_s - truth.t_begin_s()), truth.t_end_s() - truth.t_begin_s());
+    };
+  if (!label_revolutions(cfg, (run / "lidar.pcap").string(), truth, opt.truth_surface_m, labels, error, on_revolution))
+    return false;
   FixFigures& F = out.fixes;
   F.mode = out.trajectory.perception.empty() ? perception::name(cfg.perception.mode) : out.trajectory.perception;
   struct Frame {

@@ -27,7 +27,8 @@ std::vector<Eigen::Vector3d> surveyed_targets_T(const config::Config& config) {
 }
 
 bool label_revolutions(const config::Config& config, const std::string& pcap_path, const sim::TruthTrack& truth,
-                       double surface_m, std::vector<RevolutionLabel>& out, std::string& error) {
+                       double surface_m, std::vector<RevolutionLabel>& out, std::string& error,
+                       const std::function<void(double t_end_s)>& on_revolution) {
   out.clear();
   const std::vector<Eigen::Vector3d> targets = surveyed_targets_T(config);
   std::vector<Eigen::Isometry3d> T_B_L;
@@ -71,6 +72,7 @@ bool label_revolutions(const config::Config& config, const std::string& pcap_pat
       }
       for (int n : count) label.rings_on_target[k] += n >= 2;
     }
+    if (on_revolution) on_revolution(label.t_end_s);
     out.push_back(std::move(label));
   };
   source.run(sink);

@@ -5,6 +5,7 @@
 /// truth.csv at each point's own time and the configured mounting; a point within `surface_m` of a
 /// target's true sphere is on it, and a ring counts with at least two such points.
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -25,8 +26,11 @@ struct RevolutionLabel {
 };
 
 /// Every revolution of `pcap_path`, labelled, in order of end time. False with `error` naming the file.
+/// `on_revolution` (optional) is told each revolution's end time as it is labelled: the progress of
+/// the longest step of an evaluation.
 bool label_revolutions(const config::Config& config, const std::string& pcap_path, const sim::TruthTrack& truth,
-                       double surface_m, std::vector<RevolutionLabel>& out, std::string& error);
+                       double surface_m, std::vector<RevolutionLabel>& out, std::string& error,
+                       const std::function<void(double t_end_s)>& on_revolution = {});
 
 /// The true rings of a frame completed at `t_trigger_s` (frames.csv): per target, the rings of each
 /// unit's latest revolution that ended within `join_s` before the trigger, summed over the units; the

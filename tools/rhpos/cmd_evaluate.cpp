@@ -52,16 +52,20 @@ cli::Spec spec() {
 
 int run(const cli::Parsed& args) {
   const std::string run_dir = args.positional[0], replay_dir = args.positional[1];
-  // The scoring is one library call; progress counts its steps (score, plot, files).
-  cli::Progress progress("evaluate", 3, "steps", args.has("quiet"));
+  // The scoring's longest step, labelling the run's revolutions with the truth, reports its progress.
+  cli::Progress progress("evaluate", 0, "s of the run scored", args.has("quiet"));
+  replay::EvaluationOptions options;
+  options.on_progress = [&](double done_s, double total_s) {
+    progress.set_total(total_s);
+    progress.update(done_s);
+  };
   replay::Evaluation e;
   std::string error;
-  if (!replay::evaluate_replay(run_dir, replay_dir, replay::EvaluationOptions{}, e, error)) {
+  if (!replay::evaluate_replay(run_dir, replay_dir, options, e, error)) {
     progress.finish();
     std::fprintf(stderr, "rhpos evaluate: %s\n", error.c_str());
     return tool::kExitUserError;
   }
-  progress.update(1);
   std::string report = "# Evaluation of ";
   report.append(replay_dir).append(" against ").append(run_dir).append("\n\n");
   report.append(replay::trajectory_report_md(e.trajectory)).append("\n").append(replay::fix_report_md(e));
@@ -83,7 +87,6 @@ int run(const cli::Parsed& args) {
     report.append(
         "\n![true path, LiDAR and fused, Y-X and Y-Z views (like the paper's Fig. 5); fused error against time "
         "inside its stated ±3σ](fig5.png)\n");
-  progress.update(2);
   const std::string md = (out / "report.md").string();
   {
     std::ofstream f(md);
@@ -107,7 +110,6 @@ int run(const cli::Parsed& args) {
     }
     written.push_back(args.get("json"));
   }
-  progress.update(3);
   progress.finish();
   std::fputs(report.c_str(), stdout);
   for (const auto& f : written) cli::print_wrote(f);
