@@ -80,6 +80,14 @@ else()
   set(rhpos_default_cache "/var/cache/rhpos-test")
 endif()
 set(RHPOS_TEST_CACHE_DIR "${rhpos_default_cache}" CACHE PATH "the test cache tools/install-deps fills")
+if(RHPOS_TESTS AND NOT CMAKE_CROSSCOMPILING)
+  foreach(item npm/node_modules/candied kernel debootstrap/bookworm-amd64.tar)
+    if(NOT EXISTS "${RHPOS_TEST_CACHE_DIR}/${item}")
+      message(WARNING "The test cache has no ${item} (${RHPOS_TEST_CACHE_DIR}): the tests that need it will fail. "
+                      "tools/install-deps fills it (tools/test runs it first).")
+    endif()
+  endforeach()
+endif()
 
 # Dependency order: config -> fusion, perception (pure) -> drivers -> daemon, tools.
 add_subdirectory(config)
