@@ -220,30 +220,23 @@ def main():
         beating(2, "after the half file")
         open(configs["daemon"], "w").write(good)
 
-        # A key given twice (the first used to win) and a key without a value (it used to read as
-        # its default: `writes_enabled:` was true).
+        # A key given twice (the first used to win), a key without a value (it used to read as its
+        # default: `writes_enabled:` was true), and long lists: 10^6 entries (2 MB: refused by the
+        # size) and 400 000 within 1 MiB (refused by the list bound while parsing, before any node
+        # tree is built).
+        def long_list(n):
+            return re.sub(r"\n  reference_point_m:\n(  - [^\n]*\n)+", "\n  reference_point_m: [" + "0," * n + "0]\n",
+                          good, count=1)
+
         for name, text, pattern in (
                 ("a duplicate key", re.sub(r"(\n  mode: full[^\n]*)", r"\1\n  mode: paper", good, count=1),
                  r"key 'mode' a second time"),
                 ("a key without a value", re.sub(r"(\n\s+writes_enabled:) false", r"\1", good, count=1),
-                 r"writes_enabled: found the key without a value")):
+                 r"writes_enabled: found the key without a value"),
+                ("10^6 list entries", long_list(1000000), r"expected at most 1048576 bytes"),
+                ("400 000 list entries", long_list(400000), r"a list of more than 256 entries")):
             refused = log_count(r"reload refused")
             check(text != good, f"{name}: the test made its file")
-            open(configs["daemon"], "w").write(text)
-            daemon.send_signal(signal.SIGHUP)
-            check(wait_for(lambda: log_count(r"reload refused") > refused) and log_count(pattern) >= 1,
-                  f"{name}: the reload is refused, the log names it")
-            check(listening(base + 3) and status_answers(args.rhpos, sock), f"{name}: the running configuration is kept")
-            open(configs["daemon"], "w").write(good)
-
-        # Lists: 10^6 entries (2 MB: refused by the size) and 400 000 within 1 MiB (refused by the list
-        # bound while parsing, before any node tree is built).
-        for name, n, pattern in (("10^6 list entries", 1000000, r"expected at most 1048576 bytes"),
-                                 ("400 000 list entries", 400000, r"a list of more than 256 entries")):
-            text = re.sub(r"\n  reference_point_m:\n(  - [^\n]*\n)+", "\n  reference_point_m: [" + "0," * n + "0]\n",
-                          good, count=1)
-            check(text != good, f"{name}: the test made its file")
-            refused = log_count(r"reload refused")
             open(configs["daemon"], "w").write(text)
             daemon.send_signal(signal.SIGHUP)
             check(wait_for(lambda: log_count(r"reload refused") > refused) and log_count(pattern) >= 1,
