@@ -196,18 +196,37 @@ TEST_F(Evaluation, AFixMovedByHandInFixesCsvIsScored) {
   EXPECT_EQ(e.fixes.good_fixes, base().fixes.good_fixes - 1);
 }
 
-TEST_F(Evaluation, A20CmErrorInAValidPoseShows) {
-  const fs::path d = copy_of_replay("moved_pose");
-  auto lines = read_lines(d / "poses.csv");
+/// Moves the first valid pose of the second half of `file` 20 cm along x.
+void move_a_valid_pose(const fs::path& file) {
+  auto lines = read_lines(file);
   const size_t x = column(lines[0], "x"), status = column(lines[0], "status");
   size_t row = 0;
   for (size_t i = lines.size() / 2; i < lines.size() && !row; ++i)
     if (std::stoul(fields(lines[i])[status]) & 1u) row = i;
-  ASSERT_NE(row, 0u) << "no valid pose in the second half";
+  ASSERT_NE(row, 0u) << "no valid pose in the second half of " << file;
   auto f = fields(lines[row]);
   f[x] = std::to_string(std::stod(f[x]) + 0.20);
   lines[row] = join(f);
-  write_lines(d / "poses.csv", lines);
+  write_lines(file, lines);
+}
+
+TEST_F(Evaluation, AValidPoseIsScoredAsTheOutputsCarriedIt) {
+  // What the controller acts on: outputs.csv. A pose moved in poses.csv alone changes nothing.
+  EXPECT_EQ(base().valid_pose.scored_on, "outputs.csv");
+  const fs::path d = copy_of_replay("moved_internal_pose");
+  move_a_valid_pose(d / "poses.csv");
+  const replay::Evaluation e = evaluate(d);
+  EXPECT_DOUBLE_EQ(e.valid_pose.max_error_m, base().valid_pose.max_error_m);
+  // A replay from before outputs.csv: the localizer's poses, and then the moved one shows.
+  fs::remove(d / "outputs.csv");
+  const replay::Evaluation old = evaluate(d);
+  EXPECT_EQ(old.valid_pose.scored_on, "poses.csv");
+  EXPECT_GT(old.valid_pose.max_error_m * 100, 19.0);
+}
+
+TEST_F(Evaluation, A20CmErrorInAValidPoseShows) {
+  const fs::path d = copy_of_replay("moved_pose");
+  move_a_valid_pose(d / "outputs.csv");
   const replay::Evaluation e = evaluate(d);
   ASSERT_EQ(e.valid_pose.poses, base().valid_pose.poses);
   EXPECT_GT(e.valid_pose.max_error_m * 100, 19.0);

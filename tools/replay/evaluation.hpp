@@ -136,6 +136,9 @@ struct FixFigures {
 };
 
 struct ValidPoseFigures {
+  /// "outputs.csv": what the outputs carried, each against the truth when it went out; "poses.csv"
+  /// (a replay without outputs.csv): the localizer's poses against the truth at their own times.
+  std::string scored_on;
   size_t poses = 0;  ///< flagged fused valid, inside the truth
   double max_error_m = 0, over_3sigma_fraction = 0;
   AxisRms error_over_std;

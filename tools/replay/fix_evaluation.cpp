@@ -353,18 +353,28 @@ bool evaluate_replay(const std::string& run_dir, const std::string& replay_dir, 
     F.by_rings.push_back(g);
   }
 
-  // Poses: the valid ones against the truth; availability where a fix was just found.
+  // Poses: the valid ones against the truth; availability where a fix was just found. What the
+  // controller acts on is what the outputs carried (outputs.csv), each pose against the truth at
+  // the moment it went out, so a valid pose that describes an older moment counts with its age;
+  // a replay from before outputs.csv existed is scored on poses.csv at the poses' own times.
   std::sort(found_times_s.begin(), found_times_s.end());
   {
+    CsvTable outputs_csv;
+    const bool outputs = fs::exists(rep / "outputs.csv");
+    if (outputs && !outputs_csv.load((rep / "outputs.csv").string(), error)) return false;
+    const CsvTable& poses_csv_scored = outputs ? outputs_csv : poses_csv;
+    out.valid_pose.scored_on = outputs ? "outputs.csv" : "poses.csv";
     std::vector<size_t> c;
-    if (!poses_csv.columns({"t", "x", "y", "z", "std_x", "std_y", "std_z", "status"}, c, error)) return false;
+    if (!poses_csv_scored.columns({outputs ? "t_out" : "t", "x", "y", "z", "std_x", "std_y", "std_z", "status"}, c,
+                                  error))
+      return false;
     ValidPoseFigures& P = out.valid_pose;
     AxisAccumulator acc;
     size_t over = 0, expected = 0, expected_valid = 0;
-    for (size_t i = 0; i < poses_csv.rows.size(); ++i) {
+    for (size_t i = 0; i < poses_csv_scored.rows.size(); ++i) {
       double v[8] = {};
       for (size_t k = 0; k < c.size(); ++k)
-        if (!poses_csv.number(i, c[k], v[k], error)) return false;
+        if (!poses_csv_scored.number(i, c[k], v[k], error)) return false;
       const auto status = static_cast<uint32_t>(v[7]);
       const bool valid = (status & fusion::kStatusFusedValid) != 0;
       const auto it = std::upper_bound(found_times_s.begin(), found_times_s.end(), v[0] + 1e-9);
@@ -431,7 +441,8 @@ std::string evaluation_json(const Evaluation& e) {
   j["good_fixes_refused"] = rounded(F.good_fixes_refused);
   j["good_fixes"] = F.good_fixes;
   j["good_fixes_refused_count"] = F.good_fixes_refused_count;
-  j["valid_pose"] = {{"poses", P.poses},
+  j["valid_pose"] = {{"scored_on", P.scored_on},
+                     {"poses", P.poses},
                      {"max_error_cm", rounded(100 * P.max_error_m)},
                      {"over_3sigma_fraction", rounded(P.over_3sigma_fraction, 6)},
                      {"error_over_std_rms", axis_json(P.error_over_std)}};
@@ -471,6 +482,10 @@ std::string fix_report_md(const Evaluation& e) {
   o << "Good fixes (within " << 3 << " cm and 3 std) refused by the gate: " << F.good_fixes_refused_count << " of "
     << F.good_fixes << " (" << num(100 * F.good_fixes_refused, 2) << " %).\n\n";
   o << "## Poses flagged fused valid against the truth\n\n"
+    << (P.scored_on == "outputs.csv"
+            ? "What the outputs carried (outputs.csv), each pose against the truth when it went out.\n\n"
+            : "The localizer's poses (poses.csv: the replay has no outputs.csv), against the truth at their "
+              "times.\n\n")
     << "| valid poses | max error cm | over 3 std (any axis) | error/std RMS x / y / z | availability |\n"
     << "| --- | --- | --- | --- | --- |\n"
     << "| " << P.poses << " | " << num(100 * P.max_error_m, 2) << " | " << num(100 * P.over_3sigma_fraction, 3)

@@ -43,9 +43,10 @@ cli::Spec spec() {
       "  fix_error_over_std_rms.{x,y,z,by_distance[],by_rings[]}: RMS per T axis of the fix's reference\n"
       "    point error / the std fusion used (1 honest, > 1 overconfident);\n"
       "  good_fixes_refused: of the fixes within 3 cm and 3 std of the truth, the fraction the gate refused;\n"
-      "  valid_pose.{poses,max_error_cm,over_3sigma_fraction,error_over_std_rms{x,y,z}}: poses flagged\n"
-      "    fused valid (status bit 0): largest 3-D error, fraction with |error| > 3 std on any axis,\n"
-      "    RMS of error / std per axis;\n"
+      "  valid_pose.{scored_on,poses,max_error_cm,over_3sigma_fraction,error_over_std_rms{x,y,z}}: what\n"
+      "    the outputs carried (outputs.csv) flagged fused valid (status bit 0), each against the truth when\n"
+      "    it went out: largest 3-D error, fraction with |error| > 3 std on any axis, RMS of error / std\n"
+      "    per axis (a replay without outputs.csv: poses.csv at the poses' own times);\n"
       "  availability: of the poses with a fix found within 0.3 s before them, the fraction flagged valid.\n";
   return s;
 }
