@@ -189,11 +189,12 @@ struct Pipeline::Impl {
   // Perception thread: revolutions -> fixes, with the prior the fusion thread last published.
   fusion::PerceptionStageParams perception_params;
   fusion::PerceptionStage perception;
-  /// Bumped by the fusion thread at a controller's re-initialisation: the perception thread then
-  /// starts its stage over (tracks and all) before its next frame, as the localizer's own does.
+  /// A controller's re-initialisation, as the fusion thread takes it: the generation turns odd, the
+  /// moment it is taken (CLOCK_MONOTONIC) is read, the filter restarts and its prior is stored, the
+  /// moment is published, and the generation turns even. The perception thread starts its stage
+  /// over (tracks and all) before the first revolution received at or after that moment; older
+  /// ones still belong to the old stage, as in replay, where the command falls between inputs.
   std::atomic<uint64_t> perception_generation{0};
-  /// When the fusion thread took that re-initialisation (CLOCK_MONOTONIC): revolutions received
-  /// before it still belong to the old stage, as in replay, where the command falls between inputs.
   std::atomic<int64_t> perception_restart_rx_ns{0};
   Seqlock<PriorWords> prior;
   SpscQueue<FixMessage, kFixSlots> fix_queue;
@@ -326,11 +327,6 @@ void Pipeline::Impl::perception_thread() {
   int64_t restart_rx_ns = 0;
   while (!stop.load(std::memory_order_relaxed)) {
     perception_beat.beat();
-    if (const uint64_t g = perception_generation.load(std::memory_order_acquire); g != generation) {
-      generation = g;
-      restart_pending = true;
-      restart_rx_ns = perception_restart_rx_ns.load(std::memory_order_relaxed);
-    }
     for (size_t u = 0; u < revolutions.size(); ++u) {
       uint64_t skipped = 0;
       if (!held[u] && revolutions[u]->pop_newest_swap(current[u], skipped)) held[u] = true;
@@ -342,6 +338,19 @@ void Pipeline::Impl::perception_thread() {
     if (next == revolutions.size()) {
       perception_wake.wait(kPollMs);
       continue;
+    }
+    // Read after the revolution was taken: a re-initialisation not seen yet is taken later than this
+    // revolution arrived, so the revolution belongs to the old stage. One being taken right now
+    // (odd) is waited for: its moment decides.
+    uint64_t g = perception_generation.load(std::memory_order_acquire);
+    while ((g & 1) && !stop.load(std::memory_order_relaxed)) {
+      perception_wake.wait(1);
+      g = perception_generation.load(std::memory_order_acquire);
+    }
+    if (g != generation) {
+      generation = g;
+      restart_pending = true;
+      restart_rx_ns = perception_restart_rx_ns.load(std::memory_order_relaxed);
     }
     held[next] = false;
     // The stage starts over with the first revolution received after the re-initialisation.
@@ -463,11 +472,12 @@ config::publication_params(config), sequence_base);
     }
     while (commands.try_pop(command)) {
       worked = true;
+      const bool reinitialise = command.kind != modbus::Command::Kind::kSelectTarget;
+      if (reinitialise) perception_generation.fetch_add(1, std::memory_order_acq_rel);  // odd: being taken
       const int64_t taken_ns = clock::monotonic_ns();
       // Recorded as taken, before it acts: replay applies it at the same point (commands.csv).
       if (black_box)
-        black_box->on_command(static_cast<double>(taken_ns) * 1e-9,
-                              command.kind != modbus::Command::Kind::kSelectTarget, command.target_id);
+        black_box->on_command(static_cast<double>(taken_ns) * 1e-9, reinitialise, command.target_id);
       if (command.kind == modbus::Command::Kind::kSelectTarget) {
         // Validated against the survey by the register map; checked again here, where it acts.
         if (localizer.select_target(command.target_id)) {
@@ -488,9 +498,9 @@ config::publication_params(config), sequence_base);
       } else {
         localizer.reinitialise();
         reinitialised_rx_ns = taken_ns;
-        perception_restart_rx_ns.store(taken_ns, std::memory_order_relaxed);
-        perception_generation.fetch_add(1, std::memory_order_release);
         prior.store(to_words(localizer.prior()));  // the survey's prediction, as replay's stage reads it
+        perception_restart_rx_ns.store(taken_ns, std::memory_order_relaxed);
+        perception_generation.fetch_add(1, std::memory_order_release);  // even: taken at taken_ns
         perception_wake.signal();
         logging::limited(*log, spdlog::level::warn, command_limit, "Modbus commands taken",
                          "Modbus: the controller re-initialised the filter; initialising until the next fix");

@@ -341,9 +341,12 @@ def main():
               f"({same / max(1, matched) * 100:.2f} %), largest position difference {max_d * 1000:.2f} mm, "
               f"largest std difference of valid poses {max_std * 1000:.2f} mm")
         check(share >= 0.99, f"replay describes the same pose times as the live outputs ({share * 100:.1f} %)")
-        # Measured: every status equal, positions within 0.03 mm; the margin is for a loaded machine,
-        # where a fix can reach the live filter one INS sample later than the recording says.
-        check(same >= 0.99 * matched and max_d <= 0.002,
+        # Measured on a quiet machine: every status equal, positions within 0.03 mm. The margin is for
+        # a loaded one, where a fix reaches the live filter after its perception latency (replay's at
+        # once) and the delayed-fix step re-runs other INS samples: 2.6 mm seen under a parallel
+        # sanitizer build, within the poses' std (2-6 mm). A command applied at another input than
+        # replay applies it (a re-initialisation's first fix a frame apart) moves poses 12-29 mm.
+        check(same >= 0.99 * matched and max_d <= 0.005,
               f"replay equals the live outputs: status in {same}/{matched}, positions within {max_d * 1000:.2f} mm")
 
     if failures:
