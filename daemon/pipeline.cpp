@@ -417,8 +417,7 @@ void Pipeline::Impl::fusion_thread() {
   uint64_t warm = 0;
   int64_t reinitialised_rx_ns = INT64_MIN;  // the last re-initialisation the controller asked for
   // When and what goes out: fusion/publication.hpp (the policy `rhpos replay` runs too).
-  fusion::Publication publication(
-config::publication_params(config), sequence_base);
+  fusion::Publication publication(config::publication_params(config), sequence_base);
   // Two senders on a unit's port: its fixes cannot be trusted, whatever the filter thinks of them.
   auto lidar_in_dispute = [&](int64_t now_ns) {
     const double now_s = static_cast<double>(now_ns) * 1e-9;
