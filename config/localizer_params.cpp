@@ -1,5 +1,7 @@
 #include "config/localizer_params.hpp"
 
+#include "fusion/frames.hpp"
+
 namespace rhpos::config {
 
 namespace {
@@ -13,11 +15,15 @@ fusion::Mounting mounting(const Extrinsics& e) {
 
 }  // namespace
 
-fusion::PerceptionStageParams perception_stage_params(const Config& config) {
-  fusion::PerceptionStageParams p;
+perception::PerceptionStageParams perception_stage_params(const Config& config) {
+  perception::PerceptionStageParams p;
   p.target = config.target;
   p.perception = config.perception;
-  for (const auto& u : config.lidar.units) p.units.push_back(mounting(u.extrinsics));
+  for (const auto& u : config.lidar.units) {
+    const Extrinsics& e = u.extrinsics;
+    p.T_B_L.push_back(fusion::T_B_S_from_extrinsics(fusion::vec3(e.position_m),
+                                                    {e.rotation_deg.yaw, e.rotation_deg.pitch, e.rotation_deg.roll}));
+  }
   return p;
 }
 
@@ -33,7 +39,7 @@ fusion::LocalizerParams localizer_params(const Config& config) {
   for (const auto& t : config.survey.targets)
     p.targets.push_back(
         {.id = t.id, .latitude_deg = t.latitude_deg, .longitude_deg = t.longitude_deg, .altitude_m = t.altitude_m});
-  p.perception = perception_stage_params(config);
+  p.range_noise_m = config.perception.range_noise_m;
   return p;
 }
 

@@ -6,7 +6,7 @@ target_link_libraries(rhpos_daemon_runtime PUBLIC rhpos_config Threads::Threads 
 
 # rhpos_daemon: the pipeline wiring the drivers, perception, fusion and outputs into threads.
 add_library(rhpos_daemon STATIC black_box.cpp config_reloader.cpp daemon.cpp pipeline.cpp)
-target_link_libraries(rhpos_daemon PUBLIC rhpos_daemon_runtime rhpos_fusion rhpos_perception rhpos_lidar rhpos_ins
+target_link_libraries(rhpos_daemon PUBLIC rhpos_daemon_runtime rhpos_localizer rhpos_perception_stage rhpos_lidar rhpos_ins
                                           rhpos_modbus rhpos_can rhpos_version)
 
 add_executable(rhposd main.cpp)

@@ -13,7 +13,7 @@
 
 #include "config/loader.hpp"
 #include "drivers/ins/ins_log.hpp"
-#include "fusion/publication.hpp"
+#include "fusion/localizer/publication.hpp"
 #include "rhpos_version.hpp"
 #include "config/clock.hpp"
 

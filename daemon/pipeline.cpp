@@ -20,8 +20,9 @@
 #include "drivers/lidar/decoder.hpp"
 #include "drivers/lidar/udp_receiver.hpp"
 #include "drivers/modbus/server.hpp"
-#include "fusion/localizer.hpp"
-#include "fusion/publication.hpp"
+#include "fusion/localizer/localizer.hpp"
+#include "fusion/localizer/publication.hpp"
+#include "perception/stage/perception_stage.hpp"
 #include "config/clock.hpp"
 
 namespace rhpos::daemon {
@@ -52,52 +53,6 @@ struct FixMessage {
   double t_trigger_s = 0;        ///< end of the revolution that completed the frame (sensor time)
   int64_t last_packet_rx_ns = 0; ///< when its last packet arrived (the latency's start)
 };
-
-/// The motion prior as plain words for the seqlock (Eigen types are not trivially copyable).
-struct PriorWords {
-  bool valid = false, located = false;
-  double t_s = 0, position_std_m = 1e9;
-  double p_T_B_m[3] = {}, q_T_B_wxyz[4] = {1, 0, 0, 0}, v_T_mps[3] = {}, rate_B_radps[3] = {}, target_T_m[3] = {};
-  std::array<perception::PoseSample, fusion::MotionPrior::kRecentPoses> recent{};  // plain doubles
-  size_t recent_count = 0;
-};
-
-PriorWords to_words(const fusion::MotionPrior& m) {
-  PriorWords w;
-  w.valid = m.valid;
-  w.located = m.located;
-  w.t_s = m.state.t_s;
-  w.position_std_m = m.position_std_m;
-  for (int i = 0; i < 3; ++i) {
-    w.p_T_B_m[i] = m.state.p_T_B_m[i];
-    w.v_T_mps[i] = m.state.v_T_mps[i];
-    w.rate_B_radps[i] = m.angular_rate_B_radps[i];
-    w.target_T_m[i] = m.target_T_m[i];
-  }
-  w.q_T_B_wxyz[0] = m.state.q_T_B.w();
-  w.q_T_B_wxyz[1] = m.state.q_T_B.x();
-  w.q_T_B_wxyz[2] = m.state.q_T_B.y();
-  w.q_T_B_wxyz[3] = m.state.q_T_B.z();
-  w.recent = m.recent;
-  w.recent_count = m.recent_count;
-  return w;
-}
-
-fusion::MotionPrior from_words(const PriorWords& w) {
-  fusion::MotionPrior m;
-  m.valid = w.valid;
-  m.located = w.located;
-  m.state.t_s = w.t_s;
-  m.position_std_m = w.position_std_m;
-  m.state.p_T_B_m = Eigen::Vector3d(w.p_T_B_m[0], w.p_T_B_m[1], w.p_T_B_m[2]);
-  m.state.v_T_mps = Eigen::Vector3d(w.v_T_mps[0], w.v_T_mps[1], w.v_T_mps[2]);
-  m.state.q_T_B = Eigen::Quaterniond(w.q_T_B_wxyz[0], w.q_T_B_wxyz[1], w.q_T_B_wxyz[2], w.q_T_B_wxyz[3]);
-  m.angular_rate_B_radps = Eigen::Vector3d(w.rate_B_radps[0], w.rate_B_radps[1], w.rate_B_radps[2]);
-  m.target_T_m = Eigen::Vector3d(w.target_T_m[0], w.target_T_m[1], w.target_T_m[2]);
-  m.recent = w.recent;
-  m.recent_count = std::min(w.recent_count, m.recent.size());
-  return m;
-}
 
 struct InsMessage {
   int64_t read_ns = 0;  ///< when the INS thread had it (the stamp can be earlier: wire time)
@@ -187,8 +142,8 @@ struct Pipeline::Impl {
   Heartbeat ins_beat;
 
   // Perception thread: revolutions -> fixes, with the prior the fusion thread last published.
-  fusion::PerceptionStageParams perception_params;
-  fusion::PerceptionStage perception;
+  perception::PerceptionStageParams perception_params;
+  perception::PerceptionStage perception;
   /// A controller's re-initialisation, as the fusion thread takes it: the generation turns odd, the
   /// moment it is taken (CLOCK_MONOTONIC) is read, the filter restarts and its prior is stored, the
   /// moment is published, and the generation turns even. The perception thread starts its stage
@@ -196,7 +151,7 @@ struct Pipeline::Impl {
   /// ones still belong to the old stage, as in replay, where the command falls between inputs.
   std::atomic<uint64_t> perception_generation{0};
   std::atomic<int64_t> perception_restart_rx_ns{0};
-  Seqlock<PriorWords> prior;
+  Seqlock<perception::MotionPrior> prior;  ///< plain numbers, handed over whole
   SpscQueue<FixMessage, kFixSlots> fix_queue;
   Wakeup perception_wake;  ///< a revolution is queued
   std::atomic<uint64_t> frames{0}, fixes_found{0}, fixes_lost{0};
@@ -356,9 +311,9 @@ void Pipeline::Impl::perception_thread() {
     // The stage starts over with the first revolution received after the re-initialisation.
     if (restart_pending && current[next].last_packet_rx_ns >= restart_rx_ns) {
       restart_pending = false;
-      perception = fusion::PerceptionStage(perception_params);
+      perception.restart();
     }
-    const fusion::MotionPrior motion = from_words(prior.load());
+    const perception::MotionPrior motion = prior.load();
     const perception::TargetFix* fix = perception.on_revolution(current[next].revolution, motion);
     frames.fetch_add(1, std::memory_order_relaxed);
     if (fix) {
@@ -416,7 +371,7 @@ void Pipeline::Impl::fusion_thread() {
   modbus::Command command;
   uint64_t warm = 0;
   int64_t reinitialised_rx_ns = INT64_MIN;  // the last re-initialisation the controller asked for
-  // When and what goes out: fusion/publication.hpp (the policy `rhpos replay` runs too).
+  // When and what goes out: fusion/localizer/publication.hpp (the policy `rhpos replay` runs too).
   fusion::Publication publication(config::publication_params(config), sequence_base);
   // Two senders on a unit's port: its fixes cannot be trusted, whatever the filter thinks of them.
   auto lidar_in_dispute = [&](int64_t now_ns) {
@@ -445,7 +400,7 @@ void Pipeline::Impl::fusion_thread() {
       ins_queue.pop();
       worked = true;
     }
-    if (worked) prior.store(to_words(localizer.prior()));
+    if (worked) prior.store(localizer.prior());
     while (const FixMessage* m = fix_queue.peek()) {
       const int64_t rx_ns = m->last_packet_rx_ns;
       if (rx_ns < reinitialised_rx_ns) {
@@ -467,7 +422,7 @@ void Pipeline::Impl::fusion_thread() {
           publish(now_ns);
           latency.record(clock::monotonic_ns() - rx_ns);
         }
-      prior.store(to_words(localizer.prior()));
+      prior.store(localizer.prior());
     }
     while (commands.try_pop(command)) {
       worked = true;
@@ -497,7 +452,7 @@ void Pipeline::Impl::fusion_thread() {
       } else {
         localizer.reinitialise();
         reinitialised_rx_ns = taken_ns;
-        prior.store(to_words(localizer.prior()));  // the survey's prediction, as replay's stage reads it
+        prior.store(localizer.prior());  // the survey's prediction, as replay's stage reads it
         perception_restart_rx_ns.store(taken_ns, std::memory_order_relaxed);
         perception_generation.fetch_add(1, std::memory_order_release);  // even: taken at taken_ns
         perception_wake.signal();

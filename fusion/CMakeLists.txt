@@ -1,4 +1,6 @@
-# Pure code: frames and geodesy, the error-state filter, time alignment. No threads, no I/O.
+# The pure filters: frames and geodesy, the error-state filters, the strapdown mechanisation, INS
+# plausibility, time alignment. Plain parameter structs in, no threads, no I/O, nothing of
+# perception or the configuration (tests/layers checks).
 add_library(rhpos_fusion STATIC
   delayed_fix_filter.cpp
   frames.cpp
@@ -7,13 +9,8 @@ add_library(rhpos_fusion STATIC
   ins_plausibility.cpp
   ins_smoother.cpp
   ins_track.cpp
-  localizer.cpp
-  perception_stage.cpp
   position_eskf.cpp
-  publication.cpp
-  strapdown.cpp
-  target_set.cpp)
-set_target_properties(rhpos_fusion PROPERTIES LINKER_LANGUAGE CXX)
+  strapdown.cpp)
 target_link_libraries(rhpos_fusion PUBLIC Eigen3::Eigen)
-# The localizer (fusion/localizer.*) runs target extraction on each frame: fusion sits above perception.
-target_link_libraries(rhpos_fusion PUBLIC rhpos_perception)
+
+add_subdirectory(localizer)

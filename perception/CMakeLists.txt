@@ -9,3 +9,4 @@ add_library(rhpos_perception STATIC
   scan.hpp)
 set_target_properties(rhpos_perception PROPERTIES LINKER_LANGUAGE CXX)
 target_link_libraries(rhpos_perception PUBLIC Eigen3::Eigen)
+add_subdirectory(stage)

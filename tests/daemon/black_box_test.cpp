@@ -17,7 +17,7 @@
 #include "config/logging.hpp"
 #include "drivers/ins/ins_log.hpp"
 #include "drivers/lidar/pcap.hpp"
-#include "fusion/publication.hpp"
+#include "fusion/localizer/publication.hpp"
 
 namespace rhpos::daemon {
 namespace {

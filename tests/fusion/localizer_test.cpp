@@ -1,7 +1,7 @@
 // The localizer with synthetic INS samples, IMU samples and target fixes made here from a known
 // truth: time alignment through the whole chain, gating, dead reckoning, target handover without
 // a jump, and the strapdown mode holding still with zero-velocity updates.
-#include "fusion/localizer.hpp"
+#include "fusion/localizer/localizer.hpp"
 #include "config/localizer_params.hpp"
 
 #include <algorithm>
@@ -305,7 +305,7 @@ TEST(Localizer, TheControllersTargetIsTheOnlyOneTakenUntilItReturnsTheChoice) {
   EXPECT_EQ(loc.selected_target_id(), 0);
   ASSERT_TRUE(loc.select_target(2));
   EXPECT_EQ(loc.selected_target_id(), 2);
-  const MotionPrior m = loc.prior();
+  const perception::MotionPrior m = loc.prior();
   EXPECT_EQ(m.target_count, 1u);
   EXPECT_EQ(m.target_index[0], 1);
   drive(500, 1000);

@@ -1,6 +1,6 @@
-// The publication policy (fusion/publication.hpp): what the outputs carry, and when, on a clock the
+// The publication policy (fusion/localizer/publication.hpp): what the outputs carry, and when, on a clock the
 // test drives.
-#include "fusion/publication.hpp"
+#include "fusion/localizer/publication.hpp"
 
 #include <gtest/gtest.h>
 

@@ -15,44 +15,82 @@ import subprocess
 import sys
 import tempfile
 
-# Folder -> include prefixes it may use. perception is pure (nothing above it); fusion uses
-# perception's types; config translates the file into the layers' parameter structs, so it may
-# include their *_params.hpp headers; drivers carry fusion's and perception's data types.
+# Folder -> include prefixes it may use; a prefix starting with "!" is refused even where a broader
+# one allows it. A file takes the rule of the deepest folder listed that holds it.
+# - perception: the pure extraction, nothing above it (not even the perception stage);
+# - perception/stage: the stage the perception thread runs, over the extraction;
+# - fusion: the pure filters, nothing of perception, the localizer or the configuration;
+# - fusion/localizer: the localizer the ESKF thread runs, over the filters and the perception stage;
+# - config: translates the file into the layers' parameter structs (their *_params.hpp headers, and
+#   the frames' conventions for the units' mountings);
+# - drivers carry the filters' and perception's data types.
 ALLOWED = {
-    "perception": ["perception/"],
-    "fusion": ["fusion/", "perception/"],
-    "config": ["config/", "fusion/filter_params.hpp", "fusion/ins_plausibility_params.hpp",
-               "fusion/localizer_params.hpp", "perception/target_params.hpp"],
-    "drivers": ["drivers/", "config/", "fusion/", "perception/scan.hpp", "perception/target_fix.hpp"],
+    "perception": ["!perception/stage/", "perception/"],
+    "perception/stage": ["perception/"],
+    "fusion": ["!fusion/localizer/", "fusion/"],
+    "fusion/localizer": ["fusion/", "perception/"],
+    "config": ["config/", "fusion/filter_params.hpp", "fusion/ins_plausibility_params.hpp", "fusion/frames.hpp",
+               "fusion/localizer/localizer_params.hpp", "perception/target_params.hpp",
+               "perception/stage/perception_stage_params.hpp"],
+    "drivers": ["drivers/", "config/", "!fusion/localizer/", "fusion/", "perception/scan.hpp",
+                "perception/target_fix.hpp"],
     "daemon": ["daemon/", "drivers/", "config/", "fusion/", "perception/", "tools/cli/"],
 }
 # Known exceptions to the table, each a debt with its reason: none today, and a new one fails the test.
 EXCEPTIONS = set()
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"')
 # A library never links one above it.
+ABOVE_FUSION = {"rhpos_config", "rhpos_lidar", "rhpos_ins", "rhpos_daemon_runtime", "rhpos_daemon", "rhpos_replay",
+                "rhpos_simulator"}
 FORBIDDEN_LINKS = {
-    "rhpos_perception": {"rhpos_fusion", "rhpos_config", "rhpos_lidar", "rhpos_ins", "rhpos_daemon_runtime"},
-    "rhpos_fusion": {"rhpos_lidar", "rhpos_ins", "rhpos_daemon_runtime", "rhpos_replay", "rhpos_simulator"},
+    "rhpos_perception": {"rhpos_perception_stage", "rhpos_fusion", "rhpos_localizer"} | ABOVE_FUSION,
+    "rhpos_perception_stage": {"rhpos_fusion", "rhpos_localizer"} | ABOVE_FUSION,
+    "rhpos_fusion": {"rhpos_perception", "rhpos_perception_stage", "rhpos_localizer"} | ABOVE_FUSION,
+    "rhpos_localizer": ABOVE_FUSION,
 }
 
 
+def matches(inc, prefix):
+    return inc == prefix or (prefix.endswith("/") and inc.startswith(prefix))
+
+
+def include_allowed(inc, allowed):
+    for a in allowed:
+        if a.startswith("!"):
+            if matches(inc, a[1:]):
+                return False
+        elif matches(inc, a):
+            return True
+    return False
+
+
+def rule_folder(rel):
+    """The deepest folder of ALLOWED that holds the file at `rel`."""
+    best = None
+    for folder in ALLOWED:
+        if rel.startswith(folder + "/") and (best is None or len(folder) > len(best)):
+            best = folder
+    return best
+
+
 def check_includes(source, failures):
-    for folder, allowed in ALLOWED.items():
-        for root, _, files in os.walk(os.path.join(source, folder)):
+    top = {folder.split("/")[0] for folder in ALLOWED}
+    for t in sorted(top):
+        for root, _, files in os.walk(os.path.join(source, t)):
             for name in sorted(files):
                 if not name.endswith((".cpp", ".hpp", ".h")):
                     continue
                 path = os.path.join(root, name)
                 rel = os.path.relpath(path, source)
+                folder = rule_folder(rel)
+                allowed = ALLOWED[folder]
                 with open(path, encoding="utf-8") as f:
                     for n, line in enumerate(f, 1):
                         m = INCLUDE.match(line)
                         if not m or "/" not in m.group(1):
                             continue
                         inc = m.group(1)
-                        if any(inc == a or (a.endswith("/") and inc.startswith(a)) for a in allowed):
-                            continue
-                        if (rel, inc) in EXCEPTIONS:
+                        if include_allowed(inc, allowed) or (rel, inc) in EXCEPTIONS:
                             continue
                         failures.append(f"{rel}:{n}: includes \"{inc}\", but {folder}/ may include only "
                                         f"{', '.join(allowed)}")
@@ -108,8 +146,9 @@ def main():
     failures = []
     check_includes(args.source, failures)
     edges = link_graph(args.cmake, args.source)
-    if "rhpos_perception" not in edges and "rhpos_fusion" not in edges:
-        failures.append(f"the link graph names neither rhpos_perception nor rhpos_fusion: {sorted(edges)}")
+    for lib in ("rhpos_perception_stage", "rhpos_localizer"):
+        if lib not in edges:
+            failures.append(f"the link graph has no {lib} (expected the layer's own library): {sorted(edges)}")
     cycle = find_cycle(edges)
     if cycle:
         failures.append("the libraries link in a cycle: " + " -> ".join(cycle))

@@ -3,7 +3,7 @@
 # worlds (simulate -> replay -> evaluate in-process).
 file(GLOB RHPOS_REPLAY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(rhpos_replay STATIC ${RHPOS_REPLAY_SOURCES})
-target_link_libraries(rhpos_replay PUBLIC rhpos_config rhpos_fusion rhpos_perception rhpos_lidar rhpos_ins
+target_link_libraries(rhpos_replay PUBLIC rhpos_config rhpos_localizer rhpos_perception_stage rhpos_lidar rhpos_ins
                                           rhpos_simulator)
 if(TARGET rhpos_plot)
   target_link_libraries(rhpos_replay PUBLIC rhpos_plot)

@@ -13,7 +13,7 @@
 #include "config/json.hpp"
 #include "config/loader.hpp"
 #include "config/localizer_params.hpp"
-#include "fusion/publication.hpp"
+#include "fusion/localizer/publication.hpp"
 #include "drivers/ins/capture.hpp"
 #include "drivers/lidar/pcap_source.hpp"
 #include "tools/replay/replay_files.hpp"
@@ -45,7 +45,7 @@ struct InsEvent {
 
 }  // namespace
 
-const char* frame_result(const fusion::LocalizerCounters& before, const fusion::LocalizerCounters& after) {
+const char* frame_result(const perception::PerceptionCounters& before, const perception::PerceptionCounters& after) {
   if (after.fixes_found != before.fixes_found)
     return after.fixes_inconsistent != before.fixes_inconsistent ? "tracker_refused" : "fix";
   for (size_t i = 0; i < after.no_fix_reason.size(); ++i) {
@@ -212,6 +212,8 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
 
   std::vector<CommandEvent> commands;
   if (!read_commands(run / "commands.csv", commands, error)) return false;
+  // The two stages rhposd runs, here inline: perception with the prior of the moment, then fusion.
+  perception::PerceptionStage stage(config::perception_stage_params(cfg));
   fusion::Localizer loc(config::localizer_params(cfg));
   std::vector<fusion::FusedPose> poses;
   std::vector<fusion::FixRecord> fixes;
@@ -296,7 +298,9 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
     for (; next_command < commands.size() && commands[next_command].t_s <= t_s; ++next_command) {
       const CommandEvent& c = commands[next_command];
       if (c.reinitialise) {
+        // The filter and the perception stage start over together, as on rhposd.
         loc.reinitialise();
+        stage.restart();
       } else if (!loc.select_target(c.target_id)) {
         ++s.commands_refused;
         continue;
@@ -337,9 +341,9 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
       // What the perception stage made of the frame this revolution completed (if it completed one),
       // read from its counters: the stage itself decides, the replay only writes it down.
       const double t_trigger_s = r.t_end_s;
-      const fusion::LocalizerCounters before = loc.counters();
-      loc.on_revolution(std::move(r));
-      const fusion::LocalizerCounters after = loc.counters();
+      const perception::PerceptionCounters before = stage.counters();
+      if (const perception::TargetFix* fix = stage.on_revolution(r, loc.prior())) loc.on_fix(*fix, stage.last_trigger_s());
+      const perception::PerceptionCounters after = stage.counters();
       bool fix_handed = false;
       if (after.frames != before.frames) {
         const char* result = frame_result(before, after);
@@ -354,6 +358,7 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   feed_ins_until(1e300);
   for (size_t i = 0; i < pcap.unit_count(); ++i) s.lidar_bad_packets += pcap.unit(i).counters().bad_packets();
   s.counters = loc.counters();
+  s.perception_counters = stage.counters();
   if (!pcap.reader_error().empty() && s.lidar_datagrams == 0) {
     error = (run / "lidar.pcap").string() + ": " + pcap.reader_error();
     return false;
@@ -375,6 +380,7 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
 
 std::string summary_json(const ReplaySummary& s) {
   const auto& c = s.counters;
+  const auto& pc = s.perception_counters;
   json::Value refused = json::Value::object();
   for (size_t i = 1; i < fusion::kInsRefusalCount; ++i)
     refused[fusion::ins_refusal_name(static_cast<fusion::InsRefusal>(i))] = c.ins_refused[i];
@@ -396,13 +402,13 @@ std::string summary_json(const ReplaySummary& s) {
       {"ins_bad", s.ins_bad},
       {"lidar_datagrams", s.lidar_datagrams},
       {"lidar_bad_packets", s.lidar_bad_packets},
-      {"revolutions", c.revolutions},
-      {"frames", c.frames},
-      {"fixes_found", c.fixes_found},
+      {"revolutions", pc.revolutions},
+      {"frames", pc.frames},
+      {"fixes_found", pc.fixes_found},
       {"fixes_accepted", c.fixes_accepted},
       {"fixes_rejected", c.fixes_rejected},
       {"fixes_rejected_motion", c.fixes_rejected_motion},
-      {"fixes_inconsistent", c.fixes_inconsistent},
+      {"fixes_inconsistent", pc.fixes_inconsistent},
       {"fixes_too_old", c.fixes_too_old},
       {"fixes_without_ins", c.fixes_without_ins},
       {"ins_samples", c.ins_samples},
@@ -419,7 +425,7 @@ std::string summary_json(const ReplaySummary& s) {
       {"reinitialisations", c.reinitialisations},
       {"ins_clock_resets", c.ins_clock_resets},
       {"ins_time_outliers", c.ins_time_outliers},
-      {"no_fix_reason", c.no_fix_reason}};
+      {"no_fix_reason", pc.no_fix_reason}};
   return json::dump(j, 2) + "\n";
 }
 

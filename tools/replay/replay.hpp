@@ -1,6 +1,6 @@
 #pragma once
-/// `rhpos replay`: a recorded run (formats.md) through fusion::Localizer, the same code the daemon
-/// runs, single-threaded and deterministic. Events are merged in time order: INS sentences by
+/// `rhpos replay`: a recorded run (formats.md) through the perception stage and the localizer, the
+/// two stages the daemon runs, single-threaded and deterministic. Events are merged in time order: INS sentences by
 /// their receive time, LiDAR revolutions at the receive time of the datagram that completed them.
 
 #include <cstdint>
@@ -10,7 +10,8 @@
 #include <vector>
 
 #include "fusion/filter_params.hpp"
-#include "fusion/localizer.hpp"
+#include "fusion/localizer/localizer.hpp"
+#include "perception/stage/perception_stage.hpp"
 #include "perception/target_params.hpp"
 
 namespace rhpos::replay {
@@ -26,6 +27,7 @@ struct ReplayOptions {
 
 struct ReplaySummary {
   fusion::LocalizerCounters counters;
+  perception::PerceptionCounters perception_counters;
   uint64_t ins_lines = 0, ins_used = 0, ins_bad = 0;
   uint64_t lidar_datagrams = 0, lidar_bad_packets = 0;
   uint64_t poses = 0, fixes = 0, frames = 0;
@@ -44,7 +46,7 @@ struct ReplaySummary {
 /// - poses.csv  `t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status`: every published pose (status bits
 ///   of fusion/pose.hpp);
 /// - outputs.csv `t_out,sequence,t,x,...,status,target_id,fix_age`: what the Modbus and CAN outputs
-///   carried, by the daemon's publication policy (fusion/publication.hpp) on the recorded receive times;
+///   carried, by the daemon's publication policy (fusion/localizer/publication.hpp) on the recorded receive times;
 /// - fixes.csv  `t,x,y,z,yaw,pitch,roll,std_x,std_y,std_z,status,nis,target_id,range_m,method,rings,
 ///   points,t_applied,c_x,c_y,c_z,fix_std_x,fix_std_y,fix_std_z,crlb_m`: every fix perception handed to
 ///   fusion (fusion::FixRecord): the LiDAR-only reference point in T with the std fusion used (std_*),
@@ -64,7 +66,7 @@ bool run_replay(const ReplayOptions& options, ReplaySummary& summary, std::strin
 std::string summary_json(const ReplaySummary& s);
 
 const char* outcome_name(fusion::FixOutcome o);
-/// frames.csv's result of a frame, from the localizer's counters before and after it.
-const char* frame_result(const fusion::LocalizerCounters& before, const fusion::LocalizerCounters& after);
+/// frames.csv's result of a frame, from the perception stage's counters before and after it.
+const char* frame_result(const perception::PerceptionCounters& before, const perception::PerceptionCounters& after);
 
 }  // namespace rhpos::replay

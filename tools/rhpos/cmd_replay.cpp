@@ -56,9 +56,10 @@ int run(const cli::Parsed& args) {
               s.last_t_s > s.first_t_s ? (s.poses - 1) / (s.last_t_s - s.first_t_s) : 0.0, s.max_pose_interval_s,
               s.max_pose_age_s);
   std::printf("  frames %llu, fixes found %llu, accepted %llu, rejected by the gate %llu, refused by the tracker %llu\n",
-              static_cast<unsigned long long>(c.frames), static_cast<unsigned long long>(c.fixes_found),
+              static_cast<unsigned long long>(s.perception_counters.frames),
+              static_cast<unsigned long long>(s.perception_counters.fixes_found),
               static_cast<unsigned long long>(c.fixes_accepted), static_cast<unsigned long long>(c.fixes_rejected),
-              static_cast<unsigned long long>(c.fixes_inconsistent));
+              static_cast<unsigned long long>(s.perception_counters.fixes_inconsistent));
   std::printf("  INS lines %llu (used %llu, bad %llu), LiDAR datagrams %llu (bad %llu), handovers %llu, ZUPTs %llu\n",
               static_cast<unsigned long long>(s.ins_lines), static_cast<unsigned long long>(s.ins_used),
               static_cast<unsigned long long>(s.ins_bad), static_cast<unsigned long long>(s.lidar_datagrams),

@@ -1,9 +1,9 @@
 #pragma once
 /// Fusion, pure and single-threaded: INS samples, raw IMU samples and LiDAR fixes go in, in time
-/// order; fused poses (at the INS rate) come out. `rhpos replay` also feeds it revolutions, which it
-/// passes through its own PerceptionStage with its own motion prior; the daemon runs a
-/// PerceptionStage on another thread with the prior this object publishes (prior()) and hands the
-/// fixes to on_fix(). Either way the same code decides, so a recorded run replays what ran.
+/// order; fused poses (at the INS rate) come out. The perception stage (perception/stage/) finds
+/// the fixes with the motion prior this object publishes (prior()) and hands them to on_fix():
+/// rhposd on its perception thread, `rhpos replay` inline. Either way the same code decides, so a
+/// recorded run replays what ran.
 ///
 /// Modes (config fusion.mode):
 /// - paper: method.md step 7 as written (errata applied): the 12-state filter discretised at the
@@ -31,14 +31,13 @@
 #include "fusion/sensor_clock.hpp"
 #include "fusion/ins_smoother.hpp"
 #include "fusion/ins_track.hpp"
-#include "fusion/localizer_params.hpp"
+#include "fusion/localizer/localizer_params.hpp"
 #include "fusion/noise_adapter.hpp"
-#include "fusion/perception_stage.hpp"
 #include "fusion/pose.hpp"
 #include "fusion/position_eskf.hpp"
 #include "fusion/strapdown.hpp"
-#include "fusion/target_set.hpp"
-#include "perception/scan.hpp"
+#include "fusion/localizer/target_set.hpp"
+#include "perception/stage/motion_prior.hpp"
 #include "perception/target_fix.hpp"
 
 namespace rhpos::fusion {
@@ -78,9 +77,7 @@ struct LocalizerCounters {
   uint64_t imu_clock_resets = 0;  ///< steps of the INS device clock against the host's (re-seeded)
   uint64_t ins_clock_resets = 0;  ///< the same, seen on the navigation sentences
   uint64_t ins_time_outliers = 0; ///< INS samples whose device time alone disagreed (stamped on receipt)
-  uint64_t revolutions = 0, revolutions_bad_unit = 0, frames = 0, frames_without_prior = 0;
-  uint64_t fixes_found = 0, fixes_accepted = 0, fixes_rejected = 0, fixes_too_old = 0, fixes_without_ins = 0;
-  uint64_t fixes_inconsistent = 0;  ///< valid extractions the target tracker refused
+  uint64_t fixes_accepted = 0, fixes_rejected = 0, fixes_too_old = 0, fixes_without_ins = 0;
   uint64_t fixes_rejected_motion = 0;  ///< full mode: motion since the last accepted fix contradicts the INS's
   uint64_t zero_velocity_updates = 0, handovers = 0, poses = 0;
   uint64_t lidar_only_fixes = 0;  ///< fixes published alone while the INS was silent
@@ -97,7 +94,6 @@ struct LocalizerCounters {
   /// INS jumps.
   uint64_t ins_restarts = 0;
   double noise_scale = 1;         ///< process-noise variance scale now (1: as configured)
-  std::array<uint64_t, 8> no_fix_reason{};  ///< by perception::NoFixReason
 };
 
 class Localizer {
@@ -109,9 +105,7 @@ class Localizer {
   void on_ins(const InsSample& sample);
   /// A raw IMU sample. In strapdown mode it publishes a pose.
   void on_imu(const ImuSample& sample);
-  /// A complete revolution of one unit, through the inline perception stage (replay, tests).
-  void on_revolution(perception::Revolution&& revolution);
-  /// A fix found elsewhere (perception run by another thread): `t_now_s` is when it reaches fusion.
+  /// A fix the perception stage found: `t_now_s` is when it reaches fusion.
   void on_fix(const perception::TargetFix& fix, double t_now_s) { process_fix(fix, t_now_s); }
   /// The controller's choice of target (Modbus register 100): a surveyed id, from now on the only
   /// one whose fixes are taken (others are refused as not selected, and perception predicts it
@@ -125,7 +119,7 @@ class Localizer {
   int selected_target_id() const;
 
   /// The estimate perception needs, as of the newest sample.
-  MotionPrior prior() const;
+  perception::MotionPrior prior() const;
   /// The pose at the newest navigation sample with the filter's current correction: published by
   /// the daemon right after a fix, so a fix reaches the outputs without waiting for the next sample.
   /// nullopt before the first pose. Not added to take_poses().
@@ -141,7 +135,7 @@ class Localizer {
   /// Why the newest refused INS sample was refused (reason kNone before any).
   const InsVerdict& last_ins_refusal() const { return last_ins_refusal_; }
 
-  /// Fusion's counters, with those of the inline perception stage.
+  /// Fusion's counters.
   LocalizerCounters counters() const;
   FilterMode mode() const { return params_.mode; }
   const TunnelFrame& tunnel() const { return tunnel_; }
@@ -186,8 +180,6 @@ class Localizer {
   Eigen::Vector3d lever_B_m_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d ref_B_m_ = Eigen::Vector3d::Zero();
   TargetSet targets_;
-
-  PerceptionStage stage_;  ///< perception inline (on_revolution)
 
   // INS and the filters.
   InsTrack ins_track_;   ///< raw INS in T

@@ -1,4 +1,4 @@
-#include "fusion/target_set.hpp"
+#include "fusion/localizer/target_set.hpp"
 
 #include <limits>
 

@@ -18,7 +18,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "fusion/localizer_params.hpp"
+#include "fusion/localizer/localizer_params.hpp"
 #include "fusion/pose.hpp"
 
 namespace rhpos::fusion {

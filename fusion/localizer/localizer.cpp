@@ -1,4 +1,4 @@
-#include "fusion/localizer.hpp"
+#include "fusion/localizer/localizer.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -50,10 +50,12 @@ YprDeg ypr(const Mounting& m) { return {m.yaw_deg, m.pitch_deg, m.roll_deg}; }
 /// B relative to T in the eq. 2 convention: angles of R_B_T.
 YprDeg attitude_of(const Eigen::Quaterniond& q_T_B) { return ypr_from_rotation(q_T_B.toRotationMatrix().transpose()); }
 
+perception::BodyState body_state(const InsState& s) { return {s.t_s, s.p_T_B_m, s.q_T_B, s.v_T_mps}; }
+
 }  // namespace
 
 Localizer::Localizer(const LocalizerParams& given)
-    : given_(given), params_(given.filter), stage_(given.perception), full_(given.filter),
+    : given_(given), params_(given.filter), full_(given.filter),
       noise_(given.filter.adaptive_noise, given.filter.noise_scale_min, given.filter.noise_scale_max),
       paper_(given.filter), strapdown_(given.filter, Eigen::Matrix3d::Identity(), 0, 0) {
   const SurveyedTargetLla origin = given.targets.empty() ? SurveyedTargetLla{} : given.targets.front();
@@ -193,7 +195,7 @@ namespace {
 /// steps by its rounding.
 constexpr double kRecentPosesSpanS = 0.35;
 
-void fill_recent_poses(const InsTrack& track, MotionPrior& m) {
+void fill_recent_poses(const InsTrack& track, perception::MotionPrior& m) {
   m.recent_count = 0;
   const size_t n = track.size();
   if (n < 2) return;
@@ -203,9 +205,9 @@ void fill_recent_poses(const InsTrack& track, MotionPrior& m) {
   while (first > 0 && t_last - track[first - 1].t_s <= kRecentPosesSpanS) --first;
   for (size_t i = first; i < n; ++i) has_velocity = has_velocity || track[i].v_T_mps.squaredNorm() > 0;
   const size_t count = n - first;
-  const size_t stride = (count + MotionPrior::kRecentPoses - 1) / MotionPrior::kRecentPoses;
+  const size_t stride = (count + perception::MotionPrior::kRecentPoses - 1) / perception::MotionPrior::kRecentPoses;
   // Walk back from the newest, integrating the velocity (trapezoid) between kept samples.
-  std::array<perception::PoseSample, MotionPrior::kRecentPoses> back{};
+  std::array<perception::PoseSample, perception::MotionPrior::kRecentPoses> back{};
   size_t k = 0;
   Eigen::Vector3d p = track[n - 1].p_T_B_m;
   for (size_t i = n - 1;; ) {
@@ -227,8 +229,8 @@ void fill_recent_poses(const InsTrack& track, MotionPrior& m) {
 
 }  // namespace
 
-MotionPrior Localizer::prior() const {
-  MotionPrior m;
+perception::MotionPrior Localizer::prior() const {
+  perception::MotionPrior m;
   const InsTrack* source = params_.mode == FilterMode::kStrapdown ? &nav_track_ : &ins_track_;
   // While the INS's samples are refused the accepted track stops; perception would soon run
   // without motion and find no fix to confirm or refute the INS with. The refused chain's motion
@@ -242,7 +244,7 @@ MotionPrior Localizer::prior() const {
   if (!last) return m;
   m.valid = true;
   m.located = any_fix_;
-  m.target_T_m = targets_.position_T_m(selected_index_ >= 0 ? selected_index_ : targets_.active());
+  m.target_T_m = perception::array(targets_.position_T_m(selected_index_ >= 0 ? selected_index_ : targets_.active()));
   // Every surveyed target, active first (the stage predicts and gates around each in view); only
   // the one the controller selected, when it has.
   if (selected_index_ >= 0) {
@@ -250,48 +252,41 @@ MotionPrior Localizer::prior() const {
     m.target_index[0] = selected_index_;
     m.target_count = 1;
   }
-  for (size_t i = 0; selected_index_ < 0 && i < targets_.size() && m.target_count < MotionPrior::kMaxTargets; ++i) {
+  for (size_t i = 0; selected_index_ < 0 && i < targets_.size() && m.target_count < perception::MotionPrior::kMaxTargets; ++i) {
     const int k = i == 0 ? targets_.active() : static_cast<int>(i) - (static_cast<int>(i) <= targets_.active() ? 1 : 0);
-    m.targets_T_m[m.target_count] = targets_.position_T_m(k);
+    m.targets_T_m[m.target_count] = perception::array(targets_.position_T_m(k));
     m.target_index[m.target_count] = k;
     ++m.target_count;
   }
   if (lidar_only_ && lidar_only_->t_s > last->t_s) {
     // The INS is silent: the LiDAR-only position, standing still as far as anyone knows.
     m.located = true;
-    m.state = *lidar_only_;
+    m.set_state(body_state(*lidar_only_));
     m.position_std_m = lidar_only_std_m_;
     return m;
   }
-  m.state = *last;
+  InsState state = *last;
   if (params_.mode == FilterMode::kFull) {
-    m.state = full_.now().corrected(m.state);
+    state = full_.now().corrected(state);
     m.position_std_m = std::sqrt(full_.now().position_cov_m2().trace());
   } else if (params_.mode == FilterMode::kPaper) {
-    m.state.p_T_B_m += paper_.position_error_m();
+    state.p_T_B_m += paper_.position_error_m();
     m.position_std_m = std::sqrt(paper_.position_cov_m2().trace());
   } else {
     m.position_std_m = std::sqrt(strapdown_.P().topLeftCorner<3, 3>().trace());
   }
+  m.set_state(body_state(state));
   fill_recent_poses(track, m);
   // The turn rate over the last 0.1 s of attitude, in body axes.
   if (const std::optional<InsState> before = track.at(last->t_s - 0.1, 0.0); before && last->t_s > before->t_s) {
     const Eigen::AngleAxisd d(before->q_T_B.conjugate() * last->q_T_B);
-    m.angular_rate_B_radps = d.axis() * d.angle() / (last->t_s - before->t_s);
+    m.angular_rate_B_radps = perception::array(d.axis() * d.angle() / (last->t_s - before->t_s));
   }
   return m;
 }
 
 LocalizerCounters Localizer::counters() const {
   LocalizerCounters c = counters_;
-  const PerceptionCounters& p = stage_.counters();
-  c.revolutions = p.revolutions;
-  c.revolutions_bad_unit = p.revolutions_bad_unit;
-  c.frames = p.frames;
-  c.frames_without_prior = p.frames_without_prior;
-  c.fixes_found = p.fixes_found;
-  c.fixes_inconsistent = p.fixes_inconsistent;
-  c.no_fix_reason = p.no_fix_reason;
   c.noise_scale = noise_.scale();
   // The clocks keep their own counts (and survive a re-initialisation).
   c.imu_clock_resets = imu_clock_.resets();
@@ -579,11 +574,6 @@ void Localizer::on_imu(const ImuSample& sample) {
   publish(t_s, nav.p_T_B_m, nav.q_T_B, nav.v_T_mps, sd);
 }
 
-void Localizer::on_revolution(perception::Revolution&& revolution) {
-  if (const perception::TargetFix* fix = stage_.on_revolution(revolution, prior()))
-    process_fix(*fix, stage_.last_trigger_s());
-}
-
 void Localizer::apply_deferred(double t_nav_s) {
   for (;;) {
     // The oldest deferred fix whose time the navigation solution has reached, or one that waited
@@ -652,7 +642,7 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   rec.points = static_cast<int>(fix.points_B.size());
   rec.c_B_m = fix.c_B_m;
   rec.fix_std_B_m = fix.cov_B_m2.diagonal().cwiseMax(0.0).cwiseSqrt();
-  rec.crlb_m = perception::known_radius_crlb_m(fix.points_B, fix.c_B_m, given_.perception.perception.range_noise_m);
+  rec.crlb_m = perception::known_radius_crlb_m(fix.points_B, fix.c_B_m, given_.range_noise_m);
 
   // Attitude and INS at the fix time (paper mode: the latest sample, as the paper does).
   std::optional<InsState> ins;

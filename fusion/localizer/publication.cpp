@@ -1,4 +1,4 @@
-#include "fusion/publication.hpp"
+#include "fusion/localizer/publication.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,14 +1,12 @@
 #pragma once
-/// What the localizer and its perception stage are given: plain parameter structs. rhposd and the
-/// tools fill them from the configuration once, at the edge (config/localizer_params.hpp); tests
-/// may fill them directly.
+/// What the localizer is given: plain parameter structs. rhposd and the tools fill them from the
+/// configuration once, at the edge (config/localizer_params.hpp); tests may fill them directly.
 
 #include <array>
 #include <vector>
 
 #include "fusion/filter_params.hpp"
 #include "fusion/ins_plausibility_params.hpp"
-#include "perception/target_params.hpp"
 
 namespace rhpos::fusion {
 
@@ -18,19 +16,13 @@ struct Mounting {
   double yaw_deg = 0, pitch_deg = 0, roll_deg = 0;
 };
 
-struct PerceptionStageParams {
-  perception::TargetModel target;
-  perception::TargetParams perception;
-  std::vector<Mounting> units;  ///< each LiDAR unit's mounting, by unit index
-};
-
 /// A surveyed target: the WGS-84 centre of its sphere.
 struct SurveyedTargetLla {
   int id = 0;
   double latitude_deg = 0, longitude_deg = 0, altitude_m = 0;
 };
 
-/// What goes out and when (fusion/publication.hpp).
+/// What goes out and when (fusion/localizer/publication.hpp).
 struct PublicationParams {
   double ins_timeout_s = 0.05;  ///< ins.timeout_s: past this without a new pose, republish as stale
   double ins_rate_hz = 200;     ///< ins.expected_rate_hz: the stale republication rate
@@ -44,7 +36,8 @@ struct LocalizerParams {
   std::array<double, 3> reference_point_B_m = {0, 0, 0};  ///< the published point, in B
   double tunnel_azimuth_deg = 0, tunnel_grade_deg = 0, tunnel_cross_fall_deg = 0;
   std::vector<SurveyedTargetLla> targets;  ///< at least one; the first one's centre is the tunnel origin
-  PerceptionStageParams perception;
+  /// perception.range_noise_m: the range noise behind each fix's Cramer-Rao bound (fixes.csv).
+  double range_noise_m = 0.02;
 };
 
 }  // namespace rhpos::fusion

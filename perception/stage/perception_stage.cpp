@@ -1,11 +1,9 @@
-#include "fusion/perception_stage.hpp"
+#include "perception/stage/perception_stage.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-#include "fusion/frames.hpp"
-
-namespace rhpos::fusion {
+namespace rhpos::perception {
 
 namespace {
 
@@ -31,28 +29,20 @@ constexpr double kInViewMargin_m = 4.0;
 
 }  // namespace
 
-InsState MotionPrior::at(double t_s) const {
-  const double dt = t_s - state.t_s;
-  InsState s = state;
-  s.t_s = t_s;
-  s.p_T_B_m += state.v_T_mps * dt;
-  const Eigen::Vector3d turn = angular_rate_B_radps * dt;
-  const double angle = turn.norm();
-  if (angle > 1e-12) s.q_T_B = (state.q_T_B * Eigen::Quaterniond(Eigen::AngleAxisd(angle, turn / angle))).normalized();
-  return s;
-}
-
 PerceptionStage::PerceptionStage(const PerceptionStageParams& params)
-    : target_(params.target), params_(params.perception),
-      trackers_(MotionPrior::kMaxTargets, perception::TargetTracker(params.perception)) {
-  units_.resize(params.units.size());
-  for (const auto& u : params.units)
-    T_B_L_.push_back(T_B_S_from_extrinsics(vec3(u.position_m), {u.yaw_deg, u.pitch_deg, u.roll_deg}));
+    : target_(params.target), params_(params.perception), T_B_L_(params.T_B_L),
+      trackers_(MotionPrior::kMaxTargets, TargetTracker(params.perception)) {
+  units_.resize(params.T_B_L.size());
   scans_.reserve(units_.size());
 }
 
-const perception::TargetFix* PerceptionStage::on_revolution(perception::Revolution& revolution,
-                                                             const MotionPrior& prior) {
+void PerceptionStage::restart() {
+  const PerceptionCounters kept = counters_;
+  *this = PerceptionStage(PerceptionStageParams{target_, params_, T_B_L_});
+  counters_ = kept;
+}
+
+const TargetFix* PerceptionStage::on_revolution(Revolution& revolution, const MotionPrior& prior) {
   ++counters_.revolutions;
   if (revolution.unit < 0 || static_cast<size_t>(revolution.unit) >= units_.size()) {
     ++counters_.revolutions_bad_unit;
@@ -85,24 +75,24 @@ const perception::TargetFix* PerceptionStage::on_revolution(perception::Revoluti
   // degree/s would turn the predicted centre by the half revolution between them.
   const double t_frame = t_ref;
 
-  perception::TargetFrame frame;
+  TargetFrame frame;
   frame.units = scans_;
-  const double lag_s = t_frame - prior.state.t_s;
+  const double lag_s = t_frame - prior.t_s;
   const bool recent = prior.valid && lag_s <= kMaxPriorExtrapolationS && lag_s >= -kMaxPriorLagS;
   Eigen::Vector3d v_T = Eigen::Vector3d::Zero();
   if (!recent) {
     ++counters_.frames_without_prior;
-    if (prior.valid) frame.R_T_B = prior.state.q_T_B.toRotationMatrix();
-    perception::extract_target(frame, target_, params_, workspace_, fix_);
+    if (prior.valid) frame.R_T_B = prior.state().q_T_B.toRotationMatrix();
+    extract_target(frame, target_, params_, workspace_, fix_);
     return finish_frame(frame, v_T, 0);
   }
-  const InsState est = prior.at(t_frame);
+  const BodyState est = prior.at(t_frame);
   frame.R_T_B = est.q_T_B.toRotationMatrix();
   v_T = est.v_T_mps;
-  perception::BodyMotion motion;
+  BodyMotion motion;
   motion.velocity_B_mps = frame.R_T_B.transpose() * v_T;
-  motion.angular_rate_B_radps = prior.angular_rate_B_radps;
-  motion.trajectory = std::span<const perception::PoseSample>(prior.recent.data(), prior.recent_count);
+  motion.angular_rate_B_radps = prior.angular_rate();
+  motion.trajectory = std::span<const PoseSample>(prior.recent.data(), prior.recent_count);
   frame.motion = motion;
   // Before the first fix the INS alone predicts the target, as well as its start-up uncertainty
   // allows (about the 99 % radius of three axes): a look-alike beyond it is not the target.
@@ -115,7 +105,7 @@ const perception::TargetFix* PerceptionStage::on_revolution(perception::Revoluti
   const size_t count = prior.target_count > 0 ? std::min(prior.target_count, MotionPrior::kMaxTargets) : 1;
   bool have_first = false;
   for (size_t k = 0; k < count; ++k) {
-    const Eigen::Vector3d target_T = prior.target_count > 0 ? prior.targets_T_m[k] : prior.target_T_m;
+    const Eigen::Vector3d target_T = vector(prior.target_count > 0 ? prior.targets_T_m[k] : prior.target_T_m);
     const size_t track = prior.target_count > 0 ? tracker_slot(prior.target_index[k]) : 0;
     const Eigen::Vector3d survey_c_B = frame.R_T_B.transpose() * (target_T - est.p_T_B_m);
     // A target farther than the units reach cannot be in this frame.
@@ -126,8 +116,8 @@ const perception::TargetFix* PerceptionStage::on_revolution(perception::Revoluti
     // target was in view. The survey is off by the INS's error only, which the tracking pass and
     // the gate allow for, and the candidate nearest to it wins.
     frame.predicted_c_B_m = survey_c_B;
-    perception::TargetFix& out = have_first ? other_fix_ : fix_;
-    perception::extract_target(frame, target_, params_, workspace_, out);
+    TargetFix& out = have_first ? other_fix_ : fix_;
+    extract_target(frame, target_, params_, workspace_, out);
     if (!have_first) {
       have_first = true;
       if (fix_.valid) return finish_frame(frame, v_T, track);
@@ -146,8 +136,8 @@ size_t PerceptionStage::tracker_slot(int target_index) const {
   return std::min(static_cast<size_t>(target_index), trackers_.size() - 1);
 }
 
-const perception::TargetFix* PerceptionStage::finish_frame(const perception::TargetFrame& frame,
-                                                           const Eigen::Vector3d& v_T, size_t track) {
+const TargetFix* PerceptionStage::finish_frame(const TargetFrame& frame, const Eigen::Vector3d& v_T,
+                                               size_t track) {
   if (!fix_.valid) {
     const size_t r = static_cast<size_t>(fix_.reason);
     if (r < counters_.no_fix_reason.size()) ++counters_.no_fix_reason[r];
@@ -161,4 +151,4 @@ const perception::TargetFix* PerceptionStage::finish_frame(const perception::Tar
   return &fix_;
 }
 
-}  // namespace rhpos::fusion
+}  // namespace rhpos::perception
