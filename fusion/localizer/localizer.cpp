@@ -10,10 +10,7 @@ namespace rhpos::fusion {
 namespace {
 
 constexpr double kStandardGravityMps2 = 9.80665;  // the "g" of $GTIMU accelerations
-/// A fix may describe a time this far past the newest INS sample (the INS is extrapolated).
-constexpr double kMaxInsExtrapolationS = 0.05;
-/// Zero-velocity updates while still, at this interval.
-constexpr double kZuptIntervalS = 0.1;
+constexpr double kMaxInsExtrapolationS = kMaxNavigationExtrapolationS;
 /// A target is re-anchored at a handover only when the estimate is at least this good (3-D std).
 constexpr double kAnchorMaxStdM = 0.1;
 /// An attitude-only sentence is paired with positions this long after it.
@@ -42,8 +39,6 @@ constexpr double kMotionInsSigmaMps = 0.05;
 /// A fix is refused when its motion differs from the INS's by more than this many combined
 /// standard deviations (Mahalanobis distance, 3 dof: chi-square 25, p about 2e-5 for a good fix).
 constexpr double kMotionCheckSigmas = 5.0;
-/// Strapdown: the magnitude of gravity is measured at rest over this long after seeding.
-constexpr double kGravityCalibrationS = 1.0;
 
 YprDeg ypr(const Mounting& m) { return {m.yaw_deg, m.pitch_deg, m.roll_deg}; }
 
@@ -55,9 +50,7 @@ perception::BodyState body_state(const InsState& s) { return {s.t_s, s.p_T_B_m, 
 }  // namespace
 
 Localizer::Localizer(const LocalizerParams& given)
-    : given_(given), params_(given.filter), full_(given.filter),
-      noise_(given.filter.adaptive_noise, given.filter.noise_scale_min, given.filter.noise_scale_max),
-      paper_(given.filter), strapdown_(given.filter, Eigen::Matrix3d::Identity(), 0, 0) {
+    : given_(given), params_(given.filter) {
   const SurveyedTargetLla origin = given.targets.empty() ? SurveyedTargetLla{} : given.targets.front();
   tunnel_ = TunnelFrame::from_survey(origin.latitude_deg, origin.longitude_deg, origin.altitude_m,
                                      given.tunnel_azimuth_deg, given.tunnel_grade_deg, given.tunnel_cross_fall_deg);
@@ -76,18 +69,20 @@ Localizer::Localizer(const LocalizerParams& given)
   R_I_B_ = rotation_from_ypr(ypr(given.ins));
   lever_B_m_ = vec3(given.ins.position_m);
   plausibility_ = InsPlausibility(given.ins_plausibility);
-  ins_smoother_ = InsPositionSmoother(params_.ins_position_smoothing_s, lever_B_m_);
-  ins_smoother_.set_jump_threshold(params_.ins_jump_m);
   ref_B_m_ = vec3(given.reference_point_B_m);
-  strapdown_ = StrapdownFilter(params_, tunnel_.R_T_N, origin.latitude_deg, origin.altitude_m);
-  tilt_ = GravityTilt(tunnel_.R_T_N * Eigen::Vector3d(0, 0, -normal_gravity_mps2(origin.latitude_deg, origin.altitude_m)),
-                      R_I_B_, params_.tilt_sigma_mps2);
+  NavigationSetup setup;
+  setup.params = params_;
+  setup.R_T_N = tunnel_.R_T_N;
+  setup.latitude_deg = origin.latitude_deg;
+  setup.altitude_m = origin.altitude_m;
+  setup.R_I_B = R_I_B_;
+  setup.lever_B_m = lever_B_m_;
+  nav_ = make_navigation_filter(setup);
   // Output buffers for a burst well beyond the daemon's INS queue (256 samples): no growth later.
   poses_.reserve(1024);
   ins_.reserve(1024);
   fixes_.reserve(64);
   ins_track_ = InsTrack(std::max(2.0, params_.history_s + 1.0));
-  nav_track_ = InsTrack(std::max(2.0, params_.history_s + 1.0));
 }
 
 std::optional<InsState> Localizer::ins_state_from(const InsSample& s) const {
@@ -101,11 +96,6 @@ std::optional<InsState> Localizer::ins_state_from(const InsSample& s) const {
   return st;
 }
 
-Eigen::Vector3d Localizer::full_position_std_m() const {
-  // The filter's own covariance cannot average away what the recent fixes share.
-  return (full_.now().position_cov_m2() + correlated_T_m2_).diagonal().cwiseSqrt();
-}
-
 Eigen::Vector3d Localizer::ref_point(const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B) const {
   return p_T_B + q_T_B * ref_B_m_;
 }
@@ -114,7 +104,7 @@ uint32_t Localizer::status_bits(double t_s) const {
   uint32_t st = 0;
   const bool ins_ok = t_s - last_usable_ins_s_ <= params_.ins_timeout_s;
   const bool imu_ok = t_s - last_imu_s_ <= params_.ins_timeout_s;
-  const bool nav_ok = params_.mode == FilterMode::kStrapdown ? imu_ok && strapdown_.initialised() : ins_ok;
+  const bool nav_ok = nav_->own_mechanisation() ? imu_ok && nav_->ready() : ins_ok;
   if (nav_ok) st |= kStatusInsOk;
   const bool fresh = any_fix_ && t_s - last_fix_applied_s_ <= params_.fix_timeout_s;
   if (fresh) st |= kStatusLidarFixFresh;
@@ -168,23 +158,17 @@ void Localizer::publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Q
   ++counters_.poses;
 }
 
+void Localizer::publish(const NavigationEstimate& e) {
+  publish(e.state.t_s, e.state.p_T_B_m, e.state.q_T_B, e.state.v_T_mps, e.published_cov_m2.diagonal().cwiseSqrt());
+}
+
 std::optional<FusedPose> Localizer::pose_now() const {
   if (!latest_) return std::nullopt;
   if (latest_->status & kStatusLidarOnly) return latest_;
-  if (params_.mode == FilterMode::kStrapdown) {
-    const InsState* nav = nav_track_.latest();
-    if (!nav) return std::nullopt;
-    return make_pose(nav->t_s, nav->p_T_B_m, nav->q_T_B, nav->v_T_mps,
-                     strapdown_.P().topLeftCorner<3, 3>().diagonal().cwiseSqrt());
-  }
-  const InsState* ins = ins_track_.latest();
-  if (!ins) return std::nullopt;
-  if (params_.mode == FilterMode::kFull) {
-    const InsState c = full_.now().corrected(*ins);
-    return make_pose(c.t_s, c.p_T_B_m, c.q_T_B, c.v_T_mps, full_position_std_m());
-  }
-  return make_pose(ins->t_s, ins->p_T_B_m + paper_.position_error_m(), ins->q_T_B,
-                   ins->v_T_mps + paper_.velocity_error_mps(), paper_.position_cov_m2().diagonal().cwiseSqrt());
+  const std::optional<NavigationEstimate> e = nav_->now(ins_track_);
+  if (!e) return std::nullopt;
+  return make_pose(e->state.t_s, e->state.p_T_B_m, e->state.q_T_B, e->state.v_T_mps,
+                   e->published_cov_m2.diagonal().cwiseSqrt());
 }
 
 namespace {
@@ -231,12 +215,12 @@ void fill_recent_poses(const InsTrack& track, perception::MotionPrior& m) {
 
 perception::MotionPrior Localizer::prior() const {
   perception::MotionPrior m;
-  const InsTrack* source = params_.mode == FilterMode::kStrapdown ? &nav_track_ : &ins_track_;
+  const InsTrack* source = &nav_->track(ins_track_);
   // While the INS's samples are refused the accepted track stops; perception would soon run
   // without motion and find no fix to confirm or refute the INS with. The refused chain's motion
   // still describes the body's (it is consistent sample to sample), carried on from the accepted
   // track's end.
-  if (params_.mode != FilterMode::kStrapdown && plausibility_.disputed() && step_prior_track_.latest() &&
+  if (!nav_->own_mechanisation() && plausibility_.disputed() && step_prior_track_.latest() &&
       (!source->latest() || step_prior_track_.latest()->t_s > source->latest()->t_s))
     source = &step_prior_track_;
   const InsTrack& track = *source;
@@ -265,17 +249,9 @@ perception::MotionPrior Localizer::prior() const {
     m.position_std_m = lidar_only_std_m_;
     return m;
   }
-  InsState state = *last;
-  if (params_.mode == FilterMode::kFull) {
-    state = full_.now().corrected(state);
-    m.position_std_m = std::sqrt(full_.now().position_cov_m2().trace());
-  } else if (params_.mode == FilterMode::kPaper) {
-    state.p_T_B_m += paper_.position_error_m();
-    m.position_std_m = std::sqrt(paper_.position_cov_m2().trace());
-  } else {
-    m.position_std_m = std::sqrt(strapdown_.P().topLeftCorner<3, 3>().trace());
-  }
-  m.set_state(body_state(state));
+  const NavigationEstimate e = nav_->corrected(*last);
+  m.position_std_m = std::sqrt(e.position_cov_m2.trace());
+  m.set_state(body_state(e.state));
   fill_recent_poses(track, m);
   // The turn rate over the last 0.1 s of attitude, in body axes.
   if (const std::optional<InsState> before = track.at(last->t_s - 0.1, 0.0); before && last->t_s > before->t_s) {
@@ -287,7 +263,7 @@ perception::MotionPrior Localizer::prior() const {
 
 LocalizerCounters Localizer::counters() const {
   LocalizerCounters c = counters_;
-  c.noise_scale = noise_.scale();
+  c.noise_scale = nav_->noise_scale();
   // The clocks keep their own counts (and survive a re-initialisation).
   c.imu_clock_resets = imu_clock_.resets();
   c.ins_clock_resets = ins_clock_.resets();
@@ -334,19 +310,21 @@ void Localizer::on_ins(const InsSample& received) {
       // A new chain: the evidence gathered for an earlier one does not apply to it.
       step_track_.clear();
       step_prior_track_.clear();
-      step_evidence_count_ = 0;
+      step_evidence_.clear();
       open_step_prior(*st);
     }
     if (verdict.opened_chain || verdict.continued_chain) {
       step_track_.push(*st);
       step_prior_track_.push(step_prior_state(*st));
     }
-    // Strapdown mode only seeds its solution from the INS (the fixes correct it): a persistent step
-    // is taken as it is.
-    if (params_.mode == FilterMode::kStrapdown && plausibility_.step_persistent()) {
-      plausibility_.accept_chain();
-      ++counters_.ins_steps_accepted;
-    } else if (params_.mode != FilterMode::kStrapdown) {
+    // An own mechanisation only seeds its solution from the INS (the fixes correct it): a
+    // persistent step is taken as it is.
+    if (nav_->own_mechanisation()) {
+      if (plausibility_.step_persistent()) {
+        plausibility_.accept_chain();
+        ++counters_.ins_steps_accepted;
+      }
+    } else {
       end_unconfirmed_step();
     }
     return;
@@ -358,7 +336,7 @@ void Localizer::on_ins(const InsSample& received) {
     ++counters_.ins_restarts;
     step_track_.clear();
     step_prior_track_.clear();
-    step_evidence_count_ = 0;
+    step_evidence_.clear();
     const InsState* last = ins_track_.latest();
     const double jump_m = last ? (st->p_T_B_m - last->p_T_B_m).norm() : 0.0;
     step_spread_m2_ = (jump_m * jump_m + kRestartSpreadM * kRestartSpreadM) * Eigen::Matrix3d::Identity();
@@ -367,20 +345,15 @@ void Localizer::on_ins(const InsSample& received) {
   if (!step_track_.empty()) {
     step_track_.clear();  // the chain ended on the accepted track: a spike, dropped
     step_prior_track_.clear();
-    step_evidence_count_ = 0;
+    step_evidence_.clear();
   }
   if (step_confirmed_) take_up_ins_step(*st);
-  if (params_.mode == FilterMode::kFull) {
-    *st = ins_smoother_.smooth(*st, merged.has_velocity);
-    if (const Eigen::Vector3d& jump = ins_smoother_.jumped(); jump.squaredNorm() > 0 && full_.started()) {
-      // The error of the INS changed by the step (its own re-alignment, or a fault): the filter's
-      // position error is now uncertain by as much, and the pose is not valid until a fix says.
-      full_.advance_to(st->t_s);
-      full_.widen_position(jump.squaredNorm() * Eigen::Matrix3d::Identity());
-      ins_jump_pending_ = true;
-      ins_jump_t_s_ = st->t_s;
-      ++counters_.ins_jumps;
-    }
+  if (nav_->condition_ins(*st, merged.has_velocity)) {
+    // The INS position jumped (its own re-alignment, or a fault): the filter widened its position,
+    // and the pose is not valid until a fix says.
+    ins_jump_pending_ = true;
+    ins_jump_t_s_ = st->t_s;
+    ++counters_.ins_jumps;
   }
   last_usable_ins_s_ = sample.t_s;
   ins_track_.push(*st);
@@ -393,29 +366,13 @@ void Localizer::on_ins(const InsSample& received) {
   rec.mode = sample.mode;
   ins_.push_back(rec);
 
-  switch (params_.mode) {
-    case FilterMode::kFull: {
-      full_.advance_to(st->t_s);
-      apply_deferred(st->t_s);
-      const InsState c = full_.now().corrected(*st);
-      publish(st->t_s, c.p_T_B_m, c.q_T_B, c.v_T_mps, full_position_std_m());
-      break;
-    }
-    case FilterMode::kPaper: {
-      const Eigen::Vector3d sd = paper_.position_cov_m2().diagonal().cwiseSqrt();
-      publish(st->t_s, st->p_T_B_m + paper_.position_error_m(), st->q_T_B, st->v_T_mps + paper_.velocity_error_mps(),
-              sd);
-      break;
-    }
-    case FilterMode::kStrapdown: {
-      if (!strapdown_.initialised()) {
-        const Eigen::Matrix3d R_T_B = st->q_T_B.toRotationMatrix();
-        const Eigen::Matrix3d R_T_I = R_T_B * R_I_B_.transpose();
-        strapdown_.initialise(st->t_s, st->p_T_B_m + R_T_B * lever_B_m_, st->v_T_mps, R_T_I);
-      }
-      break;
-    }
+  if (nav_->own_mechanisation()) {
+    nav_->seed(*st);  // it publishes on the IMU
+    return;
   }
+  nav_->advance_to(st->t_s);
+  apply_deferred(st->t_s);
+  publish(nav_->corrected(*st));
 }
 
 void Localizer::end_unconfirmed_step() {
@@ -437,7 +394,7 @@ void Localizer::end_unconfirmed_step() {
   step_spread_m2_ = step_m.squaredNorm() * Eigen::Matrix3d::Identity();
   step_track_.clear();
   step_prior_track_.clear();
-  step_evidence_count_ = 0;
+  step_evidence_.clear();
 }
 
 void Localizer::open_step_prior(const InsState& first) {
@@ -466,12 +423,8 @@ void Localizer::take_up_ins_step(const InsState& st) {
   // and the track start on the new level, the filter's position error is widened by the step the
   // fixes measured, and the pose is not valid until a fix from after it has been taken (the
   // INS-jump path).
-  ins_smoother_.reset();
   ins_track_.clear();
-  if (params_.mode == FilterMode::kFull && full_.started()) {
-    full_.advance_to(st.t_s);
-    full_.widen_position(step_spread_m2_);
-  }
+  nav_->take_up_ins_step(st.t_s, step_spread_m2_);
   ins_jump_pending_ = true;
   ins_jump_t_s_ = st.t_s;
 }
@@ -485,25 +438,18 @@ void Localizer::weigh_ins_step(const perception::TargetFix& fix) {
   if (!level) return;
   const Eigen::Matrix3d R_T_B = level->q_T_B.toRotationMatrix();
   const Eigen::Vector3d p_lidar_B = lidar_fix_p_T_B(R_T_B, fix.c_B_m, targets_.position_T_m(targets_.active()));
-  Eigen::Vector3d held = Eigen::Vector3d::Zero();
-  if (params_.mode == FilterMode::kFull) held = full_.now().position_error_m();
-  if (params_.mode == FilterMode::kPaper) held = paper_.position_error_m();
+  const Eigen::Vector3d held = nav_->held_correction_m();
   RefusedFix f;
   f.t_s = fix.t_s;
   f.R_m2 = fix_covariance_T(fix, R_T_B, params_.fix_attitude_sigma_deg * kDegToRad, 0.0);
   // The change of correction the new level needs: zero when the machine really moved as the INS
   // says, the offset when the INS took a new error.
   f.innovation_m = p_lidar_B - level->p_T_B_m - held;
-  if (step_evidence_count_ == step_evidence_.size()) {
-    std::rotate(step_evidence_.begin(), step_evidence_.begin() + 1, step_evidence_.end());
-    --step_evidence_count_;
-  }
-  step_evidence_[step_evidence_count_++] = f;
+  step_evidence_.push(f);
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   Eigen::Matrix3d mean_cov = Eigen::Matrix3d::Zero();
   const size_t need = static_cast<size_t>(std::max(2, params_.reanchor_fixes));
-  if (!agreeing_mean(step_evidence_, step_evidence_count_, fix.t_s, std::max(params_.reanchor_after_s, 0.5), need,
-                     mean, mean_cov))
+  if (!agreeing_mean(step_evidence_, fix.t_s, std::max(params_.reanchor_after_s, 0.5), need, mean, mean_cov))
     return;
   // The fixes agree from the start of the chain, but a spike of a few samples is not a step: the
   // chain must also have lasted step_confirm_s.
@@ -514,7 +460,7 @@ void Localizer::weigh_ins_step(const perception::TargetFix& fix) {
   step_spread_m2_ = (mean.squaredNorm() + mean_cov.trace()) * Eigen::Matrix3d::Identity();
   step_track_.clear();
   step_prior_track_.clear();
-  step_evidence_count_ = 0;
+  step_evidence_.clear();
 }
 
 void Localizer::on_imu(const ImuSample& sample) {
@@ -530,48 +476,15 @@ void Localizer::on_imu(const ImuSample& sample) {
   last_imu_s_ = t_s;
   const Eigen::Vector3d a =
       Eigen::Vector3d(sample.accel_g[0], sample.accel_g[1], sample.accel_g[2]) * kStandardGravityMps2;
-  if (params_.mode == FilterMode::kFull && params_.tilt_sigma_mps2 > 0) {
-    // The accelerometers see the tilt error of the INS attitude (fusion/gravity_tilt.hpp). $GTIMU
-    // may be read just after the $GPFPD of its own time; the tilt does not change in between.
-    if (const std::optional<InsState> ins = ins_track_.at(t_s, kMaxInsExtrapolationS))
-      if (const std::optional<AttitudeMeasurement> m = tilt_.add(t_s, a, *ins))
-        full_.apply_attitude(std::min(m->t_s, full_.now_s()), m->z, m->R, params_.gate_chi2, m->H_attitude);
-    return;
-  }
-  if (params_.mode != FilterMode::kStrapdown || !strapdown_.initialised()) return;
   const Eigen::Vector3d w = Eigen::Vector3d(sample.gyro_dps[0], sample.gyro_dps[1], sample.gyro_dps[2]) * kDegToRad;
   // Still: the INS says so (its velocity), recently.
   const bool still = t_s - last_usable_ins_s_ <= params_.ins_timeout_s &&
                      last_ins_speed_mps_ < params_.zupt_speed_mps;
-  if (!gravity_calibrated_) {
-    if (gravity_count_ == 0) gravity_start_s_ = t_s;
-    if (!still) {
-      gravity_calibrated_ = true;  // moving from the start: keep normal gravity
-    } else {
-      gravity_sum_mps2_ += a.norm();
-      ++gravity_count_;
-      if (t_s - gravity_start_s_ >= kGravityCalibrationS && gravity_count_ >= 20) {
-        strapdown_.set_gravity_magnitude(gravity_sum_mps2_ / gravity_count_);
-        gravity_calibrated_ = true;
-      }
-    }
-  }
-  strapdown_.propagate(t_s, w, a);
-  if (still && t_s - last_zupt_s_ >= kZuptIntervalS) {
-    if (strapdown_.update_zero_velocity().accepted) ++counters_.zero_velocity_updates;
-    last_zupt_s_ = t_s;
-  }
-  const Eigen::Matrix3d R_T_B = strapdown_.R_T_I() * R_I_B_;
-  const Eigen::Quaterniond q_T_B(R_T_B);
-  InsState nav;
-  nav.t_s = t_s;
-  nav.p_T_B_m = strapdown_.p_T_I_m() - R_T_B * lever_B_m_;
-  nav.q_T_B = q_T_B.normalized();
-  nav.v_T_mps = strapdown_.v_T_mps();
-  nav_track_.push(nav);
+  const ImuStep step = nav_->on_imu(t_s, w, a, still, ins_track_);
+  if (step.zero_velocity_update) ++counters_.zero_velocity_updates;
+  if (!step.navigated) return;
   apply_deferred(t_s);
-  const Eigen::Vector3d sd = strapdown_.P().topLeftCorner<3, 3>().diagonal().cwiseSqrt();
-  publish(t_s, nav.p_T_B_m, nav.q_T_B, nav.v_T_mps, sd);
+  if (const std::optional<NavigationEstimate> e = nav_->now(ins_track_)) publish(*e);
 }
 
 void Localizer::apply_deferred(double t_nav_s) {
@@ -611,11 +524,10 @@ bool Localizer::motion_contradicts_ins(double t_s, int target_id, const Eigen::V
 }
 
 void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
-  if (plausibility_.disputed() && params_.mode != FilterMode::kStrapdown) weigh_ins_step(fix);
+  if (plausibility_.disputed() && !nav_->own_mechanisation()) weigh_ins_step(fix);
   // A fix of a time the navigation solution has not reached waits for the next samples.
-  if (params_.mode != FilterMode::kPaper) {
-    const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
-    const InsState* last = track.latest();
+  if (nav_->places_fixes_in_time()) {
+    const InsState* last = nav_->track(ins_track_).latest();
     if (last && fix.t_s > last->t_s && fix.t_s - last->t_s <= kMaxDeferS) {
       DeferredFix* slot = nullptr;
       for (DeferredFix& d : deferred_)
@@ -644,18 +556,10 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   rec.fix_std_B_m = fix.cov_B_m2.diagonal().cwiseMax(0.0).cwiseSqrt();
   rec.crlb_m = perception::known_radius_crlb_m(fix.points_B, fix.c_B_m, given_.range_noise_m);
 
-  // Attitude and INS at the fix time (paper mode: the latest sample, as the paper does).
-  std::optional<InsState> ins;
-  if (params_.mode == FilterMode::kPaper) {
-    if (const InsState* last = ins_track_.latest()) ins = *last;
-  } else if (params_.mode == FilterMode::kStrapdown) {
-    ins = nav_track_.at(fix.t_s, kMaxInsExtrapolationS);
-  } else {
-    ins = ins_track_.at(fix.t_s, kMaxInsExtrapolationS);
-  }
+  // Attitude and navigation at the fix time (the paper's form: the latest sample).
+  const std::optional<InsState> ins = nav_->at_fix(fix.t_s, ins_track_);
   if (!ins) {
-    const InsTrack& track = params_.mode == FilterMode::kStrapdown ? nav_track_ : ins_track_;
-    const InsState* last = track.latest();
+    const InsState* last = nav_->track(ins_track_).latest();
     if (last && fix.t_s - last->t_s > params_.ins_timeout_s) {
       publish_lidar_only(fix, *last, rec);
       return;
@@ -667,18 +571,8 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   rec.attitude_deg = attitude_of(ins->q_T_B);
 
   // Which target: the one nearest to where the estimate puts the sphere.
-  Eigen::Vector3d est_B = ins->p_T_B_m;
   double est_std_m = 1e9;
-  if (params_.mode == FilterMode::kFull) {
-    const InsErrorEskf at = full_.at(fix.t_s);
-    est_B += at.position_error_m();
-    est_std_m = std::sqrt(at.position_cov_m2().trace());
-  } else if (params_.mode == FilterMode::kPaper) {
-    est_B += paper_.position_error_m();
-    est_std_m = std::sqrt(paper_.position_cov_m2().trace());
-  } else {
-    est_std_m = std::sqrt(strapdown_.P().topLeftCorner<3, 3>().trace());
-  }
+  const Eigen::Vector3d est_B = ins->p_T_B_m + nav_->correction_at(fix.t_s, est_std_m);
   const Eigen::Vector3d centre_T = est_B + R_T_B * fix.c_B_m;
   const int k = targets_.nearest(centre_T);
   if (selected_index_ >= 0 && k != selected_index_) {
@@ -695,20 +589,11 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
 
   const Eigen::Vector3d p_lidar_B = lidar_fix_p_T_B(R_T_B, fix.c_B_m, targets_.position_T_m(k));
   rec.p_T_ref_m = ref_point(p_lidar_B, ins->q_T_B);
-  // Paper mode: the paper's fixed R.
-  Eigen::Matrix3d R_T = params_.mode == FilterMode::kPaper
-                            ? Eigen::Matrix3d(params_.fix_sigma_m * params_.fix_sigma_m * Eigen::Matrix3d::Identity())
-                            : fix_covariance_T(fix, R_T_B, params_.fix_attitude_sigma_deg * kDegToRad, 0.0);
-  // The part of the fix error that the next fixes share (the same cap geometry while the machine
-  // stands or creeps): averaging more of them does not shrink it, so full mode adds it to the
-  // fix's R and keeps it under the published std.
-  if (params_.mode == FilterMode::kFull) {
-    // The innovations' scale applies to the fix as much as to the INS: when they are persistently
-    // larger than predicted, every uncertainty is (the gain stays, the std becomes honest).
-    const double scale = noise_.scale();
-    correlated_T_m2_ = scale * correlated_fraction(fix.t_s) * perception_covariance_T(fix, R_T_B);
-    R_T = scale * R_T + correlated_T_m2_;
-  }
+  // The fix chain's covariance, and what the filter makes of it (the paper's fixed R; full mode
+  // scales it and adds the share of the fix error the next fixes repeat).
+  const Eigen::Matrix3d R_T =
+      nav_->fix_covariance(fix_covariance_T(fix, R_T_B, params_.fix_attitude_sigma_deg * kDegToRad, 0.0),
+                           perception_covariance_T(fix, R_T_B), correlated_fraction(fix.t_s));
   rec.std_m = R_T.diagonal().cwiseSqrt();
 
   // Every fix is gated, the first one too: before it the covariance is the INS's own start-up
@@ -721,7 +606,7 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   // let in). Refused before the filter sees it: a gate refusal (its nis is the motion check's
   // chi-square), counted apart too; it neither moves the noise level nor joins a re-anchor.
   double motion_d2 = 0;
-  if (params_.mode == FilterMode::kFull &&
+  if (nav_->checks_motion() &&
       motion_contradicts_ins(fix.t_s, rec.target_id, p_lidar_B, ins->p_T_B_m, R_T, motion_d2)) {
     rec.outcome = FixOutcome::kRejectedGate;
     rec.nis = motion_d2;
@@ -731,51 +616,25 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
     fixes_.push_back(rec);
     return;
   }
-  const double gate = params_.gate_chi2;
-  bool accepted = false;
-  switch (params_.mode) {
-    case FilterMode::kPaper: {
-      const double M = last_paper_fix_arrival_s_ > -1e299 ? t_now_s - last_paper_fix_arrival_s_ : 0.0;
-      last_paper_fix_arrival_s_ = t_now_s;
-      paper_.predict_paper(M);
-      const FixUpdate u = paper_.update(p_lidar_B - ins->p_T_B_m, R_T, 0.0, false);
-      rec.nis = u.nis;
-      rec.outcome = u.accepted ? FixOutcome::kAccepted : FixOutcome::kBadCovariance;
-      accepted = u.accepted;
-      break;
-    }
-    case FilterMode::kFull: {
-      const Eigen::Vector3d z = p_lidar_B - ins->p_T_B_m, los = R_T_B * fix.c_B_m;
-      const DelayedFixResult r = full_.apply_fix(fix.t_s, z, R_T, gate, los);
-      rec.nis = r.nis;
-      rec.outcome = r.outcome;
-      accepted = r.outcome == FixOutcome::kAccepted;
-      if (r.outcome == FixOutcome::kTooOld || r.outcome == FixOutcome::kInFuture) ++counters_.fixes_too_old;
-      // The INS error level follows the innovations while fixes are being taken; in a lockout
-      // it is frozen (a look-alike's innovations must not open the gate to it), and the
-      // re-anchor below decides.
-      if (any_fix_ && (accepted || r.outcome == FixOutcome::kRejectedGate) &&
-          fix.t_s - last_fix_applied_s_ <= params_.fix_timeout_s)
-        full_.set_noise_scale(noise_.add(r.nis, 3));
-      if (accepted) {
-        refused_count_ = 0;
-      } else if (r.outcome == FixOutcome::kRejectedGate && try_reanchor(fix.t_s, z, R_T, los)) {
-        rec.outcome = FixOutcome::kAccepted;
-        accepted = true;
-        ++counters_.reanchors;
-        last_reanchor_s_ = fix.t_s;
-      }
-      break;
-    }
-    case FilterMode::kStrapdown: {
-      const Eigen::Vector3d p_I = p_lidar_B + R_T_B * lever_B_m_;
-      const FixUpdate u = strapdown_.update_position(p_I, R_T, fix.t_s, gate);
-      rec.nis = u.nis;
-      rec.outcome = u.accepted ? FixOutcome::kAccepted : FixOutcome::kRejectedGate;
-      accepted = u.accepted;
-      break;
-    }
+  FixMeasurement m;
+  m.t_s = fix.t_s;
+  m.t_arrival_s = t_now_s;
+  m.p_lidar_B_m = p_lidar_B;
+  m.z_m = p_lidar_B - ins->p_T_B_m;
+  m.R_m2 = R_T;
+  m.R_T_B = R_T_B;
+  m.los_T_m = R_T_B * fix.c_B_m;
+  m.any_fix = any_fix_;
+  m.last_fix_s = last_fix_applied_s_;
+  const FixVerdict v = nav_->apply_fix(m, params_.gate_chi2);
+  rec.nis = v.nis;
+  rec.outcome = v.outcome;
+  if (v.outcome == FixOutcome::kTooOld || v.outcome == FixOutcome::kInFuture) ++counters_.fixes_too_old;
+  if (v.reanchored) {
+    ++counters_.reanchors;
+    last_reanchor_s_ = fix.t_s;
   }
+  const bool accepted = v.outcome == FixOutcome::kAccepted;
   if (!accepted && rec.outcome == FixOutcome::kRejectedGate) ++refusal_streak_;
   if (accepted) {
     refusal_streak_ = 0;
@@ -818,64 +677,6 @@ double Localizer::correlated_fraction(double t_s) const {
   const std::optional<InsState> before = ins_track_.at(t_s - kCorrelationWindowS, 0.0);
   const double moved_m = now && before ? (now->p_T_B_m - before->p_T_B_m).norm() : 0.0;
   return L / (L + moved_m);
-}
-
-bool Localizer::agreeing_mean(const std::array<RefusedFix, 16>& fixes, size_t count, double t_s, double window_s,
-                              size_t need, Eigen::Vector3d& mean, Eigen::Matrix3d& mean_cov) {
-  if (count < need) return false;
-  Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d weighted = Eigen::Vector3d::Zero();
-  size_t used = 0;
-  for (size_t i = count; i-- > 0 && used < need;) {
-    const RefusedFix& r = fixes[i];
-    if (t_s - r.t_s > window_s) break;
-    const Eigen::Matrix3d W = r.R_m2.inverse();
-    info += W;
-    weighted += W * r.innovation_m;
-    ++used;
-  }
-  if (used < need) return false;
-  mean_cov = info.inverse();
-  mean = mean_cov * weighted;
-  if (!mean.allFinite()) return false;
-  // Chi-square 3 dof, 99.9 %: a look-alike among them, or a target still moving, breaks it.
-  constexpr double kAgreementChi2 = 16.27;
-  for (size_t i = count - used; i < count; ++i) {
-    const Eigen::Vector3d d = fixes[i].innovation_m - mean;
-    if (d.dot((fixes[i].R_m2 - mean_cov).ldlt().solve(d)) > kAgreementChi2) return false;
-  }
-  return true;
-}
-
-bool Localizer::try_reanchor(double t_fix_s, const Eigen::Vector3d& z, const Eigen::Matrix3d& R,
-                             const Eigen::Vector3d& los) {
-  if (!(params_.reanchor_after_s > 0)) return false;
-  RefusedFix f;
-  f.t_s = t_fix_s;
-  f.R_m2 = R;
-  // The innovation against the estimate at the fix's own time: the INS's own motion and the
-  // modelled drift between the refused fixes are taken out, what is left is the estimate's error.
-  f.innovation_m = z - InsErrorEskf::fix_jacobian(los) * full_.at(t_fix_s).x();
-  if (refused_count_ == refused_.size()) {
-    std::rotate(refused_.begin(), refused_.begin() + 1, refused_.end());
-    --refused_count_;
-  }
-  refused_[refused_count_++] = f;
-  if (t_fix_s - last_fix_applied_s_ < params_.reanchor_after_s) return false;
-  // The newest refused fixes, within the lockout's last stretch, must agree with each other.
-  const size_t need = static_cast<size_t>(std::max(2, params_.reanchor_fixes));
-  if (refused_count_ < need) return false;
-  Eigen::Vector3d mean;
-  Eigen::Matrix3d mean_cov;
-  if (!agreeing_mean(refused_, refused_count_, t_fix_s, std::max(params_.reanchor_after_s, 0.5), need, mean, mean_cov))
-    return false;
-  if (mean.norm() > params_.reanchor_max_m) return false;
-  const Eigen::Matrix3d spread = (mean.squaredNorm() + mean_cov.trace()) * Eigen::Matrix3d::Identity();
-  const double lockout_s = t_fix_s - last_fix_applied_s_;
-  const DelayedFixResult r = full_.reanchor(t_fix_s, z, R, spread, lockout_s, los);
-  if (r.outcome != FixOutcome::kAccepted) return false;
-  refused_count_ = 0;
-  return true;
 }
 
 void Localizer::publish_lidar_only(const perception::TargetFix& fix, const InsState& last, FixRecord& rec) {

@@ -5,37 +5,31 @@
 /// rhposd on its perception thread, `rhpos replay` inline. Either way the same code decides, so a
 /// recorded run replays what ran.
 ///
-/// Modes (config fusion.mode):
-/// - paper: method.md step 7 as written (errata applied): the 12-state filter discretised at the
-///   LiDAR interval, the fix paired with the latest INS sample, fixed R, no gate; between fixes the
-///   last correction is held on the INS output (eq. 29).
-/// - full: the same error model predicted at every INS sample; each fix applied at its own time
-///   with the INS interpolated to it and the correction carried forward; chi-square gate; R from
-///   perception; dead reckoning flagged when fixes stop.
-/// - strapdown: own mechanisation of $GTIMU (attitude seeded from the INS), 15-state filter,
-///   zero-velocity updates while the machine stands still.
+/// One navigation filter (fusion/navigation_filter.hpp, chosen by fusion.mode: paper, full,
+/// strapdown) does what depends on the mode. This object does the rest, the same in every mode:
+/// the INS's plausibility and its steps, which target a fix is of, the fix covariance (built in
+/// one place, fix_covariance_T), the gate's policy (refusal streaks, INS jumps, the motion check
+/// where the filter asks for it), the status bits and validity, LiDAR-only publication while the
+/// INS is silent, and the controller's commands.
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <vector>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
-#include "fusion/delayed_fix_filter.hpp"
+#include "fusion/fix_agreement.hpp"
 #include "fusion/frames.hpp"
-#include "fusion/gravity_tilt.hpp"
 #include "fusion/ins_plausibility.hpp"
 #include "fusion/ins_sample.hpp"
 #include "fusion/sensor_clock.hpp"
-#include "fusion/ins_smoother.hpp"
 #include "fusion/ins_track.hpp"
+#include "fusion/navigation_filter.hpp"
 #include "fusion/localizer/localizer_params.hpp"
-#include "fusion/noise_adapter.hpp"
 #include "fusion/pose.hpp"
-#include "fusion/position_eskf.hpp"
-#include "fusion/strapdown.hpp"
 #include "fusion/localizer/target_set.hpp"
 #include "perception/stage/motion_prior.hpp"
 #include "perception/target_fix.hpp"
@@ -155,16 +149,12 @@ class Localizer {
   /// The share of a fix's perception error that the next fixes repeat: 1 while the body stands,
   /// falling as it moves by more than fusion.fix_correlation_length_m over a few seconds.
   double correlated_fraction(double t_s) const;
-  /// Full mode's published std: the filter's covariance plus the recent fixes' shared error.
-  Eigen::Vector3d full_position_std_m() const;
-  /// Full mode: a refused fix joins the lockout buffer; true when the filter was re-anchored to it.
-  bool try_reanchor(double t_fix_s, const Eigen::Vector3d& z_m, const Eigen::Matrix3d& R_m2,
-                    const Eigen::Vector3d& los_T_m);
   /// An open chain of refused INS samples waits for the fixes: this one, against the chain's level,
   /// is evidence; enough agreeing evidence for a persistent chain accepts it.
   void weigh_ins_step(const perception::TargetFix& fix);
   /// The step was confirmed: the filter takes it up at this (accepted) sample.
   void take_up_ins_step(const InsState& st);
+  void publish(const NavigationEstimate& e);
   void publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
                const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m);
   FusedPose make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
@@ -181,23 +171,9 @@ class Localizer {
   Eigen::Vector3d ref_B_m_ = Eigen::Vector3d::Zero();
   TargetSet targets_;
 
-  // INS and the filters.
-  InsTrack ins_track_;   ///< raw INS in T
-  InsTrack nav_track_;   ///< strapdown solution in T (strapdown mode)
-  DelayedInsErrorFilter full_;       ///< full mode: position and INS attitude error
-  NoiseAdapter noise_;               ///< full mode: the INS error level from the innovations
-  /// Full mode: the fixes refused since the last accepted one, newest last (a lockout's evidence).
-  struct RefusedFix {
-    double t_s = 0;
-    Eigen::Vector3d innovation_m = Eigen::Vector3d::Zero();  ///< against the estimate at its time
-    Eigen::Matrix3d R_m2 = Eigen::Matrix3d::Identity();
-  };
-  std::array<RefusedFix, 16> refused_{};
-  size_t refused_count_ = 0;
-  /// The mean of the newest `need` refused fixes inside `window_s` before `t_s`, when they agree with
-  /// each other (chi-square); false when too few or they disagree.
-  static bool agreeing_mean(const std::array<RefusedFix, 16>& fixes, size_t count, double t_s, double window_s,
-                            size_t need, Eigen::Vector3d& mean_m, Eigen::Matrix3d& mean_cov_m2);
+  // The INS and the navigation filter.
+  InsTrack ins_track_;   ///< raw INS in T (accepted samples)
+  std::unique_ptr<NavigationFilter> nav_;
   // INS plausibility (fusion/ins_plausibility.hpp): refused samples never reach the filter.
   InsPlausibility plausibility_;
   InsVerdict last_ins_refusal_;
@@ -212,14 +188,12 @@ class Localizer {
   void end_unconfirmed_step();
   InsState step_prior_state(const InsState& s) const;
   /// Fixes against the chain's level, as corrections the filter would have to make, newest last.
-  std::array<RefusedFix, 16> step_evidence_{};
-  size_t step_evidence_count_ = 0;
+  RefusedFixes step_evidence_;
   bool step_confirmed_ = false;  ///< the chain was accepted: the next sample takes it up
   Eigen::Matrix3d step_spread_m2_ = Eigen::Matrix3d::Zero();
   /// Gate refusals since the last accepted fix: two in a row and the estimate disagrees with what
   /// the LiDAR sees, so the pose is not published as valid (an INS jump, a drift, a look-alike).
   int refusal_streak_ = 0;
-  Eigen::Matrix3d correlated_T_m2_ = Eigen::Matrix3d::Zero();  ///< the last fix's shared error
   /// Full mode: the last accepted fix, for the motion check of the next ones: its LiDAR body
   /// position, the raw INS body position at its time, and its covariance (all in T).
   struct AcceptedFix {
@@ -238,16 +212,10 @@ class Localizer {
   bool ins_jump_pending_ = false;
   double ins_jump_t_s_ = -1e300;
   double last_reanchor_s_ = -1e300;
-  InsPositionSmoother ins_smoother_;  ///< full mode: the INS position without its rounding
-  GravityTilt tilt_;                  ///< full mode: the INS tilt error seen by the accelerometers
-  PositionEskf paper_;
-  StrapdownFilter strapdown_;
   double last_ins_s_ = -1e300, last_usable_ins_s_ = -1e300, last_imu_s_ = -1e300;
   SensorClock imu_clock_;  ///< $GTIMU device time onto the host clock
   SensorClock ins_clock_;  ///< $GPFPD device time onto the host clock
   double last_fix_applied_s_ = -1e300;  ///< time the last accepted fix described
-  double last_paper_fix_arrival_s_ = -1e300;
-  double last_zupt_s_ = -1e300;
   double last_ins_speed_mps_ = 1e9;
   bool any_fix_ = false;
   std::optional<InsSample> last_attitude_;
@@ -262,10 +230,6 @@ class Localizer {
   std::array<DeferredFix, 8> deferred_{};
   uint64_t deferred_order_ = 0;
   void apply_deferred(double t_nav_s);
-  // Strapdown: gravity measured at rest over the first second after seeding.
-  bool gravity_calibrated_ = false;
-  double gravity_sum_mps2_ = 0, gravity_start_s_ = 0;
-  int gravity_count_ = 0;
 
   std::optional<InsState> lidar_only_;  ///< the newest LiDAR-only body state (INS silent)
   double lidar_only_std_m_ = 1e9;

@@ -2,6 +2,8 @@
 // truth: time alignment through the whole chain, gating, dead reckoning, target handover without
 // a jump, and the strapdown mode holding still with zero-velocity updates.
 #include "fusion/localizer/localizer.hpp"
+#include "fusion/noise_adapter.hpp"
+#include "fusion/strapdown.hpp"
 #include "config/localizer_params.hpp"
 
 #include <algorithm>
