@@ -4,6 +4,7 @@ rhpos_add_test(ins_error_eskf_test SOURCES ins_error_eskf_test.cpp LIBS rhpos_fu
 rhpos_add_test(localizer_test SOURCES localizer_test.cpp LIBS rhpos_config rhpos_localizer)
 rhpos_add_test(sensor_clock_test SOURCES sensor_clock_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(ins_plausibility_test SOURCES ins_plausibility_test.cpp LIBS rhpos_fusion)
+rhpos_add_test(navigation_filter_test SOURCES navigation_filter_test.cpp LIBS rhpos_fusion)
 
 if(RHPOS_BENCHMARKS)
   find_package(benchmark QUIET)
