@@ -5,9 +5,21 @@ foreach(sub cli plot simulator replay)
   endif()
 endforeach()
 
-# rhpos: one executable; each subcommand is a tools/rhpos/cmd_*.cpp that registers itself and
+# rhpos: one executable; each subcommand is a tools/rhpos/cmd_*.cpp (listed here) that registers itself and
 # adds the libraries it needs to RHPOS_TOOL_LIBS in its folder's CMakeLists (or here).
-file(GLOB RHPOS_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rhpos/*.cpp)
+set(RHPOS_TOOL_SOURCES
+  rhpos/cmd_bench_latency.cpp
+  rhpos/cmd_can_decode.cpp
+  rhpos/cmd_decode.cpp
+  rhpos/cmd_evaluate.cpp
+  rhpos/cmd_ins_decode.cpp
+  rhpos/cmd_inspect.cpp
+  rhpos/cmd_record.cpp
+  rhpos/cmd_replay.cpp
+  rhpos/cmd_simulate.cpp
+  rhpos/cmd_status.cpp
+  rhpos/cmd_sweep.cpp
+  rhpos/main.cpp)
 add_executable(rhpos ${RHPOS_TOOL_SOURCES})
 target_link_libraries(rhpos PRIVATE rhpos_config Threads::Threads)
 foreach(lib rhpos_cli rhpos_fusion rhpos_perception rhpos_lidar rhpos_ins rhpos_modbus rhpos_can rhpos_simulator rhpos_plot

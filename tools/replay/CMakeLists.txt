@@ -1,7 +1,14 @@
 # Replay of a recorded run through the daemon's pipeline (fusion::Localizer), the evaluation of a
 # replay against the run's truth (paper eq. 30, ATE, fixes, honesty), and the sweep over simulated
 # worlds (simulate -> replay -> evaluate in-process).
-file(GLOB RHPOS_REPLAY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+set(RHPOS_REPLAY_SOURCES
+  evaluation.cpp
+  fix_evaluation.cpp
+  replay.cpp
+  replay_files.cpp
+  sweep.cpp
+  trajectory_metrics.cpp
+  truth_labels.cpp)
 add_library(rhpos_replay STATIC ${RHPOS_REPLAY_SOURCES})
 target_link_libraries(rhpos_replay PUBLIC rhpos_config rhpos_localizer rhpos_perception_stage rhpos_lidar rhpos_ins
                                           rhpos_simulator)
