@@ -96,6 +96,19 @@ def check_includes(source, failures):
                                         f"{', '.join(allowed)}")
 
 
+def check_source_lists(source, failures):
+    """Every target lists its sources: a glob would take in a file dropped into the wrong folder."""
+    for root, dirs, files in os.walk(source):
+        dirs[:] = [d for d in dirs if not d.startswith(("build", ".")) and d != "tests"]
+        if "CMakeLists.txt" not in files:
+            continue
+        path = os.path.join(root, "CMakeLists.txt")
+        with open(path, encoding="utf-8") as f:
+            for n, line in enumerate(f, 1):
+                if re.match(r"\s*file\s*\(\s*GLOB", line) and re.search(r"\.(cpp|hpp)", line):
+                    failures.append(f"{os.path.relpath(path, source)}:{n}: globs source files; list them")
+
+
 def link_graph(cmake, source):
     with tempfile.TemporaryDirectory(prefix="rhpos_layers_") as tmp:
         dot = os.path.join(tmp, "graph.dot")
@@ -145,6 +158,7 @@ def main():
     args = ap.parse_args()
     failures = []
     check_includes(args.source, failures)
+    check_source_lists(args.source, failures)
     edges = link_graph(args.cmake, args.source)
     for lib in ("rhpos_perception_stage", "rhpos_localizer"):
         if lib not in edges:
