@@ -23,20 +23,6 @@ const char* to_string(FixMethod m) {
   return "?";
 }
 
-const char* to_string(NoFixReason r) {
-  switch (r) {
-    case NoFixReason::kNone: return "none";
-    case NoFixReason::kNoPoints: return "no usable points in the frame";
-    case NoFixReason::kNoRingArcs: return "no ring arc survived the range gate and the curvature filter";
-    case NoFixReason::kNoCluster: return "no merged cluster large enough";
-    case NoFixReason::kNoSphere: return "no cluster passed the sphere tests";
-    case NoFixReason::kLookAlike: return "sphere-like clusters rejected as look-alikes";
-    case NoFixReason::kFitFailed: return "the sphere fit did not converge";
-    case NoFixReason::kInconsistent: return "fix inconsistent with the track";
-  }
-  return "?";
-}
-
 ExtractionWorkspace::ExtractionWorkspace() {
   // Room for a full search of a three-unit frame up front (about 10 MB): the tracking pass alone
   // would leave the buffers small, and the first full search after it would grow them on the data

@@ -4,6 +4,7 @@
 /// Frames as docs/frames.md: T_B_L maps unit coordinates to the body, R_T_B body to tunnel.
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <optional>
@@ -73,8 +74,32 @@ enum class NoFixReason : uint8_t {
   kInconsistent,      ///< a fix was found but disagrees with the track (TargetTracker)
 };
 
+inline constexpr size_t kNoFixReasonCount = 8;
+/// Each reason's key (frames.csv's result, evaluate's frame_results) and its description (logs),
+/// by NoFixReason: the one table of them.
+struct NoFixReasonName {
+  const char* key;
+  const char* description;
+};
+inline constexpr NoFixReasonName kNoFixReasonNames[kNoFixReasonCount] = {
+    {"none", "none"},
+    {"no_points", "no usable points in the frame"},
+    {"no_ring_arcs", "no ring arc survived the range gate and the curvature filter"},
+    {"no_cluster", "no merged cluster large enough"},
+    {"fit_failed", "the sphere fit did not converge"},
+    {"no_sphere", "no cluster passed the sphere tests"},
+    {"look_alike", "sphere-like clusters rejected as look-alikes"},
+    {"outside_prediction_gate", "fix inconsistent with the track"},
+};
+inline const char* name(NoFixReason r) {
+  const size_t i = static_cast<size_t>(r);
+  return i < kNoFixReasonCount ? kNoFixReasonNames[i].key : "?";
+}
+inline const char* to_string(NoFixReason r) {
+  const size_t i = static_cast<size_t>(r);
+  return i < kNoFixReasonCount ? kNoFixReasonNames[i].description : "?";
+}
 const char* to_string(FixMethod m);
-const char* to_string(NoFixReason r);
 
 struct UnitUsage {
   int points = 0;

@@ -26,7 +26,7 @@ struct PerceptionCounters {
   uint64_t fixes_found = 0;          ///< valid extractions
   uint64_t fixes_inconsistent = 0;   ///< valid extractions the target tracker refused
   uint64_t frames_without_prior = 0; ///< frames run without motion (no recent estimate)
-  std::array<uint64_t, 8> no_fix_reason{};  ///< by NoFixReason
+  std::array<uint64_t, kNoFixReasonCount> no_fix_reason{};  ///< by NoFixReason
 };
 
 class PerceptionStage {

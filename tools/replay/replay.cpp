@@ -48,19 +48,9 @@ struct InsEvent {
 const char* frame_result(const perception::PerceptionCounters& before, const perception::PerceptionCounters& after) {
   if (after.fixes_found != before.fixes_found)
     return after.fixes_inconsistent != before.fixes_inconsistent ? "tracker_refused" : "fix";
-  for (size_t i = 0; i < after.no_fix_reason.size(); ++i) {
-    if (after.no_fix_reason[i] == before.no_fix_reason[i]) continue;
-    switch (static_cast<perception::NoFixReason>(i)) {
-      case perception::NoFixReason::kNoPoints: return "no_points";
-      case perception::NoFixReason::kNoRingArcs: return "no_ring_arcs";
-      case perception::NoFixReason::kNoCluster: return "no_cluster";
-      case perception::NoFixReason::kFitFailed: return "fit_failed";
-      case perception::NoFixReason::kNoSphere: return "no_sphere";
-      case perception::NoFixReason::kLookAlike: return "look_alike";
-      case perception::NoFixReason::kInconsistent: return "outside_prediction_gate";
-      case perception::NoFixReason::kNone: break;
-    }
-  }
+  // kNone (index 0) is never counted: a frame without scans changes no reason.
+  for (size_t i = 1; i < after.no_fix_reason.size(); ++i)
+    if (after.no_fix_reason[i] != before.no_fix_reason[i]) return perception::name(static_cast<perception::NoFixReason>(i));
   return "no_scans";
 }
 
