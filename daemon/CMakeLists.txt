@@ -12,9 +12,3 @@ target_link_libraries(rhpos_daemon PUBLIC rhpos_daemon_runtime rhpos_localizer r
 add_executable(rhposd main.cpp)
 target_link_libraries(rhposd PRIVATE rhpos_config rhpos_daemon_runtime rhpos_daemon rhpos_version rhpos_cli)
 install(TARGETS rhposd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
-
-# The rhpos tool's status, record and bench-latency subcommands use the daemon's code; tools/ is
-# configured before daemon/, so the link is added from here.
-if(TARGET rhpos)
-  target_link_libraries(rhpos PRIVATE rhpos_daemon_runtime rhpos_daemon rhpos_version)
-endif()

@@ -21,11 +21,9 @@ set(RHPOS_TOOL_SOURCES
   rhpos/cmd_sweep.cpp
   rhpos/main.cpp)
 add_executable(rhpos ${RHPOS_TOOL_SOURCES})
-target_link_libraries(rhpos PRIVATE rhpos_config Threads::Threads)
-foreach(lib rhpos_cli rhpos_fusion rhpos_perception rhpos_lidar rhpos_ins rhpos_modbus rhpos_can rhpos_simulator rhpos_plot
-            rhpos_replay rhpos_pipeline)
-  if(TARGET ${lib})
-    target_link_libraries(rhpos PRIVATE ${lib})
-  endif()
-endforeach()
+# Every library by name: CMake resolves them when it generates, so the daemon's (configured after
+# tools/) need no link added from another folder. status, record and bench-latency use the daemon's code.
+target_link_libraries(rhpos PRIVATE rhpos_config rhpos_cli rhpos_lidar rhpos_ins rhpos_modbus rhpos_can rhpos_simulator
+                                    rhpos_plot rhpos_replay rhpos_daemon_runtime rhpos_daemon rhpos_version
+                                    Threads::Threads)
 install(TARGETS rhpos RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
