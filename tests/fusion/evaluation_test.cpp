@@ -143,19 +143,37 @@ TEST_F(Evaluation, Fig5PlotsTheFusedErrorAgainstTimeInsideItsStatedBand) {
   ASSERT_TRUE(replay::write_fig5_plot(t, (d / "fig5.svg").string(), error)) << error;
   ASSERT_TRUE(replay::write_fig5_plot(t, (d / "fig5.png").string(), error)) << error;
   EXPECT_GT(fs::file_size(d / "fig5.png"), 10000u);
-  std::ifstream in(d / "fig5.svg");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const std::string svg = ss.str();
-  for (const char* text : {">Y-X plane</text>", ">Y-Z plane</text>", ">Fused error in X against time</text>",
-                           ">Fused error in Y against time</text>", ">Fused error in Z against time</text>",
-                           ">Z error (cm)</text>", ">time since the run&apos;s start (s)</text>", ">±3σ (stated std)</text>",
-                           ">fused − true</text>", ">LiDAR</text>", ">true path</text>"})
-    EXPECT_NE(svg.find(text), std::string::npos) << text;
-  // Three bands (one per axis), each one polygon over the run: the poses went in.
-  size_t bands = 0;
-  for (size_t k = svg.find("<polygon"); k != std::string::npos; k = svg.find("<polygon", k + 1)) ++bands;
-  EXPECT_EQ(bands, 3u);
+  EXPECT_GT(fs::file_size(d / "fig5.svg"), 10000u);
+  // What was drawn: two path views, then the error on each axis inside its band.
+  const std::vector<plot::Figure> panels = replay::fig5_panels(t);
+  ASSERT_EQ(panels.size(), 5u);
+  EXPECT_EQ(panels[0].title, "Y-X plane");
+  EXPECT_EQ(panels[1].title, "Y-Z plane");
+  for (const plot::Figure& f : {panels[0], panels[1]}) {
+    ASSERT_EQ(f.series.size(), 3u);
+    EXPECT_EQ(f.series[0].label, "true path");
+    EXPECT_EQ(f.series[1].label, "LiDAR");
+    EXPECT_EQ(f.series[2].label, "fused");
+    EXPECT_EQ(f.series[2].x.size(), t.fused_path.size());
+  }
+  const char* axis[3] = {"X", "Y", "Z"};
+  for (int a = 0; a < 3; ++a) {
+    const plot::Figure& f = panels[2 + a];
+    EXPECT_EQ(f.title, std::string("Fused error in ") + axis[a] + " against time");
+    EXPECT_EQ(f.y_label, std::string(axis[a]) + " error (cm)");
+    EXPECT_EQ(f.x_label, "time since the run's start (s)");
+    // One band per axis over the run: the poses' stated std went in, +-3 of it around zero.
+    ASSERT_EQ(f.bands.size(), 1u);
+    EXPECT_EQ(f.bands[0].label, "±3σ (stated std)");
+    ASSERT_GT(f.bands[0].x.size(), 200u);
+    for (size_t i = 0; i < f.bands[0].hi.size(); ++i) {
+      ASSERT_GT(f.bands[0].hi[i], 0.0);
+      ASSERT_DOUBLE_EQ(f.bands[0].lo[i], -f.bands[0].hi[i]);
+    }
+    ASSERT_EQ(f.series.size(), 1u);
+    EXPECT_EQ(f.series[0].label, "fused − true");
+    EXPECT_EQ(f.series[0].x.size(), f.bands[0].x.size());
+  }
   // A poses.csv without the std columns cannot give the band: a clear error, not a plot of zeros.
   const fs::path bare = copy_of_replay("no_std");
   auto lines = read_lines(bare / "poses.csv");

@@ -1,4 +1,4 @@
-// The plots: exact tick labels, PNG through cairo (decoded back with cairo), SVG with its text as text.
+// The plots: exact tick labels, PNG and SVG through cairo (the PNG decoded back with cairo).
 #include <gtest/gtest.h>
 
 #include <cairo.h>
@@ -176,6 +176,7 @@ TEST_F(Files, PngDecodesWithCairoAtItsSizeAndIsCompressed) {
   EXPECT_LT(fs::file_size(path("one.png")), 640u * 400u * 4u / 20u);
 
   int red_min = 1000, red_max = -1, red_x_min = 1000, blue = 0, green = 0;
+  std::vector<std::pair<int, int>> red;
   for (int y = 0; y < img.height; ++y)
     for (int x = 0; x < img.width; ++x) {
       if (img.r(x, y) > 200 && img.g(x, y) < 60 && img.b(x, y) < 60) {
@@ -185,6 +186,7 @@ TEST_F(Files, PngDecodesWithCairoAtItsSizeAndIsCompressed) {
           red_max = std::max(red_max, y);
         }
         red_x_min = std::min(red_x_min, x);
+        red.push_back({x, y});
       }
       if (img.b(x, y) > 200 && img.r(x, y) < 60 && img.g(x, y) < 60) ++blue;
       // the band: green at 30 % over white
@@ -199,6 +201,16 @@ TEST_F(Files, PngDecodesWithCairoAtItsSizeAndIsCompressed) {
   EXPECT_GT(blue, 10);         // a marker of radius 3, and its legend entry
   EXPECT_LT(blue, 120);
   EXPECT_GT(green, 5000);      // a band one tenth of the data area high
+  // The legend is beside the data, not over it: its red swatch (the red pixels off the line's rows)
+  // lies right of the line's last pixel, which is the data area's right edge.
+  int line_right = -1, swatch_left = 1000;
+  for (const auto& [x, y] : red) {
+    if (y >= red_min && y <= red_max) line_right = std::max(line_right, x);
+    else swatch_left = std::min(swatch_left, x);
+  }
+  ASSERT_LT(swatch_left, 1000) << "no legend swatch found";
+  EXPECT_GT(swatch_left, line_right);
+  EXPECT_GT(line_right, 400);  // the line spans the data area
 }
 
 TEST_F(Files, GridOfPanelsIsAsLargeAsItsCells) {
@@ -280,24 +292,23 @@ std::string read(const std::string& file) {
   return ss.str();
 }
 
-TEST_F(Files, SvgIsWellFormedWithItsTitlesAndLegendAsText) {
+TEST_F(Files, SvgIsWellFormedAtItsSizeWithTheTextDrawn) {
   std::string error;
   ASSERT_TRUE(save(sample(), path("one.svg"), error)) << error;
   const std::string svg = read(path("one.svg"));
   std::string why;
   EXPECT_TRUE(well_formed(svg, why)) << why;
-  EXPECT_NE(svg.find("width=\"640\" height=\"400\""), std::string::npos);
-  for (const char* text : {">time (s)</text>", ">X error (cm)</text>", ">red line</text>", ">blue dot</text>",
-                           ">±3σ band</text>", ">Fused error &amp; bound &lt;cm&gt;</text>", ">0</text>", ">10</text>"})
-    EXPECT_NE(svg.find(text), std::string::npos) << text;
-  // The legend is right of the data area, not over it: the frame is the stroked rectangle.
-  std::smatch frame, legend;
-  const std::regex frame_rect(R"re(<rect x="([0-9.]+)" y="[0-9.]+" width="([0-9.]+)" height="[0-9.]+" fill="none")re");
-  ASSERT_TRUE(std::regex_search(svg, frame, frame_rect));
-  ASSERT_TRUE(std::regex_search(svg, legend, std::regex(R"re(<text x="([0-9.]+)"[^>]*>red line</text>)re")));
-  const double frame_right = std::stod(frame[1]) + std::stod(frame[2]);
-  EXPECT_GT(std::stod(legend[1]), frame_right);
-  EXPECT_LE(std::stod(legend[1]) + text_width_px("red line", 12), 640.0);
+  EXPECT_NE(svg.find("width=\"640px\" height=\"400px\""), std::string::npos) << svg.substr(0, 300);
+  // The text is drawn as the font's glyphs: one symbol per distinct glyph, used once per character.
+  // "time (s)", "X error (cm)", "red line", "blue dot", "+-3 sigma band", the title and the ticks
+  // need well over 20 distinct glyphs.
+  size_t glyphs = 0, uses = 0;
+  for (size_t k = svg.find("<symbol"); k != std::string::npos; k = svg.find("<symbol", k + 1)) ++glyphs;
+  for (size_t k = svg.find("<use"); k != std::string::npos; k = svg.find("<use", k + 1)) ++uses;
+  EXPECT_GT(glyphs, 20u);
+  EXPECT_GT(uses, 80u);
+  // The same drawing as the PNG, so it is as small: no raster image inside.
+  EXPECT_EQ(svg.find("<image"), std::string::npos);
 }
 
 TEST(WellFormed, TheCheckerRefusesBrokenXml) {

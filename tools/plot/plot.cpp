@@ -1,12 +1,12 @@
 #include "tools/plot/plot.hpp"
 
+#include <cairo-svg.h>
 #include <cairo.h>
 
 #include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <limits>
 #include <memory>
 #include <numbers>
@@ -16,8 +16,7 @@ namespace rhpos::plot {
 namespace {
 
 /// fontconfig resolves this generic family to an installed sans face (DejaVu Sans on Debian 12
-/// with fonts-dejavu-core, which fontconfig-config itself depends on or on an alternative); SVG
-/// viewers resolve the same generic name to theirs.
+/// with fonts-dejavu-core, which fontconfig-config itself depends on or on an alternative).
 constexpr const char* kFontFamily = "sans-serif";
 constexpr double kTickFont_px = 12, kAxisFont_px = 13, kTitleFont_px = 15, kLegendFont_px = 12;
 constexpr double kDashOn_px = 9, kDashOff_px = 6;
@@ -30,31 +29,12 @@ struct Point {
   double x, y;
 };
 
-/// What a figure is drawn with: cairo for PNG, SVG elements written out directly (cairo's SVG
-/// surface turns text into glyph outlines; as <text> it stays searchable and editable).
-class Canvas {
- public:
-  virtual ~Canvas() = default;
-  virtual void begin_group(double dx, double dy) = 0;
-  virtual void end_group() = 0;
-  virtual void begin_clip(double x, double y, double w, double h) = 0;
-  virtual void end_clip() = 0;
-  virtual void polyline(const std::vector<Point>& pts, Color c, double width_px, bool dashed) = 0;
-  virtual void fill_polygon(const std::vector<Point>& pts, Color c, double opacity) = 0;
-  virtual void fill_rect(double x, double y, double w, double h, Color c, double opacity) = 0;
-  virtual void stroke_rect(double x, double y, double w, double h, Color c, double width_px) = 0;
-  virtual void disc(double cx, double cy, double r, Color c) = 0;
-  /// (x, y) is on the baseline; `upright`: turned a quarter counter-clockwise (a y axis title).
-  virtual void text(double x, double y, const std::string& s, double size_px, Anchor anchor, bool bold,
-                    bool upright, Color c) = 0;
-};
-
 void set_source(cairo_t* cr, Color c, double opacity = 1.0) {
   cairo_set_source_rgba(cr, c.r / 255.0, c.g / 255.0, c.b / 255.0, opacity);
 }
 
-/// Advances unrounded to whole pixels: the layout then scales with the size and matches what an
-/// SVG viewer sets, and the PNG's text is where the layout put it.
+/// Advances unrounded to whole pixels: the layout then scales with the size, and both surfaces set
+/// the text where the layout measured it.
 void use_unhinted_metrics(cairo_t* cr) {
   cairo_font_options_t* options = cairo_font_options_create();
   cairo_font_options_set_hint_metrics(options, CAIRO_HINT_METRICS_OFF);
@@ -75,21 +55,22 @@ double advance_px(cairo_t* cr, const std::string& s, double size_px, bool bold) 
   return ext.x_advance;
 }
 
-class CairoCanvas final : public Canvas {
+/// What a figure is drawn on: a cairo context, of an image surface (PNG) or an SVG surface.
+class Canvas {
  public:
-  explicit CairoCanvas(cairo_t* cr) : cr_(cr) {}
-  void begin_group(double dx, double dy) override {
+  explicit Canvas(cairo_t* cr) : cr_(cr) {}
+  void begin_group(double dx, double dy) {
     cairo_save(cr_);
     cairo_translate(cr_, dx, dy);
   }
-  void end_group() override { cairo_restore(cr_); }
-  void begin_clip(double x, double y, double w, double h) override {
+  void end_group() { cairo_restore(cr_); }
+  void begin_clip(double x, double y, double w, double h) {
     cairo_save(cr_);
     cairo_rectangle(cr_, x, y, w, h);
     cairo_clip(cr_);
   }
-  void end_clip() override { cairo_restore(cr_); }
-  void polyline(const std::vector<Point>& pts, Color c, double width_px, bool dashed) override {
+  void end_clip() { cairo_restore(cr_); }
+  void polyline(const std::vector<Point>& pts, Color c, double width_px, bool dashed) {
     if (pts.size() < 2) return;
     cairo_new_path(cr_);
     cairo_move_to(cr_, pts[0].x, pts[0].y);
@@ -103,7 +84,7 @@ class CairoCanvas final : public Canvas {
     cairo_stroke(cr_);
     cairo_set_dash(cr_, nullptr, 0, 0);
   }
-  void fill_polygon(const std::vector<Point>& pts, Color c, double opacity) override {
+  void fill_polygon(const std::vector<Point>& pts, Color c, double opacity) {
     if (pts.size() < 3) return;
     cairo_new_path(cr_);
     cairo_move_to(cr_, pts[0].x, pts[0].y);
@@ -112,25 +93,25 @@ class CairoCanvas final : public Canvas {
     set_source(cr_, c, opacity);
     cairo_fill(cr_);
   }
-  void fill_rect(double x, double y, double w, double h, Color c, double opacity) override {
+  void fill_rect(double x, double y, double w, double h, Color c, double opacity) {
     cairo_rectangle(cr_, x, y, w, h);
     set_source(cr_, c, opacity);
     cairo_fill(cr_);
   }
-  void stroke_rect(double x, double y, double w, double h, Color c, double width_px) override {
+  void stroke_rect(double x, double y, double w, double h, Color c, double width_px) {
     cairo_rectangle(cr_, x, y, w, h);
     cairo_set_line_width(cr_, width_px);
     set_source(cr_, c);
     cairo_stroke(cr_);
   }
-  void disc(double cx, double cy, double r, Color c) override {
+  void disc(double cx, double cy, double r, Color c) {
     cairo_new_path(cr_);
     cairo_arc(cr_, cx, cy, r, 0, 2 * std::numbers::pi);
     set_source(cr_, c);
     cairo_fill(cr_);
   }
   void text(double x, double y, const std::string& s, double size_px, Anchor anchor, bool bold, bool upright,
-            Color c) override {
+            Color c) {
     const double w = advance_px(cr_, s, size_px, bold);
     const double shift = anchor == Anchor::kStart ? 0 : anchor == Anchor::kMiddle ? -0.5 * w : -w;
     cairo_save(cr_);
@@ -144,103 +125,6 @@ class CairoCanvas final : public Canvas {
 
  private:
   cairo_t* cr_;
-};
-
-std::string hex(Color c) {
-  char b[8];
-  std::snprintf(b, sizeof b, "#%02x%02x%02x", c.r, c.g, c.b);
-  return b;
-}
-
-std::string num(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.2f", v);
-  return b;
-}
-
-std::string xml_escaped(const std::string& s) {
-  std::string o;
-  o.reserve(s.size());
-  for (char ch : s) {
-    switch (ch) {
-      case '&': o += "&amp;"; break;
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '"': o += "&quot;"; break;
-      case '\'': o += "&apos;"; break;
-      default:
-        // Control characters are not allowed in XML 1.0 text.
-        if (static_cast<unsigned char>(ch) >= 0x20 || ch == '\t' || ch == '\n') o += ch;
-    }
-  }
-  return o;
-}
-
-class SvgCanvas final : public Canvas {
- public:
-  SvgCanvas(int width_px, int height_px) {
-    out_ = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" +
-           std::to_string(width_px) + "\" height=\"" + std::to_string(height_px) + "\" viewBox=\"0 0 " +
-           std::to_string(width_px) + " " + std::to_string(height_px) + "\">\n";
-    out_ += "<rect x=\"0\" y=\"0\" width=\"" + std::to_string(width_px) + "\" height=\"" + std::to_string(height_px) +
-            "\" fill=\"#ffffff\"/>\n";
-  }
-  std::string finish() { return out_ + "</svg>\n"; }
-
-  void begin_group(double dx, double dy) override {
-    out_ += "<g transform=\"translate(" + num(dx) + " " + num(dy) + ")\">\n";
-  }
-  void end_group() override { out_ += "</g>\n"; }
-  void begin_clip(double x, double y, double w, double h) override {
-    const std::string id = "clip" + std::to_string(next_clip_++);
-    out_ += "<clipPath id=\"" + id + "\"><rect x=\"" + num(x) + "\" y=\"" + num(y) + "\" width=\"" + num(w) +
-            "\" height=\"" + num(h) + "\"/></clipPath>\n<g clip-path=\"url(#" + id + ")\">\n";
-  }
-  void end_clip() override { out_ += "</g>\n"; }
-  void polyline(const std::vector<Point>& pts, Color c, double width_px, bool dashed) override {
-    if (pts.size() < 2) return;
-    out_ += "<polyline fill=\"none\" stroke=\"" + hex(c) + "\" stroke-width=\"" + num(width_px) +
-            "\" stroke-linejoin=\"round\"";
-    if (dashed) out_ += " stroke-dasharray=\"" + num(kDashOn_px) + " " + num(kDashOff_px) + "\"";
-    out_ += " points=\"" + points(pts) + "\"/>\n";
-  }
-  void fill_polygon(const std::vector<Point>& pts, Color c, double opacity) override {
-    if (pts.size() < 3) return;
-    out_ += "<polygon fill=\"" + hex(c) + "\" fill-opacity=\"" + num(opacity) + "\" stroke=\"none\" points=\"" +
-            points(pts) + "\"/>\n";
-  }
-  void fill_rect(double x, double y, double w, double h, Color c, double opacity) override {
-    out_ += "<rect x=\"" + num(x) + "\" y=\"" + num(y) + "\" width=\"" + num(w) + "\" height=\"" + num(h) +
-            "\" fill=\"" + hex(c) + "\" fill-opacity=\"" + num(opacity) + "\"/>\n";
-  }
-  void stroke_rect(double x, double y, double w, double h, Color c, double width_px) override {
-    out_ += "<rect x=\"" + num(x) + "\" y=\"" + num(y) + "\" width=\"" + num(w) + "\" height=\"" + num(h) +
-            "\" fill=\"none\" stroke=\"" + hex(c) + "\" stroke-width=\"" + num(width_px) + "\"/>\n";
-  }
-  void disc(double cx, double cy, double r, Color c) override {
-    out_ += "<circle cx=\"" + num(cx) + "\" cy=\"" + num(cy) + "\" r=\"" + num(r) + "\" fill=\"" + hex(c) + "\"/>\n";
-  }
-  void text(double x, double y, const std::string& s, double size_px, Anchor anchor, bool bold, bool upright,
-            Color c) override {
-    out_ += "<text x=\"" + num(x) + "\" y=\"" + num(y) + "\" font-family=\"" + kFontFamily + "\" font-size=\"" +
-            num(size_px) + "\" fill=\"" + hex(c) + "\"";
-    if (anchor == Anchor::kMiddle) out_ += " text-anchor=\"middle\"";
-    if (anchor == Anchor::kEnd) out_ += " text-anchor=\"end\"";
-    if (bold) out_ += " font-weight=\"bold\"";
-    if (upright) out_ += " transform=\"rotate(-90 " + num(x) + " " + num(y) + ")\"";
-    out_ += ">" + xml_escaped(s) + "</text>\n";
-  }
-
- private:
-  static std::string points(const std::vector<Point>& pts) {
-    std::string s;
-    s.reserve(pts.size() * 14);
-    for (const auto& p : pts) s += num(p.x) + "," + num(p.y) + " ";
-    if (!s.empty()) s.pop_back();
-    return s;
-  }
-  std::string out_;
-  int next_clip_ = 0;
 };
 
 /// One cairo context for measuring text, per thread (sweeps may plot from several).
@@ -487,7 +371,7 @@ bool write_png(const std::vector<Figure>& figures, int columns, const GridLayout
   use_unhinted_metrics(cr.get());
   cairo_set_source_rgb(cr.get(), 1, 1, 1);
   cairo_paint(cr.get());
-  CairoCanvas cv(cr.get());
+  Canvas cv(cr.get());
   draw_grid(cv, figures, columns, g);
   if (cairo_status(cr.get()) != CAIRO_STATUS_SUCCESS) {
     error = "cannot draw " + path + ": " + cairo_status_to_string(cairo_status(cr.get()));
@@ -504,18 +388,29 @@ bool write_png(const std::vector<Figure>& figures, int columns, const GridLayout
 
 bool write_svg(const std::vector<Figure>& figures, int columns, const GridLayout& g, const std::string& path,
                std::string& error) {
-  SvgCanvas cv(static_cast<int>(g.width()), static_cast<int>(g.height()));
-  draw_grid(cv, figures, columns, g);
-  const std::string text = cv.finish();
-  std::ofstream out(path, std::ios::binary);
-  if (!out) {
-    error = "cannot write " + path + ": cannot open it for writing";
+  std::unique_ptr<cairo_surface_t, decltype(&cairo_surface_destroy)> surface(
+      cairo_svg_surface_create(path.c_str(), g.width(), g.height()), &cairo_surface_destroy);
+  if (cairo_surface_status(surface.get()) != CAIRO_STATUS_SUCCESS) {
+    error = "cannot write " + path + ": " + cairo_status_to_string(cairo_surface_status(surface.get()));
     return false;
   }
-  out << text;
-  out.close();
-  if (!out) {
-    error = "writing " + path + " failed (disk full?)";
+  cairo_svg_surface_set_document_unit(surface.get(), CAIRO_SVG_UNIT_PX);
+  {
+    std::unique_ptr<cairo_t, decltype(&cairo_destroy)> cr(cairo_create(surface.get()), &cairo_destroy);
+    use_unhinted_metrics(cr.get());
+    cairo_set_source_rgb(cr.get(), 1, 1, 1);
+    cairo_paint(cr.get());
+    Canvas cv(cr.get());
+    draw_grid(cv, figures, columns, g);
+    if (cairo_status(cr.get()) != CAIRO_STATUS_SUCCESS) {
+      error = "cannot draw " + path + ": " + cairo_status_to_string(cairo_status(cr.get()));
+      return false;
+    }
+  }
+  // The file is written as the surface finishes: a full disk shows here.
+  cairo_surface_finish(surface.get());
+  if (cairo_surface_status(surface.get()) != CAIRO_STATUS_SUCCESS) {
+    error = "writing " + path + " failed: " + cairo_status_to_string(cairo_surface_status(surface.get()));
     return false;
   }
   return true;

@@ -1,6 +1,6 @@
 #pragma once
 /// Line and scatter plots with axes, exact tick labels, axis titles, a legend beside the data and
-/// filled bands (e.g. a +-3 sigma envelope), written as PNG (cairo, deflate-compressed) or SVG.
+/// filled bands (e.g. a +-3 sigma envelope), drawn by cairo as PNG (deflate-compressed) or SVG.
 ///
 /// Use:
 ///   rhpos::plot::Figure fig;
@@ -13,8 +13,9 @@
 ///
 /// The format is the file's extension: ".png" or ".svg" (any case); anything else is refused with
 /// an error naming both. Text is set in the "sans-serif" face that fontconfig resolves (DejaVu Sans
-/// with the package's fonts-dejavu-core). The SVG keeps text as <text> elements (searchable,
-/// editable), drawn with the same layout as the PNG: cairo measures the text for both.
+/// with the package's fonts-dejavu-core). Both formats are the same drawing on two cairo surfaces;
+/// cairo's SVG surface writes the text as the font's glyph outlines, so it looks the same in any
+/// viewer, with or without that font.
 
 #include <cstdint>
 #include <optional>

@@ -155,8 +155,8 @@ json::Value trajectory_json(const TrajectoryEvaluation& e) {
           {"perception_mode", e.perception}};
 }
 
-bool write_fig5_plot(const TrajectoryEvaluation& e, const std::string& path, std::string& error) {
 #ifdef RHPOS_HAVE_PLOT
+std::vector<plot::Figure> fig5_panels(const TrajectoryEvaluation& e) {
   auto column = [](const TimedPath& p, int axis) {
     std::vector<double> v;
     v.reserve(p.size());
@@ -216,7 +216,13 @@ bool write_fig5_plot(const TrajectoryEvaluation& e, const std::string& path, std
     f.series.back().color = plot::Color{213, 94, 0};
     panels.push_back(std::move(f));
   }
-  return plot::save_grid(panels, 1, path, error);
+  return panels;
+}
+#endif
+
+bool write_fig5_plot(const TrajectoryEvaluation& e, const std::string& path, std::string& error) {
+#ifdef RHPOS_HAVE_PLOT
+  return plot::save_grid(fig5_panels(e), 1, path, error);
 #else
   (void)e;
   error = "cannot write " + path + ": this build has no plotting library";

@@ -39,6 +39,9 @@
 
 #include "tools/replay/trajectory_metrics.hpp"
 #include "config/json.hpp"
+#ifdef RHPOS_HAVE_PLOT
+#include "tools/plot/plot.hpp"
+#endif
 
 namespace rhpos::replay {
 
@@ -75,6 +78,10 @@ json::Value trajectory_json(const TrajectoryEvaluation& e);
 /// band of +-3 stated std (poses.csv std_*) around zero. PNG or SVG by the extension of `path`
 /// (plot.hpp). False with `error` when it cannot be written (or plotting is not built in).
 bool write_fig5_plot(const TrajectoryEvaluation& e, const std::string& path, std::string& error);
+#ifdef RHPOS_HAVE_PLOT
+/// The panels write_fig5_plot draws, top to bottom.
+std::vector<plot::Figure> fig5_panels(const TrajectoryEvaluation& e);
+#endif
 
 /// Table 1 and the ATE as Markdown, with the paper's figures beside ours.
 std::string trajectory_report_md(const TrajectoryEvaluation& e);
