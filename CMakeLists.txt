@@ -80,13 +80,20 @@ else()
   set(rhpos_default_cache "/var/cache/rhpos-test")
 endif()
 set(RHPOS_TEST_CACHE_DIR "${rhpos_default_cache}" CACHE PATH "the test cache tools/install-deps fills")
-if(RHPOS_TESTS AND NOT CMAKE_CROSSCOMPILING)
+# tools/demo builds the two programs only and turns the warning off; tools/test fills the cache first.
+option(RHPOS_WARN_TEST_CACHE "Warn at configure time when the test cache lacks what the tests need" ON)
+if(RHPOS_TESTS AND RHPOS_WARN_TEST_CACHE AND NOT CMAKE_CROSSCOMPILING)
+  set(rhpos_cache_missing "")
   foreach(item npm/node_modules/candied kernel debootstrap/bookworm-amd64.tar)
     if(NOT EXISTS "${RHPOS_TEST_CACHE_DIR}/${item}")
-      message(WARNING "The test cache has no ${item} (${RHPOS_TEST_CACHE_DIR}): the tests that need it will fail. "
-                      "tools/install-deps fills it (tools/test runs it first).")
+      list(APPEND rhpos_cache_missing "${item}")
     endif()
   endforeach()
+  if(rhpos_cache_missing)
+    list(JOIN rhpos_cache_missing ", " rhpos_cache_missing)
+    message(WARNING "The test cache ${RHPOS_TEST_CACHE_DIR} has no ${rhpos_cache_missing}: the tests that need "
+                    "them will fail. tools/install-deps fills it (tools/test runs it first).")
+  endif()
 endif()
 
 # Dependency order: config -> fusion, perception (pure) -> drivers -> daemon, tools.

@@ -36,6 +36,7 @@ class RateSampler {
       h.ins_rate_hz = static_cast<double>(h.ins_samples - last_.ins_samples) / dt;
       h.fix_rate_hz = static_cast<double>(h.fixes - last_.fixes) / dt;
       h.pose_rate_hz = static_cast<double>(h.poses - last_.poses) / dt;
+      h.rates_measured = true;
     } else if (last_ns_ != 0) {
       carry(h);
     }
@@ -47,6 +48,7 @@ class RateSampler {
     h.ins_rate_hz = rates_.ins_rate_hz;
     h.fix_rate_hz = rates_.fix_rate_hz;
     h.pose_rate_hz = rates_.pose_rate_hz;
+    h.rates_measured = rates_.rates_measured;
   }
   void advance(const Health& h, int64_t now_ns) {
     last_ = h;

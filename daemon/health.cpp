@@ -35,7 +35,11 @@ std::string format_health_line(const Health& h) {
     const auto& u = h.units[i];
     if (i) line += ", ";
     line += u.name;
-    appendf(line, " %.0f pkt/s %llu err", u.packets_per_s, static_cast<unsigned long long>(u.errors));
+    if (h.rates_measured)
+      appendf(line, " %.0f pkt/s", u.packets_per_s);
+    else
+      line += " -- pkt/s";
+    appendf(line, " %llu err", static_cast<unsigned long long>(u.errors));
     if (u.revolutions_dropped)
       appendf(line, " %llu rev dropped", static_cast<unsigned long long>(u.revolutions_dropped));
     if (u.quiet) line += " QUIET";
@@ -45,13 +49,20 @@ std::string format_health_line(const Health& h) {
     if (u.sender_conflict) line += " SENDER CONFLICT";
     if (u.profile_mismatch) line += " PROFILE MISMATCH";
   }
-  appendf(line, " | INS %.1f Hz %llu err", h.ins_rate_hz, static_cast<unsigned long long>(h.ins_errors));
+  if (h.rates_measured)
+    appendf(line, " | INS %.1f Hz", h.ins_rate_hz);
+  else
+    line += " | INS -- Hz";
+  appendf(line, " %llu err", static_cast<unsigned long long>(h.ins_errors));
   if (h.ins_lost) line += " LOST";
   uint64_t refused = 0;
   for (const uint64_t n : h.ins_refused) refused += n;
   if (refused) appendf(line, " %llu implausible", static_cast<unsigned long long>(refused));
   if (h.ins_steps_accepted) appendf(line, " %llu steps", static_cast<unsigned long long>(h.ins_steps_accepted));
-  appendf(line, " | fixes %.1f/s", h.fix_rate_hz);
+  if (h.rates_measured)
+    appendf(line, " | fixes %.1f/s", h.fix_rate_hz);
+  else
+    line += " | fixes --/s";
   if (h.last_fix_age_s < 0)
     line += ", none yet";
   else
@@ -59,7 +70,10 @@ std::string format_health_line(const Health& h) {
   if (h.fixes_rejected) appendf(line, ", %llu rejected", static_cast<unsigned long long>(h.fixes_rejected));
   line += " | filter ";
   line += filter_mode_name(h.pose.status, h.poses);
-  appendf(line, " | pose %.0f/s", h.pose_rate_hz);
+  if (h.rates_measured)
+    appendf(line, " | pose %.0f/s", h.pose_rate_hz);
+  else
+    line += " | pose --/s";
   if (h.poses)
     appendf(line, " x %.3f y %.3f z %.3f m yaw %.2f", h.pose.x_m, h.pose.y_m, h.pose.z_m, h.pose.yaw_deg);
   if (h.modbus_enabled)
@@ -86,11 +100,13 @@ std::string format_health_line(const Health& h) {
 }
 
 std::string format_health_json(const Health& h) {
+  // A rate before its first sampling interval is unknown, not zero.
+  auto rate = [&h](double v) { return h.rates_measured ? json::number(v) : json::Value(); };
   using json::Value;
   Value units = Value::array();
   for (const auto& u : h.units)
     units.push_back({{"name", u.name},
-                     {"packets_per_s", json::number(u.packets_per_s)},
+                     {"packets_per_s", rate(u.packets_per_s)},
                      {"packets", u.packets},
                      {"errors", u.errors},
                      {"revolutions", u.revolutions},
@@ -115,7 +131,7 @@ std::string format_health_json(const Health& h) {
       {"uptime_s", json::number(h.uptime_s)},
       {"units", units},
       {"ins",
-       {{"rate_hz", json::number(h.ins_rate_hz)},
+       {{"rate_hz", rate(h.ins_rate_hz)},
         {"samples", h.ins_samples},
         {"errors", h.ins_errors},
         {"dropped", h.ins_dropped},
@@ -127,7 +143,7 @@ std::string format_health_json(const Health& h) {
         {"clock_resets", h.ins_clock_resets},
         {"time_outliers", h.ins_time_outliers}}},
       {"fixes",
-       {{"rate_hz", json::number(h.fix_rate_hz)},
+       {{"rate_hz", rate(h.fix_rate_hz)},
         {"count", h.fixes},
         {"rejected", h.fixes_rejected},
         {"rejected_motion", h.fixes_rejected_motion},
@@ -139,7 +155,7 @@ std::string format_health_json(const Health& h) {
       {"pose",
        {{"count", h.poses},
         {"aged", h.poses_aged},
-        {"rate_hz", json::number(h.pose_rate_hz)},
+        {"rate_hz", rate(h.pose_rate_hz)},
         {"t_s", json::number(p.t_s)},
         {"x_m", json::number(p.x_m)},
         {"y_m", json::number(p.y_m)},

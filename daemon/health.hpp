@@ -43,6 +43,9 @@ struct RecordingHealth {
 
 struct Health {
   double uptime_s = 0;
+  /// The rates below (packets, INS, fixes, poses) are measured: false until the first sampling
+  /// interval has passed, when they read 0 without meaning it (the status then shows them as null).
+  bool rates_measured = false;
   std::vector<UnitHealth> units;
   double ins_rate_hz = 0;
   uint64_t ins_samples = 0;
@@ -56,8 +59,8 @@ struct Health {
   uint64_t ins_clock_resets = 0;    ///< the device clock re-seeded against the host's
   uint64_t ins_time_outliers = 0;   ///< lone device times not believed (stamped on receipt)
   int selected_target = 0;          ///< the controller's target (Modbus 100), 0: automatic
-  uint64_t reinitialisations = 0;
-  uint64_t fixes_superseded = 0;    ///< fixes of revolutions received before a re-initialisation, dropped   ///< filter restarts the controller requested (Modbus 101)
+  uint64_t reinitialisations = 0;   ///< filter restarts the controller requested (Modbus 101)
+  uint64_t fixes_superseded = 0;    ///< fixes of revolutions received before a re-initialisation, dropped
   double fix_rate_hz = 0;
   uint64_t fixes = 0;
   uint64_t fixes_rejected = 0;

@@ -16,6 +16,7 @@
 #include "daemon/heartbeat.hpp"
 #include "daemon/notify.hpp"
 #include "daemon/status_socket.hpp"
+#include "config/json.hpp"
 #include "config/schema.hpp"
 
 namespace rhpos::daemon {
@@ -23,6 +24,7 @@ namespace {
 
 Health sample_health() {
   Health h;
+  h.rates_measured = true;
   h.units = {{"left", 754.2, 7542, 3, 100, 0, false, 0, "", 0, false, false},
              {"centre", 0, 0, 0, 0, 0, true, 0, "", 0, false, false}};
   h.ins_rate_hz = 100.04;
@@ -50,6 +52,22 @@ TEST(Health, TheLineNamesEveryUnitAndTheFilterMode) {
   EXPECT_NE(line.find("modbus 12 req 1 cli"), std::string::npos) << line;
   EXPECT_NE(line.find("can off"), std::string::npos) << line;
   EXPECT_EQ(line.find('\n'), std::string::npos);
+}
+
+TEST(Health, RatesBeforeTheFirstIntervalAreUnknownNotZero) {
+  Health h = sample_health();
+  h.rates_measured = false;
+  const std::string line = format_health_line(h);
+  EXPECT_NE(line.find("left -- pkt/s 3 err"), std::string::npos) << line;
+  EXPECT_NE(line.find("INS -- Hz 2 err"), std::string::npos) << line;
+  EXPECT_NE(line.find("fixes --/s"), std::string::npos) << line;
+  const json::Value j = json::Value::parse(format_health_json(h));
+  EXPECT_TRUE(j["ins"]["rate_hz"].is_null());
+  EXPECT_TRUE(j["fixes"]["rate_hz"].is_null());
+  EXPECT_TRUE(j["units"][0]["packets_per_s"].is_null());
+  h.rates_measured = true;
+  const json::Value k = json::Value::parse(format_health_json(h));
+  EXPECT_DOUBLE_EQ(k["ins"]["rate_hz"].get<double>(), 100.04);
 }
 
 TEST(Health, FilterModeFollowsTheStatusBits) {

@@ -48,6 +48,9 @@ def main():
     check(any("fused" in l for l in poses), f"the fused pose is shown ({len(poses)} pose lines)")
     seconds = [l for l in lines if re.search(r"pitch +-?\d+\.\d\d +roll +-?\d+\.\d\d +std x", l)]
     check(bool(seconds), "its second line shows pitch, roll and the std")
+    # Before rhposd has measured a rate it shows "--", never a 0 the simulator is not sending.
+    zero = [l for l in seconds if re.search(r"INS +0 Hz|fix +0\.0/s", l)]
+    check(not zero, f"no rate shown as 0 while the simulator sends ({zero[:2]})")
     check("rhposd stopped: stopped cleanly" in text, "rhposd stops cleanly at the end")
     left = set(glob.glob("/tmp/rhpos-demo.*")) - before
     check(not left, f"no temporary folder left behind ({sorted(left)})")
