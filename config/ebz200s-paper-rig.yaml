@@ -131,6 +131,9 @@ perception:
   max_shell_fraction: 0.1         # more points in that shell per target point mark a look-alike
   track_lost_s: 1.0               # no fix this long: the track is dropped and re-acquired
   track_acquire_frames: 2         # consistent fixes before a new track publishes
+  unit_check: true                # compare each unit's own sphere centre with the other units'
+  unit_moved_after_s: 1.0         # a unit disagreeing this long is flagged moved and left out of the fixes
+  unit_disagreement_floor_m: 0.02  # a unit's disagreement below this never counts
   body_mask:                      # the machine's own body in the units' view (body frame boxes)
     - min_m: [-1.4, -5.2, -1.0]
       max_m: [1.4, 5.2, 0.85]

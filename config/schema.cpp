@@ -122,6 +122,9 @@ void describe_perception(Visitor& v, perception::TargetParams& p) {
   v.number("max_shell_fraction", p.max_shell_fraction, {0, 10, "", "more points in that shell per target point mark a look-alike"});
   v.number("track_lost_s", p.track_lost_s, {0.1, 600, "s", "no fix this long: the track is dropped and re-acquired"});
   int_field(v, "track_acquire_frames", p.track_acquire_frames, {1, 100, "consistent fixes before a new track publishes"});
+  v.boolean("unit_check", p.unit_check, "compare each unit's own sphere centre with the other units' (a unit moved)");
+  v.number("unit_moved_after_s", p.unit_moved_after_s, {0.1, 60, "s", "a unit disagreeing this long is flagged moved and left out of the fixes"});
+  v.number("unit_disagreement_floor_m", p.unit_disagreement_floor_m, {0.001, 1, "m", "a unit's disagreement below this never counts"});
   size_t n = static_cast<size_t>(p.body_mask_count);
   v.list("body_mask", n, [&](size_t k) { p.body_mask_count = static_cast<int>(k); },
          [&](size_t i, Visitor& b) {

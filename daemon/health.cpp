@@ -48,6 +48,8 @@ std::string format_health_line(const Health& h) {
               u.last_foreign_sender.c_str());
     if (u.sender_conflict) line += " SENDER CONFLICT";
     if (u.profile_mismatch) line += " PROFILE MISMATCH";
+    if (u.moved) line += " MOVED";
+    else if (u.disagreeing) line += " DISAGREES";
   }
   if (h.rates_measured)
     appendf(line, " | INS %.1f Hz", h.ins_rate_hz);
@@ -116,7 +118,12 @@ std::string format_health_json(const Health& h) {
                      {"last_foreign_sender", u.last_foreign_sender.empty() ? Value() : Value(u.last_foreign_sender)},
                      {"sender_conflicts", u.sender_conflicts},
                      {"sender_conflict", u.sender_conflict},
-                     {"profile_mismatch", u.profile_mismatch}});
+                     {"profile_mismatch", u.profile_mismatch},
+                     {"rig",
+                      {{"moved", u.moved},
+                       {"disagreeing", u.disagreeing},
+                       {"disagreement_m", u.disagreement_m < 0 ? Value() : json::number(u.disagreement_m)},
+                       {"comparisons", u.comparisons}}}});
   // Every reason, zero or not, so a monitor can read a fixed set of keys.
   Value refused = Value::object();
   uint64_t refused_total = 0;
@@ -147,6 +154,7 @@ std::string format_health_json(const Health& h) {
         {"count", h.fixes},
         {"rejected", h.fixes_rejected},
         {"rejected_motion", h.fixes_rejected_motion},
+        {"withheld_units_disagree", h.fixes_units_disagree},
         {"dropped", h.fixes_dropped},
         {"last_fix_age_s", h.last_fix_age_s < 0 ? Value() : json::number(h.last_fix_age_s)}}},
       {"controller", {{"selected_target", h.selected_target}, {"reinitialisations", h.reinitialisations},

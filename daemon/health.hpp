@@ -25,6 +25,11 @@ struct UnitHealth {
   uint64_t sender_conflicts = 0;    ///< times two device clocks were seen on the unit's port
   bool sender_conflict = false;     ///< one is going on now (fused validity withdrawn)
   bool profile_mismatch = false;    ///< the recent packets do not fit the unit's timing profile
+  // Rig health (perception/stage/unit_agreement.hpp).
+  bool moved = false;               ///< flagged moved: left out of the fixes until rhposd restarts
+  bool disagreeing = false;         ///< its own sphere centre disagrees with the other units' now
+  double disagreement_m = -1;       ///< the last mean disagreement, -1: never compared
+  uint64_t comparisons = 0;         ///< frames in which it could be compared with another unit
 };
 
 /// The black box (daemon/black_box.hpp).
@@ -64,6 +69,7 @@ struct Health {
   double fix_rate_hz = 0;
   uint64_t fixes = 0;
   uint64_t fixes_rejected = 0;
+  uint64_t fixes_units_disagree = 0;   ///< withheld: a unit disagreed with the others (it may have moved)
   uint64_t fixes_rejected_motion = 0;  ///< of them, full mode: motion since the last accepted fix contradicts the INS's
   double last_fix_age_s = -1;   ///< -1: no fix yet
   uint64_t poses = 0;

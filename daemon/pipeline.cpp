@@ -155,6 +155,15 @@ struct Pipeline::Impl {
   SpscQueue<FixMessage, kFixSlots> fix_queue;
   Wakeup perception_wake;  ///< a revolution is queued
   std::atomic<uint64_t> frames{0}, fixes_found{0}, fixes_lost{0};
+  /// The rig check's state as the perception thread last left it (plain numbers, for the status).
+  struct RigSnapshot {
+    uint32_t moved = 0, disagreeing = 0;  ///< by unit bit
+    std::array<double, perception::kMaxUnits> disagreement_m{};
+    std::array<uint64_t, perception::kMaxUnits> comparisons{};
+    uint64_t fixes_units_disagree = 0;
+  };
+  Seqlock<RigSnapshot> rig;
+  std::atomic<uint32_t> units_moved{0};  ///< bit u: unit u flagged moved
   Heartbeat perception_beat;
 
   // Fusion thread: INS samples and fixes -> the filter -> the latest pose (the code `rhpos replay` runs).
@@ -314,8 +323,22 @@ void Pipeline::Impl::perception_thread() {
       perception.restart();
     }
     const perception::MotionPrior motion = prior.load();
+    const uint64_t frames_before = perception.counters().frames;
     const perception::TargetFix* fix = perception.on_revolution(current[next].revolution, motion);
     frames.fetch_add(1, std::memory_order_relaxed);
+    if (perception.counters().frames != frames_before) {
+      RigSnapshot snap;
+      const auto& status = perception.unit_agreement().status();
+      for (size_t u = 0; u < status.size() && u < perception::kMaxUnits; ++u) {
+        snap.moved |= status[u].moved ? 1u << u : 0u;
+        snap.disagreeing |= status[u].disagreeing ? 1u << u : 0u;
+        snap.disagreement_m[u] = status[u].disagreement_m;
+        snap.comparisons[u] = status[u].comparisons;
+      }
+      snap.fixes_units_disagree = perception.counters().fixes_units_disagree;
+      rig.store(snap);
+      units_moved.store(snap.moved, std::memory_order_relaxed);
+    }
     if (fix) {
       fixes_found.fetch_add(1, std::memory_order_relaxed);
       const double t_trigger = perception.last_trigger_s();
@@ -388,6 +411,8 @@ void Pipeline::Impl::fusion_thread() {
   while (!stop.load(std::memory_order_relaxed)) {
     fusion_beat.beat();
     bool worked = false;
+    // The rig check (a unit flagged moved) goes out with the next pose, as replay has it.
+    localizer.set_units_moved(units_moved.load(std::memory_order_relaxed));
     // Samples first: a fix describes a time half a revolution before its last packet, which the
     // samples already here cover; the filter applies it at its own time either way.
     while (const InsMessage* msg = ins_queue.peek()) {
@@ -697,8 +722,16 @@ Health Pipeline::health() const {
     u.revolutions = c[lidar::Counter::kRevolutions];
     u.revolutions_dropped = m.revolutions[i]->dropped_oldest() + m.revolutions[i]->refused();
     u.quiet = m.decoders[i]->quiet();
+    if (i < perception::kMaxUnits) {
+      const Impl::RigSnapshot r = m.rig.load();
+      u.moved = (r.moved >> i) & 1u;
+      u.disagreeing = (r.disagreeing >> i) & 1u;
+      u.disagreement_m = r.comparisons[i] ? r.disagreement_m[i] : -1;
+      u.comparisons = r.comparisons[i];
+    }
     h.units.push_back(u);
   }
+  h.fixes_units_disagree = m.rig.load().fixes_units_disagree;
   h.ins_samples = m.ins_samples.load();
   if (m.ins_reader) {
     const auto c = m.ins_reader->counters();

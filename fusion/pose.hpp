@@ -15,6 +15,9 @@ enum PoseStatusBits : uint32_t {
   kStatusLidarOnly = 1u << 5,      ///< INS lost: position from LiDAR fixes alone
   kStatusInitialising = 1u << 6,   ///< no fix yet since start or re-initialisation
   kStatusReanchored = 1u << 7,     ///< the filter re-anchored to its fixes after a lockout, recently
+  /// A LiDAR unit was flagged moved (FusedPose::units_moved) and is left out of the fixes: the rig
+  /// needs re-commissioning. The pose itself stays as valid as the other units' fixes make it.
+  kStatusRigFault = 1u << 8,
 };
 
 struct FusedPose {
@@ -27,6 +30,7 @@ struct FusedPose {
   int target_id = 0;               ///< surveyed target the tunnel frame currently refers to
   double fix_age_s = -1;           ///< age of the last applied LiDAR fix, -1 when none
   uint64_t sequence = 0;           ///< incremented per published pose
+  uint32_t units_moved = 0;        ///< bit u: LiDAR unit u flagged moved (perception/stage/unit_agreement.hpp)
 };
 
 }  // namespace rhpos::fusion

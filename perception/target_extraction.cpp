@@ -29,6 +29,9 @@ ExtractionWorkspace::ExtractionWorkspace() {
   // path. A 16-line unit gives ~1,800 returns per ring and revolution, twice with dual returns.
   constexpr size_t kRingPoints = 4096, kGatedPoints = 3 * 32768, kCandidatePoints = 16384;
   ring_scratch.rings.resize(64);
+  unit_scratch.near.reserve(kCandidatePoints);
+  unit_scratch.near_ring.reserve(kCandidatePoints);
+  unit_scratch.own.reserve(kCandidatePoints);
   for (auto& r : ring_scratch.rings) r.reserve(kRingPoints);
   ring_scratch.labels.reserve(kRingPoints);
   ring_scratch.stack.reserve(kRingPoints);
@@ -935,6 +938,66 @@ void harvest_sphere_points(const Eigen::Vector3d& c, const FrameSetup& setup, co
   }
 }
 
+/// A unit's returns this far inside or outside the fix's sphere may still be of the target: a unit
+/// knocked by half a degree sees it 5-9 cm away at 6-10 m.
+constexpr double kUnitShell_m = 0.12;
+/// A unit's own centre is kept when its 3-D standard deviation is below this, and from two rings
+/// or more: one ring of known radius gives the centre's height from the ring's size alone, which
+/// the range noise biases by centimetres at 8 m.
+constexpr double kUnitCentreMaxStd_m = 0.05;
+
+/// Refined mode: each unit's own known-radius centre from its visible returns within kUnitShell_m of
+/// the fix's sphere, then again from those within the noise band of the unit's own sphere; kept
+/// when its standard deviation is below kUnitCentreMaxStd_m.
+void measure_units(const Eigen::Vector3d& c, const FrameSetup& setup, const GatedPoints& gated,
+                   ExtractionWorkspace::UnitScratch& s, TargetFix& out) {
+  const Deskew& deskew = setup.deskew;
+  const double R = setup.radius_m, sigma_m = setup.params.range_noise_m;
+  const double near2 = (R + kUnitShell_m + kDeskewMargin_m) * (R + kUnitShell_m + kDeskewMargin_m);
+  for (int u = 0; u < out.unit_count; ++u) {
+    UnitUsage& usage = out.units[static_cast<size_t>(u)];
+    s.near.clear();
+    s.near_ring.clear();
+    const Eigen::Vector3d o0 = setup.frame.units[static_cast<size_t>(u)].T_B_L.translation();
+    for (size_t k = 0; k < gated.p_B.size(); ++k) {
+      if (gated.unit[k] != u || (gated.p_B[k] - c).squaredNorm() >= near2) continue;
+      const Eigen::Vector3d q = deskew.active ? to_reference(deskew, gated.p_B[k], gated.t_s[k]) : gated.p_B[k];
+      const double d_m = (q - c).norm();
+      if (d_m < R - kUnitShell_m || d_m > R + kUnitShell_m) continue;
+      const Eigen::Vector3d o = deskew.active ? to_reference(deskew, o0, gated.t_s[k]) : o0;
+      if ((q - c).dot(o - c) <= 0) continue;  // the far side: not a return of the sphere
+      s.near.push_back(q);
+      s.near_ring.push_back(gated.ring[k]);
+    }
+    if (s.near.size() < 6) continue;
+    GeometricFit g = fit_sphere_fixed_radius(s.near, {}, c, R);
+    if (!g.ok) continue;
+    s.own.clear();
+    uint64_t rings = 0;
+    for (size_t k = 0; k < s.near.size(); ++k)
+      if (std::abs((s.near[k] - g.centre_m).norm() - R) < kOutlierSigmas * sigma_m) {
+        s.own.push_back(s.near[k]);
+        rings |= uint64_t{1} << (s.near_ring[k] % 64);
+      }
+    const int n_rings = std::popcount(rings);
+    if (n_rings < 2 || s.own.size() < 6) continue;
+    g = fit_sphere_fixed_radius(s.own, {}, g.centre_m, R);
+    if (!g.ok || !g.centre_m.allFinite()) continue;
+    const double fit_sigma_m = std::max(sigma_m, g.rms_residual_m);
+    const double std_3d_m = fit_sigma_m * std::sqrt(std::max(0.0, g.normal_inverse.topLeftCorner<3, 3>().trace()));
+    if (!(std_3d_m < kUnitCentreMaxStd_m)) continue;
+    usage.centre_ok = true;
+    usage.centre_rings = n_rings;
+    usage.centre_points = static_cast<int>(s.own.size());
+    usage.centre_B_m = g.centre_m;
+    // One or two lines on a cap fix the centre along them through small chord differences, where
+    // the linearised covariance is optimistic (as for the fix itself, widen_few_ring_vertical):
+    // their std is taken twice as large.
+    const double inflation = n_rings <= 2 ? 4.0 : 1.0;
+    usage.centre_cov_B_m2 = inflation * fit_sigma_m * fit_sigma_m * g.normal_inverse.topLeftCorner<3, 3>();
+  }
+}
+
 /// Refined mode's final fit: fixed radius, each point weighted by its incidence. Two passes, as
 /// the weights depend on the normals at the centre; the weights stay in fit.weight.
 void weighted_final_fit(std::span<const Eigen::Vector3d> points, double radius_m, FitPoints& fit, Eigen::Vector3d& c,
@@ -1053,7 +1116,10 @@ void write_fix(const Candidate& cand, const FrameSetup& setup, ExtractionWorkspa
   out.reason = NoFixReason::kNone;
   out.detail.clear();
   count_unit_usage(w.fit.ring, out);
-  if (setup.refined) widen_few_ring_vertical(setup.frame.R_T_B, setup.radius_m, out);
+  if (setup.refined) {
+    widen_few_ring_vertical(setup.frame.R_T_B, setup.radius_m, out);
+    measure_units(c, setup, w.gated, w.unit_scratch, out);
+  }
 }
 
 void clear_fix(const TargetFrame& frame, TargetFix& out) {

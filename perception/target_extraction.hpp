@@ -80,8 +80,15 @@ struct ExtractionWorkspace {
     std::vector<uint8_t> ring;
   };
 
+  /// Each unit's own sphere (rig health): its returns near the fix's sphere.
+  struct UnitScratch {
+    std::vector<Eigen::Vector3d> near, own;
+    std::vector<uint8_t> near_ring;
+  };
+
   Candidates candidates;
   GatedPoints gated;
+  UnitScratch unit_scratch;
   /// Elevation of each (unit, ring) seen in the frame, radians; NaN when the ring has no point.
   std::array<std::array<float, 64>, kMaxUnits> ring_elevation_rad{};
   RingScratch ring_scratch;

@@ -104,6 +104,13 @@ const char* to_string(FixMethod m);
 struct UnitUsage {
   int points = 0;
   int rings = 0;
+  /// Refined mode: the unit's own known-radius centre, from its returns near the fix's sphere (a
+  /// wider shell than the fix takes: a unit knocked out of its extrinsics sees the sphere
+  /// centimetres away). Rig health compares the units' centres (perception/stage/unit_agreement.hpp).
+  bool centre_ok = false;
+  int centre_rings = 0, centre_points = 0;
+  Eigen::Vector3d centre_B_m = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d centre_cov_B_m2 = Eigen::Matrix3d::Zero();
 };
 
 struct TargetFix {
@@ -126,6 +133,9 @@ struct TargetFix {
   int unit_count = 0;
   std::vector<Eigen::Vector3d> points_B;  ///< points of the final fit, body frame, at t_s
   std::vector<uint8_t> point_unit;        ///< unit of each point
+  /// Set by the perception stage: bit u when unit u is flagged moved and left out of the frames
+  /// (perception/stage/unit_agreement.hpp).
+  uint32_t units_moved = 0;
 };
 
 }  // namespace rhpos::perception

@@ -53,6 +53,11 @@ struct TargetParams {
   /// De-skew through the navigation poses interpolated at each point's time (else constant motion).
   bool trajectory_deskew = true;
   bool tracking = true;
+  // The perception stage's rig check (perception/stage/unit_agreement.hpp): each unit's own sphere
+  // centre against the other units'.
+  bool unit_check = true;
+  double unit_moved_after_s = 1.0;        ///< a unit disagreeing this long is flagged moved and left out
+  double unit_disagreement_floor_m = 0.02;///< a disagreement smaller than this never counts
   std::array<BodyBox, 4> body_mask{};  ///< boxes with min == max are unused
   int body_mask_count = 0;
 };

@@ -10,7 +10,7 @@ set(RHPOS_LIVE_TESTS daemon_e2e_test daemon_signals_test daemon_pipeline_alloc_t
     modbus_peers_test modbus_server_test lidar_udp_receiver_test ins_serial_reader_test daemon_status_test
     daemon_realtime_test simulator_run_test security_no_stall_test security_lidar_sources_test
     security_config_reload_test security_ins_plausibility_test tools_demo_test)
-set(RHPOS_SLOW_TESTS fusion_table1_test perception_scenario_test faults_lidar_test faults_ins_io_test
+set(RHPOS_SLOW_TESTS fusion_table1_test perception_scenario_test perception_rig_health_run_test faults_lidar_test faults_ins_io_test
     faults_ins_loss_test soak_short_test outputs_vcan_qemu package_install_test random_sweep_test
     fusion_imu_time_test ins_plausibility_replay_test)
 # Unit-tier tests left out of the arm64 run under qemu-user (tools/package --test-arm64): whole

@@ -82,6 +82,7 @@ ReadBlock encode_pose(const fusion::FusedPose& p, bool have_pose, FloatWordOrder
   const auto target = static_cast<uint16_t>(std::clamp(p.target_id, 0, 65535));
   at(reg::kStatus) = static_cast<uint16_t>((p.status & 0xFFu) | (std::min<uint16_t>(target, 255) << 8));
   at(reg::kTargetId) = target;
+  at(reg::kUnitsMoved) = static_cast<uint16_t>(p.units_moved & 0xFFFFu);
   const bool no_fix = !(p.fix_age_s >= 0);
   const uint32_t age_ms = no_fix ? 0xFFFFFFFFu
                                  : static_cast<uint32_t>(std::min(std::round(p.fix_age_s * 1000.0), 4294967294.0));

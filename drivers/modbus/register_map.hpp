@@ -34,6 +34,7 @@ constexpr int kStatus = 15;        ///< uint16 bits 0-6 PoseStatusBits, bits 8-1
 constexpr int kFixAgeMs = 16;      ///< uint32 ms, 0xFFFFFFFF: no fix yet
 constexpr int kHeartbeat = 18;     ///< uint32, +1 per published pose
 constexpr int kTargetId = 20;      ///< uint16 surveyed target id
+constexpr int kUnitsMoved = 21;    ///< uint16 bit u: LiDAR unit u flagged moved (left out of the fixes)
 constexpr int kXm = 32;            ///< float32 m (then y, z at 34, 36)
 constexpr int kYawDeg = 38;        ///< float32 deg (then pitch, roll at 40, 42)
 constexpr int kVxMps = 44;         ///< float32 m/s (then vy, vz at 46, 48)

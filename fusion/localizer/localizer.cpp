@@ -147,6 +147,8 @@ FusedPose Localizer::make_pose(double t_s, const Eigen::Vector3d& p_T_B, const E
   p.target_id = targets_.active_id();
   p.fix_age_s = any_fix_ ? t_s - last_fix_applied_s_ : -1;
   p.sequence = sequence_;
+  p.units_moved = units_moved_;
+  if (units_moved_) p.status |= kStatusRigFault;
   return p;
 }
 
@@ -702,7 +704,7 @@ void Localizer::publish_lidar_only(const perception::TargetFix& fix, const InsSt
   lidar_only_std_m_ = std::sqrt(R_T.trace());
   ++sequence_;
   FusedPose p = make_pose(fix.t_s, p_B, last.q_T_B, Eigen::Vector3d::Zero(), rec.std_m);
-  p.status = kStatusLidarOnly | kStatusLidarFixFresh | kStatusDegraded;
+  p.status = kStatusLidarOnly | kStatusLidarFixFresh | kStatusDegraded | (units_moved_ ? kStatusRigFault : 0u);
   p.fix_age_s = 0;
   latest_ = p;
   poses_.push_back(p);
@@ -752,6 +754,7 @@ void Localizer::reinitialise() {
   const SensorClock imu_clock = imu_clock_, ins_clock = ins_clock_;
   const double last_ins_s = last_ins_s_, last_imu_s = last_imu_s_;
   const int selected = selected_index_;
+  const uint32_t units_moved = units_moved_;
   *this = Localizer(given_);
   ++counters.reinitialisations;
   counters_ = counters;
@@ -764,6 +767,7 @@ void Localizer::reinitialise() {
   last_ins_s_ = last_ins_s;
   last_imu_s_ = last_imu_s;
   selected_index_ = selected;
+  units_moved_ = units_moved;  // the rig did not change
 }
 
 }  // namespace rhpos::fusion

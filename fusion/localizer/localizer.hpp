@@ -109,6 +109,9 @@ class Localizer {
   /// prior and target anchors begin again as at start-up (initialising until a fix); the counters,
   /// the pose sequence and a selected target are kept.
   void reinitialise();
+  /// The perception stage's rig check: bit u set while unit u is flagged moved (left out of the
+  /// fixes). Published with every pose (FusedPose::units_moved, status kStatusRigFault).
+  void set_units_moved(uint32_t mask) { units_moved_ = mask; }
   /// The selected target's id, or 0 for automatic.
   int selected_target_id() const;
 
@@ -164,6 +167,7 @@ class Localizer {
 
   LocalizerParams given_;  ///< as constructed: reinitialise() starts from these
   int selected_index_ = -1;  ///< the controller's target (index into targets_), -1: automatic
+  uint32_t units_moved_ = 0;
   FilterParams params_;
   TunnelFrame tunnel_;
   Eigen::Matrix3d R_I_B_ = Eigen::Matrix3d::Identity();

@@ -1,6 +1,7 @@
 #include "perception/stage/perception_stage.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 namespace rhpos::perception {
@@ -31,15 +32,19 @@ constexpr double kInViewMargin_m = 4.0;
 
 PerceptionStage::PerceptionStage(const PerceptionStageParams& params)
     : target_(params.target), params_(params.perception), T_B_L_(params.T_B_L),
-      trackers_(MotionPrior::kMaxTargets, TargetTracker(params.perception)) {
+      trackers_(MotionPrior::kMaxTargets, TargetTracker(params.perception)),
+      agreement_(params.perception, params.T_B_L.size()) {
   units_.resize(params.T_B_L.size());
   scans_.reserve(units_.size());
+  scan_units_.reserve(units_.size());
 }
 
 void PerceptionStage::restart() {
   const PerceptionCounters kept = counters_;
+  UnitAgreement rig = agreement_;
   *this = PerceptionStage(PerceptionStageParams{target_, params_, T_B_L_});
   counters_ = kept;
+  agreement_ = std::move(rig);
 }
 
 const TargetFix* PerceptionStage::on_revolution(Revolution& revolution, const MotionPrior& prior) {
@@ -61,11 +66,14 @@ const TargetFix* PerceptionStage::on_revolution(Revolution& revolution, const Mo
   ++counters_.frames;
 
   scans_.clear();
+  scan_units_.clear();
   double t_ref = -1e300;
   for (size_t i = 0; i < units_.size(); ++i) {
     UnitSlot& u = units_[i];
     if (!u.fresh || u.revolution.points.empty() || t_trigger - u.revolution.t_end_s > kFrameJoinS) continue;
+    if (agreement_.moved(static_cast<int>(i))) continue;  // its extrinsics no longer hold
     scans_.push_back({&u.revolution, T_B_L_[i]});
+    scan_units_.push_back(static_cast<int>(i));
     t_ref = std::max(t_ref, u.revolution.t_end_s);
     u.fresh = false;
   }
@@ -146,6 +154,19 @@ const TargetFix* PerceptionStage::finish_frame(const TargetFrame& frame, const E
   ++counters_.fixes_found;
   if (use_tracker() && !trackers_[track].update(fix_, frame.R_T_B, v_T)) {
     ++counters_.fixes_inconsistent;
+    return nullptr;
+  }
+  // A unit that disagrees with the others has its points in this fix: withheld until the unit
+  // agrees again or is flagged moved and left out of the next frames.
+  const uint32_t moved_before = agreement_.moved_mask();
+  agreement_.check(fix_, scan_units_);
+  fix_.units_moved = agreement_.moved_mask();
+  const uint32_t newly = fix_.units_moved & ~moved_before;
+  counters_.units_flagged_moved += static_cast<uint64_t>(std::popcount(newly));
+  bool withhold = newly != 0;  // this fix still carries the unit just flagged
+  for (const UnitAgreementStatus& st : agreement_.status()) withhold = withhold || (st.compared_now && st.disagreeing);
+  if (withhold) {
+    ++counters_.fixes_units_disagree;
     return nullptr;
   }
   return &fix_;

@@ -15,6 +15,7 @@
 #include "perception/scan.hpp"
 #include "perception/stage/motion_prior.hpp"
 #include "perception/stage/perception_stage_params.hpp"
+#include "perception/stage/unit_agreement.hpp"
 #include "perception/target_extraction.hpp"
 #include "perception/target_fix.hpp"
 #include "perception/target_tracker.hpp"
@@ -27,6 +28,10 @@ struct PerceptionCounters {
   uint64_t fixes_inconsistent = 0;   ///< valid extractions the target tracker refused
   uint64_t frames_without_prior = 0; ///< frames run without motion (no recent estimate)
   std::array<uint64_t, kNoFixReasonCount> no_fix_reason{};  ///< by NoFixReason
+  /// Valid fixes withheld because a unit disagreed with the others (it may have moved: its points
+  /// are in the fix) until it is flagged and left out, or agrees again.
+  uint64_t fixes_units_disagree = 0;
+  uint64_t units_flagged_moved = 0;  ///< units flagged moved (each once)
 };
 
 class PerceptionStage {
@@ -38,12 +43,14 @@ class PerceptionStage {
   /// counters say why). The pointer stays valid until the next call.
   const TargetFix* on_revolution(Revolution& revolution, const MotionPrior& prior);
   /// Starts over as constructed (the controller re-initialised the filter): no unit's revolution
-  /// and no track is kept. The counters go on.
+  /// and no track is kept. The counters and the rig check (a moved unit stays moved) go on.
   void restart();
   /// The end time of the revolution that triggered the last frame (when its fix reached fusion).
   double last_trigger_s() const { return last_trigger_s_; }
 
   const PerceptionCounters& counters() const { return counters_; }
+  /// Each unit's agreement with the others (rig health).
+  const UnitAgreement& unit_agreement() const { return agreement_; }
 
  private:
   struct UnitSlot {
@@ -61,6 +68,7 @@ class PerceptionStage {
   TargetModel target_;
   TargetParams params_;
   std::vector<UnitSlot> units_;
+  std::vector<int> scan_units_;  ///< the configured unit of each scan of the frame
   std::vector<Eigen::Isometry3d> T_B_L_;
   std::vector<UnitScan> scans_;
   ExtractionWorkspace workspace_;
@@ -71,6 +79,7 @@ class PerceptionStage {
   double last_trigger_s_ = -1e300;
   double last_unit0_s_ = -1e300;
   PerceptionCounters counters_;
+  UnitAgreement agreement_;
 };
 
 }  // namespace rhpos::perception

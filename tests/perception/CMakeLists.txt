@@ -6,6 +6,8 @@ rhpos_add_test(perception_fit_test SOURCES sphere_fit_test.cpp clustering_test.c
                LIBS rhpos_perception rhpos_perception_testing)
 rhpos_add_test(perception_extraction_test SOURCES extraction_test.cpp tracker_test.cpp
                LIBS rhpos_perception rhpos_perception_testing)
+rhpos_add_test(perception_rig_health_test SOURCES rig_health_test.cpp
+               LIBS rhpos_perception_stage rhpos_perception_testing)
 
 if(RHPOS_BENCHMARKS)
   find_package(benchmark QUIET)
@@ -32,4 +34,6 @@ endif()
 # Every simulator scenario through the replay and its evaluation (both perception modes).
 if(TARGET rhpos_replay AND TARGET rhpos_simulator)
   rhpos_add_test(perception_scenario_test SOURCES scenario_test.cpp LIBS rhpos_replay rhpos_simulator)
+  # A unit knocked during the s-curve: flagged, left out, the pose kept (three 100 s replays, about a minute).
+  rhpos_add_test(perception_rig_health_run_test SOURCES rig_health_run_test.cpp LIBS rhpos_replay rhpos_simulator)
 endif()

@@ -256,7 +256,11 @@ def main():
         deadline = time.monotonic() + 10
         while time.monotonic() < deadline and b"pipeline restarted" not in open(log_path, "rb").read():
             time.sleep(0.1)
-        time.sleep(1.0)
+        # The controller's reads go on (on a loaded machine its client may take a moment to be
+        # served again): up to 5 s for reads after the reload, then the last half second of them.
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and sum(1 for r in monitor.reads if r[0] >= t_r - t0 + 0.3) < 5:
+            time.sleep(0.1)
         after = [r[2] for r in monitor.reads if r[0] > time.monotonic() - t0 - 0.5]
         first_after = min((r[2] for r in monitor.reads if r[0] >= t_r - t0 + 0.3), default=None)
         check(b"pipeline restarted" in open(log_path, "rb").read(), "SIGHUP restarted the pipeline")

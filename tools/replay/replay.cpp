@@ -46,8 +46,11 @@ struct InsEvent {
 }  // namespace
 
 const char* frame_result(const perception::PerceptionCounters& before, const perception::PerceptionCounters& after) {
-  if (after.fixes_found != before.fixes_found)
-    return after.fixes_inconsistent != before.fixes_inconsistent ? "tracker_refused" : "fix";
+  if (after.fixes_found != before.fixes_found) {
+    if (after.fixes_inconsistent != before.fixes_inconsistent) return "tracker_refused";
+    if (after.fixes_units_disagree != before.fixes_units_disagree) return "units_disagree";
+    return "fix";
+  }
   // kNone (index 0) is never counted: a frame without scans changes no reason.
   for (size_t i = 1; i < after.no_fix_reason.size(); ++i)
     if (after.no_fix_reason[i] != before.no_fix_reason[i]) return perception::name(static_cast<perception::NoFixReason>(i));
@@ -332,7 +335,9 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
       // read from its counters: the stage itself decides, the replay only writes it down.
       const double t_trigger_s = r.t_end_s;
       const perception::PerceptionCounters before = stage.counters();
-      if (const perception::TargetFix* fix = stage.on_revolution(r, loc.prior())) loc.on_fix(*fix, stage.last_trigger_s());
+      const perception::TargetFix* fix = stage.on_revolution(r, loc.prior());
+      loc.set_units_moved(stage.unit_agreement().moved_mask());
+      if (fix) loc.on_fix(*fix, stage.last_trigger_s());
       const perception::PerceptionCounters after = stage.counters();
       bool fix_handed = false;
       if (after.frames != before.frames) {
@@ -349,6 +354,7 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   for (size_t i = 0; i < pcap.unit_count(); ++i) s.lidar_bad_packets += pcap.unit(i).counters().bad_packets();
   s.counters = loc.counters();
   s.perception_counters = stage.counters();
+  s.units_moved = stage.unit_agreement().moved_mask();
   if (!pcap.reader_error().empty() && s.lidar_datagrams == 0) {
     error = (run / "lidar.pcap").string() + ": " + pcap.reader_error();
     return false;
@@ -399,6 +405,9 @@ std::string summary_json(const ReplaySummary& s) {
       {"fixes_rejected", c.fixes_rejected},
       {"fixes_rejected_motion", c.fixes_rejected_motion},
       {"fixes_inconsistent", pc.fixes_inconsistent},
+      {"fixes_units_disagree", pc.fixes_units_disagree},
+      {"units_flagged_moved", pc.units_flagged_moved},
+      {"units_moved", s.units_moved},
       {"fixes_too_old", c.fixes_too_old},
       {"fixes_without_ins", c.fixes_without_ins},
       {"ins_samples", c.ins_samples},

@@ -165,6 +165,11 @@ bool run_sweep(const SweepOptions& o, SweepResult& out, std::string& error) {
           } else {
             w.ok = true;
             w.figures = headline_figures(ev);
+            // Rig health: on worlds whose rig is as configured, any unit flagged moved is a false alarm.
+            w.figures.push_back({"units_flagged_moved",
+                                 static_cast<double>(summary.perception_counters.units_flagged_moved), true});
+            w.figures.push_back({"fixes_units_disagree",
+                                 static_cast<double>(summary.perception_counters.fixes_units_disagree), true});
             if (o.keep) {
               std::ofstream js(world / "evaluation.json");
               js << evaluation_json(ev);

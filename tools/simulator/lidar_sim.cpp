@@ -67,8 +67,9 @@ void UnitSimulator::next_packet(uint8_t payload[lidar::kPacketBytes], double dev
   const double t0 = static_cast<double>(packet_index_) * packet_interval_s_;
   const double device_s = std::fmod(t0 + device_clock_offset_s, 3600.0);
   packet.device_time_us = static_cast<uint32_t>(std::llround(device_s * 1e6)) % 3600000000u;
-  const Eigen::Matrix3d R_B_L = T_B_L_.linear();
-  const Eigen::Vector3d o_B = T_B_L_.translation();
+  const Eigen::Isometry3d& T_B_L = t0 >= knock_at_s_ ? T_B_L_knocked_ : T_B_L_;
+  const Eigen::Matrix3d R_B_L = T_B_L.linear();
+  const Eigen::Vector3d o_B = T_B_L.translation();
   for (int b = 0; b < lidar::kBlocksPerPacket; ++b) {
     lidar::RawBlock& block = packet.blocks[b];
     const double t_block = t0 + lidar::record_time_offset_us(profile_, b, 0, packet.return_mode) * 1e-6;
@@ -81,7 +82,7 @@ void UnitSimulator::next_packet(uint8_t payload[lidar::kPacketBytes], double dev
       const BodyPose pose = trajectory_.at(t_fire);
       bool blind = false;
       for (const auto& [a, b] : target_blind_s) blind = blind || (t_fire >= a && t_fire < b);
-      const Eigen::Isometry3d T_T_L = pose.T_T_B * T_B_L_;
+      const Eigen::Isometry3d T_T_L = pose.T_T_B * T_B_L;
       const Eigen::Matrix3d R_T_L = T_T_L.linear();
       const Eigen::Vector3d o_T = T_T_L.translation();
       // The lasers of one firing are a channel step apart in time: their azimuths advance by a constant

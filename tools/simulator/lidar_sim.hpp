@@ -60,6 +60,12 @@ class UnitSimulator {
   /// Intervals [start, end) in which this unit sees nothing of any target: rays that would hit a target
   /// or its wire return nothing (a cover or mud on the window toward the target); dust still acts.
   std::vector<std::pair<double, double>> target_blind_s;
+  /// From `at_s` on, the unit sits at `T_B_L_after` instead (a rock knocked it); its configured
+  /// extrinsics stay what they were.
+  void knock(double at_s, const Eigen::Isometry3d& T_B_L_after) {
+    knock_at_s_ = at_s;
+    T_B_L_knocked_ = T_B_L_after;
+  }
 
  private:
   double azimuth_deg_at(double t_s) const;
@@ -67,6 +73,8 @@ class UnitSimulator {
   config::LidarUnit unit_;
   int unit_index_;
   Eigen::Isometry3d T_B_L_;
+  double knock_at_s_ = 1e300;
+  Eigen::Isometry3d T_B_L_knocked_ = Eigen::Isometry3d::Identity();
   const World& world_;
   const MachineBody& body_;
   const Trajectory& trajectory_;

@@ -208,6 +208,15 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
                                                     setup.world, setup.body, *setup.trajectory, noise,
                                                     lidar_rng.fork(i), phase, rate));
     units.back()->capture = options.capture;
+    if (static_cast<int>(p.get("knock_unit")) == static_cast<int>(i)) {
+      const Eigen::Matrix3d turn =
+          (Eigen::AngleAxisd(p.get("knock_yaw_deg") * fusion::kDegToRad, Eigen::Vector3d::UnitZ()) *
+           Eigen::AngleAxisd(p.get("knock_pitch_deg") * fusion::kDegToRad, Eigen::Vector3d::UnitX()))
+              .toRotationMatrix();
+      Eigen::Isometry3d knocked = setup.true_T_B_L[i];
+      knocked.linear() = knocked.linear() * turn;  // about the unit's own origin and axes
+      units.back()->knock(p.get("knock_at_s"), knocked);
+    }
     for (const char* k : {"a", "b"}) {
       const std::string key = std::string("blind_") + k;
       if (static_cast<int>(p.get(key + "_unit")) == static_cast<int>(i) && p.get(key + "_end_s") > p.get(key + "_start_s"))

@@ -177,6 +177,10 @@ void define_common_parameters(ScenarioParams& p) {
   p.define("vibration_hz", 12, "main vibration frequency, Hz");
   p.define("vibration_accel_mps2", 0, "peak vibration acceleration, m/s^2; > 0 sets vibration_m from it and vibration_hz");
   p.define("roof_arch_rise_m", 0, "crown of an arched roof above the wall tops, m (0: flat roof)");
+  p.define("knock_unit", -1, "a unit (index in lidar.units) a rock knocks out of its mounting, -1: none");
+  p.define("knock_at_s", 30, "when it is knocked, s");
+  p.define("knock_pitch_deg", 0.5, "the knock's turn of the unit about its own X axis, degree");
+  p.define("knock_yaw_deg", 0, "and about its own Z axis, degree");
   for (const char* k : {"a", "b"}) {
     const std::string key = std::string("blind_") + k;
     p.define(key + "_unit", -1, "a unit (index in lidar.units) that sees nothing of the target, -1: none");
