@@ -362,21 +362,27 @@ std::string lower_extension(const std::string& path) {
   return ext;
 }
 
-bool write_png(const std::vector<Figure>& figures, int columns, const GridLayout& g, const std::string& path,
-               std::string& error) {
-  const int w = static_cast<int>(g.width()), h = static_cast<int>(g.height());
-  std::unique_ptr<cairo_surface_t, decltype(&cairo_surface_destroy)> surface(
-      cairo_image_surface_create(CAIRO_FORMAT_RGB24, w, h), &cairo_surface_destroy);
-  std::unique_ptr<cairo_t, decltype(&cairo_destroy)> cr(cairo_create(surface.get()), &cairo_destroy);
+using Surface = std::unique_ptr<cairo_surface_t, decltype(&cairo_surface_destroy)>;
+
+/// The figures drawn on `surface` over a white page; false with `error` when cairo could not draw.
+bool draw_on(cairo_surface_t* surface, const std::vector<Figure>& figures, int columns, const GridLayout& g,
+             const std::string& path, std::string& error) {
+  std::unique_ptr<cairo_t, decltype(&cairo_destroy)> cr(cairo_create(surface), &cairo_destroy);
   use_unhinted_metrics(cr.get());
   cairo_set_source_rgb(cr.get(), 1, 1, 1);
   cairo_paint(cr.get());
   Canvas cv(cr.get());
   draw_grid(cv, figures, columns, g);
-  if (cairo_status(cr.get()) != CAIRO_STATUS_SUCCESS) {
-    error = "cannot draw " + path + ": " + cairo_status_to_string(cairo_status(cr.get()));
-    return false;
-  }
+  if (cairo_status(cr.get()) == CAIRO_STATUS_SUCCESS) return true;
+  error = "cannot draw " + path + ": " + cairo_status_to_string(cairo_status(cr.get()));
+  return false;
+}
+
+bool write_png(const std::vector<Figure>& figures, int columns, const GridLayout& g, const std::string& path,
+               std::string& error) {
+  const int w = static_cast<int>(g.width()), h = static_cast<int>(g.height());
+  Surface surface(cairo_image_surface_create(CAIRO_FORMAT_RGB24, w, h), &cairo_surface_destroy);
+  if (!draw_on(surface.get(), figures, columns, g, path, error)) return false;
   cairo_surface_flush(surface.get());
   const cairo_status_t st = cairo_surface_write_to_png(surface.get(), path.c_str());
   if (st != CAIRO_STATUS_SUCCESS) {
@@ -388,25 +394,13 @@ bool write_png(const std::vector<Figure>& figures, int columns, const GridLayout
 
 bool write_svg(const std::vector<Figure>& figures, int columns, const GridLayout& g, const std::string& path,
                std::string& error) {
-  std::unique_ptr<cairo_surface_t, decltype(&cairo_surface_destroy)> surface(
-      cairo_svg_surface_create(path.c_str(), g.width(), g.height()), &cairo_surface_destroy);
+  Surface surface(cairo_svg_surface_create(path.c_str(), g.width(), g.height()), &cairo_surface_destroy);
   if (cairo_surface_status(surface.get()) != CAIRO_STATUS_SUCCESS) {
     error = "cannot write " + path + ": " + cairo_status_to_string(cairo_surface_status(surface.get()));
     return false;
   }
   cairo_svg_surface_set_document_unit(surface.get(), CAIRO_SVG_UNIT_PX);
-  {
-    std::unique_ptr<cairo_t, decltype(&cairo_destroy)> cr(cairo_create(surface.get()), &cairo_destroy);
-    use_unhinted_metrics(cr.get());
-    cairo_set_source_rgb(cr.get(), 1, 1, 1);
-    cairo_paint(cr.get());
-    Canvas cv(cr.get());
-    draw_grid(cv, figures, columns, g);
-    if (cairo_status(cr.get()) != CAIRO_STATUS_SUCCESS) {
-      error = "cannot draw " + path + ": " + cairo_status_to_string(cairo_status(cr.get()));
-      return false;
-    }
-  }
+  if (!draw_on(surface.get(), figures, columns, g, path, error)) return false;
   // The file is written as the surface finishes: a full disk shows here.
   cairo_surface_finish(surface.get());
   if (cairo_surface_status(surface.get()) != CAIRO_STATUS_SUCCESS) {
