@@ -79,8 +79,9 @@ const std::vector<ReplayFile>& replay_files() {
        "every frame the perception stage ran",
        {{"t", "s", "end of the revolution that completed the frame"},
         {"result", "-",
-         "fix, tracker_refused, or the no-fix reason: no_points, no_ring_arcs, no_cluster, fit_failed, no_sphere, "
-         "look_alike, outside_prediction_gate, no_scans"}}},
+         "fix, tracker_refused, units_disagree (withheld: a unit disagreed with the others), or the no-fix "
+         "reason: no_points, no_ring_arcs, no_cluster, fit_failed, no_sphere, look_alike, "
+         "outside_prediction_gate, no_scans"}}},
       {"ins.csv",
        "every INS sample alone, as a position of the reference point",
        {{"t", "s", "time of the sample"},
