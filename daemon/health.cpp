@@ -123,7 +123,9 @@ std::string format_health_json(const Health& h) {
                       {{"moved", u.moved},
                        {"disagreeing", u.disagreeing},
                        {"disagreement_m", u.disagreement_m < 0 ? Value() : json::number(u.disagreement_m)},
-                       {"comparisons", u.comparisons}}}});
+                       {"comparisons", u.comparisons},
+                       {"fix_rings", u.fix_rings < 0 ? Value() : Value(u.fix_rings)},
+                       {"fix_points", u.fix_points < 0 ? Value() : Value(u.fix_points)}}}});
   // Every reason, zero or not, so a monitor can read a fixed set of keys.
   Value refused = Value::object();
   uint64_t refused_total = 0;
@@ -155,6 +157,16 @@ std::string format_health_json(const Health& h) {
         {"rejected", h.fixes_rejected},
         {"rejected_motion", h.fixes_rejected_motion},
         {"withheld_units_disagree", h.fixes_units_disagree},
+        {"sphere",
+         {{"radius_m", h.sphere.have_fix ? json::number(h.sphere.radius_m) : Value()},
+          {"free_radius_m",
+           h.sphere.have_fix && h.sphere.free_radius_m > 0 ? json::number(h.sphere.free_radius_m) : Value()},
+          {"free_radius_sigma_m",
+           h.sphere.have_fix && h.sphere.free_radius_m > 0 ? json::number(h.sphere.free_radius_sigma_m) : Value()},
+          {"frames", h.sphere.frames},
+          {"share_with_fix",
+           h.sphere.frames ? json::number(static_cast<double>(h.sphere.fixes) / static_cast<double>(h.sphere.frames))
+                           : Value()}}},
         {"dropped", h.fixes_dropped},
         {"last_fix_age_s", h.last_fix_age_s < 0 ? Value() : json::number(h.last_fix_age_s)}}},
       {"controller", {{"selected_target", h.selected_target}, {"reinitialisations", h.reinitialisations},

@@ -30,6 +30,16 @@ struct UnitHealth {
   bool disagreeing = false;         ///< its own sphere centre disagrees with the other units' now
   double disagreement_m = -1;       ///< the last mean disagreement, -1: never compared
   uint64_t comparisons = 0;         ///< frames in which it could be compared with another unit
+  int fix_rings = -1, fix_points = -1;  ///< its scan lines and points in the newest fix, -1: no fix yet
+};
+
+/// What the newest fix says of the target itself (perception).
+struct SphereQuality {
+  bool have_fix = false;
+  double radius_m = 0;             ///< the known radius the fix used
+  double free_radius_m = 0;        ///< the free-radius fit of the same points, 0: not observable
+  double free_radius_sigma_m = 0;  ///< its standard deviation
+  uint64_t frames = 0, fixes = 0;  ///< frames assembled, and valid fixes among them
 };
 
 /// The black box (daemon/black_box.hpp).
@@ -70,6 +80,7 @@ struct Health {
   uint64_t fixes = 0;
   uint64_t fixes_rejected = 0;
   uint64_t fixes_units_disagree = 0;   ///< withheld: a unit disagreed with the others (it may have moved)
+  SphereQuality sphere;
   uint64_t fixes_rejected_motion = 0;  ///< of them, full mode: motion since the last accepted fix contradicts the INS's
   double last_fix_age_s = -1;   ///< -1: no fix yet
   uint64_t poses = 0;

@@ -161,6 +161,11 @@ struct Pipeline::Impl {
     std::array<double, perception::kMaxUnits> disagreement_m{};
     std::array<uint64_t, perception::kMaxUnits> comparisons{};
     uint64_t fixes_units_disagree = 0;
+    // Sphere quality: the newest fix's known and free radius, its lines and points per unit.
+    bool have_fix = false;
+    double radius_m = 0, free_radius_m = 0, free_radius_sigma_m = 0;
+    std::array<int, perception::kMaxUnits> rings{}, points{};
+    uint64_t frames = 0, fixes = 0;
   };
   Seqlock<RigSnapshot> rig;
   std::atomic<uint32_t> units_moved{0};  ///< bit u: unit u flagged moved
@@ -283,6 +288,7 @@ void Pipeline::Impl::perception_thread() {
   // The newest revolution of each unit, oldest first, so a frame meets its units in arrival order.
   // On overload the queue drops the oldest revolution (counted): perception never falls behind.
   std::vector<RevolutionFrame> current(revolutions.size());
+  RigSnapshot snap;  // the rig and the sphere as the status shows them
   std::vector<bool> held(revolutions.size(), false);
   for (auto& f : current) f.revolution.points.reserve(kRevolutionPointsReserve);
   uint64_t processed = 0;
@@ -327,8 +333,8 @@ void Pipeline::Impl::perception_thread() {
     const perception::TargetFix* fix = perception.on_revolution(current[next].revolution, motion);
     frames.fetch_add(1, std::memory_order_relaxed);
     if (perception.counters().frames != frames_before) {
-      RigSnapshot snap;
       const auto& status = perception.unit_agreement().status();
+      snap.moved = snap.disagreeing = 0;
       for (size_t u = 0; u < status.size() && u < perception::kMaxUnits; ++u) {
         snap.moved |= status[u].moved ? 1u << u : 0u;
         snap.disagreeing |= status[u].disagreeing ? 1u << u : 0u;
@@ -336,6 +342,23 @@ void Pipeline::Impl::perception_thread() {
         snap.comparisons[u] = status[u].comparisons;
       }
       snap.fixes_units_disagree = perception.counters().fixes_units_disagree;
+      snap.frames = perception.counters().frames;
+      snap.fixes = perception.counters().fixes_found;
+      if (fix) {
+        snap.have_fix = true;
+        snap.radius_m = fix->radius_m;
+        snap.free_radius_m = fix->free_radius_m;
+        snap.free_radius_sigma_m = fix->free_radius_sigma_m;
+        snap.rings.fill(0);
+        snap.points.fill(0);
+        const std::vector<int>& scan_units = perception.scan_units();
+        for (size_t k = 0; k < scan_units.size() && k < static_cast<size_t>(fix->unit_count); ++k) {
+          const size_t u = static_cast<size_t>(scan_units[k]);
+          if (u >= perception::kMaxUnits) continue;
+          snap.rings[u] = fix->units[k].rings;
+          snap.points[u] = fix->units[k].points;
+        }
+      }
       rig.store(snap);
       units_moved.store(snap.moved, std::memory_order_relaxed);
     }
@@ -728,10 +751,21 @@ Health Pipeline::health() const {
       u.disagreeing = (r.disagreeing >> i) & 1u;
       u.disagreement_m = r.comparisons[i] ? r.disagreement_m[i] : -1;
       u.comparisons = r.comparisons[i];
+      u.fix_rings = r.have_fix ? r.rings[i] : -1;
+      u.fix_points = r.have_fix ? r.points[i] : -1;
     }
     h.units.push_back(u);
   }
-  h.fixes_units_disagree = m.rig.load().fixes_units_disagree;
+  {
+    const Impl::RigSnapshot r = m.rig.load();
+    h.fixes_units_disagree = r.fixes_units_disagree;
+    h.sphere.frames = r.frames;
+    h.sphere.fixes = r.fixes;
+    h.sphere.have_fix = r.have_fix;
+    h.sphere.radius_m = r.radius_m;
+    h.sphere.free_radius_m = r.free_radius_m;
+    h.sphere.free_radius_sigma_m = r.free_radius_sigma_m;
+  }
   h.ins_samples = m.ins_samples.load();
   if (m.ins_reader) {
     const auto c = m.ins_reader->counters();

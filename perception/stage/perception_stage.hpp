@@ -49,6 +49,8 @@ class PerceptionStage {
   double last_trigger_s() const { return last_trigger_s_; }
 
   const PerceptionCounters& counters() const { return counters_; }
+  /// The configured unit of each scan of the last frame (TargetFix::units is by scan).
+  const std::vector<int>& scan_units() const { return scan_units_; }
   /// Each unit's agreement with the others (rig health).
   const UnitAgreement& unit_agreement() const { return agreement_; }
 

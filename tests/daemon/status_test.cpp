@@ -70,6 +70,28 @@ TEST(Health, RatesBeforeTheFirstIntervalAreUnknownNotZero) {
   EXPECT_DOUBLE_EQ(k["ins"]["rate_hz"].get<double>(), 100.04);
 }
 
+TEST(Health, TheSphereAndEachUnitsShareOfTheNewestFixAreShown) {
+  Health h = sample_health();
+  json::Value j = json::Value::parse(format_health_json(h));
+  // No fix yet: nothing measured, shown as null, not as zeros.
+  EXPECT_TRUE(j["fixes"]["sphere"]["free_radius_m"].is_null());
+  EXPECT_TRUE(j["fixes"]["sphere"]["share_with_fix"].is_null());
+  EXPECT_TRUE(j["units"][0]["rig"]["fix_rings"].is_null());
+  h.sphere = {true, 0.15, 0.162, 0.008, 200, 150};
+  h.units[0].fix_rings = 3;
+  h.units[0].fix_points = 71;
+  h.units[1].moved = true;
+  j = json::Value::parse(format_health_json(h));
+  EXPECT_DOUBLE_EQ(j["fixes"]["sphere"]["radius_m"].get<double>(), 0.15);
+  EXPECT_DOUBLE_EQ(j["fixes"]["sphere"]["free_radius_m"].get<double>(), 0.162);
+  EXPECT_DOUBLE_EQ(j["fixes"]["sphere"]["free_radius_sigma_m"].get<double>(), 0.008);
+  EXPECT_DOUBLE_EQ(j["fixes"]["sphere"]["share_with_fix"].get<double>(), 0.75);
+  EXPECT_EQ(j["units"][0]["rig"]["fix_rings"].get<int>(), 3);
+  EXPECT_EQ(j["units"][0]["rig"]["fix_points"].get<int>(), 71);
+  EXPECT_TRUE(j["units"][1]["rig"]["moved"].get<bool>());
+  EXPECT_NE(format_health_line(h).find("centre 0 pkt/s 0 err QUIET MOVED"), std::string::npos) << format_health_line(h);
+}
+
 TEST(Health, FilterModeFollowsTheStatusBits) {
   EXPECT_EQ(filter_mode_name(0, 0), "no pose");
   EXPECT_EQ(filter_mode_name(fusion::kStatusInitialising, 1), "initialising");
