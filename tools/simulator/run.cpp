@@ -18,6 +18,7 @@
 #include <time.h>
 
 #include "config/loader.hpp"
+#include "config/rig_fragment.hpp"
 #include "drivers/ins/ins_log.hpp"
 #include "drivers/lidar/pcap.hpp"
 
@@ -223,7 +224,9 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
         units.back()->target_blind_s.emplace_back(p.get(key + "_start_s"), p.get(key + "_end_s"));
     }
   }
-  InsSimulator ins(cfg, setup.tunnel, *setup.trajectory, ins_errors_from(p), ins_rng, setup.start_time_s);
+  config::Config ins_truth = cfg;  // the INS as mounted, which may not be as configured
+  ins_truth.ins.extrinsics = setup.true_ins;
+  InsSimulator ins(ins_truth, setup.tunnel, *setup.trajectory, ins_errors_from(p), ins_rng, setup.start_time_s);
 
   const bool files = !options.out_dir.empty();
   const std::filesystem::path dir(options.out_dir);
@@ -343,6 +346,34 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
   summary.truth_rows = rows;
   if (!write_text(dir / "truth.csv", truth, error)) return false;
 
+  // Commissioning: the surveyor's stations (with the survey's noise) and the rig as it was built.
+  std::vector<std::string> extra_files;
+  if (!setup.stations.empty()) {
+    Random survey_rng = rng.fork(13);
+    const double sp = p.get("survey_position_std_m"), sa = p.get("survey_angle_std_deg");
+    std::string csv = "t_start,t_end,x,y,z,yaw_deg,pitch_deg\n";
+    for (size_t k = 0; k < setup.stations.size(); ++k) {
+      const auto& w = setup.stations[k];
+      const TruthRow r = truth_at(setup, 0.5 * (w.t_start_s + w.t_end_s));
+      double x = r.x_m + survey_rng.normal(sp), y = r.y_m + survey_rng.normal(sp), z = r.z_m + survey_rng.normal(sp);
+      const double yaw = r.yaw_deg + survey_rng.normal(sa), pitch = r.pitch_deg + survey_rng.normal(sa);
+      if (static_cast<int>(p.get("survey_blunder_station")) == static_cast<int>(k)) x += p.get("survey_blunder_m");
+      char row[256];
+      std::snprintf(row, sizeof row, "%.3f,%.3f,%.4f,%.4f,%.4f,%.4f,%.4f\n", setup.start_time_s + w.t_start_s,
+                    setup.start_time_s + w.t_end_s, x, y, z, yaw, pitch);
+      csv += row;
+    }
+    if (!write_text(dir / "STATIONS.csv", csv, error)) return false;
+    config::RigFragment rig;
+    for (size_t i = 0; i < cfg.lidar.units.size(); ++i) rig.units.push_back({cfg.lidar.units[i].name, setup.true_units[i], {}});
+    rig.ins_rotation_deg = setup.true_ins.rotation_deg;
+    const std::string header =
+        "The rig as simulated: each unit's true mounting and the INS's, in the form rhpos calibrate writes.\n"
+        "config.yaml holds the nominal mounting the commissioning engineer starts from.";
+    if (!write_text(dir / "rig-truth.yaml", config::format_rig_fragment(rig, header), error)) return false;
+    extra_files = {"STATIONS.csv", "rig-truth.yaml"};
+  }
+
   std::string m;
   m += "# What made this run (formats.md). Re-run it with the same tool, scenario, parameters and seed.\n";
   m += "tool: rhpos simulate\n";
@@ -364,12 +395,14 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
   m += "ins_sentences: " + std::to_string(summary.ins_sentences) + "\n";
   m += "truth_rows: " + std::to_string(summary.truth_rows) + "\n";
   // The manifest's list and the summary's are one list: what this function wrote.
-  const char* const written[] = {"lidar.pcap", "ins.log", "config.yaml", "truth.csv", "manifest.yaml"};
+  std::vector<std::string> written = {"lidar.pcap", "ins.log", "config.yaml", "truth.csv"};
+  written.insert(written.end(), extra_files.begin(), extra_files.end());
+  written.push_back("manifest.yaml");
   m += "files: [";
-  for (const char* f : written) m += std::string(f == written[0] ? "" : ", ") + f;
+  for (size_t i = 0; i < written.size(); ++i) m += (i ? ", " : "") + written[i];
   m += "]\n";
   if (!write_text(dir / "manifest.yaml", m, error)) return false;
-  for (const char* f : written) summary.files.push_back((dir / f).string());
+  for (const auto& f : written) summary.files.push_back((dir / f).string());
   return true;
 }
 

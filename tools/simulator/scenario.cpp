@@ -118,7 +118,8 @@ std::string default_rig_path() {
 }
 
 const std::vector<std::string>& scenario_names() {
-  static const std::vector<std::string> names = {"static-grid", "ins-static", "s-curve", "cutting", "target-handover"};
+  static const std::vector<std::string> names = {"static-grid", "ins-static", "s-curve", "cutting", "target-handover",
+                                                 "commissioning"};
   return names;
 }
 
@@ -177,6 +178,11 @@ void define_common_parameters(ScenarioParams& p) {
   p.define("vibration_hz", 12, "main vibration frequency, Hz");
   p.define("vibration_accel_mps2", 0, "peak vibration acceleration, m/s^2; > 0 sets vibration_m from it and vibration_hz");
   p.define("roof_arch_rise_m", 0, "crown of an arched roof above the wall tops, m (0: flat roof)");
+  p.define("rig_error_rotation_deg", 0,
+           "each unit's true mounting angles differ from the configured ones by a uniform draw in +-this, degree");
+  p.define("rig_error_position_m", 0, "each unit's true position differs per axis by a uniform draw in +-this, m");
+  p.define("ins_mount_error_deg", 0,
+           "the INS's true mounting yaw and pitch differ from the configured ones by a uniform draw in +-this, degree");
   p.define("knock_unit", -1, "a unit (index in lidar.units) a rock knocks out of its mounting, -1: none");
   p.define("knock_at_s", 30, "when it is knocked, s");
   p.define("knock_pitch_deg", 0.5, "the knock's turn of the unit about its own X axis, degree");
@@ -259,6 +265,32 @@ bool make_scenario(const std::string& name, Scenario& out, std::string& error) {
     p.define("target2_y_m", 5.0, "second surveyed target, y in T, m");
     p.define("takedown_s", 40, "the first target is taken down, s");
     p.define("duration_s", 80, "length of the run, s (shortens or extends the scenario)");
+  } else if (name == "commissioning") {
+    // docs/commissioning.md: the machine stands at surveyed stations; the rig is not as configured.
+    p.define("stations", 8, "stations the machine stands at (at least 4 for rhpos calibrate)");
+    p.define("distance_min_m", 1.2, "nearest reference-point-to-target distance (horizontal), m");
+    p.define("distance_max_m", 3.4, "farthest distance, m (each unit needs two rings on the target)");
+    p.define("lateral_m", 0.4, "sideways offset of the body origin at the off-centre stations, m");
+    p.define("heading_deg", 12, "yaw of the body at the turned stations, degree");
+    p.define("station_pitch_deg", 3, "pitch of the body at the tilted stations (a block under a crawler), degree");
+    p.define("hold_s", 8, "time at each station, s");
+    p.define("move_s", 6, "time to move between stations, s");
+    p.define("station_margin_s", 0.5, "STATIONS.csv starts and ends this long inside each hold, s");
+    p.define("survey_position_std_m", 0.001, "total-station noise of each station's reference point, m");
+    p.define("survey_angle_std_deg", 0.005, "noise of each station's surveyed heading and pitch, degree");
+    p.define("survey_blunder_station", -1, "a station (index) whose surveyed position is wrong, -1: none");
+    p.define("survey_blunder_m", 0.05, "how far off that station's survey is (along X), m");
+    p.define("rig_error_rotation_deg", 1.0,
+             "each unit's true mounting angles differ from the configured ones by a uniform draw in +-this, degree");
+    p.define("rig_error_position_m", 0.03, "each unit's true position differs per axis by a uniform draw in +-this, m");
+    p.define("ins_mount_error_deg", 0.3,
+             "the INS's true mounting yaw and pitch differ from the configured ones by a uniform draw in +-this, degree");
+    // The survey's heading and pitch take in a constant INS attitude error as mounting; a simulated
+    // one would only blur which of the two the truth is (docs/commissioning.md).
+    p.define("ins_attitude_bias_deg", 0, "sigma of the constant pitch and roll bias, degree");
+    p.define("ins_heading_bias_deg", 0, "sigma of the constant heading bias, degree");
+    p.define("lookalike", 0, "a sphere-like object off the centre line (0/1)");
+    p.define("duration_s", 0, "length of the run, s (0: as long as the stations need)");
   } else {
     error = "unknown scenario '" + name + "'; expected one of:";
     for (const auto& n : scenario_names()) error += " " + n;
@@ -318,6 +350,37 @@ std::shared_ptr<PosePath> make_stop_and_go(const ScenarioParams& p, bool drive_b
   return std::make_shared<KeyframePath>(std::move(keys));
 }
 
+/// The commissioning stations: distances, sides, headings and tilts mixed so that every unit's six
+/// mounting parameters are determined (docs/commissioning.md, "Where to stand").
+std::shared_ptr<PosePath> make_stations(const ScenarioParams& p, const Eigen::Vector3d& ref_B,
+                                        const ContactGeometry& contact, double floor_z,
+                                        std::vector<SimulationSetup::StationWindow>& windows) {
+  struct Pattern {
+    double distance_fraction, side, heading, tilt;
+  };
+  static const Pattern pattern[] = {{0.0, 0, 0, 0},     {1.0, 0, 0, 0},      {0.5, -1, 1, 0}, {0.5, 1, -1, 0},
+                                    {0.2, 1, 1, 0},     {0.8, -1, -1, 0},    {0.35, 0, 0, 1}, {0.65, 0, 0, -1}};
+  const int n = std::max(1, static_cast<int>(p.get("stations")));
+  const double d0 = p.get("distance_min_m"), d1 = p.get("distance_max_m");
+  const double hold = p.get("hold_s"), move = p.get("move_s"), margin = p.get("station_margin_s");
+  std::vector<KeyframePath::Key> keys;
+  double t = 1;
+  for (int i = 0; i < n; ++i) {
+    const Pattern& a = pattern[i % 8];
+    // Past eight stations the pattern repeats at distances shifted by a fraction of the span.
+    const double f = std::fmod(a.distance_fraction + 0.37 * (i / 8), 1.0 + 1e-9);
+    const double d = d0 + (d1 - d0) * f;
+    const FloorPose pose = floor_pose_at_distance(d, a.side * p.get("lateral_m"), a.heading * p.get("heading_deg"),
+                                                  a.tilt * p.get("station_pitch_deg"), 0, ref_B, contact, floor_z);
+    if (!keys.empty()) t += move;
+    keys.push_back({t, pose});
+    windows.push_back({t + margin, t + hold - margin});
+    t += hold;
+    keys.push_back({t, pose});
+  }
+  return std::make_shared<KeyframePath>(std::move(keys));
+}
+
 }  // namespace
 
 bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, SimulationSetup& out, std::string& error) {
@@ -325,6 +388,10 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
   out = {};
   out.config = rig;
   out.duration_s = p.get("duration_s");
+  if (sc.name == "commissioning" && out.duration_s == 0) {
+    const double n = std::max(1.0, p.get("stations"));
+    out.duration_s = std::ceil(1 + n * p.get("hold_s") + (n - 1) * p.get("move_s") + 1);
+  }
   out.start_time_s = p.get("start_time_s");
   if (!(out.duration_s > 0)) {
     error = "duration_s: found " + std::to_string(out.duration_s) + ", expected a positive number of seconds";
@@ -346,7 +413,9 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
   const Range ranges[] = {{"rotation_hz", 5, 20},        {"ins_rate_hz", 1, 1000},   {"range_noise_m", 0, 1},
                           {"max_range_m", 1, 130},        {"min_range_m", 0, 5},      {"dust_dropout", 0, 1},
                           {"dust_spurious", 0, 1},        {"target_reflectivity", 1, 255},
-                          {"ins_gm_time_s", 0.1, 1e6},    {"vibration_hz", 0.1, 100}, {"mount_error_deg", 0, 5}};
+                          {"ins_gm_time_s", 0.1, 1e6},    {"vibration_hz", 0.1, 100}, {"mount_error_deg", 0, 5},
+                          {"rig_error_rotation_deg", 0, 5}, {"rig_error_position_m", 0, 0.2},
+                          {"ins_mount_error_deg", 0, 5}};
   for (const auto& r : ranges) {
     const double v = p.get(r.key);
     if (v < r.lo || v > r.hi) {
@@ -474,17 +543,34 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
                                  Material::kCable});
   out.body = MachineBody::ebz200s();
 
-  // Each unit's true mounting: the configured one, turned by a small random error when asked.
+  // Each unit's true mounting: the configured one, turned by a small random error when asked, and
+  // a rig not built as drawn (commissioning). The rig's draws have their own stream.
   Random mount_rng = rng.fork(3);
+  // Not a fork of `rng`: a fork would shift every later draw of the runs made before this knob.
+  Random rig_rng(seed ^ 0x5249475F4552524Full);
+  const double rig_deg = p.get("rig_error_rotation_deg"), rig_m = p.get("rig_error_position_m");
   for (const auto& u : out.config.lidar.units) {
-    const auto& e = u.extrinsics;
-    fusion::YprDeg r{e.rotation_deg.yaw, e.rotation_deg.pitch, e.rotation_deg.roll};
+    config::Extrinsics e = u.extrinsics;
     const double s = p.get("mount_error_deg");
-    r.yaw += mount_rng.normal(s);
-    r.pitch += mount_rng.normal(s);
-    r.roll += mount_rng.normal(s);
+    e.rotation_deg.yaw += mount_rng.normal(s);
+    e.rotation_deg.pitch += mount_rng.normal(s);
+    e.rotation_deg.roll += mount_rng.normal(s);
+    if (rig_deg > 0 || rig_m > 0) {
+      e.rotation_deg.yaw += rig_rng.uniform(-rig_deg, rig_deg);
+      e.rotation_deg.pitch += rig_rng.uniform(-rig_deg, rig_deg);
+      e.rotation_deg.roll += rig_rng.uniform(-rig_deg, rig_deg);
+      for (double& x : e.position_m) x += rig_rng.uniform(-rig_m, rig_m);
+    }
+    out.true_units.push_back(e);
     out.true_T_B_L.push_back(fusion::T_B_S_from_extrinsics(
-        Eigen::Vector3d(e.position_m[0], e.position_m[1], e.position_m[2]), r));
+        fusion::vec3(e.position_m), {e.rotation_deg.yaw, e.rotation_deg.pitch, e.rotation_deg.roll}));
+  }
+  // The INS's roll mounting stays as configured: no survey of heading and pitch can see it
+  // (docs/commissioning.md), so a drawn one would make the rig's truth unknowable to the test.
+  out.true_ins = out.config.ins.extrinsics;
+  if (const double ins_deg = p.get("ins_mount_error_deg"); ins_deg > 0) {
+    out.true_ins.rotation_deg.yaw += rig_rng.uniform(-ins_deg, ins_deg);
+    out.true_ins.rotation_deg.pitch += rig_rng.uniform(-ins_deg, ins_deg);
   }
 
   // The trajectory.
@@ -527,6 +613,12 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
       keys.push_back({t, pose});
     }
     path = std::make_shared<KeyframePath>(std::move(keys));
+  } else if (sc.name == "commissioning") {
+    if (p.get("stations") < 1) {
+      error = "stations: found " + std::to_string(p.get("stations")) + ", expected at least 1";
+      return false;
+    }
+    path = make_stations(p, ref_B, contact, floor_z, out.stations);
   } else if (sc.name == "random") {
     path = random_world_path(p, ref_B, contact, floor_z, vib.on_intervals_s);
   }

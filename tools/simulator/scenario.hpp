@@ -5,7 +5,8 @@
 /// Distances of the stop-and-go scenarios are horizontal (in the tunnel's XY plane) from the output
 /// reference point to the target centre, as the paper measures them with plumb lines on a floor grid.
 ///
-/// Scenarios: static-grid, ins-static, s-curve, cutting, target-handover, and `random` (a whole world
+/// Scenarios: static-grid, ins-static, s-curve, cutting, target-handover, commissioning (the machine
+/// standing at surveyed stations, docs/commissioning.md), and `random` (a whole world
 /// drawn from a seed: make_random_scenario, docs/random-worlds.md). Every parameter has a default per
 /// scenario (for `random`: its drawn value) and can be overridden (`--set key=value`, or a scenario
 /// file of `key: value` lines); `all()` lists them with their meaning.
@@ -95,7 +96,14 @@ struct SimulationSetup {
   World world;
   MachineBody body;
   std::shared_ptr<Trajectory> trajectory;
-  std::vector<Eigen::Isometry3d> true_T_B_L;  ///< per unit: the true mounting (configured + mount_error_deg)
+  std::vector<Eigen::Isometry3d> true_T_B_L;  ///< per unit: the true mounting (configured + the rig errors)
+  std::vector<config::Extrinsics> true_units;  ///< the same as position and eq. 2 angles
+  config::Extrinsics true_ins;  ///< the INS's true mounting (configured + ins_mount_error_deg)
+  /// Commissioning: the intervals (simulation time, s) the machine stands still at a station.
+  struct StationWindow {
+    double t_start_s = 0, t_end_s = 0;
+  };
+  std::vector<StationWindow> stations;
   double duration_s = 0;
   double start_time_s = 0;  ///< host clock of t = 0 (seconds since the Unix epoch)
   std::vector<std::string> notes;  ///< run-specific changes made to the rig, for the manifest and the user
