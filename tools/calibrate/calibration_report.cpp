@@ -118,6 +118,20 @@ std::string format_report(const AdjustmentInput& in, const AdjustmentResult& r,
     s += "\n";
     if (!st.note.empty()) s += "           " + st.note + "\n";
   }
+  s += "\neach unit's mean centre per station (frames averaged, lines on the target, 1-sigma per axis in L, mm):\n";
+  for (size_t k = 0; k < in.stations.size(); ++k) {
+    s += fmt("  %7.0f ", static_cast<double>(k + 1));
+    for (size_t u = 0; u < in.unit_names.size(); ++u) {
+      const UnitSighting& g = in.stations[k].units[u];
+      if (!g.seen) {
+        s += "   " + in.unit_names[u] + " --";
+        continue;
+      }
+      const Eigen::Vector3d sd = g.cov_L_m2.diagonal().cwiseSqrt() * 1e3;
+      s += "   " + in.unit_names[u] + fmt(" %.0f fr %.1f lines %.2f/%.2f/%.2f", g.frames, g.rings, sd.x(), sd.y(), sd.z());
+    }
+    s += "\n";
+  }
   if (truth) {
     s += "\nagainst the run's rig-truth.yaml (error, error over 1-sigma):\n";
     for (const auto& row : truth->rows)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -14,6 +15,7 @@
 #include "drivers/ins/capture.hpp"
 #include "drivers/lidar/pcap_source.hpp"
 #include "fusion/frames.hpp"
+#include "perception/sphere_fit.hpp"
 #include "perception/target_extraction.hpp"
 
 namespace rhpos::calib {
@@ -41,54 +43,87 @@ std::vector<std::string> split(const std::string& line) {
   return cells;
 }
 
-/// Centres of one unit at one station, frame by frame.
+/// One unit at one station: each frame's centre and the points of its fit, in L.
 struct UnitFrames {
   std::vector<Vector3d> c_L;
-  std::vector<Matrix3d> cov_L;
+  std::vector<Vector3d> points_L;
   std::vector<int> rings;
+  std::vector<size_t> first_point;  ///< each frame's points start here in points_L
 };
 
-UnitSighting average(const UnitFrames& f) {
+/// The unit's sphere at the station: one known-radius fit of every frame's returns together, by
+/// the range each ray should have measured to the sphere. A unit puts two or three of its lines on
+/// the target, and the vertical of a two-line centre rests on small differences of the lines'
+/// chords: a frame's fit is biased there by millimetres, by the distance residual's own bias
+/// (range noise at incidence theta puts a point sigma^2 sin^2(theta) / 2R outside the sphere on
+/// average) and by which returns the frame's shell kept. The range along the ray is what the unit
+/// measures, with the range noise and no bias; a frame's centre only picks the returns near it.
+UnitSighting pooled_fit(const UnitFrames& f, double radius_m, double range_noise_m) {
   UnitSighting s;
   const size_t n = f.c_L.size();
-  if (n < 5) return s;  // too few frames to know the scatter
-  // Frames far from the station's median (a look-alike, a person passing) are left out.
+  if (n < 5) return s;  // too few frames to tell a steady sphere
+  // The start, and the frames kept: those near the median centre (not a look-alike, nor a fit
+  // that put the centre on the wrong side of its two lines).
   Vector3d med;
   for (int a = 0; a < 3; ++a) {
     std::vector<double> v;
     for (const auto& c : f.c_L) v.push_back(c[a]);
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
     med[a] = v[v.size() / 2];
   }
-  std::vector<double> dist;
-  for (const auto& c : f.c_L) dist.push_back((c - med).norm());
-  std::vector<double> sorted = dist;
-  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-  const double limit = std::max(0.005, 4.0 * sorted[sorted.size() / 2]);
-  Vector3d sum = Vector3d::Zero();
-  Matrix3d fit = Matrix3d::Zero();
-  int kept = 0;
+  std::vector<Vector3d> points;
   double rings = 0;
-  for (size_t i = 0; i < n; ++i)
-    if (dist[i] <= limit) {
-      sum += f.c_L[i];
-      fit += f.cov_L[i];
-      rings += f.rings[i];
-      ++kept;
-    }
+  int kept = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if ((f.c_L[i] - med).norm() > 0.05) continue;
+    const size_t end = i + 1 < n ? f.first_point[i + 1] : f.points_L.size();
+    points.insert(points.end(), f.points_L.begin() + static_cast<long>(f.first_point[i]),
+                  f.points_L.begin() + static_cast<long>(end));
+    ++kept;
+    rings += f.rings[i];
+  }
   if (kept < 5) return s;
-  const Vector3d mean = sum / kept;
-  Matrix3d scatter = Matrix3d::Zero();
-  for (size_t i = 0; i < n; ++i)
-    if (dist[i] <= limit) scatter += (f.c_L[i] - mean) * (f.c_L[i] - mean).transpose();
-  scatter /= std::max(1, kept - 1);
-  fit /= kept;
-  // The covariance of the mean: the frames' own scatter, or the fits' when that is larger (a few
-  // frames can scatter less than they should by chance).
-  const Matrix3d per_frame = scatter.trace() >= fit.trace() ? scatter : fit;
+  constexpr double kMinIncidenceCos = 0.3;  // nearer the limb a ray's range turns with every micron
+  const double gate_m = 4 * range_noise_m;
+  Vector3d c = med;
+  Matrix3d info = Matrix3d::Zero();
+  double chi2 = 0;
+  size_t used = 0;
+  for (int it = 0; it < 12; ++it) {
+    info.setZero();
+    Vector3d g = Vector3d::Zero();
+    chi2 = 0;
+    used = 0;
+    for (const auto& p : points) {
+      const double range = p.norm();
+      if (range <= 0) continue;
+      const Vector3d d = p / range;
+      const double a = d.dot(c);
+      const double disc = a * a - c.squaredNorm() + radius_m * radius_m;
+      if (disc <= 0) continue;
+      const double root = std::sqrt(disc);
+      if (root < kMinIncidenceCos * radius_m) continue;
+      const double predicted = a - root;
+      const double e = range - predicted;
+      if (std::abs(e) > gate_m) continue;
+      const Vector3d J = d - (a * d - c) / root;  // d(predicted)/dc
+      info += J * J.transpose();
+      g += J * e;
+      chi2 += e * e / (range_noise_m * range_noise_m);
+      ++used;
+    }
+    if (used < 20) return s;
+    const Vector3d dc = info.ldlt().solve(g);
+    if (!dc.allFinite()) return s;
+    c += dc;
+    if (dc.norm() < 1e-8) break;
+  }
+  Eigen::FullPivLU<Matrix3d> lu(info);
+  if (!lu.isInvertible() || (c - med).norm() > 0.05) return s;
+  const double dof = std::max(1.0, static_cast<double>(used) - 3.0);
   s.seen = true;
-  s.c_L_m = mean;
-  s.cov_L_m2 = per_frame / kept;
+  s.c_L_m = c;
+  s.cov_L_m2 = range_noise_m * range_noise_m * std::max(1.0, chi2 / dof) * lu.inverse();
   s.frames = kept;
   s.frames_dropped = static_cast<int>(n) - kept;
   s.rings = rings / kept;
@@ -317,8 +352,16 @@ bool gather_observations(const GatherOptions& o, AdjustmentInput& out, GatherSum
     const Eigen::Isometry3d T_L_B = stage.T_B_L[u].inverse();
     UnitFrames& f = frames[static_cast<size_t>(k)][u];
     f.c_L.push_back(T_L_B * fix.c_B_m);
-    f.cov_L.push_back(T_L_B.linear() * fix.cov_B_m2 * T_L_B.linear().transpose());
     f.rings.push_back(fix.rings_total);
+    f.first_point.push_back(f.points_L.size());
+    // Every return near the frame's sphere, not only those its fit kept (their choice follows
+    // the frame's own error).
+    const Vector3d c_L = T_L_B * fix.c_B_m;
+    const double near_m = stage.target.radius_m + 0.1;
+    for (const auto& p : r.points) {
+      const Vector3d q(p.x_m, p.y_m, p.z_m);
+      if ((q - c_L).squaredNorm() < near_m * near_m) f.points_L.push_back(q);
+    }
   };
   double next_progress_s = 0;
   while (pcap.step(sink)) {
@@ -334,7 +377,14 @@ bool gather_observations(const GatherOptions& o, AdjustmentInput& out, GatherSum
     return false;
   }
   for (size_t k = 0; k < K; ++k)
-    for (size_t u = 0; u < units; ++u) out.stations[k].units[u] = average(frames[k][u]);
+    for (size_t u = 0; u < units; ++u)
+      out.stations[k].units[u] = pooled_fit(frames[k][u], stage.target.radius_m, params.range_noise_m);
+  if (std::getenv("RHPOS_DEBUG_SIGHT"))
+    for (size_t k = 0; k < K; ++k)
+      for (size_t u = 0; u < units; ++u) {
+        const auto& g = out.stations[k].units[u];
+        if (g.seen) std::fprintf(stderr, "SIGHT %zu %zu %.3f %.6f %.6f %.6f %.1f\n", k, u, 0.5 * (out.stations[k].t_start_s + out.stations[k].t_end_s), g.c_L_m.x(), g.c_L_m.y(), g.c_L_m.z(), g.rings);
+      }
   return true;
 }
 
