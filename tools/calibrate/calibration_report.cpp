@@ -1,5 +1,6 @@
 #include "tools/calibrate/calibration_report.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -101,37 +102,44 @@ std::string format_report(const AdjustmentInput& in, const AdjustmentResult& r,
   }
   s += "\nresiduals per station (survey: surveyed minus adjusted reference point, mm; units: centre residual mm, "
        "and over its 1-sigma):\n";
-  s += "  station  line  used  survey dx dy dz        ";
+  s += "  station  line  target  used  survey dx dy dz        ";
   for (const auto& n : in.unit_names) s += n + std::string(n.size() < 16 ? 16 - n.size() : 1, ' ');
   s += "\n";
   for (size_t k = 0; k < r.stations.size(); ++k) {
     const StationResidual& st = r.stations[k];
-    s += fmt("  %7.0f  %4.0f  ", static_cast<double>(k + 1), in.stations[k].line) + (st.used ? "yes   " : "no    ") +
-         fmt("%+5.1f %+5.1f %+5.1f    ", st.survey_residual_m.x() * 1e3, st.survey_residual_m.y() * 1e3,
-             st.survey_residual_m.z() * 1e3);
-    for (size_t u = 0; u < in.unit_names.size(); ++u) {
-      if (st.unit_residual_L_m[u])
-        s += fmt("%5.2f mm %4.1fs   ", st.unit_residual_L_m[u]->norm() * 1e3, st.unit_normalised[u]);
-      else
-        s += "--              ";
+    const auto& targets = in.stations[k].targets;
+    for (size_t t = 0; t < std::max<size_t>(1, targets.size()); ++t) {
+      s += fmt("  %7.0f  %4.0f  ", static_cast<double>(k + 1), in.stations[k].line) +
+           (targets.empty() ? std::string("    --  ") : fmt("%6.0f  ", targets[t].target_id)) +
+           (st.used ? "yes   " : "no    ") +
+           fmt("%+5.1f %+5.1f %+5.1f    ", st.survey_residual_m.x() * 1e3, st.survey_residual_m.y() * 1e3,
+               st.survey_residual_m.z() * 1e3);
+      for (size_t u = 0; u < in.unit_names.size(); ++u) {
+        if (t < st.residual_L_m.size() && st.residual_L_m[t][u])
+          s += fmt("%5.2f mm %4.1fs   ", st.residual_L_m[t][u]->norm() * 1e3, st.normalised[t][u]);
+        else
+          s += "--              ";
+      }
+      s += "\n";
     }
-    s += "\n";
     if (!st.note.empty()) s += "           " + st.note + "\n";
   }
-  s += "\neach unit's mean centre per station (frames averaged, lines on the target, 1-sigma per axis in L, mm):\n";
-  for (size_t k = 0; k < in.stations.size(); ++k) {
-    s += fmt("  %7.0f ", static_cast<double>(k + 1));
-    for (size_t u = 0; u < in.unit_names.size(); ++u) {
-      const UnitSighting& g = in.stations[k].units[u];
-      if (!g.seen) {
-        s += "   " + in.unit_names[u] + " --";
-        continue;
+  s += "\neach unit's centre per station and target (frames, lines on the target, 1-sigma per axis in L, mm):\n";
+  for (size_t k = 0; k < in.stations.size(); ++k)
+    for (const auto& ts : in.stations[k].targets) {
+      s += fmt("  %7.0f  target %.0f", static_cast<double>(k + 1), ts.target_id);
+      for (size_t u = 0; u < in.unit_names.size(); ++u) {
+        const UnitSighting& g = ts.units[u];
+        if (!g.seen) {
+          s += "   " + in.unit_names[u] + " --";
+          continue;
+        }
+        const Eigen::Vector3d sd = g.cov_L_m2.diagonal().cwiseSqrt() * 1e3;
+        s += "   " + in.unit_names[u] +
+             fmt(" %.0f fr %.1f lines %.2f/%.2f/%.2f", g.frames, g.rings, sd.x(), sd.y(), sd.z());
       }
-      const Eigen::Vector3d sd = g.cov_L_m2.diagonal().cwiseSqrt() * 1e3;
-      s += "   " + in.unit_names[u] + fmt(" %.0f fr %.1f lines %.2f/%.2f/%.2f", g.frames, g.rings, sd.x(), sd.y(), sd.z());
+      s += "\n";
     }
-    s += "\n";
-  }
   if (truth) {
     s += "\nagainst the run's rig-truth.yaml (error, error over 1-sigma):\n";
     for (const auto& row : truth->rows)
@@ -168,14 +176,16 @@ bool save_residual_plot(const AdjustmentInput& in, const AdjustmentResult& r, co
     std::vector<double> x, y_mm, y_n, xo, yo;
     for (size_t k = 0; k < r.stations.size(); ++k) {
       const auto& st = r.stations[k];
-      if (!st.unit_residual_L_m[u]) continue;
-      const double off = 0.08 * (static_cast<double>(u) - 0.5 * static_cast<double>(in.unit_names.size() - 1));
-      x.push_back(static_cast<double>(k + 1) + off);
-      y_mm.push_back(st.unit_residual_L_m[u]->norm() * 1e3);
-      y_n.push_back(st.unit_normalised[u]);
-      if (!st.used) {
-        xo.push_back(x.back());
-        yo.push_back(y_mm.back());
+      for (size_t t = 0; t < st.residual_L_m.size(); ++t) {
+        if (!st.residual_L_m[t][u]) continue;
+        const double off = 0.08 * (static_cast<double>(u) - 0.5 * static_cast<double>(in.unit_names.size() - 1));
+        x.push_back(static_cast<double>(k + 1) + off);
+        y_mm.push_back(st.residual_L_m[t][u]->norm() * 1e3);
+        y_n.push_back(st.normalised[t][u]);
+        if (!st.used) {
+          xo.push_back(x.back());
+          yo.push_back(y_mm.back());
+        }
       }
     }
     auto& a = mm.add_scatter(in.unit_names[u], x, y_mm);

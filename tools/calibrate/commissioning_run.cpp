@@ -208,6 +208,9 @@ bool read_stations(const std::string& path, std::vector<StationRow>& out, std::s
 }
 
 bool gather_observations(const GatherOptions& o, AdjustmentInput& out, GatherSummary& summary, std::string& error) {
+  // A 16-line unit puts two lines on a 0.3 m sphere to about 6 m; the reference point is a few
+  // metres ahead of the units.
+  constexpr double kTargetReachM = 12.0;
   namespace fs = std::filesystem;
   out = {};
   summary = {};
@@ -262,13 +265,15 @@ bool gather_observations(const GatherOptions& o, AdjustmentInput& out, GatherSum
     s.p_T_ref_m = {r.x_m, r.y_m, r.z_m};
     s.yaw_deg = r.yaw_deg;
     s.pitch_deg = r.pitch_deg;
-    s.units.resize(units);
-    // The target in view: the surveyed one nearest the reference point.
-    size_t best = 0;
-    for (size_t i = 1; i < targets_T.size(); ++i)
-      if ((targets_T[i] - s.p_T_ref_m).norm() < (targets_T[best] - s.p_T_ref_m).norm()) best = i;
-    s.target_T_m = targets_T[best];
-    s.target_id = cfg.survey.targets[best].id;
+    // The targets in view: every surveyed one a unit can put two lines on from here.
+    for (size_t i = 0; i < targets_T.size(); ++i)
+      if ((targets_T[i] - s.p_T_ref_m).norm() < kTargetReachM) {
+        TargetSighting t;
+        t.target_T_m = targets_T[i];
+        t.target_id = cfg.survey.targets[i].id;
+        t.units.resize(units);
+        s.targets.push_back(t);
+      }
   }
   auto station_at = [&](double t_s) -> int {
     for (size_t k = 0; k < K; ++k)
@@ -324,7 +329,8 @@ bool gather_observations(const GatherOptions& o, AdjustmentInput& out, GatherSum
   params.mode = perception::PerceptionMode::kRefined;  // the known-radius fit and its covariance
   const Matrix3d R_I_B_nominal =
       fusion::rotation_from_ypr({out.nominal_ins.yaw, out.nominal_ins.pitch, out.nominal_ins.roll});
-  std::vector<std::vector<UnitFrames>> frames(K, std::vector<UnitFrames>(units));
+  std::vector<std::vector<std::vector<UnitFrames>>> frames(K);  // by station, target, unit
+  for (size_t k = 0; k < K; ++k) frames[k].assign(out.stations[k].targets.size(), std::vector<UnitFrames>(units));
   summary.revolutions.assign(units, 0);
   summary.fixes.assign(units, 0);
   perception::ExtractionWorkspace workspace;
@@ -344,23 +350,26 @@ bool gather_observations(const GatherOptions& o, AdjustmentInput& out, GatherSum
     frame.units = std::span<const perception::UnitScan>(&scan, 1);
     frame.R_T_B = s.R_T_I * R_I_B_nominal;
     const Vector3d p_T_B = s.p_T_ref_m - frame.R_T_B * out.ref_B_m;
-    frame.predicted_c_B_m = frame.R_T_B.transpose() * (s.target_T_m - p_T_B);
     frame.prediction_gate_m = 0.5;  // the nominal rig is within a degree and a few centimetres
-    perception::extract_target(frame, stage.target, params, workspace, fix);
-    if (!fix.valid || fix.rings_total < 2 || fix.method == perception::FixMethod::kPaperAlgebraic) return;
-    ++summary.fixes[u];
     const Eigen::Isometry3d T_L_B = stage.T_B_L[u].inverse();
-    UnitFrames& f = frames[static_cast<size_t>(k)][u];
-    f.c_L.push_back(T_L_B * fix.c_B_m);
-    f.rings.push_back(fix.rings_total);
-    f.first_point.push_back(f.points_L.size());
-    // Every return near the frame's sphere, not only those its fit kept (their choice follows
-    // the frame's own error).
-    const Vector3d c_L = T_L_B * fix.c_B_m;
-    const double near_m = stage.target.radius_m + 0.1;
-    for (const auto& p : r.points) {
-      const Vector3d q(p.x_m, p.y_m, p.z_m);
-      if ((q - c_L).squaredNorm() < near_m * near_m) f.points_L.push_back(q);
+    for (size_t t = 0; t < s.targets.size(); ++t) {
+      frame.predicted_c_B_m = frame.R_T_B.transpose() * (s.targets[t].target_T_m - p_T_B);
+      perception::extract_target(frame, stage.target, params, workspace, fix);
+      if (!fix.valid || fix.rings_total < 2 || fix.method == perception::FixMethod::kPaperAlgebraic) continue;
+      if ((fix.c_B_m - *frame.predicted_c_B_m).norm() > frame.prediction_gate_m) continue;
+      ++summary.fixes[u];
+      UnitFrames& f = frames[static_cast<size_t>(k)][t][u];
+      f.c_L.push_back(T_L_B * fix.c_B_m);
+      f.rings.push_back(fix.rings_total);
+      f.first_point.push_back(f.points_L.size());
+      // Every return near the frame's sphere, not only those its fit kept (their choice follows
+      // the frame's own error).
+      const Vector3d c_L = T_L_B * fix.c_B_m;
+      const double near_m = stage.target.radius_m + 0.1;
+      for (const auto& p : r.points) {
+        const Vector3d q(p.x_m, p.y_m, p.z_m);
+        if ((q - c_L).squaredNorm() < near_m * near_m) f.points_L.push_back(q);
+      }
     }
   };
   double next_progress_s = 0;
@@ -377,14 +386,9 @@ bool gather_observations(const GatherOptions& o, AdjustmentInput& out, GatherSum
     return false;
   }
   for (size_t k = 0; k < K; ++k)
-    for (size_t u = 0; u < units; ++u)
-      out.stations[k].units[u] = pooled_fit(frames[k][u], stage.target.radius_m, params.range_noise_m);
-  if (std::getenv("RHPOS_DEBUG_SIGHT"))
-    for (size_t k = 0; k < K; ++k)
-      for (size_t u = 0; u < units; ++u) {
-        const auto& g = out.stations[k].units[u];
-        if (g.seen) std::fprintf(stderr, "SIGHT %zu %zu %.3f %.6f %.6f %.6f %.1f\n", k, u, 0.5 * (out.stations[k].t_start_s + out.stations[k].t_end_s), g.c_L_m.x(), g.c_L_m.y(), g.c_L_m.z(), g.rings);
-      }
+    for (size_t t = 0; t < out.stations[k].targets.size(); ++t)
+      for (size_t u = 0; u < units; ++u)
+        out.stations[k].targets[t].units[u] = pooled_fit(frames[k][t][u], stage.target.radius_m, params.range_noise_m);
   return true;
 }
 

@@ -52,12 +52,15 @@ class Problem {
       if (used_[k]) n += 6;
     }
     params_ = n;
+    whiten_.resize(in.stations.size());
     for (size_t k = 0; k < in.stations.size(); ++k)
-      for (size_t u = 0; u < units_; ++u) {
-        const UnitSighting& s = in.stations[k].units[u];
-        Matrix3d cov = s.cov_L_m2;
-        cov.diagonal().array() += in.noise.centre_floor_m * in.noise.centre_floor_m;
-        whiten_.push_back(Eigen::LLT<Matrix3d>(cov).matrixL().solve(Matrix3d::Identity()));
+      for (const TargetSighting& t : in.stations[k].targets) {
+        whiten_[k].emplace_back();
+        for (size_t u = 0; u < units_; ++u) {
+          Matrix3d cov = t.units[u].cov_L_m2;
+          cov.diagonal().array() += in.noise.centre_floor_m * in.noise.centre_floor_m;
+          whiten_[k].back().push_back(Eigen::LLT<Matrix3d>(cov).matrixL().solve(Matrix3d::Identity()));
+        }
       }
   }
 
@@ -100,14 +103,14 @@ class Problem {
     return rot(x[i], x[i + 1], in_.nominal_ins.roll * kDegToRad);
   }
 
-  /// The unit's centre in L predicted at station k.
-  Vector3d predict(const VectorXd& x, size_t k, size_t u, const StationObservation& s) const {
+  /// The unit's centre in L predicted at station k for a target at target_T.
+  Vector3d predict(const VectorXd& x, size_t k, size_t u, const Vector3d& target_T) const {
     const auto o = station_offset_[k];
     const Vector3d p_ref = x.segment<3>(o);
     const Matrix3d R_B_T = rot(x[o + 3], x[o + 4], x[o + 5]);
     const auto q = x.segment<6>(6 * u);
     const Matrix3d R_L_B = rot(q[3], q[4], q[5]);
-    return R_L_B * (R_B_T * (s.target_T_m - p_ref) + in_.ref_B_m - Vector3d(q[0], q[1], q[2]));
+    return R_L_B * (R_B_T * (target_T - p_ref) + in_.ref_B_m - Vector3d(q[0], q[1], q[2]));
   }
 
   /// Whitened residuals; `station` gets each row's station (-1: a prior).
@@ -149,12 +152,13 @@ class Problem {
           std::hypot(n.ins_attitude_std_deg, s.ins_mean_std_deg) * kDegToRad;
       const Vector3d e_ins = log_so3(s.R_T_I.transpose() * R_T_B * R_B_I);
       for (int i = 0; i < 3; ++i) push(e_ins[i] / ins_std_rad, ks);
-      for (size_t u = 0; u < units_; ++u) {
-        const UnitSighting& sight = s.units[u];
-        if (!sight.seen) continue;
-        const Vector3d w = whiten_[k * units_ + u] * (sight.c_L_m - predict(x, k, u, s));
-        for (int i = 0; i < 3; ++i) push(w[i], ks);
-      }
+      for (size_t t = 0; t < s.targets.size(); ++t)
+        for (size_t u = 0; u < units_; ++u) {
+          const UnitSighting& sight = s.targets[t].units[u];
+          if (!sight.seen) continue;
+          const Vector3d w = whiten_[k][t][u] * (sight.c_L_m - predict(x, k, u, s.targets[t].target_T_m));
+          for (int i = 0; i < 3; ++i) push(w[i], ks);
+        }
     }
     return Eigen::Map<const VectorXd>(r.data(), static_cast<Eigen::Index>(r.size()));
   }
@@ -182,7 +186,8 @@ class Problem {
   size_t units_ = 0, params_ = 0;
   bool ins_estimated_ = false;
   std::vector<int> station_offset_;
-  std::vector<Matrix3d> whiten_;  ///< by station * units + unit: inverse Cholesky factor of the centre's covariance
+  /// By station, target and unit: the inverse Cholesky factor of the centre's covariance.
+  std::vector<std::vector<std::vector<Matrix3d>>> whiten_;
 };
 
 struct Solution {
@@ -235,17 +240,22 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
     return out;
   }
   for (const auto& s : in.stations)
-    if (s.units.size() != units) {
-      out.error = "a station has sightings of " + std::to_string(s.units.size()) + " units, expected " +
-                  std::to_string(units);
-      return out;
-    }
+    for (const auto& t : s.targets)
+      if (t.units.size() != units) {
+        out.error = "a station has sightings of " + std::to_string(t.units.size()) + " units, expected " +
+                    std::to_string(units);
+        return out;
+      }
+  auto sightings = [](const StationObservation& s) {
+    int seen = 0;
+    for (const auto& t : s.targets)
+      for (const auto& u : t.units) seen += u.seen;
+    return seen;
+  };
   std::vector<bool> used(in.stations.size(), true);
   size_t used_count = in.stations.size();
   for (size_t k = 0; k < in.stations.size(); ++k) {
-    int seen = 0;
-    for (const auto& u : in.stations[k].units) seen += u.seen;
-    if (seen == 0) {
+    if (sightings(in.stations[k]) == 0) {
       used[k] = false;
       --used_count;
     }
@@ -308,7 +318,11 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
     e.extrinsics.rotation_deg = {fusion::wrap_deg(q[3] * kRadToDeg), q[4] * kRadToDeg,
                                  fusion::wrap_deg(q[5] * kRadToDeg)};
     for (int i = 0; i < 6; ++i) e.sigma[i] = sigma_of(P, static_cast<Eigen::Index>(6 * u + i), i >= 3);
-    for (size_t k = 0; k < in.stations.size(); ++k) e.stations_seen += used[k] && in.stations[k].units[u].seen;
+    for (size_t k = 0; k < in.stations.size(); ++k) {
+      bool seen = false;
+      for (const auto& t : in.stations[k].targets) seen |= t.units[u].seen;
+      e.stations_seen += used[k] && seen;
+    }
     out.units.push_back(e);
   }
   out.ins_rotation_deg = in.nominal_ins;
@@ -327,8 +341,9 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
     StationResidual& sr = out.stations[k];
     sr.used = used[k];
     sr.note = notes[k];
-    sr.unit_residual_L_m.assign(units, std::nullopt);
-    sr.unit_normalised.assign(units, std::numeric_limits<double>::quiet_NaN());
+    sr.residual_L_m.assign(in.stations[k].targets.size(), std::vector<std::optional<Vector3d>>(units));
+    sr.normalised.assign(in.stations[k].targets.size(),
+                         std::vector<double>(units, std::numeric_limits<double>::quiet_NaN()));
   }
   for (Eigen::Index i = 0; i < r.size(); ++i)
     if (rows_station[i] >= 0) {
@@ -338,11 +353,7 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
   // Stations left out are shown against the adjusted rig too, with their own best pose.
   {
     std::vector<bool> all(in.stations.size(), false);
-    for (size_t k = 0; k < in.stations.size(); ++k) {
-      int seen = 0;
-      for (const auto& u : in.stations[k].units) seen += u.seen;
-      all[k] = seen > 0;
-    }
+    for (size_t k = 0; k < in.stations.size(); ++k) all[k] = sightings(in.stations[k]) > 0;
     Problem shown(in, all);
     VectorXd xs = shown.initial();
     shown.take_shared(x, pb, xs);
@@ -351,15 +362,16 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
       if (o < 0) continue;
       StationResidual& sr = out.stations[k];
       sr.survey_residual_m = in.stations[k].p_T_ref_m - xs.segment<3>(o);
-      for (size_t u = 0; u < units; ++u) {
-        const UnitSighting& s = in.stations[k].units[u];
-        if (!s.seen) continue;
-        const Vector3d d = s.c_L_m - shown.predict(xs, k, u, in.stations[k]);
-        sr.unit_residual_L_m[u] = d;
-        Matrix3d cov = s.cov_L_m2;
-        cov.diagonal().array() += in.noise.centre_floor_m * in.noise.centre_floor_m;
-        sr.unit_normalised[u] = std::sqrt(d.dot(cov.ldlt().solve(d)) / 3.0);
-      }
+      for (size_t t = 0; t < in.stations[k].targets.size(); ++t)
+        for (size_t u = 0; u < units; ++u) {
+          const UnitSighting& s = in.stations[k].targets[t].units[u];
+          if (!s.seen) continue;
+          const Vector3d d = s.c_L_m - shown.predict(xs, k, u, in.stations[k].targets[t].target_T_m);
+          sr.residual_L_m[t][u] = d;
+          Matrix3d cov = s.cov_L_m2;
+          cov.diagonal().array() += in.noise.centre_floor_m * in.noise.centre_floor_m;
+          sr.normalised[t][u] = std::sqrt(d.dot(cov.ldlt().solve(d)) / 3.0);
+        }
     }
   }
   out.chi2 = r.squaredNorm();
@@ -436,7 +448,8 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
     size_t n = 0;
     for (size_t k = 0; k < in.stations.size(); ++k) {
       if (!used[k]) continue;
-      const Vector3d rel = in.stations[k].p_T_ref_m - in.stations[k].target_T_m;
+      if (in.stations[k].targets.empty()) continue;
+      const Vector3d rel = in.stations[k].p_T_ref_m - in.stations[k].targets.front().target_T_m;
       z += rel.z();
       ++n;
       const double d = std::hypot(rel.x(), rel.y());
@@ -457,35 +470,35 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
           for (double pitch : {-3.0, 0.0, 3.0}) {
             AdjustmentInput more = in;
             StationObservation c = in.stations[first];
-            c.target_T_m = in.stations[first].target_T_m;
-            c.p_T_ref_m = c.target_T_m + Vector3d(side, std::sqrt(std::max(0.0, d * d - side * side)), z);
+            c.p_T_ref_m = c.targets.front().target_T_m + Vector3d(side, std::sqrt(std::max(0.0, d * d - side * side)), z);
             c.yaw_deg = heading;
             c.pitch_deg = pitch;
             const Matrix3d R_B_T = fusion::rotation_from_ypr({heading, pitch, 0});
             c.R_T_I = R_B_T.transpose() * pb.R_I_B_of(x).transpose();
             c.ins_mean_std_deg = 0;
-            for (size_t u = 0; u < units; ++u) {
-              // Each unit as well measured as at its median station.
-              std::vector<std::pair<double, Matrix3d>> covs;
-              for (size_t k = 0; k < in.stations.size(); ++k)
-                if (used[k] && in.stations[k].units[u].seen)
-                  covs.emplace_back(in.stations[k].units[u].cov_L_m2.trace(), in.stations[k].units[u].cov_L_m2);
-              UnitSighting& s = c.units[u];
-              s.seen = !covs.empty();
-              if (!s.seen) continue;
-              std::nth_element(covs.begin(), covs.begin() + covs.size() / 2, covs.end(),
-                               [](const auto& a, const auto& b) { return a.first < b.first; });
-              s.cov_L_m2 = covs[covs.size() / 2].second;
-            }
+            for (size_t t = 0; t < c.targets.size(); ++t)
+              for (size_t u = 0; u < units; ++u) {
+                // Each unit as well measured as at its median station.
+                std::vector<std::pair<double, Matrix3d>> covs;
+                for (size_t k = 0; k < in.stations.size(); ++k)
+                  for (const auto& ts : in.stations[k].targets)
+                    if (used[k] && ts.units[u].seen) covs.emplace_back(ts.units[u].cov_L_m2.trace(), ts.units[u].cov_L_m2);
+                UnitSighting& s = c.targets[t].units[u];
+                s.seen = !covs.empty();
+                if (!s.seen) continue;
+                std::nth_element(covs.begin(), covs.begin() + static_cast<long>(covs.size() / 2), covs.end(),
+                                 [](const auto& a, const auto& b) { return a.first < b.first; });
+                s.cov_L_m2 = covs[covs.size() / 2].second;
+              }
             more.stations.push_back(c);
             std::vector<bool> more_used = used;
             more_used.push_back(true);
             Problem pm(more, more_used);
             VectorXd xm = pm.initial();
             pm.take_shared(x, pb, xm);
-            for (size_t u = 0; u < units; ++u)
-              if (more.stations.back().units[u].seen)
-                more.stations.back().units[u].c_L_m = pm.predict(xm, more.stations.size() - 1, u, more.stations.back());
+            for (auto& ts : more.stations.back().targets)
+              for (size_t u = 0; u < units; ++u)
+                if (ts.units[u].seen) ts.units[u].c_L_m = pm.predict(xm, more.stations.size() - 1, u, ts.target_T_m);
             const VectorXd rm = pm.residuals(xm);
             const MatrixXd Jm = pm.jacobian(xm, rm.size());
             const MatrixXd Pm = (Jm.transpose() * Jm).ldlt().solve(MatrixXd::Identity(xm.size(), xm.size()));

@@ -34,6 +34,13 @@ struct UnitSighting {
   double rings = 0;        ///< mean lines on the target per frame
 };
 
+/// The units' sightings of one surveyed target at one station.
+struct TargetSighting {
+  Eigen::Vector3d target_T_m = Eigen::Vector3d::Zero();
+  int target_id = 0;
+  std::vector<UnitSighting> units;  ///< by configured unit
+};
+
 struct StationObservation {
   int line = 0;                         ///< STATIONS.csv line, for messages
   double t_start_s = 0, t_end_s = 0;
@@ -42,9 +49,7 @@ struct StationObservation {
   Eigen::Matrix3d R_T_I = Eigen::Matrix3d::Identity();  ///< INS attitude (R_T_N R_N_I), averaged
   double ins_mean_std_deg = 0;  ///< the scatter of the INS attitude over the station over sqrt(n)
   int ins_samples = 0;
-  Eigen::Vector3d target_T_m = Eigen::Vector3d::Zero();  ///< the surveyed target in view
-  int target_id = 0;
-  std::vector<UnitSighting> units;  ///< by configured unit
+  std::vector<TargetSighting> targets;  ///< the surveyed targets in view
 };
 
 struct AdjustmentNoise {
@@ -92,8 +97,10 @@ struct StationResidual {
   double chi2 = 0;
   int rows = 0;
   Eigen::Vector3d survey_residual_m = Eigen::Vector3d::Zero();  ///< surveyed minus adjusted reference point
-  std::vector<std::optional<Eigen::Vector3d>> unit_residual_L_m;  ///< measured minus predicted centre
-  std::vector<double> unit_normalised;  ///< sqrt(chi2 / 3) of each unit's centre, NaN when not seen
+  /// By target in view and unit: measured minus predicted centre, absent when not seen.
+  std::vector<std::vector<std::optional<Eigen::Vector3d>>> residual_L_m;
+  /// The same over its covariance: sqrt(chi2 / 3); NaN when not seen.
+  std::vector<std::vector<double>> normalised;
 };
 
 /// What an extra station would bring: the parameter it helps most and the station.

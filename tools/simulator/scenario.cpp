@@ -290,6 +290,10 @@ bool make_scenario(const std::string& name, Scenario& out, std::string& error) {
     p.define("ins_attitude_bias_deg", 0, "sigma of the constant pitch and roll bias, degree");
     p.define("ins_heading_bias_deg", 0, "sigma of the constant heading bias, degree");
     p.define("lookalike", 0, "a sphere-like object off the centre line (0/1)");
+    p.define("target2", 1, "a second, temporary target for the commissioning, lower and to the side (0/1)");
+    p.define("target2_x_m", -1.6, "its centre x in T (used when the rig surveys one target), m");
+    p.define("target2_y_m", 0.3, "its centre y in T, m");
+    p.define("target2_z_m", -1.0, "its centre z in T (on a stand, below the roof target), m");
     p.define("duration_s", 0, "length of the run, s (0: as long as the stations need)");
   } else {
     error = "unknown scenario '" + name + "'; expected one of:";
@@ -464,17 +468,20 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
                                                 tn.azimuth_deg, tn.grade_deg, tn.cross_fall_deg);
 
   // The run's configuration: a second surveyed target for the hand-over, a baud rate that carries the INS.
-  if (sc.name == "target-handover" && out.config.survey.targets.size() < 2) {
+  const bool second_target =
+      sc.name == "target-handover" || (sc.name == "commissioning" && p.flag("target2"));
+  if (second_target && out.config.survey.targets.size() < 2) {
     config::SurveyedTarget t2;
     t2.id = first.id + 1;
+    const double z2 = p.has("target2_z_m") ? p.get("target2_z_m") : 0.0;
     const Eigen::Vector3d lla =
-        out.tunnel.lla_from_p_T(Eigen::Vector3d(p.get("target2_x_m"), p.get("target2_y_m"), 0.0));
+        out.tunnel.lla_from_p_T(Eigen::Vector3d(p.get("target2_x_m"), p.get("target2_y_m"), z2));
     t2.latitude_deg = lla.x();
     t2.longitude_deg = lla.y();
     t2.altitude_m = lla.z();
     out.config.survey.targets.push_back(t2);
     out.notes.push_back("survey.targets: added target " + std::to_string(t2.id) + " at T (" +
-                        std::to_string(p.get("target2_x_m")) + ", " + std::to_string(p.get("target2_y_m")) + ", 0)");
+                        std::to_string(p.get("target2_x_m")) + ", " + std::to_string(p.get("target2_y_m")) + ", " + std::to_string(z2) + ")");
   }
   const int baud = required_baud(out.config.ins.protocol, p.get("ins_rate_hz"), out.config.ins.baud);
   if (baud != out.config.ins.baud) {
