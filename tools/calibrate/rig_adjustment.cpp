@@ -178,6 +178,31 @@ class Problem {
     return J;
   }
 
+  /// Station k's own pose fitted to its observations, every other parameter held (a station left
+  /// out is shown against the rig adjusted without it).
+  void fit_station(VectorXd& x, size_t k) const {
+    const int o = station_offset_[k];
+    if (o < 0) return;
+    for (int it = 0; it < 8; ++it) {
+      const VectorXd r = residuals(x);
+      Eigen::MatrixXd J(r.size(), 6);
+      VectorXd xp = x;
+      for (int j = 0; j < 6; ++j) {
+        const double h = 1e-6;
+        xp[o + j] = x[o + j] + h;
+        const VectorXd rp = residuals(xp);
+        xp[o + j] = x[o + j] - h;
+        const VectorXd rm = residuals(xp);
+        xp[o + j] = x[o + j];
+        J.col(j) = (rp - rm) / (2 * h);
+      }
+      const Eigen::Matrix<double, 6, 1> dx = (J.transpose() * J).ldlt().solve(-J.transpose() * r);
+      if (!dx.allFinite()) return;
+      x.segment<6>(o) += dx;
+      if (dx.lpNorm<Eigen::Infinity>() < 1e-10) return;
+    }
+  }
+
   const AdjustmentInput& input() const { return in_; }
 
  private:
@@ -357,6 +382,8 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
     Problem shown(in, all);
     VectorXd xs = shown.initial();
     shown.take_shared(x, pb, xs);
+    for (size_t k = 0; k < in.stations.size(); ++k)
+      if (all[k] && !used[k]) shown.fit_station(xs, k);
     for (size_t k = 0; k < in.stations.size(); ++k) {
       const int o = shown.station_offset(k);
       if (o < 0) continue;
