@@ -123,6 +123,11 @@ std::string format_report(const AdjustmentInput& in, const AdjustmentResult& r,
       s += "\n";
     }
     if (!st.note.empty()) s += "           " + st.note + "\n";
+    for (size_t t = 0; t < st.sighting_notes.size(); ++t)
+      for (size_t u = 0; u < st.sighting_notes[t].size(); ++u)
+        if (!st.sighting_notes[t][u].empty())
+          s += "           target " + std::to_string(targets[t].target_id) + ", " + in.unit_names[u] + ": " +
+               st.sighting_notes[t][u] + "\n";
   }
   s += "\neach unit's centre per station and target (frames, lines on the target, 1-sigma per axis in L, mm):\n";
   for (size_t k = 0; k < in.stations.size(); ++k)

@@ -297,6 +297,14 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
     if (!used[k]) notes[k] = "no unit measured the target here";
   auto problem = std::make_unique<Problem>(in, used);
   Solution sol = solve(*problem, problem->initial());
+  // A sighting beyond chance (a unit's centre of one target at one station: a return off
+  // something else near the sphere, a stand knocked) is left out by itself; a station most of whose
+  // sightings are beyond chance, or whose survey alone is, was surveyed wrong and is left out whole.
+  AdjustmentInput work = in;
+  std::vector<std::vector<std::vector<std::string>>> sighting_notes(in.stations.size());
+  for (size_t k = 0; k < in.stations.size(); ++k)
+    sighting_notes[k].assign(in.stations[k].targets.size(), std::vector<std::string>(units));
+  const double sighting_limit = chi2_limit(3);
   while (sol.ok) {
     std::vector<double> chi2(in.stations.size(), 0);
     std::vector<int> rows(in.stations.size(), 0);
@@ -315,12 +323,40 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
         worst = static_cast<int>(k);
       }
     }
-    if (worst < 0 || used_count <= 4) break;
-    used[worst] = false;
-    --used_count;
-    notes[worst] = fmt("left out: chi-square %.0f over %.0f rows, beyond chance (limit %.0f)", chi2[worst],
-                       rows[worst], chi2_limit(std::max(1, rows[worst] - 6)));
-    auto next = std::make_unique<Problem>(in, used);
+    if (worst < 0) break;
+    // The worst station's sightings against the rig as it stands.
+    const StationObservation& ws = work.stations[static_cast<size_t>(worst)];
+    int beyond = 0, seen = 0;
+    double worst_sighting = 0;
+    size_t wt = 0, wu = 0;
+    for (size_t t = 0; t < ws.targets.size(); ++t)
+      for (size_t u = 0; u < units; ++u) {
+        const UnitSighting& g = ws.targets[t].units[u];
+        if (!g.seen) continue;
+        const Vector3d d = g.c_L_m - problem->predict(sol.x, static_cast<size_t>(worst), u, ws.targets[t].target_T_m);
+        Matrix3d cov = g.cov_L_m2;
+        cov.diagonal().array() += in.noise.centre_floor_m * in.noise.centre_floor_m;
+        const double c2 = d.dot(cov.ldlt().solve(d));
+        ++seen;
+        beyond += c2 > sighting_limit;
+        if (c2 > worst_sighting) {
+          worst_sighting = c2;
+          wt = t;
+          wu = u;
+        }
+      }
+    if (2 * beyond < seen && worst_sighting > sighting_limit) {
+      work.stations[static_cast<size_t>(worst)].targets[wt].units[wu].seen = false;
+      sighting_notes[static_cast<size_t>(worst)][wt][wu] =
+          fmt("left out: chi-square %.0f over 3, beyond chance (limit %.0f)", worst_sighting, sighting_limit);
+    } else {
+      if (used_count <= 4) break;
+      used[worst] = false;
+      --used_count;
+      notes[worst] = fmt("left out: chi-square %.0f over %.0f rows, beyond chance (limit %.0f)", chi2[worst],
+                         rows[worst], chi2_limit(std::max(1, rows[worst] - 6)));
+    }
+    auto next = std::make_unique<Problem>(work, used);
     VectorXd x = next->initial();
     next->take_shared(sol.x, *problem, x);
     problem = std::move(next);
@@ -345,7 +381,7 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
     for (int i = 0; i < 6; ++i) e.sigma[i] = sigma_of(P, static_cast<Eigen::Index>(6 * u + i), i >= 3);
     for (size_t k = 0; k < in.stations.size(); ++k) {
       bool seen = false;
-      for (const auto& t : in.stations[k].targets) seen |= t.units[u].seen;
+      for (const auto& t : work.stations[k].targets) seen |= t.units[u].seen;
       e.stations_seen += used[k] && seen;
     }
     out.units.push_back(e);
@@ -366,6 +402,7 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
     StationResidual& sr = out.stations[k];
     sr.used = used[k];
     sr.note = notes[k];
+    sr.sighting_notes = sighting_notes[k];
     sr.residual_L_m.assign(in.stations[k].targets.size(), std::vector<std::optional<Vector3d>>(units));
     sr.normalised.assign(in.stations[k].targets.size(),
                          std::vector<double>(units, std::numeric_limits<double>::quiet_NaN()));
@@ -551,10 +588,17 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
     out.warnings.push_back(fmt("the residuals are %.1f times the noise model (chi-square per degree of freedom "
                                "%.1f): the 1-sigma values are too small; check the survey and its times",
                                std::sqrt(out.chi2 / out.dof), out.chi2 / out.dof));
-  size_t left_out = 0;
-  for (const auto& s : out.stations) left_out += !s.used;
+  size_t left_out = 0, sightings_left_out = 0;
+  for (const auto& s : out.stations) {
+    left_out += !s.used;
+    for (const auto& t : s.sighting_notes)
+      for (const auto& n : t) sightings_left_out += !n.empty();
+  }
   if (left_out)
     out.warnings.push_back(std::to_string(left_out) + " station(s) left out (see the residuals)");
+  if (sightings_left_out)
+    out.warnings.push_back(std::to_string(sightings_left_out) + " unit sighting(s) of a target left out (see the "
+                           "residuals)");
   out.ok = true;
   return out;
 }

@@ -10,8 +10,9 @@
 ///   surveyed position (and heading, pitch) and to the INS attitude through the INS mounting;
 /// - per station and unit: the unit's own known-radius sphere centre in L, averaged over the
 ///   station, predicted as R_L_B (R_B_T (target_T - p_T(ref)) + ref_B - p_B(L)).
-/// A station whose residuals are beyond chance (chi-square at p = 0.001) is left out and the
-/// problem solved again, as long as four stations remain. Pure and deterministic.
+/// A sighting whose residual is beyond chance (chi-square at p = 0.001) is left out, or the whole
+/// station when most of its sightings are (a survey blunder), and the problem solved again, as long
+/// as four stations remain. Pure and deterministic.
 
 #include <array>
 #include <optional>
@@ -101,6 +102,8 @@ struct StationResidual {
   std::vector<std::vector<std::optional<Eigen::Vector3d>>> residual_L_m;
   /// The same over its covariance: sqrt(chi2 / 3); NaN when not seen.
   std::vector<std::vector<double>> normalised;
+  /// By target and unit: why that sighting was left out (empty: used, or not seen).
+  std::vector<std::vector<std::string>> sighting_notes;
 };
 
 /// What an extra station would bring: the parameter it helps most and the station.

@@ -290,10 +290,14 @@ bool make_scenario(const std::string& name, Scenario& out, std::string& error) {
     p.define("ins_attitude_bias_deg", 0, "sigma of the constant pitch and roll bias, degree");
     p.define("ins_heading_bias_deg", 0, "sigma of the constant heading bias, degree");
     p.define("lookalike", 0, "a sphere-like object off the centre line (0/1)");
-    p.define("target2", 1, "a second, temporary target for the commissioning, lower and to the side (0/1)");
+    p.define("target2", 1, "a temporary target on a stand for the commissioning, lower and to the left (0/1)");
     p.define("target2_x_m", -1.6, "its centre x in T (used when the rig surveys one target), m");
     p.define("target2_y_m", 0.3, "its centre y in T, m");
-    p.define("target2_z_m", -1.0, "its centre z in T (on a stand, below the roof target), m");
+    p.define("target2_z_m", -1.0, "its centre z in T (below the roof target), m");
+    p.define("target3", 1, "a second stand, lower still and to the right (0/1)");
+    p.define("target3_x_m", 1.6, "its centre x in T (used when the rig surveys one target), m");
+    p.define("target3_y_m", -0.5, "its centre y in T, m");
+    p.define("target3_z_m", -1.5, "its centre z in T, m");
     p.define("duration_s", 0, "length of the run, s (0: as long as the stations need)");
   } else {
     error = "unknown scenario '" + name + "'; expected one of:";
@@ -468,20 +472,24 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
                                                 tn.azimuth_deg, tn.grade_deg, tn.cross_fall_deg);
 
   // The run's configuration: a second surveyed target for the hand-over, a baud rate that carries the INS.
-  const bool second_target =
-      sc.name == "target-handover" || (sc.name == "commissioning" && p.flag("target2"));
-  if (second_target && out.config.survey.targets.size() < 2) {
-    config::SurveyedTarget t2;
-    t2.id = first.id + 1;
-    const double z2 = p.has("target2_z_m") ? p.get("target2_z_m") : 0.0;
-    const Eigen::Vector3d lla =
-        out.tunnel.lla_from_p_T(Eigen::Vector3d(p.get("target2_x_m"), p.get("target2_y_m"), z2));
-    t2.latitude_deg = lla.x();
-    t2.longitude_deg = lla.y();
-    t2.altitude_m = lla.z();
-    out.config.survey.targets.push_back(t2);
-    out.notes.push_back("survey.targets: added target " + std::to_string(t2.id) + " at T (" +
-                        std::to_string(p.get("target2_x_m")) + ", " + std::to_string(p.get("target2_y_m")) + ", " + std::to_string(z2) + ")");
+  // Extra surveyed targets: the hand-over's second, the commissioning's stands.
+  auto add_target = [&](const std::string& key) {
+    config::SurveyedTarget t;
+    t.id = out.config.survey.targets.back().id + 1;
+    const double z = p.has(key + "_z_m") ? p.get(key + "_z_m") : 0.0;
+    const Eigen::Vector3d lla = out.tunnel.lla_from_p_T(Eigen::Vector3d(p.get(key + "_x_m"), p.get(key + "_y_m"), z));
+    t.latitude_deg = lla.x();
+    t.longitude_deg = lla.y();
+    t.altitude_m = lla.z();
+    out.config.survey.targets.push_back(t);
+    out.notes.push_back("survey.targets: added target " + std::to_string(t.id) + " at T (" +
+                        std::to_string(p.get(key + "_x_m")) + ", " + std::to_string(p.get(key + "_y_m")) + ", " +
+                        std::to_string(z) + ")");
+  };
+  if (sc.name == "target-handover" && out.config.survey.targets.size() < 2) add_target("target2");
+  if (sc.name == "commissioning" && out.config.survey.targets.size() < 2) {
+    if (p.flag("target2")) add_target("target2");
+    if (p.flag("target3")) add_target("target3");
   }
   const int baud = required_baud(out.config.ins.protocol, p.get("ins_rate_hz"), out.config.ins.baud);
   if (baud != out.config.ins.baud) {
