@@ -18,6 +18,10 @@ enum PoseStatusBits : uint32_t {
   /// A LiDAR unit was flagged moved (FusedPose::units_moved) and is left out of the fixes: the rig
   /// needs re-commissioning. The pose itself stays as valid as the other units' fixes make it.
   kStatusRigFault = 1u << 8,
+  /// A surveyed target was seen to move while the body stood (FusedPose::targets_disturbed): its
+  /// fixes no longer tell where the machine is. Not valid until the controller acknowledges
+  /// (Modbus register 103) or a re-survey is loaded.
+  kStatusTargetDisturbed = 1u << 9,
 };
 
 struct FusedPose {
@@ -31,6 +35,7 @@ struct FusedPose {
   double fix_age_s = -1;           ///< age of the last applied LiDAR fix, -1 when none
   uint64_t sequence = 0;           ///< incremented per published pose
   uint32_t units_moved = 0;        ///< bit u: LiDAR unit u flagged moved (perception/stage/unit_agreement.hpp)
+  uint32_t targets_disturbed = 0;  ///< bit k: survey target k flagged disturbed (fusion/localizer/target_watch.hpp)
 };
 
 }  // namespace rhpos::fusion

@@ -4,5 +4,6 @@
 add_library(rhpos_localizer STATIC
   localizer.cpp
   publication.cpp
-  target_set.cpp)
+  target_set.cpp
+  target_watch.cpp)
 target_link_libraries(rhpos_localizer PUBLIC rhpos_fusion rhpos_perception_stage rhpos_perception Eigen3::Eigen)

@@ -58,6 +58,7 @@ Localizer::Localizer(const LocalizerParams& given)
   for (const auto& t : given.targets)
     targets.push_back({t.id, tunnel_.p_T_from_lla(t.latitude_deg, t.longitude_deg, t.altitude_m)});
   if (targets.empty()) targets.push_back({0, Eigen::Vector3d::Zero()});
+  target_watch_ = TargetWatch(given.target_watch, targets.size());
   targets_ = TargetSet(std::move(targets), params_.handover_relax_mps);
   // Deferred fixes are copied into these slots; room for any fix up front keeps the data path free
   // of allocations (a 30 cm sphere at 3 m carries well under a thousand returns of three units).
@@ -114,8 +115,10 @@ uint32_t Localizer::status_bits(double t_s) const {
   // Or the INS disagrees with its own accepted track (refused samples not yet back on it).
   const bool disputed = refusal_streak_ >= kMaxRefusalStreak || ins_jump_pending_ || plausibility_.disputed() ||
                         step_confirmed_;
-  if (fresh && nav_ok && !disputed) st |= kStatusFusedValid;
-  if (!(fresh && nav_ok) || disputed) st |= kStatusDegraded;
+  const bool target_disturbed = target_watch_.disturbed_mask() != 0;
+  if (target_disturbed) st |= kStatusTargetDisturbed;
+  if (fresh && nav_ok && !disputed && !target_disturbed) st |= kStatusFusedValid;
+  if (!(fresh && nav_ok) || disputed || target_disturbed) st |= kStatusDegraded;
   if (t_s - last_reanchor_s_ <= params_.reanchor_flag_s) st |= kStatusReanchored;
   return st;
 }
@@ -149,6 +152,7 @@ FusedPose Localizer::make_pose(double t_s, const Eigen::Vector3d& p_T_B, const E
   p.sequence = sequence_;
   p.units_moved = units_moved_;
   if (units_moved_) p.status |= kStatusRigFault;
+  p.targets_disturbed = target_watch_.disturbed_mask();
   return p;
 }
 
@@ -266,6 +270,7 @@ perception::MotionPrior Localizer::prior() const {
 LocalizerCounters Localizer::counters() const {
   LocalizerCounters c = counters_;
   c.noise_scale = nav_->noise_scale();
+  c.targets_flagged_disturbed = target_watch_.flags();
   // The clocks keep their own counts (and survive a re-initialisation).
   c.imu_clock_resets = imu_clock_.resets();
   c.ins_clock_resets = ins_clock_.resets();
@@ -359,6 +364,7 @@ void Localizer::on_ins(const InsSample& received) {
   }
   last_usable_ins_s_ = sample.t_s;
   ins_track_.push(*st);
+  target_watch_.on_ins(st->t_s, st->v_T_mps, st->q_T_B);
   targets_.relax(dt);
   if (sample.has_velocity) last_ins_speed_mps_ = st->v_T_mps.norm();
   InsRecord rec;
@@ -591,6 +597,7 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
 
   const Eigen::Vector3d p_lidar_B = lidar_fix_p_T_B(R_T_B, fix.c_B_m, targets_.position_T_m(k));
   rec.p_T_ref_m = ref_point(p_lidar_B, ins->q_T_B);
+  target_watch_.on_fix(fix.t_s, static_cast<size_t>(k), p_lidar_B);
   // The fix chain's covariance, and what the filter makes of it (the paper's fixed R; full mode
   // scales it and adds the share of the fix error the next fixes repeat).
   const Eigen::Matrix3d R_T =
@@ -704,7 +711,9 @@ void Localizer::publish_lidar_only(const perception::TargetFix& fix, const InsSt
   lidar_only_std_m_ = std::sqrt(R_T.trace());
   ++sequence_;
   FusedPose p = make_pose(fix.t_s, p_B, last.q_T_B, Eigen::Vector3d::Zero(), rec.std_m);
-  p.status = kStatusLidarOnly | kStatusLidarFixFresh | kStatusDegraded | (units_moved_ ? kStatusRigFault : 0u);
+  p.status = kStatusLidarOnly | kStatusLidarFixFresh | kStatusDegraded | (units_moved_ ? kStatusRigFault : 0u) |
+             (target_watch_.disturbed_mask() ? kStatusTargetDisturbed : 0u);
+  p.targets_disturbed = target_watch_.disturbed_mask();
   p.fix_age_s = 0;
   latest_ = p;
   poses_.push_back(p);
@@ -755,6 +764,7 @@ void Localizer::reinitialise() {
   const double last_ins_s = last_ins_s_, last_imu_s = last_imu_s_;
   const int selected = selected_index_;
   const uint32_t units_moved = units_moved_;
+  const TargetWatch watch = target_watch_;
   *this = Localizer(given_);
   ++counters.reinitialisations;
   counters_ = counters;
@@ -768,6 +778,7 @@ void Localizer::reinitialise() {
   last_imu_s_ = last_imu_s;
   selected_index_ = selected;
   units_moved_ = units_moved;  // the rig did not change
+  target_watch_ = watch;       // nor did the target: only an acknowledgement clears it
 }
 
 }  // namespace rhpos::fusion

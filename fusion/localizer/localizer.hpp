@@ -31,6 +31,7 @@
 #include "fusion/localizer/localizer_params.hpp"
 #include "fusion/pose.hpp"
 #include "fusion/localizer/target_set.hpp"
+#include "fusion/localizer/target_watch.hpp"
 #include "perception/stage/motion_prior.hpp"
 #include "perception/target_fix.hpp"
 
@@ -87,6 +88,7 @@ struct LocalizerCounters {
   /// New INS tracks started after a silence (ins.plausibility.restart_after_silence_s), taken up as
   /// INS jumps.
   uint64_t ins_restarts = 0;
+  uint64_t targets_flagged_disturbed = 0;  ///< targets flagged disturbed (each once until acknowledged)
   double noise_scale = 1;         ///< process-noise variance scale now (1: as configured)
 };
 
@@ -112,6 +114,12 @@ class Localizer {
   /// The perception stage's rig check: bit u set while unit u is flagged moved (left out of the
   /// fixes). Published with every pose (FusedPose::units_moved, status kStatusRigFault).
   void set_units_moved(uint32_t mask) { units_moved_ = mask; }
+  /// The controller acknowledged a disturbed target (Modbus register 103): the flags clear and the
+  /// watch starts again; fused validity returns with the next agreeing fixes.
+  void acknowledge_targets() { target_watch_.acknowledge(); }
+  /// Bit k: survey target k flagged disturbed.
+  uint32_t targets_disturbed() const { return target_watch_.disturbed_mask(); }
+  const TargetWatch& target_watch() const { return target_watch_; }
   /// The selected target's id, or 0 for automatic.
   int selected_target_id() const;
 
@@ -168,6 +176,7 @@ class Localizer {
   LocalizerParams given_;  ///< as constructed: reinitialise() starts from these
   int selected_index_ = -1;  ///< the controller's target (index into targets_), -1: automatic
   uint32_t units_moved_ = 0;
+  TargetWatch target_watch_;
   FilterParams params_;
   TunnelFrame tunnel_;
   Eigen::Matrix3d R_I_B_ = Eigen::Matrix3d::Identity();

@@ -7,6 +7,7 @@
 
 #include "fusion/filter_params.hpp"
 #include "fusion/ins_plausibility_params.hpp"
+#include "fusion/localizer/target_watch.hpp"
 
 namespace rhpos::fusion {
 
@@ -38,6 +39,7 @@ struct LocalizerParams {
   std::vector<SurveyedTargetLla> targets;  ///< at least one; the first one's centre is the tunnel origin
   /// perception.range_noise_m: the range noise behind each fix's Cramer-Rao bound (fixes.csv).
   double range_noise_m = 0.02;
+  TargetWatchParams target_watch;  ///< a target pushed while the body stood (fusion/localizer/target_watch.hpp)
 };
 
 }  // namespace rhpos::fusion

@@ -355,6 +355,7 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   s.counters = loc.counters();
   s.perception_counters = stage.counters();
   s.units_moved = stage.unit_agreement().moved_mask();
+  s.targets_disturbed = loc.targets_disturbed();
   if (!pcap.reader_error().empty() && s.lidar_datagrams == 0) {
     error = (run / "lidar.pcap").string() + ": " + pcap.reader_error();
     return false;
@@ -408,6 +409,8 @@ std::string summary_json(const ReplaySummary& s) {
       {"fixes_units_disagree", pc.fixes_units_disagree},
       {"units_flagged_moved", pc.units_flagged_moved},
       {"units_moved", s.units_moved},
+      {"targets_flagged_disturbed", c.targets_flagged_disturbed},
+      {"targets_disturbed", s.targets_disturbed},
       {"fixes_too_old", c.fixes_too_old},
       {"fixes_without_ins", c.fixes_without_ins},
       {"ins_samples", c.ins_samples},

@@ -29,6 +29,7 @@ struct ReplaySummary {
   fusion::LocalizerCounters counters;
   perception::PerceptionCounters perception_counters;
   uint32_t units_moved = 0;  ///< bit u: unit u flagged moved by the end of the run
+  uint32_t targets_disturbed = 0;  ///< bit k: survey target k flagged disturbed at the end of the run
   uint64_t ins_lines = 0, ins_used = 0, ins_bad = 0;
   uint64_t lidar_datagrams = 0, lidar_bad_packets = 0;
   uint64_t poses = 0, fixes = 0, frames = 0;

@@ -170,6 +170,8 @@ bool run_sweep(const SweepOptions& o, SweepResult& out, std::string& error) {
                                  static_cast<double>(summary.perception_counters.units_flagged_moved), true});
             w.figures.push_back({"fixes_units_disagree",
                                  static_cast<double>(summary.perception_counters.fixes_units_disagree), true});
+            w.figures.push_back({"targets_flagged_disturbed",
+                                 static_cast<double>(summary.counters.targets_flagged_disturbed), true});
             if (o.keep) {
               std::ofstream js(world / "evaluation.json");
               js << evaluation_json(ev);

@@ -178,6 +178,11 @@ void define_common_parameters(ScenarioParams& p) {
   p.define("vibration_hz", 12, "main vibration frequency, Hz");
   p.define("vibration_accel_mps2", 0, "peak vibration acceleration, m/s^2; > 0 sets vibration_m from it and vibration_hz");
   p.define("roof_arch_rise_m", 0, "crown of an arched roof above the wall tops, m (0: flat roof)");
+  p.define("push_target", -1, "a target (index in survey.targets) pushed out of its survey, -1: none");
+  p.define("push_at_s", 30, "when it is pushed, s");
+  p.define("push_x_m", 0.05, "how far, along X of T, m");
+  p.define("push_y_m", 0, "and along Y, m");
+  p.define("push_z_m", 0, "and along Z, m");
   p.define("rig_error_rotation_deg", 0,
            "each unit's true mounting angles differ from the configured ones by a uniform draw in +-this, degree");
   p.define("rig_error_position_m", 0, "each unit's true position differs per axis by a uniform draw in +-this, m");
@@ -519,6 +524,11 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
     double t_off = kNever;
     if (sc.name == "target-handover" && i == 0) t_off = p.get("takedown_s");
     w.add_target(c, out.config.target.radius_m, t.id, -kNever, t_off);
+    if (static_cast<int>(p.get("push_target")) == static_cast<int>(i)) {
+      Sphere& pushed = w.spheres[i];  // targets come first, in survey order
+      pushed.moved_at_s = p.get("push_at_s");
+      pushed.moved_by_m = {p.get("push_x_m"), p.get("push_y_m"), p.get("push_z_m")};
+    }
   }
   if (p.flag("lookalike")) {
     Sphere s;

@@ -271,7 +271,14 @@ Hit World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_s) 
   for (size_t i = 0; i < spheres.size(); ++i) {
     const Sphere& sp = spheres[i];
     if (t_s < sp.t_on_s || t_s >= sp.t_off_s) continue;
-    const double t = intersect_sphere(o, d, sp);
+    double t;
+    if (t_s >= sp.moved_at_s) {
+      Sphere moved = sp;  // pushed (a target the boom hit)
+      moved.centre_m += sp.moved_by_m;
+      t = intersect_sphere(o, d, moved);
+    } else {
+      t = intersect_sphere(o, d, sp);
+    }
     if (t < best.range_m) best = {t, sp.material, static_cast<int>(i)};
   }
   for (const auto& c : axial_cylinders) {

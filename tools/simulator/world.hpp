@@ -42,6 +42,8 @@ struct Sphere {
   Material material = Material::kTarget;
   double t_on_s = -kNever, t_off_s = kNever;  ///< present in [t_on, t_off)
   int target_id = 0;                           ///< surveyed id for targets, 0 otherwise
+  double moved_at_s = kNever;                  ///< from this time the sphere sits moved_by_m away
+  Eigen::Vector3d moved_by_m = Eigen::Vector3d::Zero();
 };
 
 /// A cylinder along the tunnel axis (duct, cable bundle): axis at (x, z), all of the tunnel's length.
