@@ -168,6 +168,8 @@ fusion:
   imu_device_time: true           # strapdown/tilt: integrate $GTIMU over its own time stamps, never receive jitter
   ins_device_time: true           # $GPFPD stamped with its own time (mapped to the host clock), not on receipt
   handover_relax_mps: 0.01        # a target re-anchored at a handover returns to its survey this fast
+  target_watch: true              # a target pushed while the machine stands is flagged disturbed
+  target_disturbed_m: 0.03        # the fixes moving this far while the INS stands: target disturbed
 
 outputs:
   modbus:

@@ -40,6 +40,8 @@ fusion::LocalizerParams localizer_params(const Config& config) {
     p.targets.push_back(
         {.id = t.id, .latitude_deg = t.latitude_deg, .longitude_deg = t.longitude_deg, .altitude_m = t.altitude_m});
   p.range_noise_m = config.perception.range_noise_m;
+  p.target_watch.enabled = config.fusion.target_watch;
+  p.target_watch.threshold_m = config.fusion.target_disturbed_m;
   return p;
 }
 

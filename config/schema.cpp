@@ -160,6 +160,8 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   int_field(v, "reanchor_fixes", f.reanchor_fixes, {2, 16, "full mode: refused fixes that must agree before a re-anchor"});
   v.number("reanchor_max_m", f.reanchor_max_m, {0.01, 10, "m", "full mode: largest correction a re-anchor may make"});
   v.number("reanchor_flag_s", f.reanchor_flag_s, {0, 600, "s", "the pose carries the re-anchored bit this long after one"});
+  v.boolean("target_watch", f.target_watch, "while the INS says the machine stands, watch each target's fixes: moving together means the target was pushed (docs/modbus.md, target watch)");
+  v.number("target_disturbed_m", f.target_disturbed_m, {0.005, 1, "m", "the fixes moving this far from where they put the standing machine flag their target disturbed: the pose is not valid until acknowledged"});
   v.number("history_s", f.history_s, {0.05, 10, "s", "history kept for delayed fixes"});
   v.number("valid_max_std_m", f.valid_max_std_m, {0, 100, "m", "the pose is fused valid only while the std of every axis is at most this: the accuracy the cutting controller acts on (0: no limit)"});
   v.number("valid_max_pose_age_s", f.valid_max_pose_age_s, {0.005, 10, "s", "a pose is published fused valid only while the moment it describes (its INS sample) is at most this old: the controller has no pose time, and a machine moving 0.2 m/s is 1 cm elsewhere after 0.05 s"});

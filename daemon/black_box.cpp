@@ -142,11 +142,11 @@ void BlackBox::on_sentence(double t_s, std::string_view line) {
     count_drop();
 }
 
-void BlackBox::on_command(double t_s, bool reinitialise, int target_id) {
+void BlackBox::on_command(double t_s, const char* name, int value) {
   if (!accepting_.load(std::memory_order_relaxed) || !events_->try_emplace([&](Event& e) {
         e.command = true;
-        e.reinitialise = reinitialise;
-        e.target_id = target_id;
+        e.name = name;
+        e.value = value;
         e.t_s = t_s;
       }))
     count_drop();
@@ -344,8 +344,7 @@ bool BlackBox::write_queued(double now_s) {
   // Commands and outputs first: they are small and matter most.
   while (const Event* e = events_->peek()) {
     if (e->command) {
-      const int n = std::snprintf(row, sizeof row, "%.6f,%s,%d\n", e->t_s,
-                                  e->reinitialise ? "reinitialise" : "select_target", e->reinitialise ? 1 : e->target_id);
+      const int n = std::snprintf(row, sizeof row, "%.6f,%s,%d\n", e->t_s, e->name, e->value);
       ok = std::fputs(row, commands_) >= 0 && ok;
       wrote += static_cast<uint64_t>(std::max(0, n));
       ++folder_commands_;

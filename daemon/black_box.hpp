@@ -52,7 +52,8 @@ class BlackBox {
   /// INS thread: a sentence as received (without CR LF), stamped `t_s`.
   void on_sentence(double t_s, std::string_view line);
   /// ESKF thread: a controller command as taken (commands.csv `select_target` or `reinitialise`).
-  void on_command(double t_s, bool reinitialise, int target_id);
+  /// A command as the ESKF thread took it: its commands.csv name and value (docs/formats.md).
+  void on_command(double t_s, const char* name, int value);
   /// ESKF thread: a pose as published, at `t_out_s`.
   void on_output(double t_out_s, const fusion::FusedPose& pose);
 
@@ -90,8 +91,8 @@ class BlackBox {
   };
   struct Event {
     bool command = false;  ///< else an output
-    bool reinitialise = false;
-    int target_id = 0;
+    const char* name = "";  ///< a command's commands.csv name (a string literal)
+    int value = 0;
     double t_s = 0;
     fusion::FusedPose pose;
   };

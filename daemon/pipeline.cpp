@@ -474,12 +474,16 @@ void Pipeline::Impl::fusion_thread() {
     }
     while (commands.try_pop(command)) {
       worked = true;
-      const bool reinitialise = command.kind != modbus::Command::Kind::kSelectTarget;
+      const bool reinitialise = command.kind == modbus::Command::Kind::kReinitialise;
       if (reinitialise) perception_generation.fetch_add(1, std::memory_order_acq_rel);  // odd: being taken
       const int64_t taken_ns = clock::monotonic_ns();
       // Recorded as taken, before it acts: replay applies it at the same point (commands.csv).
-      if (black_box)
-        black_box->on_command(static_cast<double>(taken_ns) * 1e-9, reinitialise, command.target_id);
+      if (black_box) {
+        const bool select = command.kind == modbus::Command::Kind::kSelectTarget;
+        black_box->on_command(static_cast<double>(taken_ns) * 1e-9,
+                              select ? "select_target" : reinitialise ? "reinitialise" : "acknowledge_targets",
+                              select ? command.target_id : 1);
+      }
       if (command.kind == modbus::Command::Kind::kSelectTarget) {
         // Validated against the survey by the register map; checked again here, where it acts.
         if (localizer.select_target(command.target_id)) {
@@ -497,6 +501,13 @@ void Pipeline::Impl::fusion_thread() {
                            "stays as it was",
                            command.target_id);
         }
+      } else if (command.kind == modbus::Command::Kind::kAcknowledgeTargets) {
+        const uint32_t was = localizer.targets_disturbed();
+        localizer.acknowledge_targets();
+        logging::limited(*log, spdlog::level::warn, command_limit, "Modbus commands taken",
+                         "Modbus: the controller acknowledged the disturbed target(s) (mask {:#x}); the watch starts "
+                         "again and the pose is valid with the next agreeing fixes",
+                         was);
       } else {
         localizer.reinitialise();
         reinitialised_rx_ns = taken_ns;

@@ -39,6 +39,9 @@ struct FilterParams {
   int reanchor_fixes = 5;                  ///< refused fixes that must agree
   double reanchor_max_m = 0.5;             ///< never re-anchor by more than this
   double reanchor_flag_s = 5.0;            ///< the pose is flagged re-anchored this long after
+  /// Rig health: a target seen to move while the body stood (fusion/localizer/target_watch.hpp).
+  bool target_watch = true;
+  double target_disturbed_m = 0.03;        ///< the fixes moving this far while the INS stands
   double history_s = 1.0;                  ///< INS samples and filter states kept for delayed fixes
   double fix_timeout_s = 1.0;              ///< no fix for this long: dead reckoning
   double valid_max_std_m = 0.05;           ///< fused valid only while every axis's std is at most this (0: no limit)

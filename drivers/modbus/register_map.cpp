@@ -83,6 +83,7 @@ ReadBlock encode_pose(const fusion::FusedPose& p, bool have_pose, FloatWordOrder
   at(reg::kStatus) = static_cast<uint16_t>((p.status & 0xFFu) | (std::min<uint16_t>(target, 255) << 8));
   at(reg::kTargetId) = target;
   at(reg::kUnitsMoved) = static_cast<uint16_t>(p.units_moved & 0xFFFFu);
+  at(reg::kTargetsDisturbed) = static_cast<uint16_t>(p.targets_disturbed & 0xFFFFu);
   const bool no_fix = !(p.fix_age_s >= 0);
   const uint32_t age_ms = no_fix ? 0xFFFFFFFFu
                                  : static_cast<uint32_t>(std::min(std::round(p.fix_age_s * 1000.0), 4294967294.0));
@@ -101,10 +102,11 @@ WriteCheck check_write(int address, const std::vector<uint16_t>& values, const s
     c.reason = "writes are disabled (outputs.modbus.writes_enabled: false)";
     return c;
   }
-  if (values.empty() || address < reg::kCommandFirst || end > reg::kWritableEnd) {
+  const bool over_counter = address <= reg::kCommandCount && end > reg::kCommandCount;
+  if (values.empty() || address < reg::kCommandFirst || end > reg::kWritableEnd || over_counter) {
     c.result = WriteCheck::Result::kIllegalAddress;
     c.reason = "write to registers " + std::to_string(address) + ".." + std::to_string(end - 1) +
-               "; writable are " + std::to_string(reg::kCommandFirst) + ".." + std::to_string(reg::kWritableEnd - 1);
+               "; writable are 100, 101 and 103 (102 is the read-only command count)";
     return c;
   }
   for (size_t i = 0; i < values.size(); ++i) {
@@ -128,6 +130,15 @@ WriteCheck check_write(int address, const std::vector<uint16_t>& values, const s
         return c;
       }
       if (v == 1) c.commands.push_back({Command::Kind::kReinitialise, 0});
+    } else if (a == reg::kAcknowledgeTargets) {
+      if (v > 1) {
+        c.result = WriteCheck::Result::kIllegalValue;
+        c.reason = "value " + std::to_string(v) + " written to register " + std::to_string(a) +
+                   "; expected 1 (the disturbed target was seen to) or 0 (nothing)";
+        c.commands.clear();
+        return c;
+      }
+      if (v == 1) c.commands.push_back({Command::Kind::kAcknowledgeTargets, 0});
     }
   }
   return c;

@@ -35,6 +35,7 @@ constexpr int kFixAgeMs = 16;      ///< uint32 ms, 0xFFFFFFFF: no fix yet
 constexpr int kHeartbeat = 18;     ///< uint32, +1 per published pose
 constexpr int kTargetId = 20;      ///< uint16 surveyed target id
 constexpr int kUnitsMoved = 21;    ///< uint16 bit u: LiDAR unit u flagged moved (left out of the fixes)
+constexpr int kTargetsDisturbed = 22;  ///< uint16 bit k: survey target k flagged disturbed
 constexpr int kXm = 32;            ///< float32 m (then y, z at 34, 36)
 constexpr int kYawDeg = 38;        ///< float32 deg (then pitch, roll at 40, 42)
 constexpr int kVxMps = 44;         ///< float32 m/s (then vy, vz at 46, 48)
@@ -50,9 +51,10 @@ constexpr int kReadCount = 66;     ///< registers 0..65; reserved ones read 0
 constexpr int kSelectTarget = 100;   ///< uint16 target id to use; 0: automatic
 constexpr int kReinitialise = 101;   ///< uint16 write 1 to re-initialise the filter; reads 0
 constexpr int kCommandCount = 102;   ///< uint16 accepted commands, wraps; read only
+constexpr int kAcknowledgeTargets = 103;  ///< uint16 write 1: a disturbed target was seen to; reads 0
 constexpr int kCommandFirst = 100;
-constexpr int kWritableEnd = 102;    ///< writes go to [kCommandFirst, kWritableEnd)
-constexpr int kHoldingCount = 103;   ///< holding registers 0..102
+constexpr int kWritableEnd = 104;    ///< writes go to [kCommandFirst, kWritableEnd) but kCommandCount
+constexpr int kHoldingCount = 104;   ///< holding registers 0..103
 }  // namespace reg
 
 constexpr float kTestFloatValue = 123.456f;
@@ -76,7 +78,7 @@ float get_f32(const uint16_t* regs, config::FloatWordOrder order);
 
 /// A command written by the controller, handed to the daemon.
 struct Command {
-  enum class Kind : uint8_t { kSelectTarget, kReinitialise };
+  enum class Kind : uint8_t { kSelectTarget, kReinitialise, kAcknowledgeTargets };
   Kind kind = Kind::kSelectTarget;
   int target_id = 0;  ///< kSelectTarget: the surveyed id, 0 automatic
 };

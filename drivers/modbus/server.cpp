@@ -488,6 +488,7 @@ void Server::refresh_mapping() {
   std::copy(block.begin(), block.end(), mapping_->tab_registers);
   std::copy(block.begin(), block.end(), mapping_->tab_input_registers);
   mapping_->tab_registers[reg::kReinitialise] = 0;
+  mapping_->tab_registers[reg::kAcknowledgeTargets] = 0;
   mapping_->tab_registers[reg::kCommandCount] = command_count_;
 }
 
@@ -617,14 +618,18 @@ bool Server::handle(_modbus* ctx, const uint8_t* req, int length, int header, in
       logging::limited(*log, spdlog::level::info, limits_.command, "Modbus commands", "controller{}{} selected target {}",
                        peer.empty() ? "" : " ", peer,
                        c.target_id == 0 ? std::string("automatic") : std::to_string(c.target_id));
-    else
+    else if (c.kind == Command::Kind::kReinitialise)
       logging::limited(*log, spdlog::level::info, limits_.command, "Modbus commands",
                        "controller{}{} requested re-initialisation", peer.empty() ? "" : " ", peer);
+    else
+      logging::limited(*log, spdlog::level::info, limits_.command, "Modbus commands",
+                       "controller{}{} acknowledged the disturbed target(s)", peer.empty() ? "" : " ", peer);
     if (command_sink_) command_sink_(c);
   }
   refresh_mapping();  // one pose for the whole reply
   const int sent = modbus_reply(ctx, req, length, mapping_);
   mapping_->tab_registers[reg::kReinitialise] = 0;
+  mapping_->tab_registers[reg::kAcknowledgeTargets] = 0;
   if (sent < 0) {
     n_.send_failures.fetch_add(1, std::memory_order_relaxed);
     return false;

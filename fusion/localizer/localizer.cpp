@@ -364,7 +364,7 @@ void Localizer::on_ins(const InsSample& received) {
   }
   last_usable_ins_s_ = sample.t_s;
   ins_track_.push(*st);
-  target_watch_.on_ins(st->t_s, st->v_T_mps, st->q_T_B);
+  target_watch_.on_ins(st->t_s, st->p_T_B_m, merged.has_velocity ? &st->v_T_mps : nullptr, st->q_T_B);
   targets_.relax(dt);
   if (sample.has_velocity) last_ins_speed_mps_ = st->v_T_mps.norm();
   InsRecord rec;
@@ -597,13 +597,13 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
 
   const Eigen::Vector3d p_lidar_B = lidar_fix_p_T_B(R_T_B, fix.c_B_m, targets_.position_T_m(k));
   rec.p_T_ref_m = ref_point(p_lidar_B, ins->q_T_B);
-  target_watch_.on_fix(fix.t_s, static_cast<size_t>(k), p_lidar_B);
   // The fix chain's covariance, and what the filter makes of it (the paper's fixed R; full mode
   // scales it and adds the share of the fix error the next fixes repeat).
   const Eigen::Matrix3d R_T =
       nav_->fix_covariance(fix_covariance_T(fix, R_T_B, params_.fix_attitude_sigma_deg * kDegToRad, 0.0),
                            perception_covariance_T(fix, R_T_B), correlated_fraction(fix.t_s));
   rec.std_m = R_T.diagonal().cwiseSqrt();
+  target_watch_.on_fix(fix.t_s, static_cast<size_t>(k), p_lidar_B, rec.std_m);
 
   // Every fix is gated, the first one too: before it the covariance is the INS's own start-up
   // uncertainty (initial_position_sigma_m), so a look-alike metres from where the INS and the

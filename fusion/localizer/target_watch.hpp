@@ -8,7 +8,9 @@
 /// watched: once the body has stood `settle_s`, the median of the fixes' body positions over the
 /// next `window_s` is the anchor (taken only when those fixes agree, their spread under half the
 /// threshold); after it, the median over the last `window_s` moving farther than `threshold_m` from
-/// the anchor for `confirm_s` flags the target disturbed. The flag stays until acknowledged
+/// the anchor, and beyond chance (chi-square 3 dof at p = 0.001 with both medians' std from the
+/// fixes' own), for `confirm_s` flags the target disturbed. Far from a target, where a fix has two
+/// lines on it and centimetres of std, it takes a larger push. The flag stays until acknowledged
 /// (the controller, Modbus register 103) or a new localizer is built (a reload: a re-survey); the
 /// anchors start again whenever the body moves. Pure and deterministic.
 
@@ -38,11 +40,13 @@ class TargetWatch {
   TargetWatch() = default;
   TargetWatch(const TargetWatchParams& params, size_t targets) : params_(params), watches_(targets) {}
 
-  /// An accepted INS sample: the body's velocity in T and its attitude.
-  void on_ins(double t_s, const Eigen::Vector3d& v_T_mps, const Eigen::Quaterniond& q_T_B);
+  /// An accepted INS sample: the body's position, its velocity in T when the INS reports one
+  /// (GGA does not), and its attitude.
+  void on_ins(double t_s, const Eigen::Vector3d& p_T_B_m, const Eigen::Vector3d* v_T_mps,
+              const Eigen::Quaterniond& q_T_B);
   /// A fix of target `index` (survey order): the body origin in T it implies with the target where
   /// surveyed. Gate-refused fixes count too: a pushed target's fixes are refused.
-  void on_fix(double t_s, size_t index, const Eigen::Vector3d& p_T_B_m);
+  void on_fix(double t_s, size_t index, const Eigen::Vector3d& p_T_B_m, const Eigen::Vector3d& std_m);
   /// The controller acknowledged: every flag is cleared and the anchors start again.
   void acknowledge();
 
@@ -75,21 +79,27 @@ class TargetWatch {
   struct Fix {
     double t_s = 0;
     Eigen::Vector3d p_m = Eigen::Vector3d::Zero();
+    Eigen::Vector3d var_m2 = Eigen::Vector3d::Zero();
   };
   struct Watch {
     Ring<Fix, 64> fixes;  ///< a window of fixes: 10-20 at the LiDAR's 10 Hz
     bool anchored = false;
     Eigen::Vector3d anchor_m = Eigen::Vector3d::Zero();
+    Eigen::Vector3d anchor_var_m2 = Eigen::Vector3d::Zero();
     double beyond_since_s = -1;
   };
   struct InsPoint {
     double t_s = 0;
+    Eigen::Vector3d p_m = Eigen::Vector3d::Zero();
     Eigen::Vector3d v_mps = Eigen::Vector3d::Zero();
+    bool has_velocity = false;
     double yaw_rad = 0;
   };
   void restart_anchors();
   /// The per-axis median of the fixes over the last window_s ending at t; false with too few.
-  bool median(const Ring<Fix, 64>& fixes, double t_s, Eigen::Vector3d& out, double& spread_m) const;
+  /// `var_m2`: the median's variance per axis, pi/2 times the fixes' mean variance over their count.
+  bool median(const Ring<Fix, 64>& fixes, double t_s, Eigen::Vector3d& out, Eigen::Vector3d& var_m2,
+              double& spread_m) const;
 
   TargetWatchParams params_;
   std::vector<Watch> watches_;

@@ -74,8 +74,8 @@ TEST_F(BlackBoxTest, AFolderHoldsEveryInputTheCommandsAndTheOutputs) {
   ASSERT_TRUE(box.open(error)) << error;
   for (int i = 0; i < 30; ++i) box.on_datagram(static_cast<size_t>(i % 3), 100.0 + i * 0.001, payload_);
   box.on_sentence(100.01, "$GPFPD,2000,1.0,10,0,0,34,108,400,0,0,0,1.5,12,0B*5A");
-  box.on_command(100.02, false, 1);
-  box.on_command(100.03, true, 0);
+  box.on_command(100.02, "select_target", 1);
+  box.on_command(100.03, "reinitialise", 1);
   fusion::FusedPose p;
   p.t_s = 100.0;
   p.x_m = 1.5;

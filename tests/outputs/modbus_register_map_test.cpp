@@ -133,12 +133,14 @@ TEST(ModbusRegisterMap, DocumentedCsvAgreesWithTheEncoder) {
   p.fix_age_s = 0.321;
   p.sequence = 777;
   p.units_moved = 0b100;  // unit 2 flagged moved
+  p.targets_disturbed = 0b10;  // the second surveyed target
   const std::map<std::string, double> fields = {
       {"x_m", p.x_m}, {"y_m", p.y_m}, {"z_m", p.z_m}, {"yaw_deg", p.yaw_deg}, {"pitch_deg", p.pitch_deg},
       {"roll_deg", p.roll_deg}, {"vx_mps", p.vx_mps}, {"vy_mps", p.vy_mps}, {"vz_mps", p.vz_mps},
       {"std_x_m", p.std_x_m}, {"std_y_m", p.std_y_m}, {"std_z_m", p.std_z_m},
       {"status", static_cast<double>(p.status | (2u << 8))}, {"fix_age_s", p.fix_age_s},
-      {"sequence", 777.0}, {"target_id", 2.0}, {"units_moved", 4.0}};
+      {"sequence", 777.0}, {"target_id", 2.0}, {"units_moved", 4.0},
+      {"targets_disturbed", 2.0}};
   for (auto order : {FloatWordOrder::kAbcd, FloatWordOrder::kCdab}) {
     const auto r = encode_pose(p, true, order);
     std::ifstream in(std::string(RHPOS_SOURCE_DIR) + "/docs/modbus-registers.csv");
@@ -186,8 +188,8 @@ TEST(ModbusRegisterMap, DocumentedCsvAgreesWithTheEncoder) {
       EXPECT_NEAR(value, fields.at(f[7]), type == "float32" ? 1e-4 : scale / 2 + 1e-9) << line;
       ++checked;
     }
-    EXPECT_EQ(rows, 37);
-    EXPECT_EQ(checked, 30);
+    EXPECT_EQ(rows, 39);
+    EXPECT_EQ(checked, 31);
     for (int a : {reg::kXmm, reg::kStatus, reg::kHeartbeat, reg::kTestFloat, reg::kWordOrder, reg::kSelectTarget,
                   reg::kReinitialise, reg::kCommandCount})
       EXPECT_TRUE(covered[static_cast<size_t>(a)]) << "register " << a << " not documented";

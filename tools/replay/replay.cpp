@@ -62,6 +62,7 @@ const char* frame_result(const perception::PerceptionCounters& before, const per
 struct CommandEvent {
   double t_s = 0;
   bool reinitialise = false;
+  bool acknowledge_targets = false;
   int target_id = 0;  ///< select_target: a surveyed id, 0 automatic
 };
 
@@ -95,7 +96,7 @@ bool read_commands(const std::filesystem::path& file, std::vector<CommandEvent>&
     int value = 0, used = 0;
     if (std::sscanf(line.c_str(), "%lf,%31[a-z_],%d%n", &t, name, &value, &used) != 3 ||
         used != static_cast<int>(line.size()) || !std::isfinite(t)) {
-      error = where() + "found '" + line.substr(0, 60) + "', expected '<seconds>,select_target|reinitialise,<integer>'";
+      error = where() + "found '" + line.substr(0, 60) + "', expected '<seconds>,select_target|reinitialise|acknowledge_targets,<integer>'";
       return false;
     }
     CommandEvent c;
@@ -104,9 +105,11 @@ bool read_commands(const std::filesystem::path& file, std::vector<CommandEvent>&
       c.target_id = value;
     } else if (std::string(name) == "reinitialise" && value == 1) {
       c.reinitialise = true;
+    } else if (std::string(name) == "acknowledge_targets" && value == 1) {
+      c.acknowledge_targets = true;
     } else {
       error = where() + "found '" + std::string(name) + "," + std::to_string(value) +
-              "', expected select_target with a target id (0: automatic) or reinitialise,1";
+              "', expected select_target with a target id (0: automatic), reinitialise,1 or acknowledge_targets,1";
       return false;
     }
     if (!out.empty() && t < out.back().t_s) {
@@ -290,7 +293,9 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   auto apply_commands_until = [&](double t_s) {
     for (; next_command < commands.size() && commands[next_command].t_s <= t_s; ++next_command) {
       const CommandEvent& c = commands[next_command];
-      if (c.reinitialise) {
+      if (c.acknowledge_targets) {
+        loc.acknowledge_targets();
+      } else if (c.reinitialise) {
         // The filter and the perception stage start over together, as on rhposd.
         loc.reinitialise();
         stage.restart();
