@@ -75,7 +75,7 @@ void TargetWatch::on_ins(double t_s, const Eigen::Vector3d& p_T_B_m, const Eigen
 }
 
 bool TargetWatch::median(const Ring<Fix, 64>& fixes, double t_s, Eigen::Vector3d& out, Eigen::Vector3d& var_m2,
-                         double& spread_m) const {
+                         double& spread_m, double& fix_std_m) const {
   std::array<double, 64> axis[3];
   size_t n = 0;
   Eigen::Vector3d var_sum = Eigen::Vector3d::Zero();
@@ -89,6 +89,7 @@ bool TargetWatch::median(const Ring<Fix, 64>& fixes, double t_s, Eigen::Vector3d
   if (static_cast<int>(n) < params_.min_fixes) return false;
   const double count = static_cast<double>(n);
   var_m2 = (M_PI / 2) * var_sum / count / count;
+  fix_std_m = std::sqrt(var_sum.sum() / (3 * count));
   spread_m = 0;
   for (int a = 0; a < 3; ++a) {
     double* v = axis[a].data();
@@ -107,11 +108,11 @@ void TargetWatch::on_fix(double t_s, size_t index, const Eigen::Vector3d& p_T_B_
   w.fixes.push({t_s, p_T_B_m, std_m.cwiseAbs2()});
   while (w.fixes.count > 0 && w.fixes.front().t_s < t_s - params_.window_s) w.fixes.pop();
   Eigen::Vector3d m, var;
-  double spread = 0;
-  if (!median(w.fixes, t_s, m, var, spread)) return;
+  double spread = 0, fix_std = 0;
+  if (!median(w.fixes, t_s, m, var, spread, fix_std)) return;
   if (!w.anchored) {
     // The fixes agree the body stands: this is where they put it.
-    if (spread < 0.5 * params_.threshold_m) {
+    if (spread < std::max(0.5 * params_.threshold_m, 2 * 1.35 * fix_std)) {
       w.anchored = true;
       w.anchor_m = m;
       w.anchor_var_m2 = var;

@@ -6,8 +6,8 @@
 /// While the INS says the body stands (its mean velocity over the last `standstill_window_s` below
 /// `standstill_mps`, and its heading turned less than `standstill_deg`), the fixes of each target are
 /// watched: once the body has stood `settle_s`, the median of the fixes' body positions over the
-/// next `window_s` is the anchor (taken only when those fixes agree, their spread under half the
-/// threshold); after it, the median over the last `window_s` moving farther than `threshold_m` from
+/// next `window_s` is the anchor (taken only when those fixes agree: their spread under half the
+/// threshold, or no more than their own std explains); after it, the median over the last `window_s` moving farther than `threshold_m` from
 /// the anchor, and beyond chance (chi-square 3 dof at p = 0.001 with both medians' std from the
 /// fixes' own), for `confirm_s` flags the target disturbed. Far from a target, where a fix has two
 /// lines on it and centimetres of std, it takes a larger push. The flag stays until acknowledged
@@ -98,8 +98,10 @@ class TargetWatch {
   void restart_anchors();
   /// The per-axis median of the fixes over the last window_s ending at t; false with too few.
   /// `var_m2`: the median's variance per axis, pi/2 times the fixes' mean variance over their count.
+  /// `spread_m`: the largest interquartile range of an axis; `fix_std_m`: the fixes' rms std over the
+  /// axes, what that spread should be about (1.35 of it for Gaussian fixes).
   bool median(const Ring<Fix, 64>& fixes, double t_s, Eigen::Vector3d& out, Eigen::Vector3d& var_m2,
-              double& spread_m) const;
+              double& spread_m, double& fix_std_m) const;
 
   TargetWatchParams params_;
   std::vector<Watch> watches_;

@@ -5,6 +5,8 @@ rhpos_add_test(localizer_test SOURCES localizer_test.cpp LIBS rhpos_config rhpos
 rhpos_add_test(sensor_clock_test SOURCES sensor_clock_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(ins_plausibility_test SOURCES ins_plausibility_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(navigation_filter_test SOURCES navigation_filter_test.cpp LIBS rhpos_fusion)
+rhpos_add_test(fusion_target_watch_test SOURCES target_watch_test.cpp LIBS rhpos_localizer)
+rhpos_add_test(fusion_target_watch_run_test SOURCES target_watch_run_test.cpp LIBS rhpos_replay rhpos_simulator)
 
 if(RHPOS_BENCHMARKS)
   find_package(benchmark QUIET)
