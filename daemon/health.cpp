@@ -57,6 +57,7 @@ std::string format_health_line(const Health& h) {
     line += " | INS -- Hz";
   appendf(line, " %llu err", static_cast<unsigned long long>(h.ins_errors));
   if (h.ins_lost) line += " LOST";
+  for (int id : h.targets_disturbed) appendf(line, " | TARGET %d DISTURBED", id);
   uint64_t refused = 0;
   for (const uint64_t n : h.ins_refused) refused += n;
   if (refused) appendf(line, " %llu implausible", static_cast<unsigned long long>(refused));
@@ -134,6 +135,8 @@ std::string format_health_json(const Health& h) {
     refused[fusion::ins_refusal_name(static_cast<fusion::InsRefusal>(i))] = h.ins_refused[i];
   }
   refused["total"] = refused_total;
+  Value disturbed = Value::array();
+  for (int id : h.targets_disturbed) disturbed.push_back(id);
   const auto& p = h.pose;
   const auto& r = h.recording;
   const Value j = {
@@ -170,7 +173,8 @@ std::string format_health_json(const Health& h) {
         {"dropped", h.fixes_dropped},
         {"last_fix_age_s", h.last_fix_age_s < 0 ? Value() : json::number(h.last_fix_age_s)}}},
       {"controller", {{"selected_target", h.selected_target}, {"reinitialisations", h.reinitialisations},
-                      {"fixes_superseded", h.fixes_superseded}}},
+                      {"fixes_superseded", h.fixes_superseded}, {"acknowledgements", h.target_acknowledgements}}},
+      {"targets", {{"disturbed", disturbed}, {"flagged", h.targets_flagged_disturbed}}},
       {"filter_mode", filter_mode_name(p.status, h.poses)},
       {"pose",
        {{"count", h.poses},

@@ -75,6 +75,9 @@ struct Health {
   uint64_t ins_time_outliers = 0;   ///< lone device times not believed (stamped on receipt)
   int selected_target = 0;          ///< the controller's target (Modbus 100), 0: automatic
   uint64_t reinitialisations = 0;   ///< filter restarts the controller requested (Modbus 101)
+  std::vector<int> targets_disturbed;       ///< ids of the surveyed targets flagged disturbed now
+  uint64_t targets_flagged_disturbed = 0;   ///< targets flagged since start
+  uint64_t target_acknowledgements = 0;     ///< acknowledged by the controller (Modbus 103)
   uint64_t fixes_superseded = 0;    ///< fixes of revolutions received before a re-initialisation, dropped
   double fix_rate_hz = 0;
   uint64_t fixes = 0;

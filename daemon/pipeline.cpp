@@ -186,6 +186,8 @@ struct Pipeline::Impl {
     uint64_t fixes_superseded = 0;           ///< fixes of revolutions received before a re-initialisation: dropped
     double last_fix_t_s = -1;                ///< the newest accepted fix's time (-1: none yet)
     int selected_target = 0;                 ///< the controller's choice as acted on (0: automatic)
+    uint32_t targets_disturbed = 0;          ///< bit k: survey target k flagged disturbed
+    uint64_t acknowledgements = 0;           ///< disturbed targets acknowledged by the controller (Modbus 103)
   };
   FusionCounters counted;  ///< fusion thread only
   fusion::LocalizerCounters ins_logged;  ///< fusion thread only: the INS counters as last logged
@@ -504,6 +506,7 @@ void Pipeline::Impl::fusion_thread() {
       } else if (command.kind == modbus::Command::Kind::kAcknowledgeTargets) {
         const uint32_t was = localizer.targets_disturbed();
         localizer.acknowledge_targets();
+        ++counted.acknowledgements;
         logging::limited(*log, spdlog::level::warn, command_limit, "Modbus commands taken",
                          "Modbus: the controller acknowledged the disturbed target(s) (mask {:#x}); the watch starts "
                          "again and the pose is valid with the next agreeing fixes",
@@ -532,6 +535,16 @@ void Pipeline::Impl::fusion_thread() {
       } else {
         ++counted.fixes_rejected;
       }
+    }
+    if (const uint32_t disturbed = localizer.targets_disturbed(); disturbed != counted.targets_disturbed) {
+      const uint32_t raised = disturbed & ~counted.targets_disturbed;
+      for (size_t k = 0; k < config.survey.targets.size() && k < 32; ++k)
+        if (raised & (1u << k))
+          log->error("target {} DISTURBED: its fixes moved {:.1f} cm while the INS says the machine stood; the pose "
+                     "is not valid until the controller acknowledges (Modbus register 103) or a re-survey is loaded",
+                     config.survey.targets[k].id, 100 * localizer.target_watch().last_shift_m());
+      counted.targets_disturbed = disturbed;
+      worked = true;
     }
     const int64_t now_ns = clock::monotonic_ns();
     if (!poses_out.empty()) {
@@ -802,6 +815,10 @@ Health Pipeline::health() const {
   h.ins_time_outliers = f.localizer.ins_time_outliers;
   h.selected_target = f.selected_target;
   h.reinitialisations = f.localizer.reinitialisations;
+  h.targets_flagged_disturbed = f.localizer.targets_flagged_disturbed;
+  h.target_acknowledgements = f.acknowledgements;
+  for (size_t k = 0; k < m.config.survey.targets.size() && k < 32; ++k)
+    if (f.targets_disturbed & (1u << k)) h.targets_disturbed.push_back(m.config.survey.targets[k].id);
   h.fixes_superseded = f.fixes_superseded;
   h.poses = f.poses;
   h.poses_aged = f.poses_aged;

@@ -87,6 +87,10 @@ Cycle encode_cycle(const fusion::FusedPose& p, uint32_t base_id, uint8_t alive, 
   put(info, 0, 4, static_cast<uint32_t>(p.sequence));
   // 65535 means "no fix"; a real age saturates one below it.
   put(info, 4, 2, p.fix_age_s >= 0 ? std::min<uint32_t>(field(p.fix_age_s, 100, 16, false), 65534) : 65535);
+  auto& rig = c[kRigHealth].data;
+  put(rig, 0, 2, p.units_moved & 0xFFFFu);
+  put(rig, 2, 2, p.targets_disturbed & 0xFFFFu);
+  rig[4] = static_cast<uint8_t>((p.status >> 8) & 0xFF);
   for (auto& f : c) {
     f.data[6] = alive;
     f.data[7] = frame_crc(f.id, f.data);
@@ -125,6 +129,10 @@ std::optional<DecodedCycle> decode_cycle(const Cycle& c, uint32_t base_id) {
   d.heartbeat = get(info, 0, 4);
   const uint32_t age = get(info, 4, 2);
   d.fix_age_s = age == 65535 ? -1.0 : age / 100.0;
+  const auto& rig = c[kRigHealth].data;
+  d.units_moved = get(rig, 0, 2);
+  d.targets_disturbed = get(rig, 2, 2);
+  d.status |= static_cast<uint32_t>(rig[4]) << 8;
   return d;
 }
 

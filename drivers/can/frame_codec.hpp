@@ -1,7 +1,7 @@
 #pragma once
 /// CAN frames of the published pose (docs/can.md, docs/rhpos.dbc). Pure: no sockets.
 ///
-/// Every cycle sends six classic 8-byte frames at ids base_id + 0..5. Signals are little-endian
+/// Every cycle sends seven classic 8-byte frames at ids base_id + 0..6. Signals are little-endian
 /// (Intel, DBC "@1"); bytes 0-5 carry the payload, byte 6 the alive counter (the same in all six
 /// frames of a cycle, +1 per cycle, wrapping at 255) and byte 7 a CRC-8 SAE J1850 (polynomial 0x1D,
 /// initial value 0xFF, final XOR 0xFF, not reflected) over the frame id's low byte, its high byte and
@@ -32,7 +32,8 @@ enum FrameOffset : uint32_t {
   kVelocity = 3,       ///< Vx, Vy, Vz: int16 1 mm/s
   kStdDev = 4,         ///< StdX, StdY, StdZ: uint16 1 mm
   kInfo = 5,           ///< Heartbeat: uint32 (pose sequence); FixAge: uint16 10 ms (65535: no fix)
-  kFrameCount = 6,
+  kRigHealth = 6,      ///< UnitsMoved, TargetsDisturbed: uint16 masks; status bits 8-15
+  kFrameCount = 7,
 };
 
 using Cycle = std::array<Frame, kFrameCount>;
@@ -43,7 +44,7 @@ uint8_t crc8_j1850(const uint8_t* data, size_t length);
 /// The CRC byte of a frame: over id low, id high, data[0..6].
 uint8_t frame_crc(uint32_t id, const std::array<uint8_t, 8>& data);
 
-/// The six frames of one cycle.
+/// The seven frames of one cycle.
 Cycle encode_cycle(const fusion::FusedPose& pose, uint32_t base_id, uint8_t alive, bool fd = false);
 
 /// The pose fields as a receiver reads them back (scaled), for tests and for `rhpos` tools.
@@ -52,8 +53,9 @@ struct DecodedCycle {
   double yaw_deg = 0, pitch_deg = 0, roll_deg = 0;
   double vx_mps = 0, vy_mps = 0, vz_mps = 0;
   double std_x_m = 0, std_y_m = 0, std_z_m = 0;
-  uint32_t status = 0;
+  uint32_t status = 0;  ///< bits 0-7 from RHPOS_HeightStatus, 8-15 from RHPOS_RigHealth
   int target_id = 0;
+  uint32_t units_moved = 0, targets_disturbed = 0;
   uint32_t heartbeat = 0;
   double fix_age_s = -1;
   uint8_t alive = 0;

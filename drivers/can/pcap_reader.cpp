@@ -93,7 +93,7 @@ CycleScan scan_cycles(const std::vector<StampedFrame>& frames, uint32_t base_id)
     }
     Cycle c;
     size_t j = i, k = 0;
-    // The next six frames of our ids, skipping others between them.
+    // The next seven frames of our ids, skipping others between them.
     for (; j < frames.size() && k < kFrameCount; ++j) {
       const uint32_t fid = frames[j].frame.id;
       if (fid < base_id || fid >= base_id + kFrameCount) continue;

@@ -23,11 +23,11 @@ bool read_can_pcap(const std::string& path, std::vector<StampedFrame>& frames, u
 struct CycleScan {
   std::vector<DecodedCycle> cycles;
   std::vector<int64_t> t_unix_ns;  ///< stamp of each cycle's first frame
-  uint64_t other_ids = 0;          ///< frames outside base_id .. base_id + 5
+  uint64_t other_ids = 0;          ///< frames outside base_id .. base_id + 6
   uint64_t broken = 0;             ///< frames of our ids that make no complete cycle or fail the CRC
 };
 
-/// Finds the complete cycles (six frames base_id + 0..5 in order, one alive counter, CRCs good).
+/// Finds the complete cycles (seven frames base_id + 0..6 in order, one alive counter, CRCs good).
 CycleScan scan_cycles(const std::vector<StampedFrame>& frames, uint32_t base_id);
 
 }  // namespace rhpos::can

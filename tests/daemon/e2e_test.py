@@ -284,7 +284,7 @@ def main():
           f"(limit {TOLERANCE_M * 100:.0f} cm)")
 
     ids = count_can_frames(os.path.join(work, "can.pcap"))
-    check(len(ids) > 50 * 6 * DURATION_S * 0.3, f"{len(ids)} CAN frames in the test sink")
+    check(len(ids) > 50 * 7 * DURATION_S * 0.3, f"{len(ids)} CAN frames in the test sink")
     check(ids and min(ids) >= 0x300 and max(ids) <= 0x30F, "CAN ids from the configured base 0x300")
 
     check(status_json is not None and len(status_json.get("units", [])) == 3 and

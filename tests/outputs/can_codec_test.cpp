@@ -71,6 +71,8 @@ TEST(CanCodec, ExactBytesOfTheKnownPose) {
   // Heartbeat 42, fix age 125 ms = 12.5 -> 13 (10 ms steps, rounded half away from zero).
   EXPECT_EQ(c[kInfo].data[0], 42);
   EXPECT_EQ(c[kInfo].data[4], 13);
+  // Rig health: nothing moved or disturbed.
+  for (size_t i = 0; i < 6; ++i) EXPECT_EQ(c[kRigHealth].data[i], 0) << i;
   for (uint32_t k = 0; k < kFrameCount; ++k) {
     EXPECT_EQ(c[k].id, 0x300 + k);
     EXPECT_EQ(c[k].len, 8);
@@ -95,6 +97,20 @@ TEST(CanCodec, RoundTripWithinTheScaling) {
   EXPECT_EQ(d->heartbeat, 42u);
   EXPECT_NEAR(d->fix_age_s, 0.13, 1e-9);
   EXPECT_EQ(d->alive, 200);
+  // Rig health: a unit moved, a target disturbed, their status bits.
+  p.units_moved = 0b100;
+  p.targets_disturbed = 0b1;
+  p.status = fusion::kStatusRigFault | fusion::kStatusTargetDisturbed | fusion::kStatusInsOk;
+  const auto r = decode_cycle(encode_cycle(p, 0x300, 1), 0x300);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->units_moved, 4u);
+  EXPECT_EQ(r->targets_disturbed, 1u);
+  EXPECT_EQ(r->status, p.status);
+  const Cycle c = encode_cycle(p, 0x300, 1);
+  EXPECT_EQ(c[kRigHealth].data[0], 4);
+  EXPECT_EQ(c[kRigHealth].data[2], 1);
+  EXPECT_EQ(c[kRigHealth].data[4], 0x03);  // bits 8 and 9
+  EXPECT_EQ(c[kHeightStatus].data[3], 0x04);
 }
 
 TEST(CanCodec, SaturationNanAndWrap) {
@@ -107,7 +123,7 @@ TEST(CanCodec, SaturationNanAndWrap) {
   p.std_y_m = std::numeric_limits<double>::quiet_NaN();
   p.fix_age_s = -1;                                 // no fix
   p.target_id = 70000;
-  p.status = 0xFFFFFFFF;                            // only bits 0-7 go out
+  p.status = 0xFFFFFFFF;                            // bits 0-7 in 0x302, 8-15 in 0x306
   const auto c = encode_cycle(p, 0x300, 0);
   const auto d = decode_cycle(c, 0x300);
   ASSERT_TRUE(d);
@@ -119,7 +135,7 @@ TEST(CanCodec, SaturationNanAndWrap) {
   EXPECT_DOUBLE_EQ(d->std_y_m, 65.535);
   EXPECT_EQ(d->fix_age_s, -1.0);
   EXPECT_EQ(d->target_id, 65535);
-  EXPECT_EQ(d->status, 0xFFu);
+  EXPECT_EQ(d->status, 0xFFFFu);
   EXPECT_EQ(c[kHeightStatus].data[3], 0xFF);
   // A very old fix saturates below the "no fix" code.
   p.fix_age_s = 1e6;
@@ -239,7 +255,7 @@ TEST(CanPcap, ReadBackRegroupsCyclesAndCountsTheRest) {
   uint64_t skipped = 0;
   std::string error;
   ASSERT_TRUE(read_can_pcap(path, frames, skipped, error)) << error;
-  EXPECT_EQ(frames.size(), 60u);
+  EXPECT_EQ(frames.size(), 70u);
   EXPECT_EQ(skipped, 0u);
   const auto scan = scan_cycles(frames, 0x300);
   ASSERT_EQ(scan.cycles.size(), 8u);

@@ -46,7 +46,9 @@ fusion::FusedPose pose_for(int k) {
   p.std_x_m = 0.002 * k;
   p.std_y_m = 0.01 + 0.003 * k;
   p.std_z_m = 0.5;
-  p.status = static_cast<uint32_t>(k) & 0xFF;
+  p.status = (static_cast<uint32_t>(k) & 0xFF) | (static_cast<uint32_t>(k % 4) << 8);
+  p.units_moved = static_cast<uint32_t>(k % 8);
+  p.targets_disturbed = static_cast<uint32_t>((k / 3) % 4);
   p.target_id = 1 + k % 4;
   p.fix_age_s = k % 5 == 0 ? -1.0 : 0.01 * k * k;
   p.sequence = 1000u + static_cast<uint64_t>(k);
@@ -131,9 +133,11 @@ TEST_F(CanDbc, CandiedDecodesThePoseWithTheDbc) {
 
   const std::map<uint32_t, std::string> names = {{0x300, "RHPOS_Position"}, {0x301, "RHPOS_Attitude"},
                                                  {0x302, "RHPOS_HeightStatus"}, {0x303, "RHPOS_Velocity"},
-                                                 {0x304, "RHPOS_StdDev"}, {0x305, "RHPOS_Info"}};
+                                                 {0x304, "RHPOS_StdDev"}, {0x305, "RHPOS_Info"},
+                                                 {0x306, "RHPOS_RigHealth"}};
   const std::map<uint32_t, std::string> prefix = {{0x300, "Position"}, {0x301, "Attitude"}, {0x302, "HeightStatus"},
-                                                  {0x303, "Velocity"}, {0x304, "StdDev"}, {0x305, "Info"}};
+                                                  {0x303, "Velocity"}, {0x304, "StdDev"}, {0x305, "Info"},
+                                                  {0x306, "RigHealth"}};
   for (int k = 0; k < kCycles; ++k) {
     const auto p = pose_for(k);
     std::map<std::string, double> v;
@@ -170,6 +174,10 @@ TEST_F(CanDbc, CandiedDecodesThePoseWithTheDbc) {
     EXPECT_EQ(v["Initialising"], (p.status & fusion::kStatusInitialising) ? 1 : 0);
     EXPECT_EQ(v["Reanchored"], (p.status & fusion::kStatusReanchored) ? 1 : 0);
     EXPECT_EQ(v["TargetId"], p.target_id);
+    EXPECT_EQ(v["UnitsMoved"], p.units_moved);
+    EXPECT_EQ(v["TargetsDisturbed"], p.targets_disturbed);
+    EXPECT_EQ(v["RigFault"], (p.status & fusion::kStatusRigFault) ? 1 : 0);
+    EXPECT_EQ(v["TargetDisturbed"], (p.status & fusion::kStatusTargetDisturbed) ? 1 : 0);
     EXPECT_EQ(v["Heartbeat"], static_cast<double>(p.sequence));
     if (p.fix_age_s < 0) {
       EXPECT_EQ(v["FixAge"], 655.35);  // raw 65535, the DBC's NoFix

@@ -63,7 +63,7 @@ ip link add dev vcan0 type vcan || result "FAIL: ip link add dev vcan0 type vcan
 ip link set dev vcan0 up || result "FAIL: ip link set dev vcan0 up"
 untime() { sed 's/^([0-9.]*) //' "$1"; }
 
-# Phase 1: 50 cycles (300 frames); candump must see exactly what was sent.
+# Phase 1: 50 cycles (350 frames); candump must see exactly what was sent.
 candump -L vcan0 > /tmp/seen1.log &
 dump=$!
 sleep 0.3
@@ -74,7 +74,7 @@ untime /tmp/seen1.log > /tmp/seen1.txt
 sent1=$(wc -l < /tmp/sent1.log); seen1=$(wc -l < /tmp/seen1.txt)
 echo "vcan: phase 1 sent $sent1 frames, candump saw $seen1"
 cmp -s /tmp/sent1.log /tmp/seen1.txt || { diff /tmp/sent1.log /tmp/seen1.txt | head -n 20; result "FAIL: phase 1 candump differs"; }
-[ "$sent1" -eq 300 ] || result "FAIL: phase 1 sent $sent1 frames, expected 300"
+[ "$sent1" -eq 350 ] || result "FAIL: phase 1 sent $sent1 frames, expected 350"
 
 # Phase 2: vcan0 goes down and up under the publisher. candump stops on ENETDOWN; restart it.
 ( while :; do candump -L vcan0 >> /tmp/seen2.log 2>/dev/null; sleep 0.01; done ) &

@@ -62,13 +62,13 @@ int run(const rhpos::cli::Parsed& args) {
   }
   const auto scan = can::scan_cycles(frames, base_id);
   std::fprintf(out, "t_unix_s,alive,heartbeat,x_m,y_m,z_m,yaw_deg,pitch_deg,roll_deg,vx_mps,vy_mps,vz_mps,"
-                    "std_x_m,std_y_m,std_z_m,status,target_id,fix_age_s\n");
+                    "std_x_m,std_y_m,std_z_m,status,target_id,fix_age_s,units_moved,targets_disturbed\n");
   for (size_t i = 0; i < scan.cycles.size(); ++i) {
     const auto& c = scan.cycles[i];
-    std::fprintf(out, "%.6f,%u,%u,%.3f,%.3f,%.3f,%.2f,%.2f,%.2f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%u,%d,%.2f\n",
+    std::fprintf(out, "%.6f,%u,%u,%.3f,%.3f,%.3f,%.2f,%.2f,%.2f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%u,%d,%.2f,%u,%u\n",
                  static_cast<double>(scan.t_unix_ns[i]) * 1e-9, c.alive, c.heartbeat, c.x_m, c.y_m, c.z_m,
                  c.yaw_deg, c.pitch_deg, c.roll_deg, c.vx_mps, c.vy_mps, c.vz_mps, c.std_x_m, c.std_y_m, c.std_z_m,
-                 c.status, c.target_id, c.fix_age_s);
+                 c.status, c.target_id, c.fix_age_s, c.units_moved, c.targets_disturbed);
   }
   if (out != stdout && std::fclose(out) != 0) {
     std::fprintf(stderr, "rhpos can-decode: writing %s failed: %s\n", args.get("csv").c_str(), std::strerror(errno));
