@@ -152,6 +152,13 @@ TEST(ModbusPeers, PymodbusWritesCommands) {
   EXPECT_EQ(c[2].kind, Command::Kind::kSelectTarget);
   EXPECT_EQ(c[2].target_id, 0);
   EXPECT_EQ(c[3].kind, Command::Kind::kReinitialise);
+  // Register 103: a disturbed target acknowledged; it reads 0 again, and 2 is refused.
+  EXPECT_TRUE(peer("write " + port + " 1 103 1")["exception"].IsNull());
+  EXPECT_EQ(peer("write " + port + " 1 103 2")["exception"].as<int>(), 3);
+  EXPECT_EQ(peer("raw " + port + " 1 3 103 1")["registers"][0].as<int>(), 0);
+  const auto d = server.commands();
+  ASSERT_EQ(d.size(), 5u);
+  EXPECT_EQ(d[4].kind, Command::Kind::kAcknowledgeTargets);
 }
 
 TEST(ModbusPeers, WritesRefusedWhenDisabled) {

@@ -99,6 +99,16 @@ TEST(ModbusRegisterMap, WriteValidation) {
   EXPECT_EQ(check_write(reg::kSelectTarget, {1, 0, 0}, ids, true).result, WriteCheck::Result::kIllegalAddress);
   EXPECT_EQ(check_write(0, {1}, ids, true).result, WriteCheck::Result::kIllegalAddress);
   EXPECT_EQ(check_write(reg::kSelectTarget, {1}, ids, false).result, WriteCheck::Result::kIllegalAddress);
+  // Register 103 acknowledges a disturbed target; 102 between it and 101 stays read only.
+  auto ack = check_write(reg::kAcknowledgeTargets, {1}, ids, true);
+  ASSERT_EQ(ack.result, WriteCheck::Result::kOk);
+  ASSERT_EQ(ack.commands.size(), 1u);
+  EXPECT_EQ(ack.commands[0].kind, Command::Kind::kAcknowledgeTargets);
+  EXPECT_TRUE(check_write(reg::kAcknowledgeTargets, {0}, ids, true).commands.empty());
+  EXPECT_EQ(check_write(reg::kAcknowledgeTargets, {2}, ids, true).result, WriteCheck::Result::kIllegalValue);
+  EXPECT_NE(check_write(reg::kAcknowledgeTargets, {2}, ids, true).reason.find("register 103"), std::string::npos);
+  EXPECT_EQ(check_write(reg::kReinitialise, {0, 0, 1}, ids, true).result, WriteCheck::Result::kIllegalAddress);
+  EXPECT_EQ(check_write(reg::kAcknowledgeTargets, {1, 1}, ids, true).result, WriteCheck::Result::kIllegalAddress);
 }
 
 

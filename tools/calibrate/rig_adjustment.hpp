@@ -58,8 +58,9 @@ struct AdjustmentNoise {
   double survey_angle_std_deg = 0.005;
   /// The INS attitude's error at a station beyond its averaged white noise (drift between stations).
   double ins_attitude_std_deg = 0.005;
-  /// Added in quadrature to each station's mean centre, per axis: what averaging cannot remove.
-  double centre_floor_m = 0.0003;
+  /// Added in quadrature to each station's centre, per axis: what averaging cannot remove (the
+  /// sphere's own form and the range calibration, about half a millimetre each).
+  double centre_floor_m = 0.0005;
   double prior_position_std_m = 0.5;  ///< how far a unit may sit from its configured position
   double prior_rotation_std_deg = 5;  ///< and turn from its configured angles
   double prior_ins_std_deg = 5;

@@ -46,6 +46,10 @@ cli::Spec spec() {
        .default_value = "0.005"},
       {.name = "ins-attitude-std-deg", .arg = "DEG",
        .help = "the INS attitude's error at a station beyond its white noise, degree", .default_value = "0.005"},
+      {.name = "centre-floor-mm", .arg = "MM",
+       .help = "added to each unit's centre of a target per station and axis: the sphere's form, the range "
+               "calibration, mm",
+       .default_value = "0.5"},
       tool::quiet_option()};
   s.examples = {"rhpos simulate commissioning --out COM --seed 1",
                 "rhpos calibrate COM --stations COM/STATIONS.csv --out rig.yaml"};
@@ -78,9 +82,9 @@ int run(const cli::Parsed& args) {
   calib::GatherOptions g;
   g.run_dir = args.positional[0];
   g.stations_csv = args.get("stations");
-  double survey_mm = 0, angle_deg = 0, ins_deg = 0;
+  double survey_mm = 0, angle_deg = 0, ins_deg = 0, floor_mm = 0;
   if (!positive(args, "survey-std-mm", survey_mm) || !positive(args, "survey-angle-std-deg", angle_deg) ||
-      !positive(args, "ins-attitude-std-deg", ins_deg))
+      !positive(args, "ins-attitude-std-deg", ins_deg) || !positive(args, "centre-floor-mm", floor_mm))
     return tool::kExitUsage;
   cli::Progress progress("calibrate", 0, "s of the stations", args.has("quiet"));
   g.on_progress = [&](double done_s, double total_s) {
@@ -99,6 +103,7 @@ int run(const cli::Parsed& args) {
   input.noise.survey_position_std_m = survey_mm * 1e-3;
   input.noise.survey_angle_std_deg = angle_deg;
   input.noise.ins_attitude_std_deg = ins_deg;
+  input.noise.centre_floor_m = floor_mm * 1e-3;
   const calib::AdjustmentResult result = calib::adjust_rig(input);
   if (!result.ok) {
     std::fprintf(stderr, "rhpos calibrate: %s\n", result.error.c_str());
