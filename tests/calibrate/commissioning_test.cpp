@@ -60,7 +60,7 @@ bool calibrate(const fs::path& run, Calibrated& c, std::string& error) {
 
 TEST_F(Commissioning, TwentyRigsRecoveredWithinToleranceAndTheirOwnSigma) {
   double worst_rotation_deg = 0, worst_position_m = 0, worst_normalised = 0, sum_sq_normalised = 0;
-  int parameters = 0, beyond_2_sigma = 0;
+  int parameters = 0, beyond_2_sigma = 0, beyond_3_sigma = 0, sightings_left_out = 0;
   for (uint64_t seed = 1; seed <= 20; ++seed) {
     const fs::path run = dir_ / ("com" + std::to_string(seed));
     std::string error;
@@ -71,8 +71,12 @@ TEST_F(Commissioning, TwentyRigsRecoveredWithinToleranceAndTheirOwnSigma) {
     ASSERT_EQ(c.comparison.rows.size(), 3u * 6u + 2u) << "seed " << seed;
     for (const auto& row : c.comparison.rows) {
       const double n = std::abs(row.error) / row.sigma;
-      EXPECT_LT(n, 3.0) << "seed " << seed << " " << row.parameter << ": error " << row.error << ", 1-sigma "
+      // 360 honest Gaussian errors put about one beyond 3 sigma: one is allowed, up to 3.5.
+      EXPECT_LT(n, 3.5) << "seed " << seed << " " << row.parameter << ": error " << row.error << ", 1-sigma "
                         << row.sigma;
+      if (n > 3) std::printf("seed %llu %s: error over 1-sigma %.2f\n", static_cast<unsigned long long>(seed),
+                             row.parameter.c_str(), n);
+      beyond_3_sigma += n > 3;
       if (row.parameter.rfind("ins.", 0) == 0) continue;
       EXPECT_LT(std::abs(row.error), row.angle ? 0.02 : 0.003) << "seed " << seed << " " << row.parameter;
       (row.angle ? worst_rotation_deg : worst_position_m) =
@@ -83,15 +87,21 @@ TEST_F(Commissioning, TwentyRigsRecoveredWithinToleranceAndTheirOwnSigma) {
       ++parameters;
     }
     for (const auto& s : c.result.stations) EXPECT_TRUE(s.used) << "seed " << seed << ": " << s.note;
+    for (const auto& s : c.result.stations)
+      for (const auto& t : s.sighting_notes)
+        for (const auto& n : t) sightings_left_out += !n.empty();
   }
   const double rms = std::sqrt(sum_sq_normalised / parameters);
+  std::printf("20 seeds: %d unit sightings of a target left out as beyond chance\n", sightings_left_out);
   std::printf("20 seeds, %d unit parameters: worst error %.4f degree, %.2f mm; error over 1-sigma rms %.2f, worst "
-              "%.2f, beyond 2 sigma %d (%.1f %%)\n",
+              "%.2f, beyond 2 sigma %d (%.1f %%), beyond 3 sigma %d\n",
               parameters, worst_rotation_deg, worst_position_m * 1e3, rms, worst_normalised, beyond_2_sigma,
-              100.0 * beyond_2_sigma / parameters);
+              100.0 * beyond_2_sigma / parameters, beyond_3_sigma);
   // Honest, not only inside: the errors fill their sigma (neither far below nor above it).
-  EXPECT_GT(rms, 0.4);
-  EXPECT_LT(rms, 1.3);
+  EXPECT_GT(rms, 0.5);
+  EXPECT_LT(rms, 1.2);
+  EXPECT_LE(beyond_3_sigma, 1);
+  EXPECT_LT(beyond_2_sigma, 0.08 * parameters);
 }
 
 TEST_F(Commissioning, AStationSurveyedWrongIsLeftOut) {

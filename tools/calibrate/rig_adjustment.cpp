@@ -323,38 +323,52 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
         worst = static_cast<int>(k);
       }
     }
-    if (worst < 0) break;
-    // The worst station's sightings against the rig as it stands.
-    const StationObservation& ws = work.stations[static_cast<size_t>(worst)];
-    int beyond = 0, seen = 0;
+    // Every sighting against the rig as it stands: the worst, and how many of each station's are
+    // beyond chance.
     double worst_sighting = 0;
-    size_t wt = 0, wu = 0;
-    for (size_t t = 0; t < ws.targets.size(); ++t)
-      for (size_t u = 0; u < units; ++u) {
-        const UnitSighting& g = ws.targets[t].units[u];
-        if (!g.seen) continue;
-        const Vector3d d = g.c_L_m - problem->predict(sol.x, static_cast<size_t>(worst), u, ws.targets[t].target_T_m);
-        Matrix3d cov = g.cov_L_m2;
-        cov.diagonal().array() += in.noise.centre_floor_m * in.noise.centre_floor_m;
-        const double c2 = d.dot(cov.ldlt().solve(d));
-        ++seen;
-        beyond += c2 > sighting_limit;
-        if (c2 > worst_sighting) {
-          worst_sighting = c2;
-          wt = t;
-          wu = u;
+    size_t wk = 0, wt = 0, wu = 0;
+    std::vector<int> beyond(in.stations.size(), 0), seen(in.stations.size(), 0);
+    for (size_t k = 0; k < in.stations.size(); ++k) {
+      if (!used[k]) continue;
+      const StationObservation& ws = work.stations[k];
+      for (size_t t = 0; t < ws.targets.size(); ++t)
+        for (size_t u = 0; u < units; ++u) {
+          const UnitSighting& g = ws.targets[t].units[u];
+          if (!g.seen) continue;
+          const Vector3d d = g.c_L_m - problem->predict(sol.x, k, u, ws.targets[t].target_T_m);
+          Matrix3d cov = g.cov_L_m2;
+          cov.diagonal().array() += in.noise.centre_floor_m * in.noise.centre_floor_m;
+          const double c2 = d.dot(cov.ldlt().solve(d));
+          ++seen[k];
+          beyond[k] += c2 > sighting_limit;
+          if (c2 > worst_sighting) {
+            worst_sighting = c2;
+            wk = k;
+            wt = t;
+            wu = u;
+          }
         }
-      }
-    if (2 * beyond < seen && worst_sighting > sighting_limit) {
-      work.stations[static_cast<size_t>(worst)].targets[wt].units[wu].seen = false;
-      sighting_notes[static_cast<size_t>(worst)][wt][wu] =
-          fmt("left out: chi-square %.0f over 3, beyond chance (limit %.0f)", worst_sighting, sighting_limit);
-    } else {
+    }
+    const bool station_bad = worst >= 0 && 2 * beyond[static_cast<size_t>(worst)] >= seen[static_cast<size_t>(worst)];
+    if (station_bad) {
       if (used_count <= 4) break;
       used[worst] = false;
       --used_count;
       notes[worst] = fmt("left out: chi-square %.0f over %.0f rows, beyond chance (limit %.0f)", chi2[worst],
                          rows[worst], chi2_limit(std::max(1, rows[worst] - 6)));
+    } else if (worst_sighting > sighting_limit) {
+      work.stations[wk].targets[wt].units[wu].seen = false;
+      sighting_notes[wk][wt][wu] =
+          fmt("left out: chi-square %.0f over 3, beyond chance (limit %.0f)", worst_sighting, sighting_limit);
+    } else if (worst >= 0) {
+      // The station's residuals together are beyond chance though no sighting alone is: its survey.
+      if (used_count <= 4) break;
+      used[worst] = false;
+      --used_count;
+      notes[worst] = fmt("left out: chi-square %.0f over %.0f rows, beyond chance (limit %.0f)", chi2[worst],
+                         rows[worst], chi2_limit(std::max(1, rows[worst] - 6)));
+    } else {
+      break;
     }
     auto next = std::make_unique<Problem>(work, used);
     VectorXd x = next->initial();
