@@ -29,6 +29,12 @@ Param* ScenarioParams::find(const std::string& key) {
   return nullptr;
 }
 
+void ScenarioParams::set_default(const std::string& key, double value) {
+  Param* p = find(key);
+  if (!p) throw std::out_of_range("scenario parameter '" + key + "' is not defined");
+  p->value = value;
+}
+
 double ScenarioParams::get(const std::string& key) const {
   for (const auto& p : params_)
     if (p.key == key) return p.value;
@@ -285,16 +291,12 @@ bool make_scenario(const std::string& name, Scenario& out, std::string& error) {
     p.define("survey_angle_std_deg", 0.005, "noise of each station's surveyed heading and pitch, degree");
     p.define("survey_blunder_station", -1, "a station (index) whose surveyed position is wrong, -1: none");
     p.define("survey_blunder_m", 0.05, "how far off that station's survey is (along X), m");
-    p.define("rig_error_rotation_deg", 1.0,
-             "each unit's true mounting angles differ from the configured ones by a uniform draw in +-this, degree");
-    p.define("rig_error_position_m", 0.03, "each unit's true position differs per axis by a uniform draw in +-this, m");
-    p.define("ins_mount_error_deg", 0.3,
-             "the INS's true mounting yaw and pitch differ from the configured ones by a uniform draw in +-this, degree");
-    // The survey's heading and pitch take in a constant INS attitude error as mounting; a simulated
-    // one would only blur which of the two the truth is (docs/commissioning.md).
-    p.define("ins_attitude_bias_deg", 0, "sigma of the constant pitch and roll bias, degree");
-    p.define("ins_heading_bias_deg", 0, "sigma of the constant heading bias, degree");
-    p.define("lookalike", 0, "a sphere-like object off the centre line (0/1)");
+    // The rig is not as drawn. The survey's heading and pitch take in a constant INS attitude error
+    // as mounting; a simulated one would only blur which of the two the truth is (commissioning.md).
+    for (const auto& [key, value] : {std::pair{"rig_error_rotation_deg", 1.0}, std::pair{"rig_error_position_m", 0.03},
+                                     std::pair{"ins_mount_error_deg", 0.3}, std::pair{"ins_attitude_bias_deg", 0.0},
+                                     std::pair{"ins_heading_bias_deg", 0.0}, std::pair{"lookalike", 0.0}})
+      p.set_default(key, value);
     p.define("target2", 1, "a temporary target on a stand for the commissioning, lower and to the left (0/1)");
     p.define("target2_x_m", -1.6, "its centre x in T (used when the rig surveys one target), m");
     p.define("target2_y_m", 0.3, "its centre y in T, m");

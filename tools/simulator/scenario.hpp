@@ -33,6 +33,9 @@ struct Param {
 class ScenarioParams {
  public:
   void define(const std::string& key, double value, const std::string& doc);
+  /// A scenario's own default for a defined key (its meaning unchanged); throws std::out_of_range
+  /// for an undefined one (a programming error).
+  void set_default(const std::string& key, double value);
   /// The value of a defined key; throws std::out_of_range for an undefined one (a programming error).
   double get(const std::string& key) const;
   bool has(const std::string& key) const;
