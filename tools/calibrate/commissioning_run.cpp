@@ -381,7 +381,9 @@ bool gather_observations(const GatherOptions& o, AdjustmentInput& out, GatherSum
     }
     if (t > t_last + 1.0) break;  // nothing after the last station is used
   }
-  if (!pcap.reader_error().empty() && summary.revolutions.empty()) {
+  uint64_t revolutions = 0;
+  for (uint64_t n : summary.revolutions) revolutions += n;
+  if (!pcap.reader_error().empty() && revolutions == 0) {
     error = (run / "lidar.pcap").string() + ": " + pcap.reader_error();
     return false;
   }
