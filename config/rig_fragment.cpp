@@ -37,7 +37,7 @@ bool read_number(const YAML::Node& n, const std::string& path, double& out, std:
 
 bool only_keys(const YAML::Node& map, const std::string& path, std::initializer_list<const char*> keys,
                std::string& error) {
-  if (!map.IsMap()) {
+  if (!map || !map.IsMap()) {
     error = path + ": expected a map";
     return false;
   }
@@ -55,6 +55,10 @@ bool only_keys(const YAML::Node& map, const std::string& path, std::initializer_
 }
 
 bool read_rotation(const YAML::Node& n, const std::string& path, RotationDeg& out, std::string& error) {
+  if (!n) {
+    error = path + ": missing; expected {yaw, pitch, roll} in degrees";
+    return false;
+  }
   if (!only_keys(n, path, {"yaw", "pitch", "roll"}, error)) return false;
   return read_number(n["yaw"], path + ".yaw", out.yaw, error) &&
          read_number(n["pitch"], path + ".pitch", out.pitch, error) &&
@@ -70,7 +74,9 @@ std::string format_rig_fragment(const RigFragment& f, const std::string& header)
   s += "lidar:\n  units:\n";
   for (const auto& u : f.units) {
     const auto& e = u.extrinsics;
-    s += "    - name: " + u.name + "\n";
+    std::string quoted = "\"";
+    for (char c : u.name) quoted += (c == '"' || c == '\\') ? std::string("\\") + c : std::string(1, c);
+    s += "    - name: " + quoted + "\"\n";
     s += "      position_m: [" + num(e.position_m[0], 4) + ", " + num(e.position_m[1], 4) + ", " +
          num(e.position_m[2], 4) + "]";
     if (u.sigma) {

@@ -128,7 +128,7 @@ void TargetWatch::on_fix(double t_s, size_t index, const Eigen::Vector3d& p_T_B_
     return;
   }
   if (w.beyond_since_s < 0) w.beyond_since_s = t_s;
-  const uint32_t bit = 1u << std::min<size_t>(index, 31);
+  const uint32_t bit = 1u << index;  // index < kMaxWatched = 32 (watches_ is no larger)
   if (t_s - w.beyond_since_s >= params_.confirm_s && !(mask_ & bit)) {
     mask_ |= bit;
     ++flags_;

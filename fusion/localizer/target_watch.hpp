@@ -38,7 +38,10 @@ struct TargetWatchParams {
 class TargetWatch {
  public:
   TargetWatch() = default;
-  TargetWatch(const TargetWatchParams& params, size_t targets) : params_(params), watches_(targets) {}
+  /// Watches the first kMaxWatched surveyed targets (a tunnel surveys far fewer in reach).
+  static constexpr size_t kMaxWatched = 32;
+  TargetWatch(const TargetWatchParams& params, size_t targets)
+      : params_(params), watches_(targets < kMaxWatched ? targets : kMaxWatched) {}
 
   /// An accepted INS sample: the body's position, its velocity in T when the INS reports one
   /// (GGA does not), and its attitude.

@@ -287,6 +287,8 @@ TEST(RigFragment, RoundTripsAndRefusesWhatIsNotAFragment) {
       {"lidar:\n  units:\n    - name: left\n      port: 2368\n", "unknown key 'port'"},
       {"ins:\n  rotation_deg: {yaw: x, pitch: 0, roll: 0}\n", "ins.rotation_deg.yaw: found 'x', expected a number"},
       {"lidar: [1, 2\n", "not YAML"},
+      {"ins: {}\n", "ins.rotation_deg: missing"},
+      {"lidar:\n  units:\n    - name: left\n      position_m: [1, 2, 3]\n", "lidar.units[0].rotation_deg: missing"},
   };
   for (const auto& [text_bad, expect] : bad) {
     EXPECT_FALSE(config::load_rig_fragment(write_temp("g.yaml", text_bad), back, error)) << text_bad;

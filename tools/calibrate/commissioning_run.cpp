@@ -139,7 +139,9 @@ bool read_stations(const std::string& path, std::vector<StationRow>& out, std::s
     error = "cannot read " + path + " (expected STATIONS.csv: t_start,t_end,x,y,z[,yaw_deg,pitch_deg])";
     return false;
   }
-  constexpr size_t kMaxBytes = 1 << 20, kMaxStations = 1000;
+  // The adjustment is dense (6 parameters a station): a hundred stations take seconds, a thousand
+  // would take gigabytes. A commissioning makes 4-20.
+  constexpr size_t kMaxBytes = 1 << 20, kMaxStations = 100;
   std::vector<StationRow> rows;
   std::string line;
   int n = 0;
@@ -153,7 +155,7 @@ bool read_stations(const std::string& path, std::vector<StationRow>& out, std::s
   while (std::getline(in, line)) {
     ++n;
     bytes += line.size() + 1;
-    if (bytes > kMaxBytes) return fail(n, "the file passes 1 MB; expected at most 1000 stations");
+    if (bytes > kMaxBytes) return fail(n, "the file passes 1 MB; expected at most 100 stations");
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty() || line[0] == '#') continue;
     const std::vector<std::string> cells = split(line);
@@ -197,7 +199,7 @@ bool read_stations(const std::string& path, std::vector<StationRow>& out, std::s
     if (!rows.empty() && r.t_start_s < rows.back().t_end_s)
       return fail(n, "this station starts before the one above ends; expected stations in time order, apart");
     rows.push_back(r);
-    if (rows.size() > kMaxStations) return fail(n, "more than 1000 stations");
+    if (rows.size() > kMaxStations) return fail(n, "more than 100 stations; expected 4-20 (docs/commissioning.md)");
   }
   if (!header) {
     error = path + ": empty; expected the header t_start,t_end,x,y,z[,yaw_deg,pitch_deg] and a row per station";

@@ -23,7 +23,7 @@ struct StationRow {
   std::optional<double> yaw_deg, pitch_deg;
 };
 
-/// Reads and checks STATIONS.csv (at most 1000 stations, 1 MB): the header, 5 or 7 numbers a row,
+/// Reads and checks STATIONS.csv (at most 100 stations, 1 MB): the header, 5 or 7 numbers a row,
 /// start before end, stations not overlapping. False with `error` naming the line and what was
 /// expected; nothing is kept then.
 bool read_stations(const std::string& path, std::vector<StationRow>& out, std::string& error);

@@ -350,8 +350,7 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
         }
     }
     const bool station_bad = worst >= 0 && 2 * beyond[static_cast<size_t>(worst)] >= seen[static_cast<size_t>(worst)];
-    if (station_bad) {
-      if (used_count <= 4) break;
+    if (station_bad && used_count > 4) {
       used[worst] = false;
       --used_count;
       notes[worst] = fmt("left out: chi-square %.0f over %.0f rows, beyond chance (limit %.0f)", chi2[worst],
@@ -360,9 +359,8 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
       work.stations[wk].targets[wt].units[wu].seen = false;
       sighting_notes[wk][wt][wu] =
           fmt("left out: chi-square %.0f over 3, beyond chance (limit %.0f)", worst_sighting, sighting_limit);
-    } else if (worst >= 0) {
+    } else if (worst >= 0 && used_count > 4) {
       // The station's residuals together are beyond chance though no sighting alone is: its survey.
-      if (used_count <= 4) break;
       used[worst] = false;
       --used_count;
       notes[worst] = fmt("left out: chi-square %.0f over %.0f rows, beyond chance (limit %.0f)", chi2[worst],
@@ -546,8 +544,9 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
       for (double side : {-0.5, 0.0, 0.5})
         for (double heading : {-15.0, 0.0, 15.0})
           for (double pitch : {-3.0, 0.0, 3.0}) {
-            AdjustmentInput more = in;
-            StationObservation c = in.stations[first];
+            // The sightings the adjustment kept: an outlier left out must not look like information.
+            AdjustmentInput more = work;
+            StationObservation c = work.stations[first];
             c.p_T_ref_m = c.targets.front().target_T_m + Vector3d(side, std::sqrt(std::max(0.0, d * d - side * side)), z);
             c.yaw_deg = heading;
             c.pitch_deg = pitch;
@@ -558,8 +557,8 @@ AdjustmentResult adjust_rig(const AdjustmentInput& in) {
               for (size_t u = 0; u < units; ++u) {
                 // Each unit as well measured as at its median station.
                 std::vector<std::pair<double, Matrix3d>> covs;
-                for (size_t k = 0; k < in.stations.size(); ++k)
-                  for (const auto& ts : in.stations[k].targets)
+                for (size_t k = 0; k < work.stations.size(); ++k)
+                  for (const auto& ts : work.stations[k].targets)
                     if (used[k] && ts.units[u].seen) covs.emplace_back(ts.units[u].cov_L_m2.trace(), ts.units[u].cov_L_m2);
                 UnitSighting& s = c.targets[t].units[u];
                 s.seen = !covs.empty();
