@@ -19,6 +19,7 @@ constexpr double kHalfFov_deg = 14.0;    // a 16-line unit sees +-15 degree; 1 d
 constexpr double kCheckStep_s = 0.25;    // motion checks sample the run this often
 constexpr int kMotionAttempts = 64;
 constexpr int kClutterAttempts = 200;
+constexpr double kVibrationLeverM = 6.0;  // pivot (crawlers) to the far end of the machine
 
 std::string fmt(const char* f, double a, double b) {
   char buf[96];
@@ -103,7 +104,15 @@ void draw_motion(Random& r, Drawer& d, double duration_s, double angle_scale) {
   const bool stations = d.chance(r, "motion", 0.5, "0: S-drive, 1: stations");
   d.uniform(r, "vibration_accel_mps2", 0, 10, "peak body acceleration while cutting, m/s^2");
   d.uniform(r, "vibration_hz", 8, 30, "main vibration frequency while cutting, Hz");
-  d.uniform(r, "vibration_deg", 0, 0.05, "vibration amplitude of the body angles while cutting, degree");
+  // The angles shake the whole machine about its crawlers: 0.05 degree at 30 Hz would accelerate
+  // the published point, 5-6 m from them, at 17 g. The draw is capped so that the angular part
+  // stays within the drawn peak acceleration 6 m from the pivot (the machine's length).
+  const double angle_drawn_deg = r.uniform(0, 0.05);
+  const double angle_cap_deg = Vibration::angle_for_peak_accel_deg(d.get("vibration_accel_mps2"), d.get("vibration_hz"),
+                                                                    kVibrationLeverM);
+  d.put("vibration_deg", std::min(angle_drawn_deg, angle_cap_deg),
+        "vibration amplitude of the body angles while cutting, degree; U(0, 0.05), at most what keeps its "
+        "peak acceleration 6 m from the pivot within vibration_accel_mps2");
   d.put("vibration_m", Vibration::position_for_peak_accel_m(d.get("vibration_accel_mps2"), d.get("vibration_hz")),
         "derived: vibration amplitude of the body position, from vibration_accel_mps2 and vibration_hz, m");
   if (!stations) {

@@ -78,6 +78,11 @@ double Vibration::position_for_peak_accel_m(double peak_accel_mps2, double frequ
   return peak_accel_mps2 / (om * om * (1.0 + 0.5 * 1.7 * 1.7));
 }
 
+double Vibration::angle_for_peak_accel_deg(double peak_accel_mps2, double frequency_hz, double lever_m) {
+  if (!(lever_m > 0)) return 0;
+  return position_for_peak_accel_m(peak_accel_mps2, frequency_hz) / lever_m * fusion::kRadToDeg;
+}
+
 BodyPose body_pose_on_floor(const FloorPose& pose, const ContactGeometry& c, double floor_z_m) {
   BodyPose out;
   out.ypr_deg = {pose.yaw_deg, pose.pitch_deg, pose.roll_deg};

@@ -87,6 +87,9 @@ struct Vibration {
   /// The `position_m` whose acceleration peaks at `peak_accel_mps2` on the x and z axes: a pure tone
   /// needs a / (2 pi f)^2; the second tone (half the amplitude at 1.7 f) adds 0.5 * 1.7^2 of it.
   static double position_for_peak_accel_m(double peak_accel_mps2, double frequency_hz);
+  /// The `angle_deg` whose angular acceleration gives `peak_accel_mps2` at `lever_m` from the pivot
+  /// (same two tones): the most angular vibration a body shaking at that acceleration can carry.
+  static double angle_for_peak_accel_deg(double peak_accel_mps2, double frequency_hz, double lever_m);
 };
 
 class Trajectory {
