@@ -159,6 +159,7 @@ std::string format_health_json(const Health& h) {
         {"count", h.fixes},
         {"rejected", h.fixes_rejected},
         {"rejected_motion", h.fixes_rejected_motion},
+        {"rejected_uninformative", h.fixes_rejected_uninformative},
         {"withheld_units_disagree", h.fixes_units_disagree},
         {"sphere",
          {{"radius_m", h.sphere.have_fix ? json::number(h.sphere.radius_m) : Value()},

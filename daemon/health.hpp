@@ -85,6 +85,7 @@ struct Health {
   uint64_t fixes_units_disagree = 0;   ///< withheld: a unit disagreed with the others (it may have moved)
   SphereQuality sphere;
   uint64_t fixes_rejected_motion = 0;  ///< of them, full mode: motion since the last accepted fix contradicts the INS's
+  uint64_t fixes_rejected_uninformative = 0;  ///< of them, a fix whose own std passes 0.2 m (locates no sphere)
   double last_fix_age_s = -1;   ///< -1: no fix yet
   uint64_t poses = 0;
   uint64_t poses_aged = 0;      ///< published not valid: the moment they described was past fusion.valid_max_pose_age_s

@@ -807,6 +807,7 @@ Health Pipeline::health() const {
   h.fixes_dropped = m.fixes_lost.load();
   h.fixes_rejected = f.fixes_rejected;
   h.fixes_rejected_motion = f.localizer.fixes_rejected_motion;
+  h.fixes_rejected_uninformative = f.localizer.fixes_rejected_uninformative;
   h.ins_refused = f.localizer.ins_refused;
   h.ins_steps_accepted = f.localizer.ins_steps_accepted;
   h.ins_out_of_order = f.localizer.ins_out_of_order;

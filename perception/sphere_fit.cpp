@@ -145,6 +145,69 @@ GeometricFit fit_sphere_fixed_radius(std::span<const Eigen::Vector3d> points, st
   return out;
 }
 
+RayRangeFit fit_sphere_ray_range(std::span<const Eigen::Vector3d> points, std::span<const Eigen::Vector3d> origins,
+                                 const Eigen::Vector3d& initial_centre_m, double radius_m, double gate_m,
+                                 double min_incidence_cos, int max_iterations) {
+  RayRangeFit out;
+  out.fit.radius_m = radius_m;
+  if (points.size() < 4 || origins.size() != points.size()) return out;
+  Eigen::Vector3d c = initial_centre_m;
+  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+  double sum_e2 = 0;
+  // One pass: the normal matrix and gradient at c, over the returns whose ray meets the sphere.
+  auto accumulate = [&](Eigen::Vector3d& g) {
+    h.setZero();
+    g.setZero();
+    sum_e2 = 0;
+    out.used = 0;
+    for (size_t i = 0; i < points.size(); ++i) {
+      const Eigen::Vector3d ray = points[i] - origins[i];
+      const double range_m = ray.norm();
+      if (!(range_m > 1e-6)) continue;
+      const Eigen::Vector3d d = ray / range_m;
+      const Eigen::Vector3d oc = c - origins[i];
+      const double along_m = d.dot(oc);
+      const double disc = along_m * along_m - oc.squaredNorm() + radius_m * radius_m;
+      if (!(disc > 0)) continue;
+      const double root_m = std::sqrt(disc);
+      if (root_m < min_incidence_cos * radius_m) continue;
+      const double e_m = range_m - (along_m - root_m);
+      if (std::abs(e_m) > gate_m) continue;
+      const Eigen::Vector3d J = d - (along_m * d - oc) / root_m;  // d(predicted range)/dc
+      h.noalias() += J * J.transpose();
+      g += J * e_m;
+      sum_e2 += e_m * e_m;
+      ++out.used;
+    }
+  };
+  Eigen::Vector3d g;
+  for (int it = 0; it < max_iterations; ++it) {
+    accumulate(g);
+    if (out.used < 4) return out;
+    Eigen::LDLT<Eigen::Matrix3d> ldlt(h);
+    if (ldlt.info() != Eigen::Success || ldlt.vectorD().minCoeff() <= 1e-12) return out;
+    Eigen::Vector3d dc = ldlt.solve(g);
+    if (!dc.allFinite()) return out;
+    // A step longer than the radius leaves the returns' sphere: halve it (the set of rays that
+    // meet the sphere changes with c, and a full step can jump past it).
+    if (dc.norm() > 0.5 * radius_m) dc *= 0.5 * radius_m / dc.norm();
+    c += dc;
+    out.fit.iterations = it + 1;
+    if (dc.squaredNorm() < 1e-14) break;
+  }
+  accumulate(g);
+  if (out.used < 4) return out;
+  Eigen::FullPivLU<Eigen::Matrix3d> lu(h);
+  if (!lu.isInvertible()) return out;
+  out.fit.ok = true;
+  out.fit.centre_m = c;
+  out.fit.rms_residual_m = std::sqrt(sum_e2 / static_cast<double>(out.used));
+  out.fit.normal_inverse.setZero();
+  out.fit.normal_inverse.topLeftCorner<3, 3>() = lu.inverse();
+  out.chi2_per_sigma2 = sum_e2;
+  return out;
+}
+
 GeometricFit fit_sphere_free_radius(std::span<const Eigen::Vector3d> points, const Eigen::Vector3d& initial_centre_m,
                                     double initial_radius_m, int max_iterations) {
   GeometricFit out;

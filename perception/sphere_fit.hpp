@@ -61,6 +61,23 @@ GeometricFit fit_sphere_fixed_radius(std::span<const Eigen::Vector3d> points, st
                                      const Eigen::Vector3d& initial_centre_m, double radius_m,
                                      int max_iterations = 20);
 
+/// Fixed-radius fit by the range each ray measured: min sum (rho_i - t_i(c))^2, where rho_i is
+/// the return's range from its unit's origin o_i and t_i(c) the range along the same ray to the
+/// near side of the sphere. A unit's noise is along its ray: the orthogonal distance sees it
+/// shortened by the incidence and, off the normal, biased outward by sigma^2 sin^2 / 2R; the range
+/// residual has neither. Returns whose ray misses the sphere, grazes it (the intersection deeper
+/// than `min_incidence_cos` x R from the tangent is kept) or lies more than `gate_m` off are
+/// left out of that step; `used` counts those kept at the solution. normal_inverse holds
+/// (J^T J)^-1, rms_residual_m the range residuals' rms.
+struct RayRangeFit {
+  GeometricFit fit;
+  size_t used = 0;
+  double chi2_per_sigma2 = 0;  ///< sum of the kept range residuals squared, m^2
+};
+RayRangeFit fit_sphere_ray_range(std::span<const Eigen::Vector3d> points, std::span<const Eigen::Vector3d> origins,
+                                 const Eigen::Vector3d& initial_centre_m, double radius_m, double gate_m,
+                                 double min_incidence_cos = 0.3, int max_iterations = 12);
+
 /// Free-radius orthogonal-distance fit (centre and radius), Gauss-Newton from an initial guess.
 GeometricFit fit_sphere_free_radius(std::span<const Eigen::Vector3d> points, const Eigen::Vector3d& initial_centre_m,
                                     double initial_radius_m, int max_iterations = 30);

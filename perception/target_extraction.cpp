@@ -74,6 +74,10 @@ constexpr double kMinIncidenceCos2Fit = 0.067;
 // The wire rises from the top of the sphere; its returns are not clutter.
 constexpr double kWireColumn_m = 0.08;
 constexpr double kOutlierSigmas = 3.0;
+/// The ray-range fit keeps returns within this many range-noise sigmas of the sphere.
+constexpr double kRayRangeGateSigmas = 4.0;
+/// Beyond this chi-square per degree of freedom the returns' ranges do not fit the known radius.
+constexpr double kRayRangeMaxChi2PerDof = 3.0;
 // Fixes on this few scan lines have their vertical variance widened by this factor
 // (widen_few_ring_vertical).
 constexpr int kFewRings = 2;
@@ -1026,6 +1030,22 @@ Eigen::Matrix3d centre_covariance(const Eigen::Matrix3d& info, double chi2, size
                            : Eigen::Matrix3d(Eigen::Matrix3d::Identity());
 }
 
+/// The range along each ray, from the weighted fit's centre: replaces centre and covariance when
+/// it converges near it (a jump of more than the radius is a fit that left the returns).
+void ray_range_final_fit(std::span<const Eigen::Vector3d> points, double radius_m, double sigma_m,
+                         const FitPoints& fit, Eigen::Vector3d& c, Eigen::Matrix3d& cov_B_m2) {
+  const RayRangeFit r = fit_sphere_ray_range(points, fit.origin_B, c, radius_m, kRayRangeGateSigmas * sigma_m);
+  if (!r.fit.ok || !((r.fit.centre_m - c).norm() < radius_m)) return;
+  const double dof = std::max(1.0, static_cast<double>(r.used) - 3.0);
+  const double chi2_per_dof = r.chi2_per_sigma2 / (sigma_m * sigma_m) / dof;
+  // Ranges that do not fit a sphere of this radius (a look-alike of another size) leave the
+  // weighted fit's centre and covariance as they were: its gate and tracker already judge those.
+  if (!(chi2_per_dof <= kRayRangeMaxChi2PerDof)) return;
+  c = r.fit.centre_m;
+  const double inflation = std::max(1.0, chi2_per_dof);
+  cov_B_m2 = sigma_m * sigma_m * inflation * r.fit.normal_inverse.topLeftCorner<3, 3>();
+}
+
 /// The covariance of a weighted fixed-radius fit (refined mode).
 Eigen::Matrix3d weighted_fit_covariance(std::span<const Eigen::Vector3d> points, std::span<const double> weights,
                                         const Eigen::Vector3d& c, double radius_m, double sigma_m) {
@@ -1101,6 +1121,7 @@ void write_fix(const Candidate& cand, const FrameSetup& setup, ExtractionWorkspa
   if (setup.refined) {
     weighted_final_fit(out.points_B, setup.radius_m, w.fit, c, rms_m);
     out.cov_B_m2 = weighted_fit_covariance(out.points_B, w.fit.weight, c, setup.radius_m, sigma_m);
+    if (setup.params.ray_range_fit) ray_range_final_fit(out.points_B, setup.radius_m, sigma_m, w.fit, c, out.cov_B_m2);
   } else {
     out.cov_B_m2 = unweighted_fit_covariance(out.points_B, c, sigma_m);
   }

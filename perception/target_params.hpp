@@ -52,6 +52,9 @@ struct TargetParams {
   bool motion_compensation = true;
   /// De-skew through the navigation poses interpolated at each point's time (else constant motion).
   bool trajectory_deskew = true;
+  /// Refined mode's final fit by each return's range along its ray (else the incidence-weighted
+  /// orthogonal distance).
+  bool ray_range_fit = true;
   bool tracking = true;
   // The perception stage's rig check (perception/stage/unit_agreement.hpp): each unit's own sphere
   // centre against the other units'.

@@ -39,6 +39,9 @@ constexpr double kMotionInsSigmaMps = 0.05;
 /// A fix is refused when its motion differs from the INS's by more than this many combined
 /// standard deviations (Mahalanobis distance, 3 dof: chi-square 25, p about 2e-5 for a good fix).
 constexpr double kMotionCheckSigmas = 5.0;
+/// A fix whose perception std exceeds this on an axis is refused as locating nothing (a 2-line
+/// cap of a 30 cm sphere at 12 m has 3-8 cm vertically; a look-alike of another size, metres).
+constexpr double kUninformativeFixStdM = 0.2;
 
 YprDeg ypr(const Mounting& m) { return {m.yaw_deg, m.pitch_deg, m.roll_deg}; }
 
@@ -614,6 +617,18 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   // not of the machine's motion (a second sender, a look-alike that a widened innovation gate would
   // let in). Refused before the filter sees it: a gate refusal (its nis is the motion check's
   // chi-square), counted apart too; it neither moves the noise level nor joins a re-anchor.
+  // A fix whose own std passes this locates no sphere: its covariance would open any gate (the
+  // first one, against the INS's start-up std, too) and let a look-alike start the filter.
+  const double fix_max_std_m = std::sqrt(perception_covariance_T(fix, R_T_B).diagonal().maxCoeff());
+  if (!(fix_max_std_m <= kUninformativeFixStdM)) {
+    rec.outcome = FixOutcome::kRejectedGate;
+    rec.nis = -1;
+    ++counters_.fixes_rejected_uninformative;
+    ++counters_.fixes_rejected;
+    ++refusal_streak_;
+    fixes_.push_back(rec);
+    return;
+  }
   double motion_d2 = 0;
   if (nav_->checks_motion() &&
       motion_contradicts_ins(fix.t_s, rec.target_id, p_lidar_B, ins->p_T_B_m, R_T, motion_d2)) {

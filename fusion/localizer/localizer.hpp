@@ -74,6 +74,7 @@ struct LocalizerCounters {
   uint64_t ins_time_outliers = 0; ///< INS samples whose device time alone disagreed (stamped on receipt)
   uint64_t fixes_accepted = 0, fixes_rejected = 0, fixes_too_old = 0, fixes_without_ins = 0;
   uint64_t fixes_rejected_motion = 0;  ///< full mode: motion since the last accepted fix contradicts the INS's
+  uint64_t fixes_rejected_uninformative = 0;  ///< of the refused, a perception std beyond 0.2 m on an axis
   uint64_t zero_velocity_updates = 0, handovers = 0, poses = 0;
   uint64_t lidar_only_fixes = 0;  ///< fixes published alone while the INS was silent
   uint64_t reanchors = 0;         ///< lockouts ended by re-anchoring to agreeing refused fixes

@@ -183,5 +183,56 @@ TEST(SphereFit, FixedRadiusNearTheBoundOnMultiRingCaps) {
   EXPECT_GT(median(ratio_algebraic), 1.5 * median(ratio_fixed));
 }
 
+/// Range noise lies along each ray. Over many caps of three rings at 9 m with 3 cm of range
+/// noise the fit by range along the ray is unbiased, at least as close as the incidence-weighted
+/// orthogonal fit, and its covariance honest: error / std about 1 on every axis.
+TEST(SphereFit, RayRangeFitIsUnbiasedAndItsCovarianceHonest) {
+  std::mt19937_64 rng(11);
+  const Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  const Eigen::Vector3d c(0.4, 9.0, 0.9);
+  const double R = 0.15, sigma = 0.03;
+  Eigen::Vector3d sum_ray = Eigen::Vector3d::Zero(), sum_dist = Eigen::Vector3d::Zero();  // bias
+  Eigen::Vector3d z2 = Eigen::Vector3d::Zero();
+  std::vector<double> err_ray, err_dist;
+  int n = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const auto pts = testing::sphere_cap_points(c, R, origin, {5.0, 5.667, 6.333}, 0.1, sigma, rng);
+    const std::vector<Eigen::Vector3d> origins(pts.size(), origin);
+    // The orthogonal fit weighted by incidence, as refined mode's final fit before this one.
+    std::vector<double> w(pts.size());
+    GeometricFit g = fit_sphere_fixed_radius(pts, {}, c + Eigen::Vector3d(0, -0.05, 0.03), R);
+    ASSERT_TRUE(g.ok);
+    for (int pass = 0; pass < 2; ++pass) {
+      for (size_t k = 0; k < pts.size(); ++k) {
+        const double cos_i = (pts[k] - g.centre_m).normalized().dot((pts[k] - origin).normalized());
+        w[k] = 1.0 / std::max(0.067, cos_i * cos_i);
+      }
+      g = fit_sphere_fixed_radius(pts, w, g.centre_m, R);
+      ASSERT_TRUE(g.ok);
+    }
+    const RayRangeFit r = fit_sphere_ray_range(pts, origins, g.centre_m, R, 4 * sigma);
+    ASSERT_TRUE(r.fit.ok);
+    const Eigen::Vector3d e = r.fit.centre_m - c;
+    const Eigen::Matrix3d cov = sigma * sigma * r.fit.normal_inverse.topLeftCorner<3, 3>();
+    for (int a = 0; a < 3; ++a) z2[a] += e[a] * e[a] / cov(a, a);
+    sum_ray += e;
+    sum_dist += g.centre_m - c;
+    err_ray.push_back(e.norm());
+    err_dist.push_back((g.centre_m - c).norm());
+    ++n;
+  }
+  const Eigen::Vector3d bias_ray = sum_ray / n, bias_dist = sum_dist / n;
+  std::printf("bias ray %.4f %.4f %.4f  dist %.4f %.4f %.4f  z rms %.2f %.2f %.2f  median %.4f / %.4f\n", bias_ray.x(),
+              bias_ray.y(), bias_ray.z(), bias_dist.x(), bias_dist.y(), bias_dist.z(), std::sqrt(z2.x() / n),
+              std::sqrt(z2.y() / n), std::sqrt(z2.z() / n), median(err_ray), median(err_dist));
+  for (int a = 0; a < 3; ++a) {
+    const double rms = std::sqrt(z2[a] / n);
+    EXPECT_GT(rms, 0.8) << "axis " << a;
+    EXPECT_LT(rms, 1.25) << "axis " << a;
+  }
+  EXPECT_LT(bias_ray.norm(), 0.1 * median(err_ray));
+  EXPECT_LE(median(err_ray), 1.02 * median(err_dist));
+}
+
 }  // namespace
 }  // namespace rhpos::perception
