@@ -78,6 +78,9 @@ constexpr double kOutlierSigmas = 3.0;
 constexpr double kRayRangeGateSigmas = 4.0;
 /// Beyond this chi-square per degree of freedom the returns' ranges do not fit the known radius.
 constexpr double kRayRangeMaxChi2PerDof = 3.0;
+/// Rays nearer the outline than this incidence cosine leave the ray-range fit: their range turns
+/// too fast with the centre for one linear step (0.3 lost the outline's information across the beam).
+constexpr double kRayRangeMinIncidenceCos = 0.15;
 // Fixes on this few scan lines have their vertical variance widened by this factor
 // (widen_few_ring_vertical).
 constexpr int kFewRings = 2;
@@ -1034,7 +1037,7 @@ Eigen::Matrix3d centre_covariance(const Eigen::Matrix3d& info, double chi2, size
 /// it converges near it (a jump of more than the radius is a fit that left the returns).
 void ray_range_final_fit(std::span<const Eigen::Vector3d> points, double radius_m, double sigma_m,
                          const FitPoints& fit, Eigen::Vector3d& c, Eigen::Matrix3d& cov_B_m2) {
-  const RayRangeFit r = fit_sphere_ray_range(points, fit.origin_B, c, radius_m, kRayRangeGateSigmas * sigma_m);
+  const RayRangeFit r = fit_sphere_ray_range(points, fit.origin_B, c, radius_m, kRayRangeGateSigmas * sigma_m, kRayRangeMinIncidenceCos);
   if (!r.fit.ok || !((r.fit.centre_m - c).norm() < radius_m)) return;
   const double dof = std::max(1.0, static_cast<double>(r.used) - 3.0);
   const double chi2_per_dof = r.chi2_per_sigma2 / (sigma_m * sigma_m) / dof;

@@ -410,6 +410,7 @@ std::string summary_json(const ReplaySummary& s) {
       {"fixes_accepted", c.fixes_accepted},
       {"fixes_rejected", c.fixes_rejected},
       {"fixes_rejected_motion", c.fixes_rejected_motion},
+      {"fixes_rejected_uninformative", c.fixes_rejected_uninformative},
       {"fixes_inconsistent", pc.fixes_inconsistent},
       {"fixes_units_disagree", pc.fixes_units_disagree},
       {"units_flagged_moved", pc.units_flagged_moved},
