@@ -165,6 +165,7 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("target_disturbed_m", f.target_disturbed_m, {0.005, 1, "m", "the fixes moving this far from where they put the standing machine flag their target disturbed: the pose is not valid until acknowledged"});
   v.number("history_s", f.history_s, {0.05, 10, "s", "history kept for delayed fixes"});
   v.number("valid_max_std_m", f.valid_max_std_m, {0, 100, "m", "the pose is fused valid only while the std of every axis is at most this: the accuracy the cutting controller acts on (0: no limit)"});
+  v.number("valid_after_first_fix_s", f.valid_after_first_fix_s, {0, 60, "s", "the pose is fused valid only from this long after the first fix since start or re-initialisation (initialising until then)"});
   v.number("valid_max_pose_age_s", f.valid_max_pose_age_s, {0.005, 10, "s", "a pose is published fused valid only while the moment it describes (its INS sample) is at most this old: the controller has no pose time, and a machine moving 0.2 m/s is 1 cm elsewhere after 0.05 s"});
   v.number("fix_timeout_s", f.fix_timeout_s, {0.05, 600, "s", "no fix this long: dead reckoning"});
   v.number("ins_timeout_s", f.ins_timeout_s, {0.01, 60, "s", "no INS sample this long: INS lost"});

@@ -45,6 +45,9 @@ struct FilterParams {
   double history_s = 1.0;                  ///< INS samples and filter states kept for delayed fixes
   double fix_timeout_s = 1.0;              ///< no fix for this long: dead reckoning
   double valid_max_std_m = 0.05;           ///< fused valid only while every axis's std is at most this (0: no limit)
+  /// Fused valid only from this long after the first fix: the first fixes of a two-line cap can all
+  /// sit on one side of it, and a filter on one or two of them is 5-10 cm off with a 3 cm std.
+  double valid_after_first_fix_s = 1.0;
   double ins_timeout_s = 0.5;              ///< no INS sample for this long: INS lost
   double valid_max_pose_age_s = 0.05;      ///< fused valid only while the pose describes a moment at most this old
   // Strapdown mode (raw IMU).

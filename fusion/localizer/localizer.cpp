@@ -112,12 +112,14 @@ uint32_t Localizer::status_bits(double t_s) const {
   if (nav_ok) st |= kStatusInsOk;
   const bool fresh = any_fix_ && t_s - last_fix_applied_s_ <= params_.fix_timeout_s;
   if (fresh) st |= kStatusLidarFixFresh;
-  if (!any_fix_) st |= kStatusInitialising;
+  // The first fixes alone do not yet say which side of a two-line cap the centre is on.
+  const bool converging = any_fix_ && t_s - first_fix_s_ < params_.valid_after_first_fix_s;
+  if (!any_fix_ || converging) st |= kStatusInitialising;
   if (any_fix_ && !fresh) st |= kStatusDeadReckoning;
   // Fixes arrive but are refused, or the INS jumped: the estimate may be off, whichever is wrong.
   // Or the INS disagrees with its own accepted track (refused samples not yet back on it).
   const bool disputed = refusal_streak_ >= kMaxRefusalStreak || ins_jump_pending_ || plausibility_.disputed() ||
-                        step_confirmed_;
+                        step_confirmed_ || converging;
   const bool target_disturbed = target_watch_.disturbed_mask() != 0;
   if (target_disturbed) st |= kStatusTargetDisturbed;
   if (fresh && nav_ok && !disputed && !target_disturbed) st |= kStatusFusedValid;
@@ -664,6 +666,7 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
     refusal_streak_ = 0;
     if (fix.t_s > ins_jump_t_s_) ins_jump_pending_ = false;  // a fix from after the jump
     ++counters_.fixes_accepted;
+    if (!any_fix_) first_fix_s_ = fix.t_s;
     any_fix_ = true;
     last_fix_applied_s_ = std::max(last_fix_applied_s_, fix.t_s);
     last_accepted_ = {true, fix.t_s, rec.target_id, p_lidar_B, ins->p_T_B_m, R_T};

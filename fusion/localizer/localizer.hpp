@@ -232,6 +232,7 @@ class Localizer {
   double last_fix_applied_s_ = -1e300;  ///< time the last accepted fix described
   double last_ins_speed_mps_ = 1e9;
   bool any_fix_ = false;
+  double first_fix_s_ = 0;  ///< time of the first accepted fix
   std::optional<InsSample> last_attitude_;
   /// Fixes describing a time the INS (or the strapdown solution) has not reached yet. A fixed pool
   /// whose slots are copy-assigned, so their point buffers are reused: deferring never allocates.
