@@ -47,7 +47,7 @@ struct FilterParams {
   double valid_max_std_m = 0.05;           ///< fused valid only while every axis's std is at most this (0: no limit)
   /// Fused valid only from this long after the first fix: the first fixes of a two-line cap can all
   /// sit on one side of it, and a filter on one or two of them is 5-10 cm off with a 3 cm std.
-  double valid_after_first_fix_s = 1.0;
+  double valid_after_first_fix_s = 0.5;
   double ins_timeout_s = 0.5;              ///< no INS sample for this long: INS lost
   double valid_max_pose_age_s = 0.05;      ///< fused valid only while the pose describes a moment at most this old
   // Strapdown mode (raw IMU).

@@ -280,13 +280,13 @@ TEST_F(InsPlausibilityReplay, APersistentStepIsNotValidUntilTheFixesConfirmIt) {
     if (first_valid_after_s < 0) first_valid_after_s = t;
     ++valid_after;
     // Valid again at the right place: where the clean replay puts the machine (its own accuracy
-    // is Table 1's), within the pose's std.
+    // is Table 1's), within the pose's std (a 3-D distance: sqrt(3) times the largest axis's).
     const auto it = nearest(a, key);
     if (it == a.end()) continue;
     const double d = std::sqrt(std::pow(p.x - it->second.x, 2) + std::pow(p.y - it->second.y, 2) +
                                std::pow(p.z - it->second.z, 2));
     worst_m = std::max(worst_m, d);
-    EXPECT_LE(d, std::max(p.std_max, 0.01)) << "t " << t;
+    EXPECT_LE(d, std::max(std::sqrt(3.0) * p.std_max, 0.01)) << "t " << t;
   }
   std::printf("step: valid until %.3f s, again from %.3f s; %zu valid poses after, largest distance %.4f m\n",
               last_valid_before_s, first_valid_after_s, valid_after, worst_m);

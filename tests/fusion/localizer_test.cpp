@@ -179,6 +179,60 @@ TEST(Localizer, OutlierFixIsRejectedAndCounted) {
   EXPECT_LT((xyz(*loc.latest_pose()) - xyz(before)).norm(), 0.01);
 }
 
+/// A fix whose own std is metres (a look-alike of another size) would pass any gate: refused,
+/// counted, and the filter still waits for its first fix.
+TEST(Localizer, AFixThatLocatesNothingIsRefusedEvenAsTheFirst) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(config::localizer_params(c));
+  for (int k = 0; k <= 50; ++k) loc.on_ins(ins_sample(loc, c, truth, k * 0.01, Eigen::Vector3d::Zero()));
+  // 1.4 m from the target, with a 1 m std: inside the start-up gate of any std.
+  perception::TargetFix vague = target_fix(truth, 0.45, Eigen::Vector3d::Zero(), Eigen::Vector3d(0.8, 1.0, 0.6), 1.0);
+  loc.on_fix(vague, 0.5);
+  std::vector<FixRecord> fixes;
+  loc.take_fixes(fixes);
+  ASSERT_EQ(fixes.size(), 1u);
+  EXPECT_EQ(fixes[0].outcome, FixOutcome::kRejectedGate);
+  EXPECT_EQ(loc.counters().fixes_rejected_uninformative, 1u);
+  EXPECT_EQ(loc.counters().fixes_accepted, 0u);
+  ASSERT_TRUE(loc.pose_now());
+  EXPECT_TRUE(loc.pose_now()->status & kStatusInitialising);
+  // A fix of 0.2 m std is still one.
+  loc.on_fix(target_fix(truth, 0.46, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), 0.19), 0.5);
+  EXPECT_EQ(loc.counters().fixes_accepted, 1u);
+}
+
+/// Valid only from fusion.valid_after_first_fix_s after the first fix, initialising until then.
+TEST(Localizer, ThePoseIsValidOnlyHalfASecondAfterTheFirstFix) {
+  const config::Config c = base_config();
+  const Truth truth;
+  Localizer loc(config::localizer_params(c));
+  std::vector<FixRecord> fixes;
+  const std::vector<FusedPose> poses = run(loc, c, truth, 3.0, 0.05, 7, 1e9, &fixes);
+  double first_fix_s = -1;
+  for (const FixRecord& f : fixes)
+    if (f.outcome == FixOutcome::kAccepted) {
+      first_fix_s = f.t_s;
+      break;
+    }
+  ASSERT_GT(first_fix_s, 0);
+  double first_valid_s = -1;
+  for (const FusedPose& p : poses) {
+    if (p.t_s < first_fix_s + c.fusion.valid_after_first_fix_s - 1e-9) {
+      EXPECT_FALSE(p.status & kStatusFusedValid) << p.t_s;
+      if (p.t_s > first_fix_s + 0.02) {
+        EXPECT_TRUE(p.status & kStatusInitialising) << p.t_s;
+      }
+    } else if (first_valid_s < 0 && (p.status & kStatusFusedValid)) {
+      first_valid_s = p.t_s;
+    }
+  }
+  EXPECT_NEAR(c.fusion.valid_after_first_fix_s, 0.5, 1e-12);
+  EXPECT_GT(first_valid_s, 0);
+  EXPECT_LT(first_valid_s, first_fix_s + c.fusion.valid_after_first_fix_s + 0.15);
+  EXPECT_FALSE(poses.back().status & kStatusInitialising);
+}
+
 TEST(Localizer, AFixMovingOtherwiseThanTheInsIsRefused) {
   config::Config c = base_config();
   // The innovation gate wide open: the motion check alone must refuse the fix.

@@ -62,7 +62,7 @@ TEST(Sweep, TwoShortWorldsGiveEveryFigureWithItsWorstSeed) {
   const auto* availability = find(r, "availability");
   ASSERT_NE(availability, nullptr);
   EXPECT_FALSE(availability->worst_is_max);
-  // 3 s worlds: the first second after the first fix is initialising (fusion.valid_after_first_fix_s).
+  // 3 s worlds: the first half second after the first fix is initialising (fusion.valid_after_first_fix_s).
   EXPECT_GT(availability->worst, 0.5);
   const auto* max_error = find(r, "valid_pose.max_error_cm");
   ASSERT_NE(max_error, nullptr);
