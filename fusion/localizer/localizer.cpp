@@ -620,9 +620,10 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   // let in). Refused before the filter sees it: a gate refusal (its nis is the motion check's
   // chi-square), counted apart too; it neither moves the noise level nor joins a re-anchor.
   // A fix whose own std passes this locates no sphere: its covariance would open any gate (the
-  // first one, against the INS's start-up std, too) and let a look-alike start the filter.
+  // first one, against the INS's start-up std, too) and let a look-alike start the filter. Paper
+  // mode takes every fix, as the paper.
   const double fix_max_std_m = std::sqrt(perception_covariance_T(fix, R_T_B).diagonal().maxCoeff());
-  if (!(fix_max_std_m <= kUninformativeFixStdM)) {
+  if (nav_->mode() != FilterMode::kPaper && !(fix_max_std_m <= kUninformativeFixStdM)) {
     rec.outcome = FixOutcome::kRejectedGate;
     rec.nis = -1;
     ++counters_.fixes_rejected_uninformative;
