@@ -13,7 +13,7 @@ enum PoseStatusBits : uint32_t {
   kStatusDegraded = 1u << 3,       ///< something is missing (a unit, the INS, fixes); see the others
   kStatusDeadReckoning = 1u << 4,  ///< no recent fix: INS with the last correction, growing std
   kStatusLidarOnly = 1u << 5,      ///< INS lost: position from LiDAR fixes alone
-  kStatusInitialising = 1u << 6,   ///< no fix yet since start or re-initialisation, or the first under 0.5 s ago
+  kStatusInitialising = 1u << 6,   ///< no fix yet since start or re-initialisation, or the first under fusion.valid_after_first_fix_s ago
   kStatusReanchored = 1u << 7,     ///< the filter re-anchored to its fixes after a lockout, recently
   /// A LiDAR unit was flagged moved (FusedPose::units_moved) and is left out of the fixes: the rig
   /// needs re-commissioning. The pose itself stays as valid as the other units' fixes make it.

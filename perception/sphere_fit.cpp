@@ -188,8 +188,8 @@ RayRangeFit fit_sphere_ray_range(std::span<const Eigen::Vector3d> points, std::s
     if (ldlt.info() != Eigen::Success || ldlt.vectorD().minCoeff() <= 1e-12) return out;
     Eigen::Vector3d dc = ldlt.solve(g);
     if (!dc.allFinite()) return out;
-    // A step longer than the radius leaves the returns' sphere: halve it (the set of rays that
-    // meet the sphere changes with c, and a full step can jump past it).
+    // A step is at most half the radius: the set of rays that meet the sphere changes with c, and
+    // a longer step can jump past the returns.
     if (dc.norm() > 0.5 * radius_m) dc *= 0.5 * radius_m / dc.norm();
     c += dc;
     out.fit.iterations = it + 1;

@@ -76,7 +76,7 @@ struct RayRangeFit {
 };
 RayRangeFit fit_sphere_ray_range(std::span<const Eigen::Vector3d> points, std::span<const Eigen::Vector3d> origins,
                                  const Eigen::Vector3d& initial_centre_m, double radius_m, double gate_m,
-                                 double min_incidence_cos = 0.3, int max_iterations = 12);
+                                 double min_incidence_cos = 0.15, int max_iterations = 12);
 
 /// Free-radius orthogonal-distance fit (centre and radius), Gauss-Newton from an initial guess.
 GeometricFit fit_sphere_free_radius(std::span<const Eigen::Vector3d> points, const Eigen::Vector3d& initial_centre_m,

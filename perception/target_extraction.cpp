@@ -81,6 +81,8 @@ constexpr double kRayRangeMaxChi2PerDof = 3.0;
 /// Rays nearer the outline than this incidence cosine leave the ray-range fit: their range turns
 /// too fast with the centre for one linear step (0.3 lost the outline's information across the beam).
 constexpr double kRayRangeMinIncidenceCos = 0.15;
+/// The ray-range centre is taken only when its fit keeps at least this share of the returns.
+constexpr double kRayRangeMinKeptFraction = 0.7;
 // Fixes on this few scan lines have their vertical variance widened by this factor
 // (widen_few_ring_vertical).
 constexpr int kFewRings = 2;
@@ -1035,10 +1037,14 @@ Eigen::Matrix3d centre_covariance(const Eigen::Matrix3d& info, double chi2, size
 
 /// The range along each ray, from the weighted fit's centre: replaces centre and covariance when
 /// it converges near it (a jump of more than the radius is a fit that left the returns).
+/// The range along each ray, from the weighted fit's centre: replaces centre and covariance when
+/// it converges near it on most of the returns (the fix's rms stays the weighted fit's). A jump of more than the radius, or
+/// a centre that keeps fewer than kRayRangeMinKeptFraction of the returns, is a fit that left them.
 void ray_range_final_fit(std::span<const Eigen::Vector3d> points, double radius_m, double sigma_m,
                          const FitPoints& fit, Eigen::Vector3d& c, Eigen::Matrix3d& cov_B_m2) {
   const RayRangeFit r = fit_sphere_ray_range(points, fit.origin_B, c, radius_m, kRayRangeGateSigmas * sigma_m, kRayRangeMinIncidenceCos);
   if (!r.fit.ok || !((r.fit.centre_m - c).norm() < radius_m)) return;
+  if (static_cast<double>(r.used) < kRayRangeMinKeptFraction * static_cast<double>(points.size())) return;
   const double dof = std::max(1.0, static_cast<double>(r.used) - 3.0);
   const double chi2_per_dof = r.chi2_per_sigma2 / (sigma_m * sigma_m) / dof;
   // Ranges that do not fit a sphere of this radius (a look-alike of another size) leave the

@@ -121,7 +121,7 @@ struct TargetFix {
   double radius_m = 0;          ///< radius of the final fit (the known one for fixed-radius fits)
   double free_radius_m = 0;     ///< free-radius estimate of the same points (0 when unobservable)
   double free_radius_sigma_m = 0;  ///< its standard deviation from the fit's Jacobian and the range noise
-  double rms_residual_m = 0;    ///< rms of ||p - c|| - radius over the points used
+  double rms_residual_m = 0;    ///< rms of ||p - c|| - radius over the points used (refined: at the weighted fit's centre)
   double chi2_per_dof = 0;      ///< residuals against the range noise along each ray (refined mode)
   FixMethod method = FixMethod::kNone;
   NoFixReason reason = NoFixReason::kNone;

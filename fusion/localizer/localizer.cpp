@@ -583,6 +583,23 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   const Eigen::Matrix3d R_T_B = ins->q_T_B.toRotationMatrix();
   rec.attitude_deg = attitude_of(ins->q_T_B);
 
+  // A fix whose own std passes this locates no sphere: its covariance would open any gate (the
+  // first one, against the INS's start-up std, too) and let a look-alike start the filter; refused
+  // before it can select a target or reach the target watch. Paper mode takes every fix, as the paper.
+  const double fix_max_std_m = std::sqrt(perception_covariance_T(fix, R_T_B).diagonal().maxCoeff());
+  if (nav_->mode() != FilterMode::kPaper && !(fix_max_std_m <= kUninformativeFixStdM)) {
+    // Recorded against the active target, with its own std (fixes.csv).
+    rec.target_id = targets_.active_id();
+    rec.p_T_ref_m = ref_point(lidar_fix_p_T_B(R_T_B, fix.c_B_m, targets_.position_T_m(targets_.active())), ins->q_T_B);
+    rec.std_m = perception_covariance_T(fix, R_T_B).diagonal().cwiseMax(0.0).cwiseSqrt();
+    rec.outcome = FixOutcome::kRejectedGate;
+    rec.nis = -1;
+    ++counters_.fixes_rejected_uninformative;
+    ++counters_.fixes_rejected;
+    ++refusal_streak_;
+    fixes_.push_back(rec);
+    return;
+  }
   // Which target: the one nearest to where the estimate puts the sphere.
   double est_std_m = 1e9;
   const Eigen::Vector3d est_B = ins->p_T_B_m + nav_->correction_at(fix.t_s, est_std_m);
@@ -619,19 +636,6 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   // not of the machine's motion (a second sender, a look-alike that a widened innovation gate would
   // let in). Refused before the filter sees it: a gate refusal (its nis is the motion check's
   // chi-square), counted apart too; it neither moves the noise level nor joins a re-anchor.
-  // A fix whose own std passes this locates no sphere: its covariance would open any gate (the
-  // first one, against the INS's start-up std, too) and let a look-alike start the filter. Paper
-  // mode takes every fix, as the paper.
-  const double fix_max_std_m = std::sqrt(perception_covariance_T(fix, R_T_B).diagonal().maxCoeff());
-  if (nav_->mode() != FilterMode::kPaper && !(fix_max_std_m <= kUninformativeFixStdM)) {
-    rec.outcome = FixOutcome::kRejectedGate;
-    rec.nis = -1;
-    ++counters_.fixes_rejected_uninformative;
-    ++counters_.fixes_rejected;
-    ++refusal_streak_;
-    fixes_.push_back(rec);
-    return;
-  }
   double motion_d2 = 0;
   if (nav_->checks_motion() &&
       motion_contradicts_ins(fix.t_s, rec.target_id, p_lidar_B, ins->p_T_B_m, R_T, motion_d2)) {

@@ -105,6 +105,7 @@ TEST(Health, JsonCarriesTheCounters) {
   h.units[0].name = "a\"b";
   h.fixes_rejected = 5;
   h.fixes_rejected_motion = 3;
+  h.fixes_rejected_uninformative = 2;
   h.poses_aged = 7;
   const std::string j = format_health_json(h);
   EXPECT_EQ(j.front(), '{');
@@ -114,7 +115,7 @@ TEST(Health, JsonCarriesTheCounters) {
   EXPECT_NE(j.find("\"filter_mode\":\"fused\""), std::string::npos) << j;
   EXPECT_NE(j.find("\"last_fix_age_s\":0.042"), std::string::npos) << j;
   EXPECT_NE(j.find("\"foreign_packets\":0,\"last_foreign_sender\":null"), std::string::npos) << j;
-  EXPECT_NE(j.find("\"rejected\":5,\"rejected_motion\":3"), std::string::npos) << j;
+  EXPECT_NE(j.find("\"rejected\":5,\"rejected_motion\":3,\"rejected_uninformative\":2"), std::string::npos) << j;
   EXPECT_NE(j.find("\"count\":1000,\"aged\":7"), std::string::npos) << j;
 }
 

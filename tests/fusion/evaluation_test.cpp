@@ -115,7 +115,7 @@ TEST_F(Evaluation, FiguresComeFromTheReplaysFiles) {
   EXPECT_LT(e.valid_pose.max_error_m, 0.03);
   EXPECT_LT(e.valid_pose.over_3sigma_fraction, 0.05);
   // 4 s of run: the first half second after the first fix is initialising (fusion.valid_after_first_fix_s).
-  EXPECT_GT(e.valid_pose.availability, 0.65);
+  EXPECT_GT(e.valid_pose.availability, 0.8);
   EXPECT_GT(e.valid_pose.availability_poses, 200u);
   ASSERT_FALSE(e.fixes.by_rings.empty());
   ASSERT_FALSE(e.fixes.by_distance.empty());

@@ -41,11 +41,11 @@ TEST(RandomSweep, EveryWorldKeepsItsPromises) {
     EXPECT_LT(f["fix_error_cm.median"], 10.0);
     // A valid pose: its std at most fusion.valid_max_std_m (5 cm) and honest, so within 10 cm, and
     // within 3 std on every axis in at least 97 % of them (on this release the 8 worlds give at
-    // most 8.0 cm and 1.4 %; the targets are 5 cm and 1 %).
+    // most 9.2 cm and 0.2 %; the targets are 5 cm and 1 %).
     EXPECT_LT(f["valid_pose.max_error_cm"], 10.0);
     EXPECT_LT(f["valid_pose.over_3sigma_fraction"], 0.03);
     for (const char* axis : {"x", "y", "z"}) EXPECT_LT(f[std::string("valid_pose.error_over_std_rms.") + axis], 1.3) << axis;
-    // Fusion helps: well below the fixes alone (at most 0.57 here), and the fixes are not refused
+    // Fusion helps: well below the fixes alone (at most 0.56 here), and the fixes are not refused
     // wholesale.
     EXPECT_LT(f["fused_over_lidar_xyz"], 0.7);
     EXPECT_LT(f["good_fixes_refused"], 0.05);

@@ -63,7 +63,7 @@ TEST(Sweep, TwoShortWorldsGiveEveryFigureWithItsWorstSeed) {
   ASSERT_NE(availability, nullptr);
   EXPECT_FALSE(availability->worst_is_max);
   // 3 s worlds: the first half second after the first fix is initialising (fusion.valid_after_first_fix_s).
-  EXPECT_GT(availability->worst, 0.5);
+  EXPECT_GT(availability->worst, 0.7);
   const auto* max_error = find(r, "valid_pose.max_error_cm");
   ASSERT_NE(max_error, nullptr);
   EXPECT_TRUE(max_error->worst_is_max);

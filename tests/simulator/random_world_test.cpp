@@ -155,6 +155,10 @@ TEST(RandomWorld, EveryDrawWithinItsDocumentedRange) {
     EXPECT_NEAR(w.config.target.radius_m, p.get("target_radius_m"), 1e-12);
     EXPECT_NEAR(w.config.perception.range_noise_m, p.get("range_noise_m"), 1e-12);
     EXPECT_NEAR(p.get("lookalike_radius_m"), p.get("lookalike_scale") * p.get("target_radius_m"), 1e-12);
+    // The angular vibration stays within the drawn acceleration 6 m from the pivot.
+    EXPECT_LE(p.get("vibration_deg"),
+              sim::Vibration::angle_for_peak_accel_deg(p.get("vibration_accel_mps2"), p.get("vibration_hz"), 6.0) + 1e-12)
+        << "seed " << seed;
     // The look-alike's centre is where its distance says.
     const Eigen::Vector3d l(p.get("lookalike_x_m"), p.get("lookalike_y_m"), p.get("lookalike_z_m"));
     EXPECT_NEAR(l.norm(), p.get("lookalike_distance_m"), 1e-9) << "seed " << seed;

@@ -1,6 +1,9 @@
 #include "tools/replay/evaluation.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -38,6 +41,35 @@ std::string cm(double m) {
   return b;
 }
 
+/// When the filter took its first fix (fixes.csv: the first row accepted, at t_applied); infinity
+/// when none was or the file says nothing readable.
+double first_accepted_fix_s(const std::string& fixes_file) {
+  std::ifstream in(fixes_file);
+  std::string line;
+  if (!std::getline(in, line)) return std::numeric_limits<double>::infinity();
+  std::vector<std::string> header;
+  {
+    std::stringstream ss(line);
+    for (std::string cell; std::getline(ss, cell, ',');) header.push_back(cell);
+  }
+  const auto status_it = std::find(header.begin(), header.end(), "status");
+  const auto applied_it = std::find(header.begin(), header.end(), "t_applied");
+  if (status_it == header.end() || applied_it == header.end()) return std::numeric_limits<double>::infinity();
+  const size_t c_status = static_cast<size_t>(status_it - header.begin());
+  const size_t c_applied = static_cast<size_t>(applied_it - header.begin());
+  std::vector<std::string> cells;
+  while (std::getline(in, line)) {
+    cells.clear();
+    std::stringstream ss(line);
+    for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
+    if (cells.size() <= std::max(c_status, c_applied) || cells[c_status] != "accepted") continue;
+    char* end = nullptr;
+    const double t = std::strtod(cells[c_applied].c_str(), &end);
+    if (end != cells[c_applied].c_str() && std::isfinite(t)) return t;
+  }
+  return std::numeric_limits<double>::infinity();
+}
+
 }  // namespace
 
 bool evaluate_trajectories(const std::string& run_dir, const std::string& replay_dir, TrajectoryEvaluation& out,
@@ -57,8 +89,10 @@ bool evaluate_trajectories(const std::string& run_dir, const std::string& replay
   if (!read_path_csv((rep / "fixes.csv").string(), fixes, error)) return false;
   if (!read_path_csv((rep / "ins.csv").string(), ins, error)) return false;
 
-  // Status column of poses.csv: drop the initialising poses (INS alone, before the first fix). The
-  // stated std of each kept pose goes with it (the Fig. 5 error panels draw it as a band).
+  // Status column of poses.csv: drop the initialising poses from before the filter's first fix (INS
+  // alone); those after it (the filter converging, not yet valid) are the fused track's. The stated
+  // std of each kept pose goes with it (the Fig. 5 error panels draw it as a band).
+  const double first_fix_s = first_accepted_fix_s((rep / "fixes.csv").string());
   {
     const std::string poses_file = (rep / "poses.csv").string();
     std::ifstream in(poses_file);
@@ -95,7 +129,7 @@ bool evaluate_trajectories(const std::string& run_dir, const std::string& replay
         return false;
       }
       const unsigned long status = std::strtoul(cells[static_cast<size_t>(c_status)].c_str(), nullptr, 10);
-      if (!(status & (1u << 6))) {  // fusion::kStatusInitialising
+      if (!(status & (1u << 6)) || poses.t_s[i] >= first_fix_s) {  // 6: fusion::kStatusInitialising
         fused.t_s.push_back(poses.t_s[i]);
         fused.p_m.push_back(poses.p_m[i]);
         out.fused_std_m.emplace_back(std::strtod(cells[static_cast<size_t>(c_sx)].c_str(), nullptr),

@@ -64,8 +64,8 @@ struct TrajectoryEvaluation {
 };
 
 /// Reads RUN_DIR/truth.csv and REPLAY_DIR/{poses,fixes,ins}.csv (and summary.json when present).
-/// The fused track starts at the first pose that is no longer initialising (before it, it is the
-/// INS alone). False with `error` naming the file and the problem.
+/// The fused track starts at the filter's first fix (fixes.csv's first accepted row; before it
+/// the pose is the INS alone), or at the first pose no longer initialising if that is earlier. False with `error` naming the file and the problem.
 bool evaluate_trajectories(const std::string& run_dir, const std::string& replay_dir, TrajectoryEvaluation& out,
                            std::string& error);
 
