@@ -1036,10 +1036,9 @@ Eigen::Matrix3d centre_covariance(const Eigen::Matrix3d& info, double chi2, size
 }
 
 /// The range along each ray, from the weighted fit's centre: replaces centre and covariance when
-/// it converges near it (a jump of more than the radius is a fit that left the returns).
-/// The range along each ray, from the weighted fit's centre: replaces centre and covariance when
-/// it converges near it on most of the returns (the fix's rms stays the weighted fit's). A jump of more than the radius, or
-/// a centre that keeps fewer than kRayRangeMinKeptFraction of the returns, is a fit that left them.
+/// it converges near it on most of the returns (the fix's rms stays the weighted fit's). A jump of
+/// more than the radius, or a centre that keeps fewer than kRayRangeMinKeptFraction of the
+/// returns, is a fit that left them.
 void ray_range_final_fit(std::span<const Eigen::Vector3d> points, double radius_m, double sigma_m,
                          const FitPoints& fit, Eigen::Vector3d& c, Eigen::Matrix3d& cov_B_m2) {
   const RayRangeFit r = fit_sphere_ray_range(points, fit.origin_B, c, radius_m, kRayRangeGateSigmas * sigma_m, kRayRangeMinIncidenceCos);

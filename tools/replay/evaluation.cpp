@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
-#include <limits>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #ifdef RHPOS_HAVE_PLOT
@@ -41,6 +41,13 @@ std::string cm(double m) {
   return b;
 }
 
+/// The cells of one line of a CSV file the replay wrote (no quoting).
+void split_csv(const std::string& line, std::vector<std::string>& cells) {
+  cells.clear();
+  std::stringstream ss(line);
+  for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
+}
+
 /// When the filter took its first fix (fixes.csv: the first row accepted, at t_applied); infinity
 /// when none was or the file says nothing readable.
 double first_accepted_fix_s(const std::string& fixes_file) {
@@ -48,10 +55,7 @@ double first_accepted_fix_s(const std::string& fixes_file) {
   std::string line;
   if (!std::getline(in, line)) return std::numeric_limits<double>::infinity();
   std::vector<std::string> header;
-  {
-    std::stringstream ss(line);
-    for (std::string cell; std::getline(ss, cell, ',');) header.push_back(cell);
-  }
+  split_csv(line, header);
   const auto status_it = std::find(header.begin(), header.end(), "status");
   const auto applied_it = std::find(header.begin(), header.end(), "t_applied");
   if (status_it == header.end() || applied_it == header.end()) return std::numeric_limits<double>::infinity();
@@ -59,9 +63,7 @@ double first_accepted_fix_s(const std::string& fixes_file) {
   const size_t c_applied = static_cast<size_t>(applied_it - header.begin());
   std::vector<std::string> cells;
   while (std::getline(in, line)) {
-    cells.clear();
-    std::stringstream ss(line);
-    for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
+    split_csv(line, cells);
     if (cells.size() <= std::max(c_status, c_applied) || cells[c_status] != "accepted") continue;
     char* end = nullptr;
     const double t = std::strtod(cells[c_applied].c_str(), &end);
@@ -99,10 +101,7 @@ bool evaluate_trajectories(const std::string& run_dir, const std::string& replay
     std::string line;
     std::getline(in, line);
     std::vector<std::string> header;
-    {
-      std::stringstream ss(line);
-      for (std::string cell; std::getline(ss, cell, ',');) header.push_back(cell);
-    }
+    split_csv(line, header);
     auto col = [&](const char* name) {
       const auto it = std::find(header.begin(), header.end(), name);
       return it == header.end() ? -1 : static_cast<int>(it - header.begin());
@@ -120,9 +119,7 @@ bool evaluate_trajectories(const std::string& run_dir, const std::string& replay
     while (std::getline(in, line) && i < poses.size()) {
       ++line_no;
       if (line.empty()) continue;
-      cells.clear();
-      std::stringstream ss(line);
-      for (std::string cell; std::getline(ss, cell, ',');) cells.push_back(cell);
+      split_csv(line, cells);
       if (static_cast<int>(cells.size()) <= need) {
         error = poses_file + ":" + std::to_string(line_no) + ": " + std::to_string(cells.size()) +
                 " columns, expected " + std::to_string(header.size());
