@@ -117,6 +117,7 @@ void describe_perception(Visitor& v, perception::TargetParams& p) {
   v.boolean("motion_compensation", p.motion_compensation, "bring target points to one time with the INS motion");
   v.boolean("trajectory_deskew", p.trajectory_deskew, "motion compensation through the INS poses at each point's time (false: constant velocity and turn rate)");
   v.boolean("ray_range_fit", p.ray_range_fit, "refined mode's final fit by each return's range along its ray (false: incidence-weighted orthogonal distance)");
+  v.number("beam_divergence_mrad", p.beam_divergence_mrad, {0, 50, "mrad", "full divergence of a unit's beam, from its datasheet: the ray-range fit allows a return at the target's outline from an axis up to half of it outside (0: the beam is a line, as the simulator's)"});
   v.boolean("tracking", p.tracking, "search around the predicted target first");
   int_field(v, "min_rings", p.min_rings, {1, 64, "fewest distinct scan lines on a refined fix"});
   v.number("isolation_shell_m", p.isolation_shell_m, {0.05, 2, "m", "a hung target has nothing this far beyond its surface but its wire"});

@@ -88,6 +88,8 @@ constexpr double kRayRangeMinKeptFraction = 0.7;
 constexpr int kFewRings = 2;
 constexpr double kFewRingsVerticalVarianceFactor = 4.0;
 constexpr double kFewRingsMinVerticalStdPerRadius = 0.25;
+constexpr double kOneHeightSpreadPerRadius = 0.5;
+constexpr double kOneHeightMinVerticalStdPerRadius = 0.6;
 // The trajectory is extrapolated this far past its ends (the newest INS sample may be a few
 // milliseconds older than the revolution's last firing).
 constexpr double kTrajectorySlack_s = 0.03;
@@ -1040,8 +1042,13 @@ Eigen::Matrix3d centre_covariance(const Eigen::Matrix3d& info, double chi2, size
 /// more than the radius, or a centre that keeps fewer than kRayRangeMinKeptFraction of the
 /// returns, is a fit that left them.
 void ray_range_final_fit(std::span<const Eigen::Vector3d> points, double radius_m, double sigma_m,
-                         const FitPoints& fit, Eigen::Vector3d& c, Eigen::Matrix3d& cov_B_m2) {
-  const RayRangeFit r = fit_sphere_ray_range(points, fit.origin_B, c, radius_m, kRayRangeGateSigmas * sigma_m, kRayRangeMinIncidenceCos);
+                         double beam_divergence_rad, const FitPoints& fit, Eigen::Vector3d& c,
+                         Eigen::Matrix3d& cov_B_m2) {
+  double range_m = 0;
+  for (size_t k = 0; k < points.size(); ++k) range_m += (points[k] - fit.origin_B[k]).norm();
+  range_m /= static_cast<double>(std::max<size_t>(1, points.size()));
+  const RayRangeFit r = fit_sphere_ray_range(points, fit.origin_B, c, radius_m, kRayRangeGateSigmas * sigma_m,
+                                             kRayRangeMinIncidenceCos, 12, 0.5 * beam_divergence_rad * range_m);
   if (!r.fit.ok || !((r.fit.centre_m - c).norm() < radius_m)) return;
   if (static_cast<double>(r.used) < kRayRangeMinKeptFraction * static_cast<double>(points.size())) return;
   const double dof = std::max(1.0, static_cast<double>(r.used) - 3.0);
@@ -1095,6 +1102,33 @@ void count_unit_usage(std::span<const uint8_t> point_ring, TargetFix& out) {
   }
 }
 
+/// Whether the fix's scan lines cross the sphere at one height: their mean heights (along up_B)
+/// within kOneHeightSpreadPerRadius of the radius, as with one line per unit and the units' lines
+/// level with each other.
+bool lines_at_one_height(const Eigen::Vector3d& up_B, double radius_m, std::span<const uint8_t> point_ring,
+                         const TargetFix& out) {
+  std::array<double, 2 * kFewRings> sum_m{}, count{};
+  std::array<int, 2 * kFewRings> key{};
+  size_t lines = 0;
+  for (size_t k = 0; k < out.points_B.size(); ++k) {
+    const int id = static_cast<int>(out.point_unit[k] % kMaxUnits) * 64 + point_ring[k] % 64;
+    size_t j = 0;
+    while (j < lines && key[j] != id) ++j;
+    if (j == lines) {
+      if (lines == key.size()) return false;
+      key[lines++] = id;
+    }
+    sum_m[j] += up_B.dot(out.points_B[k]);
+    count[j] += 1;
+  }
+  double lo = 1e9, hi = -1e9;
+  for (size_t j = 0; j < lines; ++j) {
+    lo = std::min(lo, sum_m[j] / count[j]);
+    hi = std::max(hi, sum_m[j] / count[j]);
+  }
+  return hi - lo < kOneHeightSpreadPerRadius * radius_m;
+}
+
 /// Two scan lines on a cap fix the centre across them well, but along the vertical only through
 /// the lines' small chord differences, where the linearised covariance is optimistic: over the
 /// sweep of random worlds the vertical error of such fixes is about twice its Gauss-Newton std
@@ -1103,11 +1137,22 @@ void count_unit_usage(std::span<const uint8_t> point_ring, TargetFix& out) {
 /// centre above the lines or below them): at 12 m a fix 10-14 cm off with a 2 cm std was
 /// seen, so the vertical std of such a fix is at least a quarter of the radius (half the radius
 /// made the S-curve's pose invalid a quarter of the time for fixes that were right).
-void widen_few_ring_vertical(const Eigen::Matrix3d& R_T_B, double radius_m, TargetFix& out) {
+///
+/// Lines at one height (lines_at_one_height) fix the height far less: the same chords fit a
+/// centre the same distance above them or below, and the ranges tell the two apart only through
+/// small differences between the lines. Such a fix's vertical std is at least
+/// kOneHeightMinVerticalStdPerRadius of the radius (with the centre anywhere within a radius of
+/// the lines the RMS is R / sqrt(3)). Over the random worlds these fixes had been up to 14 cm off a
+/// 12 cm sphere while stating 3 cm. Neither moving the centre to the lines' height nor picking
+/// the side whose ranges fit better did as well (docs/decisions.md, "Lines at one height").
+void widen_few_ring_vertical(const FrameSetup& setup, const FitPoints& fit, TargetFix& out) {
   if (out.rings_total > kFewRings || !out.cov_B_m2.allFinite()) return;
-  const Eigen::Vector3d up_B = R_T_B.row(2).transpose();
+  const double radius_m = setup.radius_m;
+  const Eigen::Vector3d up_B = setup.frame.R_T_B.row(2).transpose();
   const double var_up_m2 = up_B.dot(out.cov_B_m2 * up_B);
-  const double min_std_m = kFewRingsMinVerticalStdPerRadius * radius_m;
+  const double min_std_m = (lines_at_one_height(up_B, radius_m, fit.ring, out) ? kOneHeightMinVerticalStdPerRadius
+                                                                              : kFewRingsMinVerticalStdPerRadius) *
+                           radius_m;
   const double wanted_m2 = std::max(kFewRingsVerticalVarianceFactor * var_up_m2, min_std_m * min_std_m);
   out.cov_B_m2 += (wanted_m2 - var_up_m2) * up_B * up_B.transpose();
 }
@@ -1129,7 +1174,9 @@ void write_fix(const Candidate& cand, const FrameSetup& setup, ExtractionWorkspa
   if (setup.refined) {
     weighted_final_fit(out.points_B, setup.radius_m, w.fit, c, rms_m);
     out.cov_B_m2 = weighted_fit_covariance(out.points_B, w.fit.weight, c, setup.radius_m, sigma_m);
-    if (setup.params.ray_range_fit) ray_range_final_fit(out.points_B, setup.radius_m, sigma_m, w.fit, c, out.cov_B_m2);
+    if (setup.params.ray_range_fit)
+      ray_range_final_fit(out.points_B, setup.radius_m, sigma_m, 1e-3 * setup.params.beam_divergence_mrad, w.fit, c,
+                          out.cov_B_m2);
   } else {
     out.cov_B_m2 = unweighted_fit_covariance(out.points_B, c, sigma_m);
   }
@@ -1146,7 +1193,7 @@ void write_fix(const Candidate& cand, const FrameSetup& setup, ExtractionWorkspa
   out.detail.clear();
   count_unit_usage(w.fit.ring, out);
   if (setup.refined) {
-    widen_few_ring_vertical(setup.frame.R_T_B, setup.radius_m, out);
+    widen_few_ring_vertical(setup, w.fit, out);
     measure_units(c, setup, w.gated, w.unit_scratch, out);
   }
 }

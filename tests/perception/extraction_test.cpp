@@ -8,6 +8,7 @@
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
+#include "fusion/frames.hpp"
 #include "perception/sphere_fit.hpp"
 #include "tests/perception/synthetic_rig.hpp"
 
@@ -107,6 +108,48 @@ TEST(Extraction, ReportsPointsRingsAndCovariance) {
   // The fix describes a time inside the frame.
   EXPECT_GT(fix.t_s, sf.revolutions[0].t_start_s);
   EXPECT_LE(fix.t_s, sf.t_s);  // with motion compensation: the frame time
+}
+
+/// Two units side by side at one height and pitch put one scan line each across a far sphere at
+/// the same height: those chords fit a centre above them exactly as well as below, the worst case
+/// of lines at one height. Over many such fixes (the body raised and lowered so the lines cross at
+/// every height) the stated vertical std covers the vertical error: at most one of them beyond
+/// 3 std, error/std RMS under 1.5 (the fit picks a side at random here; with a quarter-radius
+/// floor, as for other two-line fixes, 28 of 145 were beyond 3 std, RMS 2.5).
+TEST(Extraction, LinesAtOneHeightStateAnHonestVerticalStd) {
+  SyntheticRig rig;
+  rig.target_radius_m = 0.13;
+  rig.range_noise_m = 0.026;
+  rig.T_B_L = {fusion::T_B_S_from_extrinsics({-1.0, -3.0, 1.0}, {180.0, 10.0, 0.0}),
+               fusion::T_B_S_from_extrinsics({0.0, -3.0, 1.0}, {180.0, 10.0, 0.0})};
+  rig.phase_s = {0.0, 0.031};
+  TargetModel target;
+  target.radius_m = rig.target_radius_m;
+  TargetParams params = rig_params(PerceptionMode::kRefined);
+  params.range_noise_m = rig.range_noise_m;
+  params.beam_divergence_mrad = 0;  // the synthetic rig's beams are lines
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> height(-0.25, 0.25);
+  ExtractionWorkspace ws;
+  SyntheticFrame sf;
+  TargetFix fix;
+  int fixes = 0, beyond = 0;
+  double z2 = 0;
+  for (int k = 0; k < 240; ++k) {
+    rig.body.p_T_B_m = {0.3, 11.5 + 3.0, rig.floor_z_m + 1.2 + height(rng)};
+    testing::make_frame(rig, static_cast<uint64_t>(k), rng, sf);
+    extract_target(sf.frame, target, params, ws, fix);
+    if (!fix.valid || fix.rings_total != 2 || fix.units[0].rings != 1 || fix.units[1].rings != 1) continue;
+    const double e_z = fix.c_B_m.z() - rig.target_c_B(fix.t_s).z();
+    const double std_z = std::sqrt(fix.cov_B_m2(2, 2));
+    ++fixes;
+    z2 += e_z * e_z / (std_z * std_z);
+    if (std::abs(e_z) > 3 * std_z) ++beyond;
+  }
+  ASSERT_GE(fixes, 60);
+  EXPECT_LE(beyond, 1) << fixes;
+  std::printf("one-height fixes %d, beyond 3 std %d, error/std RMS %.2f\n", fixes, beyond, std::sqrt(z2 / fixes));
+  EXPECT_LE(std::sqrt(z2 / fixes), 1.5) << fixes;
 }
 
 TEST(Extraction, DeterministicAcrossCallsAndWorkspaces) {
