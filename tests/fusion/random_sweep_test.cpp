@@ -1,8 +1,8 @@
 // The one pipeline on eight random worlds (rhpos sweep: simulate random -> replay -> evaluate), none
 // of which the filter was tuned on: what the cutting controller relies on, asserted per world. A
 // valid pose is never far off nor far outside its std, the fused pose is better than the fixes
-// alone, no look-alike is ever taken for the target. Figures over 50 worlds are in README; the
-// issue's stricter targets (a valid pose within 5 cm in every world) are not all met yet.
+// alone, no look-alike is ever taken for the target. Figures over 50 worlds are in README; some of
+// the targets (availability, detection, fused/LiDAR in every world) are not met yet.
 #include <filesystem>
 #include <map>
 #include <string>
@@ -39,14 +39,14 @@ TEST(RandomSweep, EveryWorldKeepsItsPromises) {
     ASSERT_TRUE(w.ok) << w.error;
     // The fixes are of the target: a look-alike taken would put the median a metre or more off.
     EXPECT_LT(f["fix_error_cm.median"], 10.0);
-    // A valid pose: its std at most fusion.valid_max_std_m (5 cm) and honest, so within 10 cm, and
-    // within 3 std on every axis in at least 97 % of them (on this release the 8 worlds give at
-    // most 9.2 cm and 0.2 %; the targets are 5 cm and 1 %).
-    EXPECT_LT(f["valid_pose.max_error_cm"], 10.0);
-    EXPECT_LT(f["valid_pose.over_3sigma_fraction"], 0.03);
+    // A valid pose: its std at most fusion.valid_max_std_m (5 cm) and honest, so within the issue's
+    // 5 cm, and within 3 std on every axis in at least 99 % of them (on this release the 8 worlds
+    // give at most 4.1 cm and 0.5 %).
+    EXPECT_LT(f["valid_pose.max_error_cm"], 5.0);
+    EXPECT_LT(f["valid_pose.over_3sigma_fraction"], 0.01);
     for (const char* axis : {"x", "y", "z"}) EXPECT_LT(f[std::string("valid_pose.error_over_std_rms.") + axis], 1.3) << axis;
-    // Fusion helps: well below the fixes alone (at most 0.56 here), and the fixes are not refused
-    // wholesale.
+    // Fusion helps: well below the fixes alone (at most 0.58 here), and the fixes are not refused
+    // wholesale (at most 3.8 % of the good ones here).
     EXPECT_LT(f["fused_over_lidar_xyz"], 0.7);
     EXPECT_LT(f["good_fixes_refused"], 0.05);
   }
