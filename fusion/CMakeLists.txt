@@ -16,3 +16,4 @@ add_library(rhpos_fusion STATIC
 target_link_libraries(rhpos_fusion PUBLIC Eigen3::Eigen)
 
 add_subdirectory(localizer)
+add_subdirectory(guidance)

@@ -1,4 +1,5 @@
 rhpos_add_test(frames_test SOURCES frames_test.cpp LIBS rhpos_fusion)
+rhpos_add_test(guidance_alignment_test SOURCES guidance_alignment_test.cpp LIBS rhpos_guidance)
 rhpos_add_test(position_eskf_test SOURCES position_eskf_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(ins_error_eskf_test SOURCES ins_error_eskf_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(localizer_test SOURCES localizer_test.cpp LIBS rhpos_config rhpos_localizer)

@@ -1,0 +1,172 @@
+#include "fusion/guidance/alignment.hpp"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace rhpos::fusion::guidance {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+HorizontalAlignment must_build(const Eigen::Vector2d& start, double bearing_rad, double chainage,
+                               const std::vector<ElementSpec>& elements) {
+  std::string error;
+  auto a = HorizontalAlignment::build(start, bearing_rad, chainage, elements, error);
+  EXPECT_TRUE(a) << error;
+  return *a;
+}
+
+ElementSpec line(double length) { return {ElementKind::kLine, length, 0, 0, 0}; }
+ElementSpec arc(double length, double radius) { return {ElementKind::kArc, length, radius, 0, 0}; }
+ElementSpec clothoid(double length, double r0, double r1) { return {ElementKind::kClothoid, length, 0, r0, r1}; }
+
+// A line from (1, 2) on bearing 30 degree: every point and its station by hand.
+TEST(GuidanceAlignment, LineIsExact) {
+  const HorizontalAlignment a = must_build({1, 2}, 30 * kDeg, 100, {line(80)});
+  const PlanPoint p = a.at(140);  // 40 m along
+  EXPECT_NEAR(p.p_m.x(), 1 + 40 * 0.5, 1e-12);
+  EXPECT_NEAR(p.p_m.y(), 2 + 40 * std::sqrt(3.0) / 2, 1e-12);
+  // 3 m to the left of chainage 140: the left normal of bearing 30 is (-cos 30, sin 30).
+  const Eigen::Vector2d q = p.p_m + 3.0 * Eigen::Vector2d(-std::sqrt(3.0) / 2, 0.5);
+  const StationOffset so = a.station_offset(q);
+  EXPECT_NEAR(so.chainage_m, 140, 1e-12);
+  EXPECT_NEAR(so.offset_m, -3, 1e-12);
+  EXPECT_NEAR(so.axis_bearing_rad, 30 * kDeg, 1e-15);
+  EXPECT_FALSE(so.beyond_ends);
+  // Behind the start: on the start tangent, chainage below the start.
+  const StationOffset behind = a.station_offset(Eigen::Vector2d(1, 2) - 5 * Eigen::Vector2d(0.5, std::sqrt(3.0) / 2));
+  EXPECT_TRUE(behind.beyond_ends);
+  EXPECT_NEAR(behind.chainage_m, 95, 1e-12);
+  EXPECT_NEAR(behind.offset_m, 0, 1e-12);
+}
+
+// A quarter circle of radius 50 m to the right from the origin along +Y ends at (50, 50) heading
+// along +X; a point 45 m from its centre, half-way round, is 5 m right of chainage 25 pi.
+TEST(GuidanceAlignment, ArcIsExact) {
+  const double R = 50;
+  const HorizontalAlignment a = must_build({0, 0}, 0, 0, {arc(R * kPi / 2, R)});
+  const PlanPoint end = a.at(R * kPi / 2);
+  EXPECT_NEAR(end.p_m.x(), 50, 1e-11);
+  EXPECT_NEAR(end.p_m.y(), 50, 1e-11);
+  EXPECT_NEAR(end.bearing_rad, kPi / 2, 1e-14);
+  EXPECT_NEAR(end.curvature_per_m, 1 / R, 1e-15);
+  const Eigen::Vector2d centre(50, 0);
+  const Eigen::Vector2d q = centre + 45.0 * Eigen::Vector2d(-std::sqrt(0.5), std::sqrt(0.5));
+  const StationOffset so = a.station_offset(q);
+  EXPECT_NEAR(so.chainage_m, R * kPi / 4, 1e-11);
+  EXPECT_NEAR(so.offset_m, 5, 1e-11);
+  EXPECT_NEAR(so.axis_bearing_rad, kPi / 4, 1e-13);
+  // A left-hand arc mirrors it.
+  const HorizontalAlignment left = must_build({0, 0}, 0, 0, {arc(R * kPi / 2, -R)});
+  EXPECT_NEAR(left.at(R * kPi / 2).p_m.x(), -50, 1e-11);
+  const StationOffset so_left = left.station_offset({-q.x(), q.y()});
+  EXPECT_NEAR(so_left.chainage_m, R * kPi / 4, 1e-11);
+  EXPECT_NEAR(so_left.offset_m, -5, 1e-11);
+}
+
+// A clothoid from straight to R = 100 m over L = 50 m (A^2 = R L = 5000 m^2): the end point by the
+// clothoid's series, x = L - L^5/(40 A^4) + L^9/(3456 A^8) - L^13/(599040 A^12) along the start
+// tangent and y = L^3/(6 A^2) - L^7/(336 A^6) + L^11/(42240 A^10) across it, and the end bearing
+// L / (2 R) (the transition-curve formulas of road design).
+TEST(GuidanceAlignment, ClothoidMatchesItsSeriesToATenthOfAMillimetre) {
+  const double R = 100, L = 50, A2 = R * L;
+  const HorizontalAlignment a = must_build({0, 0}, 0, 0, {clothoid(L, 0, R)});
+  const double along = L - std::pow(L, 5) / (40 * A2 * A2) + std::pow(L, 9) / (3456 * std::pow(A2, 4)) -
+                       std::pow(L, 13) / (599040 * std::pow(A2, 6));
+  const double across = std::pow(L, 3) / (6 * A2) - std::pow(L, 7) / (336 * std::pow(A2, 3)) +
+                        std::pow(L, 11) / (42240 * std::pow(A2, 5));
+  const PlanPoint end = a.at(L);
+  EXPECT_NEAR(end.p_m.y(), along, 1e-7);
+  EXPECT_NEAR(end.p_m.x(), across, 1e-7);
+  EXPECT_NEAR(end.p_m.x(), 4.1481, 1e-4);  // the worked figures
+  EXPECT_NEAR(end.p_m.y(), 49.6884, 1e-4);
+  EXPECT_NEAR(end.bearing_rad, L / (2 * R), 1e-14);
+  EXPECT_NEAR(end.curvature_per_m, 1 / R, 1e-15);
+}
+
+// A roadway: line, clothoid in, arc, clothoid out, line, and a left-hand reverse curve after it.
+std::vector<ElementSpec> curved_roadway() {
+  return {line(20), clothoid(30, 0, 120), arc(40, 120), clothoid(30, 120, 0), line(15),
+          clothoid(25, 0, -80), arc(20, -80), clothoid(25, -80, 0), line(10)};
+}
+
+TEST(GuidanceAlignment, ElementsJoinWithoutAStepInPositionOrBearing) {
+  const HorizontalAlignment a = must_build({0.4, -2}, 3 * kDeg, 1000, curved_roadway());
+  ASSERT_EQ(a.element_count(), 9u);
+  for (size_t i = 1; i < a.element_count(); ++i) {
+    const double b = a.element_start_chainage_m(i);
+    const PlanPoint before = a.at(b - 1e-9), after = a.at(b + 1e-9);
+    EXPECT_LT((before.p_m - after.p_m).norm(), 1e-4) << "boundary " << i;
+    EXPECT_LT(std::abs(before.bearing_rad - after.bearing_rad), 1e-8) << "boundary " << i;
+  }
+}
+
+// Offset -> position -> offset, over the whole roadway and 4 m either side: within 0.1 mm.
+TEST(GuidanceAlignment, StationAndOffsetRoundTrip) {
+  const HorizontalAlignment a = must_build({0.4, -2}, 3 * kDeg, 1000, curved_roadway());
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> chainage(a.start_chainage_m(), a.end_chainage_m());
+  std::uniform_real_distribution<double> offset(-4, 4);
+  double worst_chainage = 0, worst_offset = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const double c = chainage(rng), o = offset(rng);
+    const StationOffset so = a.station_offset(a.position(c, o));
+    worst_chainage = std::max(worst_chainage, std::abs(so.chainage_m - c));
+    worst_offset = std::max(worst_offset, std::abs(so.offset_m - o));
+  }
+  EXPECT_LT(worst_chainage, 1e-4);
+  EXPECT_LT(worst_offset, 1e-4);
+}
+
+TEST(GuidanceAlignment, ADesignThatBreaksNamesTheElement) {
+  std::string error;
+  EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {line(20), clothoid(30, 0, 120), arc(40, 100)}, error));
+  EXPECT_NE(error.find("element 3 (arc) starts radius 100"), std::string::npos) << error;
+  EXPECT_NE(error.find("element 2 (clothoid) ends radius 120"), std::string::npos) << error;
+  EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {line(20), arc(0, 100)}, error));
+  EXPECT_NE(error.find("element 2 (arc): length 0"), std::string::npos) << error;
+  EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {arc(10, 0.2)}, error));
+  EXPECT_NE(error.find("radius 0.2"), std::string::npos) << error;
+  EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {}, error));
+  EXPECT_NE(error.find("no elements"), std::string::npos) << error;
+}
+
+// Grades of +2 % and -1 % meeting at chainage 500, elevation 100, on a 100 m parabolic curve:
+// the curve starts at 450 (elevation 99) and ends at 550 (99.5); at the intersection's chainage the
+// axis lies (g2 - g1) L / 8 = 0.375 m below it, at 475 at 99 + 0.5 - 0.03 x 25^2 / 200.
+TEST(GuidanceAlignment, VerticalCurveByHand) {
+  std::string error;
+  const auto v = VerticalProfile::build({{400, 98, 0}, {500, 100, 100}, {600, 99, 0}}, error);
+  ASSERT_TRUE(v) << error;
+  EXPECT_NEAR(v->elevation_m(420), 98.4, 1e-12);
+  EXPECT_NEAR(v->elevation_m(450), 99.0, 1e-12);
+  EXPECT_NEAR(v->elevation_m(475), 99.40625, 1e-12);
+  EXPECT_NEAR(v->elevation_m(500), 99.625, 1e-12);
+  EXPECT_NEAR(v->elevation_m(550), 99.5, 1e-12);
+  EXPECT_NEAR(v->elevation_m(580), 99.2, 1e-12);
+  EXPECT_NEAR(v->grade(500), 0.005, 1e-12);
+  EXPECT_NEAR(v->grade(440), 0.02, 1e-12);
+  EXPECT_NEAR(v->grade(560), -0.01, 1e-12);
+  // Continuous where the curve meets its grades, and beyond the ends on the end grades.
+  EXPECT_NEAR(v->elevation_m(450 - 1e-9), v->elevation_m(450 + 1e-9), 1e-8);
+  EXPECT_NEAR(v->elevation_m(550 - 1e-9), v->elevation_m(550 + 1e-9), 1e-8);
+  EXPECT_NEAR(v->elevation_m(390), 97.8, 1e-12);
+  EXPECT_NEAR(v->elevation_m(610), 98.9, 1e-12);
+}
+
+TEST(GuidanceAlignment, AProfileThatBreaksNamesThePoint) {
+  std::string error;
+  EXPECT_FALSE(VerticalProfile::build({{0, 0, 0}, {100, 1, 80}, {150, 0, 40}, {300, 2, 0}}, error));
+  EXPECT_NE(error.find("vertical point 3: its vertical curve overlaps the one of point 2"), std::string::npos) << error;
+  EXPECT_FALSE(VerticalProfile::build({{0, 0, 0}, {0, 1, 0}}, error));
+  EXPECT_NE(error.find("vertical point 2: chainage 0"), std::string::npos) << error;
+  EXPECT_FALSE(VerticalProfile::build({{0, 0, 10}, {100, 1, 0}}, error));
+  EXPECT_NE(error.find("vertical point 1: the first and the last point carry no vertical curve"), std::string::npos)
+      << error;
+}
+
+}  // namespace
+}  // namespace rhpos::fusion::guidance
