@@ -117,7 +117,6 @@ void describe_perception(Visitor& v, perception::TargetParams& p) {
   v.boolean("motion_compensation", p.motion_compensation, "bring target points to one time with the INS motion");
   v.boolean("trajectory_deskew", p.trajectory_deskew, "motion compensation through the INS poses at each point's time (false: constant velocity and turn rate)");
   v.boolean("ray_range_fit", p.ray_range_fit, "refined mode's final fit by each return's range along its ray (false: incidence-weighted orthogonal distance)");
-  v.number("beam_divergence_mrad", p.beam_divergence_mrad, {0, 50, "mrad", "full divergence of a unit's beam, from its datasheet: the ray-range fit allows a return at the target's outline from an axis up to half of it outside (0: the beam is a line, as the simulator's)"});
   v.boolean("tracking", p.tracking, "search around the predicted target first");
   int_field(v, "min_rings", p.min_rings, {1, 64, "fewest distinct scan lines on a refined fix"});
   v.number("isolation_shell_m", p.isolation_shell_m, {0.05, 2, "m", "a hung target has nothing this far beyond its surface but its wire"});
@@ -222,6 +221,32 @@ void describe_outputs(Visitor& v, Outputs& o) {
   }, false, "CAN publisher for the machine PLC (docs/rhpos.dbc)");
 }
 
+void describe_design(Visitor& v, fusion::guidance::DesignParams& d) {
+  v.boolean("enabled", d.enabled, "guidance against the designed roadway below (docs/guidance.md)");
+  v.number("start_x_m", d.start_x_m, {-100000, 100000, "m", "the axis's start: x in the tunnel frame"});
+  v.number("start_y_m", d.start_y_m, {-100000, 100000, "m", "the axis's start: y in the tunnel frame"});
+  v.number("start_bearing_deg", d.start_bearing_deg,
+           {-360, 360, "deg", "the axis's bearing at its start, in the tunnel frame from +Y toward +X"});
+  v.number("start_chainage_m", d.start_chainage_m, {-1e7, 1e7, "m", "chainage of the axis's start"});
+  v.number("advance_m", d.advance_m, {0, 100, "m", "the offsets are also predicted this far ahead on the current heading (the next sump)"});
+  size_t n = d.horizontal.size();
+  v.list("horizontal", n, [&](size_t k) { d.horizontal.resize(k); }, [&](size_t i, Visitor& e) {
+    auto& el = d.horizontal[i];
+    enum_field(e, "type", el.kind, {"line", "arc", "clothoid"}, "the element");
+    e.number("length_m", el.length_m, {0, 5000, "m", "its length along the axis", true});
+    e.number("radius_m", el.radius_m, {-1e6, 1e6, "m", "arc: its radius, positive curving right"});
+    e.number("start_radius_m", el.start_radius_m, {-1e6, 1e6, "m", "clothoid: its radius at the start (0: straight)"});
+    e.number("end_radius_m", el.end_radius_m, {-1e6, 1e6, "m", "clothoid: its radius at the end (0: straight)"});
+  }, {0, 256}, "horizontal alignment from the start: lines, arcs and clothoids");
+  size_t m = d.vertical.size();
+  v.list("vertical", m, [&](size_t k) { d.vertical.resize(k); }, [&](size_t i, Visitor& e) {
+    auto& pt = d.vertical[i];
+    e.number("chainage_m", pt.chainage_m, {-1e7, 1e7, "m", "chainage of the point of intersection", true});
+    e.number("elevation_m", pt.elevation_m, {-10000, 10000, "m", "the axis's z in the tunnel frame there", true});
+    e.number("curve_length_m", pt.curve_length_m, {0, 100000, "m", "length of the parabolic vertical curve centred on it (0: none)"});
+  }, {0, 256}, "vertical profile: points of intersection of the grades");
+}
+
 void thread_rt(Visitor& v, const char* key, ThreadRt& t) {
   v.map(key, [&](Visitor& m) {
     int_field(m, "priority", t.priority, {0, 99, "SCHED_FIFO priority; 0: normal scheduler"});
@@ -298,6 +323,7 @@ void describe_config(Visitor& v, Config& c) {
   v.map("perception", [&](Visitor& p) { describe_perception(p, c.perception); }, true, "target extraction");
   v.map("fusion", [&](Visitor& f) { describe_fusion(f, c.fusion); }, true, "error-state Kalman filter");
   v.map("outputs", [&](Visitor& o) { describe_outputs(o, c.outputs); }, true, "what the daemon publishes");
+  v.map("design", [&](Visitor& d) { describe_design(d, c.design); }, false, "the designed roadway, for guidance (docs/guidance.md)");
   v.map("logging", [&](Visitor& l) {
     l.text("level", c.logging.level, {"trace, debug, info, warn, error, critical or off"});
     l.number("repeat_interval_s", c.logging.repeat_interval_s, {0, 3600, "s", "repeats of a message are summarised this often"});
@@ -403,6 +429,16 @@ void validate_config(const Config& c, std::vector<ConfigError>& errors) {
     if (!u.elevation_deg.empty() && u.elevation_deg.size() != 16)
       errors.push_back({p + ".elevation_deg", 0, std::to_string(u.elevation_deg.size()) + " values",
                         "16 values (one per laser id) or none"});
+  }
+  if (c.design.enabled) {
+    fusion::guidance::DesignError e;
+    constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+    if (!fusion::guidance::HorizontalAlignment::build({c.design.start_x_m, c.design.start_y_m},
+                                                      c.design.start_bearing_deg * kDegToRad, c.design.start_chainage_m,
+                                                      c.design.horizontal, e))
+      errors.push_back({"design.horizontal[" + std::to_string(e.index) + "]", 0, e.found, e.expected});
+    if (!fusion::guidance::VerticalProfile::build(c.design.vertical, e))
+      errors.push_back({"design.vertical[" + std::to_string(e.index) + "]", 0, e.found, e.expected});
   }
   std::set<int> ids;
   for (size_t i = 0; i < c.survey.targets.size(); ++i)

@@ -147,22 +147,16 @@ GeometricFit fit_sphere_fixed_radius(std::span<const Eigen::Vector3d> points, st
 
 RayRangeFit fit_sphere_ray_range(std::span<const Eigen::Vector3d> points, std::span<const Eigen::Vector3d> origins,
                                  const Eigen::Vector3d& initial_centre_m, double radius_m, double gate_m,
-                                 double min_incidence_cos, int max_iterations, double outline_margin_m) {
+                                 double min_incidence_cos, int max_iterations) {
   RayRangeFit out;
   out.fit.radius_m = radius_m;
   if (points.size() < 4 || origins.size() != points.size()) return out;
-  // Every return's ray met the target: a centre that leaves a ray outside the outline (plus the
-  // beam's half width) is pulled back. Without this the fit could drop the ends of a scan line by
-  // moving away from it: a shorter chord, a centre pushed off the line.
-  const double outline_m = radius_m + std::max(0.0, outline_margin_m);
-  constexpr double kOutlineWeight = 16.0;  // as a range residual 4 x larger: nearly a hard bound
   Eigen::Vector3d c = initial_centre_m;
-  Eigen::Matrix3d h = Eigen::Matrix3d::Zero(), h_outline = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
   double sum_e2 = 0;
   // One pass: the normal matrix and gradient at c, over the returns whose ray meets the sphere.
   auto accumulate = [&](Eigen::Vector3d& g) {
     h.setZero();
-    h_outline.setZero();
     g.setZero();
     sum_e2 = 0;
     out.used = 0;
@@ -173,13 +167,6 @@ RayRangeFit fit_sphere_ray_range(std::span<const Eigen::Vector3d> points, std::s
       const Eigen::Vector3d d = ray / range_m;
       const Eigen::Vector3d oc = c - origins[i];
       const double along_m = d.dot(oc);
-      const Eigen::Vector3d off_m = oc - along_m * d;  // the centre's offset from the ray
-      const double miss_m = off_m.norm();
-      if (miss_m > outline_m && along_m > 0) {
-        const Eigen::Vector3d J = off_m / miss_m;  // d(miss)/dc
-        h_outline.noalias() += kOutlineWeight * J * J.transpose();
-        g -= kOutlineWeight * J * (miss_m - outline_m);
-      }
       const double disc = along_m * along_m - oc.squaredNorm() + radius_m * radius_m;
       if (!(disc > 0)) continue;
       const double root_m = std::sqrt(disc);
@@ -197,7 +184,7 @@ RayRangeFit fit_sphere_ray_range(std::span<const Eigen::Vector3d> points, std::s
   for (int it = 0; it < max_iterations; ++it) {
     accumulate(g);
     if (out.used < 4) return out;
-    Eigen::LDLT<Eigen::Matrix3d> ldlt(h + h_outline);
+    Eigen::LDLT<Eigen::Matrix3d> ldlt(h);
     if (ldlt.info() != Eigen::Success || ldlt.vectorD().minCoeff() <= 1e-12) return out;
     Eigen::Vector3d dc = ldlt.solve(g);
     if (!dc.allFinite()) return out;
@@ -210,7 +197,6 @@ RayRangeFit fit_sphere_ray_range(std::span<const Eigen::Vector3d> points, std::s
   }
   accumulate(g);
   if (out.used < 4) return out;
-  // The covariance is the ranges' alone: the outline bounds the centre on one side only.
   Eigen::FullPivLU<Eigen::Matrix3d> lu(h);
   if (!lu.isInvertible()) return out;
   out.fit.ok = true;

@@ -67,9 +67,7 @@ GeometricFit fit_sphere_fixed_radius(std::span<const Eigen::Vector3d> points, st
 /// shortened by the incidence and, off the normal, biased outward by sigma^2 sin^2 / 2R; the range
 /// residual has neither. Returns whose ray misses the sphere, grazes it (the intersection deeper
 /// than `min_incidence_cos` x R from the tangent is kept) or lies more than `gate_m` off are
-/// left out of that step; `used` counts those kept at the solution. Every return's ray met the
-/// sphere: a centre that leaves a ray more than `outline_margin_m` (the beam's half width there)
-/// outside the outline is pulled back; the covariance is the ranges' alone. normal_inverse holds
+/// left out of that step; `used` counts those kept at the solution. normal_inverse holds
 /// (J^T J)^-1, rms_residual_m the range residuals' rms.
 struct RayRangeFit {
   GeometricFit fit;
@@ -78,8 +76,7 @@ struct RayRangeFit {
 };
 RayRangeFit fit_sphere_ray_range(std::span<const Eigen::Vector3d> points, std::span<const Eigen::Vector3d> origins,
                                  const Eigen::Vector3d& initial_centre_m, double radius_m, double gate_m,
-                                 double min_incidence_cos = 0.15, int max_iterations = 12,
-                                 double outline_margin_m = 0);
+                                 double min_incidence_cos = 0.15, int max_iterations = 12);
 
 /// Free-radius orthogonal-distance fit (centre and radius), Gauss-Newton from an initial guess.
 GeometricFit fit_sphere_free_radius(std::span<const Eigen::Vector3d> points, const Eigen::Vector3d& initial_centre_m,

@@ -1042,13 +1042,8 @@ Eigen::Matrix3d centre_covariance(const Eigen::Matrix3d& info, double chi2, size
 /// more than the radius, or a centre that keeps fewer than kRayRangeMinKeptFraction of the
 /// returns, is a fit that left them.
 void ray_range_final_fit(std::span<const Eigen::Vector3d> points, double radius_m, double sigma_m,
-                         double beam_divergence_rad, const FitPoints& fit, Eigen::Vector3d& c,
-                         Eigen::Matrix3d& cov_B_m2) {
-  double range_m = 0;
-  for (size_t k = 0; k < points.size(); ++k) range_m += (points[k] - fit.origin_B[k]).norm();
-  range_m /= static_cast<double>(std::max<size_t>(1, points.size()));
-  const RayRangeFit r = fit_sphere_ray_range(points, fit.origin_B, c, radius_m, kRayRangeGateSigmas * sigma_m,
-                                             kRayRangeMinIncidenceCos, 12, 0.5 * beam_divergence_rad * range_m);
+                         const FitPoints& fit, Eigen::Vector3d& c, Eigen::Matrix3d& cov_B_m2) {
+  const RayRangeFit r = fit_sphere_ray_range(points, fit.origin_B, c, radius_m, kRayRangeGateSigmas * sigma_m, kRayRangeMinIncidenceCos);
   if (!r.fit.ok || !((r.fit.centre_m - c).norm() < radius_m)) return;
   if (static_cast<double>(r.used) < kRayRangeMinKeptFraction * static_cast<double>(points.size())) return;
   const double dof = std::max(1.0, static_cast<double>(r.used) - 3.0);
@@ -1174,9 +1169,7 @@ void write_fix(const Candidate& cand, const FrameSetup& setup, ExtractionWorkspa
   if (setup.refined) {
     weighted_final_fit(out.points_B, setup.radius_m, w.fit, c, rms_m);
     out.cov_B_m2 = weighted_fit_covariance(out.points_B, w.fit.weight, c, setup.radius_m, sigma_m);
-    if (setup.params.ray_range_fit)
-      ray_range_final_fit(out.points_B, setup.radius_m, sigma_m, 1e-3 * setup.params.beam_divergence_mrad, w.fit, c,
-                          out.cov_B_m2);
+    if (setup.params.ray_range_fit) ray_range_final_fit(out.points_B, setup.radius_m, sigma_m, w.fit, c, out.cov_B_m2);
   } else {
     out.cov_B_m2 = unweighted_fit_covariance(out.points_B, c, sigma_m);
   }

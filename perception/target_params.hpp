@@ -55,10 +55,6 @@ struct TargetParams {
   /// Refined mode's final fit by each return's range along its ray (else the incidence-weighted
   /// orthogonal distance).
   bool ray_range_fit = true;
-  /// Full divergence of a unit's beam: a return at the target's outline can come from a beam whose
-  /// axis passes up to half of it outside (range x half the divergence), which the ray-range fit
-  /// allows for. 0: the beam is a line (the simulator's).
-  double beam_divergence_mrad = 3.0;
   bool tracking = true;
   // The perception stage's rig check (perception/stage/unit_agreement.hpp): each unit's own sphere
   // centre against the other units'.

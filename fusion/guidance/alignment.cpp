@@ -14,6 +14,8 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kCurvatureTolerance = 1e-6;
 /// The tightest radius a roadway is designed with here; tighter is a typing error.
 constexpr double kMinRadius_m = 1.0;
+/// The longest element: longer is a typing error (and bounds a clothoid's integration).
+constexpr double kMaxElementLength_m = 5000.0;
 
 Eigen::Vector2d tangent(double bearing_rad) { return {std::sin(bearing_rad), std::cos(bearing_rad)}; }
 Eigen::Vector2d right_normal(double bearing_rad) { return {std::cos(bearing_rad), -std::sin(bearing_rad)}; }
@@ -53,13 +55,13 @@ const char* to_string(ElementKind kind) {
 std::optional<HorizontalAlignment> HorizontalAlignment::build(const Eigen::Vector2d& start_m, double start_bearing_rad,
                                                               double start_chainage_m,
                                                               const std::vector<ElementSpec>& elements,
-                                                              std::string& error) {
+                                                              DesignError& error) {
   if (elements.empty()) {
-    error = "the horizontal alignment has no elements (expected at least one line, arc or clothoid)";
+    error = {0, "no elements", "at least one line, arc or clothoid"};
     return std::nullopt;
   }
   if (!start_m.allFinite() || !std::isfinite(start_bearing_rad) || !std::isfinite(start_chainage_m)) {
-    error = "the horizontal alignment's start point, bearing and chainage must be finite numbers";
+    error = {0, "a start point, bearing or chainage that is not a number", "finite numbers"};
     return std::nullopt;
   }
   HorizontalAlignment a;
@@ -68,16 +70,16 @@ std::optional<HorizontalAlignment> HorizontalAlignment::build(const Eigen::Vecto
   double bearing = start_bearing_rad, s0 = 0;
   for (size_t i = 0; i < elements.size(); ++i) {
     const ElementSpec& spec = elements[i];
-    const std::string where = "horizontal element " + std::to_string(i + 1) + " (" + to_string(spec.kind) + ")";
-    if (!(spec.length_m > 0) || !std::isfinite(spec.length_m)) {
-      error = where + ": length " + num(spec.length_m) + " m, expected a positive length";
+    const std::string kind = spec.kind == ElementKind::kArc ? "an arc" : std::string("a ") + to_string(spec.kind);
+    if (!(spec.length_m > 0) || !(spec.length_m <= kMaxElementLength_m)) {
+      error = {i, kind + " of length " + num(spec.length_m) + " m", "a positive length, at most " + num(kMaxElementLength_m) + " m"};
       return std::nullopt;
     }
     Element e{spec.kind, s0, spec.length_m, 0, 0, p, bearing};
     auto check_radius = [&](double r, const char* which) {
       if (!std::isfinite(r) || (r != 0 && std::abs(r) < kMinRadius_m)) {
-        error = where + ": " + which + " " + num(r) + " m, expected 0 (straight) or at least " +
-                num(kMinRadius_m) + " m either way (positive curves right)";
+        error = {i, kind + " with " + which + " " + num(r) + " m",
+                 "0 (straight) or at least " + num(kMinRadius_m) + " m either way (positive curves right)"};
         return false;
       }
       return true;
@@ -87,7 +89,7 @@ std::optional<HorizontalAlignment> HorizontalAlignment::build(const Eigen::Vecto
       case ElementKind::kArc:
         if (!check_radius(spec.radius_m, "radius")) return std::nullopt;
         if (spec.radius_m == 0) {
-          error = where + ": radius 0, expected a finite radius (a straight element is a line)";
+          error = {i, "an arc of radius 0", "a radius (a straight element is a line)"};
           return std::nullopt;
         }
         e.k0 = e.k1 = curvature_of(spec.radius_m);
@@ -98,19 +100,26 @@ std::optional<HorizontalAlignment> HorizontalAlignment::build(const Eigen::Vecto
         e.k0 = curvature_of(spec.start_radius_m);
         e.k1 = curvature_of(spec.end_radius_m);
         if (std::abs(e.k0 - e.k1) < kCurvatureTolerance) {
-          error = where + ": start and end radius are the same, expected them to differ (use a line or an arc)";
+          error = {i, "a clothoid from " + radius_text(e.k0) + " to the same", "start and end radii that differ (else a line or an arc)"};
           return std::nullopt;
         }
         break;
+    }
+    // One element turns at most a full circle: beyond that it is a typing error, and the clothoid's
+    // integration (pieces of at most 0.05 rad) stays bounded.
+    const double turn_rad = 0.5 * std::abs(e.k0 + e.k1) * e.length_m;
+    if (!(turn_rad <= 2 * kPi)) {
+      error = {i, kind + " turning " + num(turn_rad * 180 / kPi) + " degree", "at most 360 degree per element"};
+      return std::nullopt;
     }
     // A clothoid is the transition between its neighbours: its ends carry on their curvature.
     if (i > 0) {
       const Element& prev = a.elements_.back();
       const bool joins_clothoid = spec.kind == ElementKind::kClothoid || prev.kind == ElementKind::kClothoid;
       if (joins_clothoid && std::abs(prev.k1 - e.k0) > kCurvatureTolerance) {
-        error = where + " starts " + radius_text(e.k0) + " but element " + std::to_string(i) + " (" +
-                to_string(prev.kind) + ") ends " + radius_text(prev.k1) +
-                ": a clothoid must continue the curvature of the elements it joins";
+        error = {i, kind + " starting at " + radius_text(e.k0) + " after element " + std::to_string(i) + " (" +
+                        to_string(prev.kind) + ") ending at " + radius_text(prev.k1),
+                 "a clothoid to continue the curvature of the elements it joins"};
         return std::nullopt;
       }
     }
@@ -255,36 +264,35 @@ Eigen::Vector2d HorizontalAlignment::position(double chainage_m, double offset_m
   return axis.p_m + offset_m * right_normal(axis.bearing_rad);
 }
 
-std::optional<VerticalProfile> VerticalProfile::build(const std::vector<ProfilePoint>& points, std::string& error) {
+std::optional<VerticalProfile> VerticalProfile::build(const std::vector<ProfilePoint>& points, DesignError& error) {
   if (points.size() < 2) {
-    error = "the vertical profile has " + std::to_string(points.size()) + " points, expected at least two";
+    error = {0, std::to_string(points.size()) + " points", "at least two"};
     return std::nullopt;
   }
   for (size_t i = 0; i < points.size(); ++i) {
     const ProfilePoint& p = points[i];
-    const std::string where = "vertical point " + std::to_string(i + 1);
     if (!std::isfinite(p.chainage_m) || !std::isfinite(p.elevation_m) || !std::isfinite(p.curve_length_m)) {
-      error = where + ": chainage, elevation and curve length must be finite numbers";
+      error = {i, "a chainage, elevation or curve length that is not a number", "finite numbers"};
       return std::nullopt;
     }
     if (p.curve_length_m < 0) {
-      error = where + ": curve length " + num(p.curve_length_m) + " m, expected 0 or more";
+      error = {i, "curve length " + num(p.curve_length_m) + " m", "0 or more"};
       return std::nullopt;
     }
     if ((i == 0 || i + 1 == points.size()) && p.curve_length_m != 0) {
-      error = where + ": the first and the last point carry no vertical curve (curve length 0 expected)";
+      error = {i, "a vertical curve of " + num(p.curve_length_m) + " m on the " + (i == 0 ? "first" : "last") + " point",
+               "none there (curve length 0)"};
       return std::nullopt;
     }
     if (i > 0) {
       const ProfilePoint& q = points[i - 1];
       if (!(p.chainage_m > q.chainage_m)) {
-        error = where + ": chainage " + num(p.chainage_m) + " m, expected more than the point before's " +
-                num(q.chainage_m) + " m";
+        error = {i, "chainage " + num(p.chainage_m) + " m after " + num(q.chainage_m) + " m", "chainages increasing"};
         return std::nullopt;
       }
       if (q.chainage_m + 0.5 * q.curve_length_m > p.chainage_m - 0.5 * p.curve_length_m + 1e-9) {
-        error = where + ": its vertical curve overlaps the one of point " + std::to_string(i) +
-                " (expected half of each curve length to fit between the two chainages)";
+        error = {i, "a vertical curve overlapping the one of point " + std::to_string(i),
+                 "half of each curve's length to fit between the two chainages"};
         return std::nullopt;
       }
     }

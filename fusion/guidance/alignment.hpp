@@ -19,6 +19,13 @@ namespace rhpos::fusion::guidance {
 enum class ElementKind { kLine, kArc, kClothoid };
 const char* to_string(ElementKind kind);
 
+/// What is wrong with a design: the element (or profile point) at fault, counted from 0, what it
+/// holds and what was expected.
+struct DesignError {
+  size_t index = 0;
+  std::string found, expected;
+};
+
 /// One element of the horizontal alignment as the design gives it. Radii are signed (positive:
 /// curving right); 0 stands for an infinite radius (straight), as at a clothoid's tangent end.
 struct ElementSpec {
@@ -49,10 +56,10 @@ class HorizontalAlignment {
  public:
   /// Builds the chain from its start point (x, y in T), start bearing and start chainage. On an
   /// error (a length not positive, a radius too tight, a clothoid whose end radii do not continue
-  /// its neighbours') returns nothing and `error` names the element and what was expected.
+  /// its neighbours') returns nothing and `error` says which element and what was expected.
   static std::optional<HorizontalAlignment> build(const Eigen::Vector2d& start_m, double start_bearing_rad,
                                                   double start_chainage_m, const std::vector<ElementSpec>& elements,
-                                                  std::string& error);
+                                                  DesignError& error);
 
   double start_chainage_m() const { return start_chainage_m_; }
   double end_chainage_m() const { return start_chainage_m_ + total_length_m_; }
@@ -95,8 +102,8 @@ struct ProfilePoint {
 class VerticalProfile {
  public:
   /// At least two points, chainages increasing, curves that do not overlap their neighbours; on
-  /// an error returns nothing and `error` names the point and what was expected.
-  static std::optional<VerticalProfile> build(const std::vector<ProfilePoint>& points, std::string& error);
+  /// an error returns nothing and `error` says which point and what was expected.
+  static std::optional<VerticalProfile> build(const std::vector<ProfilePoint>& points, DesignError& error);
 
   /// The axis's elevation and grade (rise per metre) at a chainage; beyond the ends, on the end
   /// grades extended.

@@ -585,14 +585,9 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
 
   // A fix whose own std passes this locates no sphere: its covariance would open any gate (the
   // first one, against the INS's start-up std, too) and let a look-alike start the filter; refused
-  // before it can select a target or reach the target watch. Once the filter runs, a fix that
-  // passes it on one axis only still locates the sphere on the other two (lines at one height: the
-  // vertical): its wide axis weighs nothing and the gate judges the rest against the filter's own
-  // std. Paper mode takes every fix, as the paper.
+  // before it can select a target or reach the target watch. Paper mode takes every fix, as the paper.
   const Eigen::Vector3d fix_std_T_m = perception_covariance_T(fix, R_T_B).diagonal().cwiseMax(0.0).cwiseSqrt();
-  const bool located = fix_std_T_m.maxCoeff() <= kUninformativeFixStdM ||
-                       (any_fix_ && fix_std_T_m.allFinite() && (fix_std_T_m.array() <= kUninformativeFixStdM).count() >= 2);
-  if (nav_->mode() != FilterMode::kPaper && !located) {
+  if (nav_->mode() != FilterMode::kPaper && !(fix_std_T_m.maxCoeff() <= kUninformativeFixStdM)) {
     // Recorded against the active target, with its own std (fixes.csv).
     rec.target_id = targets_.active_id();
     rec.p_T_ref_m = ref_point(lidar_fix_p_T_B(R_T_B, fix.c_B_m, targets_.position_T_m(targets_.active())), ins->q_T_B);

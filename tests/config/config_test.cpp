@@ -197,6 +197,41 @@ TEST(Config, BaudThatCannotCarryTheSentencesIsAnError) {
   EXPECT_TRUE(load_config_text(minimal(), "defaults").ok());
 }
 
+/// The design section (docs/guidance.md): a continuous design loads; one that breaks names the
+/// element by its path, with what it holds and what was expected.
+TEST(Config, ADesignIsCheckedElementByElement) {
+  const std::string head = minimal() +
+                           "design:\n  enabled: true\n  start_bearing_deg: 2\n  start_chainage_m: 1200\n"
+                           "  vertical:\n    - {chainage_m: 1200, elevation_m: -2.9}\n"
+                           "    - {chainage_m: 1300, elevation_m: -1.9, curve_length_m: 40}\n"
+                           "    - {chainage_m: 1500, elevation_m: -2.9}\n  horizontal:\n";
+  const auto ok = load_config_text(head +
+                                       "    - {type: line, length_m: 20}\n"
+                                       "    - {type: clothoid, length_m: 30, start_radius_m: 0, end_radius_m: 120}\n"
+                                       "    - {type: arc, length_m: 40, radius_m: 120}\n",
+                                   "design");
+  ASSERT_TRUE(ok.ok()) << format_errors(ok.errors, "design");
+  ASSERT_EQ(ok.config.design.horizontal.size(), 3u);
+  EXPECT_EQ(ok.config.design.horizontal[1].kind, rhpos::fusion::guidance::ElementKind::kClothoid);
+  EXPECT_DOUBLE_EQ(ok.config.design.horizontal[2].radius_m, 120);
+  EXPECT_DOUBLE_EQ(ok.config.design.vertical[1].curve_length_m, 40);
+  const auto bad = load_config_text(head +
+                                        "    - {type: line, length_m: 20}\n"
+                                        "    - {type: clothoid, length_m: 30, start_radius_m: 0, end_radius_m: 120}\n"
+                                        "    - {type: arc, length_m: 40, radius_m: 100}\n",
+                                    "design");
+  ASSERT_EQ(bad.errors.size(), 1u) << format_errors(bad.errors, "design");
+  EXPECT_EQ(format_error(bad.errors[0], "design"),
+            "design:" + std::to_string(lines(head) + 3) + ": design.horizontal[2]: found an arc starting at radius 100 m after element 2 (clothoid) ending at "
+            "radius 120 m, expected a clothoid to continue the curvature of the elements it joins");
+  // Without a design, or with one switched off, nothing is asked of it.
+  EXPECT_TRUE(load_config_text(minimal() + "design:\n  enabled: false\n", "off").ok());
+  const auto no_profile = load_config_text(minimal() + "design:\n  enabled: true\n  horizontal: [{type: line, length_m: 5}]\n", "np");
+  ASSERT_EQ(no_profile.errors.size(), 1u) << format_errors(no_profile.errors, "np");
+  EXPECT_EQ(no_profile.errors[0].path, "design.vertical[0]");
+  EXPECT_EQ(no_profile.errors[0].found, "0 points");
+}
+
 TEST(Config, DuplicateKeysAreErrors) {
   const std::string base = minimal({"fusion"});
   const int n = lines(base);

@@ -13,9 +13,9 @@ constexpr double kDeg = kPi / 180.0;
 
 HorizontalAlignment must_build(const Eigen::Vector2d& start, double bearing_rad, double chainage,
                                const std::vector<ElementSpec>& elements) {
-  std::string error;
+  DesignError error;
   auto a = HorizontalAlignment::build(start, bearing_rad, chainage, elements, error);
-  EXPECT_TRUE(a) << error;
+  EXPECT_TRUE(a) << error.found;
   return *a;
 }
 
@@ -122,25 +122,30 @@ TEST(GuidanceAlignment, StationAndOffsetRoundTrip) {
 }
 
 TEST(GuidanceAlignment, ADesignThatBreaksNamesTheElement) {
-  std::string error;
+  DesignError error;
   EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {line(20), clothoid(30, 0, 120), arc(40, 100)}, error));
-  EXPECT_NE(error.find("element 3 (arc) starts radius 100"), std::string::npos) << error;
-  EXPECT_NE(error.find("element 2 (clothoid) ends radius 120"), std::string::npos) << error;
+  EXPECT_EQ(error.index, 2u);
+  EXPECT_EQ(error.found, "an arc starting at radius 100 m after element 2 (clothoid) ending at radius 120 m");
+  EXPECT_NE(error.expected.find("continue the curvature"), std::string::npos) << error.expected;
   EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {line(20), arc(0, 100)}, error));
-  EXPECT_NE(error.find("element 2 (arc): length 0"), std::string::npos) << error;
+  EXPECT_EQ(error.index, 1u);
+  EXPECT_EQ(error.found, "an arc of length 0 m");
   EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {arc(10, 0.2)}, error));
-  EXPECT_NE(error.find("radius 0.2"), std::string::npos) << error;
+  EXPECT_EQ(error.found, "an arc with radius 0.2 m");
   EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {}, error));
-  EXPECT_NE(error.find("no elements"), std::string::npos) << error;
+  EXPECT_EQ(error.found, "no elements");
+  EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {line(5), arc(400, 50)}, error));
+  EXPECT_EQ(error.index, 1u);
+  EXPECT_EQ(error.found, "an arc turning 458.366 degree");
 }
 
 // Grades of +2 % and -1 % meeting at chainage 500, elevation 100, on a 100 m parabolic curve:
 // the curve starts at 450 (elevation 99) and ends at 550 (99.5); at the intersection's chainage the
 // axis lies (g2 - g1) L / 8 = 0.375 m below it, at 475 at 99 + 0.5 - 0.03 x 25^2 / 200.
 TEST(GuidanceAlignment, VerticalCurveByHand) {
-  std::string error;
+  DesignError error;
   const auto v = VerticalProfile::build({{400, 98, 0}, {500, 100, 100}, {600, 99, 0}}, error);
-  ASSERT_TRUE(v) << error;
+  ASSERT_TRUE(v) << error.found;
   EXPECT_NEAR(v->elevation_m(420), 98.4, 1e-12);
   EXPECT_NEAR(v->elevation_m(450), 99.0, 1e-12);
   EXPECT_NEAR(v->elevation_m(475), 99.40625, 1e-12);
@@ -158,14 +163,16 @@ TEST(GuidanceAlignment, VerticalCurveByHand) {
 }
 
 TEST(GuidanceAlignment, AProfileThatBreaksNamesThePoint) {
-  std::string error;
+  DesignError error;
   EXPECT_FALSE(VerticalProfile::build({{0, 0, 0}, {100, 1, 80}, {150, 0, 40}, {300, 2, 0}}, error));
-  EXPECT_NE(error.find("vertical point 3: its vertical curve overlaps the one of point 2"), std::string::npos) << error;
+  EXPECT_EQ(error.index, 2u);
+  EXPECT_EQ(error.found, "a vertical curve overlapping the one of point 2");
   EXPECT_FALSE(VerticalProfile::build({{0, 0, 0}, {0, 1, 0}}, error));
-  EXPECT_NE(error.find("vertical point 2: chainage 0"), std::string::npos) << error;
+  EXPECT_EQ(error.index, 1u);
+  EXPECT_EQ(error.found, "chainage 0 m after 0 m");
   EXPECT_FALSE(VerticalProfile::build({{0, 0, 10}, {100, 1, 0}}, error));
-  EXPECT_NE(error.find("vertical point 1: the first and the last point carry no vertical curve"), std::string::npos)
-      << error;
+  EXPECT_EQ(error.index, 0u);
+  EXPECT_EQ(error.found, "a vertical curve of 10 m on the first point");
 }
 
 }  // namespace

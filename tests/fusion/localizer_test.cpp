@@ -202,41 +202,6 @@ TEST(Localizer, AFixThatLocatesNothingIsRefusedEvenAsTheFirst) {
   EXPECT_EQ(loc.counters().fixes_accepted, 1u);
 }
 
-/// A fix that locates the sphere on two axes but not the third (lines at one height: a vertical
-/// std of metres) is refused as the first fix, and taken once the filter runs: it corrects the two
-/// axes it knows and leaves the third to the filter. A look-alike seen so, 1.4 m off on the axes
-/// it knows, is refused by the gate.
-TEST(Localizer, AFixThatLocatesTwoAxesIsTakenOnceTheFilterRuns) {
-  const config::Config c = base_config();
-  const Truth truth;
-  Localizer loc(config::localizer_params(c));
-  for (int k = 0; k <= 50; ++k) loc.on_ins(ins_sample(loc, c, truth, k * 0.01, Eigen::Vector3d::Zero()));
-  auto two_axes = [&](double t, const Eigen::Vector3d& noise_B_m) {
-    perception::TargetFix f = target_fix(truth, t, Eigen::Vector3d::Zero(), noise_B_m, 0.01);
-    const Eigen::Vector3d up_B = truth.R_T_B(t).transpose().col(2);
-    f.cov_B_m2 += 0.5 * 0.5 * up_B * up_B.transpose();
-    return f;
-  };
-  loc.on_fix(two_axes(0.45, Eigen::Vector3d::Zero()), 0.5);
-  EXPECT_EQ(loc.counters().fixes_rejected_uninformative, 1u);
-  EXPECT_EQ(loc.counters().fixes_accepted, 0u);
-  // The filter starts on a fix that locates the sphere.
-  loc.on_fix(target_fix(truth, 0.46, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), 0.02), 0.5);
-  EXPECT_EQ(loc.counters().fixes_accepted, 1u);
-  for (int k = 51; k <= 60; ++k) loc.on_ins(ins_sample(loc, c, truth, k * 0.01, Eigen::Vector3d::Zero()));
-  loc.on_fix(two_axes(0.55, Eigen::Vector3d(0.004, -0.003, 0.3)), 0.6);
-  EXPECT_EQ(loc.counters().fixes_accepted, 2u);
-  EXPECT_EQ(loc.counters().fixes_rejected_uninformative, 1u);
-  ASSERT_TRUE(loc.pose_now());
-  // The 0.3 m vertical error of that fix barely moved the pose: its vertical weighs nothing.
-  EXPECT_LT(std::abs(loc.pose_now()->z_m - ref_truth(c, truth, loc.pose_now()->t_s).z()), 0.03);
-  for (int k = 61; k <= 70; ++k) loc.on_ins(ins_sample(loc, c, truth, k * 0.01, Eigen::Vector3d::Zero()));
-  const Eigen::Vector3d beside_B = truth.R_T_B(0.65).transpose() * Eigen::Vector3d(0.8, 1.0, 0.0);
-  loc.on_fix(two_axes(0.65, beside_B), 0.7);
-  EXPECT_EQ(loc.counters().fixes_accepted, 2u);
-  EXPECT_EQ(loc.counters().fixes_rejected, 2u);
-}
-
 /// Valid only from fusion.valid_after_first_fix_s after the first fix, initialising until then.
 TEST(Localizer, ThePoseIsValidOnlyHalfASecondAfterTheFirstFix) {
   const config::Config c = base_config();

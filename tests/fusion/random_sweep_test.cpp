@@ -41,12 +41,12 @@ TEST(RandomSweep, EveryWorldKeepsItsPromises) {
     EXPECT_LT(f["fix_error_cm.median"], 10.0);
     // A valid pose: its std at most fusion.valid_max_std_m (5 cm) and honest, so within the issue's
     // 5 cm, and within 3 std on every axis in at least 99 % of them (on this release the 8 worlds
-    // give at most 4.1 cm and 0.5 %).
+    // give at most 4.7 cm and 0.9 %).
     EXPECT_LT(f["valid_pose.max_error_cm"], 5.0);
     EXPECT_LT(f["valid_pose.over_3sigma_fraction"], 0.01);
     for (const char* axis : {"x", "y", "z"}) EXPECT_LT(f[std::string("valid_pose.error_over_std_rms.") + axis], 1.3) << axis;
-    // Fusion helps: well below the fixes alone (at most 0.58 here), and the fixes are not refused
-    // wholesale (at most 3.8 % of the good ones here).
+    // Fusion helps: well below the fixes alone (at most 0.61 here), and the fixes are not refused
+    // wholesale (at most 4.1 % of the good ones here).
     EXPECT_LT(f["fused_over_lidar_xyz"], 0.7);
     EXPECT_LT(f["good_fixes_refused"], 0.05);
   }

@@ -115,7 +115,7 @@ TEST(Extraction, ReportsPointsRingsAndCovariance) {
 /// of lines at one height. Over many such fixes (the body raised and lowered so the lines cross at
 /// every height) the stated vertical std covers the vertical error: at most one of them beyond
 /// 3 std, error/std RMS under 1.5 (the fit picks a side at random here; with a quarter-radius
-/// floor, as for other two-line fixes, 28 of 145 were beyond 3 std, RMS 2.5).
+/// floor, as for other two-line fixes, 48 of 145 were beyond 3 std, RMS 3.0).
 TEST(Extraction, LinesAtOneHeightStateAnHonestVerticalStd) {
   SyntheticRig rig;
   rig.target_radius_m = 0.13;
@@ -127,7 +127,6 @@ TEST(Extraction, LinesAtOneHeightStateAnHonestVerticalStd) {
   target.radius_m = rig.target_radius_m;
   TargetParams params = rig_params(PerceptionMode::kRefined);
   params.range_noise_m = rig.range_noise_m;
-  params.beam_divergence_mrad = 0;  // the synthetic rig's beams are lines
   std::mt19937_64 rng(23);
   std::uniform_real_distribution<double> height(-0.25, 0.25);
   ExtractionWorkspace ws;

@@ -234,50 +234,5 @@ TEST(SphereFit, RayRangeFitIsUnbiasedAndItsCovarianceHonest) {
   EXPECT_LE(median(err_ray), 1.02 * median(err_dist));
 }
 
-/// Every return's ray met the sphere. Without that bound the range fit of a cap of one scan line
-/// per unit could leave the lines' end returns out by moving the centre away from the lines: a
-/// shorter chord, a centre pushed off. Over caps of two units' lines at random heights on the
-/// sphere (11.5 m, 3.4 cm of noise), the bounded fit keeps all but a few rays within 5 mm of the
-/// outline and is closer than the same fit with the bound out of reach.
-TEST(SphereFit, RayRangeFitKeepsEveryReturnOnTheSphere) {
-  std::mt19937_64 rng(5);
-  const double R = 0.12, sigma = 0.034;
-  const Eigen::Vector3d oA(-0.6, 0, 0), oB(1.1, 0, 0.1), c(0.3, 11.5, 1.4);
-  std::uniform_real_distribution<double> offset(-0.95 * R, 0.95 * R);
-  auto line_elevation_deg = [&](const Eigen::Vector3d& o, double h) {
-    const Eigen::Vector3d r = c - o;
-    return (std::asin(r.z() / r.norm()) + h / r.norm()) * 180.0 / M_PI;
-  };
-  std::vector<double> err_bounded, err_free;
-  int outside = 0, outside_free = 0, rays = 0;
-  for (int trial = 0; trial < 300; ++trial) {
-    std::vector<Eigen::Vector3d> pts = testing::sphere_cap_points(c, R, oA, {line_elevation_deg(oA, offset(rng))}, 0.2, sigma, rng);
-    std::vector<Eigen::Vector3d> origins(pts.size(), oA);
-    for (const auto& p : testing::sphere_cap_points(c, R, oB, {line_elevation_deg(oB, offset(rng))}, 0.2, sigma, rng)) {
-      pts.push_back(p);
-      origins.push_back(oB);
-    }
-    if (pts.size() < 8) continue;
-    const Eigen::Vector3d start = c + Eigen::Vector3d(0.01, -0.02, 0.03);
-    const RayRangeFit bounded = fit_sphere_ray_range(pts, origins, start, R, 4 * sigma, 0.15, 12, 0.0);
-    const RayRangeFit free = fit_sphere_ray_range(pts, origins, start, R, 4 * sigma, 0.15, 12, 1.0);
-    if (!bounded.fit.ok || !free.fit.ok) continue;
-    err_bounded.push_back((bounded.fit.centre_m - c).norm());
-    err_free.push_back((free.fit.centre_m - c).norm());
-    for (size_t k = 0; k < pts.size(); ++k, ++rays) {
-      const Eigen::Vector3d d = (pts[k] - origins[k]).normalized();
-      const Eigen::Vector3d oc = bounded.fit.centre_m - origins[k], oc_free = free.fit.centre_m - origins[k];
-      if ((oc - d * d.dot(oc)).norm() > R + 0.005) ++outside;  // the bound is a stiff weight, not a wall
-      if ((oc_free - d * d.dot(oc_free)).norm() > R + 0.005) ++outside_free;
-    }
-  }
-  ASSERT_GT(err_bounded.size(), 200u);
-  std::printf("median error bounded %.4f, free %.4f; rays outside %d (free: %d) of %d\n", median(err_bounded),
-              median(err_free), outside, outside_free, rays);
-  EXPECT_LT(outside, rays / 100);
-  EXPECT_LT(5 * outside, outside_free);
-  EXPECT_LT(median(err_bounded), 0.9 * median(err_free));
-}
-
 }  // namespace
 }  // namespace rhpos::perception

@@ -261,7 +261,6 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
   if (files) {
     config::Config run_cfg = cfg;
     if (live) run_cfg.ins.device = options.pty_link.empty() ? live->path() : options.pty_link;
-    run_cfg.perception.beam_divergence_mrad = 0;  // the simulated beams are lines
     if (!write_text(dir / "config.yaml", config::dump_config(run_cfg), error)) {
       if (ins_log) std::fclose(ins_log);
       return false;
