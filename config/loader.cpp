@@ -530,7 +530,7 @@ class InputScanner final : public YAML::EventHandler {
                "a list of more than " + std::to_string(InputLimits::kMaxListEntries) + " entries (from line " +
                    std::to_string(f.line) + ")",
                "at most " + std::to_string(InputLimits::kMaxListEntries) +
-                   " entries in a list (the longest list of the schema takes 64)");
+                   " entries in a list (the longest lists of the schema, the design's, take 256)");
       f.key = "[" + std::to_string(f.entries - 1) + "]";
     }
   }

@@ -27,7 +27,7 @@ struct LoadResult {
 /// configuration is about 10 kB, so anything near these is a mistake or an attack, not a machine.
 struct InputLimits {
   static constexpr size_t kMaxBytes = 1 << 20;      ///< the file (1 MiB)
-  static constexpr size_t kMaxListEntries = 256;    ///< any one list; the schema's longest takes 64 targets
+  static constexpr size_t kMaxListEntries = 256;    ///< any one list; the schema's longest take 256 (the design's elements and points)
   static constexpr size_t kMaxMapKeys = 256;        ///< any one map; the largest section has about 40 keys
   static constexpr size_t kMaxDepth = 16;           ///< nesting of maps and lists; the schema's deepest is 5
   static constexpr size_t kMaxNodes = 20000;        ///< values in the whole file; the example rig has about 400

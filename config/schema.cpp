@@ -6,8 +6,10 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <set>
+#include <sstream>
 
 #include "config/loader.hpp"
 #include "config/net_address.hpp"
@@ -254,6 +256,43 @@ void thread_rt(Visitor& v, const char* key, ThreadRt& t) {
   }, false, "");
 }
 
+/// A number as the configuration printer writes it (12 significant digits) and reads it back: the
+/// design is checked on these, so a file that loads prints as one that loads again (a chainage
+/// 1e-10 m past the one before must not become equal to it in print).
+double as_printed(double x) {
+  std::ostringstream v;
+  v.precision(12);
+  v << x;
+  return std::strtod(v.str().c_str(), nullptr);
+}
+
+void validate_design(const fusion::guidance::DesignParams& d, std::vector<ConfigError>& errors) {
+  using namespace fusion::guidance;
+  std::vector<ElementSpec> horizontal = d.horizontal;
+  for (auto& e : horizontal)
+    for (double* x : {&e.length_m, &e.radius_m, &e.start_radius_m, &e.end_radius_m}) *x = as_printed(*x);
+  std::vector<ProfilePoint> vertical = d.vertical;
+  for (auto& p : vertical)
+    for (double* x : {&p.chainage_m, &p.elevation_m, &p.curve_length_m}) *x = as_printed(*x);
+  auto path = [](const char* list, const DesignError& e) {
+    std::string p = "design.";
+    p += list;
+    if (!e.whole_list) {
+      p += '[';
+      p += std::to_string(e.index);
+      p += ']';
+    }
+    return p;
+  };
+  DesignError e;
+  constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+  if (!HorizontalAlignment::build({as_printed(d.start_x_m), as_printed(d.start_y_m)},
+                                  as_printed(d.start_bearing_deg) * kDegToRad, as_printed(d.start_chainage_m),
+                                  horizontal, e))
+    errors.push_back({path("horizontal", e), 0, e.found, e.expected});
+  if (!VerticalProfile::build(vertical, e)) errors.push_back({path("vertical", e), 0, e.found, e.expected});
+}
+
 }  // namespace
 
 void describe_config(Visitor& v, Config& c) {
@@ -430,16 +469,7 @@ void validate_config(const Config& c, std::vector<ConfigError>& errors) {
       errors.push_back({p + ".elevation_deg", 0, std::to_string(u.elevation_deg.size()) + " values",
                         "16 values (one per laser id) or none"});
   }
-  if (c.design.enabled) {
-    fusion::guidance::DesignError e;
-    constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
-    if (!fusion::guidance::HorizontalAlignment::build({c.design.start_x_m, c.design.start_y_m},
-                                                      c.design.start_bearing_deg * kDegToRad, c.design.start_chainage_m,
-                                                      c.design.horizontal, e))
-      errors.push_back({"design.horizontal[" + std::to_string(e.index) + "]", 0, e.found, e.expected});
-    if (!fusion::guidance::VerticalProfile::build(c.design.vertical, e))
-      errors.push_back({"design.vertical[" + std::to_string(e.index) + "]", 0, e.found, e.expected});
-  }
+  if (c.design.enabled) validate_design(c.design, errors);
   std::set<int> ids;
   for (size_t i = 0; i < c.survey.targets.size(); ++i)
     if (!ids.insert(c.survey.targets[i].id).second)

@@ -10,12 +10,18 @@ namespace rhpos::fusion::guidance {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-/// Curvature continuity at a clothoid's ends, 1/m: radii of 1000 m and 1001 m differ by 1e-6.
+/// Curvature continuity at a clothoid's ends, 1/m: about the difference of radii of 1000 m and
+/// 1001 m.
 constexpr double kCurvatureTolerance = 1e-6;
 /// The tightest radius a roadway is designed with here; tighter is a typing error.
 constexpr double kMinRadius_m = 1.0;
-/// The longest element: longer is a typing error (and bounds a clothoid's integration).
+/// The longest and the shortest element, and the closest profile points: beyond these it is a
+/// typing error (and a clothoid's integration stays bounded, its curvature change finite).
 constexpr double kMaxElementLength_m = 5000.0;
+constexpr double kMinElementLength_m = 1e-3;
+constexpr double kMinProfileSpacing_m = 1e-3;
+/// The steepest grade of a profile: 100 % (45 degree).
+constexpr double kMaxGrade = 1.0;
 
 Eigen::Vector2d tangent(double bearing_rad) { return {std::sin(bearing_rad), std::cos(bearing_rad)}; }
 Eigen::Vector2d right_normal(double bearing_rad) { return {std::cos(bearing_rad), -std::sin(bearing_rad)}; }
@@ -57,11 +63,11 @@ std::optional<HorizontalAlignment> HorizontalAlignment::build(const Eigen::Vecto
                                                               const std::vector<ElementSpec>& elements,
                                                               DesignError& error) {
   if (elements.empty()) {
-    error = {0, "no elements", "at least one line, arc or clothoid"};
+    error = {0, true, "no elements", "at least one line, arc or clothoid"};
     return std::nullopt;
   }
   if (!start_m.allFinite() || !std::isfinite(start_bearing_rad) || !std::isfinite(start_chainage_m)) {
-    error = {0, "a start point, bearing or chainage that is not a number", "finite numbers"};
+    error = {0, true, "a start point, bearing or chainage that is not a number", "finite numbers"};
     return std::nullopt;
   }
   HorizontalAlignment a;
@@ -71,15 +77,17 @@ std::optional<HorizontalAlignment> HorizontalAlignment::build(const Eigen::Vecto
   for (size_t i = 0; i < elements.size(); ++i) {
     const ElementSpec& spec = elements[i];
     const std::string kind = spec.kind == ElementKind::kArc ? "an arc" : std::string("a ") + to_string(spec.kind);
-    if (!(spec.length_m > 0) || !(spec.length_m <= kMaxElementLength_m)) {
-      error = {i, kind + " of length " + num(spec.length_m) + " m", "a positive length, at most " + num(kMaxElementLength_m) + " m"};
+    if (!(spec.length_m >= kMinElementLength_m) || !(spec.length_m <= kMaxElementLength_m)) {
+      error = {i, false, kind + " of length " + num(spec.length_m) + " m",
+               "a length of " + num(kMinElementLength_m) + " to " + num(kMaxElementLength_m) + " m"};
       return std::nullopt;
     }
     Element e{spec.kind, s0, spec.length_m, 0, 0, p, bearing};
     auto check_radius = [&](double r, const char* which) {
       if (!std::isfinite(r) || (r != 0 && std::abs(r) < kMinRadius_m)) {
-        error = {i, kind + " with " + which + " " + num(r) + " m",
-                 "0 (straight) or at least " + num(kMinRadius_m) + " m either way (positive curves right)"};
+        error = {i, false, kind + " with " + which + " " + num(r) + " m",
+                 "a radius of at least " + num(kMinRadius_m) + " m either way (positive curves right)" +
+                     (spec.kind == ElementKind::kClothoid ? ", or 0 for a straight end" : "")};
         return false;
       }
       return true;
@@ -89,7 +97,7 @@ std::optional<HorizontalAlignment> HorizontalAlignment::build(const Eigen::Vecto
       case ElementKind::kArc:
         if (!check_radius(spec.radius_m, "radius")) return std::nullopt;
         if (spec.radius_m == 0) {
-          error = {i, "an arc of radius 0", "a radius (a straight element is a line)"};
+          error = {i, false, "an arc of radius 0", "a radius (a straight element is a line)"};
           return std::nullopt;
         }
         e.k0 = e.k1 = curvature_of(spec.radius_m);
@@ -100,16 +108,28 @@ std::optional<HorizontalAlignment> HorizontalAlignment::build(const Eigen::Vecto
         e.k0 = curvature_of(spec.start_radius_m);
         e.k1 = curvature_of(spec.end_radius_m);
         if (std::abs(e.k0 - e.k1) < kCurvatureTolerance) {
-          error = {i, "a clothoid from " + radius_text(e.k0) + " to the same", "start and end radii that differ (else a line or an arc)"};
+          error = {i, false, "a clothoid from " + radius_text(e.k0) + " to the same",
+                   "start and end radii that differ (else a line or an arc)"};
           return std::nullopt;
         }
         break;
     }
-    // One element turns at most a full circle: beyond that it is a typing error, and the clothoid's
-    // integration (pieces of at most 0.05 rad) stays bounded.
-    const double turn_rad = 0.5 * std::abs(e.k0 + e.k1) * e.length_m;
+    // One element turns at most a full circle, counting both ways of a clothoid through straight:
+    // beyond that it is a typing error, and the clothoid's integration (pieces of at most 0.05 rad)
+    // stays bounded.
+    const double turn_rad = e.k0 * e.k1 >= 0 ? 0.5 * std::abs(e.k0 + e.k1) * e.length_m
+                                             : e.length_m * (e.k0 * e.k0 + e.k1 * e.k1) / (2.0 * std::abs(e.k1 - e.k0));
     if (!(turn_rad <= 2 * kPi)) {
-      error = {i, kind + " turning " + num(turn_rad * 180 / kPi) + " degree", "at most 360 degree per element"};
+      error = {i, false, kind + " turning " + num(turn_rad * 180 / kPi) + " degree", "at most 360 degree per element"};
+      return std::nullopt;
+    }
+    // A value that belongs to another kind of element is a mistyped kind, not a detail.
+    const bool stray = (spec.kind != ElementKind::kArc && spec.radius_m != 0) ||
+                       (spec.kind != ElementKind::kClothoid && (spec.start_radius_m != 0 || spec.end_radius_m != 0));
+    if (stray) {
+      error = {i, false, kind + " with " + (spec.radius_m != 0 ? "radius_m" : "start_radius_m or end_radius_m") + " set",
+               spec.kind == ElementKind::kLine ? std::string("no radius on a line (a curve is an arc or a clothoid)")
+                                               : std::string("only the radii of its own kind")};
       return std::nullopt;
     }
     // A clothoid is the transition between its neighbours: its ends carry on their curvature.
@@ -117,14 +137,19 @@ std::optional<HorizontalAlignment> HorizontalAlignment::build(const Eigen::Vecto
       const Element& prev = a.elements_.back();
       const bool joins_clothoid = spec.kind == ElementKind::kClothoid || prev.kind == ElementKind::kClothoid;
       if (joins_clothoid && std::abs(prev.k1 - e.k0) > kCurvatureTolerance) {
-        error = {i, kind + " starting at " + radius_text(e.k0) + " after element " + std::to_string(i) + " (" +
-                        to_string(prev.kind) + ") ending at " + radius_text(prev.k1),
+        error = {i, false,
+                 kind + " starting " + radius_text(e.k0) + " after the " + to_string(prev.kind) + " before it, ending " +
+                     radius_text(prev.k1),
                  "a clothoid to continue the curvature of the elements it joins"};
         return std::nullopt;
       }
     }
     a.elements_.push_back(e);
     const PlanPoint end = a.element_at(e, e.length_m);
+    if (!end.p_m.allFinite() || !std::isfinite(end.bearing_rad)) {
+      error = {i, false, kind + " whose end is not a number", "finite lengths and radii"};
+      return std::nullopt;
+    }
     p = end.p_m;
     bearing = end.bearing_rad;
     s0 += e.length_m;
@@ -167,6 +192,8 @@ PlanPoint HorizontalAlignment::element_at(const Element& e, double s_m) const {
 }
 
 PlanPoint HorizontalAlignment::at(double chainage_m) const {
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  if (!std::isfinite(chainage_m)) return {Eigen::Vector2d(kNaN, kNaN), kNaN, kNaN};
   const double s = chainage_m - start_chainage_m_;
   if (s < 0) {
     const Element& first = elements_.front();
@@ -233,6 +260,10 @@ double HorizontalAlignment::element_nearest_s(const Element& e, const Eigen::Vec
 }
 
 StationOffset HorizontalAlignment::station_offset(const Eigen::Vector2d& p_m) const {
+  if (!p_m.allFinite()) {
+    constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+    return {kNaN, kNaN, kNaN, kNaN, true};
+  }
   double best_s = 0, best_d = std::numeric_limits<double>::infinity();
   for (const Element& e : elements_) {
     const double s = element_nearest_s(e, p_m);
@@ -266,32 +297,39 @@ Eigen::Vector2d HorizontalAlignment::position(double chainage_m, double offset_m
 
 std::optional<VerticalProfile> VerticalProfile::build(const std::vector<ProfilePoint>& points, DesignError& error) {
   if (points.size() < 2) {
-    error = {0, std::to_string(points.size()) + " points", "at least two"};
+    error = {0, true, std::to_string(points.size()) + " points", "at least two"};
     return std::nullopt;
   }
   for (size_t i = 0; i < points.size(); ++i) {
     const ProfilePoint& p = points[i];
     if (!std::isfinite(p.chainage_m) || !std::isfinite(p.elevation_m) || !std::isfinite(p.curve_length_m)) {
-      error = {i, "a chainage, elevation or curve length that is not a number", "finite numbers"};
+      error = {i, false, "a chainage, elevation or curve length that is not a number", "finite numbers"};
       return std::nullopt;
     }
     if (p.curve_length_m < 0) {
-      error = {i, "curve length " + num(p.curve_length_m) + " m", "0 or more"};
+      error = {i, false, "curve length " + num(p.curve_length_m) + " m", "0 or more"};
       return std::nullopt;
     }
     if ((i == 0 || i + 1 == points.size()) && p.curve_length_m != 0) {
-      error = {i, "a vertical curve of " + num(p.curve_length_m) + " m on the " + (i == 0 ? "first" : "last") + " point",
+      error = {i, false,
+               "a vertical curve of " + num(p.curve_length_m) + " m on the " + (i == 0 ? "first" : "last") + " point",
                "none there (curve length 0)"};
       return std::nullopt;
     }
     if (i > 0) {
       const ProfilePoint& q = points[i - 1];
-      if (!(p.chainage_m > q.chainage_m)) {
-        error = {i, "chainage " + num(p.chainage_m) + " m after " + num(q.chainage_m) + " m", "chainages increasing"};
+      if (!(p.chainage_m >= q.chainage_m + kMinProfileSpacing_m)) {
+        error = {i, false, "chainage " + num(p.chainage_m) + " m after " + num(q.chainage_m) + " m",
+                 "chainages increasing, at least " + num(kMinProfileSpacing_m) + " m apart"};
+        return std::nullopt;
+      }
+      const double grade = (p.elevation_m - q.elevation_m) / (p.chainage_m - q.chainage_m);
+      if (!(std::abs(grade) <= kMaxGrade)) {
+        error = {i, false, "a grade of " + num(100 * grade) + " % from the point before", "at most 100 % either way"};
         return std::nullopt;
       }
       if (q.chainage_m + 0.5 * q.curve_length_m > p.chainage_m - 0.5 * p.curve_length_m + 1e-9) {
-        error = {i, "a vertical curve overlapping the one of point " + std::to_string(i),
+        error = {i, false, "a vertical curve overlapping the one of the point before",
                  "half of each curve's length to fit between the two chainages"};
         return std::nullopt;
       }

@@ -19,10 +19,11 @@ namespace rhpos::fusion::guidance {
 enum class ElementKind { kLine, kArc, kClothoid };
 const char* to_string(ElementKind kind);
 
-/// What is wrong with a design: the element (or profile point) at fault, counted from 0, what it
-/// holds and what was expected.
+/// What is wrong with a design: the element (or profile point) at fault, counted from 0, or the
+/// whole list (`whole_list`: none, too few, the start), what it holds and what was expected.
 struct DesignError {
   size_t index = 0;
+  bool whole_list = false;
   std::string found, expected;
 };
 
@@ -67,15 +68,17 @@ class HorizontalAlignment {
   /// Chainage at which element `i` starts.
   double element_start_chainage_m(size_t i) const { return start_chainage_m_ + elements_.at(i).s0_m; }
 
-  /// The axis at a chainage; beyond the ends, on the end tangent extended.
+  /// The axis at a chainage; beyond the ends, on the end tangent extended (NaN for a NaN chainage).
   PlanPoint at(double chainage_m) const;
   /// The nearest point of the axis to `p_m` (x, y in T): its chainage, the offset, the axis's
-  /// bearing there. Exact for lines and arcs; clothoids by Newton's method to 1e-9 m.
+  /// bearing there. Exact for lines and arcs; clothoids by Newton's method to 1e-9 m. A point that
+  /// is not finite gets NaN and beyond_ends.
   StationOffset station_offset(const Eigen::Vector2d& p_m) const;
   /// The plan position of (chainage, offset): the inverse of station_offset.
   Eigen::Vector2d position(double chainage_m, double offset_m) const;
 
  private:
+  HorizontalAlignment() = default;  // build() is the only way to one
   struct Element {
     ElementKind kind;
     double s0_m, length_m;   ///< start along the chain, length
@@ -111,6 +114,7 @@ class VerticalProfile {
   double grade(double chainage_m) const;
 
  private:
+  VerticalProfile() = default;  // build() is the only way to one
   std::vector<ProfilePoint> points_;
   std::vector<double> grades_;  ///< between point i and i + 1
 };

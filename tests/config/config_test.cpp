@@ -222,13 +222,29 @@ TEST(Config, ADesignIsCheckedElementByElement) {
                                     "design");
   ASSERT_EQ(bad.errors.size(), 1u) << format_errors(bad.errors, "design");
   EXPECT_EQ(format_error(bad.errors[0], "design"),
-            "design:" + std::to_string(lines(head) + 3) + ": design.horizontal[2]: found an arc starting at radius 100 m after element 2 (clothoid) ending at "
-            "radius 120 m, expected a clothoid to continue the curvature of the elements it joins");
+            "design:" + std::to_string(lines(head) + 3) + ": design.horizontal[2]: found an arc starting radius 100 m after "
+            "the clothoid before it, ending radius 120 m, expected a clothoid to continue the curvature of the elements "
+            "it joins");
+  // The checks see the numbers as they print: chainages 1e-10 m apart print alike, so they are
+  // refused on the first load too, not only when the printed file is loaded again.
+  const auto close = load_config_text(minimal() + "design:\n  enabled: true\n  horizontal: [{type: line, length_m: 5}]\n"
+                                                  "  vertical: [{chainage_m: 100, elevation_m: 0}, {chainage_m: 100.0000000001, elevation_m: 0}]\n",
+                                      "close");
+  ASSERT_EQ(close.errors.size(), 1u) << format_errors(close.errors, "close");
+  EXPECT_EQ(close.errors[0].path, "design.vertical[1]");
+  // The fuzzer's design seed loads, prints and loads again to the same values.
+  const auto seed = load_config_file(std::string(RHPOS_SOURCE_DIR) + "/tests/config/bad/design-valid.yaml");
+  ASSERT_TRUE(seed.ok()) << format_errors(seed.errors, "seed");
+  const std::string dumped = dump_config(seed.config);
+  const auto again = load_config_text(dumped, "again");
+  ASSERT_TRUE(again.ok()) << format_errors(again.errors, "again");
+  EXPECT_EQ(dump_config(again.config), dumped);
+  EXPECT_EQ(again.config.design.horizontal.size(), 7u);
   // Without a design, or with one switched off, nothing is asked of it.
   EXPECT_TRUE(load_config_text(minimal() + "design:\n  enabled: false\n", "off").ok());
   const auto no_profile = load_config_text(minimal() + "design:\n  enabled: true\n  horizontal: [{type: line, length_m: 5}]\n", "np");
   ASSERT_EQ(no_profile.errors.size(), 1u) << format_errors(no_profile.errors, "np");
-  EXPECT_EQ(no_profile.errors[0].path, "design.vertical[0]");
+  EXPECT_EQ(no_profile.errors[0].path, "design.vertical");
   EXPECT_EQ(no_profile.errors[0].found, "0 points");
 }
 

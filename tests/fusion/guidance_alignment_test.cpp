@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <random>
+#include <stdexcept>
 
 #include <gtest/gtest.h>
 
@@ -15,7 +16,7 @@ HorizontalAlignment must_build(const Eigen::Vector2d& start, double bearing_rad,
                                const std::vector<ElementSpec>& elements) {
   DesignError error;
   auto a = HorizontalAlignment::build(start, bearing_rad, chainage, elements, error);
-  EXPECT_TRUE(a) << error.found;
+  if (!a) throw std::runtime_error("the design does not build: " + error.found);  // gtest reports it
   return *a;
 }
 
@@ -71,7 +72,7 @@ TEST(GuidanceAlignment, ArcIsExact) {
 // clothoid's series, x = L - L^5/(40 A^4) + L^9/(3456 A^8) - L^13/(599040 A^12) along the start
 // tangent and y = L^3/(6 A^2) - L^7/(336 A^6) + L^11/(42240 A^10) across it, and the end bearing
 // L / (2 R) (the transition-curve formulas of road design).
-TEST(GuidanceAlignment, ClothoidMatchesItsSeriesToATenthOfAMillimetre) {
+TEST(GuidanceAlignment, ClothoidMatchesItsSeries) {
   const double R = 100, L = 50, A2 = R * L;
   const HorizontalAlignment a = must_build({0, 0}, 0, 0, {clothoid(L, 0, R)});
   const double along = L - std::pow(L, 5) / (40 * A2 * A2) + std::pow(L, 9) / (3456 * std::pow(A2, 4)) -
@@ -104,7 +105,8 @@ TEST(GuidanceAlignment, ElementsJoinWithoutAStepInPositionOrBearing) {
   }
 }
 
-// Offset -> position -> offset, over the whole roadway and 4 m either side: within 0.1 mm.
+// Offset -> position -> offset, over the whole roadway and 4 m either side: within 0.1 um (the
+// issue asks 0.1 mm).
 TEST(GuidanceAlignment, StationAndOffsetRoundTrip) {
   const HorizontalAlignment a = must_build({0.4, -2}, 3 * kDeg, 1000, curved_roadway());
   std::mt19937_64 rng(7);
@@ -117,26 +119,50 @@ TEST(GuidanceAlignment, StationAndOffsetRoundTrip) {
     worst_chainage = std::max(worst_chainage, std::abs(so.chainage_m - c));
     worst_offset = std::max(worst_offset, std::abs(so.offset_m - o));
   }
-  EXPECT_LT(worst_chainage, 1e-4);
-  EXPECT_LT(worst_offset, 1e-4);
+  EXPECT_LT(worst_chainage, 1e-7);
+  EXPECT_LT(worst_offset, 1e-7);
+}
+
+// Past the end, on the end tangent; a point that is not a number gets NaN, not a chainage.
+TEST(GuidanceAlignment, BeyondTheEndAndNotANumber) {
+  const HorizontalAlignment a = must_build({0, 0}, 0, 0, {line(10), arc(50 * kPi / 2, 50)});
+  const PlanPoint end = a.at(a.end_chainage_m());
+  const StationOffset past = a.station_offset(end.p_m + 3.0 * Eigen::Vector2d(1, 0) + Eigen::Vector2d(0, 0.5));
+  EXPECT_TRUE(past.beyond_ends);
+  EXPECT_NEAR(past.chainage_m, a.end_chainage_m() + 3.0, 1e-9);
+  EXPECT_NEAR(past.offset_m, -0.5, 1e-9);  // +Y is left of an axis heading +X
+  const StationOffset nan = a.station_offset({std::nan(""), 0});
+  EXPECT_TRUE(std::isnan(nan.chainage_m));
+  EXPECT_TRUE(nan.beyond_ends);
+  EXPECT_TRUE(std::isnan(a.at(std::nan("")).p_m.x()));
 }
 
 TEST(GuidanceAlignment, ADesignThatBreaksNamesTheElement) {
   DesignError error;
   EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {line(20), clothoid(30, 0, 120), arc(40, 100)}, error));
   EXPECT_EQ(error.index, 2u);
-  EXPECT_EQ(error.found, "an arc starting at radius 100 m after element 2 (clothoid) ending at radius 120 m");
+  EXPECT_EQ(error.found, "an arc starting radius 100 m after the clothoid before it, ending radius 120 m");
   EXPECT_NE(error.expected.find("continue the curvature"), std::string::npos) << error.expected;
   EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {line(20), arc(0, 100)}, error));
   EXPECT_EQ(error.index, 1u);
   EXPECT_EQ(error.found, "an arc of length 0 m");
+  EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {{ElementKind::kLine, 1e-320, 0, 0, 0}}, error));
+  EXPECT_EQ(error.found, "a line of length 9.99989e-321 m");
+  EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {{ElementKind::kLine, 20, 300, 0, 0}}, error));
+  EXPECT_EQ(error.found, "a line with radius_m set");
   EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {arc(10, 0.2)}, error));
   EXPECT_EQ(error.found, "an arc with radius 0.2 m");
   EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {}, error));
   EXPECT_EQ(error.found, "no elements");
+  EXPECT_TRUE(error.whole_list);
   EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {line(5), arc(400, 50)}, error));
   EXPECT_EQ(error.index, 1u);
   EXPECT_EQ(error.found, "an arc turning 458.366 degree");
+  // A clothoid through straight counts both ways: from 1 m right to 1 m left over 5 km it would
+  // wind about 200 times.
+  EXPECT_FALSE(HorizontalAlignment::build({0, 0}, 0, 0, {clothoid(5000, 1, -1)}, error));
+  EXPECT_NE(error.found.find("a clothoid turning"), std::string::npos) << error.found;
+  EXPECT_TRUE(HorizontalAlignment::build({0, 0}, 0, 0, {clothoid(40, 100, -100)}, error)) << error.found;
 }
 
 // Grades of +2 % and -1 % meeting at chainage 500, elevation 100, on a 100 m parabolic curve:
@@ -166,10 +192,12 @@ TEST(GuidanceAlignment, AProfileThatBreaksNamesThePoint) {
   DesignError error;
   EXPECT_FALSE(VerticalProfile::build({{0, 0, 0}, {100, 1, 80}, {150, 0, 40}, {300, 2, 0}}, error));
   EXPECT_EQ(error.index, 2u);
-  EXPECT_EQ(error.found, "a vertical curve overlapping the one of point 2");
+  EXPECT_EQ(error.found, "a vertical curve overlapping the one of the point before");
   EXPECT_FALSE(VerticalProfile::build({{0, 0, 0}, {0, 1, 0}}, error));
   EXPECT_EQ(error.index, 1u);
   EXPECT_EQ(error.found, "chainage 0 m after 0 m");
+  EXPECT_FALSE(VerticalProfile::build({{0, 0, 0}, {10, 11, 0}}, error));
+  EXPECT_EQ(error.found, "a grade of 110 % from the point before");
   EXPECT_FALSE(VerticalProfile::build({{0, 0, 10}, {100, 1, 0}}, error));
   EXPECT_EQ(error.index, 0u);
   EXPECT_EQ(error.found, "a vertical curve of 10 m on the first point");
