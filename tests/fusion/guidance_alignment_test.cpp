@@ -1,4 +1,5 @@
 #include "fusion/guidance/alignment.hpp"
+#include "fusion/guidance/guidance.hpp"
 
 #include <cmath>
 #include <random>
@@ -201,6 +202,62 @@ TEST(GuidanceAlignment, AProfileThatBreaksNamesThePoint) {
   EXPECT_FALSE(VerticalProfile::build({{0, 0, 10}, {100, 1, 0}}, error));
   EXPECT_EQ(error.index, 0u);
   EXPECT_EQ(error.found, "a vertical curve of 10 m on the first point");
+}
+
+VerticalProfile flat_profile(double elevation_m) {
+  DesignError error;
+  auto v = VerticalProfile::build({{0, elevation_m, 0}, {10000, elevation_m, 0}}, error);
+  if (!v) throw std::runtime_error(error.found);
+  return *v;
+}
+
+// A straight axis along +Y from chainage 100 at z -2.9: the published point 0.3 m right and 0.4 m
+// above it, the body heading 2 degree right of the axis (eq. 2 yaw -2) and pitched up 1 degree.
+// After 1 m on that heading it is sin 2 cos 1 further right and sin 1 higher; the stds are the
+// pose's own, the predicted lateral one with the heading's std over the metre added.
+TEST(Guidance, OnAStraightAxisByHand) {
+  const HorizontalAlignment plan = must_build({0, 0}, 0, 100, {line(200)});
+  const VerticalProfile profile = flat_profile(-2.9);
+  GuidancePose pose;
+  pose.p_T_m = {0.3, 12, -2.5};
+  pose.yaw_rad = -2 * kDeg;
+  pose.pitch_rad = 1 * kDeg;
+  pose.cov_p_m2 = Eigen::Vector3d(0.01 * 0.01, 0.02 * 0.02, 0.03 * 0.03).asDiagonal();
+  pose.yaw_std_rad = 0.001;
+  pose.pitch_std_rad = 0.002;
+  const Guidance g = guide(plan, profile, pose, 1.0);
+  EXPECT_NEAR(g.chainage_m, 112, 1e-9);
+  EXPECT_NEAR(g.lateral_offset_m, 0.3, 1e-9);
+  EXPECT_NEAR(g.vertical_offset_m, 0.4, 1e-9);
+  EXPECT_NEAR(g.heading_deviation_rad, 2 * kDeg, 1e-12);
+  EXPECT_NEAR(g.pitch_deviation_rad, 1 * kDeg, 1e-12);
+  EXPECT_NEAR(g.predicted_lateral_offset_m, 0.3 + std::sin(2 * kDeg) * std::cos(1 * kDeg), 1e-9);
+  EXPECT_NEAR(g.predicted_vertical_offset_m, 0.4 + std::sin(1 * kDeg), 1e-9);
+  EXPECT_NEAR(g.chainage_std_m, 0.02, 1e-6);
+  EXPECT_NEAR(g.lateral_std_m, 0.01, 1e-6);
+  EXPECT_NEAR(g.vertical_std_m, 0.03, 1e-6);
+  EXPECT_NEAR(g.heading_deviation_std_rad, 0.001, 1e-7);
+  EXPECT_NEAR(g.pitch_deviation_std_rad, 0.002, 1e-7);
+  const double yaw_part = std::cos(2 * kDeg) * std::cos(1 * kDeg) * 0.001;
+  EXPECT_NEAR(g.predicted_lateral_std_m, std::sqrt(0.01 * 0.01 + yaw_part * yaw_part), 1e-6);
+  EXPECT_FALSE(g.beyond_design);
+}
+
+// On a right-hand arc of 50 m, on the axis and along it: no offset, no deviation; 2 m ahead on the
+// tangent the axis has curved away to the right, so the machine is R - sqrt(R^2 + 4) left of it.
+TEST(Guidance, OnAnArcTheTangentLeavesTheAxis) {
+  const double R = 50;
+  const HorizontalAlignment plan = must_build({0, 0}, 0, 0, {arc(R * kPi / 2, R)});
+  const VerticalProfile profile = flat_profile(0);
+  const PlanPoint mid = plan.at(R * kPi / 4);
+  GuidancePose pose;
+  pose.p_T_m = {mid.p_m.x(), mid.p_m.y(), 0};
+  pose.yaw_rad = -mid.bearing_rad;
+  const Guidance g = guide(plan, profile, pose, 2.0);
+  EXPECT_NEAR(g.lateral_offset_m, 0, 1e-9);
+  EXPECT_NEAR(g.heading_deviation_rad, 0, 1e-12);
+  EXPECT_NEAR(g.predicted_lateral_offset_m, R - std::sqrt(R * R + 4), 1e-9);
+  EXPECT_EQ(g.lateral_std_m, 0);  // no covariance given, none made up
 }
 
 }  // namespace
