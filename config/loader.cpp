@@ -296,10 +296,7 @@ class Writer final : public Visitor {
       : out_(out), indent_(indent), first_in_list_(in_list) {}
 
   void number(const char* key, double& value, const NumberSpec& spec) override {
-    std::ostringstream v;
-    v.precision(12);
-    v << value;
-    line(key, v.str(), spec.doc, range_label(spec.min, spec.max, spec.unit).c_str());
+    line(key, number_text(value), spec.doc, range_label(spec.min, spec.max, spec.unit).c_str());
   }
   void integer(const char* key, long& value, const IntegerSpec& spec) override {
     std::string range;
@@ -319,15 +316,13 @@ class Writer final : public Visitor {
     line(key, names.at(static_cast<size_t>(index)), doc, alts.c_str());
   }
   void numbers(const char* key, std::vector<double>& values, const ListSpec& spec) override {
-    std::ostringstream v;
-    v.precision(12);
-    v << "[";
-    for (size_t i = 0; i < values.size(); ++i) v << (i ? ", " : "") << values[i];
-    v << "]";
+    std::string v = "[";
+    for (size_t i = 0; i < values.size(); ++i) v += (i ? ", " : "") + number_text(values[i]);
+    v += "]";
     std::string count = std::to_string(spec.min_count);
     if (spec.max_count != spec.min_count) count += ".." + std::to_string(spec.max_count);
     const std::string range = range_label(spec.min, spec.max, spec.unit);
-    line(key, v.str(), spec.doc, (count + " values" + (range.empty() ? "" : ", each " + range)).c_str());
+    line(key, v, spec.doc, (count + " values" + (range.empty() ? "" : ", each " + range)).c_str());
   }
   void texts(const char* key, std::vector<std::string>& values, size_t max_count, const char* doc) override {
     std::string v = "[";

@@ -13,6 +13,7 @@
 
 #include "config/loader.hpp"
 #include "config/net_address.hpp"
+#include "fusion/frames.hpp"
 
 namespace rhpos::config {
 namespace {
@@ -256,15 +257,10 @@ void thread_rt(Visitor& v, const char* key, ThreadRt& t) {
   }, false, "");
 }
 
-/// A number as the configuration printer writes it (12 significant digits) and reads it back: the
-/// design is checked on these, so a file that loads prints as one that loads again (a chainage
-/// 1e-10 m past the one before must not become equal to it in print).
-double as_printed(double x) {
-  std::ostringstream v;
-  v.precision(12);
-  v << x;
-  return std::strtod(v.str().c_str(), nullptr);
-}
+/// A number as the configuration printer writes it and reads it back: the design is checked on
+/// these, so a file that loads prints as one that loads again (a chainage 1e-10 m past the one
+/// before must not become equal to it in print).
+double as_printed(double x) { return std::strtod(number_text(x).c_str(), nullptr); }
 
 void validate_design(const fusion::guidance::DesignParams& d, std::vector<ConfigError>& errors) {
   using namespace fusion::guidance;
@@ -285,15 +281,21 @@ void validate_design(const fusion::guidance::DesignParams& d, std::vector<Config
     return p;
   };
   DesignError e;
-  constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
   if (!HorizontalAlignment::build({as_printed(d.start_x_m), as_printed(d.start_y_m)},
-                                  as_printed(d.start_bearing_deg) * kDegToRad, as_printed(d.start_chainage_m),
+                                  as_printed(d.start_bearing_deg) * fusion::kDegToRad, as_printed(d.start_chainage_m),
                                   horizontal, e))
     errors.push_back({path("horizontal", e), 0, e.found, e.expected});
   if (!VerticalProfile::build(vertical, e)) errors.push_back({path("vertical", e), 0, e.found, e.expected});
 }
 
 }  // namespace
+
+std::string number_text(double value) {
+  std::ostringstream v;
+  v.precision(12);
+  v << value;
+  return v.str();
+}
 
 void describe_config(Visitor& v, Config& c) {
   v.map("survey", [&](Visitor& s) { describe_survey(s, c.survey); }, true, "mine survey of tunnel and targets");

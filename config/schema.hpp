@@ -70,6 +70,8 @@ class Visitor {
 
 /// Walks every field of `config` (reading or writing, depending on the visitor).
 void describe_config(Visitor& v, Config& config);
+/// The text the configuration printer writes for a number (12 significant digits).
+std::string number_text(double value);
 /// The serial line an INS needs: its bytes sent 8N1 (10 bits a byte) with 15 % of the line kept
 /// free. The check assumes the device sends all it can: $GPFPD + $GTIMU (215 bytes a sample, $GTIMU
 /// whether or not ins.use_imu reads it) or GGA + PASHR (165 bytes). The simulator raises a run's baud

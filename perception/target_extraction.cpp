@@ -1116,6 +1116,7 @@ bool lines_at_one_height(const Eigen::Vector3d& up_B, double radius_m, std::span
     sum_m[j] += up_B.dot(out.points_B[k]);
     count[j] += 1;
   }
+  if (lines == 0) return false;
   double lo = 1e9, hi = -1e9;
   for (size_t j = 0; j < lines; ++j) {
     lo = std::min(lo, sum_m[j] / count[j]);

@@ -3,13 +3,14 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <numbers>
 #include <cstdio>
 #include <limits>
 
 namespace rhpos::fusion::guidance {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 /// Curvature continuity at a clothoid's ends, 1/m: about the difference of radii of 1000 m and
 /// 1001 m.
 constexpr double kCurvatureTolerance = 1e-6;

@@ -1,11 +1,12 @@
 #include "fusion/guidance/guidance.hpp"
 
 #include <cmath>
+#include <numbers>
 
 namespace rhpos::fusion::guidance {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 
 /// The seven figures as one vector, for the Jacobian.
 using Figures = Eigen::Matrix<double, 7, 1>;
