@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "fusion/filter_params.hpp"
+#include "fusion/guidance/boom.hpp"
 #include "fusion/guidance/design_params.hpp"
 #include "fusion/ins_plausibility_params.hpp"
 #include "perception/target_params.hpp"
@@ -181,6 +182,7 @@ struct Config {
   Status status;
   Recording recording;
   fusion::guidance::DesignParams design;
+  fusion::guidance::BoomParams boom;
   /// Only a file saying so may move the daemon's endpoints on a reload (schema.hpp endpoint_changes).
   bool allow_reload_of_endpoints = false;
 };

@@ -248,6 +248,42 @@ void describe_design(Visitor& v, fusion::guidance::DesignParams& d) {
     e.number("elevation_m", pt.elevation_m, {-10000, 10000, "m", "the axis's z in the tunnel frame there", true});
     e.number("curve_length_m", pt.curve_length_m, {0, 100000, "m", "length of the parabolic vertical curve centred on it (0: none)"});
   }, {0, 256}, "vertical profile: points of intersection of the grades");
+  v.map("cross_section", [&](Visitor& c) {
+    auto& sec = d.section;
+    enum_field(c, "shape", sec.shape, {"none", "rectangle", "arch", "polygon"},
+               "the designed outline across the axis (none: no profile distance)");
+    c.number("width_m", sec.width_m, {0, 1000, "m", "rectangle, arch: wall to wall"});
+    c.number("height_m", sec.height_m, {0, 1000, "m", "rectangle: floor to roof"});
+    c.number("wall_height_m", sec.wall_height_m, {0, 1000, "m", "arch: floor to the springing line"});
+    c.number("rise_m", sec.rise_m, {0, 1000, "m", "arch: springing line to the crown (at most half the width)"});
+    c.number("floor_m", sec.floor_m, {-1000, 1000, "m", "rectangle, arch: the floor's height above the axis (negative: below)"});
+    size_t k = sec.points_m.size();
+    c.list("points", k, [&](size_t n) { sec.points_m.resize(n, Eigen::Vector2d::Zero()); }, [&](size_t i, Visitor& e) {
+      e.number("lateral_m", sec.points_m[i].x(), {-1000, 1000, "m", "right of the axis", true});
+      e.number("vertical_m", sec.points_m[i].y(), {-1000, 1000, "m", "above the axis", true});
+    }, {0, 256}, "polygon: the outline's corners in order");
+  }, false, "the designed cross-section, relative to the axis");
+}
+
+void describe_boom(Visitor& v, fusion::guidance::BoomParams& b) {
+  v.boolean("enabled", b.enabled, "the boom's readings give the cutting head's place (docs/guidance.md)");
+  vec3_field(v, "slew_pivot_m", b.slew_pivot_m, -50, 50, "a point of the slew axis in the body frame");
+  vec3_field(v, "lift_pivot_m", b.lift_pivot_m, -50, 50, "the lift pivot from the slew pivot, in the slewed frame");
+  v.number("arm_length_m", b.arm_length_m, {0, 50, "m", "lift pivot to the head's centre at zero stroke"});
+  v.number("stroke_max_m", b.stroke_max_m, {0, 10, "m", "the telescope's travel"});
+  v.number("head_radius_m", b.head_radius_m, {0, 5, "m", "the cutting head's radius"});
+  v.number("slew_limit_deg", b.slew_limit_deg, {0, 90, "deg", "a slew beyond +-this is out of range"});
+  v.number("lift_min_deg", b.lift_min_deg, {-90, 90, "deg", "the lowest lift (negative: head down)"});
+  v.number("lift_max_deg", b.lift_max_deg, {-90, 90, "deg", "the highest lift"});
+  v.number("angle_sigma_deg", b.angle_sigma_deg, {0, 10, "deg", "std of a reported boom angle"});
+  v.number("stroke_sigma_m", b.stroke_sigma_m, {0, 1, "m", "std of the reported stroke"});
+  v.number("max_age_s", b.max_age_s, {0.01, 5, "s", "a boom reading older than this is not used"});
+  v.number("max_angular_rate_deg_s", b.max_angular_rate_deg_s,
+           {0.1, 360, "deg/s", "a faster slew or lift between two readings is two readings out of step: no head"});
+  v.number("max_stroke_rate_mps", b.max_stroke_rate_mps,
+           {0.01, 10, "m/s", "a faster stroke between two readings likewise"});
+  v.number("max_angular_accel_deg_s2", b.max_angular_accel_deg_s2,
+           {0, 1000, "deg/s^2", "the most a boom angle's rate changes per second (what it may have done since the newest reading, in the head's std)"});
 }
 
 void thread_rt(Visitor& v, const char* key, ThreadRt& t) {
@@ -286,6 +322,15 @@ void validate_design(const fusion::guidance::DesignParams& d, std::vector<Config
                                   horizontal, e))
     errors.push_back({path("horizontal", e), 0, e.found, e.expected});
   if (!VerticalProfile::build(vertical, e)) errors.push_back({path("vertical", e), 0, e.found, e.expected});
+  if (d.section.shape != SectionShape::kNone) {
+    SectionSpec section = d.section;
+    for (double* x : {&section.width_m, &section.height_m, &section.wall_height_m, &section.rise_m, &section.floor_m})
+      *x = as_printed(*x);
+    for (auto& p : section.points_m) p = {as_printed(p.x()), as_printed(p.y())};
+    if (!CrossSection::build(section, e))
+      errors.push_back({e.whole_list ? std::string("design.cross_section") : path("cross_section.points", e), 0, e.found,
+                        e.expected});
+  }
 }
 
 }  // namespace
@@ -365,6 +410,7 @@ void describe_config(Visitor& v, Config& c) {
   v.map("fusion", [&](Visitor& f) { describe_fusion(f, c.fusion); }, true, "error-state Kalman filter");
   v.map("outputs", [&](Visitor& o) { describe_outputs(o, c.outputs); }, true, "what the daemon publishes");
   v.map("design", [&](Visitor& d) { describe_design(d, c.design); }, false, "the designed roadway, for guidance (docs/guidance.md)");
+  v.map("boom", [&](Visitor& b) { describe_boom(b, c.boom); }, false, "the boom and its cutting head, for guidance (docs/guidance.md)");
   v.map("logging", [&](Visitor& l) {
     l.text("level", c.logging.level, {"trace, debug, info, warn, error, critical or off"});
     l.number("repeat_interval_s", c.logging.repeat_interval_s, {0, 3600, "s", "repeats of a message are summarised this often"});
@@ -472,6 +518,14 @@ void validate_config(const Config& c, std::vector<ConfigError>& errors) {
                         "16 values (one per laser id) or none"});
   }
   if (c.design.enabled) validate_design(c.design, errors);
+  if (c.boom.enabled) {
+    const auto& b = c.boom;
+    if (!(b.lift_min_deg < b.lift_max_deg))
+      errors.push_back({"boom.lift_max_deg", 0, number_text(b.lift_max_deg) + " deg, lift_min_deg " + number_text(b.lift_min_deg) + " deg",
+                        "a lift range: lift_max_deg above lift_min_deg"});
+    if (!(b.arm_length_m > 0))
+      errors.push_back({"boom.arm_length_m", 0, number_text(b.arm_length_m) + " m", "the arm's length, above 0"});
+  }
   std::set<int> ids;
   for (size_t i = 0; i < c.survey.targets.size(); ++i)
     if (!ids.insert(c.survey.targets[i].id).second)

@@ -30,6 +30,7 @@ struct FusedPose {
   double yaw_deg = 0, pitch_deg = 0, roll_deg = 0;  ///< B relative to T, eq. 2 convention
   double vx_mps = 0, vy_mps = 0, vz_mps = 0;   ///< in T
   double std_x_m = 0, std_y_m = 0, std_z_m = 0;
+  double cov_xy_m2 = 0, cov_xz_m2 = 0, cov_yz_m2 = 0;  ///< the position covariance's other terms (guidance)
   uint32_t status = 0;             ///< PoseStatusBits
   int target_id = 0;               ///< surveyed target the tunnel frame currently refers to
   double fix_age_s = -1;           ///< age of the last applied LiDAR fix, -1 when none

@@ -1,10 +1,11 @@
 #pragma once
 /// The designed roadway as the configuration gives it (`design:`, docs/guidance.md): the
-/// horizontal alignment's start and elements, the vertical profile's points.
+/// horizontal alignment's start and elements, the vertical profile's points, the cross-section.
 
 #include <vector>
 
 #include "fusion/guidance/alignment.hpp"
+#include "fusion/guidance/cross_section.hpp"
 
 namespace rhpos::fusion::guidance {
 
@@ -17,6 +18,7 @@ struct DesignParams {
   double advance_m = 1.0;          ///< the offsets are also predicted this far ahead on the current heading
   std::vector<ElementSpec> horizontal;
   std::vector<ProfilePoint> vertical;
+  SectionSpec section;             ///< the designed cross-section (shape none: no profile distance)
 };
 
 }  // namespace rhpos::fusion::guidance

@@ -129,7 +129,8 @@ uint32_t Localizer::status_bits(double t_s) const {
 }
 
 FusedPose Localizer::make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
-                               const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m) const {
+                               const Eigen::Vector3d& v_T, const Eigen::Matrix3d& cov_m2) const {
+  const Eigen::Vector3d std_m = cov_m2.diagonal().cwiseMax(0.0).cwiseSqrt();
   FusedPose p;
   p.t_s = t_s;
   const Eigen::Vector3d r = ref_point(p_T_B, q_T_B);
@@ -146,6 +147,9 @@ FusedPose Localizer::make_pose(double t_s, const Eigen::Vector3d& p_T_B, const E
   p.std_x_m = std_m.x();
   p.std_y_m = std_m.y();
   p.std_z_m = std_m.z();
+  p.cov_xy_m2 = cov_m2(0, 1);
+  p.cov_xz_m2 = cov_m2(0, 2);
+  p.cov_yz_m2 = cov_m2(1, 2);
   p.status = status_bits(t_s);
   // Valid promises the accuracy the controller cuts by: a pose whose std exceeds it is published,
   // honestly, as degraded.
@@ -162,15 +166,15 @@ FusedPose Localizer::make_pose(double t_s, const Eigen::Vector3d& p_T_B, const E
 }
 
 void Localizer::publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
-                        const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m) {
+                        const Eigen::Vector3d& v_T, const Eigen::Matrix3d& cov_m2) {
   ++sequence_;
-  latest_ = make_pose(t_s, p_T_B, q_T_B, v_T, std_m);
+  latest_ = make_pose(t_s, p_T_B, q_T_B, v_T, cov_m2);
   poses_.push_back(*latest_);
   ++counters_.poses;
 }
 
 void Localizer::publish(const NavigationEstimate& e) {
-  publish(e.state.t_s, e.state.p_T_B_m, e.state.q_T_B, e.state.v_T_mps, e.published_cov_m2.diagonal().cwiseSqrt());
+  publish(e.state.t_s, e.state.p_T_B_m, e.state.q_T_B, e.state.v_T_mps, e.published_cov_m2);
 }
 
 std::optional<FusedPose> Localizer::pose_now() const {
@@ -178,8 +182,7 @@ std::optional<FusedPose> Localizer::pose_now() const {
   if (latest_->status & kStatusLidarOnly) return latest_;
   const std::optional<NavigationEstimate> e = nav_->now(ins_track_);
   if (!e) return std::nullopt;
-  return make_pose(e->state.t_s, e->state.p_T_B_m, e->state.q_T_B, e->state.v_T_mps,
-                   e->published_cov_m2.diagonal().cwiseSqrt());
+  return make_pose(e->state.t_s, e->state.p_T_B_m, e->state.q_T_B, e->state.v_T_mps, e->published_cov_m2);
 }
 
 namespace {
@@ -733,7 +736,8 @@ void Localizer::publish_lidar_only(const perception::TargetFix& fix, const InsSt
   lidar_only_ = s;
   lidar_only_std_m_ = std::sqrt(R_T.trace());
   ++sequence_;
-  FusedPose p = make_pose(fix.t_s, p_B, last.q_T_B, Eigen::Vector3d::Zero(), rec.std_m);
+  FusedPose p = make_pose(fix.t_s, p_B, last.q_T_B, Eigen::Vector3d::Zero(),
+                          rec.std_m.cwiseAbs2().asDiagonal().toDenseMatrix());
   p.status = kStatusLidarOnly | kStatusLidarFixFresh | kStatusDegraded | (units_moved_ ? kStatusRigFault : 0u) |
              (target_watch_.disturbed_mask() ? kStatusTargetDisturbed : 0u);
   p.targets_disturbed = target_watch_.disturbed_mask();

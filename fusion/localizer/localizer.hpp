@@ -168,9 +168,9 @@ class Localizer {
   void take_up_ins_step(const InsState& st);
   void publish(const NavigationEstimate& e);
   void publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
-               const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m);
+               const Eigen::Vector3d& v_T, const Eigen::Matrix3d& cov_m2);
   FusedPose make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
-                      const Eigen::Vector3d& v_T, const Eigen::Vector3d& std_m) const;
+                      const Eigen::Vector3d& v_T, const Eigen::Matrix3d& cov_m2) const;
   uint32_t status_bits(double t_s) const;
   Eigen::Vector3d ref_point(const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B) const;
 

@@ -199,6 +199,42 @@ TEST(Config, BaudThatCannotCarryTheSentencesIsAnError) {
 
 /// The design section (docs/guidance.md): a continuous design loads; one that breaks names the
 /// element by its path, with what it holds and what was expected.
+TEST(Config, TheCrossSectionAndTheBoomAreChecked) {
+  const std::string design = minimal() +
+                             "design:\n  enabled: true\n  horizontal: [{type: line, length_m: 50}]\n"
+                             "  vertical: [{chainage_m: 0, elevation_m: 0}, {chainage_m: 50, elevation_m: 0}]\n";
+  const auto arch = load_config_text(design + "  cross_section: {shape: arch, width_m: 5, wall_height_m: 2.4, rise_m: 1.2}\n",
+                                     "arch");
+  ASSERT_TRUE(arch.ok()) << format_errors(arch.errors, "arch");
+  EXPECT_EQ(arch.config.design.section.shape, rhpos::fusion::guidance::SectionShape::kArch);
+  EXPECT_DOUBLE_EQ(arch.config.design.section.rise_m, 1.2);
+  // A rise beyond half the width is no segmental arch.
+  const auto tall = load_config_text(design + "  cross_section: {shape: arch, width_m: 5, wall_height_m: 2.4, rise_m: 2.6}\n",
+                                     "tall");
+  ASSERT_EQ(tall.errors.size(), 1u) << format_errors(tall.errors, "tall");
+  EXPECT_EQ(tall.errors[0].path, "design.cross_section");
+  EXPECT_NE(tall.errors[0].found.find("rise_m 2.6 m"), std::string::npos) << tall.errors[0].found;
+  // A polygon that crosses itself: the edge at fault is named.
+  const auto bow = load_config_text(design + "  cross_section:\n    shape: polygon\n    points:\n"
+                                             "      - {lateral_m: -1, vertical_m: 0}\n      - {lateral_m: 1, vertical_m: 0}\n"
+                                             "      - {lateral_m: -1, vertical_m: 2}\n      - {lateral_m: 1, vertical_m: 2}\n",
+                                    "bow");
+  ASSERT_EQ(bow.errors.size(), 1u) << format_errors(bow.errors, "bow");
+  EXPECT_EQ(bow.errors[0].path, "design.cross_section.points[1]");
+  EXPECT_NE(bow.errors[0].found.find("meets edge 3"), std::string::npos);
+  // The boom: a lift range that is none, an arm of no length.
+  const auto boom = load_config_text(minimal() + "boom:\n  enabled: true\n  lift_min_deg: 10\n  lift_max_deg: 5\n", "boom");
+  ASSERT_EQ(boom.errors.size(), 2u) << format_errors(boom.errors, "boom");
+  EXPECT_EQ(boom.errors[0].path, "boom.lift_max_deg");
+  EXPECT_EQ(boom.errors[1].path, "boom.arm_length_m");
+  const auto good = load_config_text(minimal() + "boom:\n  enabled: true\n  slew_pivot_m: [0, 2.6, 0.2]\n  arm_length_m: 4.2\n"
+                                                 "  lift_min_deg: -25\n  lift_max_deg: 40\n  slew_limit_deg: 40\n",
+                                     "good");
+  ASSERT_TRUE(good.ok()) << format_errors(good.errors, "good");
+  EXPECT_DOUBLE_EQ(good.config.boom.slew_pivot_m[1], 2.6);
+  EXPECT_DOUBLE_EQ(good.config.boom.max_age_s, 0.25);
+}
+
 TEST(Config, ADesignIsCheckedElementByElement) {
   const std::string head = minimal() +
                            "design:\n  enabled: true\n  start_bearing_deg: 2\n  start_chainage_m: 1200\n"

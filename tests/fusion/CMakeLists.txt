@@ -1,5 +1,6 @@
 rhpos_add_test(frames_test SOURCES frames_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(guidance_alignment_test SOURCES guidance_alignment_test.cpp LIBS rhpos_guidance)
+rhpos_add_test(guidance_head_test SOURCES guidance_head_test.cpp LIBS rhpos_guidance)
 rhpos_add_test(position_eskf_test SOURCES position_eskf_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(ins_error_eskf_test SOURCES ins_error_eskf_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(localizer_test SOURCES localizer_test.cpp LIBS rhpos_config rhpos_localizer)
@@ -33,6 +34,10 @@ endif()
 if(TARGET rhpos_replay AND TARGET rhpos_simulator)
   rhpos_add_test(ins_plausibility_replay_test SOURCES ins_plausibility_replay_test.cpp
                  LIBS rhpos_replay rhpos_simulator rhpos_ins)
+endif()
+# Guidance on the simulated curved roadway against its truth (about a minute a seed).
+if(TARGET rhpos_replay AND TARGET rhpos_simulator)
+  rhpos_add_test(guidance_run_test SOURCES guidance_run_test.cpp LIBS rhpos_replay rhpos_simulator)
 endif()
 if(TARGET rhpos_replay)
   rhpos_add_test(random_sweep_test SOURCES random_sweep_test.cpp LIBS rhpos_replay rhpos_simulator)

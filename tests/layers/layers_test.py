@@ -31,7 +31,7 @@ ALLOWED = {
     "fusion/localizer": ["fusion/", "perception/"],
     "config": ["config/", "fusion/filter_params.hpp", "fusion/ins_plausibility_params.hpp", "fusion/frames.hpp",
                "fusion/localizer/localizer_params.hpp", "fusion/guidance/design_params.hpp",
-               "fusion/guidance/alignment.hpp", "perception/target_params.hpp",
+               "fusion/guidance/alignment.hpp", "fusion/guidance/cross_section.hpp", "fusion/guidance/boom.hpp", "perception/target_params.hpp",
                "perception/stage/perception_stage_params.hpp"],
     "drivers": ["drivers/", "config/", "!fusion/localizer/", "fusion/", "perception/scan.hpp",
                 "perception/target_fix.hpp"],
