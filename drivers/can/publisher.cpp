@@ -26,18 +26,32 @@ Publisher::~Publisher() {
   if (wake_fd_ >= 0) ::close(wake_fd_);
 }
 
-int Publisher::publish(const fusion::FusedPose& pose, int64_t t_unix_ns) {
-  const Cycle cycle = encode_cycle(pose, cfg_.base_id, alive_++, cfg_.fd);
+void Publisher::set_guidance(GuidanceSource source) { guidance_source_ = std::move(source); }
+
+int Publisher::send_all(const Frame* frames, size_t count, int64_t t_unix_ns) {
   int sent = 0;
-  for (const auto& f : cycle) {
+  for (size_t i = 0; i < count; ++i) {
     bool all = true;
-    for (auto* s : sinks_) all = s->send(f, t_unix_ns) && all;
+    for (auto* s : sinks_) all = s->send(frames[i], t_unix_ns) && all;
     if (all) {
       ++sent;
       bump(frames_sent_);
     } else {
       bump(frames_failed_);
     }
+  }
+  return sent;
+}
+
+int Publisher::publish(const fusion::FusedPose& pose, int64_t t_unix_ns) {
+  const uint8_t alive = alive_++;
+  const Cycle cycle = encode_cycle(pose, cfg_.base_id, alive, cfg_.fd);
+  int sent = send_all(cycle.data(), cycle.size(), t_unix_ns);
+  // The pose frames' alive counter: a receiver matches the guidance to the pose of its cycle.
+  if (guidance_source_ && guidance_source_(guidance_)) {
+    const GuidanceCycle g = encode_guidance_cycle(guidance_, cfg_.base_id, alive, cfg_.fd);
+    sent += send_all(g.data(), g.size(), t_unix_ns);
+    bump(guidance_cycles_);
   }
   bump(cycles_);
   describe_sinks(clock::monotonic_ns());
@@ -93,6 +107,7 @@ PublisherStatus Publisher::status() const {
   PublisherStatus st;
   st.cycles = cycles_.load(std::memory_order_relaxed);
   st.cycles_without_pose = cycles_without_pose_.load(std::memory_order_relaxed);
+  st.guidance_cycles = guidance_cycles_.load(std::memory_order_relaxed);
   st.frames_sent = frames_sent_.load(std::memory_order_relaxed);
   st.frames_failed = frames_failed_.load(std::memory_order_relaxed);
   st.overruns = overruns_.load(std::memory_order_relaxed);

@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdio>
 #include <limits>
+#include <numbers>
 
 namespace rhpos::modbus {
 namespace {
@@ -93,8 +95,61 @@ ReadBlock encode_pose(const fusion::FusedPose& p, bool have_pose, FloatWordOrder
   return r;
 }
 
+GuidanceBlock encode_guidance(const fusion::guidance::GuidanceOutput& g, bool have, FloatWordOrder order) {
+  GuidanceBlock r{};
+  auto at = [&](int a) -> uint16_t& { return r[static_cast<size_t>(a - reg::kGuidanceFirst)]; };
+  auto mm32 = [&](int a, double m) { put_u32(&at(a), static_cast<uint32_t>(scaled<int32_t>(m, 1000.0, kInvalidInt32)), order); };
+  auto mdeg16 = [&](int a, double rad) { at(a) = u16(scaled<int16_t>(rad * 180.0 / std::numbers::pi, 1000.0, kInvalidInt16)); };
+  constexpr uint16_t kNone = std::numeric_limits<uint16_t>::max();
+  auto std16 = [&](int a, double v, double scale) { at(a) = scaled<uint16_t>(v, scale, kNone); };
+  if (!have) {
+    for (int a : {reg::kChainageMm, reg::kChainageMm + 2, reg::kChainageMm + 4, reg::kPredLateralMm, reg::kPredLateralMm + 2,
+                  reg::kHeadXmm, reg::kHeadXmm + 2, reg::kHeadXmm + 4, reg::kHeadChainageMm, reg::kHeadChainageMm + 2,
+                  reg::kHeadChainageMm + 4, reg::kHeadProfileMm})
+      mm32(a, std::nan(""));
+    for (int a = reg::kHeadingDevMdeg; a <= reg::kHeadingDevMdeg + 1; ++a) at(a) = u16(kInvalidInt16);
+    for (int a = reg::kStdChainageMm; a <= reg::kStdPredLateralMm + 1; ++a) at(a) = kNone;
+    for (int a = reg::kStdHeadXmm; a < reg::kGuidanceEnd; ++a) at(a) = kNone;
+    at(reg::kBoomAgeMs) = kNone;
+    return r;
+  }
+  const fusion::guidance::Guidance& p = g.point;
+  at(reg::kGuidanceStatus) = static_cast<uint16_t>(g.status & 0xFFFFu);
+  at(reg::kBoomAgeMs) = g.boom_age_s >= 0 ? scaled<uint16_t>(g.boom_age_s, 1000.0, kNone) : kNone;
+  put_u32(&at(reg::kGuidanceSequence), static_cast<uint32_t>(g.sequence), order);
+  mm32(reg::kChainageMm, p.chainage_m);
+  mm32(reg::kChainageMm + 2, p.lateral_offset_m);
+  mm32(reg::kChainageMm + 4, p.vertical_offset_m);
+  mdeg16(reg::kHeadingDevMdeg, p.heading_deviation_rad);
+  mdeg16(reg::kHeadingDevMdeg + 1, p.pitch_deviation_rad);
+  mm32(reg::kPredLateralMm, p.predicted_lateral_offset_m);
+  mm32(reg::kPredLateralMm + 2, p.predicted_vertical_offset_m);
+  std16(reg::kStdChainageMm, p.chainage_std_m, 1000.0);
+  std16(reg::kStdChainageMm + 1, p.lateral_std_m, 1000.0);
+  std16(reg::kStdChainageMm + 2, p.vertical_std_m, 1000.0);
+  std16(reg::kStdHeadingDevMdeg, p.heading_deviation_std_rad * 180.0 / std::numbers::pi, 1000.0);
+  std16(reg::kStdHeadingDevMdeg + 1, p.pitch_deviation_std_rad * 180.0 / std::numbers::pi, 1000.0);
+  std16(reg::kStdPredLateralMm, p.predicted_lateral_std_m, 1000.0);
+  std16(reg::kStdPredLateralMm + 1, p.predicted_vertical_std_m, 1000.0);
+  mm32(reg::kHeadXmm, g.head_x_m);
+  mm32(reg::kHeadXmm + 2, g.head_y_m);
+  mm32(reg::kHeadXmm + 4, g.head_z_m);
+  mm32(reg::kHeadChainageMm, g.head_chainage_m);
+  mm32(reg::kHeadChainageMm + 2, g.head_lateral_m);
+  mm32(reg::kHeadChainageMm + 4, g.head_vertical_m);
+  mm32(reg::kHeadProfileMm, g.head_profile_distance_m);
+  std16(reg::kStdHeadXmm, g.head_std_x_m, 1000.0);
+  std16(reg::kStdHeadXmm + 1, g.head_std_y_m, 1000.0);
+  std16(reg::kStdHeadXmm + 2, g.head_std_z_m, 1000.0);
+  std16(reg::kStdHeadLateralMm, g.head_lateral_std_m, 1000.0);
+  std16(reg::kStdHeadLateralMm + 1, g.head_vertical_std_m, 1000.0);
+  std16(reg::kStdHeadLateralMm + 2, g.head_profile_distance_std_m, 1000.0);
+  std16(reg::kStdHeadLateralMm + 3, g.head_chainage_std_m, 1000.0);
+  return r;
+}
+
 WriteCheck check_write(int address, const std::vector<uint16_t>& values, const std::vector<int>& target_ids,
-                       bool writes_enabled) {
+                       bool writes_enabled, const fusion::guidance::BoomParams* boom) {
   WriteCheck c;
   const int end = address + static_cast<int>(values.size());
   if (!writes_enabled) {
@@ -103,10 +158,49 @@ WriteCheck check_write(int address, const std::vector<uint16_t>& values, const s
     return c;
   }
   const bool over_counter = address <= reg::kCommandCount && end > reg::kCommandCount;
-  if (values.empty() || address < reg::kCommandFirst || end > reg::kWritableEnd || over_counter) {
+  const bool over_reserved = address < reg::kBoomSlewCdeg && end > reg::kAcknowledgeTargets + 1;
+  if (values.empty() || address < reg::kCommandFirst || end > reg::kWritableEnd || over_counter || over_reserved) {
     c.result = WriteCheck::Result::kIllegalAddress;
     c.reason = "write to registers " + std::to_string(address) + ".." + std::to_string(end - 1) +
-               "; writable are 100, 101 and 103 (102 is the read-only command count)";
+               "; writable are 100, 101 and 103 (102 is the read-only command count) and the boom block 110..112";
+    return c;
+  }
+  if (end > reg::kBoomSlewCdeg) {
+    // A reading is three values of one moment: a part of one would pair a new angle with an old one.
+    if (address != reg::kBoomSlewCdeg || values.size() != 3) {
+      c.result = WriteCheck::Result::kIllegalAddress;
+      c.reason = "write to registers " + std::to_string(address) + ".." + std::to_string(end - 1) +
+                 "; the boom block is written whole: 3 registers from 110 (slew, lift, stroke)";
+      return c;
+    }
+    if (!boom || !boom->enabled) {
+      c.result = WriteCheck::Result::kIllegalAddress;
+      c.reason = "write to the boom block 110..112, but no boom is configured (boom.enabled: false)";
+      return c;
+    }
+    const double slew_deg = static_cast<int16_t>(values[0]) * 0.01, lift_deg = static_cast<int16_t>(values[1]) * 0.01;
+    const double stroke_m = values[2] * 0.001;
+    char bad[160] = "";
+    if (std::abs(slew_deg) > boom->slew_limit_deg)
+      std::snprintf(bad, sizeof bad, "slew %.2f deg written to register 110; expected within +-%.2f deg (boom.slew_limit_deg)",
+                    slew_deg, boom->slew_limit_deg);
+    else if (lift_deg < boom->lift_min_deg || lift_deg > boom->lift_max_deg)
+      std::snprintf(bad, sizeof bad,
+                    "lift %.2f deg written to register 111; expected %.2f to %.2f deg (boom.lift_min_deg, lift_max_deg)",
+                    lift_deg, boom->lift_min_deg, boom->lift_max_deg);
+    else if (stroke_m > boom->stroke_max_m)
+      std::snprintf(bad, sizeof bad, "stroke %.3f m written to register 112; expected 0 to %.3f m (boom.stroke_max_m)",
+                    stroke_m, boom->stroke_max_m);
+    if (bad[0] != '\0') {
+      c.result = WriteCheck::Result::kIllegalValue;
+      c.reason = bad;
+      c.boom_out_of_range = true;
+      return c;
+    }
+    Command cmd;
+    cmd.kind = Command::Kind::kBoom;
+    cmd.boom = {slew_deg * std::numbers::pi / 180.0, lift_deg * std::numbers::pi / 180.0, stroke_m};
+    c.commands.push_back(cmd);
     return c;
   }
   for (size_t i = 0; i < values.size(); ++i) {
@@ -120,7 +214,7 @@ WriteCheck check_write(int address, const std::vector<uint16_t>& values, const s
         c.commands.clear();
         return c;
       }
-      c.commands.push_back({Command::Kind::kSelectTarget, v});
+      c.commands.push_back({Command::Kind::kSelectTarget, v, {}});
     } else if (a == reg::kReinitialise) {
       if (v > 1) {
         c.result = WriteCheck::Result::kIllegalValue;
@@ -129,7 +223,7 @@ WriteCheck check_write(int address, const std::vector<uint16_t>& values, const s
         c.commands.clear();
         return c;
       }
-      if (v == 1) c.commands.push_back({Command::Kind::kReinitialise, 0});
+      if (v == 1) c.commands.push_back({Command::Kind::kReinitialise, 0, {}});
     } else if (a == reg::kAcknowledgeTargets) {
       if (v > 1) {
         c.result = WriteCheck::Result::kIllegalValue;
@@ -138,7 +232,7 @@ WriteCheck check_write(int address, const std::vector<uint16_t>& values, const s
         c.commands.clear();
         return c;
       }
-      if (v == 1) c.commands.push_back({Command::Kind::kAcknowledgeTargets, 0});
+      if (v == 1) c.commands.push_back({Command::Kind::kAcknowledgeTargets, 0, {}});
     }
   }
   return c;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "config/config.hpp"
+#include "fusion/guidance/guide.hpp"
 #include "fusion/pose.hpp"
 
 namespace rhpos::modbus {
@@ -53,8 +54,34 @@ constexpr int kReinitialise = 101;   ///< uint16 write 1 to re-initialise the fi
 constexpr int kCommandCount = 102;   ///< uint16 accepted commands, wraps; read only
 constexpr int kAcknowledgeTargets = 103;  ///< uint16 write 1: a disturbed target was seen to; reads 0
 constexpr int kCommandFirst = 100;
-constexpr int kWritableEnd = 104;    ///< writes go to [kCommandFirst, kWritableEnd) but kCommandCount
-constexpr int kHoldingCount = 104;   ///< holding registers 0..103
+/// Boom block (holding registers only), written by the cutting controller as one write of all
+/// three (FC 16 or 23 at 110, count 3): the boom's angles and stroke as the machine reads them.
+constexpr int kBoomSlewCdeg = 110;   ///< int16 0.01 deg, positive swinging the head right
+constexpr int kBoomLiftCdeg = 111;   ///< int16 0.01 deg, positive raising it
+constexpr int kBoomStrokeMm = 112;   ///< uint16 mm of telescopic stroke
+constexpr int kWritableEnd = 113;    ///< writes go to [kCommandFirst, kWritableEnd) but kCommandCount and 104..109
+constexpr int kHoldingCount = 113;   ///< holding registers 0..112 (reserved ones read 0)
+
+/// Guidance block (docs/guidance.md), served identically as holding and input registers; a read
+/// lies wholly in it or wholly in the pose's block. Lengths int32 mm, angles int16 0.001 deg,
+/// stds uint16 mm or 0.001 deg; a figure not known reads the invalid value.
+constexpr int kGuidanceFirst = 200;
+constexpr int kGuidanceStatus = 200;       ///< uint16 GuidanceStatusBits
+constexpr int kBoomAgeMs = 201;            ///< uint16 ms, 65535: none or older
+constexpr int kGuidanceSequence = 202;     ///< uint32, the pose's heartbeat it was computed on
+constexpr int kChainageMm = 204;           ///< int32 mm (then lateral, vertical offset at 206, 208)
+constexpr int kHeadingDevMdeg = 210;       ///< int16 0.001 deg (then the pitch deviation at 211)
+constexpr int kPredLateralMm = 212;        ///< int32 mm (then the predicted vertical offset at 214)
+constexpr int kStdChainageMm = 216;        ///< uint16 mm: chainage, lateral, vertical at 216..218
+constexpr int kStdHeadingDevMdeg = 219;    ///< uint16 0.001 deg: heading, pitch deviation at 219, 220
+constexpr int kStdPredLateralMm = 221;     ///< uint16 mm: predicted lateral, vertical at 221, 222
+constexpr int kHeadXmm = 224;              ///< int32 mm: the head's centre in T, x, y, z at 224..229
+constexpr int kHeadChainageMm = 230;       ///< int32 mm: its chainage, lateral, vertical offset at 230..235
+constexpr int kHeadProfileMm = 236;        ///< int32 mm: its edge from the design profile, positive overbreak
+constexpr int kStdHeadXmm = 238;           ///< uint16 mm: head x, y, z at 238..240
+constexpr int kStdHeadLateralMm = 241;     ///< uint16 mm: head lateral, vertical, profile distance, chainage at 241..244
+constexpr int kGuidanceEnd = 245;          ///< registers 200..244
+constexpr int kGuidanceCount = kGuidanceEnd - kGuidanceFirst;
 }  // namespace reg
 
 constexpr float kTestFloatValue = 123.456f;
@@ -65,10 +92,15 @@ constexpr int32_t kInvalidInt32 = INT32_MIN;
 constexpr int16_t kInvalidInt16 = INT16_MIN;
 
 using ReadBlock = std::array<uint16_t, reg::kReadCount>;
+using GuidanceBlock = std::array<uint16_t, reg::kGuidanceCount>;
 
 /// The register image of `pose`; `have_pose` false gives the image before the first pose
 /// (every pose register 0, status 0, fix age "none"; the test registers are always set).
 ReadBlock encode_pose(const fusion::FusedPose& pose, bool have_pose, config::FloatWordOrder order);
+
+/// The guidance block's image of `g` (index 0 is register 200); `have` false: before the first
+/// pose (status 0, every figure invalid).
+GuidanceBlock encode_guidance(const fusion::guidance::GuidanceOutput& g, bool have, config::FloatWordOrder order);
 
 /// Helpers for 32-bit values in a register image (also used by tests to read one back).
 void put_u32(uint16_t* regs, uint32_t value, config::FloatWordOrder order);
@@ -78,9 +110,12 @@ float get_f32(const uint16_t* regs, config::FloatWordOrder order);
 
 /// A command written by the controller, handed to the daemon.
 struct Command {
-  enum class Kind : uint8_t { kSelectTarget, kReinitialise, kAcknowledgeTargets };
+  /// kBoomOutOfRange: the controller wrote a reading outside the boom's travel (refused); the head
+  /// is not where the last good reading says.
+  enum class Kind : uint8_t { kSelectTarget, kReinitialise, kAcknowledgeTargets, kBoom, kBoomOutOfRange };
   Kind kind = Kind::kSelectTarget;
   int target_id = 0;  ///< kSelectTarget: the surveyed id, 0 automatic
+  fusion::guidance::BoomReading boom;  ///< kBoom: the reading written to 110..112
 };
 
 /// Outcome of validating a write of `values` starting at `address`.
@@ -89,11 +124,14 @@ struct WriteCheck {
   Result result = Result::kOk;
   std::string reason;              ///< for the log when not kOk
   std::vector<Command> commands;   ///< when kOk, in register order
+  bool boom_out_of_range = false;  ///< refused: a boom reading outside the travel
 };
 
-/// Validates a controller's write. Only [kCommandFirst, kWritableEnd) is writable; a target id must be
-/// 0 or one of `target_ids`; the re-initialise register takes 0 (nothing) or 1 (request).
+/// Validates a controller's write. Only 100, 101, 103 and the boom block 110..112 are writable; a
+/// target id must be 0 or one of `target_ids`; the re-initialise register takes 0 (nothing) or 1
+/// (request); the boom block is written whole, in one write, only with `boom` configured
+/// (nullptr: none), its values within the boom's travel.
 WriteCheck check_write(int address, const std::vector<uint16_t>& values, const std::vector<int>& target_ids,
-                       bool writes_enabled);
+                       bool writes_enabled, const fusion::guidance::BoomParams* boom = nullptr);
 
 }  // namespace rhpos::modbus

@@ -97,7 +97,8 @@ bool Server::open(std::string& error) {
     error = std::string("eventfd: ") + std::strerror(errno);
     return false;
   }
-  mapping_ = modbus_mapping_new_start_address(0, 0, 0, 0, 0, reg::kHoldingCount, 0, reg::kReadCount);
+  // Both tables run to the guidance block's end; handle() keeps reads to the served blocks.
+  mapping_ = modbus_mapping_new_start_address(0, 0, 0, 0, 0, reg::kGuidanceEnd, 0, reg::kGuidanceEnd);
   if (!mapping_) {
     error = "cannot allocate the Modbus mapping";
     return false;
@@ -482,11 +483,20 @@ void Server::process_rtu(int64_t now) {
   }
 }
 
+void Server::set_guidance(GuidanceSource source, const fusion::guidance::BoomParams& boom) {
+  guidance_source_ = std::move(source);
+  boom_ = boom;
+}
+
 void Server::refresh_mapping() {
   const bool have = pose_source_ && pose_source_(pose_);
   const ReadBlock block = encode_pose(pose_, have, cfg_.float_word_order);
   std::copy(block.begin(), block.end(), mapping_->tab_registers);
   std::copy(block.begin(), block.end(), mapping_->tab_input_registers);
+  const bool have_guidance = guidance_source_ && guidance_source_(guidance_);
+  const GuidanceBlock g = encode_guidance(guidance_, have_guidance, cfg_.float_word_order);
+  std::copy(g.begin(), g.end(), mapping_->tab_registers + reg::kGuidanceFirst);
+  std::copy(g.begin(), g.end(), mapping_->tab_input_registers + reg::kGuidanceFirst);
   mapping_->tab_registers[reg::kReinitialise] = 0;
   mapping_->tab_registers[reg::kAcknowledgeTargets] = 0;
   mapping_->tab_registers[reg::kCommandCount] = command_count_;
@@ -554,8 +564,11 @@ bool Server::handle(_modbus* ctx, const uint8_t* req, int length, int header, in
       const int address = be16(pdu + 1), count = be16(pdu + 3);
       const int limit = function == 0x03 ? reg::kHoldingCount : reg::kReadCount;
       if (count < 1 || count > 125) return bad_value("read of " + std::to_string(count) + " registers; expected 1..125");
-      if (address + count > limit)
-        return bad_address("read of registers " + range(address, count) + "; the map has 0.." + std::to_string(limit - 1));
+      const bool in_guidance = address >= reg::kGuidanceFirst && address + count <= reg::kGuidanceEnd;
+      if (address + count > limit && !in_guidance)
+        return bad_address("read of registers " + range(address, count) + "; the map has 0.." + std::to_string(limit - 1) +
+                           " and the guidance block " + std::to_string(reg::kGuidanceFirst) + ".." +
+                           std::to_string(reg::kGuidanceEnd - 1));
       break;
     }
     case 0x06:
@@ -578,9 +591,10 @@ bool Server::handle(_modbus* ctx, const uint8_t* req, int length, int header, in
       const int raddr = be16(pdu + 1), rcount = be16(pdu + 3), wcount = be16(pdu + 7), bytes = pdu[9];
       if (rcount < 1 || rcount > 125 || wcount < 1 || wcount > 121 || bytes != 2 * wcount || pdu_length != 10 + bytes)
         return bad_value("read/write request with inconsistent counts");
-      if (raddr + rcount > reg::kHoldingCount)
+      if (raddr + rcount > reg::kHoldingCount && !(raddr >= reg::kGuidanceFirst && raddr + rcount <= reg::kGuidanceEnd))
         return bad_address("read of registers " + range(raddr, rcount) + "; the map has 0.." +
-                           std::to_string(reg::kHoldingCount - 1));
+                           std::to_string(reg::kHoldingCount - 1) + " and the guidance block " +
+                           std::to_string(reg::kGuidanceFirst) + ".." + std::to_string(reg::kGuidanceEnd - 1));
       write_address = be16(pdu + 5);
       for (int i = 0; i < wcount; ++i) write_values.push_back(be16(pdu + 10 + 2 * i));
       break;
@@ -596,9 +610,10 @@ bool Server::handle(_modbus* ctx, const uint8_t* req, int length, int header, in
     return bad_address("write from " + peer + ", which is not in outputs.modbus.writers");
   }
   if (write_address >= 0) {
-    WriteCheck check = check_write(write_address, write_values, target_ids_, cfg_.writes_enabled);
+    WriteCheck check = check_write(write_address, write_values, target_ids_, cfg_.writes_enabled, &boom_);
     if (check.result != WriteCheck::Result::kOk) {
       n_.writes_rejected.fetch_add(1, std::memory_order_relaxed);
+      if (check.boom_out_of_range && command_sink_) command_sink_({Command::Kind::kBoomOutOfRange, 0, {}});
       return reply_exception(ctx, req,
                              check.result == WriteCheck::Result::kIllegalAddress
                                  ? MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS
@@ -613,6 +628,11 @@ bool Server::handle(_modbus* ctx, const uint8_t* req, int length, int header, in
   // daemon has them.
   auto log = logging::get("modbus");
   for (const auto& c : commands) {
+    if (c.kind == Command::Kind::kBoom) {
+      // A reading, many a second: handed on, neither logged nor counted as a command.
+      if (command_sink_) command_sink_(c);
+      continue;
+    }
     ++command_count_;
     if (c.kind == Command::Kind::kSelectTarget)
       logging::limited(*log, spdlog::level::info, limits_.command, "Modbus commands", "controller{}{} selected target {}",

@@ -37,6 +37,8 @@ namespace rhpos::modbus {
 /// Fills the pose and returns true, or returns false while there is none yet. Called from run()'s
 /// thread once per request; the daemon backs it with its seqlock.
 using PoseSource = std::function<bool(fusion::FusedPose&)>;
+/// Fills the guidance record and returns true, or false while there is none; like PoseSource.
+using GuidanceSource = std::function<bool(fusion::guidance::GuidanceOutput&)>;
 /// Receives the validated commands a controller wrote, on run()'s thread; must not block.
 using CommandSink = std::function<void(const Command&)>;
 /// Called on run()'s thread once per loop turn (at least every poll period, 50 ms): the daemon's
@@ -69,6 +71,11 @@ class Server {
   ~Server();
   Server(const Server&) = delete;
   Server& operator=(const Server&) = delete;
+
+  /// Serves the guidance block (200..244) from `source` and takes boom readings (110..112) within
+  /// `boom`'s travel. Before open(); without it the guidance block reads "none" and boom writes
+  /// are refused.
+  void set_guidance(GuidanceSource source, const fusion::guidance::BoomParams& boom);
 
   /// Opens the TCP listener (port 0: an ephemeral port, see tcp_port()) and the RTU line when
   /// configured. Returns false with a message naming what failed.
@@ -116,6 +123,9 @@ class Server {
   config::Modbus cfg_;
   std::vector<int> target_ids_;
   PoseSource pose_source_;
+  GuidanceSource guidance_source_;
+  fusion::guidance::BoomParams boom_;
+  fusion::guidance::GuidanceOutput guidance_;
   CommandSink command_sink_;
   TurnHook on_turn_;
   std::vector<config::Ipv4Network> readers_, writers_;

@@ -8,6 +8,8 @@ order of the server are checked by a third-party implementation, and prints one 
   modbus_peer.py clients PORT UNIT N READS ORDER  N clients connected at once, each reading READS times
   modbus_peer.py write PORT UNIT ADDRESS VALUE..  a write; prints the exception code or null
   modbus_peer.py raw PORT UNIT FC ADDRESS COUNT   a read; prints the exception code or the registers
+  modbus_peer.py csv PORT UNIT FC FIRST COUNT CSV  a read decoded by the documented map (the CSV): every
+                                                  row in the range by name, in its unit
 """
 import json
 import sys
@@ -117,6 +119,28 @@ def cmd_raw(port, unit, fc, address, count):
     return {"exception": None, "registers": r.registers}
 
 
+def cmd_csv(port, unit, fc, first, count, path):
+    import csv
+
+    c = connect(port)
+    r = (c.read_holding_registers if fc == 3 else c.read_input_registers)(first, count, slave=unit)
+    c.close()
+    if r.isError():
+        return {"exception": getattr(r, "exception_code", -1)}
+    out = {}
+    with open(path) as f:
+        for row in csv.DictReader(f):
+            a, n = int(row["address"]), int(row["registers"])
+            if a < first or a + n > first + count:
+                continue
+            d = decoder(r.registers[a - first:a - first + n], "abcd")
+            kind = row["type"]
+            raw = {"int16": d.decode_16bit_int, "uint16": d.decode_16bit_uint, "int32": d.decode_32bit_int,
+                   "uint32": d.decode_32bit_uint, "float32": d.decode_32bit_float}[kind]()
+            out[row["name"]] = {"raw": raw, "value": raw * float(row["scale"]) if kind != "float32" else raw}
+    return out
+
+
 def main(argv):
     cmd, port, unit = argv[1], int(argv[2]), int(argv[3])
     if cmd == "read":
@@ -125,6 +149,8 @@ def main(argv):
         out = cmd_clients(port, unit, int(argv[4]), int(argv[5]), argv[6])
     elif cmd == "write":
         out = cmd_write(port, unit, int(argv[4]), [int(v) for v in argv[5:]])
+    elif cmd == "csv":
+        out = cmd_csv(port, unit, int(argv[4]), int(argv[5]), int(argv[6]), argv[7])
     elif cmd == "raw":
         out = cmd_raw(port, unit, int(argv[4]), int(argv[5]), int(argv[6]))
     else:

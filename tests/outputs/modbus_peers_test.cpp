@@ -118,7 +118,9 @@ TEST(ModbusPeers, PymodbusGetsExceptionsForBadRequests) {
   cfg.writes_enabled = true;  // off by default
   RunningServer server(cfg);
   const std::string port = std::to_string(server.port());
-  EXPECT_EQ(peer("raw " + port + " 1 3 60 50")["exception"].as<int>(), 2);   // beyond the map
+  EXPECT_EQ(peer("raw " + port + " 1 3 100 20")["exception"].as<int>(), 2);  // beyond the map
+  EXPECT_EQ(peer("raw " + port + " 1 4 190 20")["exception"].as<int>(), 2);  // into the guidance block from outside
+  EXPECT_EQ(peer("raw " + port + " 1 4 240 10")["exception"].as<int>(), 2);  // the guidance block ends at 244
   EXPECT_EQ(peer("raw " + port + " 1 4 66 1")["exception"].as<int>(), 2);    // input block ends at 65
   EXPECT_EQ(peer("raw " + port + " 1 3 100 3")["registers"].size(), 3u);     // command block reads
   EXPECT_EQ(peer("raw " + port + " 9 3 0 2")["exception"].as<int>(), 0x0B);  // another unit id
@@ -129,7 +131,55 @@ TEST(ModbusPeers, PymodbusGetsExceptionsForBadRequests) {
   EXPECT_EQ(peer("write " + port + " 1 101 2")["exception"].as<int>(), 3);   // re-initialise takes 0 or 1
   EXPECT_TRUE(server.commands().empty());
   EXPECT_EQ(server.server().counters().writes_rejected, 4u);
-  EXPECT_EQ(server.server().counters().exceptions, 7u);
+  EXPECT_EQ(server.server().counters().exceptions, 9u);
+}
+
+// The guidance block as pymodbus reads it, decoded by the documented map (docs/modbus-registers.csv),
+// and boom readings written by pymodbus as a cutting controller writes them.
+TEST(ModbusPeers, PymodbusReadsGuidanceAndWritesTheBoom) {
+  config::Modbus cfg;
+  cfg.writes_enabled = true;
+  RunningServer server(cfg, nullptr, true);
+  const std::string port = std::to_string(server.port());
+  const std::string csv = std::string(RHPOS_SOURCE_DIR) + "/docs/modbus-registers.csv";
+  const auto g = testing::known_guidance();
+  for (const char* fc : {"3", "4"}) {
+    const YAML::Node b = peer("csv " + port + " 1 " + fc + " 200 45 " + csv);
+    ASSERT_TRUE(b.IsMap());
+    EXPECT_EQ(b.size(), 31u);  // every documented register of the block
+    EXPECT_EQ(b["guidance_status"]["raw"].as<int>(), static_cast<int>(g.status));
+    EXPECT_EQ(b["boom_age_ms"]["raw"].as<int>(), 80);
+    EXPECT_EQ(b["guidance_heartbeat"]["raw"].as<long>(), 42);
+    EXPECT_EQ(b["chainage_mm"]["raw"].as<long>(), 2512345);
+    EXPECT_EQ(b["lateral_offset_mm"]["raw"].as<long>(), -31);
+    EXPECT_EQ(b["vertical_offset_mm"]["raw"].as<long>(), 12);
+    EXPECT_EQ(b["heading_deviation_mdeg"]["raw"].as<int>(), 250);
+    EXPECT_EQ(b["pitch_deviation_mdeg"]["raw"].as<int>(), -500);
+    EXPECT_EQ(b["predicted_lateral_mm"]["raw"].as<long>(), -47);
+    EXPECT_EQ(b["std_lateral_mm"]["raw"].as<int>(), 8);
+    EXPECT_EQ(b["std_heading_deviation_mdeg"]["raw"].as<int>(), 30);
+    EXPECT_EQ(b["head_y_mm"]["raw"].as<long>(), 2350250);
+    EXPECT_EQ(b["head_z_mm"]["raw"].as<long>(), -1750);
+    EXPECT_EQ(b["head_profile_distance_mm"]["raw"].as<long>(), 21);
+    EXPECT_NEAR(b["head_profile_distance_mm"]["value"].as<double>(), 0.021, 1e-12);
+    EXPECT_EQ(b["std_head_profile_distance_mm"]["raw"].as<int>(), 15);
+  }
+  // Slew -12.5 deg (two's complement), lift 20 deg, stroke 0.45 m, in one write of three registers.
+  EXPECT_TRUE(peer("write " + port + " 1 110 64286 2000 450")["exception"].IsNull());
+  EXPECT_EQ(peer("write " + port + " 1 110 4100 0 0")["exception"].as<int>(), 3);  // beyond the slew limit
+  EXPECT_EQ(peer("write " + port + " 1 111 0")["exception"].as<int>(), 2);          // a part of a reading
+  // The refused reading is handed on too: the boom is not where the last good reading says.
+  const auto c = server.commands();
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c[0].kind, Command::Kind::kBoom);
+  EXPECT_EQ(c[1].kind, Command::Kind::kBoomOutOfRange);
+  EXPECT_NEAR(c[0].boom.slew_rad, -12.5 * 3.14159265358979323846 / 180, 1e-9);
+  EXPECT_NEAR(c[0].boom.stroke_m, 0.45, 1e-12);
+  // A reading is not a command: the command count stays.
+  EXPECT_EQ(peer("raw " + port + " 1 3 102 1")["registers"][0].as<int>(), 0);
+  const auto readback = peer("raw " + port + " 1 3 110 3")["registers"];
+  EXPECT_EQ(readback[0].as<int>(), 64286);
+  EXPECT_EQ(readback[2].as<int>(), 450);
 }
 
 TEST(ModbusPeers, PymodbusWritesCommands) {

@@ -39,10 +39,45 @@ inline fusion::FusedPose known_pose() {
   return p;
 }
 
+/// The guidance record the guidance tests publish.
+inline fusion::guidance::GuidanceOutput known_guidance() {
+  fusion::guidance::GuidanceOutput g;
+  g.status = fusion::guidance::kGuidanceValid | fusion::guidance::kGuidanceHeadValid |
+             fusion::guidance::kGuidanceConfigured | fusion::guidance::kGuidanceBoomConfigured;
+  g.sequence = 42;
+  g.boom_age_s = 0.08;
+  const double deg = 3.14159265358979323846 / 180;
+  g.point = {2512.345, -0.031, 0.012, 0.25 * deg, -0.5 * deg, -0.047, 0.018, 0.009, 0.008, 0.011, 0.03 * deg,
+             0.03 * deg, 0.012, 0.013, false};
+  g.head_x_m = 1.1;
+  g.head_y_m = 2350.25;
+  g.head_z_m = -1.75;
+  g.head_chainage_m = 2519.9;
+  g.head_lateral_m = 1.125;
+  g.head_vertical_m = 2.5;
+  g.head_profile_distance_m = 0.021;  // 21 mm of overbreak
+  g.head_std_x_m = g.head_std_y_m = g.head_std_z_m = 0.014;
+  g.head_lateral_std_m = g.head_vertical_std_m = g.head_profile_distance_std_m = g.head_chainage_std_m = 0.015;
+  return g;
+}
+
+/// The boom the guidance tests configure.
+inline fusion::guidance::BoomParams known_boom() {
+  fusion::guidance::BoomParams b;
+  b.enabled = true;
+  b.arm_length_m = 5;
+  b.stroke_max_m = 0.6;
+  b.slew_limit_deg = 40;
+  b.lift_min_deg = -20;
+  b.lift_max_deg = 35;
+  return b;
+}
+
 class RunningServer {
  public:
   /// `pose` null: the known pose. Settings not given keep the config defaults except the address.
-  explicit RunningServer(config::Modbus cfg = {}, PoseSource pose = nullptr) {
+  /// `guidance`: serve the known guidance record and take readings of the known boom.
+  explicit RunningServer(config::Modbus cfg = {}, PoseSource pose = nullptr, bool guidance = false) {
     cfg.address = "127.0.0.1";
     if (cfg.port == 502) cfg.port = 0;
     if (!pose) pose = [](fusion::FusedPose& p) {
@@ -53,6 +88,13 @@ class RunningServer {
       std::lock_guard<std::mutex> lock(mutex_);
       commands_.push_back(c);
     });
+    if (guidance)
+      server_->set_guidance(
+          [](fusion::guidance::GuidanceOutput& g) {
+            g = known_guidance();
+            return true;
+          },
+          known_boom());
     std::string error;
     opened_ = server_->open(error);
     EXPECT_TRUE(opened_) << error;
