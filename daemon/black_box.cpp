@@ -12,6 +12,7 @@
 #include <spdlog/spdlog.h>
 
 #include "config/loader.hpp"
+#include "fusion/frames.hpp"
 #include "drivers/ins/ins_log.hpp"
 #include "fusion/localizer/publication.hpp"
 #include "rhpos_version.hpp"
@@ -144,7 +145,7 @@ void BlackBox::on_sentence(double t_s, std::string_view line) {
 
 void BlackBox::on_command(double t_s, const char* name, int value) {
   if (!accepting_.load(std::memory_order_relaxed) || !events_->try_emplace([&](Event& e) {
-        e.command = true;
+        e.kind = Event::Kind::kCommand;
         e.name = name;
         e.value = value;
         e.t_s = t_s;
@@ -154,9 +155,19 @@ void BlackBox::on_command(double t_s, const char* name, int value) {
 
 void BlackBox::on_output(double t_out_s, const fusion::FusedPose& pose) {
   if (!accepting_.load(std::memory_order_relaxed) || !events_->try_emplace([&](Event& e) {
-        e.command = false;
+        e.kind = Event::Kind::kOutput;
         e.t_s = t_out_s;
         e.pose = pose;
+      }))
+    count_drop();
+}
+
+void BlackBox::on_boom(const fusion::guidance::TimedBoomReading& r) {
+  if (!accepting_.load(std::memory_order_relaxed) || !events_->try_emplace([&](Event& e) {
+        e.kind = Event::Kind::kBoom;
+        e.t_s = r.t_s;
+        e.boom = r.reading;
+        e.boom_refused = r.out_of_range;
       }))
     count_drop();
 }
@@ -228,11 +239,13 @@ bool BlackBox::begin_folder(double now_s) {
   ins_log_ = std::fopen((folder_ / "ins.log").c_str(), "w");
   commands_ = std::fopen((folder_ / "commands.csv").c_str(), "w");
   outputs_ = std::fopen((folder_ / "outputs.csv").c_str(), "w");
-  if (!ins_log_ || !commands_ || !outputs_) {
+  boom_ = std::fopen((folder_ / "boom.csv").c_str(), "w");
+  if (!ins_log_ || !commands_ || !outputs_ || !boom_) {
     fail("cannot write in " + folder_.string() + ": " + std::strerror(errno), now_s);
     return false;
   }
   std::fputs("t,command,value\n", commands_);
+  std::fputs("t,slew_deg,lift_deg,stroke_m\n", boom_);
   std::fprintf(outputs_, "%s\n", fusion::kOutputsCsvHeader);
   {
     std::ofstream c(folder_ / "config.yaml");
@@ -243,7 +256,7 @@ bool BlackBox::begin_folder(double now_s) {
     }
   }
   folder_start_s_ = now_s;
-  folder_datagrams_ = folder_sentences_ = folder_commands_ = folder_outputs_ = 0;
+  folder_datagrams_ = folder_sentences_ = folder_commands_ = folder_outputs_ = folder_boom_ = 0;
   write_manifest(now_s, false);
   folder_bytes_ = bytes_of(folder_);
   folders_.fetch_add(1, std::memory_order_relaxed);
@@ -271,14 +284,15 @@ void BlackBox::write_manifest(double now_s, bool complete) {
   m << "duration_s: " << buf << "\n"
     << "complete: " << (complete ? "true" : "false") << "\n"
     << "lidar_datagrams: " << folder_datagrams_ << "\nins_sentences: " << folder_sentences_
-    << "\ncommands: " << folder_commands_ << "\noutputs: " << folder_outputs_ << "\n"
-    << "files: [lidar.pcap, ins.log, commands.csv, outputs.csv, config.yaml, manifest.yaml]\n";
+    << "\ncommands: " << folder_commands_ << "\noutputs: " << folder_outputs_ << "\nboom_readings: " << folder_boom_
+    << "\n"
+    << "files: [lidar.pcap, ins.log, commands.csv, outputs.csv, boom.csv, config.yaml, manifest.yaml]\n";
 }
 
 void BlackBox::end_folder(double now_s, bool complete) {
   open_ = false;
   bool ok = pcap_.close();
-  for (std::FILE** f : {&ins_log_, &commands_, &outputs_})
+  for (std::FILE** f : {&ins_log_, &commands_, &outputs_, &boom_})
     if (*f) {
       ok = std::fclose(*f) == 0 && ok;
       *f = nullptr;
@@ -343,12 +357,23 @@ bool BlackBox::write_queued(double now_s) {
   char row[512];
   // Commands and outputs first: they are small and matter most.
   while (const Event* e = events_->peek()) {
-    if (e->command) {
+    if (e->kind == Event::Kind::kCommand) {
       const int n = std::snprintf(row, sizeof row, "%.6f,%s,%d\n", e->t_s, e->name, e->value);
       ok = std::fputs(row, commands_) >= 0 && ok;
       wrote += static_cast<uint64_t>(std::max(0, n));
       ++folder_commands_;
       commands_written_.fetch_add(1, std::memory_order_relaxed);
+    } else if (e->kind == Event::Kind::kBoom) {
+      // As boom.csv (docs/formats.md): what replay's guidance takes up at the same times.
+      // A refused reading (outside the travel) is a row of nan: replay drops the head there too.
+      const int n = e->boom_refused
+                        ? std::snprintf(row, sizeof row, "%.6f,nan,nan,nan\n", e->t_s)
+                        : std::snprintf(row, sizeof row, "%.6f,%.4f,%.4f,%.4f\n", e->t_s,
+                                        e->boom.slew_rad * fusion::kRadToDeg, e->boom.lift_rad * fusion::kRadToDeg,
+                                        e->boom.stroke_m);
+      ok = std::fputs(row, boom_) >= 0 && ok;
+      wrote += static_cast<uint64_t>(std::max(0, n));
+      ++folder_boom_;
     } else {
       const int n = fusion::format_output_row(row, sizeof row, e->t_s, e->pose);
       ok = std::fputs(row, outputs_) >= 0 && std::fputc('\n', outputs_) != EOF && ok;

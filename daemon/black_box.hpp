@@ -25,6 +25,7 @@
 #include "daemon/health.hpp"
 #include "daemon/spsc_queue.hpp"
 #include "drivers/lidar/pcap.hpp"
+#include "fusion/guidance/guide.hpp"
 #include "fusion/pose.hpp"
 
 namespace spdlog {
@@ -56,6 +57,8 @@ class BlackBox {
   void on_command(double t_s, const char* name, int value);
   /// ESKF thread: a pose as published, at `t_out_s`.
   void on_output(double t_out_s, const fusion::FusedPose& pose);
+  /// ESKF thread: a boom reading as guidance took it (boom.csv, its time as received).
+  void on_boom(const fusion::guidance::TimedBoomReading& reading);
 
   /// Writer thread: writes what is queued; begins, ends and deletes folders as the bounds say.
   /// `now_s` CLOCK_MONOTONIC.
@@ -90,11 +93,14 @@ class BlackBox {
     std::array<char, kLineBytes> text{};
   };
   struct Event {
-    bool command = false;  ///< else an output
+    enum class Kind : uint8_t { kCommand, kOutput, kBoom };
+    Kind kind = Kind::kOutput;
     const char* name = "";  ///< a command's commands.csv name (a string literal)
     int value = 0;
     double t_s = 0;
     fusion::FusedPose pose;
+    fusion::guidance::BoomReading boom;
+    bool boom_refused = false;
   };
 
   bool begin_folder(double now_s);
@@ -130,6 +136,7 @@ class BlackBox {
   std::FILE* ins_log_ = nullptr;
   std::FILE* commands_ = nullptr;
   std::FILE* outputs_ = nullptr;
+  std::FILE* boom_ = nullptr;
   std::filesystem::path folder_;
   uint64_t next_index_ = 1;
   double folder_start_s_ = 0, folder_start_unix_s_ = 0;
@@ -137,7 +144,7 @@ class BlackBox {
   double last_space_check_s_ = -1e300;
   uint64_t folder_bytes_ = 0;     ///< written into the current folder
   uint64_t closed_bytes_ = 0;     ///< the other folders of the ring
-  uint64_t folder_datagrams_ = 0, folder_sentences_ = 0, folder_commands_ = 0, folder_outputs_ = 0;
+  uint64_t folder_datagrams_ = 0, folder_sentences_ = 0, folder_commands_ = 0, folder_outputs_ = 0, folder_boom_ = 0;
 
   // Published to counters() (any thread).
   std::atomic<uint64_t> datagrams_written_{0}, sentences_written_{0}, commands_written_{0}, outputs_written_{0};

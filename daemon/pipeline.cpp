@@ -14,6 +14,7 @@
 #include "daemon/spsc_queue.hpp"
 #include "drivers/can/pcap_sink.hpp"
 #include "drivers/can/publisher.hpp"
+#include "fusion/guidance/guide.hpp"
 #include "drivers/can/socketcan_sink.hpp"
 #include "drivers/ins/serial_reader.hpp"
 #include "drivers/ins/sirius_modbus.hpp"
@@ -176,6 +177,13 @@ struct Pipeline::Impl {
   SpscQueue<modbus::Command, kCommandSlots> commands;
   Wakeup fusion_wake;  ///< an INS sample or a fix is queued
   Seqlock<fusion::FusedPose> latest;
+  // Guidance against the design, on every published pose (docs/guidance.md); `rhpos replay` runs
+  // the same Guide on the same poses.
+  std::optional<fusion::guidance::Guide> guide;
+  Seqlock<fusion::guidance::GuidanceOutput> latest_guidance;
+  /// The newest boom reading the controller wrote (Modbus 110..112), newest wins: a flood of
+  /// readings never crowds the command queue.
+  Seqlock<fusion::guidance::TimedBoomReading> latest_boom;
   LatencyHistogram latency;
   /// What the fusion thread counts, as one snapshot: it writes `counted` (its own copy) and
   /// publishes it whole once per pass; the status reads the snapshot, never a half-updated set.
@@ -235,6 +243,11 @@ struct Pipeline::Impl {
   bool pose_for_output(fusion::FusedPose& out) const {
     if (latest.version() == 0) return false;
     out = latest.load();
+    return true;
+  }
+  bool guidance_for_output(fusion::guidance::GuidanceOutput& out) const {
+    if (latest_guidance.version() == 0) return false;
+    out = latest_guidance.load();
     return true;
   }
 };
@@ -428,8 +441,25 @@ void Pipeline::Impl::fusion_thread() {
       if (d->sender_conflict(now_s)) return true;
     return false;
   };
+  fusion::guidance::BoomTrack boom;
+  uint64_t boom_version = 0;
   auto publish = [&](int64_t now_ns) {
     latest.store(publication.published());
+    if (guide) {
+      // A reading is taken once however often the pose goes out; one missed between two publishes
+      // only makes the rate span two intervals.
+      // The version is a hint; the reading's own time says whether it is new (a write between the
+      // two reads would otherwise be taken twice, as its own predecessor).
+      if (const uint64_t v = latest_boom.version(); v != boom_version) {
+        boom_version = v;
+        const fusion::guidance::TimedBoomReading r = latest_boom.load();
+        if (boom.count == 0 || r.t_s != boom.newest.t_s) {
+          boom.take(r);
+          if (black_box) black_box->on_boom(r);
+        }
+      }
+      latest_guidance.store(guide->evaluate(publication.published(), &boom, static_cast<double>(now_ns) * 1e-9));
+    }
     counted.poses_aged = publication.aged();
     if (black_box) black_box->on_output(static_cast<double>(now_ns) * 1e-9, publication.published());
   };
@@ -511,7 +541,7 @@ void Pipeline::Impl::fusion_thread() {
                          "Modbus: the controller acknowledged the disturbed target(s) (mask {:#x}); the watch starts "
                          "again and the pose is valid with the next agreeing fixes",
                          was);
-      } else {
+      } else if (reinitialise) {
         localizer.reinitialise();
         reinitialised_rx_ns = taken_ns;
         prior.store(localizer.prior());  // the survey's prediction, as replay's stage reads it
@@ -615,6 +645,12 @@ bool Pipeline::start(std::string& error) {
       m.black_box.reset();
     }
   }
+  if (m.config.design.enabled || m.config.boom.enabled) {
+    std::string e;
+    m.guide = fusion::guidance::Guide::build(m.config.design, m.config.boom, fusion::vec3(m.config.body.reference_point_m),
+                                             m.config.fusion.fix_attitude_sigma_deg, e);
+    if (!m.guide) error += (error.empty() ? "" : "; ") + std::string("guidance: ") + e;
+  }
   for (size_t i = 0; i < m.receivers.size(); ++i) {
     const auto& u = m.config.lidar.units[i];
     std::string e;
@@ -681,6 +717,8 @@ bool Pipeline::start(std::string& error) {
     }
     m.can_publisher = std::make_unique<can::Publisher>(
         m.config.outputs.can, [&m](fusion::FusedPose& out) { return m.pose_for_output(out); }, sinks);
+    if (m.guide)
+      m.can_publisher->set_guidance([&m](fusion::guidance::GuidanceOutput& out) { return m.guidance_for_output(out); });
   }
   if (m.config.outputs.modbus.enabled) {
     std::vector<int> ids;
@@ -689,11 +727,17 @@ bool Pipeline::start(std::string& error) {
         m.config.outputs.modbus, ids,
         [&m](fusion::FusedPose& out) { return m.pose_for_output(out); },
         [&m](const modbus::Command& c) {
+          if (c.kind == modbus::Command::Kind::kBoom || c.kind == modbus::Command::Kind::kBoomOutOfRange) {
+            m.latest_boom.store({c.boom, clock::monotonic_s(), c.kind == modbus::Command::Kind::kBoomOutOfRange});
+            return;
+          }
           if (!m.commands.try_push(c))
             logging::limited(*m.log, spdlog::level::warn, m.command_drop_limit, "Modbus commands dropped",
                              "Modbus command dropped: the localizer is not taking them");
         },
         [&m] { m.modbus_beat.beat(); }, m.config.logging.repeat_interval_s);
+    m.modbus_server->set_guidance([&m](fusion::guidance::GuidanceOutput& out) { return m.guidance_for_output(out); },
+                                  m.config.boom);
     std::string e;
     if (!m.modbus_server->open(e)) error += (error.empty() ? "" : "; ") + std::string("Modbus: ") + e;
   }

@@ -21,7 +21,8 @@ endif()
 # End to end: simulator live -> rhposd -> pymodbus (Debian python3-pymodbus, so the system python).
 add_test(NAME daemon_e2e_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/e2e_test.py --rhposd $<TARGET_FILE:rhposd>
-                 --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml)
+                 --rhpos $<TARGET_FILE:rhpos> --config ${PROJECT_SOURCE_DIR}/config/ebz200s-paper-rig.yaml
+                 --node-modules ${RHPOS_TEST_CACHE_DIR}/npm/node_modules)
 # Serial: the simulator must keep real time; starved of CPU it sends late bursts, and the INS
 # (stamped on arrival) then disagrees with the LiDAR (stamped by device time) by the delay.
 # Not under TSan: the instrumented simulator plays at 0.1x real time there, so no fix passes the

@@ -86,7 +86,8 @@ TEST_F(BlackBoxTest, AFolderHoldsEveryInputTheCommandsAndTheOutputs) {
 
   const auto f = folders();
   ASSERT_EQ(f.size(), 1u);
-  for (const char* name : {"lidar.pcap", "ins.log", "commands.csv", "outputs.csv", "config.yaml", "manifest.yaml"})
+  for (const char* name : {"lidar.pcap", "ins.log", "commands.csv", "outputs.csv", "boom.csv", "config.yaml",
+                           "manifest.yaml"})
     EXPECT_TRUE(fs::exists(f[0] / name)) << name;
   lidar::PcapReader pcap;
   ASSERT_TRUE(pcap.open((f[0] / "lidar.pcap").string(), error)) << error;

@@ -35,6 +35,18 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from live import RegisterMap, write_rig  # noqa: E402
 
 REGISTERS = RegisterMap()
+GUIDANCE = RegisterMap(block=(200, 300))
+BOOM_FIRST = REGISTERS.address("boom_slew_cdeg")
+# The boom the controller reports during the run (slew, lift in degree, stroke in m), and the boom
+# and design written into the configuration: a straight design axis along the s-curve's tunnel.
+BOOM_READING = (12.5, 8.0, 0.3)
+BOOM = {"enabled": True, "slew_pivot_m": [0.0, 2.6, 0.2], "lift_pivot_m": [0.0, 0.5, 0.1], "arm_length_m": 4.2,
+        "stroke_max_m": 0.6, "head_radius_m": 0.5, "slew_limit_deg": 40, "lift_min_deg": -25, "lift_max_deg": 40,
+        "angle_sigma_deg": 0.05, "stroke_sigma_m": 0.002, "max_age_s": 0.5}
+DESIGN = {"enabled": True, "start_x_m": 0.0, "start_y_m": -40.0, "start_bearing_deg": 0.0, "start_chainage_m": 1000.0,
+          "advance_m": 1.0, "horizontal": [{"type": "line", "length_m": 200.0}],
+          "vertical": [{"chainage_m": 1000.0, "elevation_m": -3.15}, {"chainage_m": 1200.0, "elevation_m": -3.15}],
+          "cross_section": {"shape": "rectangle", "width_m": 5.0, "height_m": 3.6, "floor_m": 0.0}}
 SELECT, REINIT = REGISTERS.address("select_target"), REGISTERS.address("reinitialise")
 
 DURATION_S = 20
@@ -84,7 +96,43 @@ def write_config(rig_path, work, base):
         "recording.segment_s": 3600,
         "recording.min_free_mib": 0,
     })
-    return write_rig(rig_path, os.path.join(work, "rig.yaml"), changes)
+    path = write_rig(rig_path, os.path.join(work, "rig.yaml"), changes)
+    import yaml  # Debian python3-yaml
+
+    with open(path) as f:
+        cfg = yaml.safe_load(f)
+    cfg["design"], cfg["boom"] = DESIGN, BOOM
+    with open(path, "w") as f:
+        yaml.safe_dump(cfg, f, sort_keys=False)
+    return path
+
+
+def rotation_T_B(yaw_deg, pitch_deg, roll_deg):
+    """R_T_B of frames.md's eq. 2: R_B_T = Ry(roll) Rx(pitch) Rz(yaw) (passive), transposed."""
+    import math
+
+    g, a, b = (math.radians(v) for v in (yaw_deg, pitch_deg, roll_deg))
+    rz = [[math.cos(g), math.sin(g), 0], [-math.sin(g), math.cos(g), 0], [0, 0, 1]]
+    rx = [[1, 0, 0], [0, math.cos(a), math.sin(a)], [0, -math.sin(a), math.cos(a)]]
+    ry = [[math.cos(b), 0, -math.sin(b)], [0, 1, 0], [math.sin(b), 0, math.cos(b)]]
+    mul = lambda p, q: [[sum(p[i][k] * q[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+    r_b_t = mul(ry, mul(rx, rz))
+    return [[r_b_t[j][i] for j in range(3)] for i in range(3)]
+
+
+def head_centre_T(ref_T, ypr_deg, ref_B):
+    """The head's centre in T for BOOM_READING on BOOM (fusion/guidance/boom.cpp, in Python)."""
+    import math
+
+    slew, lift, stroke = math.radians(BOOM_READING[0]), math.radians(BOOM_READING[1]), BOOM_READING[2]
+    reach = [BOOM["lift_pivot_m"][0], BOOM["lift_pivot_m"][1] + (BOOM["arm_length_m"] + stroke) * math.cos(lift),
+             BOOM["lift_pivot_m"][2] + (BOOM["arm_length_m"] + stroke) * math.sin(lift)]
+    cs, ss = math.cos(slew), math.sin(slew)
+    head_B = [BOOM["slew_pivot_m"][0] + cs * reach[0] + ss * reach[1],
+              BOOM["slew_pivot_m"][1] - ss * reach[0] + cs * reach[1], BOOM["slew_pivot_m"][2] + reach[2]]
+    r = rotation_T_B(*ypr_deg)
+    d = [head_B[i] - ref_B[i] for i in range(3)]
+    return [ref_T[i] + sum(r[i][k] * d[k] for k in range(3)) for i in range(3)]
 
 
 def read_csv(path):
@@ -137,6 +185,21 @@ def truth_at(rows, times, t):
     return [a[k] + w * (b[k] - a[k]) for k in range(3)]
 
 
+def decode_with_dbc(pcap, node_modules):
+    """Every frame of a CAN pcap decoded with docs/rhpos.dbc: tshark reads the frames, candied
+    (tests/outputs/can_dbc_decode.js) decodes them; [] when either is missing or fails."""
+    if not node_modules or not os.path.isdir(os.path.join(node_modules, "candied")):
+        return []
+    fields = subprocess.run(["tshark", "-r", pcap, "-T", "fields", "-e", "can.id", "-e", "can.len", "-e", "data.data"],
+                            capture_output=True, text=True)
+    if fields.returncode != 0:
+        return []
+    js = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "outputs", "can_dbc_decode.js")
+    dbc = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "docs", "rhpos.dbc")
+    out = subprocess.run(["node", js, dbc, node_modules], input=fields.stdout, capture_output=True, text=True)
+    return json.loads(out.stdout) if out.returncode == 0 else []
+
+
 def count_can_frames(path):
     """Frames and their ids in a LINKTYPE_CAN_SOCKETCAN pcap."""
     data = open(path, "rb").read()
@@ -160,6 +223,7 @@ def main():
     ap.add_argument("--rhposd", required=True)
     ap.add_argument("--rhpos", required=True)
     ap.add_argument("--config", required=True)
+    ap.add_argument("--node-modules", default="", help="where npm's candied is (the CAN frames decoded by the DBC)")
     args = ap.parse_args()
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)  # refused connects before rhposd listens
     failures = []
@@ -194,6 +258,7 @@ def main():
 
     client = ModbusTcpClient("127.0.0.1", port=base + 3, timeout=1)
     reads, status_json, status_after, status_final = [], None, None, None
+    boom_writes, guidance_reads = [], []
     commands = {}  # what -> (time written, exception code or 0)
     while sim.poll() is None:
         time.sleep(READ_PERIOD_S)
@@ -209,6 +274,19 @@ def main():
         reads.append((t_read, REGISTERS.value(r, "x_m"), REGISTERS.value(r, "y_m"), REGISTERS.value(r, "z_m"),
                       int(REGISTERS.value(r, "status")), REGISTERS.value(r, "heartbeat"),
                       REGISTERS.value(r, "test_float")))
+        # The cutting controller reports the boom (110..112, one write) and reads the guidance block.
+        try:
+            raw = [round(BOOM_READING[0] * 100) & 0xFFFF, round(BOOM_READING[1] * 100) & 0xFFFF,
+                   round(BOOM_READING[2] * 1000)]
+            w = client.write_registers(BOOM_FIRST, raw, slave=1)
+            boom_writes.append(0 if w is None or not w.isError() else getattr(w, "exception_code", -1))
+            g = client.read_input_registers(GUIDANCE.first, GUIDANCE.count, slave=1)
+            if g is not None and not g.isError():
+                guidance_reads.append((time.monotonic(), {name: GUIDANCE.value(g.registers, name) for name in (
+                    "guidance_status", "chainage_mm", "lateral_offset_mm", "vertical_offset_mm", "head_x_mm",
+                    "head_y_mm", "head_z_mm", "head_profile_distance_mm", "std_head_lateral_mm", "boom_age_ms")}))
+        except ModbusException:
+            pass
         if status_json is None and t_read - start_mono > DURATION_S / 2:
             out = subprocess.run([args.rhpos, "status", "--json", "--socket", os.path.join(work, "status.sock")],
                                  capture_output=True, text=True)
@@ -283,7 +361,58 @@ def main():
           f"Modbus pose vs truth.csv: {len(errors)} reads, mean {mean * 100:.1f} cm, max {worst * 100:.1f} cm "
           f"(limit {TOLERANCE_M * 100:.0f} cm)")
 
+    # Guidance (docs/guidance.md): the registers of the straight design and the boom the controller
+    # wrote, against the truth at the read's time. The design's axis starts 40 m behind the target
+    # at chainage 1000 on the floor (z -3.15), so chainage = 1040 + y, lateral = x, vertical = z + 3.15.
+    check(boom_writes and all(c == 0 for c in boom_writes), f"{len(boom_writes)} boom writes taken (110..112)")
+    full_truth = []
+    with open(os.path.join(run_dir, "truth.csv")) as f:
+        next(f)
+        for line in f:
+            full_truth.append([float(v) for v in line.split(",")[:7]])
+    full_times = [row[0] - full_truth[0][0] for row in full_truth]
+    ref_B = [0.0, -4.8, -0.9]
+    g_valid = [(t, g) for t, g in guidance_reads if int(g["guidance_status"]) & 0x5 == 0x5]
+    after_first = [(t, g) for t, g in guidance_reads if g_valid and t >= g_valid[0][0]]
+    check(after_first and len(g_valid) >= 0.9 * len(after_first),
+          f"guidance and head valid in {len(g_valid)} of {len(after_first)} guidance reads after the first")
+    point_err, head_err = [], []
+    for t, g in g_valid:
+        i = bisect.bisect_left(full_times, t - start_mono)
+        if i <= 0 or i >= len(full_truth):
+            continue
+        tr = full_truth[i]
+        point_err.append(max(abs(g["chainage_mm"] - (1040 + tr[2])), abs(g["lateral_offset_mm"] - tr[1]),
+                             abs(g["vertical_offset_mm"] - (tr[3] + 3.15))))
+        h = head_centre_T(tr[1:4], tr[4:7], ref_B)
+        head_err.append(max(abs(g["head_x_mm"] - h[0]), abs(g["head_y_mm"] - h[1]), abs(g["head_z_mm"] - h[2])))
+    check(point_err and max(point_err) <= TOLERANCE_M,
+          f"guidance registers vs truth: chainage, lateral, vertical within {max(point_err, default=0) * 100:.1f} cm "
+          f"over {len(point_err)} reads (limit {TOLERANCE_M * 100:.0f} cm)")
+    check(head_err and max(head_err) <= TOLERANCE_M,
+          f"head centre registers vs the truth's head: within {max(head_err, default=0) * 100:.1f} cm over "
+          f"{len(head_err)} reads (limit {TOLERANCE_M * 100:.0f} cm)")
+
     ids = count_can_frames(os.path.join(work, "can.pcap"))
+    check(all(0x307 + k in ids for k in range(5)), "the five CAN guidance frames (0x307..0x30B) in the test sink")
+    # The live capture decoded with docs/rhpos.dbc (tshark's SocketCAN dissector, npm's candied):
+    # on the straight design, each cycle's chainage is 1040 m + its PosY and its lateral offset its PosX.
+    decoded = decode_with_dbc(os.path.join(work, "can.pcap"), args.node_modules)
+    cycles, cycle = [], {}
+    for f in decoded:
+        if f["name"] == "RHPOS_Position" and cycle:
+            cycles.append(cycle)
+            cycle = {}
+        if f["name"]:
+            cycle[f["name"]] = f["signals"]
+    paired = [c for c in cycles if "RHPOS_Position" in c and "RHPOS_Guidance" in c and "RHPOS_GuidanceStatus" in c
+              and c["RHPOS_GuidanceStatus"].get("GuidanceValid") == 1]
+    worst = max((max(abs(c["RHPOS_Guidance"]["Chainage"] - 1040 - c["RHPOS_Position"]["PosY"]),
+                     abs(c["RHPOS_Guidance"]["LateralOffset"] - c["RHPOS_Position"]["PosX"])) for c in paired),
+                default=float("inf"))
+    check(len(paired) >= 0.5 * len(cycles) > 0 and worst <= 0.005,
+          f"the CAN guidance frames through the DBC: {len(paired)} of {len(cycles)} cycles guidance-valid, chainage "
+          f"and lateral offset within {worst * 1000:.1f} mm of the pose frame's")
     check(len(ids) > 50 * 7 * DURATION_S * 0.3, f"{len(ids)} CAN frames in the test sink")
     check(ids and min(ids) >= 0x300 and max(ids) <= 0x30F, "CAN ids from the configured base 0x300")
 
@@ -318,7 +447,8 @@ def main():
     if folders:
         folder = os.path.join(box, folders[0])
         files = sorted(os.listdir(folder))
-        check(files == sorted(["lidar.pcap", "ins.log", "commands.csv", "outputs.csv", "config.yaml", "manifest.yaml"]),
+        check(files == sorted(["lidar.pcap", "ins.log", "commands.csv", "outputs.csv", "boom.csv", "config.yaml",
+                               "manifest.yaml"]),
               f"the run folder's files: {files}")
         manifest = open(os.path.join(folder, "manifest.yaml")).read()
         check("complete: true" in manifest, "the manifest says the folder is complete (SIGTERM closed it)")
@@ -348,6 +478,15 @@ def main():
         # replay applies it (a re-initialisation's first fix a frame apart) moves poses 12-29 mm.
         check(same >= 0.99 * matched and max_d <= 0.005,
               f"replay equals the live outputs: status in {same}/{matched}, positions within {max_d * 1000:.2f} mm")
+        # The boom readings guidance took are in boom.csv: the replay's guidance places the head too.
+        booms = read_csv(os.path.join(folder, "boom.csv"))
+        check(len(booms) >= 0.8 * len(boom_writes) and all(abs(float(b["slew_deg"]) - BOOM_READING[0]) < 1e-3
+                                                           for b in booms),
+              f"boom.csv holds the boom readings taken: {len(booms)} of {len(boom_writes)} writes")
+        g_rows = read_csv(os.path.join(replay_dir, "guidance.csv")) if out.returncode == 0 else []
+        head_rows = [r for r in g_rows if int(r["status"]) & 0x4]
+        check(len(head_rows) >= 0.8 * len(g_rows) > 0,
+              f"the replay's guidance.csv has the head valid in {len(head_rows)} of {len(g_rows)} rows")
 
     if failures:
         print("--- simulator ---\n" + sim_out[-3000:])

@@ -37,6 +37,24 @@ TEST(PipelineAllocations, NoHeapAllocationOnTheDataPathInSteadyState) {
   cfg.outputs.can.interface.clear();
   cfg.outputs.can.pcap_path = (dir / "can.pcap").string();
   cfg.logging.level = "warn";
+  // Guidance on: the ESKF thread computes it on every pose it publishes (a clothoid, an arched
+  // section; no boom readings come, so the head's part stops at the stale reading).
+  using namespace fusion::guidance;
+  cfg.design.enabled = true;
+  cfg.design.start_y_m = -40;
+  cfg.design.horizontal = {{ElementKind::kLine, 44, 0, 0, 0}, {ElementKind::kClothoid, 12, 0, 0, 50},
+                           {ElementKind::kArc, 30, 50, 0, 0}};
+  cfg.design.vertical = {{0, -3.15, 0}, {86, -3.15, 0}};
+  cfg.design.section.shape = SectionShape::kArch;
+  cfg.design.section.width_m = 5;
+  cfg.design.section.wall_height_m = 2.5;
+  cfg.design.section.rise_m = 1.1;
+  cfg.boom.enabled = true;
+  cfg.boom.arm_length_m = 4.2;
+  cfg.boom.slew_limit_deg = 40;
+  cfg.boom.lift_min_deg = -25;
+  cfg.boom.lift_max_deg = 40;
+  cfg.boom.stroke_max_m = 0.6;
   const std::string config_path = (dir / "config.yaml").string();
   std::ofstream(config_path) << config::dump_config(cfg);
 

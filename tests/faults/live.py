@@ -105,12 +105,14 @@ def rig_value(rig_path, path):
 class RegisterMap:
     """docs/modbus-registers.csv: each register by name, decoded by its type (word order ABCD)."""
 
-    def __init__(self, path=REGISTERS_CSV):
+    def __init__(self, path=REGISTERS_CSV, block=(0, 100)):
+        """`block`: the address range [first, end) of the read block: the pose's (0..65) or the
+        guidance's (200..244), each read on its own."""
         import csv
 
         with open(path) as f:
             self.rows = {r["name"]: r for r in csv.DictReader(f)}
-        read = [r for r in self.rows.values() if r["access"] == "read"]
+        read = [r for r in self.rows.values() if r["access"] == "read" and block[0] <= int(r["address"]) < block[1]]
         self.first = min(int(r["address"]) for r in read)
         self.count = max(int(r["address"]) + int(r["registers"]) for r in read) - self.first
 
