@@ -12,6 +12,8 @@
 #include <gtest/gtest.h>
 
 #include "tests/support/simulated_run.hpp"
+#include "tools/replay/replay_files.hpp"
+#include "fusion/guidance/guide.hpp"
 
 namespace rhpos {
 namespace {
@@ -49,6 +51,12 @@ size_t column(const std::string& header, const std::string& name) {
     if (f[i] == name) return i;
   ADD_FAILURE() << "no column " << name << " in " << header;
   return 0;
+}
+
+// The header rhpos replay writes for guidance.csv (its documented table) is the one the row
+// formatter follows.
+TEST(GuidanceCsv, TheDocumentedHeaderIsTheFormattersOwn) {
+  EXPECT_EQ(replay::csv_header(replay::replay_file("guidance.csv")), fusion::guidance::kGuidanceCsvHeader);
 }
 
 class Evaluation : public ::testing::Test {

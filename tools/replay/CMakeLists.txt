@@ -4,6 +4,7 @@
 set(RHPOS_REPLAY_SOURCES
   evaluation.cpp
   fix_evaluation.cpp
+  guidance_evaluation.cpp
   replay.cpp
   replay_files.cpp
   sweep.cpp

@@ -43,6 +43,8 @@
 #include "tools/plot/plot.hpp"
 #endif
 
+#include "tools/replay/guidance_evaluation.hpp"
+
 namespace rhpos::replay {
 
 struct TrackFigures {
@@ -157,6 +159,7 @@ struct Evaluation {
   TrajectoryEvaluation trajectory;
   FixFigures fixes;
   ValidPoseFigures valid_pose;
+  GuidanceEvaluation guidance;  ///< present for a run with guidance-truth.csv (a curved roadway)
 };
 
 /// The whole evaluation of a replay: RUN_DIR/{truth.csv,config.yaml,lidar.pcap} and

@@ -397,7 +397,7 @@ bool evaluate_replay(const std::string& run_dir, const std::string& replay_dir, 
     P.availability_poses = expected;
     P.availability = expected ? static_cast<double>(expected_valid) / static_cast<double>(expected) : 0.0;
   }
-  return true;
+  return evaluate_guidance(run_dir, replay_dir, out.guidance, error);
 }
 
 std::string evaluation_json(const Evaluation& e) {
@@ -448,6 +448,21 @@ std::string evaluation_json(const Evaluation& e) {
                      {"error_over_std_rms", axis_json(P.error_over_std)}};
   j["availability"] = rounded(P.availability, 6);
   j["availability_poses"] = P.availability_poses;
+  if (e.guidance.present) {
+    json::Value figures = json::Value::object();
+    for (const GuidanceFigure& f : e.guidance.figures)
+      figures[f.name] = {{"unit", f.unit},
+                         {"samples", f.samples},
+                         {"rms", rounded(f.rms, 6)},
+                         {"max_abs", rounded(f.max_abs, 6)},
+                         {"error_over_std_rms", rounded(f.error_over_std_rms)},
+                         {"over_3sigma_fraction", rounded(f.over_3sigma_fraction, 6)}};
+    j["guidance"] = {{"rows", e.guidance.rows},
+                     {"valid_rows", e.guidance.valid_rows},
+                     {"head_valid_rows", e.guidance.head_valid_rows},
+                     {"head_position_rms_cm", rounded(100 * e.guidance.head_position_rms_m)},
+                     {"figures", figures}};
+  }
   return json::dump(j, 2) + "\n";
 }
 

@@ -13,6 +13,7 @@
 #include "config/json.hpp"
 #include "config/loader.hpp"
 #include "config/localizer_params.hpp"
+#include "fusion/guidance/guide.hpp"
 #include "fusion/localizer/publication.hpp"
 #include "drivers/ins/capture.hpp"
 #include "drivers/lidar/pcap_source.hpp"
@@ -121,6 +122,56 @@ bool read_commands(const std::filesystem::path& file, std::vector<CommandEvent>&
   return true;
 }
 
+/// boom.csv (`t,slew_deg,lift_deg,stroke_m`; docs/formats.md): the boom readings the controller
+/// wrote (Modbus 110..112), read as the untrusted file it is: at most 64 MiB and 2 million rows,
+/// finite values, times increasing, every row named in the error that refuses it.
+bool read_boom(const std::filesystem::path& file, std::vector<fusion::guidance::TimedBoomReading>& out,
+               std::string& error) {
+  std::error_code ec;
+  if (!std::filesystem::exists(file, ec)) return true;  // optional
+  constexpr uintmax_t kMaxBytes = 64u << 20;
+  constexpr size_t kMaxRows = 2000000;
+  const uintmax_t size = std::filesystem::file_size(file, ec);
+  if (ec || size > kMaxBytes) {
+    error = file.string() + ": " + (ec ? ec.message() : std::to_string(size) + " bytes, expected at most 64 MiB");
+    return false;
+  }
+  std::ifstream in(file);
+  std::string line;
+  if (!std::getline(in, line) || line.rfind("t,slew_deg,lift_deg,stroke_m", 0) != 0) {
+    error = file.string() + ":1: found '" + line.substr(0, 60) + "', expected the header 't,slew_deg,lift_deg,stroke_m'";
+    return false;
+  }
+  for (int n = 2; std::getline(in, line); ++n) {
+    if (line.empty()) continue;
+    const auto where = [&] { return file.string() + ":" + std::to_string(n) + ": "; };
+    if (out.size() == kMaxRows) {
+      error = where() + "more than 2000000 boom readings";
+      return false;
+    }
+    double t = 0, slew = 0, lift = 0, stroke = 0;
+    int used = 0;
+    // A row of nan is a reading the daemon refused as outside the boom's travel.
+    const bool parsed = std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf%n", &t, &slew, &lift, &stroke, &used) == 4 &&
+                        used == static_cast<int>(line.size()) && std::isfinite(t);
+    const bool refused = parsed && std::isnan(slew) && std::isnan(lift) && std::isnan(stroke);
+    if (!parsed || (!refused && !(std::isfinite(slew) && std::isfinite(lift) && std::isfinite(stroke)))) {
+      error = where() + "found '" + line.substr(0, 60) +
+              "', expected '<seconds>,<slew deg>,<lift deg>,<stroke m>' (or '<seconds>,nan,nan,nan': refused)";
+      return false;
+    }
+    if (!out.empty() && t < out.back().t_s) {
+      error = where() + "time " + std::to_string(t) + " before the previous row's; expected increasing times";
+      return false;
+    }
+    if (refused)
+      out.push_back({{}, t, true});
+    else
+      out.push_back({{slew * fusion::kDegToRad, lift * fusion::kDegToRad, stroke}, t, false});
+  }
+  return true;
+}
+
 const char* outcome_name(fusion::FixOutcome o) {
   switch (o) {
     case fusion::FixOutcome::kAccepted: return "accepted";
@@ -201,13 +252,29 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
   if (!frames_f) return false;
   File outputs_f = open_out(out / "outputs.csv", error);
   if (!outputs_f) return false;
+  File guidance_f = open_out(out / "guidance.csv", error);
+  if (!guidance_f) return false;
   for (const auto& [file, name] : {std::pair{poses_f.get(), "poses.csv"}, std::pair{outputs_f.get(), "outputs.csv"},
                                    std::pair{fixes_f.get(), "fixes.csv"}, std::pair{ins_f.get(), "ins.csv"},
-                                   std::pair{frames_f.get(), "frames.csv"}})
+                                   std::pair{frames_f.get(), "frames.csv"}, std::pair{guidance_f.get(), "guidance.csv"}})
     std::fprintf(file, "%s\n", csv_header(replay_file(name)).c_str());
 
   std::vector<CommandEvent> commands;
   if (!read_commands(run / "commands.csv", commands, error)) return false;
+  std::vector<fusion::guidance::TimedBoomReading> boom;
+  if (!read_boom(run / "boom.csv", boom, error)) return false;
+  // Guidance on every output, as rhposd's ESKF thread computes it when it publishes.
+  std::optional<fusion::guidance::Guide> guide;
+  if (cfg.design.enabled || cfg.boom.enabled) {
+    guide = fusion::guidance::Guide::build(cfg.design, cfg.boom, fusion::vec3(cfg.body.reference_point_m),
+                                           cfg.fusion.fix_attitude_sigma_deg, error);
+    if (!guide) {
+      error = "guidance: " + error;
+      return false;
+    }
+  }
+  size_t next_boom = 0;  // the readings before it are taken, as rhposd takes each as it comes
+  fusion::guidance::BoomTrack boom_track;
   // The two stages rhposd runs, here inline: perception with the prior of the moment, then fusion.
   perception::PerceptionStage stage(config::perception_stage_params(cfg));
   fusion::Localizer loc(config::localizer_params(cfg));
@@ -225,6 +292,14 @@ bool run_replay(const ReplayOptions& o, ReplaySummary& s, std::string& error) {
     std::fprintf(outputs_f.get(), "%s\n", row);
     ++s.outputs;
     s.outputs_aged = publication.aged();
+    if (guide) {
+      const double t_out_s = static_cast<double>(t_out_ns) * 1e-9;
+      while (next_boom < boom.size() && boom[next_boom].t_s <= t_out_s) boom_track.take(boom[next_boom++]);
+      const fusion::guidance::GuidanceOutput g = guide->evaluate(publication.published(), &boom_track, t_out_s);
+      fusion::guidance::format_guidance_row(row, sizeof row, t_out_s, g);
+      std::fprintf(guidance_f.get(), "%s\n", row);
+      ++s.guidance_rows;
+    }
   };
   auto lidar_in_dispute = [&](double t_s) {
     for (size_t i = 0; i < pcap.unit_count(); ++i)
@@ -392,6 +467,7 @@ std::string summary_json(const ReplaySummary& s) {
       {"poses", s.poses},
       {"outputs", s.outputs},
       {"outputs_aged", s.outputs_aged},
+      {"guidance_rows", s.guidance_rows},
       {"fixes", s.fixes},
       {"first_t_s", json::number(s.first_t_s)},
       {"last_t_s", json::number(s.last_t_s)},

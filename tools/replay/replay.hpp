@@ -35,6 +35,7 @@ struct ReplaySummary {
   uint64_t poses = 0, fixes = 0, frames = 0;
   uint64_t outputs = 0;  ///< outputs.csv rows: what the Modbus and CAN outputs carried
   uint64_t outputs_aged = 0;  ///< of them, not valid because they described a moment too old
+  uint64_t guidance_rows = 0;  ///< guidance.csv rows (one per output with design: or boom: configured)
   uint64_t commands = 0, commands_refused = 0;  ///< commands.csv rows applied, and ids not surveyed
   double first_t_s = 0, last_t_s = 0;
   double max_pose_age_s = 0;     ///< publication time minus the time the pose describes

@@ -20,7 +20,8 @@ struct ReplayFile {
   std::vector<Column> columns;  ///< empty: not a CSV (summary.json)
 };
 
-/// poses.csv, outputs.csv, fixes.csv, frames.csv, ins.csv, summary.json: in the order replay writes them.
+/// poses.csv, outputs.csv, fixes.csv, frames.csv, ins.csv, guidance.csv, summary.json: in the order replay
+/// writes them.
 const std::vector<ReplayFile>& replay_files();
 const ReplayFile& replay_file(const std::string& name);
 /// The header line of a CSV file of the table, without the newline.

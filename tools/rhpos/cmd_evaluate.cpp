@@ -47,7 +47,11 @@ cli::Spec spec() {
       "    the outputs carried (outputs.csv) flagged fused valid (status bit 0), each against the truth when\n"
       "    it went out: largest 3-D error, fraction with |error| > 3 std on any axis, RMS of error / std\n"
       "    per axis (a replay without outputs.csv: poses.csv at the poses' own times);\n"
-      "  availability: of the poses with a fix found within 0.3 s before them, the fraction flagged valid.\n";
+      "  availability: of the poses with a fix found within 0.3 s before them, the fraction flagged valid;\n"
+      "  guidance (a run with guidance-truth.csv: a curved roadway): rows, valid_rows, head_valid_rows,\n"
+      "    head_position_rms_cm, figures.<column>.{unit,samples,rms,max_abs,error_over_std_rms,\n"
+      "    over_3sigma_fraction}: guidance.csv against the truth at the pose's time, the point's figures on\n"
+      "    rows flagged valid (status bit 0), the head's on rows with the head valid (bit 2).\n";
   return s;
 }
 
@@ -70,6 +74,7 @@ int run(const cli::Parsed& args) {
   std::string report = "# Evaluation of ";
   report.append(replay_dir).append(" against ").append(run_dir).append("\n\n");
   report.append(replay::trajectory_report_md(e.trajectory)).append("\n").append(replay::fix_report_md(e));
+  if (e.guidance.present) report.append("\n").append(replay::guidance_report_md(e.guidance));
   const std::filesystem::path out(replay_dir);
   // The PNG for report.md, the SVG beside it for print and editing (text stays text).
   std::vector<std::string> written;
