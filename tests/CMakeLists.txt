@@ -12,7 +12,8 @@ set(RHPOS_LIVE_TESTS daemon_e2e_test daemon_signals_test daemon_pipeline_alloc_t
     security_config_reload_test security_ins_plausibility_test tools_demo_test)
 set(RHPOS_SLOW_TESTS fusion_table1_test perception_scenario_test perception_rig_health_run_test faults_lidar_test faults_ins_io_test
     faults_ins_loss_test soak_short_test outputs_vcan_qemu package_install_test random_sweep_test
-    fusion_imu_time_test ins_plausibility_replay_test calibrate_commissioning_test fusion_target_watch_run_test)
+    fusion_imu_time_test ins_plausibility_replay_test calibrate_commissioning_test fusion_target_watch_run_test
+    guidance_run_test)
 # Unit-tier tests left out of the arm64 run under qemu-user (tools/package --test-arm64): whole
 # simulated runs (minutes under the emulator), the programs run as child processes (no binfmt
 # handler here: exit 126), and the tests that start threads: Debian 12's qemu-user 7.2 on this
@@ -21,7 +22,8 @@ set(RHPOS_SLOW_TESTS fusion_table1_test perception_scenario_test perception_rig_
 # tests that start one thread among others skip that one when RHPOS_UNDER_EMULATOR is set.
 set(RHPOS_ARM64_SKIP_TESTS replay_evaluation_test replay_sweep_test simulator_random_test cli_help_test
     cli_run_test lidar_decode_cli_test ins_sirius_modbus_test daemon_spsc_queue_test daemon_seqlock_test
-    daemon_alloc_queue_test fuzz_modbus_request_replay calibrate_commissioning_test fusion_target_watch_run_test)
+    daemon_alloc_queue_test fuzz_modbus_request_replay calibrate_commissioning_test fusion_target_watch_run_test
+    guidance_run_test)
 # rhpos_tier(NAME): adds the test's tier label (call it in the folder that added the test).
 function(rhpos_tier name)
   if(name IN_LIST RHPOS_ARM64_SKIP_TESTS)

@@ -1,5 +1,7 @@
 #include "tools/simulator/run.hpp"
 
+#include "fusion/guidance/guide.hpp"
+
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
@@ -346,8 +348,54 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
   summary.truth_rows = rows;
   if (!write_text(dir / "truth.csv", truth, error)) return false;
 
-  // Commissioning: the surveyor's stations (with the survey's noise) and the rig as it was built.
   std::vector<std::string> extra_files;
+  if (setup.boom_cycle) {
+    // The boom as the machine reports it (what the controller writes to Modbus 110..112), and the
+    // guidance truth: the design figures of the true pose and the true boom.
+    Random boom_rng = rng.fork(17);
+    std::string boom = "t,slew_deg,lift_deg,stroke_m\n";
+    char row[512];
+    const double dt = 1.0 / setup.boom_rate_hz;
+    for (uint64_t k = 0; k * dt <= end; ++k) {
+      const double t = k * dt;
+      const fusion::guidance::BoomReading r = setup.boom_cycle->at(t);
+      // As the controller writes them: 0.01 degree and 1 mm steps, no stroke below 0 (uint16).
+      const double slew = std::round(100 * (r.slew_rad * fusion::kRadToDeg + boom_rng.normal(setup.boom_angle_noise_deg))) / 100;
+      const double lift = std::round(100 * (r.lift_rad * fusion::kRadToDeg + boom_rng.normal(setup.boom_angle_noise_deg))) / 100;
+      const double stroke = std::max(0.0, std::round(1000 * (r.stroke_m + boom_rng.normal(setup.boom_stroke_noise_m))) / 1000);
+      std::snprintf(row, sizeof row, "%.6f,%.2f,%.2f,%.3f\n", setup.start_time_s + t, slew, lift, stroke);
+      boom += row;
+    }
+    if (!write_text(dir / "boom.csv", boom, error)) return false;
+    const auto guide = fusion::guidance::Guide::build(cfg.design, cfg.boom, fusion::vec3(cfg.body.reference_point_m), 0.0, error);
+    if (!guide) return false;
+    std::string gt = std::string(kGuidanceTruthHeader) + "\n";
+    for (uint64_t k = 0; k < rows; ++k) {
+      const double t = k / truth_rate;
+      const TruthRow tr = truth_at(setup, t);
+      fusion::FusedPose pose;
+      pose.t_s = tr.t_s;
+      pose.x_m = tr.x_m;
+      pose.y_m = tr.y_m;
+      pose.z_m = tr.z_m;
+      pose.yaw_deg = tr.yaw_deg;
+      pose.pitch_deg = tr.pitch_deg;
+      pose.roll_deg = tr.roll_deg;
+      pose.status = fusion::kStatusFusedValid;
+      fusion::guidance::BoomTrack b;
+      b.take({setup.boom_cycle->at(t), tr.t_s});
+      const fusion::guidance::GuidanceOutput g = guide->evaluate(pose, &b, tr.t_s);
+      std::snprintf(row, sizeof row, "%.6f,%.5f,%.5f,%.5f,%.6f,%.6f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f\n", tr.t_s,
+                    g.point.chainage_m, g.point.lateral_offset_m, g.point.vertical_offset_m,
+                    g.point.heading_deviation_rad * fusion::kRadToDeg, g.point.pitch_deviation_rad * fusion::kRadToDeg,
+                    g.head_x_m, g.head_y_m, g.head_z_m, g.head_chainage_m, g.head_lateral_m, g.head_vertical_m,
+                    g.head_profile_distance_m);
+      gt += row;
+    }
+    if (!write_text(dir / "guidance-truth.csv", gt, error)) return false;
+    extra_files = {"boom.csv", "guidance-truth.csv"};
+  }
+  // Commissioning: the surveyor's stations (with the survey's noise) and the rig as it was built.
   if (!setup.stations.empty()) {
     Random survey_rng = rng.fork(13);
     const double sp = p.get("survey_position_std_m"), sa = p.get("survey_angle_std_deg");
@@ -371,7 +419,7 @@ bool simulate_run(const Scenario& scenario, const SimulationSetup& setup, const 
         "The rig as simulated: each unit's true mounting and the INS's, in the form rhpos calibrate writes.\n"
         "config.yaml holds the nominal mounting the commissioning engineer starts from.";
     if (!write_text(dir / "rig-truth.yaml", config::format_rig_fragment(rig, header), error)) return false;
-    extra_files = {"STATIONS.csv", "rig-truth.yaml"};
+    extra_files.insert(extra_files.end(), {"STATIONS.csv", "rig-truth.yaml"});
   }
 
   std::string m;

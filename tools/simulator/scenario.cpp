@@ -125,7 +125,7 @@ std::string default_rig_path() {
 
 const std::vector<std::string>& scenario_names() {
   static const std::vector<std::string> names = {"static-grid", "ins-static", "s-curve", "cutting", "target-handover",
-                                                 "commissioning"};
+                                                 "commissioning", "curved-roadway"};
   return names;
 }
 
@@ -276,6 +276,36 @@ bool make_scenario(const std::string& name, Scenario& out, std::string& error) {
     p.define("target2_y_m", 5.0, "second surveyed target, y in T, m");
     p.define("takedown_s", 40, "the first target is taken down, s");
     p.define("duration_s", 80, "length of the run, s (shortens or extends the scenario)");
+  } else if (name == "curved-roadway") {
+    // docs/guidance.md: a designed roadway turning in a clothoid and an arc, the walls on its axis.
+    p.define("start_chainage_m", 1000, "design chainage of the axis's start, 40 m behind the target, m");
+    p.define("straight_m", 44, "the straight from the axis's start to the first clothoid, m (the target is 40 m along it)");
+    p.define("clothoid_m", 12, "length of each clothoid, m");
+    p.define("curve_radius_m", 50, "radius of the arc, m");
+    p.define("curve_side", 1, "1: the roadway turns right, -1: left");
+    p.define("arc_m", 30, "length of the arc, m");
+    p.define("start_distance_m", 3.0, "reference point to target at the start (horizontal), m");
+    p.define("length_m", 9, "distance driven along the axis, m (the target stays within about 10 m, where its rings resolve it)");
+    p.define("start_s", 5, "standing still before the drive, s");
+    p.define("drive_s", 80, "duration of the drive, s");
+    p.define("ramp_s", 5, "speed ramp at either end, s");
+    p.define("wander_m", 0.06, "the machine's sideways wander off the axis, m");
+    p.define("wander_wavelength_m", 12, "its wavelength along the axis, m");
+    p.define("pitch_amplitude_deg", 1.0, "pitch undulation while driving, degree");
+    p.define("roll_amplitude_deg", 0.5, "roll undulation while driving, degree");
+    p.define("boom_rate_hz", 20, "boom readings the controller writes per second (boom.csv)");
+    p.define("boom_noise_deg", 0.05, "noise of a reported boom angle, degree");
+    p.define("boom_stroke_noise_m", 0.002, "noise of the reported stroke, m");
+    p.define("boom_slew_deg", 30, "slew amplitude of the cutting cycle, degree");
+    p.define("boom_slew_period_s", 12, "slew period, s");
+    p.define("boom_lift_mid_deg", 5, "mean lift of the cycle, degree");
+    p.define("boom_lift_deg", 18, "lift amplitude, degree");
+    p.define("boom_lift_period_s", 37, "lift period, s");
+    p.define("boom_stroke_m", 0.5, "sump stroke of the cycle, m");
+    p.define("boom_sump_period_s", 23, "sump period, s");
+    // A duct or cables along the axis would run straight through the curve's walls.
+    for (const auto& [key, value] : {std::pair{"duct", 0.0}, std::pair{"cables", 0.0}}) p.set_default(key, value);
+    p.define("duration_s", 95, "length of the run, s (shortens or extends the scenario)");
   } else if (name == "commissioning") {
     // docs/commissioning.md: the machine stands at surveyed stations; the rig is not as configured.
     p.define("stations", 8, "stations the machine stands at (at least 4 for rhpos calibrate)");
@@ -394,6 +424,74 @@ std::shared_ptr<PosePath> make_stations(const ScenarioParams& p, const Eigen::Ve
     keys.push_back({t, pose});
   }
   return std::make_shared<KeyframePath>(std::move(keys));
+}
+
+/// The curved roadway's design (`design:` and `boom:` of the run's configuration): a straight from
+/// 40 m behind the target along T's axis, a clothoid into the arc, the arc, a clothoid out and a
+/// straight; level, the axis on the floor's centre line; the cross-section the simulated tunnel's.
+bool curved_design(const ScenarioParams& p, const TunnelShape& shape, config::Config& cfg, std::string& error) {
+  using fusion::guidance::ElementKind;
+  const double radius = p.get("curve_radius_m") * (p.get("curve_side") < 0 ? -1.0 : 1.0);
+  if (!(std::abs(radius) >= 20) || !(p.get("clothoid_m") >= 1) || !(p.get("arc_m") >= 1) || !(p.get("straight_m") >= 41)) {
+    error = "curve_radius_m, clothoid_m, arc_m, straight_m: expected a radius of 20 m or more, elements of 1 m or more "
+            "and a straight of 41 m or more (the target stands 40 m along it)";
+    return false;
+  }
+  auto& d = cfg.design;
+  d = {};
+  d.enabled = true;
+  d.start_x_m = 0;
+  d.start_y_m = -40;
+  d.start_bearing_deg = 0;
+  d.start_chainage_m = p.get("start_chainage_m");
+  d.advance_m = 1.0;
+  d.horizontal = {{ElementKind::kLine, p.get("straight_m"), 0, 0, 0},
+                  {ElementKind::kClothoid, p.get("clothoid_m"), 0, 0, radius},
+                  {ElementKind::kArc, p.get("arc_m"), radius, 0, 0},
+                  {ElementKind::kClothoid, p.get("clothoid_m"), 0, radius, 0},
+                  {ElementKind::kLine, 60, 0, 0, 0}};
+  const double end = d.start_chainage_m + p.get("straight_m") + 2 * p.get("clothoid_m") + p.get("arc_m") + 60;
+  d.vertical = {{d.start_chainage_m, shape.floor_z(), 0}, {end, shape.floor_z(), 0}};
+  d.section.shape = fusion::guidance::SectionShape::kRectangle;
+  d.section.width_m = shape.width_m;
+  d.section.height_m = shape.height_m;
+  d.section.floor_m = 0;
+  // An EBZ200S-like boom (docs/guidance.md): slew pivot ahead of the body origin, 4.2 m arm.
+  auto& b = cfg.boom;
+  b = {};
+  b.enabled = true;
+  b.slew_pivot_m = {0, 2.6, 0.2};
+  b.lift_pivot_m = {0, 0.5, 0.1};
+  b.arm_length_m = 4.2;
+  b.stroke_max_m = 0.6;
+  b.head_radius_m = 0.5;
+  b.slew_limit_deg = 40;
+  b.lift_min_deg = -25;
+  b.lift_max_deg = 40;
+  b.angle_sigma_deg = std::max(0.01, p.get("boom_noise_deg"));
+  b.stroke_sigma_m = std::max(0.001, p.get("boom_stroke_noise_m"));
+  return true;
+}
+
+/// The axis as lines and arcs for the simulated walls: lines and arcs as they are (arcs cut at
+/// 0.5 rad), clothoids as 1 m arcs of their mid curvature from their exact start (off the clothoid
+/// by k' L^3 / 24, below 0.01 mm here).
+std::vector<AxisPiece> axis_pieces(const fusion::guidance::HorizontalAlignment& plan) {
+  std::vector<AxisPiece> pieces;
+  for (size_t i = 0; i < plan.element_count(); ++i) {
+    const double s0 = plan.element_start_chainage_m(i);
+    const double s1 = i + 1 < plan.element_count() ? plan.element_start_chainage_m(i + 1) : plan.end_chainage_m();
+    const double k0 = plan.at(s0 + 1e-9).curvature_per_m, k1 = plan.at(s1 - 1e-9).curvature_per_m;
+    const bool constant = std::abs(k1 - k0) < 1e-12;
+    const double step = constant ? (k0 == 0 ? s1 - s0 : 0.5 / std::abs(k0)) : 1.0;
+    const int n = std::max(1, static_cast<int>(std::ceil((s1 - s0) / step - 1e-9)));
+    for (int j = 0; j < n; ++j) {
+      const double a = s0 + (s1 - s0) * j / n, b = s0 + (s1 - s0) * (j + 1) / n;
+      const fusion::guidance::PlanPoint start = plan.at(a);
+      pieces.push_back({a, b, start.p_m, start.bearing_rad, constant ? k0 : plan.at(0.5 * (a + b)).curvature_per_m});
+    }
+  }
+  return pieces;
 }
 
 }  // namespace
@@ -569,6 +667,24 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
     w.axial_cylinders.push_back({-wall + 0.08, shape.wall_top_z() - 1.1 - 0.12 * i, 0.025 + 0.005 * (i % 3),
                                  Material::kCable});
   out.body = MachineBody::ebz200s();
+  std::optional<fusion::guidance::HorizontalAlignment> plan;
+  if (sc.name == "curved-roadway") {
+    if (shape.arched()) {
+      error = "roof_arch_rise_m: the curved roadway has a flat roof; expected 0";
+      return false;
+    }
+    if (!curved_design(p, shape, out.config, error)) return false;
+    fusion::guidance::DesignError e;
+    const auto& d = out.config.design;
+    plan = fusion::guidance::HorizontalAlignment::build({d.start_x_m, d.start_y_m}, d.start_bearing_deg * fusion::kDegToRad,
+                                                        d.start_chainage_m, d.horizontal, e);
+    if (!plan) {
+      error = "the curved roadway's design: element " + std::to_string(e.index) + ": found " + e.found + ", expected " +
+              e.expected;
+      return false;
+    }
+    out.notes.push_back("design, boom: the curved roadway's design and the machine's boom (docs/guidance.md)");
+  }
 
   // Each unit's true mounting: the configured one, turned by a small random error when asked, and
   // a rig not built as drawn (commissioning). The rig's draws have their own stream.
@@ -648,6 +764,45 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
     path = make_stations(p, ref_B, contact, floor_z, out.stations);
   } else if (sc.name == "random") {
     path = random_world_path(p, ref_B, contact, floor_z, vib.on_intervals_s);
+  } else if (sc.name == "curved-roadway") {
+    DesignPath::Params dp;
+    // The start: on the straight, the reference point start_distance_m ahead of the target.
+    const FloorPose start = floor_pose_at_distance(p.get("start_distance_m"), 0, 0, 0, 0, ref_B, contact, floor_z);
+    dp.start_chainage_m = plan->station_offset({start.x_m, start.y_m}).chainage_m;
+    dp.drive.length_m = p.get("length_m");
+    dp.drive.start_s = p.get("start_s");
+    dp.drive.drive_s = p.get("drive_s");
+    dp.drive.ramp_s = p.get("ramp_s");
+    dp.drive.pitch_amplitude_deg = p.get("pitch_amplitude_deg");
+    dp.drive.roll_amplitude_deg = p.get("roll_amplitude_deg");
+    dp.wander_m = p.get("wander_m");
+    dp.wander_wavelength_m = std::max(1.0, p.get("wander_wavelength_m"));
+    path = std::make_shared<DesignPath>(*plan, dp);
+    BoomCycle b;
+    b.slew_amplitude_deg = p.get("boom_slew_deg");
+    b.slew_period_s = p.get("boom_slew_period_s");
+    b.lift_mid_deg = p.get("boom_lift_mid_deg");
+    b.lift_amplitude_deg = p.get("boom_lift_deg");
+    b.lift_period_s = p.get("boom_lift_period_s");
+    b.stroke_max_m = p.get("boom_stroke_m");
+    b.sump_period_s = p.get("boom_sump_period_s");
+    const auto& boom = out.config.boom;
+    if (std::abs(b.slew_amplitude_deg) > boom.slew_limit_deg || b.lift_mid_deg - std::abs(b.lift_amplitude_deg) < boom.lift_min_deg ||
+        b.lift_mid_deg + std::abs(b.lift_amplitude_deg) > boom.lift_max_deg || b.stroke_max_m < 0 ||
+        b.stroke_max_m > boom.stroke_max_m || !(b.slew_period_s > 0 && b.lift_period_s > 0 && b.sump_period_s > 0)) {
+      error = "boom_*: the cutting cycle leaves the boom's travel (slew within 40 deg, lift -25..40 deg, stroke "
+              "0..0.6 m, positive periods)";
+      return false;
+    }
+    out.boom_cycle = b;
+    out.boom_rate_hz = p.get("boom_rate_hz");
+    out.boom_angle_noise_deg = p.get("boom_noise_deg");
+    out.boom_stroke_noise_m = p.get("boom_stroke_noise_m");
+    if (!(out.boom_rate_hz >= 1 && out.boom_rate_hz <= 200) || !(out.boom_angle_noise_deg >= 0) ||
+        !(out.boom_stroke_noise_m >= 0)) {
+      error = "boom_rate_hz / boom_noise_deg / boom_stroke_noise_m: expected 1..200 Hz and noises of 0 or more";
+      return false;
+    }
   }
   if (!path) {
     error = "scenario '" + sc.name + "' has no trajectory";
@@ -663,9 +818,14 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
   out.trajectory = std::make_shared<Trajectory>(path, contact, vib, floor_z);
 
   // The face stands just ahead of the machine's farthest reach; the tunnel behind is open.
-  double max_y = -kNever;
-  for (double t = 0; t <= out.duration_s + 1; t += 0.5) max_y = std::max(max_y, out.trajectory->at(t).T_T_B.translation().y());
+  double max_y = -kNever, max_chainage = -kNever;
+  for (double t = 0; t <= out.duration_s + 1; t += 0.5) {
+    const Eigen::Vector3d b = out.trajectory->at(t).T_T_B.translation();
+    max_y = std::max(max_y, b.y());
+    if (plan) max_chainage = std::max(max_chainage, plan->station_offset(b.head<2>()).chainage_m);
+  }
   w.shape().face_y_m = max_y + 5.2 + 0.8;
+  if (plan) w.set_curved_axis(axis_pieces(*plan), max_chainage + 5.2 + 0.8);
   const double start_y = out.trajectory->at(0).T_T_B.translation().y();
   if (start_y - 5.2 < 0.3) {
     error = "the machine's tail starts at y = " + std::to_string(start_y - 5.2) +

@@ -6,13 +6,15 @@
 /// reference point to the target centre, as the paper measures them with plumb lines on a floor grid.
 ///
 /// Scenarios: static-grid, ins-static, s-curve, cutting, target-handover, commissioning (the machine
-/// standing at surveyed stations, docs/commissioning.md), and `random` (a whole world
+/// standing at surveyed stations, docs/commissioning.md), curved-roadway (a drive into a clothoid
+/// and an arc of a designed roadway with the boom cutting, docs/guidance.md), and `random` (a whole world
 /// drawn from a seed: make_random_scenario, docs/random-worlds.md). Every parameter has a default per
 /// scenario (for `random`: its drawn value) and can be overridden (`--set key=value`, or a scenario
 /// file of `key: value` lines); `all()` lists them with their meaning.
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -107,6 +109,9 @@ struct SimulationSetup {
     double t_start_s = 0, t_end_s = 0;
   };
   std::vector<StationWindow> stations;
+  /// A curved roadway: the boom's true motion, and how the machine reports it (boom.csv).
+  std::optional<BoomCycle> boom_cycle;
+  double boom_rate_hz = 20, boom_angle_noise_deg = 0.05, boom_stroke_noise_m = 0.002;
   double duration_s = 0;
   double start_time_s = 0;  ///< host clock of t = 0 (seconds since the Unix epoch)
   std::vector<std::string> notes;  ///< run-specific changes made to the rig, for the manifest and the user

@@ -53,6 +53,33 @@ FloorPose SCurvePath::at(double t) const {
   return out;
 }
 
+FloorPose DesignPath::at(double t) const {
+  const double driven = drive_.distance_m(t);
+  const double s = p_.start_chainage_m + driven;
+  const double k = 2.0 * M_PI / p_.wander_wavelength_m;
+  const double lateral = p_.wander_m * std::sin(k * driven);
+  const double slope = p_.wander_m * k * std::cos(k * driven);
+  const fusion::guidance::PlanPoint axis = plan_.at(s);
+  const Eigen::Vector2d xy = plan_.position(s, lateral);
+  // A path a lateral offset right of the axis is shorter by (1 - curvature x offset) per metre.
+  const double heading = axis.bearing_rad + std::atan2(slope, 1.0 - axis.curvature_per_m * lateral);
+  FloorPose out;
+  out.x_m = xy.x();
+  out.y_m = xy.y();
+  out.yaw_deg = -heading * fusion::kRadToDeg;  // yaw > 0 turns +Y toward -X, a bearing toward +X
+  const double u = 2.0 * M_PI / std::max(1.0, p_.drive.length_m);
+  out.pitch_deg = p_.drive.pitch_amplitude_deg * std::sin(2.0 * u * driven);
+  out.roll_deg = p_.drive.roll_amplitude_deg * std::sin(1.5 * u * driven + 0.7);
+  return out;
+}
+
+fusion::guidance::BoomReading BoomCycle::at(double t) const {
+  const double w = 2.0 * M_PI;
+  return {slew_amplitude_deg * std::sin(w * t / slew_period_s) * fusion::kDegToRad,
+          (lift_mid_deg + lift_amplitude_deg * std::sin(w * t / lift_period_s)) * fusion::kDegToRad,
+          stroke_max_m * 0.5 * (1.0 - std::cos(w * t / sump_period_s))};
+}
+
 void Vibration::at(double t, Eigen::Vector3d& dp, fusion::YprDeg& da) const {
   dp.setZero();
   da = {};

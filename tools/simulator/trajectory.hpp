@@ -10,6 +10,8 @@
 #include <vector>
 
 #include "fusion/frames.hpp"
+#include "fusion/guidance/alignment.hpp"
+#include "fusion/guidance/boom.hpp"
 
 namespace rhpos::sim {
 
@@ -73,6 +75,35 @@ class SCurvePath final : public PosePath {
 
  private:
   Params p_;
+};
+
+/// A drive along a designed roadway axis (a curved roadway, docs/guidance.md): the body origin's
+/// chainage advances as SCurvePath's distance, wandering sideways off the axis as a steered machine
+/// does, its heading along its own path; pitch and roll undulate as on the S-curve.
+class DesignPath final : public PosePath {
+ public:
+  struct Params {
+    double start_chainage_m = 0;  ///< the body origin's chainage at t = 0
+    SCurvePath::Params drive;     ///< its start_s, drive_s, ramp_s, length_m and undulations; x0, y0, amplitude unused
+    double wander_m = 0.05;       ///< sideways amplitude off the axis
+    double wander_wavelength_m = 12;
+  };
+  DesignPath(const fusion::guidance::HorizontalAlignment& plan, const Params& p) : plan_(plan), p_(p), drive_(p.drive) {}
+  FloorPose at(double t_s) const override;
+
+ private:
+  fusion::guidance::HorizontalAlignment plan_;
+  Params p_;
+  SCurvePath drive_;
+};
+
+/// The boom moving through a cutting cycle: slewing across the face, lifted in steps, the
+/// telescope sumping in and out. Deterministic in t.
+struct BoomCycle {
+  double slew_amplitude_deg = 30, slew_period_s = 12;
+  double lift_mid_deg = 5, lift_amplitude_deg = 18, lift_period_s = 37;
+  double stroke_max_m = 0.5, sump_period_s = 23;
+  fusion::guidance::BoomReading at(double t_s) const;
 };
 
 /// Small oscillations of the body while the cutting head works (sum of sines, seeded phases).

@@ -16,6 +16,11 @@ struct TruthRow {
 };
 
 constexpr const char* kTruthHeader = "t,x,y,z,yaw_deg,pitch_deg,roll_deg";
+/// guidance-truth.csv of a simulated curved roadway (formats.md): the design figures of the true
+/// pose and the true boom, on the truth's instants; angles in degree, lengths in metres.
+constexpr const char* kGuidanceTruthHeader =
+    "t,chainage,lateral,vertical,heading_dev,pitch_dev,head_x,head_y,head_z,head_chainage,head_lateral,head_vertical,"
+    "head_profile_distance";
 /// One CSV line without the line feed, 6 decimals.
 std::string format_truth_row(const TruthRow& row);
 

@@ -204,16 +204,135 @@ double World::relief_depth_m(int surface, double u, double v, Material& material
   return (meshed ? 0.01 : 0.0) + s.relief_m * n;
 }
 
+void World::set_curved_axis(std::vector<AxisPiece> pieces, double face_chainage_m) {
+  pieces_ = std::move(pieces);
+  face_chainage_m_ = face_chainage_m;
+  // Bounds for the cast: a circle about the piece's chord midpoint through both ends of both walls.
+  for (AxisPiece& pc : pieces_) {
+    const double len = pc.s1_m - pc.s0_m, k = pc.curvature_per_m;
+    const double b1 = pc.bearing0_rad + k * len;
+    const Eigen::Vector2d end =
+        k == 0 ? Eigen::Vector2d(pc.p0_m + len * Eigen::Vector2d(std::sin(pc.bearing0_rad), std::cos(pc.bearing0_rad)))
+               : Eigen::Vector2d(pc.p0_m + Eigen::Vector2d(std::cos(pc.bearing0_rad) - std::cos(b1),
+                                                           std::sin(b1) - std::sin(pc.bearing0_rad)) / k);
+    pc.bound_centre_m = 0.5 * (pc.p0_m + end);
+    // The arc bulges from its chord by at most its sagitta; the walls lie half the width off it.
+    const double sagitta = std::abs(k) * len * len / 8.0;
+    pc.bound_radius_m = 0.5 * (end - pc.p0_m).norm() + sagitta + shape_.wall_x() + 0.01;
+  }
+}
+
+void World::cast_curved_walls(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_limit, Hit& best) const {
+  const Eigen::Vector2d o2 = o.head<2>(), d2 = d.head<2>();
+  double t_best = t_limit;
+  int surface = -1;
+  double u_best = 0;
+  Eigen::Vector2d normal_best = Eigen::Vector2d::Zero();
+  const double half = shape_.wall_x();
+  const double a2 = d2.squaredNorm();
+  for (const AxisPiece& pc : pieces_) {
+    // Most pieces lie off the ray, or beyond the nearest hit so far: a circle test drops them.
+    {
+      const Eigen::Vector2d oc = o2 - pc.bound_centre_m;
+      const double b = d2.dot(oc), c = oc.squaredNorm() - pc.bound_radius_m * pc.bound_radius_m;
+      const double disc = b * b - a2 * c;
+      if (a2 < 1e-15 || disc < 0) continue;
+      const double root = std::sqrt(disc);
+      if ((-b - root) / a2 >= t_best || (-b + root) / a2 <= kMinT) continue;
+    }
+    const Eigen::Vector2d tangent(std::sin(pc.bearing0_rad), std::cos(pc.bearing0_rad));
+    const Eigen::Vector2d right(tangent.y(), -tangent.x());
+    for (const double offset : {-half, half}) {
+      auto consider = [&](double t, double s, const Eigen::Vector2d& n) {
+        // A hit a hair beyond a piece's end is the next piece's: chainages meet within 1e-6 m.
+        if (t > kMinT && t < t_best && s >= pc.s0_m - 1e-6 && s <= pc.s1_m + 1e-6) {
+          t_best = t;
+          surface = offset < 0 ? 1 : 2;
+          u_best = s;
+          normal_best = n;
+        }
+      };
+      if (pc.curvature_per_m == 0) {
+        const double dn = right.dot(d2);
+        if (std::abs(dn) < 1e-15) continue;
+        const double t = (offset - right.dot(o2 - pc.p0_m)) / dn;
+        consider(t, pc.s0_m + tangent.dot(o2 + t * d2 - pc.p0_m), right);
+      } else {
+        const double k = pc.curvature_per_m;
+        const Eigen::Vector2d centre = pc.p0_m + right / k;
+        const double rho = std::abs(1.0 / k - offset);
+        const Eigen::Vector2d oc = o2 - centre;
+        const double a = d2.squaredNorm(), b = d2.dot(oc), c = oc.squaredNorm() - rho * rho;
+        const double disc = b * b - a * c;
+        if (a < 1e-15 || disc < 0) continue;
+        const Eigen::Vector2d r0 = pc.p0_m - centre;
+        for (const double sign : {-1.0, 1.0}) {
+          const double t = (-b + sign * std::sqrt(disc)) / a;
+          if (t <= kMinT || t >= t_best) continue;
+          const Eigen::Vector2d r = o2 + t * d2 - centre;
+          // The radius turns counter-clockwise by -k per metre of chainage.
+          const double alpha = std::atan2(r0.x() * r.y() - r0.y() * r.x(), r0.dot(r));
+          consider(t, pc.s0_m - alpha / k, r / r.norm());
+        }
+      }
+    }
+  }
+  // The face across the axis, and the open back behind the first piece.
+  auto axis_at = [](const AxisPiece& pc, double s, Eigen::Vector2d& point, Eigen::Vector2d& tangent) {
+    const double ds = s - pc.s0_m, k = pc.curvature_per_m;
+    const double b = pc.bearing0_rad + k * ds;
+    tangent = {std::sin(b), std::cos(b)};
+    if (k == 0) {
+      point = pc.p0_m + ds * Eigen::Vector2d(std::sin(pc.bearing0_rad), std::cos(pc.bearing0_rad));
+    } else {
+      point = pc.p0_m + Eigen::Vector2d(std::cos(pc.bearing0_rad) - std::cos(b), std::sin(b) - std::sin(pc.bearing0_rad)) / k;
+    }
+  };
+  Eigen::Vector2d point, tangent;
+  const AxisPiece* face_piece = &pieces_.back();
+  for (const AxisPiece& pc : pieces_)
+    if (face_chainage_m_ <= pc.s1_m) {
+      face_piece = &pc;
+      break;
+    }
+  axis_at(*face_piece, std::clamp(face_chainage_m_, face_piece->s0_m, face_piece->s1_m), point, tangent);
+  if (const double dt = tangent.dot(d2); dt > 1e-15) {
+    const double t = tangent.dot(point - o2) / dt;
+    if (t > kMinT && t < t_best) {
+      Material m;
+      const double depth = relief_depth_m(0, (o2 + t * d2 - point).dot(Eigen::Vector2d(tangent.y(), -tangent.x())) + 100.0,
+                                          o.z() + t * d.z(), m);
+      best = {t + depth / std::max(dt, 0.1), Material::kFace, -1};
+      return;
+    }
+  }
+  axis_at(pieces_.front(), pieces_.front().s0_m, point, tangent);
+  if (const double dt = tangent.dot(d2); dt < -1e-15) {
+    const double t = tangent.dot(point - o2) / dt;
+    if (t > kMinT && t < t_best) {
+      best = {};  // out of the open back: no return
+      return;
+    }
+  }
+  if (surface < 0) return;
+  const double cos_incidence = std::abs(d2.dot(normal_best));
+  Material m;
+  const double depth = relief_depth_m(surface, u_best, o.z() + t_best * d.z(), m);
+  best = {t_best + depth / std::max(cos_incidence, 0.1), m, -1};
+}
+
 Hit World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_s) const {
   const TunnelShape& s = shape_;
   Hit best;
-  // The tunnel is the inside of a box: the exit is the nearest bounding plane ahead.
+  // The tunnel is the inside of a box: the exit is the nearest bounding plane ahead. A curved
+  // roadway keeps only its roof and floor from the box; its walls, face and back follow the axis.
+  const bool curved = !pieces_.empty();
   const double lo[3] = {-s.wall_x(), s.back_y_m, s.floor_z()};
   const double hi[3] = {s.wall_x(), s.face_y_m, s.roof_z()};
   double t_exit = kNever;
   int axis = -1;
   bool positive = false;
-  for (int i = 0; i < 3; ++i) {
+  for (int i = curved ? 2 : 0; i < 3; ++i) {
     double t = kNever;
     if (d[i] > 1e-15) t = (hi[i] - o[i]) / d[i];
     else if (d[i] < -1e-15) t = (lo[i] - o[i]) / d[i];
@@ -245,7 +364,8 @@ Hit World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_s) 
       best = {t_exit + depth / std::max(cos_incidence, 0.1), m, -1};
     }
   }
-  if (s.arched()) {
+  if (curved) cast_curved_walls(o, d, best.range_m, best);
+  if (s.arched() && !curved) {
     // The arch is the inside of a circle about the tunnel axis: a ray from inside the tunnel leaves it
     // through the far root of the circle, when that point is on the upper half (the lower half of the
     // circle lies outside the walls). It comes before the box's roof or upper-wall exit and replaces it;

@@ -101,6 +101,18 @@ struct TunnelShape {
   }
 };
 
+/// A piece of a roadway's axis in plan, a line (curvature 0) or a circular arc, with its chainage
+/// span: the side walls of a curved roadway run parallel to these (frames.md's T, bearing from +Y
+/// toward +X, curvature positive curving right).
+struct AxisPiece {
+  double s0_m = 0, s1_m = 0;
+  Eigen::Vector2d p0_m = Eigen::Vector2d::Zero();
+  double bearing0_rad = 0;
+  double curvature_per_m = 0;
+  Eigen::Vector2d bound_centre_m = Eigen::Vector2d::Zero();  ///< a circle in plan around the piece's walls
+  double bound_radius_m = 0;
+};
+
 /// Everything fixed in the tunnel, plus objects that come and go (targets taken down, a person).
 class World {
  public:
@@ -120,6 +132,13 @@ class World {
   /// A person standing on the floor at (x, y): body cylinder, head, and a helmet cap of `helmet_radius_m`.
   void add_person(double x_m, double y_m, double t_on_s, double t_off_s, double helmet_radius_m = 0.14);
 
+  /// A roadway curving in plan: from now on the side walls (at +-width/2 from the axis) follow
+  /// `pieces` in chainage order instead of the planes x = +-width/2, the tunnel is open behind the
+  /// first piece's start, and the face stands across the axis at `face_chainage_m`. Roof and floor
+  /// stay level and flat (an arch is not supported on a curve).
+  void set_curved_axis(std::vector<AxisPiece> pieces, double face_chainage_m);
+  bool curved() const { return !pieces_.empty(); }
+
   /// The nearest hit along `dir` (unit vector, T) from `origin` (inside the tunnel) at time `t_s`.
   Hit cast(const Eigen::Vector3d& origin_T_m, const Eigen::Vector3d& dir_T, double t_s) const;
 
@@ -129,8 +148,12 @@ class World {
 
  private:
   double value_noise(double u, double v, uint64_t salt) const;
+  /// The curved roadway's exit of a ray (walls, face, open back); fills `best` when nearer.
+  void cast_curved_walls(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_limit, Hit& best) const;
 
   TunnelShape shape_;
+  std::vector<AxisPiece> pieces_;
+  double face_chainage_m_ = 0;
   uint64_t relief_seed_ = 1;
 };
 
