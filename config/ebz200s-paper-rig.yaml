@@ -152,6 +152,7 @@ fusion:
   ins_position_smoothing_s: 1.0   # full mode: $GPFPD rounds the position to ~1 cm; averaged this long with the INS velocity
   attitude_error_sigma_deg: 0.05  # full mode: initial std of the INS attitude error state
   attitude_error_walk_deg_per_sqrt_s: 0.0001  # full mode: its random walk
+  attitude_noise_deg: 0.01        # full mode: white noise of each INS attitude sample (in the published attitude's std)
   tilt_sigma_mps2: 0.005          # full mode: accelerometer tilt check, std of a 0.1 s mean specific force (0: off)
   gate_chi2: 11.34                # innovation gate, chi-square 3 dof at 99 %
   history_s: 1.0                  # INS samples and states kept for delayed fixes

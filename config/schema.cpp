@@ -155,6 +155,7 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("ins_jump_m", f.ins_jump_m, {0, 100, "m", "full mode: the INS position stepping this far from its velocity's prediction is a jump: the filter widens, the pose is not valid until a fix is taken (0: off)"});
   v.number("attitude_error_sigma_deg", f.attitude_error_sigma_deg, {0.0001, 10, "deg", "full mode: initial std of the INS attitude error state"});
   v.number("attitude_error_walk_deg_per_sqrt_s", f.attitude_error_walk_deg_per_sqrt_s, {0, 1, "deg/sqrt(s)", "full mode: random walk of the INS attitude error"});
+  v.number("attitude_noise_deg", f.attitude_noise_deg, {0, 10, "deg", "full mode: white noise of each INS attitude sample, added to the published attitude's std (guidance's heading and pitch)"});
   v.number("tilt_sigma_mps2", f.tilt_sigma_mps2, {0, 10, "m/s^2", "full mode: std of the 0.1 s mean specific force against the INS velocity change, for the tilt check (0: off)"});
   v.number("gate_chi2", f.gate_chi2, {0.1, 1e6, "", "innovation gate, chi-square 3 dof (11.34 = 99 %)"});
   v.boolean("adaptive_noise", f.adaptive_noise, "full mode: scale the process noise and the fix covariance by the innovations (the error level estimated online)");

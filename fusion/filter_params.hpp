@@ -28,6 +28,9 @@ struct FilterParams {
   double ins_jump_m = 0.05;                ///< full mode: a step of the INS position this large is a jump
   double attitude_error_sigma_deg = 0.05;  ///< full mode: initial std of the INS attitude error
   double attitude_error_walk_deg_per_sqrt_s = 1e-4;  ///< full mode: its random walk (bias instability)
+  /// Full mode: the white noise on each INS attitude sample. The filter estimates the slow error,
+  /// not the sample's own noise, which stays in every published attitude: added to its std.
+  double attitude_noise_deg = 0.01;
   double tilt_sigma_mps2 = 0.005;          ///< full mode: accelerometer tilt check, std of a 0.1 s window (0: off)
   double gate_chi2 = 11.34;                ///< 3 dof, 99 %
   // Full mode: the error level of INS and fixes estimated online (fusion/noise_adapter.hpp).

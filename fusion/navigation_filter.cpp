@@ -6,6 +6,7 @@
 #include <Eigen/Dense>
 
 #include "fusion/fix_agreement.hpp"
+#include "fusion/frames.hpp"
 #include "fusion/gravity_tilt.hpp"
 #include "fusion/ins_error_eskf.hpp"
 #include "fusion/ins_smoother.hpp"
@@ -44,6 +45,9 @@ class PaperNavigation final : public NavigationFilter {
     e.state.p_T_B_m += filter_.position_error_m();
     e.state.v_T_mps += filter_.velocity_error_mps();
     e.position_cov_m2 = e.published_cov_m2 = filter_.position_cov_m2();
+    // The paper's attitude is the INS's, uncorrected: its error is the INS's.
+    const double att_rad = params_.fix_attitude_sigma_deg * kDegToRad;
+    e.attitude_cov_rad2 = att_rad * att_rad * Eigen::Matrix3d::Identity();
     return e;
   }
   Eigen::Vector3d correction_at(double, double& std_3d_m) const override {
@@ -114,6 +118,8 @@ class FullNavigation final : public NavigationFilter {
     e.position_cov_m2 = filter_.now().position_cov_m2();
     // The filter's own covariance cannot average away what the recent fixes share.
     e.published_cov_m2 = e.position_cov_m2 + correlated_T_m2_;
+    const double noise_rad = params_.attitude_noise_deg * kDegToRad;
+    e.attitude_cov_rad2 = filter_.now().attitude_cov_rad2() + noise_rad * noise_rad * Eigen::Matrix3d::Identity();
     return e;
   }
   Eigen::Vector3d correction_at(double t_s, double& std_3d_m) const override {
@@ -245,6 +251,9 @@ class StrapdownNavigation final : public NavigationFilter {
     NavigationEstimate e;
     e.state = s;
     e.position_cov_m2 = e.published_cov_m2 = filter_.P().topLeftCorner<3, 3>();
+    // Its attitude error is local (in I): turned into T.
+    const Eigen::Matrix3d R_T_I = filter_.R_T_I();
+    e.attitude_cov_rad2 = R_T_I * filter_.P().block<3, 3>(6, 6) * R_T_I.transpose();
     return e;
   }
   Eigen::Vector3d correction_at(double, double& std_3d_m) const override {

@@ -36,6 +36,9 @@ struct NavigationEstimate {
   InsState state;  ///< corrected body origin, attitude and velocity in T
   Eigen::Matrix3d position_cov_m2 = Eigen::Matrix3d::Identity();   ///< the filter's own
   Eigen::Matrix3d published_cov_m2 = Eigen::Matrix3d::Identity();  ///< what the published std promises
+  /// The attitude's, as a small rotation in T (R_true = exp([dtheta]x) R): the filter's own where it
+  /// has attitude states, else the configured INS attitude error (fix_attitude_sigma_deg).
+  Eigen::Matrix3d attitude_cov_rad2 = Eigen::Matrix3d::Zero();
 };
 
 /// Where the filters work: the tunnel's orientation and place on the Earth (gravity, Earth rate)

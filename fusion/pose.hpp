@@ -31,6 +31,9 @@ struct FusedPose {
   double vx_mps = 0, vy_mps = 0, vz_mps = 0;   ///< in T
   double std_x_m = 0, std_y_m = 0, std_z_m = 0;
   double cov_xy_m2 = 0, cov_xz_m2 = 0, cov_yz_m2 = 0;  ///< the position covariance's other terms (guidance)
+  /// The attitude's std (the filter's where it estimates the INS attitude error, else the configured
+  /// INS attitude error); 0: not known (a pose built by hand), users fall back to configuration.
+  double yaw_std_deg = 0, pitch_std_deg = 0, roll_std_deg = 0;
   uint32_t status = 0;             ///< PoseStatusBits
   int target_id = 0;               ///< surveyed target the tunnel frame currently refers to
   double fix_age_s = -1;           ///< age of the last applied LiDAR fix, -1 when none

@@ -107,7 +107,8 @@ GuidanceOutput Guide::evaluate(const FusedPose& pose, const BoomTrack* track, do
     gp.yaw_rad = pose.yaw_deg * kDegToRad;
     gp.pitch_rad = pose.pitch_deg * kDegToRad;
     gp.cov_p_m2 = cov_p;
-    gp.yaw_std_rad = gp.pitch_std_rad = attitude_sigma_rad_;
+    gp.yaw_std_rad = attitude_std_rad(pose.yaw_std_deg);
+    gp.pitch_std_rad = attitude_std_rad(pose.pitch_std_deg);
     out.point = guide(*plan_, *profile_, gp, design_.advance_m);
     if (out.point.beyond_design) out.status |= kGuidanceBeyondDesign;
     if (pose_valid && !out.point.beyond_design && std::isfinite(out.point.chainage_m)) out.status |= kGuidanceValid;
@@ -207,7 +208,9 @@ GuidanceOutput Guide::evaluate(const FusedPose& pose, const BoomTrack* track, do
   }
   Eigen::Matrix<double, 9, 9> cov = Eigen::Matrix<double, 9, 9>::Zero();
   cov.topLeftCorner<3, 3>() = cov_p;
-  for (int k = 3; k < 6; ++k) cov(k, k) = attitude_sigma_rad_ * attitude_sigma_rad_;
+  const double att_std_rad[3] = {attitude_std_rad(pose.yaw_std_deg), attitude_std_rad(pose.pitch_std_deg),
+                                 attitude_std_rad(pose.roll_std_deg)};
+  for (int k = 3; k < 6; ++k) cov(k, k) = att_std_rad[k - 3] * att_std_rad[k - 3];
   cov(6, 6) = cov(7, 7) = angle_var;
   cov(8, 8) = stroke_var;
   const HeadFigures sd = (J * cov * J.transpose()).diagonal().cwiseMax(0.0).cwiseSqrt();

@@ -14,6 +14,7 @@
 #include "fusion/guidance/cross_section.hpp"
 #include "fusion/guidance/design_params.hpp"
 #include "fusion/guidance/guidance.hpp"
+#include "fusion/frames.hpp"
 #include "fusion/pose.hpp"
 
 namespace rhpos::fusion::guidance {
@@ -97,7 +98,8 @@ class Guide {
   /// Nothing when the design (if enabled) or the cross-section does not build; `error` names it
   /// (the configuration's validation has normally refused such a file already).
   /// `reference_B_m`: the published point in the body frame (body.reference_point_m);
-  /// `attitude_sigma_deg`: the std of the INS attitude in T (fusion.fix_attitude_sigma_deg).
+  /// `attitude_sigma_deg`: the std of the INS attitude in T (fusion.fix_attitude_sigma_deg), used
+  /// for a pose that carries no attitude std of its own (FusedPose::yaw_std_deg 0).
   static std::optional<Guide> build(const DesignParams& design, const BoomParams& boom,
                                     const Eigen::Vector3d& reference_B_m, double attitude_sigma_deg,
                                     std::string& error);
@@ -115,6 +117,9 @@ class Guide {
   BoomParams boom_;
   Eigen::Vector3d reference_B_m_ = Eigen::Vector3d::Zero();
   double attitude_sigma_rad_ = 0;
+  double attitude_std_rad(double pose_std_deg) const {
+    return pose_std_deg > 0 ? pose_std_deg * kDegToRad : attitude_sigma_rad_;
+  }
   std::optional<HorizontalAlignment> plan_;
   std::optional<VerticalProfile> profile_;
   std::optional<CrossSection> section_;

@@ -48,6 +48,20 @@ YprDeg ypr(const Mounting& m) { return {m.yaw_deg, m.pitch_deg, m.roll_deg}; }
 /// B relative to T in the eq. 2 convention: angles of R_B_T.
 YprDeg attitude_of(const Eigen::Quaterniond& q_T_B) { return ypr_from_rotation(q_T_B.toRotationMatrix().transpose()); }
 
+/// Std of yaw, pitch and roll (degree) from the covariance of a small rotation in T, through the
+/// Jacobian of eq. 2's angles by central differences (no closed form for every convention's corner).
+Eigen::Vector3d attitude_std_deg(const Eigen::Quaterniond& q_T_B, const Eigen::Matrix3d& cov_rad2) {
+  constexpr double kStep_rad = 1e-6;
+  Eigen::Matrix3d J;
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::Quaterniond dq(Eigen::AngleAxisd(kStep_rad, Eigen::Vector3d::Unit(k)));
+    const YprDeg plus = attitude_of(dq * q_T_B), minus = attitude_of(dq.conjugate() * q_T_B);
+    J.col(k) << wrap_deg(plus.yaw - minus.yaw), wrap_deg(plus.pitch - minus.pitch), wrap_deg(plus.roll - minus.roll);
+    J.col(k) /= 2 * kStep_rad;
+  }
+  return (J * cov_rad2 * J.transpose()).diagonal().cwiseMax(0.0).cwiseSqrt();
+}
+
 perception::BodyState body_state(const InsState& s) { return {s.t_s, s.p_T_B_m, s.q_T_B, s.v_T_mps}; }
 
 }  // namespace
@@ -129,7 +143,8 @@ uint32_t Localizer::status_bits(double t_s) const {
 }
 
 FusedPose Localizer::make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
-                               const Eigen::Vector3d& v_T, const Eigen::Matrix3d& cov_m2) const {
+                               const Eigen::Vector3d& v_T, const Eigen::Matrix3d& cov_m2,
+                               const Eigen::Matrix3d& attitude_cov_rad2) const {
   const Eigen::Vector3d std_m = cov_m2.diagonal().cwiseMax(0.0).cwiseSqrt();
   FusedPose p;
   p.t_s = t_s;
@@ -150,6 +165,10 @@ FusedPose Localizer::make_pose(double t_s, const Eigen::Vector3d& p_T_B, const E
   p.cov_xy_m2 = cov_m2(0, 1);
   p.cov_xz_m2 = cov_m2(0, 2);
   p.cov_yz_m2 = cov_m2(1, 2);
+  const Eigen::Vector3d att_std_deg = attitude_std_deg(q_T_B, attitude_cov_rad2);
+  p.yaw_std_deg = att_std_deg[0];
+  p.pitch_std_deg = att_std_deg[1];
+  p.roll_std_deg = att_std_deg[2];
   p.status = status_bits(t_s);
   // Valid promises the accuracy the controller cuts by: a pose whose std exceeds it is published,
   // honestly, as degraded.
@@ -165,16 +184,12 @@ FusedPose Localizer::make_pose(double t_s, const Eigen::Vector3d& p_T_B, const E
   return p;
 }
 
-void Localizer::publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
-                        const Eigen::Vector3d& v_T, const Eigen::Matrix3d& cov_m2) {
+void Localizer::publish(const NavigationEstimate& e) {
   ++sequence_;
-  latest_ = make_pose(t_s, p_T_B, q_T_B, v_T, cov_m2);
+  latest_ = make_pose(e.state.t_s, e.state.p_T_B_m, e.state.q_T_B, e.state.v_T_mps, e.published_cov_m2,
+                      e.attitude_cov_rad2);
   poses_.push_back(*latest_);
   ++counters_.poses;
-}
-
-void Localizer::publish(const NavigationEstimate& e) {
-  publish(e.state.t_s, e.state.p_T_B_m, e.state.q_T_B, e.state.v_T_mps, e.published_cov_m2);
 }
 
 std::optional<FusedPose> Localizer::pose_now() const {
@@ -182,7 +197,8 @@ std::optional<FusedPose> Localizer::pose_now() const {
   if (latest_->status & kStatusLidarOnly) return latest_;
   const std::optional<NavigationEstimate> e = nav_->now(ins_track_);
   if (!e) return std::nullopt;
-  return make_pose(e->state.t_s, e->state.p_T_B_m, e->state.q_T_B, e->state.v_T_mps, e->published_cov_m2);
+  return make_pose(e->state.t_s, e->state.p_T_B_m, e->state.q_T_B, e->state.v_T_mps, e->published_cov_m2,
+                   e->attitude_cov_rad2);
 }
 
 namespace {
@@ -737,7 +753,8 @@ void Localizer::publish_lidar_only(const perception::TargetFix& fix, const InsSt
   lidar_only_std_m_ = std::sqrt(R_T.trace());
   ++sequence_;
   FusedPose p = make_pose(fix.t_s, p_B, last.q_T_B, Eigen::Vector3d::Zero(),
-                          rec.std_m.cwiseAbs2().asDiagonal().toDenseMatrix());
+                          rec.std_m.cwiseAbs2().asDiagonal().toDenseMatrix(),
+                          held_rad * held_rad * Eigen::Matrix3d::Identity());
   p.status = kStatusLidarOnly | kStatusLidarFixFresh | kStatusDegraded | (units_moved_ ? kStatusRigFault : 0u) |
              (target_watch_.disturbed_mask() ? kStatusTargetDisturbed : 0u);
   p.targets_disturbed = target_watch_.disturbed_mask();

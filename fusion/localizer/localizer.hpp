@@ -167,10 +167,10 @@ class Localizer {
   /// The step was confirmed: the filter takes it up at this (accepted) sample.
   void take_up_ins_step(const InsState& st);
   void publish(const NavigationEstimate& e);
-  void publish(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
-               const Eigen::Vector3d& v_T, const Eigen::Matrix3d& cov_m2);
+  /// `attitude_cov_rad2`: a small rotation in T (NavigationEstimate::attitude_cov_rad2).
   FusedPose make_pose(double t_s, const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B,
-                      const Eigen::Vector3d& v_T, const Eigen::Matrix3d& cov_m2) const;
+                      const Eigen::Vector3d& v_T, const Eigen::Matrix3d& cov_m2,
+                      const Eigen::Matrix3d& attitude_cov_rad2) const;
   uint32_t status_bits(double t_s) const;
   Eigen::Vector3d ref_point(const Eigen::Vector3d& p_T_B, const Eigen::Quaterniond& q_T_B) const;
 

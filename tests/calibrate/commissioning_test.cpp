@@ -6,10 +6,14 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
+#include <cstdlib>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -58,16 +62,49 @@ bool calibrate(const fs::path& run, Calibrated& c, std::string& error) {
   return true;
 }
 
+/// One commissioning run simulated and calibrated; the run folder removed (a few hundred MB).
+struct SeedOutcome {
+  bool ok = false;
+  std::string error;
+  Calibrated c;
+};
+
+SeedOutcome commission(const fs::path& dir, uint64_t seed) {
+  SeedOutcome o;
+  const fs::path run = dir / ("com" + std::to_string(seed));
+  if (!test::simulate_on_paper_rig("commissioning", {}, seed, run.string(), o.error)) {
+    o.error = "simulate: " + o.error;
+  } else {
+    o.ok = calibrate(run, o.c, o.error);
+  }
+  fs::remove_all(run);
+  return o;
+}
+
+/// The seeds' runs on as many threads as the machine has cores (RHPOS_JOBS if set): each run is
+/// independent, and one after another they take most of the slow tier's wall time on one core.
+std::vector<SeedOutcome> commission_all(const fs::path& dir, uint64_t first, uint64_t last) {
+  unsigned jobs = std::max(1u, std::thread::hardware_concurrency());
+  if (const char* j = std::getenv("RHPOS_JOBS"); j && std::atoi(j) > 0) jobs = static_cast<unsigned>(std::atoi(j));
+  std::vector<SeedOutcome> out(last - first + 1);
+  std::atomic<uint64_t> next{first};
+  std::vector<std::thread> workers;
+  for (unsigned k = 0; k < std::min<unsigned>(jobs, static_cast<unsigned>(out.size())); ++k)
+    workers.emplace_back([&] {
+      for (uint64_t seed = next++; seed <= last; seed = next++) out[seed - first] = commission(dir, seed);
+    });
+  for (auto& w : workers) w.join();
+  return out;
+}
+
 TEST_F(Commissioning, TwentyRigsRecoveredWithinToleranceAndTheirOwnSigma) {
   double worst_rotation_deg = 0, worst_position_m = 0, worst_normalised = 0, sum_sq_normalised = 0;
   int parameters = 0, beyond_2_sigma = 0, beyond_3_sigma = 0, sightings_left_out = 0;
+  const std::vector<SeedOutcome> outcomes = commission_all(dir_, 1, 20);
   for (uint64_t seed = 1; seed <= 20; ++seed) {
-    const fs::path run = dir_ / ("com" + std::to_string(seed));
-    std::string error;
-    ASSERT_TRUE(test::simulate_on_paper_rig("commissioning", {}, seed, run.string(), error)) << error;
-    Calibrated c;
-    ASSERT_TRUE(calibrate(run, c, error)) << "seed " << seed << ": " << error;
-    fs::remove_all(run);  // a run is a few hundred MB
+    const SeedOutcome& o = outcomes[seed - 1];
+    ASSERT_TRUE(o.ok) << "seed " << seed << ": " << o.error;
+    const Calibrated& c = o.c;
     ASSERT_EQ(c.comparison.rows.size(), 3u * 6u + 2u) << "seed " << seed;
     for (const auto& row : c.comparison.rows) {
       const double n = std::abs(row.error) / row.sigma;

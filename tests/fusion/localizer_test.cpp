@@ -451,6 +451,40 @@ TEST(Localizer, PaperModeHoldsTheCorrectionBetweenFixes) {
   EXPECT_LT(std::sqrt(sq / n), 0.05);
 }
 
+TEST(Localizer, ThePosesAttitudeStdIsTheFiltersOwnOrTheConfiguredInsError) {
+  // Paper mode has no attitude state: the INS's configured attitude error, the same on each angle
+  // for an isotropic error near level.
+  config::Config c = base_config();
+  c.fusion.mode = FilterMode::kPaper;
+  c.fusion.fix_attitude_sigma_deg = 0.04;
+  const Truth truth;
+  Localizer paper(config::localizer_params(c));
+  const std::vector<FusedPose> a = run(paper, c, truth, 5.0, 0.05, 6);
+  ASSERT_FALSE(a.empty());
+  EXPECT_NEAR(a.back().yaw_std_deg, 0.04, 0.0005);
+  EXPECT_NEAR(a.back().pitch_std_deg, 0.04, 0.0005);
+  EXPECT_NEAR(a.back().roll_std_deg, 0.04, 0.0005);
+  // Full mode: the filter's attitude covariance, from its prior (attitude_error_sigma_deg) down by
+  // what the fixes taught it, and the INS sample's own noise (attitude_noise_deg), which no filter
+  // averages away: never below that noise, never above the prior and its walk.
+  c = base_config();
+  c.fusion.attitude_error_sigma_deg = 0.05;
+  c.fusion.attitude_noise_deg = 0.01;
+  Localizer full(config::localizer_params(c));
+  const std::vector<FusedPose> b = run(full, c, truth, 20.0, 0.05, 6);
+  ASSERT_FALSE(b.empty());
+  const double prior_deg = std::hypot(0.05, 0.01);
+  EXPECT_NEAR(b.front().yaw_std_deg, prior_deg, 0.001);
+  for (const FusedPose& p : b) {
+    EXPECT_GE(p.yaw_std_deg, 0.01);
+    EXPECT_GE(p.pitch_std_deg, 0.01);
+    EXPECT_LT(p.yaw_std_deg, prior_deg + 0.001);
+    EXPECT_LT(p.pitch_std_deg, prior_deg + 0.001);
+  }
+  // The INS's attitude is exact here: the published yaw is within its std.
+  EXPECT_LT(std::abs(b.back().yaw_deg - truth.attitude(b.back().t_s).yaw), 3 * b.back().yaw_std_deg);
+}
+
 /// IMU samples of a machine standing still: Earth rate and gravity (reaction) in I, with biases.
 TEST(Localizer, StrapdownHoldsPositionWithZeroVelocityUpdates) {
   config::Config c = base_config();

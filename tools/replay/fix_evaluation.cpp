@@ -521,7 +521,7 @@ std::vector<HeadlineFigure> headline_figures(const Evaluation& e) {
   const ValidPoseFigures& P = e.valid_pose;
   const TrajectoryEvaluation& T = e.trajectory;
   const double ratio = T.lidar.hausdorff_xyz_m > 0 ? T.fused.hausdorff_xyz_m / T.lidar.hausdorff_xyz_m : 0.0;
-  return {
+  std::vector<HeadlineFigure> out = {
       {"fix_error_cm.median", F.median_cm, true},
       {"fix_error_cm.p95", F.p95_cm, true},
       {"crlb_ratio_median", F.crlb_ratio_median, true},
@@ -545,6 +545,19 @@ std::vector<HeadlineFigure> headline_figures(const Evaluation& e) {
       {"output_rate_hz", T.output_rate_hz, false},
       {"fixes_rejected", static_cast<double>(T.fixes_rejected), true},
   };
+  if (!e.guidance.present) return out;
+  // A curved roadway's guidance: each figure's RMS (cm or degree) and its error/std RMS.
+  for (const GuidanceFigure& g : e.guidance.figures) {
+    if (g.samples == 0) continue;
+    const bool metres = g.unit == "m";
+    out.push_back({"guidance." + g.name + (metres ? "_rms_cm" : "_rms_deg"), (metres ? 100 : 1) * g.rms, true});
+    out.push_back({"guidance." + g.name + "_error_over_std_rms", g.error_over_std_rms, true});
+  }
+  out.push_back({"guidance.head_position_rms_cm", 100 * e.guidance.head_position_rms_m, true});
+  out.push_back({"guidance.valid_fraction",
+                 e.guidance.rows ? static_cast<double>(e.guidance.valid_rows) / static_cast<double>(e.guidance.rows) : 0.0,
+                 false});
+  return out;
 }
 
 }  // namespace rhpos::replay

@@ -86,6 +86,7 @@ bool evaluate_guidance(const std::string& run_dir, const std::string& replay_dir
   };
   const Spec specs[] = {{"chainage", "std_chainage", "m", false},      {"lateral", "std_lateral", "m", false},
                         {"vertical", "std_vertical", "m", false},      {"heading_dev", "std_heading_dev", "deg", false},
+                        {"pitch_dev", "std_pitch_dev", "deg", false},
                         {"head_x", "std_head_x", "m", true},           {"head_y", "std_head_y", "m", true},
                         {"head_z", "std_head_z", "m", true},           {"head_lateral", "std_head_lateral", "m", true},
                         {"head_vertical", "std_head_vertical", "m", true},
@@ -142,7 +143,7 @@ bool evaluate_guidance(const std::string& run_dir, const std::string& replay_dir
         ++nz[k];
       }
       beyond[k] += !(sd > 0) || std::abs(e) > 3 * sd;
-      if (k >= 4 && k <= 6) {
+      if (k >= 5 && k <= 7) {  // head_x, head_y, head_z
         head_err2 += e * e;
         ++head_axes;
       }

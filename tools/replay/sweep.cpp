@@ -89,6 +89,16 @@ bool run_sweep(const SweepOptions& o, SweepResult& out, std::string& error) {
   const bool random = o.scenario == "random";
   sim::Scenario base;
   if (!random && !sim::make_scenario(o.scenario, base, error)) return false;
+  if (random && !o.assignments.empty()) {
+    error = "--set " + o.assignments.front() + ": the random scenario draws its parameters from each seed; expected "
+            "another scenario (--scenario NAME)";
+    return false;
+  }
+  for (const std::string& a : o.assignments)
+    if (!base.params.set_assignment(a, error)) {
+      error = "--set " + a + ": " + error;
+      return false;
+    }
   if (!random && o.seconds > 0 && !base.params.set("duration_s", num(o.seconds, 3), error)) {
     error = "--seconds: " + error;
     return false;

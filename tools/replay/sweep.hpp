@@ -26,6 +26,7 @@ struct SweepOptions {
   uint64_t first_seed = 1;
   std::string scenario = "random";
   std::string rig_path;             ///< empty: the simulator's default rig
+  std::vector<std::string> assignments;  ///< KEY=VALUE scenario parameters for every world (not random)
   std::optional<fusion::FilterMode> mode;
   std::optional<perception::PerceptionMode> perception;
   bool keep = false;                ///< keep each world's run and replay folders (DIR/world-<seed>)

@@ -39,14 +39,19 @@ cli::Spec spec() {
       {.name = "first-seed", .arg = "K", .help = "first seed", .default_value = "1"},
       {.name = "scenario", .arg = "NAME", .help = "simulator scenario: random, or one of rhpos simulate's",
        .default_value = "random"},
-      {.name = "config", .arg = "FILE", .help = "rig configuration", .default_text = "the simulator's default rig"}};
+      {.name = "config", .arg = "FILE", .help = "rig configuration", .default_text = "the simulator's default rig"},
+      {.name = "set", .arg = "KEY=VALUE",
+       .help = "override a parameter of the scenario in every world (rhpos simulate NAME --list shows them; not for "
+               "random, which draws its own)",
+       .repeatable = true}};
   for (auto& o : tool::pipeline_mode_options()) s.options.push_back(o);
   s.options.push_back({.name = "json", .arg = "F",
                        .help = "write {scenario, seconds, worlds, failed, seeds, figures.<name>.{median, p90, worst, "
                                "worst_seed, worst_is, worlds}}"});
   s.options.push_back({.name = "keep", .help = "keep every world's folders (otherwise each is deleted once scored)"});
   s.options.push_back(tool::quiet_option());
-  s.examples = {"rhpos sweep 50 --seconds 30 --out SWEEP --json SWEEP/figures.json"};
+  s.examples = {"rhpos sweep 50 --seconds 30 --out SWEEP --json SWEEP/figures.json",
+                "rhpos sweep 20 --scenario curved-roadway --set draw_design=1 --out CURVED"};
   return s;
 }
 
@@ -63,6 +68,7 @@ int run(const cli::Parsed& args) {
   o.scenario = args.get("scenario");
   o.rig_path = args.get("config");
   o.keep = args.has("keep");
+  o.assignments = args.all("set");
   if (args.has("seconds")) {
     const std::string s = args.get("seconds");
     char* end = nullptr;

@@ -306,6 +306,9 @@ bool make_scenario(const std::string& name, Scenario& out, std::string& error) {
     // A duct or cables along the axis would run straight through the curve's walls.
     for (const auto& [key, value] : {std::pair{"duct", 0.0}, std::pair{"cables", 0.0}}) p.set_default(key, value);
     p.define("duration_s", 95, "length of the run, s (shortens or extends the scenario)");
+    p.define("draw_design", 0,
+             "1: the seed draws the alignment, the drive and the boom cycle "
+             "(docs/guidance.md, random curved roadways), overriding their parameters");
   } else if (name == "commissioning") {
     // docs/commissioning.md: the machine stands at surveyed stations; the rig is not as configured.
     p.define("stations", 8, "stations the machine stands at (at least 4 for rhpos calibrate)");
@@ -496,9 +499,49 @@ std::vector<AxisPiece> axis_pieces(const fusion::guidance::HorizontalAlignment& 
 
 }  // namespace
 
+/// A curved roadway drawn from the seed (draw_design 1): its alignment, drive and boom cycle, each
+/// uniform in the range given (docs/guidance.md); the INS's and LiDARs' errors are the seed's draws
+/// as in every scenario. Its own stream, so the run's other draws are those of the same seed
+/// without it. The values drawn go to `notes`.
+static void draw_curved_roadway(ScenarioParams& p, uint64_t seed, std::vector<std::string>& notes) {
+  Random r(seed ^ 0x4355525645445244ull);
+  std::string drawn = "drawn from the seed:";
+  auto put = [&](const char* key, double value) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.6g", value);
+    std::string ignored;
+    p.set(key, text, ignored);
+    drawn += std::string(" ") + key + "=" + text;
+  };
+  put("curve_radius_m", std::exp(r.uniform(std::log(30.0), std::log(300.0))));
+  put("curve_side", r.uniform() < 0.5 ? -1 : 1);
+  put("clothoid_m", r.uniform(5, 20));
+  put("arc_m", r.uniform(10, 40));
+  put("straight_m", r.uniform(41, 48));  // the curve begins 1-8 m ahead of the target
+  put("start_distance_m", r.uniform(2.5, 4.0));
+  put("length_m", r.uniform(5, 9));
+  const double free_s = p.get("duration_s") - p.get("start_s") - 2;
+  put("drive_s", std::max(10.0, r.uniform(0.5, 0.9) * free_s));
+  put("wander_m", r.uniform(0, 0.1));
+  put("wander_wavelength_m", r.uniform(8, 20));
+  put("pitch_amplitude_deg", r.uniform(0, 2));
+  put("roll_amplitude_deg", r.uniform(0, 1));
+  put("boom_slew_deg", r.uniform(10, 35));
+  put("boom_slew_period_s", r.uniform(8, 16));
+  notes.push_back(drawn);
+}
+
 bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, SimulationSetup& out, std::string& error) {
-  const ScenarioParams& p = sc.params;
+  ScenarioParams drawn_params;
+  std::vector<std::string> drawn_notes;
+  const bool draw = sc.name == "curved-roadway" && sc.params.flag("draw_design");
+  if (draw) {
+    drawn_params = sc.params;
+    draw_curved_roadway(drawn_params, seed, drawn_notes);
+  }
+  const ScenarioParams& p = draw ? drawn_params : sc.params;
   out = {};
+  out.notes = drawn_notes;
   out.config = rig;
   out.duration_s = p.get("duration_s");
   if (sc.name == "commissioning" && out.duration_s == 0) {
