@@ -33,6 +33,19 @@ YprDeg ypr_from_rotation(const Eigen::Matrix3d& R) {
   return out;
 }
 
+Eigen::Vector3d ypr_std_deg(const Eigen::Matrix3d& R_T_B, const Eigen::Matrix3d& cov_T_rad2) {
+  constexpr double kStep_rad = 1e-6;
+  Eigen::Matrix3d J;
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::Matrix3d dR = Eigen::AngleAxisd(kStep_rad, Eigen::Vector3d::Unit(k)).toRotationMatrix();
+    const YprDeg plus = ypr_from_rotation((dR * R_T_B).transpose());
+    const YprDeg minus = ypr_from_rotation((dR.transpose() * R_T_B).transpose());
+    J.col(k) << wrap_deg(plus.yaw - minus.yaw), wrap_deg(plus.pitch - minus.pitch), wrap_deg(plus.roll - minus.roll);
+    J.col(k) /= 2 * kStep_rad;
+  }
+  return (J * cov_T_rad2 * J.transpose()).diagonal().cwiseMax(0.0).cwiseSqrt();
+}
+
 double wrap_deg(double a) {
   a = std::fmod(a, 360.0);
   if (a > 180.0) a -= 360.0;

@@ -24,6 +24,11 @@ Eigen::Matrix3d rotation_from_ypr(const YprDeg& ypr_deg);
 /// Inverse of eq. 2. At gimbal lock (pitch = +-90) roll is set to 0 and yaw takes the rest.
 YprDeg ypr_from_rotation(const Eigen::Matrix3d& R_U_V);
 
+/// The std of the eq. 2 angles of B relative to T (yaw, pitch, roll, degree) from the covariance of
+/// a small rotation in T (R_T_B true = exp([dtheta]x) R_T_B), through the angles' Jacobian by
+/// central differences (no closed form holds at every corner of the convention).
+Eigen::Vector3d ypr_std_deg(const Eigen::Matrix3d& R_T_B, const Eigen::Matrix3d& cov_T_rad2);
+
 /// INS heading (clockwise from north) to eq. 2 yaw: yaw = -heading, wrapped to (-180, 180].
 double yaw_from_heading_deg(double heading_deg);
 /// Wraps an angle to (-180, 180].

@@ -48,20 +48,6 @@ YprDeg ypr(const Mounting& m) { return {m.yaw_deg, m.pitch_deg, m.roll_deg}; }
 /// B relative to T in the eq. 2 convention: angles of R_B_T.
 YprDeg attitude_of(const Eigen::Quaterniond& q_T_B) { return ypr_from_rotation(q_T_B.toRotationMatrix().transpose()); }
 
-/// Std of yaw, pitch and roll (degree) from the covariance of a small rotation in T, through the
-/// Jacobian of eq. 2's angles by central differences (no closed form for every convention's corner).
-Eigen::Vector3d attitude_std_deg(const Eigen::Quaterniond& q_T_B, const Eigen::Matrix3d& cov_rad2) {
-  constexpr double kStep_rad = 1e-6;
-  Eigen::Matrix3d J;
-  for (int k = 0; k < 3; ++k) {
-    const Eigen::Quaterniond dq(Eigen::AngleAxisd(kStep_rad, Eigen::Vector3d::Unit(k)));
-    const YprDeg plus = attitude_of(dq * q_T_B), minus = attitude_of(dq.conjugate() * q_T_B);
-    J.col(k) << wrap_deg(plus.yaw - minus.yaw), wrap_deg(plus.pitch - minus.pitch), wrap_deg(plus.roll - minus.roll);
-    J.col(k) /= 2 * kStep_rad;
-  }
-  return (J * cov_rad2 * J.transpose()).diagonal().cwiseMax(0.0).cwiseSqrt();
-}
-
 perception::BodyState body_state(const InsState& s) { return {s.t_s, s.p_T_B_m, s.q_T_B, s.v_T_mps}; }
 
 }  // namespace
@@ -165,7 +151,7 @@ FusedPose Localizer::make_pose(double t_s, const Eigen::Vector3d& p_T_B, const E
   p.cov_xy_m2 = cov_m2(0, 1);
   p.cov_xz_m2 = cov_m2(0, 2);
   p.cov_yz_m2 = cov_m2(1, 2);
-  const Eigen::Vector3d att_std_deg = attitude_std_deg(q_T_B, attitude_cov_rad2);
+  const Eigen::Vector3d att_std_deg = ypr_std_deg(q_T_B.toRotationMatrix(), attitude_cov_rad2);
   p.yaw_std_deg = att_std_deg[0];
   p.pitch_std_deg = att_std_deg[1];
   p.roll_std_deg = att_std_deg[2];

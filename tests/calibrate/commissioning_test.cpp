@@ -11,7 +11,9 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <stdexcept>
 #include <string>
+#include <system_error>
 #include <thread>
 #include <vector>
 
@@ -72,12 +74,19 @@ struct SeedOutcome {
 SeedOutcome commission(const fs::path& dir, uint64_t seed) {
   SeedOutcome o;
   const fs::path run = dir / ("com" + std::to_string(seed));
-  if (!test::simulate_on_paper_rig("commissioning", {}, seed, run.string(), o.error)) {
-    o.error = "simulate: " + o.error;
-  } else {
-    o.ok = calibrate(run, o.c, o.error);
+  // On a worker thread an exception would end the process without naming the seed.
+  try {
+    if (!test::simulate_on_paper_rig("commissioning", {}, seed, run.string(), o.error)) {
+      o.error = "simulate: " + o.error;
+    } else {
+      o.ok = calibrate(run, o.c, o.error);
+    }
+  } catch (const std::exception& e) {
+    o.ok = false;
+    o.error = std::string("exception: ") + e.what();
   }
-  fs::remove_all(run);
+  std::error_code ec;
+  fs::remove_all(run, ec);
   return o;
 }
 

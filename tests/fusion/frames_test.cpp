@@ -245,3 +245,32 @@ TEST(InsChain, TenMetresEast) {
 
 }  // namespace
 }  // namespace rhpos::fusion
+
+namespace rhpos::fusion {
+namespace {
+
+TEST(AttitudeStd, ASmallRotationInTReachesTheAnglesItTurns) {
+  const double s = 0.01 * kDegToRad;
+  // Level and unturned: a rotation about T's Z is yaw, about X pitch, about Y roll, one for one.
+  const Eigen::Matrix3d level = rotation_from_ypr({0, 0, 0}).transpose();
+  const Eigen::Vector3d about_z = ypr_std_deg(level, Eigen::Vector3d(0, 0, s * s).asDiagonal());
+  EXPECT_NEAR(about_z[0], 0.01, 1e-6);
+  EXPECT_NEAR(about_z[1], 0.0, 1e-6);
+  EXPECT_NEAR(about_z[2], 0.0, 1e-6);
+  const Eigen::Vector3d about_x = ypr_std_deg(level, Eigen::Vector3d(s * s, 0, 0).asDiagonal());
+  EXPECT_NEAR(about_x[1], 0.01, 1e-6);
+  EXPECT_NEAR(about_x[2], 0.0, 1e-6);
+  // Yawed 90 degree: T's X now lies along the body's Y axis, so a rotation about it is the body's
+  // roll, not its pitch (a Jacobian taken in the body frame would say pitch).
+  const Eigen::Matrix3d yawed = rotation_from_ypr({90, 0, 0}).transpose();
+  const Eigen::Vector3d turned = ypr_std_deg(yawed, Eigen::Vector3d(s * s, 0, 0).asDiagonal());
+  EXPECT_NEAR(turned[0], 0.0, 1e-6);
+  EXPECT_NEAR(turned[1], 0.0, 1e-6);
+  EXPECT_NEAR(turned[2], 0.01, 1e-6);
+  // An isotropic error near level is the same on every angle.
+  const Eigen::Vector3d iso = ypr_std_deg(rotation_from_ypr({30, 2, -1}).transpose(), s * s * Eigen::Matrix3d::Identity());
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(iso[k], 0.01, 0.0002) << k;
+}
+
+}  // namespace
+}  // namespace rhpos::fusion

@@ -207,6 +207,29 @@ TEST(GuidanceHead, HeadAgainstTheDesignByHand) {
   EXPECT_NEAR(g.head_profile_distance_m, lateral + 0.5 - 3.0, 1e-9);
 }
 
+TEST(GuidanceHead, ThePosesOwnAttitudeStdOverridesTheConfiguredOne) {
+  // On a straight axis the heading deviation's std is the yaw's std itself: the configured 0.03
+  // degree for a pose without one, the pose's own when it carries it.
+  const Guide guide = must_build(straight_design(), boom());
+  FusedPose pose = valid_pose();
+  GuidanceOutput g = guide.evaluate(pose, nullptr, 10.0);
+  EXPECT_NEAR(g.point.heading_deviation_std_rad, 0.03 * kDeg, 1e-9);
+  EXPECT_NEAR(g.point.pitch_deviation_std_rad, 0.03 * kDeg, 1e-9);
+  pose.yaw_std_deg = 0.08;
+  pose.pitch_std_deg = 0.005;
+  g = guide.evaluate(pose, nullptr, 10.0);
+  EXPECT_NEAR(g.point.heading_deviation_std_rad, 0.08 * kDeg, 1e-9);
+  EXPECT_NEAR(g.point.pitch_deviation_std_rad, 0.005 * kDeg, 1e-9);
+  // The head 7.5 m ahead moves sideways by 7.5 m x the yaw's error: its lateral std grows with it.
+  const BoomTrack reading = track({0, 0, 0}, 10.0);
+  pose.yaw_std_deg = 0;
+  const double configured = guide.evaluate(pose, &reading, 10.0).head_lateral_std_m;
+  pose.yaw_std_deg = 0.3;
+  const double own = guide.evaluate(pose, &reading, 10.0).head_lateral_std_m;
+  EXPECT_GT(own, configured);
+  EXPECT_GT(own, 7.0 * 0.3 * kDeg);
+}
+
 TEST(GuidanceHead, StaleOrOutOfRangeBoomReadingsGiveNoHead) {
   const Guide guide = must_build(straight_design(), boom());
   const FusedPose pose = valid_pose();

@@ -553,7 +553,9 @@ std::vector<HeadlineFigure> headline_figures(const Evaluation& e) {
     out.push_back({"guidance." + g.name + (metres ? "_rms_cm" : "_rms_deg"), (metres ? 100 : 1) * g.rms, true});
     out.push_back({"guidance." + g.name + "_error_over_std_rms", g.error_over_std_rms, true});
   }
-  out.push_back({"guidance.head_position_rms_cm", 100 * e.guidance.head_position_rms_m, true});
+  // No head-valid row scores nothing (NaN is left out of the sweep), rather than a perfect 0.
+  out.push_back({"guidance.head_position_rms_cm",
+                 e.guidance.head_valid_rows ? 100 * e.guidance.head_position_rms_m : std::nan(""), true});
   out.push_back({"guidance.valid_fraction",
                  e.guidance.rows ? static_cast<double>(e.guidance.valid_rows) / static_cast<double>(e.guidance.rows) : 0.0,
                  false});

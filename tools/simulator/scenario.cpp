@@ -518,10 +518,12 @@ static void draw_curved_roadway(ScenarioParams& p, uint64_t seed, std::vector<st
   put("clothoid_m", r.uniform(5, 20));
   put("arc_m", r.uniform(10, 40));
   put("straight_m", r.uniform(41, 48));  // the curve begins 1-8 m ahead of the target
-  put("start_distance_m", r.uniform(2.5, 4.0));
-  put("length_m", r.uniform(5, 9));
+  // The machine ends at most 10.5 m from the target: farther, on some rigs, one ring crosses the
+  // sphere and there is no fix until the next target is hung (docs/guidance.md).
+  put("start_distance_m", r.uniform(2.5, 3.5));
+  put("length_m", r.uniform(4, 7));
   const double free_s = p.get("duration_s") - p.get("start_s") - 2;
-  put("drive_s", std::max(10.0, r.uniform(0.5, 0.9) * free_s));
+  put("drive_s", std::max(1.0, r.uniform(0.5, 0.9) * free_s));
   put("wander_m", r.uniform(0, 0.1));
   put("wander_wavelength_m", r.uniform(8, 20));
   put("pitch_amplitude_deg", r.uniform(0, 2));
