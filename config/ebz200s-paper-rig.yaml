@@ -126,6 +126,7 @@ perception:
   max_rms_residual_m: 0.05        # a worse sphere fit is a look-alike
   motion_compensation: true       # bring target points to one time with the INS motion
   tracking: true                  # search around the predicted target first
+  target_pairs: true              # after a fix, look for a second surveyed target in the same frame (heading)
   min_rings: 2                    # fewest distinct scan lines on a refined fix
   isolation_shell_m: 0.35         # a hung target has nothing this far beyond its surface but its wire
   max_shell_fraction: 0.1         # more points in that shell per target point mark a look-alike
@@ -153,6 +154,8 @@ fusion:
   attitude_error_sigma_deg: 0.05  # full mode: initial std of the INS attitude error state
   attitude_error_walk_deg_per_sqrt_s: 0.0001  # full mode: its random walk
   attitude_noise_deg: 0.01        # full mode: white noise of each INS attitude sample (in the published attitude's std)
+  target_pair_heading: true       # full mode: two surveyed targets in one frame measure the INS heading error
+  target_survey_sigma_m: 0.002    # std per axis of each surveyed target centre against the others
   tilt_sigma_mps2: 0.005          # full mode: accelerometer tilt check, std of a 0.1 s mean specific force (0: off)
   gate_chi2: 11.34                # innovation gate, chi-square 3 dof at 99 %
   history_s: 1.0                  # INS samples and states kept for delayed fixes

@@ -121,6 +121,7 @@ void describe_perception(Visitor& v, perception::TargetParams& p) {
   v.boolean("trajectory_deskew", p.trajectory_deskew, "motion compensation through the INS poses at each point's time (false: constant velocity and turn rate)");
   v.boolean("ray_range_fit", p.ray_range_fit, "refined mode's final fit by each return's range along its ray (false: incidence-weighted orthogonal distance)");
   v.boolean("tracking", p.tracking, "search around the predicted target first");
+  v.boolean("target_pairs", p.target_pairs, "after a fix, look for a second surveyed target in the same frame: the pair's direction against the survey is the body's heading (fusion.target_pair_heading)");
   int_field(v, "min_rings", p.min_rings, {1, 64, "fewest distinct scan lines on a refined fix"});
   v.number("isolation_shell_m", p.isolation_shell_m, {0.05, 2, "m", "a hung target has nothing this far beyond its surface but its wire"});
   v.number("max_shell_fraction", p.max_shell_fraction, {0, 10, "", "more points in that shell per target point mark a look-alike"});
@@ -156,6 +157,8 @@ void describe_fusion(Visitor& v, fusion::FilterParams& f) {
   v.number("attitude_error_sigma_deg", f.attitude_error_sigma_deg, {0.0001, 10, "deg", "full mode: initial std of the INS attitude error state"});
   v.number("attitude_error_walk_deg_per_sqrt_s", f.attitude_error_walk_deg_per_sqrt_s, {0, 1, "deg/sqrt(s)", "full mode: random walk of the INS attitude error"});
   v.number("attitude_noise_deg", f.attitude_noise_deg, {0, 10, "deg", "full mode: white noise of each INS attitude sample, added to the published attitude's std (guidance's heading and pitch)"});
+  v.boolean("target_pair_heading", f.target_pair_heading, "full mode: two surveyed targets in one frame (perception.target_pairs) measure the INS heading and pitch error from their direction against the survey");
+  v.number("target_survey_sigma_m", f.target_survey_sigma_m, {0.0001, 1, "m", "std per axis of each surveyed target centre against the others; a pair's heading keeps this error (in the published attitude std)"});
   v.number("tilt_sigma_mps2", f.tilt_sigma_mps2, {0, 10, "m/s^2", "full mode: std of the 0.1 s mean specific force against the INS velocity change, for the tilt check (0: off)"});
   v.number("gate_chi2", f.gate_chi2, {0.1, 1e6, "", "innovation gate, chi-square 3 dof (11.34 = 99 %)"});
   v.boolean("adaptive_noise", f.adaptive_noise, "full mode: scale the process noise and the fix covariance by the innovations (the error level estimated online)");

@@ -77,6 +77,8 @@ struct Health {
   uint64_t reinitialisations = 0;   ///< filter restarts the controller requested (Modbus 101)
   std::vector<int> targets_disturbed;       ///< ids of the surveyed targets flagged disturbed now
   uint64_t targets_flagged_disturbed = 0;   ///< targets flagged since start
+  /// Two targets in one frame (fusion.target_pair_heading): offered, taken, refused by the gate.
+  uint64_t target_pairs = 0, target_pairs_accepted = 0, target_pairs_rejected = 0;
   uint64_t target_acknowledgements = 0;     ///< acknowledged by the controller (Modbus 103)
   uint64_t fixes_superseded = 0;    ///< fixes of revolutions received before a re-initialisation, dropped
   double fix_rate_hz = 0;

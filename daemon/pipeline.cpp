@@ -861,6 +861,9 @@ Health Pipeline::health() const {
   h.selected_target = f.selected_target;
   h.reinitialisations = f.localizer.reinitialisations;
   h.targets_flagged_disturbed = f.localizer.targets_flagged_disturbed;
+  h.target_pairs = f.localizer.target_pairs;
+  h.target_pairs_accepted = f.localizer.target_pairs_accepted;
+  h.target_pairs_rejected = f.localizer.target_pairs_rejected;
   h.target_acknowledgements = f.acknowledgements;
   for (size_t k = 0; k < m.config.survey.targets.size() && k < 32; ++k)
     if (f.targets_disturbed & (1u << k)) h.targets_disturbed.push_back(m.config.survey.targets[k].id);

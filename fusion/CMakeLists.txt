@@ -12,7 +12,8 @@ add_library(rhpos_fusion STATIC
   ins_track.cpp
   navigation_filter.cpp
   position_eskf.cpp
-  strapdown.cpp)
+  strapdown.cpp
+  target_pair.cpp)
 target_link_libraries(rhpos_fusion PUBLIC Eigen3::Eigen)
 
 add_subdirectory(localizer)

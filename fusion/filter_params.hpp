@@ -31,6 +31,12 @@ struct FilterParams {
   /// Full mode: the white noise on each INS attitude sample. The filter estimates the slow error,
   /// not the sample's own noise, which stays in every published attitude: added to its std.
   double attitude_noise_deg = 0.01;
+  /// Full mode: two surveyed targets found in one frame measure the INS attitude error across
+  /// their direction (fusion/target_pair.hpp), heading above all; false: one target at a time.
+  bool target_pair_heading = true;
+  /// The std of each surveyed target centre against the others' (per axis): what a pair's heading
+  /// can never average away.
+  double target_survey_sigma_m = 0.002;
   double tilt_sigma_mps2 = 0.005;          ///< full mode: accelerometer tilt check, std of a 0.1 s window (0: off)
   double gate_chi2 = 11.34;                ///< 3 dof, 99 %
   // Full mode: the error level of INS and fixes estimated online (fusion/noise_adapter.hpp).

@@ -119,7 +119,8 @@ class FullNavigation final : public NavigationFilter {
     // The filter's own covariance cannot average away what the recent fixes share.
     e.published_cov_m2 = e.position_cov_m2 + correlated_T_m2_;
     const double noise_rad = params_.attitude_noise_deg * kDegToRad;
-    e.attitude_cov_rad2 = filter_.now().attitude_cov_rad2() + noise_rad * noise_rad * Eigen::Matrix3d::Identity();
+    const Eigen::Matrix3d P_att = filter_.now().attitude_cov_rad2();
+    e.attitude_cov_rad2 = P_att + noise_rad * noise_rad * Eigen::Matrix3d::Identity() + pair_bias_.attitude_cov_rad2(P_att);
     return e;
   }
   Eigen::Vector3d correction_at(double t_s, double& std_3d_m) const override {
@@ -156,6 +157,14 @@ class FullNavigation final : public NavigationFilter {
     return v;
   }
   double noise_scale() const override { return noise_.scale(); }
+  FixVerdict apply_target_pair(const PairAttitude& pair, double gate_chi2) override {
+    if (!params_.target_pair_heading || !filter_.started()) return {FixOutcome::kNotSelected, 0, false};
+    const AttitudeMeasurement& m = pair.measurement;
+    const DelayedFixResult r = filter_.apply_attitude(m.t_s, m.z, m.R, gate_chi2, m.H_attitude);
+    // What the pair's survey leaves in the attitude stays under its published std from now on.
+    if (r.outcome == FixOutcome::kAccepted) pair_bias_.add(pair);
+    return {r.outcome, r.nis, false};
+  }
 
  private:
   /// A refused fix joins the lockout's evidence; true when the filter was re-anchored to it.
@@ -191,6 +200,7 @@ class FullNavigation final : public NavigationFilter {
   GravityTilt tilt_;              ///< the INS tilt error seen by the accelerometers
   RefusedFixes refused_;          ///< the fixes refused since the last accepted one (a lockout's evidence)
   Eigen::Matrix3d correlated_T_m2_ = Eigen::Matrix3d::Zero();  ///< the last fix's shared error
+  PairBias pair_bias_;  ///< what the target pairs' survey leaves in the attitude
 };
 
 /// Zero-velocity updates while still, at this interval.

@@ -24,6 +24,7 @@
 #include "fusion/delayed_fix_filter.hpp"
 #include "fusion/filter_params.hpp"
 #include "fusion/ins_track.hpp"
+#include "fusion/target_pair.hpp"
 
 namespace rhpos::fusion {
 
@@ -132,6 +133,13 @@ class NavigationFilter {
   }
   /// Applies a fix (`gate_chi2` <= 0: no gate).
   virtual FixVerdict apply_fix(const FixMeasurement& fix, double gate_chi2) = 0;
+
+  /// Two surveyed targets seen in one frame (fusion/target_pair.hpp): a measurement of the INS
+  /// attitude error. Full mode only (its attitude error states); the others refuse it (kNotSelected)
+  /// and keep the INS's heading.
+  virtual FixVerdict apply_target_pair(const PairAttitude& /*pair*/, double /*gate_chi2*/) {
+    return {FixOutcome::kNotSelected, 0, false};
+  }
 
   /// The process-noise scale the innovations set (1: as configured).
   virtual double noise_scale() const { return 1; }

@@ -113,6 +113,14 @@ struct UnitUsage {
   Eigen::Matrix3d centre_cov_B_m2 = Eigen::Matrix3d::Zero();
 };
 
+/// A second surveyed target found in the same frame as a fix (perception stage, target_pairs):
+/// its centre at the fix's time, in the body frame, with its covariance.
+struct TargetSighting {
+  bool valid = false;
+  Eigen::Vector3d c_B_m = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d cov_B_m2 = Eigen::Matrix3d::Identity();
+};
+
 struct TargetFix {
   bool valid = false;
   double t_s = 0;  ///< the time the centre describes (motion compensation brings points to it)
@@ -136,6 +144,8 @@ struct TargetFix {
   /// Set by the perception stage: bit u when unit u is flagged moved and left out of the frames
   /// (perception/stage/unit_agreement.hpp).
   uint32_t units_moved = 0;
+  /// Set by the perception stage: another surveyed target's centre from the same frame.
+  TargetSighting companion;
 };
 
 }  // namespace rhpos::perception

@@ -56,6 +56,9 @@ struct TargetParams {
   /// orthogonal distance).
   bool ray_range_fit = true;
   bool tracking = true;
+  /// Look for a second surveyed target in the same frame once the first gave a fix: the pair's
+  /// direction, against the survey's, is the body's heading (fusion: target_pair_heading).
+  bool target_pairs = true;
   // The perception stage's rig check (perception/stage/unit_agreement.hpp): each unit's own sphere
   // centre against the other units'.
   bool unit_check = true;

@@ -20,6 +20,8 @@ constexpr double kMaxAttitudeAgeS = 0.2;
 constexpr double kRestartSpreadM = 0.1;
 /// A fix may wait this long for the navigation solution to reach its time.
 constexpr double kMaxDeferS = 0.25;
+/// Two targets closer together than this measure the heading too coarsely to be used.
+constexpr double kMinPairBaselineM = 1.0;
 constexpr size_t kDeferredFixPoints = 4096;
 /// LiDAR-only: the attitude is the INS's last, held, so its uncertainty grows with the time since
 /// (a roadheader slewing along an S turns by about a degree a second). It widens the fix across the
@@ -680,10 +682,50 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
     any_fix_ = true;
     last_fix_applied_s_ = std::max(last_fix_applied_s_, fix.t_s);
     last_accepted_ = {true, fix.t_s, rec.target_id, p_lidar_B, ins->p_T_B_m, R_T};
+    if (fix.companion.valid) apply_target_pair(fix, k, *ins, est_B);
   } else if (rec.outcome == FixOutcome::kRejectedGate) {
     ++counters_.fixes_rejected;
   }
   fixes_.push_back(rec);
+}
+
+void Localizer::apply_target_pair(const perception::TargetFix& fix, int index, const InsState& ins,
+                                  const Eigen::Vector3d& est_B_m) {
+  if (nav_->mode() != FilterMode::kFull || !params_.target_pair_heading) return;  // one target at a time
+  ++counters_.target_pairs;
+  const Eigen::Matrix3d R_T_B = ins.q_T_B.toRotationMatrix();
+  const int other = targets_.nearest(est_B_m + R_T_B * fix.companion.c_B_m);
+  if (other == index) {
+    ++counters_.target_pairs_unusable;
+    return;
+  }
+  // The surveys themselves, not the anchors: an anchor is set from the estimate, whose heading
+  // error is what the pair is to measure.
+  TargetPairSighting s;
+  s.t_s = fix.t_s;
+  s.first_c_B_m = fix.c_B_m;
+  s.first_cov_B_m2 = fix.cov_B_m2;
+  s.second_c_B_m = fix.companion.c_B_m;
+  s.second_cov_B_m2 = fix.companion.cov_B_m2;
+  s.first_T_m = targets_.survey_T_m(index);
+  s.second_T_m = targets_.survey_T_m(other);
+  PairParams pp;
+  pp.survey_sigma_m = params_.target_survey_sigma_m;
+  pp.min_baseline_m = kMinPairBaselineM;
+  pp.correlated_fraction = correlated_fraction(fix.t_s);
+  PairRefusal why = PairRefusal::kNone;
+  const std::optional<PairAttitude> pair = pair_attitude(s, R_T_B, pp, why);
+  if (!pair) {
+    ++counters_.target_pairs_unusable;
+    return;
+  }
+  const FixVerdict v = nav_->apply_target_pair(*pair, params_.gate_chi2);
+  if (v.outcome == FixOutcome::kAccepted)
+    ++counters_.target_pairs_accepted;
+  else if (v.outcome == FixOutcome::kRejectedGate)
+    ++counters_.target_pairs_rejected;
+  else
+    ++counters_.target_pairs_unusable;
 }
 
 Eigen::Matrix3d Localizer::perception_covariance_T(const perception::TargetFix& fix,

@@ -80,6 +80,10 @@ struct LocalizerCounters {
   uint64_t reanchors = 0;         ///< lockouts ended by re-anchoring to agreeing refused fixes
   uint64_t fixes_not_selected = 0;  ///< fixes of another target than the controller selected
   uint64_t reinitialisations = 0;   ///< restarts requested by the controller
+  /// Two surveyed targets in one frame (fusion/target_pair.hpp): pairs offered with an accepted fix,
+  /// taken by the filter, refused by its gate, and not used (the same target twice, a baseline
+  /// under 1 m, or a distance between the centres the survey does not have).
+  uint64_t target_pairs = 0, target_pairs_accepted = 0, target_pairs_rejected = 0, target_pairs_unusable = 0;
   uint64_t ins_jumps = 0;         ///< steps of the INS position (re-alignments) taken up by the filter
   /// INS samples refused as implausible, by fusion::InsRefusal (index kNone unused).
   std::array<uint64_t, kInsRefusalCount> ins_refused{};
@@ -245,6 +249,9 @@ class Localizer {
   std::array<DeferredFix, 8> deferred_{};
   uint64_t deferred_order_ = 0;
   void apply_deferred(double t_nav_s);
+  /// The fix's companion (another target in its frame), after the fix of target `index` was taken.
+  void apply_target_pair(const perception::TargetFix& fix, int index, const InsState& ins,
+                         const Eigen::Vector3d& est_B_m);
 
   std::optional<InsState> lidar_only_;  ///< the newest LiDAR-only body state (INS silent)
   double lidar_only_std_m_ = 1e9;

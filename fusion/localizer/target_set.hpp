@@ -37,6 +37,8 @@ class TargetSet {
   void relax(double dt_s);
   /// Where the fix chain takes target `index` to be (survey + anchor offset).
   Eigen::Vector3d position_T_m(int index) const;
+  /// Target `index`'s surveyed centre, without an anchor.
+  Eigen::Vector3d survey_T_m(int index) const { return targets_[static_cast<size_t>(index)].p_T_m; }
   Eigen::Vector3d offset_T_m(int index) const { return offsets_[static_cast<size_t>(index)]; }
   int handovers() const { return handovers_; }
 

@@ -108,10 +108,15 @@ const TargetFix* PerceptionStage::on_revolution(Revolution& revolution, const Mo
       params_.tracking_gate_m + (prior.located ? kPredictionGateSigmas : kAcquireGateStds) * prior.position_std_m;
   // Each surveyed target in view is predicted and gated in turn, the active one first: after the
   // active target is taken down the next one must be found where it hangs, not refused as being
-  // outside the active one's gate. The first target that gives a fix ends the frame; with none,
-  // the frame reports the active target's result.
+  // outside the active one's gate. The first target that gives a fix is the frame's fix; with none,
+  // the frame reports the active target's result. With target_pairs a later target in view is
+  // tried as well, for the pair's direction (the companion of the fix).
   const size_t count = prior.target_count > 0 ? std::min(prior.target_count, MotionPrior::kMaxTargets) : 1;
   bool have_first = false;
+  bool have_fix = false;
+  size_t fix_track = 0;
+  Eigen::Vector3d fix_survey_c_B = Eigen::Vector3d::Zero();
+  companion_.valid = false;
   for (size_t k = 0; k < count; ++k) {
     const Eigen::Vector3d target_T = vector(prior.target_count > 0 ? prior.targets_T_m[k] : prior.target_T_m);
     const size_t track = prior.target_count > 0 ? tracker_slot(prior.target_index[k]) : 0;
@@ -128,15 +133,37 @@ const TargetFix* PerceptionStage::on_revolution(Revolution& revolution, const Mo
     extract_target(frame, target_, params_, workspace_, out);
     if (!have_first) {
       have_first = true;
-      if (fix_.valid) return finish_frame(frame, v_T, track);
+      if (fix_.valid) {
+        have_fix = true;
+        fix_track = track;
+        fix_survey_c_B = survey_c_B;
+        if (!params_.target_pairs || !use_tracker()) break;
+      }
       continue;
     }
-    if (other_fix_.valid) {
+    if (!other_fix_.valid) continue;
+    if (!have_fix) {
       std::swap(fix_, other_fix_);
-      return finish_frame(frame, v_T, track);
+      have_fix = true;
+      fix_track = track;
+      fix_survey_c_B = survey_c_B;
+      if (!params_.target_pairs || !use_tracker()) break;
+      continue;
     }
+    // The companion must be another sphere: a gate wider than the targets' spacing could find the
+    // fix's own sphere again. Its centre must lie nearer its own prediction than the fix's.
+    const Eigen::Vector3d c = other_fix_.c_B_m;
+    if (!((c - survey_c_B).norm() < (c - fix_survey_c_B).norm())) continue;
+    if (!trackers_[track].update(other_fix_, frame.R_T_B, v_T)) continue;
+    companion_ = {true, other_fix_.c_B_m, other_fix_.cov_B_m2};
+    break;
   }
-  return finish_frame(frame, v_T, 0);
+  const TargetFix* out = finish_frame(frame, v_T, have_fix ? fix_track : 0);
+  if (out) {
+    fix_.companion = companion_;
+    if (companion_.valid) ++counters_.companions_found;
+  }
+  return out;
 }
 
 size_t PerceptionStage::tracker_slot(int target_index) const {

@@ -32,6 +32,7 @@ struct PerceptionCounters {
   /// are in the fix) until it is flagged and left out, or agrees again.
   uint64_t fixes_units_disagree = 0;
   uint64_t units_flagged_moved = 0;  ///< units flagged moved (each once)
+  uint64_t companions_found = 0;     ///< frames in which a second target was found as well (target_pairs)
 };
 
 class PerceptionStage {
@@ -76,6 +77,7 @@ class PerceptionStage {
   ExtractionWorkspace workspace_;
   TargetFix fix_;
   TargetFix other_fix_;  ///< a further target's attempt, swapped into fix_ when it gives one
+  TargetSighting companion_;  ///< a second target's centre in this frame (target_pairs)
   /// One track per surveyed target (index kMaxTargets-1 and beyond share the last).
   std::vector<TargetTracker> trackers_;
   double last_trigger_s_ = -1e300;

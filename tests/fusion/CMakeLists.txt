@@ -3,6 +3,7 @@ rhpos_add_test(guidance_alignment_test SOURCES guidance_alignment_test.cpp LIBS 
 rhpos_add_test(guidance_head_test SOURCES guidance_head_test.cpp LIBS rhpos_guidance)
 rhpos_add_test(position_eskf_test SOURCES position_eskf_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(ins_error_eskf_test SOURCES ins_error_eskf_test.cpp LIBS rhpos_fusion)
+rhpos_add_test(fusion_target_pair_test SOURCES target_pair_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(localizer_test SOURCES localizer_test.cpp LIBS rhpos_config rhpos_localizer)
 rhpos_add_test(sensor_clock_test SOURCES sensor_clock_test.cpp LIBS rhpos_fusion)
 rhpos_add_test(ins_plausibility_test SOURCES ins_plausibility_test.cpp LIBS rhpos_fusion)

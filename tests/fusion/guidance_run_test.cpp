@@ -3,13 +3,14 @@
 // replay's guidance.csv is scored against guidance-truth.csv by rhpos evaluate's own scoring.
 // Targets of the guidance issue: chainage and offsets within 1 cm RMS, the head within 2 cm RMS
 // with 0.05 degree of boom angle noise; and every std honest (no more than 1 % of valid rows
-// beyond 3 std). The heading deviation is the INS's heading error against the design (its bias
-// drawn with a 0.03 degree std, partly estimated by the full filter): 0.017 degree RMS on seed 1,
-// 0.032 on seed 2, so the bound here is 0.04 degree and the issue's 0.02 is not met on every
-// world (README, Guidance).
+// beyond 3 std). With one target in view the heading deviation is the INS's heading error against
+// the design (its bias drawn with a 0.03 degree std): 0.032 degree RMS on seed 2, bound 0.04 here.
+// With a second target hung 4 m behind the first (target2=1), the pair's direction against the
+// survey measures the heading (fusion/target_pair.hpp): the issue's 0.02 degree is the bound.
 
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -26,17 +27,23 @@ const replay::GuidanceFigure& figure(const replay::GuidanceEvaluation& g, const 
   throw std::runtime_error("no guidance figure " + name);
 }
 
-class GuidanceRun : public ::testing::TestWithParam<uint64_t> {};
+struct GuidanceCase {
+  uint64_t seed;
+  bool two_targets;
+};
+
+class GuidanceRun : public ::testing::TestWithParam<GuidanceCase> {};
 
 TEST_P(GuidanceRun, CurvedRoadwayMeetsTheGuidanceTargets) {
-  const uint64_t seed = GetParam();
-  const fs::path dir = fs::temp_directory_path() / ("rhpos_guidance_" + std::to_string(::getpid()) + "_" + std::to_string(seed));
+  const auto [seed, two_targets] = GetParam();
+  const fs::path dir = fs::temp_directory_path() /
+                       ("rhpos_guidance_" + std::to_string(::getpid()) + "_" + std::to_string(seed) + (two_targets ? "_2" : ""));
   fs::remove_all(dir);
   std::string error;
   // The drive shortened to 50 s: 9 m along the axis, past the clothoid into the arc.
-  ASSERT_TRUE(test::simulate_on_paper_rig("curved-roadway", {"duration_s=50", "drive_s=40"}, seed,
-                                          (dir / "run").string(), error))
-      << error;
+  std::vector<std::string> set = {"duration_s=50", "drive_s=40"};
+  if (two_targets) set.push_back("target2=1");
+  ASSERT_TRUE(test::simulate_on_paper_rig("curved-roadway", set, seed, (dir / "run").string(), error)) << error;
   ASSERT_TRUE(fs::exists(dir / "run" / "boom.csv"));
   replay::ReplayOptions ro;
   ro.run_dir = (dir / "run").string();
@@ -55,7 +62,15 @@ TEST_P(GuidanceRun, CurvedRoadwayMeetsTheGuidanceTargets) {
     EXPECT_LT(figure(g, name).rms, 0.01) << name;
     EXPECT_GT(figure(g, name).samples, 1000u) << name;
   }
-  EXPECT_LT(figure(g, "heading_dev").rms, 0.04);
+  if (two_targets) {
+    // Both targets are found in most frames while the second is within reach (the first half).
+    EXPECT_GT(rs.counters.target_pairs_accepted, rs.counters.fixes_accepted / 4);
+    EXPECT_EQ(rs.counters.target_pairs_rejected, 0u);
+    EXPECT_LT(figure(g, "heading_dev").rms, 0.02);
+  } else {
+    EXPECT_EQ(rs.counters.target_pairs, 0u);
+    EXPECT_LT(figure(g, "heading_dev").rms, 0.04);
+  }
   EXPECT_LT(g.head_position_rms_m, 0.02);
   for (const char* name : {"head_lateral", "head_vertical", "head_profile_distance"})
     EXPECT_LT(figure(g, name).rms, 0.02) << name;
@@ -67,7 +82,8 @@ TEST_P(GuidanceRun, CurvedRoadwayMeetsTheGuidanceTargets) {
   fs::remove_all(dir);
 }
 
-INSTANTIATE_TEST_SUITE_P(Seeds, GuidanceRun, ::testing::Values(1, 2));
+INSTANTIATE_TEST_SUITE_P(Seeds, GuidanceRun,
+                         ::testing::Values(GuidanceCase{2, false}, GuidanceCase{1, true}, GuidanceCase{2, true}));
 
 }  // namespace
 }  // namespace rhpos

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -904,6 +905,82 @@ TEST(NoiseAdapter, PersistentlyLargeInnovationsRaiseTheScaleToItsBound) {
   NoiseAdapter off(false, 0.5, 20.0);
   for (int i = 0; i < 100; ++i) off.add(100.0, 3);
   EXPECT_DOUBLE_EQ(off.scale(), 1.0);
+}
+
+/// The INS's heading off by `heading_bias_deg`, a second target hung 4 m behind the first; each
+/// fix carries the second target's centre from the same frame when `pairs`. Returns the poses.
+std::vector<FusedPose> run_with_second_target(bool pairs, double heading_bias_deg, config::Config& c,
+                                              Localizer*& out_loc, std::unique_ptr<Localizer>& holder) {
+  const Truth truth;
+  const Eigen::Vector3d second_T(0.2, -4.0, 0.05);
+  {
+    const Localizer one(config::localizer_params(c));
+    const Eigen::Vector3d lla = one.tunnel().lla_from_p_T(second_T);
+    c.survey.targets.push_back({2, lla.x(), lla.y(), lla.z()});
+  }
+  holder = std::make_unique<Localizer>(config::localizer_params(c));
+  Localizer& loc = *holder;
+  out_loc = holder.get();
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const double sigma = 0.004;
+  std::vector<FusedPose> poses;
+  double next_fix_t = 0.0537;
+  for (int k = 0; k * 0.01 <= 30.0 + 1e-9; ++k) {
+    const double t = k * 0.01;
+    InsSample s = ins_sample(loc, c, truth, t, Eigen::Vector3d(0.05 + 0.002 * t, -0.03, 0.0));
+    s.heading_deg = std::fmod(s.heading_deg + heading_bias_deg + 360.0, 360.0);
+    loc.on_ins(s);
+    while (next_fix_t <= t) {
+      const auto noise = [&] { return Eigen::Vector3d(sigma * n(rng), sigma * n(rng), sigma * n(rng)); };
+      perception::TargetFix f = target_fix(truth, next_fix_t, Eigen::Vector3d::Zero(), noise(), sigma);
+      if (pairs) {
+        const perception::TargetFix second = target_fix(truth, next_fix_t, second_T, noise(), sigma);
+        f.companion = {true, second.c_B_m, second.cov_B_m2};
+      }
+      loc.on_fix(f, t);
+      next_fix_t += 0.1;
+    }
+    loc.take_poses(poses);
+  }
+  return poses;
+}
+
+// One target: a constant heading error of the INS stays (a fix cannot tell it from position
+// drift). Two targets in one frame: their direction against the survey measures it, and the
+// yaw's std says how well.
+TEST(Localizer, ASecondTargetInTheFrameMeasuresTheInsHeadingError) {
+  const Truth truth;
+  const double bias_deg = 0.04;
+  for (const bool pairs : {false, true}) {
+    config::Config c = base_config();
+    c.fusion.target_survey_sigma_m = 0.001;
+    Localizer* loc = nullptr;
+    std::unique_ptr<Localizer> holder;
+    const std::vector<FusedPose> poses = run_with_second_target(pairs, bias_deg, c, loc, holder);
+    double sq = 0, ratio_sq = 0;
+    int count = 0;
+    for (const FusedPose& p : poses) {
+      if (p.t_s < 10) continue;
+      const double err = p.yaw_deg - truth.attitude(p.t_s).yaw;
+      sq += err * err;
+      ratio_sq += err * err / (p.yaw_std_deg * p.yaw_std_deg);
+      ++count;
+    }
+    ASSERT_GT(count, 1000);
+    const double rms_deg = std::sqrt(sq / count);
+    const double ratio = std::sqrt(ratio_sq / count);
+    if (pairs) {
+      EXPECT_GT(loc->counters().target_pairs_accepted, 250u);
+      EXPECT_EQ(loc->counters().target_pairs_unusable, 0u);
+      EXPECT_LT(rms_deg, 0.01);
+      EXPECT_LT(poses.back().yaw_std_deg, 0.03);
+    } else {
+      EXPECT_EQ(loc->counters().target_pairs, 0u);
+      EXPECT_GT(rms_deg, 0.02);  // the bias, partly learned at most
+    }
+    EXPECT_LT(ratio, 1.3) << (pairs ? "pairs" : "one target");
+  }
 }
 
 }  // namespace

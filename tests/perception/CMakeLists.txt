@@ -8,6 +8,8 @@ rhpos_add_test(perception_extraction_test SOURCES extraction_test.cpp tracker_te
                LIBS rhpos_perception rhpos_perception_testing)
 rhpos_add_test(perception_rig_health_test SOURCES rig_health_test.cpp
                LIBS rhpos_perception_stage rhpos_perception_testing)
+rhpos_add_test(perception_stage_test SOURCES perception_stage_test.cpp
+               LIBS rhpos_perception_stage rhpos_perception_testing)
 
 if(RHPOS_BENCHMARKS)
   find_package(benchmark QUIET)

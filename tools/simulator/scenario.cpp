@@ -305,6 +305,11 @@ bool make_scenario(const std::string& name, Scenario& out, std::string& error) {
     p.define("boom_sump_period_s", 23, "sump period, s");
     // A duct or cables along the axis would run straight through the curve's walls.
     for (const auto& [key, value] : {std::pair{"duct", 0.0}, std::pair{"cables", 0.0}}) p.set_default(key, value);
+    p.define("target2", 0, "a second target hung behind the first, both in view at the start (0/1)");
+    p.define("target2_x_m", 0.0, "its centre x in T (used when the rig surveys one target), m");
+    p.define("target2_y_m", -4.0, "its centre y in T (behind the first, away from the machine), m");
+    p.define("target2_z_m", 0.0, "its centre z in T, m");
+    p.define("survey_target_std_m", 0.001, "std per axis of an added target's surveyed centre against where it hangs, m");
     p.define("duration_s", 95, "length of the run, s (shortens or extends the scenario)");
     p.define("draw_design", 0,
              "1: the seed draws the alignment, the drive and the boom cycle "
@@ -637,6 +642,7 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
                         std::to_string(z) + ")");
   };
   if (sc.name == "target-handover" && out.config.survey.targets.size() < 2) add_target("target2");
+  if (sc.name == "curved-roadway" && out.config.survey.targets.size() < 2 && p.flag("target2")) add_target("target2");
   if (sc.name == "commissioning" && out.config.survey.targets.size() < 2) {
     if (p.flag("target2")) add_target("target2");
     if (p.flag("target3")) add_target("target3");
@@ -673,6 +679,31 @@ bool build_setup(const Scenario& sc, const config::Config& rig, uint64_t seed, S
       Sphere& pushed = w.spheres[i];  // targets come first, in survey order
       pushed.moved_at_s = p.get("push_at_s");
       pushed.moved_by_m = {p.get("push_x_m"), p.get("push_y_m"), p.get("push_z_m")};
+    }
+  }
+  if (p.has("survey_target_std_m") && p.get("survey_target_std_m") > 0) {
+    // The survey of an added target is a total station's: off from where it hangs by millimetres.
+    // The first target is the tunnel's origin by definition.
+    Random survey_rng = rng.fork(5);
+    for (size_t i = 1; i < out.config.survey.targets.size(); ++i) {
+      auto& t = out.config.survey.targets[i];
+      const Eigen::Vector3d c = out.tunnel.p_T_from_lla(t.latitude_deg, t.longitude_deg, t.altitude_m);
+      const double sd = p.get("survey_target_std_m");
+      const Eigen::Vector3d off(survey_rng.normal(sd), survey_rng.normal(sd), survey_rng.normal(sd));
+      const Eigen::Vector3d lla = out.tunnel.lla_from_p_T(c + off);
+      t.latitude_deg = lla.x();
+      t.longitude_deg = lla.y();
+      t.altitude_m = lla.z();
+      char note[160];
+      std::snprintf(note, sizeof note, "survey.targets: target %d surveyed (%.4f, %.4f, %.4f) m off where it hangs",
+                    t.id, off.x(), off.y(), off.z());
+      out.notes.push_back(note);
+    }
+    // The operator configures the survey's precision; the run's configuration states it.
+    if (out.config.survey.targets.size() > 1) {
+      out.config.fusion.target_survey_sigma_m = p.get("survey_target_std_m");
+      out.notes.push_back("fusion.target_survey_sigma_m: " + std::to_string(p.get("survey_target_std_m")) +
+                          " (the survey's precision)");
     }
   }
   if (p.flag("lookalike")) {
