@@ -30,6 +30,8 @@ class TargetTracker {
               const Eigen::Vector3d& velocity_T_mps = Eigen::Vector3d::Zero());
 
   bool tracking() const { return confirmed_; }
+  /// No confirmed track, or no fix on it within `gap_s` before `t_s`.
+  bool lost(double t_s, double gap_s) const { return !confirmed_ || t_s - t_ > gap_s; }
   void reset() { *this = TargetTracker(params_); }
 
  private:

@@ -620,7 +620,10 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
     fixes_.push_back(rec);
     return;
   }
-  const bool anchor = any_fix_ && est_std_m < kAnchorMaxStdM;
+  // A target whose survey a target pair confirmed against the active one's needs no anchor:
+  // anchored, it would take on the error of this one fix (and the estimate's) instead.
+  const bool confirmed = k < 32 && ((pair_confirmed_ >> k) & 1u);
+  const bool anchor = any_fix_ && est_std_m < kAnchorMaxStdM && !confirmed;
   if (targets_.select(k, anchor ? &centre_T : nullptr)) ++counters_.handovers;
   rec.target_id = targets_.active_id();
 
@@ -720,12 +723,14 @@ void Localizer::apply_target_pair(const perception::TargetFix& fix, int index, c
     return;
   }
   const FixVerdict v = nav_->apply_target_pair(*pair, params_.gate_chi2);
-  if (v.outcome == FixOutcome::kAccepted)
+  if (v.outcome == FixOutcome::kAccepted) {
     ++counters_.target_pairs_accepted;
-  else if (v.outcome == FixOutcome::kRejectedGate)
+    if (index < 32 && other < 32) pair_confirmed_ |= (1u << index) | (1u << other);
+  } else if (v.outcome == FixOutcome::kRejectedGate) {
     ++counters_.target_pairs_rejected;
-  else
+  } else {
     ++counters_.target_pairs_unusable;
+  }
 }
 
 Eigen::Matrix3d Localizer::perception_covariance_T(const perception::TargetFix& fix,

@@ -247,6 +247,9 @@ class Localizer {
     perception::TargetFix fix;
   };
   std::array<DeferredFix, 8> deferred_{};
+  /// Bit k: target k's survey was confirmed against another target's by an accepted target pair
+  /// (a handover to it re-anchors nothing).
+  uint32_t pair_confirmed_ = 0;
   uint64_t deferred_order_ = 0;
   void apply_deferred(double t_nav_s);
   /// The fix's companion (another target in its frame), after the fix of target `index` was taken.

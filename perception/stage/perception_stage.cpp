@@ -27,6 +27,9 @@ constexpr double kAcquireGateStds = 2.0;
 /// A surveyed target other than the active one is tried when it lies within max_range_m plus this
 /// of the body origin (the units sit a few metres from it).
 constexpr double kInViewMargin_m = 4.0;
+/// A target this much nearer than the active one takes the frame as soon as the active one gives
+/// no fix.
+constexpr double kNearerM = 1.0;
 
 }  // namespace
 
@@ -114,8 +117,10 @@ const TargetFix* PerceptionStage::on_revolution(Revolution& revolution, const Mo
   const size_t count = prior.target_count > 0 ? std::min(prior.target_count, MotionPrior::kMaxTargets) : 1;
   bool have_first = false;
   bool have_fix = false;
+  const size_t first_track = prior.target_count > 0 ? tracker_slot(prior.target_index[0]) : 0;
   size_t fix_track = 0;
   Eigen::Vector3d fix_survey_c_B = Eigen::Vector3d::Zero();
+  Eigen::Vector3d first_survey_c_B = Eigen::Vector3d::Zero();
   companion_.valid = false;
   for (size_t k = 0; k < count; ++k) {
     const Eigen::Vector3d target_T = vector(prior.target_count > 0 ? prior.targets_T_m[k] : prior.target_T_m);
@@ -129,6 +134,7 @@ const TargetFix* PerceptionStage::on_revolution(Revolution& revolution, const Mo
     // target was in view. The survey is off by the INS's error only, which the tracking pass and
     // the gate allow for, and the candidate nearest to it wins.
     frame.predicted_c_B_m = survey_c_B;
+    if (k == 0) first_survey_c_B = survey_c_B;
     TargetFix& out = have_first ? other_fix_ : fix_;
     extract_target(frame, target_, params_, workspace_, out);
     if (!have_first) {
@@ -143,6 +149,12 @@ const TargetFix* PerceptionStage::on_revolution(Revolution& revolution, const Mo
     }
     if (!other_fix_.valid) continue;
     if (!have_fix) {
+      // A farther target (fewer rings on it) takes the frame only once the active one's track is
+      // lost (taken down, out of reach): a frame that missed it is no reason for a handover, each
+      // of which re-anchors a target on the estimate with the error of one fix. A target clearly
+      // nearer takes it in any frame the active one gave no fix.
+      const double wait_s = survey_c_B.norm() + kNearerM < first_survey_c_B.norm() ? 0.0 : params_.track_lost_s;
+      if (use_tracker() && !trackers_[first_track].lost(t_frame, wait_s)) continue;
       std::swap(fix_, other_fix_);
       have_fix = true;
       fix_track = track;
