@@ -121,7 +121,7 @@ void describe_perception(Visitor& v, perception::TargetParams& p) {
   v.boolean("trajectory_deskew", p.trajectory_deskew, "motion compensation through the INS poses at each point's time (false: constant velocity and turn rate)");
   v.boolean("ray_range_fit", p.ray_range_fit, "refined mode's final fit by each return's range along its ray (false: incidence-weighted orthogonal distance)");
   v.boolean("tracking", p.tracking, "search around the predicted target first");
-  v.boolean("target_pairs", p.target_pairs, "after a fix, look for a second surveyed target in the same frame: the pair's direction against the survey is the body's heading (fusion.target_pair_heading)");
+  v.boolean("target_pairs", p.target_pairs, "refined mode with tracking: after a fix, look for a second surveyed target in the same frame; the pair's direction against the survey is the body's heading (fusion.target_pair_heading)");
   int_field(v, "min_rings", p.min_rings, {1, 64, "fewest distinct scan lines on a refined fix"});
   v.number("isolation_shell_m", p.isolation_shell_m, {0.05, 2, "m", "a hung target has nothing this far beyond its surface but its wire"});
   v.number("max_shell_fraction", p.max_shell_fraction, {0, 10, "", "more points in that shell per target point mark a look-alike"});

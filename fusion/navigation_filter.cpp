@@ -119,8 +119,8 @@ class FullNavigation final : public NavigationFilter {
     // The filter's own covariance cannot average away what the recent fixes share.
     e.published_cov_m2 = e.position_cov_m2 + correlated_T_m2_;
     const double noise_rad = params_.attitude_noise_deg * kDegToRad;
-    const Eigen::Matrix3d P_att = filter_.now().attitude_cov_rad2();
-    e.attitude_cov_rad2 = P_att + noise_rad * noise_rad * Eigen::Matrix3d::Identity() + pair_bias_.attitude_cov_rad2(P_att);
+    e.attitude_cov_rad2 = filter_.now().attitude_cov_rad2() + noise_rad * noise_rad * Eigen::Matrix3d::Identity() +
+                          pair_bias_.attitude_cov_rad2();
     return e;
   }
   Eigen::Vector3d correction_at(double t_s, double& std_3d_m) const override {
@@ -160,9 +160,10 @@ class FullNavigation final : public NavigationFilter {
   FixVerdict apply_target_pair(const PairAttitude& pair, double gate_chi2) override {
     if (!params_.target_pair_heading || !filter_.started()) return {FixOutcome::kNotSelected, 0, false};
     const AttitudeMeasurement& m = pair.measurement;
+    const Eigen::Matrix3d P_before = filter_.now().attitude_cov_rad2();
     const DelayedFixResult r = filter_.apply_attitude(m.t_s, m.z, m.R, gate_chi2, m.H_attitude);
     // What the pair's survey leaves in the attitude stays under its published std from now on.
-    if (r.outcome == FixOutcome::kAccepted) pair_bias_.add(pair);
+    if (r.outcome == FixOutcome::kAccepted) pair_bias_.add(pair, P_before);
     return {r.outcome, r.nis, false};
   }
 

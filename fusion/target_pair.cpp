@@ -35,6 +35,8 @@ std::optional<PairAttitude> pair_attitude(const TargetPairSighting& s, const Eig
   }
   PairAttitude out;
   out.baseline_m = baseline_m;
+  out.length_residual_m = u.norm() - baseline_m;
+  out.length_sigma_m = length_sigma_m;
   AttitudeMeasurement& m = out.measurement;
   m.t_s = s.t_s;
   // Directions only: a scale error of the ranges along the pair says nothing of the attitude.
@@ -48,15 +50,13 @@ std::optional<PairAttitude> pair_attitude(const TargetPairSighting& s, const Eig
   return out;
 }
 
-void PairBias::add(const PairAttitude& pair) {
+void PairBias::add(const PairAttitude& pair, const Eigen::Matrix3d& P) {
   const AttitudeMeasurement& m = pair.measurement;
-  G_ += m.H_attitude.transpose() * m.R.ldlt().solve(Eigen::Matrix3d::Identity());
+  const Eigen::Matrix3d H = m.H_attitude;
+  const Eigen::Matrix3d S = H * P * H.transpose() + m.R;
+  const Eigen::Matrix3d K = P * H.transpose() * S.ldlt().solve(Eigen::Matrix3d::Identity());
+  M_ = (Eigen::Matrix3d::Identity() - K * H) * M_ + K;
   B_m2_ = pair.bias_cov_m2;
-}
-
-Eigen::Matrix3d PairBias::attitude_cov_rad2(const Eigen::Matrix3d& P) const {
-  const Eigen::Matrix3d PG = P * G_;
-  return PG * B_m2_ * PG.transpose();
 }
 
 }  // namespace rhpos::fusion

@@ -36,19 +36,25 @@ struct PairAttitude {
   /// survey), m^2 in T.
   Eigen::Matrix3d bias_cov_m2 = Eigen::Matrix3d::Zero();
   double baseline_m = 0;  ///< surveyed distance between the two centres
+  /// The measured distance between the centres less the surveyed one, and its std (the fixes'
+  /// along the pair and the survey's): a small std and residual confirm the two surveys.
+  double length_residual_m = 0, length_sigma_m = 0;
 };
 
-/// What a constant bias of the pair measurements leaves in a filter's attitude: with G = sum of
-/// H^T R^-1 over the pairs taken, the estimate moves by P G b for a bias b of z (a linear, static
-/// view: the attitude error walks slowly), so its covariance is P G B G^T P.
+/// What a constant bias b of the pair measurements (their survey) leaves in a filter's attitude:
+/// the estimate moves by M b, the sensitivity M carried through each update as the mean is,
+/// M <- (I - K H) M + K with the attitude block's gain K (a consider state; the attitude walk
+/// moves no mean, so M is constant between pairs). Its covariance is M B M^T: about the survey's
+/// own rotation across the pair after many pairs, however long they go on.
 class PairBias {
  public:
-  void add(const PairAttitude& pair);
+  /// One pair taken by a filter whose attitude covariance before it was `P_attitude_rad2`.
+  void add(const PairAttitude& pair, const Eigen::Matrix3d& P_attitude_rad2);
   void reset() { *this = PairBias(); }
-  Eigen::Matrix3d attitude_cov_rad2(const Eigen::Matrix3d& P_attitude_rad2) const;
+  Eigen::Matrix3d attitude_cov_rad2() const { return M_ * B_m2_ * M_.transpose(); }
 
  private:
-  Eigen::Matrix3d G_ = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d M_ = Eigen::Matrix3d::Zero();
   Eigen::Matrix3d B_m2_ = Eigen::Matrix3d::Zero();
 };
 

@@ -22,6 +22,9 @@ constexpr double kRestartSpreadM = 0.1;
 constexpr double kMaxDeferS = 0.25;
 /// Two targets closer together than this measure the heading too coarsely to be used.
 constexpr double kMinPairBaselineM = 1.0;
+/// A pair confirms the two surveys (no anchor at a handover between them) only when the distance
+/// between its centres is known this well.
+constexpr double kConfirmLengthSigmaM = 0.005;
 constexpr size_t kDeferredFixPoints = 4096;
 /// LiDAR-only: the attitude is the INS's last, held, so its uncertainty grows with the time since
 /// (a roadheader slewing along an S turns by about a degree a second). It widens the fix across the
@@ -622,7 +625,7 @@ void Localizer::process_fix(const perception::TargetFix& fix, double t_now_s) {
   }
   // A target whose survey a target pair confirmed against the active one's needs no anchor:
   // anchored, it would take on the error of this one fix (and the estimate's) instead.
-  const bool confirmed = k < 32 && ((pair_confirmed_ >> k) & 1u);
+  const bool confirmed = k < 32 && ((pair_confirmed_ >> k) & 1u) && !((target_watch_.disturbed_mask() >> k) & 1u);
   const bool anchor = any_fix_ && est_std_m < kAnchorMaxStdM && !confirmed;
   if (targets_.select(k, anchor ? &centre_T : nullptr)) ++counters_.handovers;
   rec.target_id = targets_.active_id();
@@ -725,7 +728,11 @@ void Localizer::apply_target_pair(const perception::TargetFix& fix, int index, c
   const FixVerdict v = nav_->apply_target_pair(*pair, params_.gate_chi2);
   if (v.outcome == FixOutcome::kAccepted) {
     ++counters_.target_pairs_accepted;
-    if (index < 32 && other < 32) pair_confirmed_ |= (1u << index) | (1u << other);
+    // The direction is what the pair measures; the surveys are confirmed only when the distance
+    // between the centres is measured well and agrees with the survey's.
+    const bool length_ok = pair->length_sigma_m <= kConfirmLengthSigmaM &&
+                           std::abs(pair->length_residual_m) <= 3 * pair->length_sigma_m;
+    if (length_ok && index < 32 && other < 32) pair_confirmed_ |= (1u << index) | (1u << other);
   } else if (v.outcome == FixOutcome::kRejectedGate) {
     ++counters_.target_pairs_rejected;
   } else {

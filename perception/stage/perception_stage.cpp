@@ -95,6 +95,7 @@ const TargetFix* PerceptionStage::on_revolution(Revolution& revolution, const Mo
     ++counters_.frames_without_prior;
     if (prior.valid) frame.R_T_B = prior.state().q_T_B.toRotationMatrix();
     extract_target(frame, target_, params_, workspace_, fix_);
+    fix_.companion = TargetSighting{};  // no prediction: no second target is looked for
     return finish_frame(frame, v_T, 0);
   }
   const BodyState est = prior.at(t_frame);
@@ -111,9 +112,10 @@ const TargetFix* PerceptionStage::on_revolution(Revolution& revolution, const Mo
       params_.tracking_gate_m + (prior.located ? kPredictionGateSigmas : kAcquireGateStds) * prior.position_std_m;
   // Each surveyed target in view is predicted and gated in turn, the active one first: after the
   // active target is taken down the next one must be found where it hangs, not refused as being
-  // outside the active one's gate. The first target that gives a fix is the frame's fix; with none,
-  // the frame reports the active target's result. With target_pairs a later target in view is
-  // tried as well, for the pair's direction (the companion of the fix).
+  // outside the active one's gate. The active target's fix is the frame's fix; another target's
+  // only by the handover rules below; with none, the frame reports the active target's result.
+  // With target_pairs (refined mode with tracking) a later target in view is tried as well, for
+  // the pair's direction (the companion of the fix).
   const size_t count = prior.target_count > 0 ? std::min(prior.target_count, MotionPrior::kMaxTargets) : 1;
   bool have_first = false;
   bool have_fix = false;

@@ -110,18 +110,49 @@ TEST(TargetPair, TheSurveysErrorStaysInThePublishedStd) {
       const auto pair = pair_attitude(noisy, scene.R_ins, pp, why);
       ASSERT_TRUE(pair.has_value());
       const AttitudeMeasurement& m = pair->measurement;
+      const Matrix3d P_before = filter.attitude_cov_rad2();
       ASSERT_TRUE(filter.update(m.z, m.R, 0.0, Matrix3d::Zero(), m.H_attitude).accepted);
-      bias.add(*pair);
+      bias.add(*pair, P_before);
     }
     const Matrix3d P = filter.attitude_cov_rad2();
     const double err = filter.attitude_error_rad().z() - theta.z();  // heading
-    sum_ratio2 += err * err / (P(2, 2) + bias.attitude_cov_rad2(P)(2, 2));
+    sum_ratio2 += err * err / (P(2, 2) + bias.attitude_cov_rad2()(2, 2));
     sum_ratio2_filter_only += err * err / P(2, 2);
   }
   const double ratio = std::sqrt(sum_ratio2 / trials);
   EXPECT_GT(ratio, 0.8);
   EXPECT_LT(ratio, 1.25);
   EXPECT_GT(std::sqrt(sum_ratio2_filter_only / trials), 2.0);
+}
+
+// Hours of pairs at one station: the attitude walks, the filter's covariance levels off, and the
+// survey's share of the estimate stays about the survey's own rotation across the pair (it must
+// not grow with the number of pairs).
+TEST(TargetPair, TheSurveysShareStaysBoundedOverHoursOfPairs) {
+  const Scene scene;
+  const double survey_sigma_m = 0.002;
+  FilterParams fp;
+  InsErrorEskf filter(fp);
+  PairBias bias;
+  PairParams pp;
+  pp.survey_sigma_m = survey_sigma_m;
+  PairRefusal why = PairRefusal::kNone;
+  const auto pair = pair_attitude(scene.sighting(Vector3d::Zero(), 0.003), scene.R_ins, pp, why);
+  ASSERT_TRUE(pair.has_value());
+  const double survey_rotation_rad = std::sqrt(2.0) * survey_sigma_m / pair->baseline_m;
+  double at_100_s = 0;
+  for (int k = 1; k <= 36000; ++k) {  // 1 h at 10 Hz
+    filter.predict(0.1);
+    const Matrix3d P_before = filter.attitude_cov_rad2();
+    const AttitudeMeasurement& m = pair->measurement;
+    ASSERT_TRUE(filter.update(m.z, m.R, 0.0, Matrix3d::Zero(), m.H_attitude).accepted);
+    bias.add(*pair, P_before);
+    if (k == 1000) at_100_s = std::sqrt(bias.attitude_cov_rad2()(2, 2));
+  }
+  const double after_1_h = std::sqrt(bias.attitude_cov_rad2()(2, 2));
+  EXPECT_GT(at_100_s, 0.7 * survey_rotation_rad);
+  EXPECT_LT(after_1_h, 1.1 * survey_rotation_rad);
+  EXPECT_GT(after_1_h, 0.7 * survey_rotation_rad);
 }
 
 }  // namespace
