@@ -22,9 +22,11 @@ constexpr double kRestartSpreadM = 0.1;
 constexpr double kMaxDeferS = 0.25;
 /// Two targets closer together than this measure the heading too coarsely to be used.
 constexpr double kMinPairBaselineM = 1.0;
-/// A pair confirms the two surveys (no anchor at a handover between them) only when the distance
-/// between its centres is known this well.
+/// The pairs of two targets confirm their surveys (no anchor at a handover between them) once the
+/// mean distance between the centres over at least kConfirmPairs of them is known this well and
+/// agrees with the survey's within 3 of its std plus this.
 constexpr double kConfirmLengthSigmaM = 0.005;
+constexpr int kConfirmPairs = 10;
 constexpr size_t kDeferredFixPoints = 4096;
 /// LiDAR-only: the attitude is the INS's last, held, so its uncertainty grows with the time since
 /// (a roadheader slewing along an S turns by about a degree a second). It widens the fix across the
@@ -728,10 +730,16 @@ void Localizer::apply_target_pair(const perception::TargetFix& fix, int index, c
   const FixVerdict v = nav_->apply_target_pair(*pair, params_.gate_chi2);
   if (v.outcome == FixOutcome::kAccepted) {
     ++counters_.target_pairs_accepted;
-    // The direction is what the pair measures; the surveys are confirmed only when the distance
-    // between the centres is measured well and agrees with the survey's.
-    const bool length_ok = pair->length_sigma_m <= kConfirmLengthSigmaM &&
-                           std::abs(pair->length_residual_m) <= 3 * pair->length_sigma_m;
+    // The direction is what the pair measures; the surveys are confirmed only once the mean
+    // distance between the centres over the pairs is known to 5 mm and agrees with the survey's.
+    PairLength& L = pair_length_;
+    if (L.first != index || L.second != other) L = {index, other, 0, 0, 0};
+    L.residual_sum_m += pair->length_residual_m;
+    L.variance_sum_m2 += pair->length_sigma_m * pair->length_sigma_m;
+    ++L.count;
+    const double mean_m = L.residual_sum_m / L.count, mean_sigma_m = std::sqrt(L.variance_sum_m2) / L.count;
+    const bool length_ok = L.count >= kConfirmPairs && mean_sigma_m <= kConfirmLengthSigmaM &&
+                           std::abs(mean_m) <= 3 * mean_sigma_m + kConfirmLengthSigmaM;
     if (length_ok && index < 32 && other < 32) pair_confirmed_ |= (1u << index) | (1u << other);
   } else if (v.outcome == FixOutcome::kRejectedGate) {
     ++counters_.target_pairs_rejected;

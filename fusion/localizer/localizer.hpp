@@ -250,6 +250,13 @@ class Localizer {
   /// Bit k: target k's survey was confirmed against another target's by an accepted target pair
   /// (a handover to it re-anchors nothing).
   uint32_t pair_confirmed_ = 0;
+  /// The distance between the centres of the latest two targets paired, against their survey.
+  struct PairLength {
+    int first = -1, second = -1;
+    double residual_sum_m = 0, variance_sum_m2 = 0;
+    int count = 0;
+  };
+  PairLength pair_length_;
   uint64_t deferred_order_ = 0;
   void apply_deferred(double t_nav_s);
   /// The fix's companion (another target in its frame), after the fix of target `index` was taken.
